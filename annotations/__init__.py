@@ -1,0 +1,1 @@
+"""Data the code loads: taxonomies, splits, illumination (YAML)."""

@@ -1,0 +1,8 @@
+"""dsecmod: build DSEC-MOD moving-object detection data from raw DSEC."""
+
+from importlib.metadata import PackageNotFoundError, version
+
+try:
+    __version__ = version("dsecmod")
+except PackageNotFoundError:  # running from a source tree that was never installed
+    __version__ = "0.0.0+unknown"

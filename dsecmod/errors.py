@@ -1,0 +1,23 @@
+"""The one exception type for user errors: it names the file and the fix.
+
+The CLI catches it once and prints a single line without a traceback; anything else is a bug.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+class DsecmodError(Exception):
+    """A problem with the user's input, not with dsecmod: says which file and how to fix it."""
+
+    def __init__(self, problem: str, path: str | Path | None = None, fix: str | None = None) -> None:
+        self.problem = problem
+        self.path = None if path is None else Path(path)
+        self.fix = fix
+        super().__init__(str(self))
+
+    def __str__(self) -> str:
+        where = f"{self.path}: " if self.path is not None else ""
+        fix = f" Fix: {self.fix}" if self.fix else ""
+        return f"{where}{self.problem}.{fix}"
