@@ -1,0 +1,78 @@
+"""Opening DSEC's HDF5 files with the Blosc filter registered and user errors translated.
+
+DSEC compresses events with HDF5 filter 32001 (Blosc, ZSTD codec); h5py can read it only after
+`import hdf5plugin`. Every h5 file in dsecmod is opened here, so that a missing filter, a missing or truncated
+file becomes one `DsecmodError` that names the file and the fix.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+import h5py
+
+from dsecmod.errors import DsecmodError
+
+try:
+    import hdf5plugin  # noqa: F401  (registers the Blosc filter 32001 with HDF5 on import)
+
+    HDF5PLUGIN_ERROR: str | None = None
+except ImportError as exc:  # reported when a file that needs the filter is read
+    HDF5PLUGIN_ERROR = str(exc)
+
+BLOSC_FILTER_ID = 32001
+DEFAULT_CHUNK_CACHE_BYTES = 64 * 1024**2
+INSTALL_PLUGIN_FIX = "install the HDF5 filter plugins with `pip install hdf5plugin` (dsecmod imports it itself)"
+
+
+def blosc_zstd(clevel: int = 1) -> dict:
+    """h5py dataset keywords for DSEC's compression: Blosc with ZSTD and bit shuffle (the DSEC writers' choice)."""
+    if HDF5PLUGIN_ERROR is not None:
+        raise DsecmodError(f"cannot write Blosc-compressed HDF5 ({HDF5PLUGIN_ERROR})", fix=INSTALL_PLUGIN_FIX)
+    return dict(hdf5plugin.Blosc(cname="zstd", clevel=clevel, shuffle=hdf5plugin.Blosc.BITSHUFFLE))
+
+
+def open_h5(path: str | Path, what: str, cache_bytes: int = DEFAULT_CHUNK_CACHE_BYTES) -> h5py.File:
+    """Open `path` read-only with a chunk cache of `cache_bytes`; `what` names the file's role in messages."""
+    path = Path(path)
+    if not path.is_file():
+        raise DsecmodError(f"{what} not found", path, "check the path; a DSEC sequence keeps it under events/left/")
+    try:
+        return h5py.File(path, "r", rdcc_nbytes=cache_bytes, rdcc_nslots=100_003)
+    except OSError as exc:
+        raise DsecmodError(
+            f"{what} is not a readable HDF5 file ({_first_line(exc)}); it is probably truncated or corrupt",
+            path,
+            "download or unzip it again and compare its size with the original",
+        ) from None
+
+
+@contextmanager
+def reading(path: str | Path, what: str) -> Iterator[None]:
+    """Translate HDF5 read errors inside the block (missing filter, damaged chunks) into `DsecmodError`."""
+    try:
+        yield
+    except OSError as exc:
+        raise translate_read_error(exc, path, what) from None
+
+
+def translate_read_error(exc: OSError, path: str | Path, what: str) -> DsecmodError:
+    message = str(exc)
+    if "filter" in message.lower() or "plugin" in message.lower():
+        return DsecmodError(
+            f"{what} needs the Blosc HDF5 filter (id {BLOSC_FILTER_ID}), which is not available"
+            + (f" ({HDF5PLUGIN_ERROR})" if HDF5PLUGIN_ERROR else ""),
+            path,
+            INSTALL_PLUGIN_FIX,
+        )
+    return DsecmodError(
+        f"{what} could not be read ({_first_line(exc)}); the file is probably truncated or corrupt",
+        path,
+        "download or unzip it again",
+    )
+
+
+def _first_line(exc: BaseException) -> str:
+    return str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__

@@ -1,0 +1,248 @@
+"""One DSEC sequence folder, in the unzipped layout or with the per-sequence download names.
+
+`Sequence(path)` finds the files, opens them lazily and says what is wrong with them (`problems()`), all without
+reading the events: `summary()` costs a few hundred small reads on any size of file.
+"""
+
+from __future__ import annotations
+
+import struct
+from dataclasses import dataclass
+from functools import cached_property
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from dsecmod.dsec.calibration import Calibration, read_calibration
+from dsecmod.dsec.events import EventStream
+from dsecmod.dsec.frames import FrameTiming, read_frame_timing
+from dsecmod.dsec.rectify import RectifyMap
+from dsecmod.errors import DsecmodError
+
+EVENT_WIDTH, EVENT_HEIGHT = 640, 480
+RGB_WIDTH, RGB_HEIGHT = 1440, 1080
+
+# Candidate locations, first found wins; "{name}" is the sequence name (per-sequence download file names).
+CANDIDATES: dict[str, tuple[str, ...]] = {
+    "events": ("events/left/events.h5", "events_left/events.h5", "{name}_events_left/events.h5", "events.h5"),
+    "rectify_map": (
+        "events/left/rectify_map.h5",
+        "events_left/rectify_map.h5",
+        "{name}_events_left/rectify_map.h5",
+        "rectify_map.h5",
+    ),
+    "images": ("images/left/rectified", "images_rectified_left", "{name}_images_rectified_left", "images/left"),
+    "timestamps": ("images/timestamps.txt", "{name}_image_timestamps.txt", "image_timestamps.txt", "timestamps.txt"),
+    "exposure": (
+        "images/left/exposure_timestamps.txt",
+        "{name}_image_exposure_timestamps_left.txt",
+        "image_exposure_timestamps_left.txt",
+        "exposure_timestamps.txt",
+    ),
+    "calibration": ("calibration/cam_to_cam.yaml", "{name}_calibration/cam_to_cam.yaml", "cam_to_cam.yaml"),
+    "labels": ("labels.csv",),
+}
+LAYOUT_FIX = (
+    "point at a DSEC sequence folder (events/left/events.h5, images/left/rectified/, images/timestamps.txt, "
+    "images/left/exposure_timestamps.txt, calibration/cam_to_cam.yaml) or the unzipped per-sequence downloads"
+)
+
+
+@dataclass(frozen=True)
+class SequenceSummary:
+    """What `dsecmod info` prints: sizes and rates of a sequence, read without decoding its events."""
+
+    name: str
+    path: Path
+    n_events: int | None
+    t_first_us: int | None
+    t_last_us: int | None
+    t_offset: int | None
+    n_frames: int | None
+    frame_interval_us: float | None
+    exposure_ms: tuple[float, float, float] | None
+    n_images: int
+    n_boxes: int | None
+    problems: tuple[str, ...]
+
+    @property
+    def duration_s(self) -> float | None:
+        if self.t_first_us is None or self.t_last_us is None:
+            return None
+        return (self.t_last_us - self.t_first_us) / 1e6
+
+    @property
+    def event_rate_mev_s(self) -> float | None:
+        d = self.duration_s
+        return None if not d or self.n_events is None else self.n_events / d / 1e6
+
+
+class Sequence:
+    """A DSEC sequence folder; every file is found by `CANDIDATES` and opened on first use."""
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+        if not self.path.is_dir():
+            raise DsecmodError("sequence folder not found", self.path, LAYOUT_FIX)
+        self.name = self.path.name
+
+    def find(self, what: str) -> Path | None:
+        """Path of one of the sequence's files (`CANDIDATES` keys), or None when it is absent."""
+        for pattern in CANDIDATES[what]:
+            candidate = self.path / pattern.format(name=self.name)
+            if candidate.exists():
+                return candidate
+        return None
+
+    def require(self, what: str) -> Path:
+        found = self.find(what)
+        if found is None:
+            tried = ", ".join(p.format(name=self.name) for p in CANDIDATES[what])
+            raise DsecmodError(f"sequence has no {what} file (looked for {tried})", self.path, LAYOUT_FIX)
+        return found
+
+    def events(self) -> EventStream:
+        """The left event camera's stream; the caller closes it (or uses `with`)."""
+        return EventStream(self.require("events"))
+
+    @cached_property
+    def calibration(self) -> Calibration:
+        return read_calibration(self.require("calibration"))
+
+    @cached_property
+    def rectify_map(self) -> RectifyMap:
+        """From rectify_map.h5 when present, else rebuilt from the calibration."""
+        found = self.find("rectify_map")
+        return RectifyMap.from_h5(found) if found else RectifyMap.from_calibration(self.calibration)
+
+    @cached_property
+    def frame_timing(self) -> FrameTiming:
+        return read_frame_timing(self.require("timestamps"), self.require("exposure"))
+
+    @cached_property
+    def image_paths(self) -> list[Path]:
+        """Rectified left RGB frames in order; their count must equal the timestamps'."""
+        folder = self.require("images")
+        paths = sorted(folder.glob("*.png"))
+        n = self.frame_timing.n_frames
+        if len(paths) != n:
+            raise DsecmodError(
+                f"{len(paths)} images but {n} timestamps in {self.require('timestamps')}",
+                folder,
+                "unzip the complete image archive of this sequence (one PNG per timestamp)",
+            )
+        return paths
+
+    def image(self, index: int) -> np.ndarray:
+        """Frame `index` as an RGB uint8 array (1080, 1440, 3)."""
+        path = self.image_paths[index]
+        bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
+        if bgr is None:
+            raise DsecmodError("image could not be decoded", path, "unzip the image archive again")
+        return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+
+    def summary(self) -> SequenceSummary:
+        """Sizes, rates and problems; reads metadata and a few hundred sampled events only."""
+        problems: list[str] = []
+        n_events = t_first = t_last = t_offset = None
+        try:
+            with self.events() as stream:
+                n_events, t_offset = stream.n_events, stream.t_offset
+                if n_events:
+                    t_first, t_last = stream.t_first_us, stream.t_last_us
+                    problems += check_event_index(stream)
+                else:
+                    problems.append(f"{stream.path}: holds no events")
+        except DsecmodError as exc:
+            problems.append(str(exc))
+
+        n_frames = interval = exposure = None
+        try:
+            timing = self.frame_timing
+            n_frames = timing.n_frames
+            interval = float(np.median(timing.interval_us)) if n_frames > 1 else None
+            exp_ms = timing.exposure_us / 1000.0
+            exposure = (float(exp_ms.min()), float(np.median(exp_ms)), float(exp_ms.max())) if n_frames else None
+            if t_first is not None and t_last is not None and n_frames:
+                outside = int(np.count_nonzero((timing.exposure_start_us < t_first) | (timing.exposure_end_us > t_last)))
+                if outside:
+                    problems.append(f"{outside} of {n_frames} exposures lie outside the event stream's time span")
+        except DsecmodError as exc:
+            problems.append(str(exc))
+
+        n_images = 0
+        images = self.find("images")
+        if images is None:
+            problems.append(f"{self.path}: no rectified image folder ({', '.join(CANDIDATES['images'])})")
+        else:
+            pngs = sorted(images.glob("*.png"))
+            n_images = len(pngs)
+            if n_frames is not None and n_images != n_frames:
+                problems.append(f"{images}: {n_images} images but {n_frames} timestamps")
+            if pngs:
+                size = png_size(pngs[0])
+                if size != (RGB_WIDTH, RGB_HEIGHT):
+                    problems.append(f"{pngs[0]}: size {size[0]}x{size[1]}, DSEC's rectified RGB is 1440x1080")
+
+        try:
+            self.calibration
+        except DsecmodError as exc:
+            problems.append(str(exc))
+        if self.find("rectify_map") is None:
+            problems.append(f"{self.path}: no rectify_map.h5 (it will be rebuilt from the calibration)")
+
+        labels = self.find("labels")
+        n_boxes = sum(1 for _ in labels.open()) - 1 if labels else None
+        return SequenceSummary(
+            name=self.name,
+            path=self.path,
+            n_events=n_events,
+            t_first_us=t_first,
+            t_last_us=t_last,
+            t_offset=t_offset,
+            n_frames=n_frames,
+            frame_interval_us=interval,
+            exposure_ms=exposure,
+            n_images=n_images,
+            n_boxes=n_boxes,
+            problems=tuple(problems),
+        )
+
+
+def check_event_index(stream: EventStream, samples: int = 128) -> list[str]:
+    """Spot-check `ms_to_idx` and monotonic time at `samples` evenly spaced milliseconds.
+
+    For sampled m, the events just before and at `ms_to_idx[m]` must satisfy t[i-1] < 1000*m <= t[i]; one
+    sorted point read per sample keeps this cheap on files of any size.
+    """
+    try:
+        ms = stream.ms_to_idx
+    except DsecmodError as exc:
+        return [str(exc)]
+    m = np.unique(np.linspace(1, len(ms) - 1, min(samples, max(len(ms) - 1, 0))).astype(np.int64))
+    idx = ms[m]
+    keep = (idx > 0) & (idx < stream.n_events)
+    m, idx = m[keep], idx[keep]
+    if not len(idx):
+        return []
+    points = np.unique(np.concatenate([idx - 1, idx]))
+    t = stream.read_points_t(points)
+    lookup = dict(zip(points.tolist(), t.tolist()))
+    before = np.array([lookup[i - 1] for i in idx.tolist()])
+    at = np.array([lookup[i] for i in idx.tolist()])
+    bad = np.count_nonzero((before >= 1000 * m) | (at < 1000 * m))
+    if bad:
+        return [f"{stream.path}: ms_to_idx disagrees with t at {bad} of {len(m)} sampled milliseconds"]
+    if np.any(np.diff(t) < 0):
+        return [f"{stream.path}: event timestamps are not non-decreasing (sampled)"]
+    return []
+
+
+def png_size(path: Path) -> tuple[int, int]:
+    """(width, height) from a PNG's IHDR chunk, without decoding the image."""
+    with path.open("rb") as f:
+        header = f.read(24)
+    if len(header) < 24 or header[:8] != b"\x89PNG\r\n\x1a\n":
+        raise DsecmodError("not a PNG file", path, "unzip the image archive again")
+    return struct.unpack(">II", header[16:24])
