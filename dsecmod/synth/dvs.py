@@ -149,3 +149,31 @@ def dvs_step_reference(
     pix = np.concatenate(pixels)
     order = np.lexsort((np.concatenate(times), pix))
     return pix[order], np.concatenate(times)[order], np.concatenate(polarities)[order]
+
+
+@numba.njit(cache=True, nogil=True)
+def assemble_step(
+    pixel: np.ndarray, t: np.ndarray, p: np.ndarray, n: int, t0: float, width: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The first n events of one step as DSEC columns (x, y, p, integer t), in time order: a counting sort on
+    whole microseconds since t0 (stable, O(n)); times are >= 0, so truncation is floor."""
+    base = int(t0)
+    span = int(t[:n].max()) - base + 1 if n else 1
+    counts = np.zeros(span + 1, np.int64)
+    for i in range(n):
+        counts[int(t[i]) - base + 1] += 1
+    for k in range(1, span + 1):
+        counts[k] += counts[k - 1]
+    x_out = np.empty(n, np.uint16)
+    y_out = np.empty(n, np.uint16)
+    p_out = np.empty(n, np.uint8)
+    t_out = np.empty(n, np.int64)
+    for i in range(n):
+        whole = int(t[i])
+        j = counts[whole - base]
+        counts[whole - base] += 1
+        x_out[j] = pixel[i] % width
+        y_out[j] = pixel[i] // width
+        p_out[j] = p[i]
+        t_out[j] = whole
+    return x_out, y_out, p_out, t_out

@@ -1,0 +1,111 @@
+"""The `dsecmod` command: one subcommand per stage; this module only parses arguments and calls `main`s.
+
+User errors (`DsecmodError`) are printed as one line naming the file and the fix, with exit status 1; anything
+else is a bug and keeps its traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable, Sequence
+
+from dsecmod import __version__
+from dsecmod.errors import DsecmodError
+
+DESCRIPTION = """\
+dsecmod builds DSEC-MOD moving-object detection data from raw DSEC sequences.
+
+typical session:
+  dsecmod synth data --name synth_day --seconds 10 --illumination day   # a synthetic DSEC sequence
+  dsecmod info data/synth_day                                           # what is in a sequence
+"""
+
+
+def _synth(parser: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]:
+    parser.add_argument("out", help="folder to write the sequence into (created): OUT/NAME/")
+    parser.add_argument("--name", default="synthetic_00_a", help="sequence name (default: %(default)s)")
+    parser.add_argument("--seconds", type=float, default=10.0, help="duration in seconds (default: %(default)s)")
+    parser.add_argument("--seed", type=int, default=0, help="random seed; same seed, same files (default: %(default)s)")
+    parser.add_argument("--illumination", choices=("day", "twilight", "night"), default="day",
+                        help="light level: exposure, noise, lights (default: %(default)s)")
+    parser.add_argument("--calib", help="a real cam_to_cam.yaml to render through instead of the synthetic rig")
+    parser.add_argument("--sim-rate", type=float, default=500.0,
+                        help="event-camera samples per second; higher is finer and slower (default: %(default)s)")
+    parser.add_argument("--overwrite", action="store_true", help="replace OUT/NAME if it exists")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+
+    def run(args: argparse.Namespace) -> int:
+        from dsecmod.synth.cli import main
+
+        return main(args)
+
+    return run
+
+
+def _info(parser: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]:
+    parser.add_argument("sequence", help="a DSEC sequence folder (unzipped layout or per-sequence downloads)")
+    parser.add_argument("--json", action="store_true", help="print the summary as JSON")
+    parser.add_argument("--full", action="store_true",
+                        help="also scan every event (monotonic t, ms_to_idx, coordinates): slow on big files")
+
+    def run(args: argparse.Namespace) -> int:
+        from dsecmod.dsec.info import main
+
+        return main(args)
+
+    return run
+
+
+COMMANDS: dict[str, tuple[str, str, Callable[[argparse.ArgumentParser], Callable[[argparse.Namespace], int]]]] = {
+    "synth": (
+        "write a synthetic DSEC sequence with ground-truth labels",
+        "Render a street with moving road users of every DSEC-MOD class through a DSEC calibration and write\n"
+        "OUT/NAME/ in DSEC's exact layout: events/left/events.h5 (Blosc-ZSTD), events/left/rectify_map.h5,\n"
+        "images/left/rectified/%06d.png (1440x1080), images/timestamps.txt, images/left/exposure_timestamps.txt,\n"
+        "calibration/cam_to_cam.yaml, plus labels.csv and labels.yaml (boxes in the rectified event frame).\n\n"
+        "example: dsecmod synth data --name night_00 --seconds 5 --illumination night --seed 3",
+        _synth,
+    ),
+    "info": (
+        "summarise a DSEC sequence without reading its events",
+        "Print duration, event count and rate, frames, exposure min/median/max and every problem found\n"
+        "(missing files, count mismatches, a damaged ms_to_idx), in well under 2 s on any size of file.\n"
+        "Exit status 1 when problems were found.\n\n"
+        "example: dsecmod info data/interlaken_00_c",
+        _info,
+    ),
+}
+
+
+def build_parser() -> tuple[argparse.ArgumentParser, dict[str, Callable[[argparse.Namespace], int]]]:
+    parser = argparse.ArgumentParser(prog="dsecmod", description=DESCRIPTION,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--version", action="version", version=f"dsecmod {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    runners = {}
+    for name, (summary, description, configure) in COMMANDS.items():
+        p = sub.add_parser(name, help=summary, description=description,
+                           formatter_class=argparse.RawDescriptionHelpFormatter)
+        runners[name] = configure(p)
+    return parser, runners
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser, runners = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return 2
+    try:
+        return runners[args.command](args)
+    except DsecmodError as exc:
+        print(f"dsecmod {args.command}: error: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(f"dsecmod {args.command}: interrupted; no finished output was left half-written", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

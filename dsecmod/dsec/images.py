@@ -1,0 +1,29 @@
+"""DSEC's rectified RGB frames: 8-bit PNG, read and written with OpenCV, RGB channel order in memory."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from dsecmod.errors import DsecmodError
+
+# zlib level 1, RLE strategy and the UP filter: 1.5x faster than OpenCV's default PNG settings for <15 % more
+# bytes (tools/bench/bench_png.py)
+FAST_PNG = [cv2.IMWRITE_PNG_COMPRESSION, 1, cv2.IMWRITE_PNG_STRATEGY, cv2.IMWRITE_PNG_STRATEGY_RLE,
+            cv2.IMWRITE_PNG_FILTER, cv2.IMWRITE_PNG_FILTER_UP]
+
+
+def read_rgb(path: str | Path) -> np.ndarray:
+    """An RGB uint8 (H, W, 3) image from a PNG or JPEG file."""
+    bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    if bgr is None:
+        raise DsecmodError("image is missing or cannot be decoded", path, "check the file, or unzip the images again")
+    return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+
+
+def write_rgb_png(path: str | Path, rgb: np.ndarray) -> None:
+    """Write an RGB uint8 image as PNG with fast settings."""
+    if not cv2.imwrite(str(path), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), FAST_PNG):
+        raise DsecmodError("image could not be written", path, "check that the folder exists and is writable")

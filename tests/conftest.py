@@ -1,0 +1,50 @@
+"""Shared fixtures: the real files beside the project, small synthetic sequences, event factories."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dsecmod.events.record import Events
+from dsecmod.synth.generate import SynthConfig, synthesize
+
+REALDATA = Path(__file__).resolve().parents[1].parent / "shared" / "realdata"
+
+
+@pytest.fixture(scope="session")
+def realdata() -> Path:
+    if not REALDATA.is_dir():
+        pytest.skip(f"real DSEC files are absent ({REALDATA}); they live in ../shared/realdata beside the project")
+    return REALDATA
+
+
+@pytest.fixture(scope="session")
+def synth_day(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A 1.2 s synthetic day sequence (seed 7), written once per test session."""
+    root = tmp_path_factory.mktemp("synth")
+    return synthesize(root, "synth_day", SynthConfig(seconds=1.2, seed=7, illumination="day"), progress=False).path
+
+
+@pytest.fixture(scope="session")
+def synth_night(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A 0.8 s synthetic night sequence (seed 8)."""
+    root = tmp_path_factory.mktemp("synth")
+    return synthesize(root, "synth_night", SynthConfig(seconds=0.8, seed=8, illumination="night"), progress=False).path
+
+
+@pytest.fixture
+def make_events():
+    """Factory: n random, time-sorted events over `span_us` starting at `t0` (absolute us)."""
+
+    def make(n: int, span_us: int = 50_000, t0: int = 1_000_000, seed: int = 0) -> Events:
+        rng = np.random.default_rng(seed)
+        return Events(
+            x=rng.integers(0, 640, n).astype(np.uint16),
+            y=rng.integers(0, 480, n).astype(np.uint16),
+            p=rng.integers(0, 2, n).astype(np.uint8),
+            t=np.sort(rng.integers(t0, t0 + span_us, n)).astype(np.int64),
+        )
+
+    return make
