@@ -57,7 +57,7 @@ class Illumination:
 ILLUMINATIONS = {
     "day": Illumination(ambient=1.0, speed_range_m_s=(6.0, 12.0), background_rate_hz=0.05),
     "twilight": Illumination(ambient=0.12, speed_range_m_s=(5.0, 11.0), background_rate_hz=0.2),
-    "night": Illumination(ambient=0.012, speed_range_m_s=(5.0, 10.0), background_rate_hz=0.6),
+    "night": Illumination(ambient=0.004, speed_range_m_s=(5.0, 10.0), background_rate_hz=0.6, max_gain=2.0),
 }
 
 
@@ -70,12 +70,12 @@ class SynthConfig:
     illumination: str = "day"
     sim_rate_hz: float = 500.0  # event-camera samples per second (log intensity linear in between)
     frame_rate_hz: float = 20.0
-    contrast_threshold: float = 0.22
+    contrast_threshold: float = 0.15
     threshold_spread: float = 0.03
     refractory_us: float = 60.0
     log_epsilon: float = 0.003  # dark signal added before the log: low light loses contrast
     hot_pixel_fraction: float = 1e-4
-    hot_pixel_rate_hz: float = 400.0
+    hot_pixel_rate_hz: float = 2000.0
 
     def __post_init__(self) -> None:
         if self.illumination not in ILLUMINATIONS:

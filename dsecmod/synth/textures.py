@@ -44,10 +44,10 @@ def ground_texture(rng: np.random.Generator, length_m: float, half_width_m: floa
     rows, cols = int(length_m / texel_m), int(2 * half_width_m / texel_m)
     x = (np.arange(cols, dtype=np.float32) + 0.5) * texel_m - half_width_m
     z = (np.arange(rows, dtype=np.float32) + 0.5) * texel_m
-    base = 0.12 + 0.02 * noise(rng, (rows, cols), (0.8, 3.0, 20.0), (0.5, 0.6, 0.8))
+    base = 0.12 + 0.006 * noise(rng, (rows, cols), (1.5, 4.0, 30.0), (0.3, 0.5, 0.9))
     road = np.abs(x) < 5.5
     sidewalk = ~road
-    gray = np.where(road[None, :], base, 0.28 + 0.03 * noise(rng, (rows, cols), (1.0, 6.0), (0.6, 0.6)))
+    gray = np.where(road[None, :], base, 0.28 + 0.01 * noise(rng, (rows, cols), (1.5, 6.0), (0.5, 0.7)))
     # paving joints on the sidewalks every 0.5 m
     joints = ((np.mod(z, 0.5) < texel_m)[:, None] | (np.mod(x, 0.5) < texel_m)[None, :]) & sidewalk[None, :]
     gray = np.where(joints, gray * 0.7, gray)
@@ -70,7 +70,7 @@ def ground_texture(rng: np.random.Generator, length_m: float, half_width_m: floa
             for zc in np.arange(rng.uniform(5, 30), length_m, 30.0):
                 d2 = (x[None, :] - side) ** 2 + (z[:, None] - zc) ** 2
                 pool = np.exp(-d2 / (2 * 3.0**2)).astype(np.float32)
-                emissive += pool[..., None] * albedo * np.array([0.9, 0.7, 0.4], np.float32)
+                emissive += pool[..., None] * albedo * np.array([0.25, 0.2, 0.11], np.float32)
     return Texture(albedo=albedo, emissive=emissive, alpha=np.ones((rows, cols), np.float32), texel_m=texel_m)
 
 
@@ -90,7 +90,7 @@ def facade_texture(rng: np.random.Generator, length_m: float, height_m: float, t
             continue
         colour = rng.uniform(0.25, 0.7, 3).astype(np.float32) * rng.uniform(0.7, 1.0)
         block = np.broadcast_to(colour, (r1 - r0, cols, 3)).copy()
-        block *= (1 + 0.08 * noise(rng, (r1 - r0, cols), (1.0, 5.0), (0.5, 0.5)))[..., None]
+        block *= (1 + 0.03 * noise(rng, (r1 - r0, cols), (1.5, 5.0), (0.5, 0.5)))[..., None]
         floor_h, win_w, win_h = rng.uniform(2.8, 3.5), rng.uniform(1.0, 1.6), rng.uniform(1.2, 1.8)
         spacing = win_w + rng.uniform(0.8, 1.6)
         zz = (np.arange(r1 - r0) + 0.5) * texel_m
@@ -104,9 +104,12 @@ def facade_texture(rng: np.random.Generator, length_m: float, height_m: float, t
         door = (np.abs(zz - rng.uniform(1, width - 1)) < 0.8)[:, None] & (hh < 2.2)[None, :]
         block[door] = 0.1
         albedo[r0:r1] = block
-        if night:
-            lit = window & (rng.random((r1 - r0, 1)) < 0.35) & (rng.random((1, cols)) < 0.9)
-            emissive[r0:r1][lit] = np.array([0.5, 0.4, 0.25], np.float32) * rng.uniform(0.3, 1.0)
+        if night:  # a fifth of the windows are lit, each one whole
+            cell_z = (zz // spacing).astype(np.int64)
+            cell_h = (hh // floor_h).astype(np.int64)
+            lit_cells = rng.random((cell_z.max() + 1, cell_h.max() + 1)) < 0.2
+            lit = window & lit_cells[cell_z[:, None], cell_h[None, :]]
+            emissive[r0:r1][lit] = np.array([0.12, 0.1, 0.06], np.float32) * rng.uniform(0.4, 1.0)
         z += width
     alpha = (albedo.sum(axis=2) > 0).astype(np.float32)
     albedo[alpha == 0] = 0.0  # above the roofs the sky shows through (the renderer keeps the sky there)
@@ -176,7 +179,7 @@ def road_user_texture(rng: np.random.Generator, kind: str, width_m: float, heigh
             light = np.array([1.0, 0.95, 0.85] if facing == "front" else [0.9, 0.05, 0.03], np.float32)
             albedo[lamps] = 0.7 * light
             emissive[lamps] = light * (3.0 if night else 0.3) * (1.0 if facing == "front" else 0.6)
-    albedo *= (1 + 0.05 * noise(rng, (rows, cols), (1.0,), (1.0,)))[..., None]
+    albedo *= (1 + 0.12 * noise(rng, (rows, cols), (1.0, 3.0), (0.6, 0.6)))[..., None]
     albedo = np.clip(albedo, 0, 1).astype(np.float32)
     return Texture(albedo=albedo, emissive=emissive * alpha[..., None], alpha=alpha, texel_m=texel_m)
 

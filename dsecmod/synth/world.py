@@ -134,20 +134,23 @@ def plan_road_users(rng: np.random.Generator, seconds: float, ego: EgoTrajectory
         t_start=0.0, t_end=seconds + 1.0, moving=True, follows_ego=float(rng.uniform(14, 25)))
     t = 0.0
     while t < seconds:
+        already_there = len(first) > len(classes) - 3  # the first three are on their way when recording starts
         cls = next_class()
+        lead = float(rng.uniform(0.3, 0.6)) if already_there else 0.0  # fraction of the crossing already done
         width, length, height, (v_lo, v_hi) = CLASS_GEOMETRY[cls]
         speed = float(rng.uniform(v_lo, v_hi))
         z_ego = float(ego.position(t)[2])
         scenario = rng.random()
-        if cls in ("pedestrian", "others") and scenario < 0.5 or cls == "train" or scenario < 0.3:
+        if already_there or cls in ("pedestrian", "others") and scenario < 0.5 or cls == "train" or scenario < 0.3:
             # crossing the street ahead, seen from the side, entering at one facade and leaving at the other
             direction = 1.0 if rng.random() < 0.5 else -1.0
             zc = z_ego + float(rng.uniform(14, 45))
             x_start = -direction * (STREET_HALF_WIDTH_M - 0.5 - length / 2)
             span = 2 * (STREET_HALF_WIDTH_M - 0.5) - length
             duration = max(span, 1.0) / speed
+            t0 = t - lead * duration
             add(cls=cls, facing="side", width_m=length, height_m=height, x0=x_start, z0=zc, vx=direction * speed,
-                vz=0.0, t_start=t, t_end=t + duration, moving=True)
+                vz=0.0, t_start=t0, t_end=t0 + duration, moving=True)
         elif cls in ("pedestrian", "others"):
             side = 1.0 if rng.random() < 0.5 else -1.0
             direction = 1.0 if rng.random() < 0.5 else -1.0
@@ -160,7 +163,7 @@ def plan_road_users(rng: np.random.Generator, seconds: float, ego: EgoTrajectory
         else:  # oncoming traffic in the left lane, seen from the front, passing the ego on its left
             add(cls=cls, facing="front", width_m=width, height_m=height, x0=-1.75 + float(rng.uniform(-0.3, 0.3)),
                 z0=z_ego + float(rng.uniform(70, 110)), vx=0.0, vz=-speed, t_start=t, t_end=t + 12.0, moving=True)
-        t += float(rng.exponential(1.1))
+        t += 0.0 if already_there else float(rng.exponential(1.1))
 
     # static objects along the whole drive: parked cars on the left, people standing on the sidewalks
     z = 10.0
