@@ -114,31 +114,40 @@ class EventStream:
         lo, hi, _ = self._refine(t0_us, t1_us)
         return lo, hi
 
-    def _refine(self, t0_us: int, t1_us: int) -> tuple[int, int, np.ndarray]:
-        if t1_us <= t0_us or not self.n_events:
-            return 0, 0, np.empty(0, np.int64)
+    def _first_at_or_after(self, rel_us: int) -> int:
+        """Index of the first event with relative t >= rel_us: `ms_to_idx` names the 1 ms bucket holding it, and a
+        binary search inside that bucket alone finds it (a few thousand events, in chunks the window needs anyway)."""
         ms = self.ms_to_idx
-        rel0 = max(int(t0_us) - self.t_offset, 0)
-        rel1 = int(t1_us) - self.t_offset
-        if rel1 <= 0:
-            return 0, 0, np.empty(0, np.int64)
-        m0 = rel0 // 1000
-        m1 = -(-rel1 // 1000)  # ceil: ms_to_idx[m1] is the first event at or after 1000*m1 >= rel1
-        lo = int(ms[m0]) if m0 < len(ms) else self.n_events
-        hi = int(ms[m1]) if m1 < len(ms) else self.n_events
+        if rel_us <= 0:
+            return 0
+        m = rel_us // 1000
+        if m >= len(ms):
+            return self.n_events
+        lo = int(ms[m])
+        hi = int(ms[m + 1]) if m + 1 < len(ms) else self.n_events
         if hi <= lo:
-            return lo, lo, np.empty(0, np.int64)
+            return lo
         with reading(self.path, "events file"):
-            t = self._datasets["t"][lo:hi].astype(np.int64)
+            bucket = self._datasets["t"][lo:hi]
+        return lo + int(np.searchsorted(bucket, rel_us, "left"))
+
+    def _refine(self, t0_us: int, t1_us: int) -> tuple[int, int, np.ndarray]:
+        """Exact index range and relative t (stored dtype) of the events in [t0_us, t1_us)."""
+        if t1_us <= t0_us or not self.n_events:
+            return 0, 0, np.empty(0, np.uint32)
+        lo = self._first_at_or_after(int(t0_us) - self.t_offset)
+        hi = self._first_at_or_after(int(t1_us) - self.t_offset)
+        if hi <= lo:
+            return lo, lo, np.empty(0, np.uint32)
+        with reading(self.path, "events file"):
+            t = self._datasets["t"][lo:hi]
         if t.size > 1 and np.any(t[1:] < t[:-1]):
             raise DsecmodError(
                 f"event timestamps decrease between indices {lo} and {hi}; t must be non-decreasing",
                 self.path,
                 REDOWNLOAD_FIX,
             )
-        a = int(np.searchsorted(t, rel0, "left"))
-        b = int(np.searchsorted(t, rel1, "left"))
-        return lo + a, lo + b, t[a:b]
+        return lo, hi, t
 
     def window(self, t0_us: int, t1_us: int) -> Events:
         """Events with absolute time in [t0_us, t1_us); t in the result is absolute int64."""
@@ -149,8 +158,7 @@ class EventStream:
             x = self._datasets["x"][lo:hi]
             y = self._datasets["y"][lo:hi]
             p = self._datasets["p"][lo:hi]
-        t_rel += self.t_offset
-        return Events(x=x, y=y, p=p, t=t_rel)
+        return Events(x=x, y=y, p=p, t=t_rel.astype(np.int64) + self.t_offset)
 
     def read_range(self, lo: int, hi: int) -> Events:
         """Events by index range [lo, hi), clipped to the file."""
