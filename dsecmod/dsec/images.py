@@ -9,10 +9,6 @@ import numpy as np
 
 from dsecmod.errors import DsecmodError
 
-# zlib level 1, RLE strategy and the UP filter: 1.5x faster than OpenCV's default PNG settings for <15 % more
-# bytes (tools/bench/bench_png.py)
-FAST_PNG = [cv2.IMWRITE_PNG_COMPRESSION, 1, cv2.IMWRITE_PNG_STRATEGY, cv2.IMWRITE_PNG_STRATEGY_RLE,
-            cv2.IMWRITE_PNG_FILTER, cv2.IMWRITE_PNG_FILTER_UP]
 
 
 def read_rgb(path: str | Path) -> np.ndarray:
@@ -24,6 +20,7 @@ def read_rgb(path: str | Path) -> np.ndarray:
 
 
 def write_rgb_png(path: str | Path, rgb: np.ndarray) -> None:
-    """Write an RGB uint8 image as PNG with fast settings."""
-    if not cv2.imwrite(str(path), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), FAST_PNG):
+    """Write an RGB uint8 image as PNG with OpenCV's default settings: with OpenCV 5 they are 1.7x faster than
+    asking for zlib level 1 explicitly, for 4 % more bytes (tools/bench/bench_png.py)."""
+    if not cv2.imwrite(str(path), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR)):
         raise DsecmodError("image could not be written", path, "check that the folder exists and is writable")

@@ -74,8 +74,8 @@ class SynthConfig:
     threshold_spread: float = 0.03
     refractory_us: float = 60.0
     log_epsilon: float = 0.003  # dark signal added before the log: low light loses contrast
-    hot_pixel_fraction: float = 1e-4
-    hot_pixel_rate_hz: float = 2000.0
+    hot_pixel_fraction: float = 3e-5
+    hot_pixel_rate_hz: tuple[float, float] = (1_000.0, 30_000.0)  # log-uniform per hot pixel, as in real Gen3
 
     def __post_init__(self) -> None:
         if self.illumination not in ILLUMINATIONS:
@@ -210,6 +210,7 @@ def _simulate_events(path: Path, config: SynthConfig, light: Illumination, rng: 
     n_hot = max(1, int(round(config.hot_pixel_fraction * n_pixels)))
     hot = rng.choice(n_pixels, n_hot, replace=False)
     hot_polarity = rng.integers(0, 2, n_hot).astype(np.uint8)
+    hot_rate = np.exp(rng.uniform(*np.log(config.hot_pixel_rate_hz), n_hot))
     capacity = 4 * n_pixels  # room for every pixel to cross four thresholds in one step, plus noise
     out_pixel = np.empty(capacity, np.int64)
     out_t = np.empty(capacity, np.float64)
@@ -224,7 +225,7 @@ def _simulate_events(path: Path, config: SynthConfig, light: Illumination, rng: 
             if n < 0:
                 raise RuntimeError("event buffer overflow in the pixel model")
             n_ba = rng.poisson(light.background_rate_hz * n_pixels * dt_us * 1e-6)
-            hot_idx = np.repeat(np.arange(n_hot), rng.poisson(config.hot_pixel_rate_hz * dt_us * 1e-6, n_hot))
+            hot_idx = np.repeat(np.arange(n_hot), rng.poisson(hot_rate * dt_us * 1e-6))
             m = n + n_ba + len(hot_idx)
             if m > capacity:
                 raise RuntimeError("event buffer overflow in the pixel model")
@@ -266,7 +267,7 @@ def _frame_timing(rng: np.random.Generator, config: SynthConfig, light: Illumina
 
 def _mean_radiance(rgb: StreetRenderer, cameras: _Cameras, ego: EgoTrajectory, t_s: float) -> float:
     view = cameras.rgb_view(ego, t_s)
-    small = View(view.K * np.array([[0.125], [0.125], [1.0]]), view.width // 8, view.height // 8, view.R, view.t)
+    small = View(np.diag([0.125, 0.125, 1.0]) @ view.K, view.width // 8, view.height // 8, view.R, view.t)
     return float(rgb.render(small, t_s).mean())
 
 
@@ -286,12 +287,7 @@ def _render_frames(folder: Path, config: SynthConfig, light: Illumination, rng: 
     rows = []
     for i in range(len(mid)):
         exposure_ms = (end[i] - start[i]) / 1000.0
-        n_sub = int(np.clip(np.ceil(exposure_ms / 5.0), 1, 3))  # motion blur: up to 3 renders over the exposure
-        radiance = np.zeros((h, w, 3), np.float32)
-        for k in range(n_sub):
-            t_s = (start[i] + (k + 0.5) * (end[i] - start[i]) / n_sub) / 1e6
-            radiance += rgb.render(cameras.rgb_view(ego, t_s), t_s)
-        radiance *= np.float32(1.0 / n_sub)
+        radiance = _exposed_radiance(rgb, cameras, ego, int(start[i]), int(end[i]))
         oy, ox, ry, rx = rng.integers(0, pad, 4)
         image = expose(radiance, exposure_ms * SIGNAL_PER_MS, FULL_WELL_E, READ_NOISE_E, float(gain[i]),
                        pool[oy:oy + h, ox:ox + w], pool[ry:ry + h, rx:rx + w], GAMMA_LUT)
@@ -302,6 +298,26 @@ def _render_frames(folder: Path, config: SynthConfig, light: Illumination, rng: 
     for j, row in enumerate(rows):
         table[j] = row
     return table
+
+
+def _exposed_radiance(rgb: StreetRenderer, cameras: _Cameras, ego: EgoTrajectory, start_us: int, end_us: int
+                      ) -> np.ndarray:
+    """Mean radiance over the exposure: one full-resolution render for short exposures; for long ones (night)
+    up to 4 renders spread over the exposure, each at half resolution (motion blur is a low-pass anyway)."""
+    exposure_ms = (end_us - start_us) / 1000.0
+    n_sub = int(np.clip(np.ceil(exposure_ms / 4.0), 1, 4))
+    times = [(start_us + (k + 0.5) * (end_us - start_us) / n_sub) / 1e6 for k in range(n_sub)]
+    if n_sub == 1:
+        return rgb.render(cameras.rgb_view(ego, times[0]), times[0])
+    w, h = cameras.rgb_size
+    half = np.zeros((h // 2, w // 2, 3), np.float32)
+    for t_s in times:
+        view = cameras.rgb_view(ego, t_s)
+        # pixel centres: x_half = (x + 0.5) / 2 - 0.5
+        scale = np.array([[0.5, 0, -0.25], [0, 0.5, -0.25], [0, 0, 1.0]])
+        half += rgb.render(View(scale @ view.K, w // 2, h // 2, view.R, view.t), t_s)
+    half *= np.float32(1.0 / n_sub)
+    return cv2.resize(half, (w, h), interpolation=cv2.INTER_LINEAR)
 
 
 def _frame_labels(gray: StreetRenderer, cameras: _Cameras, ego: EgoTrajectory, frame: int, mid_us: int,

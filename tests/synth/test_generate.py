@@ -133,8 +133,10 @@ def test_night_is_dark_and_noisy_while_events_stay(synth_day: Path, synth_night:
     night_img = Sequence(synth_night).image(10).astype(float)
     assert night_img.mean() < 0.8 * day_img.mean()
 
-    def noise(img: np.ndarray) -> float:  # high-frequency residual relative to brightness
-        return float(np.std(img - cv2.GaussianBlur(img, (0, 0), 2)) / max(img.mean(), 1))
+    def noise(img: np.ndarray) -> float:
+        """Sensor noise relative to brightness on the road (flat asphalt in the bottom of the frame)."""
+        road = img[850:, 300:1140]
+        return float(np.median(np.abs(road - cv2.GaussianBlur(road, (0, 0), 2))) / max(road.mean(), 1))
 
     assert noise(night_img) > noise(day_img)
     for path in (synth_day, synth_night):

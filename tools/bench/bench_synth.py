@@ -1,9 +1,8 @@
 """Synthesis speed: seconds of wall time per second of synthetic DSEC sequence, on one core.
 
 Run it pinned to one core (`taskset -c 0`); OpenCV is limited to one thread here. The target is 10 s of
-sequence in under 60 s. Also times the two alternatives the generator avoids: OpenCV's default PNG settings
-against the fast ones of dsecmod.dsec.images, and numpy's stable argsort against the counting sort that orders
-each simulation step's events.
+sequence in under 60 s. Also times the alternative the generator avoids: numpy's stable argsort against the
+counting sort that orders each simulation step's events.
 
     taskset -c 0 python tools/bench/bench_synth.py [--seconds 10] [--illumination day]
 """
@@ -33,25 +32,17 @@ def main() -> None:
         result = synthesize(tmp, "bench", SynthConfig(seconds=args.seconds, illumination=args.illumination),
                             progress=False)
         elapsed = time.perf_counter() - start
-        image = cv2.imread(str(result.path / "images/left/rectified/000005.png"))
     print(f"synth {args.seconds:.0f} s {args.illumination}: {elapsed:.1f} s wall on one core "
           f"({elapsed / args.seconds:.2f} s per sequence second; target < 6.0), "
           f"{result.n_events / 1e6:.1f} M events, {result.n_frames} frames, {result.n_boxes} boxes")
 
-    from dsecmod.dsec.images import FAST_PNG
-
-    def best(f, n: int = 5) -> float:  # type: ignore[no-untyped-def]
+    def best(f, n: int):  # type: ignore[no-untyped-def]
         times = []
         for _ in range(n):
             a = time.perf_counter()
             out = f()
             times.append(time.perf_counter() - a)
         return min(times), out
-
-    t_default, default_bytes = best(lambda: cv2.imencode(".png", image)[1])
-    t_fast, fast_bytes = best(lambda: cv2.imencode(".png", image, FAST_PNG)[1])
-    print(f"PNG 1440x1080 write: OpenCV default {t_default * 1e3:.0f} ms ({len(default_bytes) / 1e6:.2f} MB), "
-          f"fast settings {t_fast * 1e3:.0f} ms ({len(fast_bytes) / 1e6:.2f} MB): {t_default / t_fast:.2f}x faster")
 
     rng = np.random.default_rng(0)
     n = 20_000

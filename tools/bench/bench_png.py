@@ -1,0 +1,57 @@
+"""PNG I/O of DSEC's 1440x1080 RGB frames: the settings dsecmod writes with (OpenCV's default) against the
+explicit zlib levels other tools pass (`IMWRITE_PNG_COMPRESSION` 1 and 3), and decoding.
+
+Uses the real DSEC frame in ../shared/realdata when present (texture decides PNG speed), else a synthetic one.
+
+    python tools/bench/bench_png.py
+"""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from pathlib import Path
+
+import cv2
+
+from dsecmod.dsec.images import read_rgb, write_rgb_png
+
+REAL = Path(__file__).resolve().parents[2].parent / "shared/realdata/dsec/interlaken_00_c/images_left_rectified_000000.png"
+
+
+def best(f, n: int = 7) -> float:  # type: ignore[no-untyped-def]
+    times = []
+    for _ in range(n):
+        a = time.perf_counter()
+        f()
+        times.append(time.perf_counter() - a)
+    return min(times)
+
+
+def main() -> None:
+    cv2.setNumThreads(1)
+    with tempfile.TemporaryDirectory() as tmp:
+        if REAL.is_file():
+            source, rgb = "real DSEC frame (interlaken_00_c 000000)", read_rgb(REAL)
+        else:
+            from dsecmod.synth.generate import SynthConfig, synthesize
+
+            seq = synthesize(tmp, "s", SynthConfig(seconds=0.3), progress=False).path
+            source, rgb = "synthetic frame", read_rgb(seq / "images/left/rectified/000002.png")
+        bgr = cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR)
+        ours = Path(tmp) / "ours.png"
+        t_ours = best(lambda: write_rgb_png(ours, rgb))
+        assert (read_rgb(ours) == rgb).all()  # lossless
+        print(f"{source}, 1440x1080, one thread")
+        print(f"write, dsecmod (OpenCV default) : {t_ours * 1e3:5.0f} ms  {ours.stat().st_size / 1e6:.2f} MB")
+        for level in (1, 3):
+            other = Path(tmp) / f"level{level}.png"
+            t = best(lambda: cv2.imwrite(str(other), bgr, [cv2.IMWRITE_PNG_COMPRESSION, level]))
+            print(f"write, zlib level {level} explicitly : {t * 1e3:5.0f} ms  {other.stat().st_size / 1e6:.2f} MB  "
+                  f"-> ours {t / t_ours:.2f}x faster")
+        t_read = best(lambda: read_rgb(ours))
+        print(f"read (cv2.imread + RGB)         : {t_read * 1e3:5.0f} ms  ({1 / t_read:.0f} frames/s per core)")
+
+
+if __name__ == "__main__":
+    main()
