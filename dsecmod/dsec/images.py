@@ -7,6 +7,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from dsecmod.atomic import write_bytes_atomic
 from dsecmod.errors import DsecmodError
 
 
@@ -21,6 +22,8 @@ def read_rgb(path: str | Path) -> np.ndarray:
 
 def write_rgb_png(path: str | Path, rgb: np.ndarray) -> None:
     """Write an RGB uint8 image as PNG with OpenCV's default settings: with OpenCV 5 they are 1.7x faster than
-    asking for zlib level 1 explicitly, for 4 % more bytes (tools/bench/bench_png.py)."""
-    if not cv2.imwrite(str(path), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR)):
-        raise DsecmodError("image could not be written", path, "check that the folder exists and is writable")
+    asking for zlib level 1 explicitly, for 4 % more bytes (tools/bench/bench_png.py). Atomic."""
+    ok, data = cv2.imencode(".png", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
+    if not ok:
+        raise DsecmodError("image could not be encoded", path, "pass an 8-bit RGB array")
+    write_bytes_atomic(path, data.tobytes())

@@ -1,0 +1,88 @@
+"""Event windows per RGB frame: (anchor, duration) pairs, configured in YAML.
+
+An anchor is a per-frame instant (`exposure_end`, `exposure_start` or `image_time`); a duration is `exposure`,
+`interval` (t_i - t_{i-1}; frame 0 uses t_1 - t_0), a multiple of either (`2*exposure`), or fixed (`15ms`,
+`500us`). A window is [anchor - duration, anchor). Presets live in annotations/windows/*.yaml.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from functools import cache
+from importlib import resources
+
+import numpy as np
+import yaml
+
+from dsecmod.dsec.frames import FrameTiming
+from dsecmod.errors import DsecmodError
+
+ANCHORS = ("exposure_end", "exposure_start", "image_time")
+_DURATION = re.compile(r"^\s*(?:(?P<k>\d+(?:\.\d+)?)\s*\*\s*)?(?P<what>exposure|interval)\s*$"
+                       r"|^\s*(?P<n>\d+(?:\.\d+)?)\s*(?P<unit>ms|us)\s*$")
+WINDOW_FIX = "use durations like 'exposure', '2*exposure', 'interval', '15ms' and anchors " + ", ".join(ANCHORS)
+
+
+@dataclass(frozen=True)
+class WindowSpec:
+    """One named window: [anchor - duration, anchor) for every frame."""
+
+    name: str
+    anchor: str
+    duration: str
+
+    def __post_init__(self) -> None:
+        if self.anchor not in ANCHORS:
+            raise DsecmodError(f"window '{self.name}' has unknown anchor '{self.anchor}'", fix=WINDOW_FIX)
+        if not _DURATION.match(str(self.duration)):
+            raise DsecmodError(f"window '{self.name}' has unreadable duration '{self.duration}'", fix=WINDOW_FIX)
+        if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", self.name):
+            raise DsecmodError(f"window name '{self.name}' must be an identifier", fix="use letters, digits and _")
+
+    def bounds(self, timing: FrameTiming) -> tuple[np.ndarray, np.ndarray]:
+        """(t0, t1) int64 absolute microseconds per frame."""
+        anchor = {"exposure_end": timing.exposure_end_us, "exposure_start": timing.exposure_start_us,
+                  "image_time": timing.timestamps_us}[self.anchor].astype(np.int64)
+        m = _DURATION.match(str(self.duration))
+        assert m is not None
+        if m.group("what"):
+            k = float(m.group("k") or 1)
+            base = timing.exposure_us if m.group("what") == "exposure" else frame_intervals(timing)
+            duration = np.round(k * base.astype(np.float64)).astype(np.int64)
+        else:
+            n = float(m.group("n")) * (1000 if m.group("unit") == "ms" else 1)
+            duration = np.full(timing.n_frames, int(round(n)), np.int64)
+        return anchor - duration, anchor
+
+
+def frame_intervals(timing: FrameTiming) -> np.ndarray:
+    """t_i - t_{i-1} per frame; frame 0 uses t_1 - t_0."""
+    ts = timing.timestamps_us.astype(np.int64)
+    if len(ts) < 2:
+        raise DsecmodError("an 'interval' window needs at least two frames", fix="convert more frames")
+    return np.concatenate([[ts[1] - ts[0]], np.diff(ts)])
+
+
+def windows_from_config(value: str | list[dict]) -> tuple[WindowSpec, ...]:
+    """A preset name (annotations/windows/<name>.yaml) or an explicit list of {name, anchor, duration}."""
+    entries = load_window_preset(value) if isinstance(value, str) else value
+    try:
+        specs = tuple(WindowSpec(name=str(e["name"]), anchor=str(e["anchor"]), duration=str(e["duration"]))
+                      for e in entries)
+    except (KeyError, TypeError):
+        raise DsecmodError("each window needs name, anchor and duration", fix=WINDOW_FIX) from None
+    names = [s.name for s in specs]
+    if not specs or len(set(names)) != len(names):
+        raise DsecmodError(f"windows must be a non-empty list of distinct names, got {names}", fix=WINDOW_FIX)
+    return specs
+
+
+@cache
+def load_window_preset(name: str) -> list[dict]:
+    folder = resources.files("dsecmod.annotations") / "windows"
+    path = folder / f"{name}.yaml"
+    if not path.is_file():
+        known = sorted(p.name.removesuffix(".yaml") for p in folder.iterdir() if p.name.endswith(".yaml"))
+        raise DsecmodError(f"unknown window preset '{name}'", fix=f"use one of {', '.join(known)} or list windows")
+    return list(yaml.safe_load(path.read_text())["windows"])
