@@ -19,6 +19,7 @@ dsecmod builds DSEC-MOD moving-object detection data from raw DSEC sequences.
 typical session:
   dsecmod synth data --name synth_day --seconds 10 --illumination day   # a synthetic DSEC sequence
   dsecmod info data/synth_day                                           # what is in a sequence
+  dsecmod convert data/synth_day --out converted                        # aligned RGB + event windows
 """
 
 
@@ -57,6 +58,39 @@ def _info(parser: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int
     return run
 
 
+def _align(parser: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]:
+    from dsecmod.geometry.align_cli import configure
+
+    configure(parser)
+
+    def run(args: argparse.Namespace) -> int:
+        from dsecmod.geometry.align_cli import main
+
+        return main(args)
+
+    return run
+
+
+def _convert(parser: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]:
+    parser.add_argument("sequences", nargs="+", metavar="SEQ_DIR", help="raw DSEC sequence folders")
+    parser.add_argument("--out", required=True, help="output root: OUT/<seq>/ per sequence")
+    parser.add_argument("--config", help="YAML: windows (preset name or list), representation, representation_params,"
+                        " target (default: dsec-mod windows, polarity histograms, rectified)")
+    parser.add_argument("--target", choices=("rectified", "distorted"),
+                        help="event frame of the output: rectified (default) or the raw sensor's (DSEC-Detection)")
+    parser.add_argument("--workers", type=int, default=1, help="processes (default: %(default)s)")
+    parser.add_argument("--frames", metavar="A:B", help="convert only frames A..B-1 (0-based, as DSEC)")
+    parser.add_argument("--labels", help="labels.csv to carry over instead of the sequence's own")
+    parser.add_argument("--quiet", action="store_true", help="no progress bars")
+
+    def run(args: argparse.Namespace) -> int:
+        from dsecmod.convert import main
+
+        return main(args)
+
+    return run
+
+
 COMMANDS: dict[str, tuple[str, str, Callable[[argparse.ArgumentParser], Callable[[argparse.Namespace], int]]]] = {
     "synth": (
         "write a synthetic DSEC sequence with ground-truth labels",
@@ -74,6 +108,24 @@ COMMANDS: dict[str, tuple[str, str, Callable[[argparse.ArgumentParser], Callable
         "Exit status 1 when problems were found.\n\n"
         "example: dsecmod info data/interlaken_00_c",
         _info,
+    ),
+    "align": (
+        "warp a rectified RGB frame into the event camera",
+        "Warp a rectified 1440x1080 DSEC RGB frame into the 640x480 event camera with the calibration's\n"
+        "infinite-depth homography: into the rectified event frame (default) or into the distorted sensor frame\n"
+        "that DSEC-Detection labels live in (through rectify_map.h5, or the map rebuilt from the calibration).\n\n"
+        "example: dsecmod align images/left/rectified/000000.png --calib calibration/cam_to_cam.yaml \\\n"
+        "           --target distorted --out frame0_distorted.png",
+        _align,
+    ),
+    "convert": (
+        "convert raw DSEC sequences into DSEC-MOD inputs",
+        "For each sequence write OUT/<seq>/: meta.yaml, frames.csv, rgb/%06d.png (aligned 640x480 RGB),\n"
+        "events.h5 (one dataset per window, frames x C x 480 x 640) and labels carried over. Windows default to\n"
+        "DSEC-MOD's exposure, 2x exposure and frame interval, all ending at the exposure end. A rerun skips finished\n"
+        "sequences with the same config and resumes an interrupted one where it stopped.\n\n"
+        "example: dsecmod convert data/synth_day data/synth_night --out converted --workers 2",
+        _convert,
     ),
 }
 

@@ -138,7 +138,7 @@ class Calibration:
 
     @property
     def R_10(self) -> np.ndarray:
-        """Rotation from cam1 (left RGB) into cam0 (left event)."""
+        """Rotation part of T_10, which maps points from cam0 (left event) into cam1 (left RGB)."""
         return self.T_10[:3, :3]
 
 

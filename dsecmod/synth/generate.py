@@ -34,7 +34,7 @@ from dsecmod.synth.sensor import GAMMA_LUT, expose
 from dsecmod.synth.textures import facade_texture, ground_texture, road_user_texture, sky_texture
 from dsecmod.synth.world import EgoTrajectory, plan_road_users
 
-FRAME_START_US = 30_000  # first image 30 ms after the first event, as in DSEC recordings
+FRAME_START_US = 60_000  # first image 60 ms after the first event: its frame-interval window is covered
 AE_TARGET = 0.45  # auto-exposure aims at exposure_ms * mean radiance = AE_TARGET
 SIGNAL_PER_MS = 1 / 0.9  # normalised sensor signal per unit radiance per ms (mean signal 0.5 on target)
 FULL_WELL_E = 4000.0

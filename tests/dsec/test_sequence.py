@@ -16,7 +16,7 @@ from dsecmod.errors import DsecmodError
 def test_summary_of_a_synthetic_sequence(synth_day: Path) -> None:
     s = Sequence(synth_day).summary()
     assert s.problems == ()
-    assert s.n_frames == s.n_images == 24
+    assert s.n_frames == s.n_images == 23
     assert 1.1 < s.duration_s < 1.3
     assert 1.0 < s.event_rate_mev_s < 20.0
     lo, med, hi = s.exposure_ms
@@ -56,9 +56,9 @@ def test_problems_are_listed(tmp_path: Path, synth_day: Path) -> None:
     (broken / "events/left/rectify_map.h5").unlink()
     seq = Sequence(broken)
     problems = "\n".join(seq.summary().problems)
-    assert "23 images but 24 timestamps" in problems
+    assert "22 images but 23 timestamps" in problems
     assert "rectify_map.h5" in problems
-    with pytest.raises(DsecmodError, match="23 images but 24 timestamps"):
+    with pytest.raises(DsecmodError, match="22 images but 23 timestamps"):
         seq.image_paths
     # the rectify map is then rebuilt from the calibration, identical to the written one
     assert seq.rectify_map.xy.shape == (480, 640, 2)
@@ -80,7 +80,7 @@ def test_info_command(capsys: pytest.CaptureFixture[str], synth_day: Path) -> No
     assert "M events/s" in out and "problems    none" in out and "exposure" in out
     assert main(["info", str(synth_day), "--json", "--full"]) == 0
     data = json.loads(capsys.readouterr().out)
-    assert data["n_frames"] == 24 and data["problems"] == []
+    assert data["n_frames"] == 23 and data["problems"] == []
 
 
 def test_info_on_bad_input_is_one_line(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:

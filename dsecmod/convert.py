@@ -1,0 +1,433 @@
+"""`dsecmod convert`: raw DSEC sequences into DSEC-MOD inputs (aligned RGB + event-window tensors + labels).
+
+Per sequence, `OUT/<seq>/` holds meta.yaml, frames.csv, rgb/%06d.png (640x480), events.h5 (one dataset per window,
+(frames, C, 480, 640), one frame a chunk, Blosc-ZSTD) and labels.csv/labels.yaml. Work is cut into segments of
+consecutive frames; each segment reads its span of events once, and is written atomically into
+`OUT/.<seq>.partial/`, so a killed run resumes at the first unfinished segment and gives byte-identical output.
+When all segments are done they are merged chunk by chunk (no recompression) and the folder is renamed.
+Segments run on a local process pool (`--workers N`).
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import io
+import json
+import os
+import shutil
+import time
+from collections.abc import Callable, Iterator
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from dataclasses import asdict, dataclass, field
+from functools import cache
+from multiprocessing import get_context
+from pathlib import Path
+
+import h5py
+import numpy as np
+import yaml
+from tqdm import tqdm
+
+from dsecmod import __version__
+from dsecmod.atomic import atomic_path, write_bytes_atomic
+from dsecmod.dsec.h5 import blosc_zstd, open_h5
+from dsecmod.dsec.images import read_rgb, write_rgb_png
+from dsecmod.dsec.sequence import EVENT_HEIGHT, EVENT_WIDTH, Sequence
+from dsecmod.errors import DsecmodError
+from dsecmod.events.representations import REPRESENTATIONS, represent
+from dsecmod.events.windows import WindowSpec, windows_from_config
+from dsecmod.geometry.align import INTERPOLATIONS, EventRectifier, RgbAligner
+from dsecmod.geometry.boxes import rectified_to_distorted_boxes
+from dsecmod.geometry.homography import rgb_to_event_homography
+from dsecmod.labels.canonical import LabelsMeta, read_labels, write_labels
+
+TARGETS = ("rectified", "distorted")
+DEFAULT_SEGMENT_FRAMES = 16
+CONFIG_FIX = ("see docs/convert.md for the config keys (windows, representation, representation_params, target, "
+              "interpolation, segment_frames)")
+
+
+@dataclass(frozen=True)
+class ConvertConfig:
+    """What determines a conversion's output; its hash marks finished sequences for resuming."""
+
+    windows: tuple[WindowSpec, ...]
+    representation: str = "polarity_histogram"
+    representation_params: dict = field(default_factory=dict)
+    target: str = "rectified"
+    interpolation: str = "cubic"  # RGB warp; cubic reproduces DSEC-Detection's published frames
+    segment_frames: int = DEFAULT_SEGMENT_FRAMES
+
+    def __post_init__(self) -> None:
+        if self.target not in TARGETS:
+            raise DsecmodError(f"unknown target '{self.target}'", fix="use rectified or distorted")
+        if self.interpolation not in INTERPOLATIONS:
+            raise DsecmodError(f"unknown interpolation '{self.interpolation}'", fix="use linear or cubic")
+        if self.representation not in REPRESENTATIONS:
+            raise DsecmodError(f"unknown representation '{self.representation}'",
+                               fix=f"use one of {', '.join(REPRESENTATIONS)}")
+        try:  # the parameters fit the representation (e.g. voxel_grid needs bins): try it on no events
+            empty = np.zeros(0, np.uint16)
+            represent(self.representation, empty, empty, empty.astype(np.uint8), empty.astype(np.int64), 0, 1, 1, 1,
+                      **self.representation_params)
+        except (TypeError, ValueError) as exc:
+            raise DsecmodError(f"representation_params do not fit {self.representation} ({exc})", fix=CONFIG_FIX) from None
+        if self.segment_frames < 1:
+            raise DsecmodError("segment_frames must be at least 1", fix=CONFIG_FIX)
+
+    @classmethod
+    def load(cls, path: str | Path | None, target: str | None = None) -> "ConvertConfig":
+        """Defaults (the dsec-mod windows, polarity histograms, rectified) overridden by a YAML file and --target."""
+        data: dict = {}
+        if path is not None:
+            path = Path(path)
+            if not path.is_file():
+                raise DsecmodError("config file not found", path, CONFIG_FIX)
+            try:
+                data = yaml.safe_load(path.read_text()) or {}
+            except yaml.YAMLError as exc:
+                raise DsecmodError(f"config is not valid YAML ({str(exc).splitlines()[0]})", path, CONFIG_FIX) from None
+            if not isinstance(data, dict):
+                raise DsecmodError("config must be a mapping", path, CONFIG_FIX)
+            unknown = set(data) - {"windows", "representation", "representation_params", "target", "interpolation",
+                                   "segment_frames"}
+            if unknown:
+                raise DsecmodError(f"unknown config keys {sorted(unknown)}", path, CONFIG_FIX)
+        try:
+            config = cls(
+                windows=windows_from_config(data.get("windows", "dsec-mod")),
+                representation=str(data.get("representation", "polarity_histogram")),
+                representation_params=dict(data.get("representation_params") or {}),
+                target=target or str(data.get("target", "rectified")),
+                interpolation=str(data.get("interpolation", "cubic")),
+                segment_frames=int(data.get("segment_frames", DEFAULT_SEGMENT_FRAMES)),
+            )
+        except DsecmodError as exc:
+            raise DsecmodError(exc.problem, path, exc.fix) from None
+        return config
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["windows"] = [asdict(w) for w in self.windows]
+        return d
+
+    @property
+    def hash(self) -> str:
+        return hashlib.sha256(json.dumps(self.to_dict(), sort_keys=True).encode()).hexdigest()[:16]
+
+
+@dataclass(frozen=True)
+class Plan:
+    """One sequence's conversion: which frames, their window bounds, where it goes."""
+
+    source: Path
+    name: str
+    out: Path
+    config: ConvertConfig
+    frames: np.ndarray  # original frame indices
+    bounds: dict[str, tuple[np.ndarray, np.ndarray]]  # window -> (t0, t1) per planned frame
+    labels: Path | None
+
+    @property
+    def partial(self) -> Path:
+        return self.out.parent / f".{self.name}.partial"
+
+    def segments(self) -> list[tuple[int, int]]:
+        n, k = len(self.frames), self.config.segment_frames
+        return [(a, min(a + k, n)) for a in range(0, n, k)]
+
+
+@dataclass(frozen=True)
+class SegmentResult:
+    start: int
+    frames: int
+    events_read: int
+    seconds: float
+
+
+def plan_sequence(source: str | Path, out_root: Path, config: ConvertConfig, frames: slice | None = None,
+                  labels: Path | None = None) -> Plan:
+    """Check the sequence and compute every window; errors name the file and the fix."""
+    seq = Sequence(source)
+    timing = seq.frame_timing
+    seq.image_paths  # noqa: B018  (checks that images and timestamps agree)
+    chosen = np.arange(timing.n_frames)[frames or slice(None)]
+    if not len(chosen):
+        raise DsecmodError(f"--frames selects no frame of {timing.n_frames}", seq.path, "give --frames A:B inside it")
+    bounds = {w.name: tuple(b[chosen] for b in w.bounds(timing)) for w in config.windows}
+    with seq.events() as stream:
+        first, last = stream.t_first_us, stream.t_last_us
+        events_path = stream.path
+    covered = np.ones(len(chosen), bool)
+    for t0, t1 in bounds.values():
+        covered &= (t0 >= first) & (t1 <= last + 1)
+    if not covered.all():
+        bad = chosen[~covered]
+        raise DsecmodError(
+            f"the event windows of {len(bad)} frames (first {bad[0]}) reach outside the events ({first}..{last} us): "
+            f"the image timestamps in {seq.require('timestamps')} do not cover the events",
+            events_path, "convert only covered frames with --frames A:B, or check that the files belong together")
+    label_path = labels or seq.find("labels")
+    return Plan(source=seq.path, name=seq.name, out=out_root / seq.name, config=config, frames=chosen,
+                bounds=bounds, labels=label_path)
+
+
+@cache
+def _aligner(source: str, target: str, interpolation: str) -> tuple[Sequence, RgbAligner, EventRectifier]:
+    """Per process: the sequence, its RGB aligner and event rectifier (lookup tables are built once)."""
+    seq = Sequence(source)
+    return (seq, RgbAligner.create(seq.calibration, target, seq.rectify_map, interpolation),  # type: ignore[arg-type]
+            EventRectifier.create(seq.rectify_map, target))  # type: ignore[arg-type]
+
+
+def convert_segment(plan: Plan, start: int, stop: int) -> SegmentResult:
+    """Frames [start, stop) of the plan: aligned RGB PNGs and one segment h5, both written atomically."""
+    began = time.perf_counter()
+    seq, aligner, rectifier = _aligner(str(plan.source), plan.config.target, plan.config.interpolation)
+    rgb_dir = plan.partial / "rgb"
+    frames = plan.frames[start:stop]
+    for frame in frames:
+        write_rgb_png(rgb_dir / f"{frame:06d}.png", aligner.warp(read_rgb(seq.image_paths[frame])))
+    span0 = min(int(t0[start:stop].min()) for t0, _ in plan.bounds.values())
+    span1 = max(int(t1[start:stop].max()) for _, t1 in plan.bounds.values())
+    with seq.events() as stream:
+        events = stream.window(span0, span1)  # every event of the segment, decoded once
+    rectified, _ = rectifier.rectify(events)
+    params = plan.config.representation_params
+    path = plan.partial / "segments" / f"{start:06d}.h5"
+    with atomic_path(path) as tmp, h5py.File(tmp, "w") as out:
+        counts = np.zeros((len(frames), len(plan.config.windows)), np.int64)
+        for w_index, window in enumerate(plan.config.windows):
+            t0s, t1s = (b[start:stop] for b in plan.bounds[window.name])
+            raw_lo, raw_hi = np.searchsorted(events.t, t0s), np.searchsorted(events.t, t1s)
+            counts[:, w_index] = raw_hi - raw_lo
+            tensors = [represent(plan.config.representation, rectified.x, rectified.y, rectified.p, rectified.t,
+                                 int(t0), int(t1), EVENT_HEIGHT, EVENT_WIDTH, **params) for t0, t1 in zip(t0s, t1s)]
+            stack = np.stack(tensors)
+            out.create_dataset(window.name, data=stack, chunks=(1, *stack.shape[1:]), track_times=False, **blosc_zstd())
+        out.attrs["counts"] = counts  # events per (frame, window) before rectification
+    return SegmentResult(start=start, frames=len(frames), events_read=len(events),
+                         seconds=time.perf_counter() - began)
+
+
+def _finished_segments(plan: Plan) -> set[int]:
+    folder = plan.partial / "segments"
+    return {int(p.stem) for p in folder.glob("*.h5")} if folder.is_dir() else set()
+
+
+def _state(plan: Plan) -> str:
+    """'done' (finished with this config), 'resume' (partial with this config) or 'fresh'."""
+    meta = plan.out / "meta.yaml"
+    if meta.is_file() and yaml.safe_load(meta.read_text()).get("config_hash") == plan.config.hash:
+        return "done"
+    progress = plan.partial / "config_hash"
+    if progress.is_file() and progress.read_text().strip() == plan.config.hash:
+        return "resume"
+    return "fresh"
+
+
+def _start(plan: Plan) -> None:
+    shutil.rmtree(plan.partial, ignore_errors=True)
+    (plan.partial / "rgb").mkdir(parents=True)
+    (plan.partial / "segments").mkdir()
+    write_bytes_atomic(plan.partial / "config_hash", plan.config.hash.encode())
+
+
+def _finish(plan: Plan, seq_meta: dict) -> dict:
+    """Merge the segments into events.h5 chunk by chunk, write frames.csv, meta.yaml and labels; rename."""
+    segments = plan.segments()
+    windows = [w.name for w in plan.config.windows]
+    counts = []
+    with atomic_path(plan.partial / "events.h5") as tmp, h5py.File(tmp, "w") as out:
+        for name in windows:
+            first = open_h5(plan.partial / "segments" / f"{segments[0][0]:06d}.h5", "segment")
+            template = first[name]
+            shape = (len(plan.frames), *template.shape[1:])
+            ds = out.create_dataset(name, shape=shape, dtype=template.dtype, chunks=(1, *shape[1:]),
+                                    track_times=False, **blosc_zstd())
+            first.close()
+            for a, _ in segments:
+                with open_h5(plan.partial / "segments" / f"{a:06d}.h5", "segment") as seg:
+                    src = seg[name]
+                    for i in range(src.shape[0]):
+                        filter_mask, chunk = src.id.read_direct_chunk((i, 0, 0, 0))
+                        ds.id.write_direct_chunk((a + i, 0, 0, 0), chunk, filter_mask)
+        for a, _ in segments:
+            with open_h5(plan.partial / "segments" / f"{a:06d}.h5", "segment") as seg:
+                counts.append(np.asarray(seg.attrs["counts"]))
+    counts_all = np.concatenate(counts)
+    timing = Sequence(plan.source).frame_timing
+    rows = io.StringIO()
+    writer = csv.writer(rows, lineterminator="\n")
+    writer.writerow(["frame", "t_us", "exposure_start_us", "exposure_end_us"]
+                    + [f"{w}_{k}" for w in windows for k in ("t0_us", "t1_us", "events")])
+    for i, frame in enumerate(plan.frames):
+        row = [int(frame), int(timing.timestamps_us[frame]), int(timing.exposure_start_us[frame]),
+               int(timing.exposure_end_us[frame])]
+        for w_index, w in enumerate(windows):
+            t0, t1 = plan.bounds[w]
+            row += [int(t0[i]), int(t1[i]), int(counts_all[i, w_index])]
+        writer.writerow(row)
+    write_bytes_atomic(plan.partial / "frames.csv", rows.getvalue().encode())
+    _carry_labels(plan)
+    meta = {**seq_meta, "frames": len(plan.frames), "events_in_windows": {
+        w: int(counts_all[:, i].sum()) for i, w in enumerate(windows)}}
+    write_bytes_atomic(plan.partial / "meta.yaml", yaml.safe_dump(meta, sort_keys=False).encode())
+    shutil.rmtree(plan.partial / "segments")
+    (plan.partial / "config_hash").unlink()
+    if plan.out.exists():
+        shutil.rmtree(plan.out)
+    os.replace(plan.partial, plan.out)
+    return meta
+
+
+def _carry_labels(plan: Plan) -> None:
+    if plan.labels is None:
+        return
+    table, meta = read_labels(plan.labels)
+    table = table[np.isin(table["frame"], plan.frames)]
+    frame_space = "rectified-event-640x480"
+    if plan.config.target == "distorted":
+        seq = Sequence(plan.source)
+        boxes = np.stack([table["x1"], table["y1"], table["x2"], table["y2"]], axis=1).astype(np.float64)
+        moved, valid = rectified_to_distorted_boxes(boxes, seq.calibration)
+        table = table[valid]
+        for k, col in enumerate(("x1", "y1", "x2", "y2")):
+            table[col] = moved[valid, k]
+        frame_space = "distorted-event-640x480"
+    source = meta.source if meta else str(plan.labels)
+    write_labels(plan.partial, table, LabelsMeta(sequence=plan.name, source=source, frame_space=frame_space))
+
+
+def sequence_meta(plan: Plan) -> dict:
+    seq = Sequence(plan.source)
+    calib = seq.calibration
+    return {
+        "dsecmod": __version__,
+        "sequence": plan.name,
+        "source": str(plan.source),
+        "config_hash": plan.config.hash,
+        "config": plan.config.to_dict(),
+        "target": plan.config.target,
+        "homography_rgb_rect_to_event_rect": rgb_to_event_homography(calib).round(12).tolist(),
+        "calibration": {
+            "camRect0_K": calib.cameras["camRect0"].K.round(9).tolist(),
+            "camRect1_K": calib.cameras["camRect1"].K.round(9).tolist(),
+            "T_10": calib.T_10.round(12).tolist(),
+        },
+        "source_sizes": {"rgb": [1440, 1080], "events": [EVENT_WIDTH, EVENT_HEIGHT]},
+        "output_size": [EVENT_WIDTH, EVENT_HEIGHT],
+        "first_frame": int(plan.frames[0]),
+        "last_frame": int(plan.frames[-1]),
+        "windows": [w.name for w in plan.config.windows],
+        "representation": plan.config.representation,
+    }
+
+
+@dataclass
+class SequenceReport:
+    name: str
+    status: str  # converted, resumed, up to date
+    frames: int = 0
+    events_read: int = 0
+    seconds: float = 0.0
+
+
+def convert(sources: list[Path], out_root: Path, config: ConvertConfig, workers: int = 1,
+            frames: slice | None = None, labels: Path | None = None, progress: bool = True,
+            stop_after_segments: int | None = None) -> list[SequenceReport]:
+    """Convert every sequence; segments of all sequences share one pool of `workers` processes.
+
+    `stop_after_segments` ends the run early after that many new segments (for tests of resuming)."""
+    out_root.mkdir(parents=True, exist_ok=True)
+    plans = [plan_sequence(s, out_root, config, frames, labels) for s in sources]
+    names = [p.name for p in plans]
+    if len(set(names)) != len(names):
+        raise DsecmodError(f"two sequences share a name: {names}", fix="convert them into different --out folders")
+    reports: list[SequenceReport] = []
+    pending: list[tuple[Plan, int, int]] = []
+    bars: dict[str, tqdm] = {}
+    for plan in plans:
+        state = _state(plan)
+        if state == "done":
+            reports.append(SequenceReport(plan.name, "up to date", frames=len(plan.frames)))
+            continue
+        if state == "fresh":
+            _start(plan)
+        done = _finished_segments(plan)
+        reports.append(SequenceReport(plan.name, "resumed" if state == "resume" and done else "converted"))
+        bars[plan.name] = tqdm(total=len(plan.frames), desc=plan.name, unit="frame", disable=not progress,
+                               initial=sum(b - a for a, b in plan.segments() if a in done), mininterval=0.5)
+        pending += [(plan, a, b) for a, b in plan.segments() if a not in done]
+    by_name = {r.name: r for r in reports}
+    remaining = {p.name: sum(1 for q, _, _ in pending if q.name == p.name) for p in plans}
+    started = time.perf_counter()
+    budget = stop_after_segments
+
+    def finished(plan: Plan, result: SegmentResult) -> None:
+        report = by_name[plan.name]
+        report.frames += result.frames
+        report.events_read += result.events_read
+        bars[plan.name].update(result.frames)
+        remaining[plan.name] -= 1
+
+    for plan, result in _run(pending, workers, budget):
+        finished(plan, result)
+        if remaining[plan.name] == 0 and len(_finished_segments(plan)) == len(plan.segments()):
+            _finish(plan, sequence_meta(plan))
+            bars[plan.name].close()
+    for bar in bars.values():
+        bar.close()
+    elapsed = time.perf_counter() - started
+    for report in reports:
+        if report.status != "up to date":
+            report.seconds = elapsed
+    return reports
+
+
+def _run(tasks: list[tuple[Plan, int, int]], workers: int, budget: int | None
+         ) -> Iterator[tuple[Plan, SegmentResult]]:
+    """Run segment tasks inline (1 worker) or on a process pool; yield results as they finish."""
+    if budget is not None:
+        tasks = tasks[:budget]
+    if workers <= 1:
+        for plan, a, b in tasks:
+            yield plan, convert_segment(plan, a, b)
+        return
+    with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
+        futures: dict[Future, Plan] = {}
+        queue = list(tasks)
+        while queue or futures:
+            while queue and len(futures) < 2 * workers:
+                plan, a, b = queue.pop(0)
+                futures[pool.submit(convert_segment, plan, a, b)] = plan
+            done, _ = wait(futures, return_when=FIRST_COMPLETED)
+            for future in done:
+                yield futures.pop(future), future.result()
+
+
+def parse_frames(text: str | None) -> slice | None:
+    """'A:B' (either side may be empty) -> slice."""
+    if not text:
+        return None
+    try:
+        a, b = text.split(":")
+        return slice(int(a) if a else None, int(b) if b else None)
+    except ValueError:
+        raise DsecmodError(f"--frames '{text}' is not A:B", fix="e.g. --frames 0:100 or --frames 50:") from None
+
+
+def main(args) -> int:  # type: ignore[no-untyped-def]
+    config = ConvertConfig.load(args.config, args.target)
+    sources = [Path(s) for s in args.sequences]
+    reports = convert(sources, Path(args.out), config, workers=args.workers, frames=parse_frames(args.frames),
+                      labels=Path(args.labels) if args.labels else None, progress=not args.quiet)
+    print(f"{'sequence':24} {'status':11} {'frames':>7} {'events read':>12} {'time':>8} {'frames/s':>9} {'M ev/s':>7}")
+    for r in reports:
+        rate = r.frames / r.seconds if r.seconds else 0.0
+        mev = r.events_read / r.seconds / 1e6 if r.seconds else 0.0
+        print(f"{r.name:24} {r.status:11} {r.frames:7d} {r.events_read:12,d} {r.seconds:7.1f}s {rate:9.1f} {mev:7.1f}")
+    print(f"output: {args.out}  (config {config.hash}, target {config.target}, windows "
+          f"{', '.join(w.name for w in config.windows)}, {config.representation})")
+    return 0

@@ -1,0 +1,378 @@
+"""Dense tensors from events: polarity histogram, voxel grid, time surface, RENet-style event image.
+
+Every function takes events whose x, y are already integer pixel coordinates inside a height x width frame (the
+caller rectifies and drops out-of-image events first; an event outside the frame raises ValueError rather than
+writing out of bounds) and returns a (C, H, W) array. Polarity p: 0 = OFF, anything else = ON; wherever a
+representation has a channel per polarity, channel 0 is OFF and channel 1 is ON.
+
+The hot loops are serial numba kernels; each has a plain-numpy `*_reference` beside it for the test that they agree
+bit for bit. `REPRESENTATIONS` and `represent` let a configuration name a representation.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numba
+import numpy as np
+
+NO_EVENT = np.iinfo(np.int64).min
+"""Last-event time of a pixel that has none (time surface)."""
+
+
+def _check_lengths(*columns: np.ndarray) -> None:
+    """ValueError when the event columns differ in length (the kernels trust that they do not)."""
+    if len({len(c) for c in columns}) > 1:
+        raise ValueError(f"event arrays differ in length: {[len(c) for c in columns]}")
+
+
+def _check_frame(x: np.ndarray, y: np.ndarray, height: int, width: int) -> None:
+    """ValueError when an event lies outside the frame: the references' version of the kernels' check."""
+    if len(x) and (int(x.min()) < 0 or int(x.max()) >= width or int(y.min()) < 0 or int(y.max()) >= height):
+        raise ValueError(f"event outside the {width}x{height} frame")
+
+
+# --- polarity histogram -------------------------------------------------------------------------------------------
+
+
+@numba.njit(cache=True, nogil=True)
+def _polarity_histogram_kernel(x: np.ndarray, y: np.ndarray, p: np.ndarray, height: int, width: int) -> np.ndarray:
+    """Flat (2*H*W) uint8 saturating counts; one pass, a branch instead of a wider counter and a final clip."""
+    plane = height * width
+    out = np.zeros(2 * plane, np.uint8)
+    for i in range(x.shape[0]):
+        xi = np.intp(x[i])
+        yi = np.intp(y[i])
+        if xi < 0 or xi >= width or yi < 0 or yi >= height:
+            raise ValueError("event outside the frame")
+        k = yi * width + xi
+        if p[i] != 0:
+            k += plane
+        v = out[k]
+        if v != 255:
+            out[k] = v + 1
+    return out
+
+
+def polarity_histogram(x: np.ndarray, y: np.ndarray, p: np.ndarray, height: int = 480, width: int = 640) -> np.ndarray:
+    """Event counts per pixel and polarity, uint8 (2, H, W), channel 0 OFF and 1 ON, saturating at 255."""
+    _check_lengths(x, y, p)
+    return _polarity_histogram_kernel(x, y, p, height, width).reshape(2, height, width)
+
+
+def polarity_histogram_reference(
+    x: np.ndarray, y: np.ndarray, p: np.ndarray, height: int = 480, width: int = 640
+) -> np.ndarray:
+    """Plain-numpy `polarity_histogram`: np.bincount on a flat index, then clipped to 255."""
+    _check_lengths(x, y, p)
+    _check_frame(x, y, height, width)
+    plane = height * width
+    index = (p != 0).astype(np.intp) * plane + y.astype(np.intp) * width + x.astype(np.intp)
+    counts = np.bincount(index, minlength=2 * plane)
+    return np.minimum(counts, 255).astype(np.uint8).reshape(2, height, width)
+
+
+# --- voxel grid ---------------------------------------------------------------------------------------------------
+
+
+def _check_window(t0_us: int, t1_us: int, bins: int) -> None:
+    if t1_us <= t0_us:
+        raise ValueError(f"empty time window [{t0_us}, {t1_us})")
+    if bins < 1:
+        raise ValueError(f"bins must be at least 1, not {bins}")
+
+
+@numba.njit(cache=True, nogil=True)
+def _voxel_grid_kernel(
+    x: np.ndarray, y: np.ndarray, p: np.ndarray, t: np.ndarray, t0: int, t1: int, bins: int, height: int, width: int
+) -> np.ndarray:
+    """Flat (bins*H*W) float32 voxel grid: weights in float64, accumulated in float32 in event order, left bin
+    before right bin (the order the reference reproduces, so the two agree exactly)."""
+    plane = height * width
+    out = np.zeros(bins * plane, np.float32)
+    scale = float(bins - 1)
+    span = float(t1 - t0)
+    for i in range(x.shape[0]):
+        ti = t[i]
+        if ti < t0 or ti >= t1:
+            continue
+        xi = np.intp(x[i])
+        yi = np.intp(y[i])
+        if xi < 0 or xi >= width or yi < 0 or yi >= height:
+            raise ValueError("event outside the frame")
+        tn = scale * float(ti - t0) / span
+        left = np.intp(tn)  # tn >= 0: truncation is floor
+        frac = tn - left
+        polarity = 1.0 if p[i] != 0 else -1.0
+        k = left * plane + yi * width + xi
+        out[k] += np.float32(polarity * (1.0 - frac))
+        if left + 1 < bins:
+            out[k + plane] += np.float32(polarity * frac)
+    return out
+
+
+def voxel_grid(
+    x: np.ndarray,
+    y: np.ndarray,
+    p: np.ndarray,
+    t: np.ndarray,
+    t0_us: int,
+    t1_us: int,
+    bins: int,
+    height: int,
+    width: int,
+) -> np.ndarray:
+    """Voxel grid (Zhu et al. / E2VID), float32 (bins, H, W): each event in [t0, t1) adds +1 (ON) or -1 (OFF),
+    split linearly between the two bins nearest tn = (bins - 1) * (t - t0) / (t1 - t0); others add nothing."""
+    _check_lengths(x, y, p, t)
+    _check_window(t0_us, t1_us, bins)
+    return _voxel_grid_kernel(x, y, p, t, t0_us, t1_us, bins, height, width).reshape(bins, height, width)
+
+
+def voxel_grid_reference(
+    x: np.ndarray,
+    y: np.ndarray,
+    p: np.ndarray,
+    t: np.ndarray,
+    t0_us: int,
+    t1_us: int,
+    bins: int,
+    height: int,
+    width: int,
+) -> np.ndarray:
+    """Plain-numpy `voxel_grid`: np.add.at over the interleaved (left, right) contributions, which is the kernel's
+    float32 accumulation order, so the result is bit-exact."""
+    _check_lengths(x, y, p, t)
+    _check_window(t0_us, t1_us, bins)
+    inside = (t >= t0_us) & (t < t1_us)
+    x, y, p, t = x[inside], y[inside], p[inside], t[inside]
+    _check_frame(x, y, height, width)
+    plane = height * width
+    tn = (bins - 1) * (t - t0_us).astype(np.float64) / float(t1_us - t0_us)
+    left = tn.astype(np.intp)
+    frac = tn - left
+    polarity = np.where(p != 0, 1.0, -1.0)
+    pixel = y.astype(np.intp) * width + x.astype(np.intp)
+    index = np.stack([left * plane + pixel, (left + 1) * plane + pixel], axis=1)
+    weight = np.stack([polarity * (1.0 - frac), polarity * frac], axis=1).astype(np.float32)
+    keep = np.stack([np.ones(len(left), bool), left + 1 < bins], axis=1)
+    out = np.zeros(bins * plane, np.float32)
+    np.add.at(out, index[keep], weight[keep])
+    return out.reshape(bins, height, width)
+
+
+# --- time surface -------------------------------------------------------------------------------------------------
+
+
+@numba.njit(cache=True, nogil=True)
+def _last_event_kernel(
+    x: np.ndarray, y: np.ndarray, p: np.ndarray, t: np.ndarray, t_ref: int, height: int, width: int
+) -> np.ndarray:
+    """Flat (2*H*W) int64 time of the latest event with t <= t_ref per pixel and polarity, NO_EVENT where none.
+    A running maximum, so the order of the events does not matter."""
+    plane = height * width
+    out = np.full(2 * plane, NO_EVENT, np.int64)
+    for i in range(x.shape[0]):
+        ti = t[i]
+        if ti > t_ref:
+            continue
+        xi = np.intp(x[i])
+        yi = np.intp(y[i])
+        if xi < 0 or xi >= width or yi < 0 or yi >= height:
+            raise ValueError("event outside the frame")
+        k = yi * width + xi
+        if p[i] != 0:
+            k += plane
+        if ti > out[k]:
+            out[k] = ti
+    return out
+
+
+def _decay(last: np.ndarray, t_ref_us: int, tau_us: float) -> np.ndarray:
+    """exp(-(t_ref - last) / tau) as float32, 0 where there is no event. Shared by kernel and reference, so the
+    two agree exactly (numba's exp and numpy's may differ in the last bit)."""
+    out = np.zeros(last.shape, np.float32)
+    seen = last != NO_EVENT
+    out[seen] = np.exp((last[seen] - t_ref_us) / float(tau_us))
+    return out
+
+
+def _check_tau(tau_us: float) -> None:
+    if not tau_us > 0:
+        raise ValueError(f"tau_us must be positive, not {tau_us}")
+
+
+def time_surface(
+    x: np.ndarray,
+    y: np.ndarray,
+    p: np.ndarray,
+    t: np.ndarray,
+    t_ref_us: int,
+    tau_us: float,
+    height: int,
+    width: int,
+) -> np.ndarray:
+    """Time surface, float32 (2, H, W), channel 0 OFF and 1 ON: exp(-(t_ref - t_last) / tau) of the most recent
+    event with t <= t_ref at each pixel, 0 where there is none."""
+    _check_lengths(x, y, p, t)
+    _check_tau(tau_us)
+    last = _last_event_kernel(x, y, p, t, t_ref_us, height, width)
+    return _decay(last, t_ref_us, tau_us).reshape(2, height, width)
+
+
+def time_surface_reference(
+    x: np.ndarray,
+    y: np.ndarray,
+    p: np.ndarray,
+    t: np.ndarray,
+    t_ref_us: int,
+    tau_us: float,
+    height: int,
+    width: int,
+) -> np.ndarray:
+    """Plain-numpy `time_surface`: the latest event per pixel by np.maximum.at."""
+    _check_lengths(x, y, p, t)
+    _check_tau(tau_us)
+    before = t <= t_ref_us
+    x, y, p, t = x[before], y[before], p[before], t[before]
+    _check_frame(x, y, height, width)
+    plane = height * width
+    index = (p != 0).astype(np.intp) * plane + y.astype(np.intp) * width + x.astype(np.intp)
+    last = np.full(2 * plane, NO_EVENT, np.int64)
+    np.maximum.at(last, index, t.astype(np.int64))
+    return _decay(last, t_ref_us, tau_us).reshape(2, height, width)
+
+
+# --- RENet-style event image --------------------------------------------------------------------------------------
+
+
+def _ink(counts: np.ndarray, step: int) -> np.ndarray:
+    """RGB (3, H, W) uint8 from (2, H, W) OFF/ON counts: white paper, each ON event absorbs `step` of green and
+    blue (red ink), each OFF event `step` of red and green (blue ink), each colour saturating at full."""
+    off, on = np.minimum(counts.astype(np.uint16) * step, 255)
+    image = np.empty((3, *counts.shape[1:]), np.uint8)
+    image[0] = 255 - off
+    image[1] = 255 - np.minimum(on + off, 255)
+    image[2] = 255 - on
+    return image
+
+
+def renet_image(x: np.ndarray, y: np.ndarray, p: np.ndarray, height: int, width: int, step: int = 128) -> np.ndarray:
+    """An 8-bit RGB event image, uint8 (3, H, W) with channels R, G, B, in the style of the RENet release's
+    Event-images PNGs (white background, ON red, OFF blue).
+
+    A reimplementation: the release never published its rule, and this is not it. The rule here: with n_on and
+    n_off events at a pixel and ink(n) = min(n * step, 255), R = 255 - ink(n_off), G = 255 - min(ink(n_on) +
+    ink(n_off), 255), B = 255 - ink(n_on). No event: white; ON only: towards red (255, 0, 0); OFF only: towards
+    blue (0, 0, 255); both: darker. The default step 128 makes one event a light tint and two a full colour.
+    """
+    if not 1 <= step <= 255:
+        raise ValueError(f"step must lie in 1..255, not {step}")
+    return _ink(polarity_histogram(x, y, p, height, width), step)
+
+
+# --- registry -----------------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Representation:
+    """A representation a configuration can name: its channel count (fixed, or a function of the parameters),
+    dtype, and `fn(x, y, p, t, t0_us, t1_us, height, width, **params)`."""
+
+    name: str
+    channels: int | Callable[..., int]
+    dtype: type[np.generic]
+    fn: Callable[..., np.ndarray]
+
+    def channels_for(self, **params: Any) -> int:
+        """The channel count with these parameters."""
+        return self.channels if isinstance(self.channels, int) else self.channels(**params)
+
+
+def _polarity_histogram_window(
+    x: np.ndarray, y: np.ndarray, p: np.ndarray, t: np.ndarray, t0_us: int, t1_us: int, height: int, width: int
+) -> np.ndarray:
+    return polarity_histogram(x, y, p, height, width)
+
+
+def _voxel_grid_window(
+    x: np.ndarray,
+    y: np.ndarray,
+    p: np.ndarray,
+    t: np.ndarray,
+    t0_us: int,
+    t1_us: int,
+    height: int,
+    width: int,
+    bins: int,
+) -> np.ndarray:
+    return voxel_grid(x, y, p, t, t0_us, t1_us, bins, height, width)
+
+
+def _time_surface_window(
+    x: np.ndarray,
+    y: np.ndarray,
+    p: np.ndarray,
+    t: np.ndarray,
+    t0_us: int,
+    t1_us: int,
+    height: int,
+    width: int,
+    tau_us: float,
+) -> np.ndarray:
+    return time_surface(x, y, p, t, t1_us, tau_us, height, width)
+
+
+def _renet_image_window(
+    x: np.ndarray,
+    y: np.ndarray,
+    p: np.ndarray,
+    t: np.ndarray,
+    t0_us: int,
+    t1_us: int,
+    height: int,
+    width: int,
+    step: int = 128,
+) -> np.ndarray:
+    return renet_image(x, y, p, height, width, step)
+
+
+def _bins(bins: int) -> int:
+    """voxel_grid has one channel per bin."""
+    return bins
+
+
+REPRESENTATIONS: dict[str, Representation] = {
+    r.name: r
+    for r in (
+        Representation("polarity_histogram", 2, np.uint8, _polarity_histogram_window),
+        Representation("voxel_grid", _bins, np.float32, _voxel_grid_window),
+        Representation("time_surface", 2, np.float32, _time_surface_window),
+        Representation("renet_image", 3, np.uint8, _renet_image_window),
+    )
+}
+"""Parameters: voxel_grid needs `bins`; time_surface needs `tau_us` (reference time: the window end);
+renet_image takes an optional `step`."""
+
+
+def represent(
+    name: str,
+    x: np.ndarray,
+    y: np.ndarray,
+    p: np.ndarray,
+    t: np.ndarray,
+    t0_us: int,
+    t1_us: int,
+    height: int,
+    width: int,
+    **params: Any,
+) -> np.ndarray:
+    """The representation `name` of the events in [t0_us, t1_us) (t non-decreasing, as in `Events`)."""
+    if name not in REPRESENTATIONS:
+        raise ValueError(f"unknown representation {name!r}; known: {', '.join(REPRESENTATIONS)}")
+    _check_lengths(x, y, p, t)
+    lo, hi = np.searchsorted(t, [t0_us, t1_us])
+    window = slice(int(lo), int(hi))
+    return REPRESENTATIONS[name].fn(x[window], y[window], p[window], t[window], t0_us, t1_us, height, width, **params)

@@ -1,0 +1,60 @@
+"""`dsecmod align`: warp one rectified RGB frame into the left event camera's frame (rectified or distorted)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from dsecmod.dsec.calibration import read_calibration
+from dsecmod.dsec.images import read_rgb, write_rgb_png
+from dsecmod.dsec.rectify import RectifyMap
+from dsecmod.errors import DsecmodError
+from dsecmod.geometry.align import INTERPOLATIONS, TARGETS, RgbAligner
+from dsecmod.geometry.homography import apply_homography
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("image", metavar="IMAGE", help="a rectified left RGB frame (images/left/rectified/*.png)")
+    parser.add_argument("--calib", required=True, metavar="cam_to_cam.yaml", help="the sequence's calibration")
+    parser.add_argument("--rectify-map", metavar="rectify_map.h5",
+                        help="events/left/rectify_map.h5 for the distorted target; rebuilt from --calib without it")
+    parser.add_argument("--target", choices=TARGETS, default="rectified",
+                        help="rectified event frame (camRect0) or distorted sensor frame (cam0, where "
+                             "DSEC-Detection labels live) (default: %(default)s)")
+    parser.add_argument("--interpolation", choices=tuple(INTERPOLATIONS), default="cubic",
+                        help="cubic reproduces DSEC-Detection's published distorted frames (default: %(default)s)")
+    parser.add_argument("--out", required=True, metavar="OUT.png", help="the warped 640x480 PNG to write")
+
+
+def main(args: argparse.Namespace) -> int:
+    calib = read_calibration(args.calib)
+    rectify_map = None
+    if args.target == "distorted" and args.rectify_map is not None:
+        rectify_map = RectifyMap.from_h5(args.rectify_map)
+        sensor = calib.cameras["cam0"].resolution
+        if (rectify_map.width, rectify_map.height) != sensor:
+            raise DsecmodError(f"rectify map is {rectify_map.width}x{rectify_map.height}, but cam0 of {args.calib} is "
+                               f"{sensor[0]}x{sensor[1]}", args.rectify_map,
+                               "use events/left/rectify_map.h5 of the same sequence as the calibration")
+    aligner = RgbAligner.create(calib, args.target, rectify_map, args.interpolation)
+    rgb = read_rgb(args.image)
+    w, h = aligner.rgb_size
+    if rgb.shape[:2] != (h, w):
+        raise DsecmodError(f"image is {rgb.shape[1]}x{rgb.shape[0]}, expected a {w}x{h} rectified RGB frame",
+                           args.image, "pass a frame from images/left/rectified/ of a DSEC sequence")
+    write_rgb_png(args.out, aligner.warp(rgb))
+    print(f"aligned {args.image} -> {args.out}: target {args.target} {aligner.size[0]}x{aligner.size[1]}, "
+          f"{args.interpolation}; {homography_summary(aligner.homography, (w, h))}")
+    return 0
+
+
+def homography_summary(H: np.ndarray, rgb_size: tuple[int, int]) -> str:
+    """One phrase: the scale from RGB to event pixels and where the RGB image centre lands."""
+    w, h = rgb_size
+    cx, cy = (w - 1) / 2, (h - 1) / 2
+    (u0, u1), (v0, v1) = apply_homography(H, np.array([cx, cx + 1.0]), np.array([cy, cy]))
+    scale = float(np.hypot(u1 - u0, v1 - v0))
+    return (f"H camRect1->camRect0 {scale:.4f} event px per RGB px, "
+            f"RGB centre ({cx:.1f}, {cy:.1f}) -> ({u0:.1f}, {v0:.1f})")
