@@ -24,13 +24,14 @@ from functools import cache
 from multiprocessing import get_context
 from pathlib import Path
 
+import cv2
 import h5py
 import numpy as np
 import yaml
 from tqdm import tqdm
 
 from dsecmod import __version__
-from dsecmod.atomic import atomic_path, write_bytes_atomic
+from dsecmod.files import atomic_path, write_bytes_atomic
 from dsecmod.dsec.h5 import blosc_zstd, open_h5
 from dsecmod.dsec.images import read_rgb, write_rgb_png
 from dsecmod.dsec.sequence import EVENT_HEIGHT, EVENT_WIDTH, Sequence
@@ -43,7 +44,7 @@ from dsecmod.geometry.homography import rgb_to_event_homography
 from dsecmod.labels.canonical import LabelsMeta, read_labels, write_labels
 
 TARGETS = ("rectified", "distorted")
-DEFAULT_SEGMENT_FRAMES = 16
+DEFAULT_SEGMENT_FRAMES = 8
 CONFIG_FIX = ("see docs/convert.md for the config keys (windows, representation, representation_params, target, "
               "interpolation, segment_frames)")
 
@@ -56,14 +57,14 @@ class ConvertConfig:
     representation: str = "polarity_histogram"
     representation_params: dict = field(default_factory=dict)
     target: str = "rectified"
-    interpolation: str = "cubic"  # RGB warp; cubic reproduces DSEC-Detection's published frames
+    interpolation: str = "auto"  # RGB warp: linear into the rectified frame, cubic into the distorted one
     segment_frames: int = DEFAULT_SEGMENT_FRAMES
 
     def __post_init__(self) -> None:
         if self.target not in TARGETS:
             raise DsecmodError(f"unknown target '{self.target}'", fix="use rectified or distorted")
-        if self.interpolation not in INTERPOLATIONS:
-            raise DsecmodError(f"unknown interpolation '{self.interpolation}'", fix="use linear or cubic")
+        if self.interpolation not in ("auto", *INTERPOLATIONS):
+            raise DsecmodError(f"unknown interpolation '{self.interpolation}'", fix="use auto, linear or cubic")
         if self.representation not in REPRESENTATIONS:
             raise DsecmodError(f"unknown representation '{self.representation}'",
                                fix=f"use one of {', '.join(REPRESENTATIONS)}")
@@ -100,7 +101,7 @@ class ConvertConfig:
                 representation=str(data.get("representation", "polarity_histogram")),
                 representation_params=dict(data.get("representation_params") or {}),
                 target=target or str(data.get("target", "rectified")),
-                interpolation=str(data.get("interpolation", "cubic")),
+                interpolation=str(data.get("interpolation", "auto")),
                 segment_frames=int(data.get("segment_frames", DEFAULT_SEGMENT_FRAMES)),
             )
         except DsecmodError as exc:
@@ -128,6 +129,13 @@ class Plan:
     frames: np.ndarray  # original frame indices
     bounds: dict[str, tuple[np.ndarray, np.ndarray]]  # window -> (t0, t1) per planned frame
     labels: Path | None
+    source_fingerprint: str
+
+    @property
+    def run_key(self) -> str:
+        """Config, source files and frame range: a finished or partial output with another key is redone."""
+        text = f"{self.config.hash}|{self.source_fingerprint}|{self.frames[0]}:{self.frames[-1]}:{len(self.frames)}"
+        return hashlib.sha256(text.encode()).hexdigest()[:16]
 
     @property
     def partial(self) -> Path:
@@ -170,7 +178,15 @@ def plan_sequence(source: str | Path, out_root: Path, config: ConvertConfig, fra
             events_path, "convert only covered frames with --frames A:B, or check that the files belong together")
     label_path = labels or seq.find("labels")
     return Plan(source=seq.path, name=seq.name, out=out_root / seq.name, config=config, frames=chosen,
-                bounds=bounds, labels=label_path)
+                bounds=bounds, labels=label_path, source_fingerprint=source_fingerprint(seq, label_path))
+
+
+def source_fingerprint(seq: Sequence, labels: Path | None) -> str:
+    """Names, sizes and modification times of the inputs (not their bytes: cheap on any size of file)."""
+    files = [seq.find(k) for k in ("events", "rectify_map", "timestamps", "exposure", "calibration")] + [labels]
+    parts = [f"{f.name}:{f.stat().st_size}:{f.stat().st_mtime_ns}" for f in files if f is not None]
+    parts.append(f"images:{len(seq.image_paths)}")
+    return hashlib.sha256("|".join(parts).encode()).hexdigest()[:16]
 
 
 @cache
@@ -184,6 +200,7 @@ def _aligner(source: str, target: str, interpolation: str) -> tuple[Sequence, Rg
 def convert_segment(plan: Plan, start: int, stop: int) -> SegmentResult:
     """Frames [start, stop) of the plan: aligned RGB PNGs and one segment h5, both written atomically."""
     began = time.perf_counter()
+    cv2.setNumThreads(1)  # parallelism comes from the worker pool, one core per worker
     seq, aligner, rectifier = _aligner(str(plan.source), plan.config.target, plan.config.interpolation)
     rgb_dir = plan.partial / "rgb"
     frames = plan.frames[start:stop]
@@ -219,10 +236,10 @@ def _finished_segments(plan: Plan) -> set[int]:
 def _state(plan: Plan) -> str:
     """'done' (finished with this config), 'resume' (partial with this config) or 'fresh'."""
     meta = plan.out / "meta.yaml"
-    if meta.is_file() and yaml.safe_load(meta.read_text()).get("config_hash") == plan.config.hash:
+    if meta.is_file() and yaml.safe_load(meta.read_text()).get("run_key") == plan.run_key:
         return "done"
-    progress = plan.partial / "config_hash"
-    if progress.is_file() and progress.read_text().strip() == plan.config.hash:
+    progress = plan.partial / "run_key"
+    if progress.is_file() and progress.read_text().strip() == plan.run_key:
         return "resume"
     return "fresh"
 
@@ -231,7 +248,7 @@ def _start(plan: Plan) -> None:
     shutil.rmtree(plan.partial, ignore_errors=True)
     (plan.partial / "rgb").mkdir(parents=True)
     (plan.partial / "segments").mkdir()
-    write_bytes_atomic(plan.partial / "config_hash", plan.config.hash.encode())
+    write_bytes_atomic(plan.partial / "run_key", plan.run_key.encode())
 
 
 def _finish(plan: Plan, seq_meta: dict) -> dict:
@@ -275,7 +292,7 @@ def _finish(plan: Plan, seq_meta: dict) -> dict:
         w: int(counts_all[:, i].sum()) for i, w in enumerate(windows)}}
     write_bytes_atomic(plan.partial / "meta.yaml", yaml.safe_dump(meta, sort_keys=False).encode())
     shutil.rmtree(plan.partial / "segments")
-    (plan.partial / "config_hash").unlink()
+    (plan.partial / "run_key").unlink()
     if plan.out.exists():
         shutil.rmtree(plan.out)
     os.replace(plan.partial, plan.out)
@@ -308,6 +325,8 @@ def sequence_meta(plan: Plan) -> dict:
         "sequence": plan.name,
         "source": str(plan.source),
         "config_hash": plan.config.hash,
+        "run_key": plan.run_key,
+        "source_fingerprint": plan.source_fingerprint,
         "config": plan.config.to_dict(),
         "target": plan.config.target,
         "homography_rgb_rect_to_event_rect": rgb_to_event_homography(calib).round(12).tolist(),
@@ -395,7 +414,8 @@ def _run(tasks: list[tuple[Plan, int, int]], workers: int, budget: int | None
         for plan, a, b in tasks:
             yield plan, convert_segment(plan, a, b)
         return
-    with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
+    # fork: workers start in milliseconds with numba and OpenCV loaded; no HDF5 file is open in this process here
+    with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("fork")) as pool:
         futures: dict[Future, Plan] = {}
         queue = list(tasks)
         while queue or futures:

@@ -15,7 +15,7 @@ from typing import Any, Literal, NoReturn
 import numpy as np
 import yaml
 
-from dsecmod.atomic import write_bytes_atomic
+from dsecmod.files import read_input_bytes, write_bytes_atomic
 from dsecmod.errors import DsecmodError
 
 CameraType = Literal["event", "frame"]
@@ -290,12 +290,7 @@ class _Source:
 
 
 def _load_yaml(path: Path, fix: str) -> Any:
-    try:
-        data = path.read_bytes()
-    except FileNotFoundError:
-        raise DsecmodError("file not found", path, fix) from None
-    except OSError as exc:
-        raise DsecmodError(f"cannot read file ({exc.strerror or exc})", path, fix) from None
+    data = read_input_bytes(path, fix)
     try:
         return yaml.safe_load(data)
     except yaml.YAMLError as exc:

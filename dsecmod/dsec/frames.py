@@ -17,7 +17,7 @@ from typing import NoReturn
 
 import numpy as np
 
-from dsecmod.atomic import write_bytes_atomic
+from dsecmod.files import read_input_bytes, write_bytes_atomic
 from dsecmod.errors import DsecmodError
 
 EXPOSURE_HEADER = "# exposure_start_timestamp_us, exposure_end_timestamp_us"
@@ -133,12 +133,7 @@ class _Table:
 
     @classmethod
     def read(cls, path: Path, fix: str, header_allowed: bool) -> _Table:
-        try:
-            data = path.read_bytes()
-        except FileNotFoundError:
-            raise DsecmodError("file not found", path, fix) from None
-        except OSError as exc:
-            raise DsecmodError(f"cannot read file ({exc.strerror or exc})", path, fix) from None
+        data = read_input_bytes(path, fix)
         head, _, rest = data.partition(b"\n")
         has_header = header_allowed and head.lstrip().startswith(b"#")
         # The final newline and blank lines at the end are optional; stripping them leaves one row per line.

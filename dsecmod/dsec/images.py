@@ -7,9 +7,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from dsecmod.atomic import write_bytes_atomic
 from dsecmod.errors import DsecmodError
-
+from dsecmod.files import write_bytes_atomic
 
 
 def read_rgb(path: str | Path) -> np.ndarray:

@@ -13,7 +13,7 @@ import cv2
 import h5py
 import numpy as np
 
-from dsecmod.atomic import atomic_path
+from dsecmod.files import atomic_path
 from dsecmod.dsec.calibration import Calibration, Camera
 from dsecmod.dsec.h5 import open_h5, reading
 from dsecmod.errors import DsecmodError

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 import cv2
+import numba
 import numpy as np
 
 from dsecmod.dsec.calibration import Calibration
@@ -24,6 +25,9 @@ Interpolation = Literal["linear", "cubic"]
 
 TARGETS: tuple[Target, ...] = ("rectified", "distorted")
 INTERPOLATIONS: dict[Interpolation, int] = {"linear": cv2.INTER_LINEAR, "cubic": cv2.INTER_CUBIC}
+# "auto": each target's reference pipeline. Into the rectified frame DSEC-MOD warps with cv2.warpPerspective's
+# default (linear); into the distorted frame DSEC-Detection remaps with INTER_CUBIC.
+AUTO_INTERPOLATION: dict[str, Interpolation] = {"rectified": "linear", "distorted": "cubic"}
 
 
 @dataclass(frozen=True, eq=False)
@@ -32,7 +36,8 @@ class RgbAligner:
 
     map_x, map_y (event-frame shape, float32): the RGB pixel each output pixel samples. For "rectified" that is
     H⁻¹ of the output pixel; for "distorted", H⁻¹ of where the sensor pixel lands in camRect0 (`rectify_map`).
-    The warp uses the maps in OpenCV's fixed-point form (`cv2.convertMaps`): faster than float maps, and with
+    The rectified target is a pure homography and is warped with `cv2.warpPerspective`; the distorted one uses the
+    maps in OpenCV's fixed-point form (`cv2.convertMaps`): faster than float maps, and with
     "cubic" it reproduces DSEC-Detection's published distorted frames almost bit for bit (their
     `remap_images_to_events.py` uses INTER_CUBIC). eq=False: ndarray fields have no truth value.
     """
@@ -61,10 +66,13 @@ class RgbAligner:
         calib: Calibration,
         target: Target = "rectified",
         rectify_map: RectifyMap | None = None,
-        interpolation: Interpolation = "cubic",
+        interpolation: Interpolation | Literal["auto"] = "auto",
     ) -> RgbAligner:
-        """The aligner for one calibration; for "distorted" the map is rebuilt from `calib` when not given."""
+        """The aligner for one calibration; for "distorted" the map is rebuilt from `calib` when not given.
+        `interpolation` "auto" takes the target's reference (`AUTO_INTERPOLATION`)."""
         _check_target(target)
+        if interpolation == "auto":
+            interpolation = AUTO_INTERPOLATION[target]
         H = rgb_to_event_homography(calib)
         if target == "rectified":
             w, h = calib.cameras["camRect0"].resolution
@@ -92,6 +100,10 @@ class RgbAligner:
         w, h = self.rgb_size
         if rgb.shape != (h, w, 3) or rgb.dtype != np.uint8:
             raise ValueError(f"expected a ({h}, {w}, 3) uint8 rectified RGB frame, got {rgb.shape} {rgb.dtype}")
+        if self.target == "rectified":  # a pure homography: warpPerspective is the reference and 1.3x faster
+            h_out, w_out = self.map_x.shape
+            return cv2.warpPerspective(rgb, self.homography, (w_out, h_out), flags=INTERPOLATIONS[self.interpolation],
+                                       borderMode=cv2.BORDER_CONSTANT, borderValue=0)
         fixed_xy, fixed_frac = self._fixed_maps
         return cv2.remap(rgb, fixed_xy, fixed_frac, INTERPOLATIONS[self.interpolation],
                          borderMode=cv2.BORDER_CONSTANT, borderValue=0)
@@ -127,23 +139,35 @@ class EventRectifier:
         return cls(target, w, h, lut)
 
     def rectify(self, events: Events) -> tuple[Events, int]:
-        """(events in the target frame, how many were dropped for landing outside it); p and t keep their order."""
+        """(events in the target frame, how many were dropped for landing outside it); p and t keep their order.
+
+        One numba pass: lookup, filter and split into x, y at once (tests hold it to a plain numpy reference)."""
         if self.lut is None or len(events) == 0:
             return events, 0
         if int(events.x.max()) >= self.width or int(events.y.max()) >= self.height:
             raise ValueError(f"event coordinates exceed the {self.width}x{self.height} sensor")
-        flat = events.y.astype(np.int32)
-        flat *= self.width
-        flat += events.x
-        target = np.take(self.lut, flat)
-        keep = target >= 0
-        dropped = len(events) - int(np.count_nonzero(keep))
-        p, t = events.p, events.t
-        if dropped:
-            target, p, t = target[keep], p[keep], t[keep]
-        y = (target // self.width).astype(np.uint16)
-        x = target.astype(np.uint16) - y * np.uint16(self.width)  # exact: uint16 wraps both terms alike, x < 2**16
-        return Events(x=x, y=y, p=p, t=t), dropped
+        x, y, p, t, n = _rectify_kernel(events.x, events.y, events.p, events.t, self.lut, self.width)
+        return Events(x=x[:n], y=y[:n], p=p[:n], t=t[:n]), len(events) - n
+
+
+@numba.njit(cache=True, nogil=True)
+def _rectify_kernel(x: np.ndarray, y: np.ndarray, p: np.ndarray, t: np.ndarray, lut: np.ndarray, width: int
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]:
+    n = x.shape[0]
+    x_out = np.empty(n, np.uint16)
+    y_out = np.empty(n, np.uint16)
+    p_out = np.empty(n, np.uint8)
+    t_out = np.empty(n, np.int64)
+    k = 0
+    for i in range(n):
+        target = lut[np.int64(y[i]) * width + x[i]]
+        if target >= 0:
+            y_out[k] = target // width
+            x_out[k] = target - (target // width) * width
+            p_out[k] = p[i]
+            t_out[k] = t[i]
+            k += 1
+    return x_out, y_out, p_out, t_out, k
 
 
 def rectify_events(events: Events, rectify_map: RectifyMap | None, target: Target) -> tuple[Events, int]:

@@ -23,8 +23,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--target", choices=TARGETS, default="rectified",
                         help="rectified event frame (camRect0) or distorted sensor frame (cam0, where "
                              "DSEC-Detection labels live) (default: %(default)s)")
-    parser.add_argument("--interpolation", choices=tuple(INTERPOLATIONS), default="cubic",
-                        help="cubic reproduces DSEC-Detection's published distorted frames (default: %(default)s)")
+    parser.add_argument("--interpolation", choices=("auto", *INTERPOLATIONS), default="auto",
+                        help="auto: linear into the rectified frame (as cv2.warpPerspective), cubic into the distorted "
+                             "one (reproduces DSEC-Detection's published frames) (default: %(default)s)")
     parser.add_argument("--out", required=True, metavar="OUT.png", help="the warped 640x480 PNG to write")
 
 

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from dsecmod.atomic import write_bytes_atomic
+from dsecmod.files import write_bytes_atomic
 from dsecmod.errors import DsecmodError
 from dsecmod.labels.taxonomy import load_taxonomy
 

@@ -182,10 +182,10 @@ def test_rectifier_table_and_edge_cases(rectify_map: RectifyMap, make_events) ->
                    t=np.arange(xs.size, dtype=np.int64))
     _, dropped = rectifier.rectify(every)
     assert dropped == int((rectifier.lut < 0).sum()) == reference_rectify(every, rectify_map)[1]
-    # events that all land inside keep their p and t arrays untouched
+    # events that all land inside keep their p and t
     inside = every[rectifier.lut >= 0]
     moved, dropped = rectifier.rectify(inside)
-    assert dropped == 0 and moved.t is inside.t and moved.p is inside.p
+    assert dropped == 0 and np.array_equal(moved.t, inside.t) and np.array_equal(moved.p, inside.p)
     empty, dropped = rectifier.rectify(Events.empty())
     assert len(empty) == 0 and dropped == 0
     events = make_events(1000)

@@ -1,7 +1,8 @@
 """Event rectification and RGB alignment: ours against the obvious baselines, in one process.
 
 Events: the plain numpy way (fancy-index `rectify_map[y, x]`, round, bounds check, filter) against `EventRectifier`
-(a precomputed int32 table of target pixels, one flat `np.take`). Both produce the same Events; the bench checks it.
+(a precomputed int32 table of target pixels, read in one numba pass that also filters and splits x, y). Both
+produce the same Events; the bench checks it.
 Frames: `RgbAligner.warp` (precomputed fixed-point remap maps) against `cv2.warpPerspective` for the rectified
 target, and the distorted target for reference. Uses the real interlaken_00_c calibration and frame in
 ../shared/realdata when present, else the synthetic rig and a noise frame.
@@ -77,7 +78,7 @@ def main() -> None:
     t_ours = best(lambda: rectifier.rectify(events), args.repeats)
     print(f"{source}; {n / 1e6:.0f} M random events, {dropped / n:.1%} land outside the rectified frame")
     print(f"baseline map[y, x] + round + bounds : {n / t_base / 1e6:7.1f} M events/s")
-    print(f"EventRectifier (flat np.take)       : {n / t_ours / 1e6:7.1f} M events/s  "
+    print(f"EventRectifier (table + numba pass)  : {n / t_ours / 1e6:7.1f} M events/s  "
           f"(table built once in {t_table * 1e3:.1f} ms)")
     print(f"ratio ours / baseline speed: {t_base / t_ours:.2f}x")
     assert rectifier.lut is not None
@@ -86,10 +87,10 @@ def main() -> None:
     t_fancy = best(lambda: rectify_map.xy[events.y, events.x], args.repeats)
     t_take = best(lambda: np.take(lut, flat), args.repeats)
     print(f"lookup alone: map[y, x] {n / t_fancy / 1e6:.1f} M events/s, np.take(lut, flat) {n / t_take / 1e6:.1f} "
-          f"M events/s ({t_fancy / t_take:.2f}x); the rest is filtering p, t and splitting the index")
+          f"M events/s ({t_fancy / t_take:.2f}x)")
 
-    rectified = RgbAligner.create(calib, "rectified")
-    distorted = RgbAligner.create(calib, "distorted", rectify_map)
+    rectified = RgbAligner.create(calib, "rectified", interpolation="linear")
+    distorted = RgbAligner.create(calib, "distorted", rectify_map, "linear")
     frames = 50
     H = rectified.homography
 

@@ -1,4 +1,8 @@
-"""Atomic output: write `name.tmp`, then rename over `name`, so a killed run never leaves a file that looks done."""
+"""File I/O shared by every reader and writer.
+
+Input: a missing or unreadable file is one `DsecmodError` naming it and the fix. Output is atomic: write `name.tmp`,
+then rename over `name`, so a killed run never leaves a file that looks done.
+"""
 
 from __future__ import annotations
 
@@ -35,3 +39,14 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
 def write_bytes_atomic(path: str | Path, data: bytes) -> None:
     with atomic_path(path) as tmp:
         tmp.write_bytes(data)
+
+
+def read_input_bytes(path: str | Path, fix: str) -> bytes:
+    """The bytes of an input file; missing or unreadable -> `DsecmodError` with `fix`."""
+    path = Path(path)
+    try:
+        return path.read_bytes()
+    except FileNotFoundError:
+        raise DsecmodError("file not found", path, fix) from None
+    except OSError as exc:
+        raise DsecmodError(f"cannot read file ({exc.strerror or exc})", path, fix) from None
