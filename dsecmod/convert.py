@@ -33,7 +33,7 @@ from tqdm import tqdm
 from dsecmod import __version__
 from dsecmod.files import atomic_path, write_bytes_atomic
 from dsecmod.dsec.h5 import blosc_zstd, open_h5
-from dsecmod.dsec.images import read_rgb, write_rgb_png
+from dsecmod.dsec.images import read_bgr, write_bgr_png
 from dsecmod.dsec.sequence import EVENT_HEIGHT, EVENT_WIDTH, Sequence
 from dsecmod.errors import DsecmodError
 from dsecmod.events.representations import REPRESENTATIONS, represent
@@ -205,7 +205,8 @@ def convert_segment(plan: Plan, start: int, stop: int) -> SegmentResult:
     rgb_dir = plan.partial / "rgb"
     frames = plan.frames[start:stop]
     for frame in frames:
-        write_rgb_png(rgb_dir / f"{frame:06d}.png", aligner.warp(read_rgb(seq.image_paths[frame])))
+        # the warp is the same in either channel order: stay in OpenCV's BGR from decode to encode
+        write_bgr_png(rgb_dir / f"{frame:06d}.png", aligner.warp(read_bgr(seq.image_paths[frame])))
     span0 = min(int(t0[start:stop].min()) for t0, _ in plan.bounds.values())
     span1 = max(int(t1[start:stop].max()) for _, t1 in plan.bounds.values())
     with seq.events() as stream:
@@ -222,7 +223,8 @@ def convert_segment(plan: Plan, start: int, stop: int) -> SegmentResult:
             tensors = [represent(plan.config.representation, rectified.x, rectified.y, rectified.p, rectified.t,
                                  int(t0), int(t1), EVENT_HEIGHT, EVENT_WIDTH, **params) for t0, t1 in zip(t0s, t1s)]
             stack = np.stack(tensors)
-            out.create_dataset(window.name, data=stack, chunks=(1, *stack.shape[1:]), track_times=False, **blosc_zstd())
+            out.create_dataset(window.name, data=stack, chunks=(1, *stack.shape[1:]), track_times=False,
+                              **blosc_zstd(bitshuffle=False))
         out.attrs["counts"] = counts  # events per (frame, window) before rectification
     return SegmentResult(start=start, frames=len(frames), events_read=len(events),
                          seconds=time.perf_counter() - began)
@@ -262,7 +264,7 @@ def _finish(plan: Plan, seq_meta: dict) -> dict:
             template = first[name]
             shape = (len(plan.frames), *template.shape[1:])
             ds = out.create_dataset(name, shape=shape, dtype=template.dtype, chunks=(1, *shape[1:]),
-                                    track_times=False, **blosc_zstd())
+                                    track_times=False, **blosc_zstd(bitshuffle=False))
             first.close()
             for a, _ in segments:
                 with open_h5(plan.partial / "segments" / f"{a:06d}.h5", "segment") as seg:
@@ -443,11 +445,15 @@ def main(args) -> int:  # type: ignore[no-untyped-def]
     sources = [Path(s) for s in args.sequences]
     reports = convert(sources, Path(args.out), config, workers=args.workers, frames=parse_frames(args.frames),
                       labels=Path(args.labels) if args.labels else None, progress=not args.quiet)
-    print(f"{'sequence':24} {'status':11} {'frames':>7} {'events read':>12} {'time':>8} {'frames/s':>9} {'M ev/s':>7}")
+    print(f"{'sequence':24} {'status':11} {'frames':>7} {'events read':>12}")
     for r in reports:
-        rate = r.frames / r.seconds if r.seconds else 0.0
-        mev = r.events_read / r.seconds / 1e6 if r.seconds else 0.0
-        print(f"{r.name:24} {r.status:11} {r.frames:7d} {r.events_read:12,d} {r.seconds:7.1f}s {rate:9.1f} {mev:7.1f}")
+        print(f"{r.name:24} {r.status:11} {r.frames:7d} {r.events_read:12,d}")
+    frames_done = sum(r.frames for r in reports if r.status != "up to date")
+    events_done = sum(r.events_read for r in reports)
+    seconds = max((r.seconds for r in reports), default=0.0)
+    if seconds:
+        print(f"converted {frames_done} frames and read {events_done / 1e6:.1f} M events in {seconds:.1f} s with "
+              f"{args.workers} worker(s): {frames_done / seconds:.1f} frames/s, {events_done / seconds / 1e6:.1f} M events/s")
     print(f"output: {args.out}  (config {config.hash}, target {config.target}, windows "
           f"{', '.join(w.name for w in config.windows)}, {config.representation})")
     return 0

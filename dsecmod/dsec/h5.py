@@ -27,11 +27,13 @@ DEFAULT_CHUNK_CACHE_BYTES = 64 * 1024**2
 INSTALL_PLUGIN_FIX = "install the HDF5 filter plugins with `pip install hdf5plugin` (dsecmod imports it itself)"
 
 
-def blosc_zstd(clevel: int = 1) -> dict:
-    """h5py dataset keywords for DSEC's compression: Blosc with ZSTD and bit shuffle (the DSEC writers' choice)."""
+def blosc_zstd(clevel: int = 1, bitshuffle: bool = True) -> dict:
+    """h5py dataset keywords for DSEC's compression: Blosc with ZSTD, bit shuffle by default (the DSEC writers'
+    choice for events). uint8 tensors compress as well without it and decode twice as fast."""
     if HDF5PLUGIN_ERROR is not None:
         raise DsecmodError(f"cannot write Blosc-compressed HDF5 ({HDF5PLUGIN_ERROR})", fix=INSTALL_PLUGIN_FIX)
-    return dict(hdf5plugin.Blosc(cname="zstd", clevel=clevel, shuffle=hdf5plugin.Blosc.BITSHUFFLE))
+    shuffle = hdf5plugin.Blosc.BITSHUFFLE if bitshuffle else hdf5plugin.Blosc.NOSHUFFLE
+    return dict(hdf5plugin.Blosc(cname="zstd", clevel=clevel, shuffle=shuffle))
 
 
 def open_h5(path: str | Path, what: str, cache_bytes: int = DEFAULT_CHUNK_CACHE_BYTES) -> h5py.File:

@@ -17,7 +17,7 @@ from pathlib import Path
 import cv2
 
 from dsecmod.convert import ConvertConfig, convert
-from dsecmod.dsec.images import read_rgb
+from dsecmod.dsec.images import read_bgr
 from dsecmod.dsec.sequence import Sequence
 from dsecmod.synth.generate import SynthConfig, synthesize
 
@@ -34,7 +34,7 @@ def main() -> None:
             path.read_bytes()
         a = time.perf_counter()
         for path in seq.image_paths:
-            read_rgb(path)
+            read_bgr(path)
         t_png = time.perf_counter() - a
         a = time.perf_counter()
         with seq.events() as stream:

@@ -1,5 +1,5 @@
-"""PNG I/O of DSEC's 1440x1080 RGB frames: the settings dsecmod writes with (OpenCV's default) against the
-explicit zlib levels other tools pass (`IMWRITE_PNG_COMPRESSION` 1 and 3), and decoding.
+"""PNG I/O of DSEC's 1440x1080 RGB frames: the settings dsecmod writes with (`PNG_PARAMS`: zlib level 1, Huffman
+only, UP filter) against OpenCV's default and the explicit zlib levels other tools pass (1 and 3), and decoding.
 
 Uses the real DSEC frame in ../shared/realdata when present (texture decides PNG speed), else a synthetic one.
 
@@ -43,11 +43,12 @@ def main() -> None:
         t_ours = best(lambda: write_rgb_png(ours, rgb))
         assert (read_rgb(ours) == rgb).all()  # lossless
         print(f"{source}, 1440x1080, one thread")
-        print(f"write, dsecmod (OpenCV default) : {t_ours * 1e3:5.0f} ms  {ours.stat().st_size / 1e6:.2f} MB")
-        for level in (1, 3):
-            other = Path(tmp) / f"level{level}.png"
-            t = best(lambda: cv2.imwrite(str(other), bgr, [cv2.IMWRITE_PNG_COMPRESSION, level]))
-            print(f"write, zlib level {level} explicitly : {t * 1e3:5.0f} ms  {other.stat().st_size / 1e6:.2f} MB  "
+        print(f"write, dsecmod PNG_PARAMS       : {t_ours * 1e3:5.0f} ms  {ours.stat().st_size / 1e6:.2f} MB")
+        for label, params in (("OpenCV default", []), ("zlib level 1 explicitly", [cv2.IMWRITE_PNG_COMPRESSION, 1]),
+                              ("zlib level 3 explicitly", [cv2.IMWRITE_PNG_COMPRESSION, 3])):
+            other = Path(tmp) / "other.png"
+            t = best(lambda: cv2.imwrite(str(other), bgr, params))
+            print(f"write, {label:24} : {t * 1e3:5.0f} ms  {other.stat().st_size / 1e6:.2f} MB  "
                   f"-> ours {t / t_ours:.2f}x faster")
         t_read = best(lambda: read_rgb(ours))
         print(f"read (cv2.imread + RGB)         : {t_read * 1e3:5.0f} ms  ({1 / t_read:.0f} frames/s per core)")
