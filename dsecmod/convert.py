@@ -36,7 +36,7 @@ from dsecmod.dsec.h5 import blosc_zstd, open_h5
 from dsecmod.dsec.images import read_bgr, write_bgr_png
 from dsecmod.dsec.sequence import EVENT_HEIGHT, EVENT_WIDTH, Sequence
 from dsecmod.errors import DsecmodError
-from dsecmod.events.representations import REPRESENTATIONS, represent
+from dsecmod.events.representations import REPRESENTATIONS, mapped_polarity_histogram, represent
 from dsecmod.events.windows import WindowSpec, windows_from_config
 from dsecmod.geometry.align import INTERPOLATIONS, EventRectifier, RgbAligner
 from dsecmod.geometry.boxes import rectified_to_distorted_boxes
@@ -211,7 +211,9 @@ def convert_segment(plan: Plan, start: int, stop: int) -> SegmentResult:
     span1 = max(int(t1[start:stop].max()) for _, t1 in plan.bounds.values())
     with seq.events() as stream:
         events = stream.window(span0, span1)  # every event of the segment, decoded once
-    rectified, _ = rectifier.rectify(events)
+    # the default representation counts through the rectifier's table in one pass; others get rectified events
+    fused = plan.config.representation == "polarity_histogram" and rectifier.lut is not None
+    rectified = events if fused else rectifier.rectify(events)[0]
     params = plan.config.representation_params
     path = plan.partial / "segments" / f"{start:06d}.h5"
     with atomic_path(path) as tmp, h5py.File(tmp, "w") as out:
@@ -220,8 +222,14 @@ def convert_segment(plan: Plan, start: int, stop: int) -> SegmentResult:
             t0s, t1s = (b[start:stop] for b in plan.bounds[window.name])
             raw_lo, raw_hi = np.searchsorted(events.t, t0s), np.searchsorted(events.t, t1s)
             counts[:, w_index] = raw_hi - raw_lo
-            tensors = [represent(plan.config.representation, rectified.x, rectified.y, rectified.p, rectified.t,
-                                 int(t0), int(t1), EVENT_HEIGHT, EVENT_WIDTH, **params) for t0, t1 in zip(t0s, t1s)]
+            if fused:
+                tensors = [mapped_polarity_histogram(events.x[a:b], events.y[a:b], events.p[a:b], rectifier.lut,
+                                                     rectifier.width, EVENT_HEIGHT, EVENT_WIDTH)
+                           for a, b in zip(raw_lo, raw_hi)]
+            else:
+                tensors = [represent(plan.config.representation, rectified.x, rectified.y, rectified.p, rectified.t,
+                                     int(t0), int(t1), EVENT_HEIGHT, EVENT_WIDTH, **params)
+                           for t0, t1 in zip(t0s, t1s)]
             stack = np.stack(tensors)
             out.create_dataset(window.name, data=stack, chunks=(1, *stack.shape[1:]), track_times=False,
                               **blosc_zstd(bitshuffle=False))

@@ -73,6 +73,28 @@ def test_windows_hold_exactly_their_events(converted: Path, synth_day: Path) -> 
                 np.testing.assert_array_equal(out[name][i], np.minimum(expected, 255).astype(np.uint8))
 
 
+def test_other_representations_get_rectified_events(tmp_path: Path, synth_day: Path) -> None:
+    """The general path (rectify, then represent): a voxel grid equals the numpy reference on brute-force events."""
+    from dsecmod.events.representations import voxel_grid_reference
+
+    config = tmp_path / "voxels.yaml"
+    config.write_text("representation: voxel_grid\nrepresentation_params: {bins: 3}\n")
+    assert main(["convert", str(synth_day), "--out", str(tmp_path), "--config", str(config), "--frames", "3:6",
+                 "--quiet"]) == 0
+    seq = Sequence(synth_day)
+    rect = seq.rectify_map.xy
+    with open(tmp_path / synth_day.name / "frames.csv") as f:
+        row = list(csv.DictReader(f))[1]
+    t0, t1 = int(row["interval_t0_us"]), int(row["interval_t1_us"])
+    with seq.events() as stream, h5py.File(tmp_path / synth_day.name / "events.h5", "r") as out:
+        ev = stream.window(t0, t1)
+        xr, yr = np.round(rect[ev.y, ev.x, 0]).astype(int), np.round(rect[ev.y, ev.x, 1]).astype(int)
+        ok = (xr >= 0) & (xr < 640) & (yr >= 0) & (yr < 480)
+        expected = voxel_grid_reference(xr[ok], yr[ok], ev.p[ok], ev.t[ok], t0, t1, 3, 480, 640)
+        assert out["interval"].shape == (3, 3, 480, 640) and out["interval"].dtype == np.float32
+        np.testing.assert_array_equal(out["interval"][1], expected)
+
+
 def test_aligned_rgb_edges_meet_event_edges(converted: Path) -> None:
     """Strong RGB edges coincide with interval-window events; shifting the RGB by a few pixels breaks that."""
     with h5py.File(converted / "events.h5", "r") as f:

@@ -62,6 +62,32 @@ def polarity_histogram(x: np.ndarray, y: np.ndarray, p: np.ndarray, height: int 
     return _polarity_histogram_kernel(x, y, p, height, width).reshape(2, height, width)
 
 
+@numba.njit(cache=True, nogil=True)
+def _mapped_polarity_histogram_kernel(x: np.ndarray, y: np.ndarray, p: np.ndarray, pixel_map: np.ndarray,
+                                      sensor_width: int, plane: int) -> np.ndarray:
+    out = np.zeros(2 * plane, np.uint8)
+    for i in range(x.shape[0]):
+        k = pixel_map[np.intp(y[i]) * sensor_width + np.intp(x[i])]
+        if k < 0:
+            continue
+        if p[i] != 0:
+            k += plane
+        v = out[k]
+        if v != 255:
+            out[k] = v + 1
+    return out
+
+
+def mapped_polarity_histogram(x: np.ndarray, y: np.ndarray, p: np.ndarray, pixel_map: np.ndarray,
+                              sensor_width: int = 640, height: int = 480, width: int = 640) -> np.ndarray:
+    """`polarity_histogram` of sensor events moved through `pixel_map` (flat target index per flat sensor pixel,
+    -1 = dropped; `EventRectifier.lut`) in the same pass: equal to rectifying first, without the rectified copy."""
+    _check_lengths(x, y, p)
+    if len(x) and (int(x.max()) >= sensor_width or (int(y.max()) + 1) * sensor_width > len(pixel_map)):
+        raise ValueError(f"event outside the {sensor_width}x{len(pixel_map) // sensor_width} sensor")
+    return _mapped_polarity_histogram_kernel(x, y, p, pixel_map, sensor_width, height * width).reshape(2, height, width)
+
+
 def polarity_histogram_reference(
     x: np.ndarray, y: np.ndarray, p: np.ndarray, height: int = 480, width: int = 640
 ) -> np.ndarray:

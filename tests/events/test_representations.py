@@ -307,3 +307,26 @@ def test_represent_uses_the_window_and_its_end_as_reference_time() -> None:
 def test_represent_rejects_unknown_name() -> None:
     with pytest.raises(ValueError, match="polarity_histogram"):
         represent("frames", *CASES["single"], T0, T0 + SPAN, H, W)
+
+
+def test_mapped_histogram_equals_rectifying_first() -> None:
+    """The fused path of `dsecmod convert` (map and count at once) against rectify-then-count."""
+    from dsecmod.dsec.rectify import RectifyMap
+    from dsecmod.events.record import Events
+    from dsecmod.geometry.align import EventRectifier
+    from dsecmod.synth.calibration import synthetic_calibration
+
+    from dsecmod.events.representations import mapped_polarity_histogram, polarity_histogram
+
+    rectifier = EventRectifier.create(RectifyMap.from_calibration(synthetic_calibration()))
+    rng = np.random.default_rng(4)
+    n = 200_000
+    events = Events(x=rng.integers(0, 640, n).astype(np.uint16), y=rng.integers(0, 480, n).astype(np.uint16),
+                    p=rng.integers(0, 2, n).astype(np.uint8), t=np.arange(n, dtype=np.int64))
+    rectified, dropped = rectifier.rectify(events)
+    assert dropped > 0
+    fused = mapped_polarity_histogram(events.x, events.y, events.p, rectifier.lut, 640, 480, 640)
+    np.testing.assert_array_equal(fused, polarity_histogram(rectified.x, rectified.y, rectified.p, 480, 640))
+    with pytest.raises(ValueError, match="outside"):
+        mapped_polarity_histogram(np.array([640], np.uint16), np.array([0], np.uint16), np.array([1], np.uint8),
+                                  rectifier.lut)
