@@ -17,7 +17,7 @@ import json
 import os
 import shutil
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import asdict, dataclass, field
 from functools import cache
@@ -31,13 +31,13 @@ import yaml
 from tqdm import tqdm
 
 from dsecmod import __version__
-from dsecmod.files import atomic_path, write_bytes_atomic
 from dsecmod.dsec.h5 import blosc_zstd, open_h5
 from dsecmod.dsec.images import read_bgr, write_bgr_png
 from dsecmod.dsec.sequence import EVENT_HEIGHT, EVENT_WIDTH, Sequence
 from dsecmod.errors import DsecmodError
 from dsecmod.events.representations import REPRESENTATIONS, mapped_polarity_histogram, represent
 from dsecmod.events.windows import WindowSpec, windows_from_config
+from dsecmod.files import atomic_path, write_bytes_atomic
 from dsecmod.geometry.align import INTERPOLATIONS, EventRectifier, RgbAligner
 from dsecmod.geometry.boxes import rectified_to_distorted_boxes
 from dsecmod.geometry.homography import rgb_to_event_homography

@@ -18,6 +18,7 @@ import numpy as np
 from dsecmod.dsec.sequence import Sequence
 from dsecmod.events.prophesee import read_evt2
 from dsecmod.events.statistics import event_statistics, statistics_table
+from dsecmod.geometry.align import EventRectifier, RgbAligner
 from dsecmod.labels.canonical import read_labels
 from dsecmod.labels.taxonomy import load_taxonomy
 from dsecmod.synth.generate import SynthConfig, synthesize
@@ -31,14 +32,11 @@ REAL_FILES = {"real Gen3 (expelliarmus sample)": "expelliarmus_gen3_evt2/evt2_sa
 def event_image(seq: Sequence, t0: int, t1: int) -> np.ndarray:
     """ON events red, OFF blue, rectified into the event frame (nearest pixel), on black."""
     with seq.events() as stream:
-        ev = stream.window(t0, t1)
-    xr, yr = seq.rectify_map.apply(ev.x, ev.y)
-    xr, yr = np.round(xr).astype(int), np.round(yr).astype(int)
-    ok = (xr >= 0) & (xr < 640) & (yr >= 0) & (yr < 480)
+        ev, _ = EventRectifier.create(seq.rectify_map).rectify(stream.window(t0, t1))
     image = np.zeros((480, 640, 3), np.uint8)
     for polarity, channel in ((1, 0), (0, 2)):
-        sel = ok & (ev.p == polarity)
-        counts = np.bincount(yr[sel] * 640 + xr[sel], minlength=640 * 480).reshape(480, 640)
+        sel = ev.p == polarity
+        counts = np.bincount(ev.y[sel].astype(np.int64) * 640 + ev.x[sel], minlength=640 * 480).reshape(480, 640)
         image[..., channel] = np.clip(counts * 60, 0, 255)
     return image
 
@@ -61,9 +59,7 @@ def figure(seq: Sequence, frame: int, out: Path) -> None:
     rows = table[table["frame"] == frame]
     timing = seq.frame_timing
     calib = seq.calibration
-    H = calib.cameras["camRect0"].K @ calib.R_rect0 @ calib.R_10.T @ calib.R_rect1.T @ np.linalg.inv(
-        calib.cameras["camRect1"].K)
-    rgb = cv2.warpPerspective(seq.image(frame), H, (640, 480))  # into the event camera (infinite depth)
+    rgb = RgbAligner.create(calib).warp(seq.image(frame))  # into the event camera (infinite depth)
     end = int(timing.exposure_end_us[frame])
     events = event_image(seq, end - int(timing.interval_us[max(frame - 1, 0)]), end)
     panel = np.hstack([draw_boxes(rgb, rows, 1.0), draw_boxes(events, rows, 1.0)])

@@ -15,8 +15,8 @@ from typing import Any, Literal, NoReturn
 import numpy as np
 import yaml
 
-from dsecmod.files import read_input_bytes, write_bytes_atomic
 from dsecmod.errors import DsecmodError
+from dsecmod.files import read_input_bytes, write_bytes_atomic
 
 CameraType = Literal["event", "frame"]
 CameraLocation = Literal["left", "right"]

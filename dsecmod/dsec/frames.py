@@ -17,8 +17,8 @@ from typing import NoReturn
 
 import numpy as np
 
-from dsecmod.files import read_input_bytes, write_bytes_atomic
 from dsecmod.errors import DsecmodError
+from dsecmod.files import read_input_bytes, write_bytes_atomic
 
 EXPOSURE_HEADER = "# exposure_start_timestamp_us, exposure_end_timestamp_us"
 

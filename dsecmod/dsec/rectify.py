@@ -13,10 +13,10 @@ import cv2
 import h5py
 import numpy as np
 
-from dsecmod.files import atomic_path
 from dsecmod.dsec.calibration import Calibration, Camera
 from dsecmod.dsec.h5 import open_h5, reading
 from dsecmod.errors import DsecmodError
+from dsecmod.files import atomic_path
 
 DATASET = "rectify_map"
 

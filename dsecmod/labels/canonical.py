@@ -17,8 +17,8 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from dsecmod.files import write_bytes_atomic
 from dsecmod.errors import DsecmodError
+from dsecmod.files import write_bytes_atomic
 from dsecmod.labels.taxonomy import load_taxonomy
 
 FORMAT_VERSION = 1

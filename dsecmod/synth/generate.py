@@ -21,8 +21,8 @@ from tqdm import tqdm
 from dsecmod import __version__
 from dsecmod.dsec.calibration import Calibration, write_calibration
 from dsecmod.dsec.events import EventWriter
-from dsecmod.dsec.images import write_rgb_png
 from dsecmod.dsec.frames import write_exposure_timestamps, write_timestamps
+from dsecmod.dsec.images import write_rgb_png
 from dsecmod.dsec.rectify import RectifyMap
 from dsecmod.errors import DsecmodError
 from dsecmod.events.record import Events

@@ -15,8 +15,8 @@ from dsecmod.dsec.calibration import (
     Calibration,
     calibration_from_dict,
     calibration_to_dict,
-    read_cam_to_lidar,
     read_calibration,
+    read_cam_to_lidar,
     write_calibration,
 )
 from dsecmod.errors import DsecmodError

@@ -313,10 +313,9 @@ def test_mapped_histogram_equals_rectifying_first() -> None:
     """The fused path of `dsecmod convert` (map and count at once) against rectify-then-count."""
     from dsecmod.dsec.rectify import RectifyMap
     from dsecmod.events.record import Events
+    from dsecmod.events.representations import mapped_polarity_histogram, polarity_histogram
     from dsecmod.geometry.align import EventRectifier
     from dsecmod.synth.calibration import synthetic_calibration
-
-    from dsecmod.events.representations import mapped_polarity_histogram, polarity_histogram
 
     rectifier = EventRectifier.create(RectifyMap.from_calibration(synthetic_calibration()))
     rng = np.random.default_rng(4)

@@ -18,6 +18,7 @@ from dsecmod.dsec.sequence import Sequence, png_size
 from dsecmod.errors import DsecmodError
 from dsecmod.events.prophesee import read_evt2
 from dsecmod.events.statistics import event_statistics
+from dsecmod.geometry.align import EventRectifier
 from dsecmod.labels.canonical import COLUMNS, read_labels
 from dsecmod.labels.taxonomy import load_taxonomy
 from dsecmod.synth.generate import SynthConfig, synthesize
@@ -84,11 +85,8 @@ def test_labels(synth_day: Path) -> None:
 
 def rectified_event_counts(seq: Sequence, t0: int, t1: int) -> np.ndarray:
     with seq.events() as stream:
-        ev = stream.window(t0, t1)
-    xr, yr = seq.rectify_map.apply(ev.x, ev.y)
-    xr, yr = np.round(xr).astype(int), np.round(yr).astype(int)
-    ok = (xr >= 0) & (xr < 640) & (yr >= 0) & (yr < 480)
-    return np.bincount(yr[ok] * 640 + xr[ok], minlength=640 * 480).reshape(480, 640)
+        ev, _ = EventRectifier.create(seq.rectify_map).rectify(stream.window(t0, t1))
+    return np.bincount(ev.y.astype(np.int64) * 640 + ev.x, minlength=640 * 480).reshape(480, 640)
 
 
 def test_events_concentrate_inside_moving_boxes(synth_day: Path, synth_night: Path) -> None:

@@ -10,10 +10,9 @@ Run it pinned to one core:
 from __future__ import annotations
 
 import argparse
-import time
-from collections.abc import Callable
 
 import numpy as np
+from timing import best
 
 from dsecmod.events.representations import (
     polarity_histogram,
@@ -24,16 +23,6 @@ from dsecmod.events.representations import (
 
 H, W = 480, 640
 SPAN_US = 1_000_000
-
-
-def best(f: Callable[[], np.ndarray], repeats: int) -> tuple[float, np.ndarray]:
-    """Shortest wall time of `repeats` calls, and the last result."""
-    times = []
-    for _ in range(repeats):
-        a = time.perf_counter()
-        out = f()
-        times.append(time.perf_counter() - a)
-    return min(times), out
 
 
 def add_at(x: np.ndarray, y: np.ndarray, p: np.ndarray) -> np.ndarray:

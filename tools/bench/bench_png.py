@@ -9,23 +9,14 @@ Uses the real DSEC frame in ../shared/realdata when present (texture decides PNG
 from __future__ import annotations
 
 import tempfile
-import time
 from pathlib import Path
 
 import cv2
+from timing import best
 
 from dsecmod.dsec.images import read_rgb, write_rgb_png
 
 REAL = Path(__file__).resolve().parents[2].parent / "shared/realdata/dsec/interlaken_00_c/images_left_rectified_000000.png"
-
-
-def best(f, n: int = 7) -> float:  # type: ignore[no-untyped-def]
-    times = []
-    for _ in range(n):
-        a = time.perf_counter()
-        f()
-        times.append(time.perf_counter() - a)
-    return min(times)
 
 
 def main() -> None:
@@ -40,17 +31,17 @@ def main() -> None:
             source, rgb = "synthetic frame", read_rgb(seq / "images/left/rectified/000002.png")
         bgr = cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR)
         ours = Path(tmp) / "ours.png"
-        t_ours = best(lambda: write_rgb_png(ours, rgb))
+        t_ours = best(lambda: write_rgb_png(ours, rgb), 7)[0]
         assert (read_rgb(ours) == rgb).all()  # lossless
         print(f"{source}, 1440x1080, one thread")
         print(f"write, dsecmod PNG_PARAMS       : {t_ours * 1e3:5.0f} ms  {ours.stat().st_size / 1e6:.2f} MB")
         for label, params in (("OpenCV default", []), ("zlib level 1 explicitly", [cv2.IMWRITE_PNG_COMPRESSION, 1]),
                               ("zlib level 3 explicitly", [cv2.IMWRITE_PNG_COMPRESSION, 3])):
             other = Path(tmp) / "other.png"
-            t = best(lambda: cv2.imwrite(str(other), bgr, params))
+            t = best(lambda: cv2.imwrite(str(other), bgr, params), 7)[0]
             print(f"write, {label:24} : {t * 1e3:5.0f} ms  {other.stat().st_size / 1e6:.2f} MB  "
                   f"-> ours {t / t_ours:.2f}x faster")
-        t_read = best(lambda: read_rgb(ours))
+        t_read = best(lambda: read_rgb(ours), 7)[0]
         print(f"read (cv2.imread + RGB)         : {t_read * 1e3:5.0f} ms  ({1 / t_read:.0f} frames/s per core)")
 
 

@@ -13,12 +13,12 @@ target, and the distorted target for reference. Uses the real interlaken_00_c ca
 from __future__ import annotations
 
 import argparse
-import time
 from collections.abc import Callable
 from pathlib import Path
 
 import cv2
 import numpy as np
+from timing import best
 
 from dsecmod.dsec.calibration import Calibration, read_calibration
 from dsecmod.dsec.images import read_rgb
@@ -30,14 +30,9 @@ from dsecmod.synth.calibration import synthetic_calibration
 REAL = Path(__file__).resolve().parents[2].parent / "shared/realdata/dsec/interlaken_00_c"
 
 
-def best(f: Callable[[], object], repeats: int) -> float:
+def timed(f: Callable[[], object], repeats: int) -> float:
     f()  # warm: first-touch page faults and OpenCV's thread pool
-    times = []
-    for _ in range(repeats):
-        a = time.perf_counter()
-        f()
-        times.append(time.perf_counter() - a)
-    return min(times)
+    return best(f, repeats)[0]
 
 
 def baseline_rectify(events: Events, rectify_map: RectifyMap) -> tuple[Events, int]:
@@ -68,14 +63,14 @@ def main() -> None:
     events = Events(x=rng.integers(0, 640, n).astype(np.uint16), y=rng.integers(0, 480, n).astype(np.uint16),
                     p=rng.integers(0, 2, n).astype(np.uint8), t=np.sort(rng.integers(0, 10**9, n)).astype(np.int64))
 
-    t_table = best(lambda: EventRectifier.create(rectify_map), args.repeats)
+    t_table = timed(lambda: EventRectifier.create(rectify_map), args.repeats)
     rectifier = EventRectifier.create(rectify_map)
     ours, dropped = rectifier.rectify(events)
     reference, reference_dropped = baseline_rectify(events, rectify_map)
     assert dropped == reference_dropped and all(
         np.array_equal(getattr(ours, f), getattr(reference, f)) for f in ("x", "y", "p", "t"))
-    t_base = best(lambda: baseline_rectify(events, rectify_map), args.repeats)
-    t_ours = best(lambda: rectifier.rectify(events), args.repeats)
+    t_base = timed(lambda: baseline_rectify(events, rectify_map), args.repeats)
+    t_ours = timed(lambda: rectifier.rectify(events), args.repeats)
     print(f"{source}; {n / 1e6:.0f} M random events, {dropped / n:.1%} land outside the rectified frame")
     print(f"baseline map[y, x] + round + bounds : {n / t_base / 1e6:7.1f} M events/s")
     print(f"EventRectifier (table + numba pass)  : {n / t_ours / 1e6:7.1f} M events/s  "
@@ -84,8 +79,8 @@ def main() -> None:
     assert rectifier.lut is not None
     lut = rectifier.lut
     flat = events.y.astype(np.int32) * 640 + events.x
-    t_fancy = best(lambda: rectify_map.xy[events.y, events.x], args.repeats)
-    t_take = best(lambda: np.take(lut, flat), args.repeats)
+    t_fancy = timed(lambda: rectify_map.xy[events.y, events.x], args.repeats)
+    t_take = timed(lambda: np.take(lut, flat), args.repeats)
     print(f"lookup alone: map[y, x] {n / t_fancy / 1e6:.1f} M events/s, np.take(lut, flat) {n / t_take / 1e6:.1f} "
           f"M events/s ({t_fancy / t_take:.2f}x)")
 
@@ -105,11 +100,11 @@ def main() -> None:
 
         return run
 
-    t_wp = best(warp_perspective, args.repeats) / frames
-    t_rect = best(warp(rectified), args.repeats) / frames
-    t_dist = best(warp(distorted), args.repeats) / frames
+    t_wp = timed(warp_perspective, args.repeats) / frames
+    t_rect = timed(warp(rectified), args.repeats) / frames
+    t_dist = timed(warp(distorted), args.repeats) / frames
     cubic = RgbAligner.create(calib, "distorted", rectify_map, "cubic")
-    t_cubic = best(warp(cubic), args.repeats) / frames
+    t_cubic = timed(warp(cubic), args.repeats) / frames
     print(f"1440x1080 -> 640x480, {cv2.getNumThreads()} OpenCV threads")
     print(f"cv2.warpPerspective (rectified)     : {t_wp * 1e3:6.3f} ms/frame")
     print(f"RgbAligner.warp rectified, linear   : {t_rect * 1e3:6.3f} ms/frame")

@@ -15,6 +15,7 @@ import time
 
 import cv2
 import numpy as np
+from timing import best
 
 from dsecmod.synth.dvs import assemble_step
 from dsecmod.synth.generate import SynthConfig, synthesize
@@ -35,14 +36,6 @@ def main() -> None:
     print(f"synth {args.seconds:.0f} s {args.illumination}: {elapsed:.1f} s wall on one core "
           f"({elapsed / args.seconds:.2f} s per sequence second; target < 6.0), "
           f"{result.n_events / 1e6:.1f} M events, {result.n_frames} frames, {result.n_boxes} boxes")
-
-    def best(f, n: int):  # type: ignore[no-untyped-def]
-        times = []
-        for _ in range(n):
-            a = time.perf_counter()
-            out = f()
-            times.append(time.perf_counter() - a)
-        return min(times), out
 
     rng = np.random.default_rng(0)
     n = 20_000
