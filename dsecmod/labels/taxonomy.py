@@ -18,9 +18,15 @@ class Taxonomy:
     name: str
     classes: tuple[str, ...]
     colors: tuple[tuple[int, int, int], ...]
+    maps_to: str | None = None  # the taxonomy `mapping` leads into
+    mapping: tuple[tuple[str, str], ...] = ()  # (this class, class of `maps_to`)
 
     def class_id(self, name: str) -> int:
         return self.classes.index(name)
+
+    def mapped(self, name: str) -> str:
+        """The class of `maps_to` that `name` becomes."""
+        return dict(self.mapping)[name]
 
 
 @cache
@@ -36,4 +42,6 @@ def load_taxonomy(name: str = "dsec-mod") -> Taxonomy:
         name=data["name"],
         classes=tuple(c["name"] for c in entries),
         colors=tuple(tuple(c["color"]) for c in entries),  # type: ignore[misc]
+        maps_to=data.get("maps_to"),
+        mapping=tuple((c["name"], c["maps_to"]) for c in entries if "maps_to" in c),
     )
