@@ -40,6 +40,7 @@ class LabelsMeta:
     frame_space: str = RECTIFIED_EVENT_FRAME
     image_width: int = 640
     image_height: int = 480
+    n_frames: int | None = None  # frames of the sequence where known (boxes may leave frames empty)
     format_version: int = FORMAT_VERSION
 
 

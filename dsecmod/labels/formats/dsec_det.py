@@ -1,0 +1,78 @@
+"""DSEC-Detection's `object_detections/left/tracks.npy` into canonical labels.
+
+A structured array `t <u8` (absolute us, equal to image timestamps), `x, y, w, h <f4` (top-left and size in the
+DISTORTED 640x480 event frame, may exceed the image), `class_id u1`, `class_confidence <f4`, `track_id <u4`.
+Timestamps become frame indices through the sequence's images/timestamps.txt (a timestamp that is no image's is
+an error); boxes become corners, move into the rectified frame through the calibration (outline mapped, bounding
+box taken, clipped); classes map onto dsec-mod through annotations/taxonomies/dsec-det.yaml.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from dsecmod.dsec.sequence import Sequence
+from dsecmod.errors import DsecmodError
+from dsecmod.geometry.boxes import distorted_to_rectified_boxes
+from dsecmod.labels.canonical import LABEL_DTYPE, LabelsMeta, sort_labels
+from dsecmod.labels.collection import ImportResult, LabelSet
+from dsecmod.labels.taxonomy import load_taxonomy
+
+FIELDS = ("t", "x", "y", "w", "h", "class_id", "track_id")
+NPY_FIX = "give DSEC-Detection's object_detections/left/tracks.npy and the matching sequence with --sequence"
+
+
+def load_tracks(path: Path) -> np.ndarray:
+    try:
+        tracks = np.load(path, allow_pickle=False)
+    except FileNotFoundError:
+        raise DsecmodError("file not found", path, NPY_FIX) from None
+    except (ValueError, OSError, EOFError) as exc:
+        raise DsecmodError(f"not a readable .npy file ({exc})", path, NPY_FIX) from None
+    missing = [f for f in FIELDS if tracks.dtype.names is None or f not in tracks.dtype.names]
+    if missing or tracks.ndim != 1:
+        raise DsecmodError(f"tracks.npy lacks the fields {missing} (or is not 1-D)", path, NPY_FIX)
+    return tracks
+
+
+def read(src: Path, sequence: str | None = None, taxonomy: str = "dsec-mod") -> ImportResult:
+    """Needs the raw sequence (`sequence` = its folder): timestamps and calibration."""
+    if sequence is None:
+        raise DsecmodError("dsec-det labels need their sequence", src, "pass --sequence SEQ_DIR (timestamps, calibration)")
+    seq = Sequence(sequence)
+    tracks = load_tracks(Path(src))
+    timestamps = seq.frame_timing.timestamps_us
+    frame = np.searchsorted(timestamps, tracks["t"].astype(np.int64))
+    found = (frame < len(timestamps)) & (timestamps[np.minimum(frame, len(timestamps) - 1)] == tracks["t"])
+    if not found.all():
+        bad = tracks["t"][~found]
+        raise DsecmodError(f"{len(bad)} box timestamps are no image's (first {int(bad[0])}) in "
+                           f"{seq.require('timestamps')}", src, "use the tracks.npy of this very sequence")
+    det = load_taxonomy("dsec-det")
+    if int(tracks["class_id"].max(initial=0)) >= len(det.classes):
+        raise DsecmodError(f"class_id {int(tracks['class_id'].max())} is not a DSEC-Detection class", src, NPY_FIX)
+    corners = np.stack([tracks["x"], tracks["y"], tracks["x"] + tracks["w"], tracks["y"] + tracks["h"]], 1)
+    rectified, valid = distorted_to_rectified_boxes(corners.astype(np.float64), seq.calibration)
+    warnings = [
+        "DSEC-Detection does not say which objects move: every box is imported with moving=1 "
+        "(`dsecmod labels check` with events finds static ones)",
+        "class_confidence is not kept (the canonical format has no confidence)",
+    ]
+    if not valid.all():
+        lost = tracks[~valid]
+        warnings.append(f"{len(lost)} boxes lie wholly outside the rectified image and are left out: "
+                        + ", ".join(f"track {int(r['track_id'])} at t={int(r['t'])}" for r in lost))
+    table = np.zeros(int(valid.sum()), LABEL_DTYPE)
+    table["frame"] = frame[valid]
+    table["t_us"] = tracks["t"][valid].astype(np.int64)
+    table["track_id"] = tracks["track_id"][valid].astype(np.int64)
+    mapping = dict(det.mapping)
+    table["class"] = [mapping[det.classes[c]] for c in tracks["class_id"][valid]]
+    for k, col in enumerate(("x1", "y1", "x2", "y2")):
+        table[col] = rectified[valid, k]
+    table["moving"] = 1
+    meta = LabelsMeta(sequence=seq.name, source=f"dsec-det {Path(src).name}", taxonomy=taxonomy,
+                      n_frames=len(timestamps))
+    return ImportResult({seq.name: LabelSet(seq.name, sort_labels(table), meta, len(timestamps))}, warnings)

@@ -1,0 +1,147 @@
+"""The DSEC-MOD release's annotation pickle (`DSEC-GT.pkl`, the UCF101-24 / JHMDB tube convention).
+
+Keys: `labels` (class names), `train_videos` / `test_videos` (a list of splits, only split 0 used), `nframes`
+{seq: int}, `resolution` {seq: (h, w)}, `gttubes` {seq: {label index: [tube, ...]}} with each tube a float32
+(n, 5) array of rows `[frame, x1, y1, x2, y2]`, frames 1-based and contiguous. Tubes <-> tracks: track ids are
+1-based in tube order across labels; frames 1-based <-> 0-based.
+
+A pickle can run code when loaded, so `RestrictedUnpickler` admits only the numpy globals such a file needs and
+refuses everything else with a clear error.
+"""
+
+from __future__ import annotations
+
+import io
+import pickle
+from pathlib import Path
+
+import numpy as np
+
+from dsecmod.errors import DsecmodError
+from dsecmod.files import read_input_bytes, write_bytes_atomic
+from dsecmod.labels.canonical import LABEL_DTYPE, LabelsMeta, sort_labels
+from dsecmod.labels.collection import ImportResult, LabelSet
+from dsecmod.labels.split import load_split
+from dsecmod.labels.taxonomy import load_taxonomy
+
+PICKLE_FIX = "give the DSEC-GT.pkl of the DSEC-MOD release (protocol 3, numpy arrays only)"
+_ALLOWED = {
+    ("numpy.core.multiarray", "_reconstruct"): np._core.multiarray._reconstruct,
+    ("numpy._core.multiarray", "_reconstruct"): np._core.multiarray._reconstruct,
+    ("numpy.core.multiarray", "scalar"): np._core.multiarray.scalar,
+    ("numpy._core.multiarray", "scalar"): np._core.multiarray.scalar,
+    ("numpy", "ndarray"): np.ndarray,
+    ("numpy", "dtype"): np.dtype,
+}
+REQUIRED_KEYS = ("labels", "gttubes", "nframes", "resolution", "train_videos", "test_videos")
+
+
+class RefusedGlobal(pickle.UnpicklingError):
+    """The pickle names a global outside the allowed numpy ones."""
+
+
+class RestrictedUnpickler(pickle.Unpickler):
+    """Loads numpy arrays, dtypes and scalars, builtin containers and numbers; refuses any other global."""
+
+    def find_class(self, module: str, name: str) -> object:
+        try:
+            return _ALLOWED[(module, name)]
+        except KeyError:
+            raise RefusedGlobal(f"global '{module}.{name}' is not allowed") from None
+
+
+def load_pickle(path: str | Path) -> dict:
+    data = read_input_bytes(path, PICKLE_FIX)
+    try:
+        content = RestrictedUnpickler(io.BytesIO(data), encoding="latin1").load()
+    except RefusedGlobal as exc:
+        raise DsecmodError(f"refused to unpickle: {exc} (a release pickle holds only numpy arrays)", path,
+                           PICKLE_FIX + "; never load pickles you do not trust with plain pickle") from None
+    except (pickle.UnpicklingError, EOFError, ValueError, TypeError, AttributeError, IndexError, KeyError, MemoryError) as exc:
+        raise DsecmodError(f"not a readable pickle ({type(exc).__name__}: {exc})", path, PICKLE_FIX) from None
+    if not isinstance(content, dict) or any(k not in content for k in REQUIRED_KEYS):
+        keys = sorted(content) if isinstance(content, dict) else type(content).__name__
+        raise DsecmodError(f"pickle holds {keys}, expected the keys {', '.join(REQUIRED_KEYS)}", path, PICKLE_FIX)
+    return content
+
+
+def read(src: Path, sequence: str | None = None, taxonomy: str = "moving") -> ImportResult:
+    """Every sequence of the pickle as a label set (t_us is 0: the pickle has no timestamps)."""
+    d = load_pickle(src)
+    labels = [str(x) for x in d["labels"]]
+    warnings = ["DSEC-GT.pkl holds no timestamps: t_us is 0 (labels.csv frames index images/timestamps.txt)"]
+    sets: dict[str, LabelSet] = {}
+    names = [sequence] if sequence else sorted(d["gttubes"])
+    for seq in names:
+        if seq not in d["gttubes"]:
+            raise DsecmodError(f"sequence '{seq}' is not in the pickle", src, f"use one of {sorted(d['gttubes'])}")
+        rows: list[np.ndarray] = []
+        track = 0
+        for label_index in sorted(d["gttubes"][seq]):
+            for tube in d["gttubes"][seq][label_index]:
+                tube = np.asarray(tube)
+                if tube.ndim != 2 or tube.shape[1] != 5:
+                    raise DsecmodError(f"{seq}: a tube has shape {tube.shape}, expected (n, 5)", src, PICKLE_FIX)
+                track += 1
+                part = np.zeros(len(tube), LABEL_DTYPE)
+                part["frame"] = tube[:, 0].astype(np.int64) - 1
+                part["track_id"] = track
+                part["class"] = labels[label_index]
+                for k, col in enumerate(("x1", "y1", "x2", "y2")):
+                    part[col] = tube[:, k + 1]
+                part["moving"] = 1
+                rows.append(part)
+        table = sort_labels(np.concatenate(rows)) if rows else np.zeros(0, LABEL_DTYPE)
+        h, w = (int(v) for v in d["resolution"].get(seq, (480, 640)))
+        n_frames = int(d["nframes"][seq]) if seq in d["nframes"] else None
+        meta = LabelsMeta(sequence=seq, source=f"renet-pkl {Path(src).name}", taxonomy=taxonomy, image_width=w,
+                          image_height=h, n_frames=n_frames)
+        sets[seq] = LabelSet(seq, table, meta, n_frames)
+    splits = {"train": [str(s) for s in d["train_videos"][0]], "test": [str(s) for s in d["test_videos"][0]]}
+    if len(d["train_videos"]) > 1 or len(d["test_videos"]) > 1:
+        warnings.append(f"only split 0 of {len(d['train_videos'])} is kept")
+    return ImportResult(sets, warnings, splits)
+
+
+def write(sets: dict[str, LabelSet], out: Path, splits: dict[str, list[str]] | None = None) -> list[str]:
+    """The release pickle (protocol 3) of the label sets; only moving boxes (the release holds no others).
+    `labels` is the sets' taxonomy (the release's own is `moving`: ['Moving'])."""
+    warnings: list[str] = []
+    taxonomies = {s.meta.taxonomy for s in sets.values()}
+    if len(taxonomies) != 1:
+        raise DsecmodError(f"the label sets mix taxonomies {sorted(taxonomies)}", out,
+                           "export sequences of one taxonomy at a time")
+    labels = list(load_taxonomy(taxonomies.pop()).classes)
+    gttubes: dict[str, dict[int, list[np.ndarray]]] = {}
+    nframes: dict[str, int] = {}
+    resolution: dict[str, tuple[int, int]] = {}
+    for seq, s in sorted(sets.items()):
+        static = int(np.count_nonzero(s.table["moving"] == 0))
+        if static:
+            warnings.append(f"{seq}: {static} static boxes (moving=0) are left out: the release holds moving ones")
+        table = s.table[s.table["moving"] == 1]
+        tubes: dict[int, list[np.ndarray]] = {}
+        for track in np.unique(table["track_id"]):
+            rows = table[table["track_id"] == track]
+            rows = rows[np.argsort(rows["frame"], kind="stable")]
+            breaks = np.flatnonzero(np.diff(rows["frame"]) != 1) + 1
+            if len(breaks):
+                warnings.append(f"{seq}: track {track} has gaps; it becomes {len(breaks) + 1} tubes (tubes are contiguous)")
+            for part in np.split(rows, breaks):
+                tube = np.stack([part["frame"] + 1, part["x1"], part["y1"], part["x2"], part["y2"]], 1)
+                tubes.setdefault(labels.index(str(part["class"][0])), []).append(tube.astype(np.float32))
+        gttubes[seq] = tubes
+        if s.meta.n_frames is None:
+            warnings.append(f"{seq}: frame count unknown, nframes = last labelled frame + 1")
+        nframes[seq] = int(s.meta.n_frames if s.meta.n_frames is not None else table["frame"].max() + 1)
+        resolution[seq] = (int(s.meta.image_height), int(s.meta.image_width))
+    if splits is None:
+        split = load_split("dsec-mod")
+        splits = {k: [n for n in split.sequences.get(k, ()) if n in sets] for k in ("train", "test")}
+        unknown = sorted(set(sets) - set(splits["train"]) - set(splits["test"]))
+        if unknown:
+            warnings.append(f"not in the DSEC-MOD split, so in neither train_videos nor test_videos: {unknown}")
+    content = {"labels": labels, "gttubes": gttubes, "nframes": nframes, "train_videos": [list(splits["train"])],
+               "test_videos": [list(splits["test"])], "resolution": resolution}
+    write_bytes_atomic(out, pickle.dumps(content, protocol=3))
+    return warnings
