@@ -7,6 +7,7 @@ else is a bug and keeps its traceback.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Callable, Sequence
 
@@ -91,6 +92,19 @@ def _convert(parser: argparse.ArgumentParser) -> Callable[[argparse.Namespace], 
     return run
 
 
+def _labels(parser: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]:
+    from dsecmod.labels.cli import configure
+
+    configure(parser)
+
+    def run(args: argparse.Namespace) -> int:
+        from dsecmod.labels.cli import main
+
+        return main(args)
+
+    return run
+
+
 COMMANDS: dict[str, tuple[str, str, Callable[[argparse.ArgumentParser], Callable[[argparse.Namespace], int]]]] = {
     "synth": (
         "write a synthetic DSEC sequence with ground-truth labels",
@@ -127,6 +141,14 @@ COMMANDS: dict[str, tuple[str, str, Callable[[argparse.ArgumentParser], Callable
         "example: dsecmod convert data/synth_day data/synth_night --out converted --workers 2",
         _convert,
     ),
+    "labels": (
+        "import, export, check and count labels",
+        "Moving-object labels in the canonical format (docs/label-format.md): import them from the DSEC-MOD\n"
+        "release, DSEC-Detection, COCO, CVAT or MOT, export them back, check them by rules (events included)\n"
+        "and count them per split, sequence and class.\n\n"
+        "example: dsecmod labels import --from renet-pkl DSEC-GT.pkl --out labels && dsecmod labels stats labels",
+        _labels,
+    ),
 }
 
 
@@ -154,6 +176,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except DsecmodError as exc:
         print(f"dsecmod {args.command}: error: {exc}", file=sys.stderr)
         return 1
+    except BrokenPipeError:  # output piped into `head` and the like: stop quietly
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     except KeyboardInterrupt:
         print(f"dsecmod {args.command}: interrupted; no finished output was left half-written", file=sys.stderr)
         return 130
