@@ -24,6 +24,11 @@ class LabelSet:
     meta: LabelsMeta
     n_frames: int | None = None
 
+    @property
+    def known_frames(self) -> int | None:
+        """The sequence's frame count where known: this set's, else its labels.yaml's."""
+        return self.n_frames if self.n_frames is not None else self.meta.n_frames
+
 
 @dataclass
 class ImportResult:

@@ -35,6 +35,7 @@ from dsecmod.errors import DsecmodError
 from dsecmod.files import read_input_bytes, write_bytes_atomic
 from dsecmod.labels.canonical import RECTIFIED_EVENT_FRAME, LabelsMeta, empty_labels, sort_labels
 from dsecmod.labels.collection import ImportResult, LabelSet
+from dsecmod.labels.formats.common import class_ids, finite_boxes, folder_name
 from dsecmod.labels.taxonomy import Taxonomy, load_taxonomy
 
 FIX = "give a COCO detection JSON file (images, annotations, categories)"
@@ -87,14 +88,14 @@ def write(sets: dict[str, LabelSet], out: str | Path, taxonomy: str = "dsec-mod"
             warnings.append(f"sequence {name}: boxes of one frame disagree on t_us; COCO holds one per image, the "
                             "first box's is kept")
         stamp = dict(zip(labelled.tolist(), t["t_us"][first].tolist()))
-        frames = np.union1d(labelled, np.arange(_n_frames(label_set) or 0))
+        frames = np.union1d(labelled, np.arange(label_set.known_frames or 0))
         base, prefix = len(images) + 1, "" if len(sets) == 1 else f"{name}/"
         size = {"width": label_set.meta.image_width, "height": label_set.meta.image_height}
         images += [{"id": base + j, "file_name": f"{prefix}rgb/{f:06d}.png", **size, "sequence": name}
                    | ({"t_us": stamp[f]} if f in stamp else {}) for j, f in enumerate(frames.tolist())]
         x1, y1, x2, y2 = (np.round(t[k].astype(np.float64), 2) for k in ("x1", "y1", "x2", "y2"))
         w, h = np.round(x2 - x1, 2), np.round(y2 - y1, 2)
-        columns = (base + np.searchsorted(frames, t["frame"]), _class_ids(t, label_set, tax, out) + 1, x1, y1, w, h,
+        columns = (base + np.searchsorted(frames, t["frame"]), class_ids(t, label_set, tax, out) + 1, x1, y1, w, h,
                    t["track_id"], t["moving"])
         annotations += [
             {"id": len(annotations) + 1 + i, "image_id": image, "category_id": cat, "bbox": [x, y, bw, bh],
@@ -105,7 +106,7 @@ def write(sets: dict[str, LabelSet], out: str | Path, taxonomy: str = "dsec-mod"
     doc = {
         "info": {"description": "DSEC-MOD labels written by dsecmod", "version": "1",
                  "dsecmod": {"taxonomy": tax.name, "sequences": {
-                     name: {"source": s.meta.source, "frame_space": s.meta.frame_space, "n_frames": _n_frames(s)}
+                     name: {"source": s.meta.source, "frame_space": s.meta.frame_space, "n_frames": s.known_frames}
                      for name, s in sorted(sets.items())}}},
         "images": images,
         "annotations": annotations,
@@ -191,7 +192,7 @@ def _images(doc: dict[str, Any], default_sequence: str, src: Path) -> _Images:
         name = img.get("sequence", default_sequence)
         if not isinstance(name, str):
             raise DsecmodError(f"{where}: 'sequence' must be a string", src, "fix that image")
-        _folder_name(name, f"{where}: sequence", src)
+        folder_name(name, f"{where}: sequence", src)
         size = (_field(img, "width", int, where, src), _field(img, "height", int, where, src))
         if min(size) <= 0:
             raise DsecmodError(f"{where}: image size {size[0]}x{size[1]} must be > 0", src, "fix that image")
@@ -259,7 +260,7 @@ def _annotations(doc: dict[str, Any], index: dict[int, int], categories: dict[in
     with np.errstate(over="ignore"):  # beyond float32: caught just below as an empty box
         table["x1"], table["y1"] = boxes[:, 0], boxes[:, 1]
         table["x2"], table["y2"] = boxes[:, 0] + boxes[:, 2], boxes[:, 1] + boxes[:, 3]
-    empty = ~((table["x2"] > table["x1"]) & (table["y2"] > table["y1"]) & _finite(table))
+    empty = ~((table["x2"] > table["x1"]) & (table["y2"] > table["y1"]) & finite_boxes(table))
     if empty.any():
         raise DsecmodError(f"annotations[{np.argmax(empty)}]: bbox is beyond float32", src, "fix that annotation")
     warnings = [f"{src}: {count} annotations {what}" for count, what in (
@@ -286,14 +287,6 @@ def _bbox(ann: dict[str, Any], where: str, src: Path) -> list[float]:
     return [x, y, w, h]
 
 
-def _folder_name(name: str, what: str, src: Path) -> str:
-    """`name` if it can name a sequence folder (DIR/<seq>/labels.csv), else a DsecmodError."""
-    if not name.strip() or name in (".", "..") or "/" in name or "\\" in name:
-        raise DsecmodError(f"{what} '{name:.40}' cannot name a sequence folder", src,
-                           "give a name without slashes (or pass --sequence)")
-    return name
-
-
 def _frame(file_name: str, where: str, src: Path) -> int:
     """The frame index: the last digits of the file name's stem."""
     match = re.search(r"(\d+)\D*$", PurePosixPath(file_name).stem, re.ASCII)
@@ -315,25 +308,3 @@ def _field(obj: dict[str, Any], key: str, kind: type, where: str, src: Path) -> 
     if isinstance(value, bool) or not isinstance(value, kind):
         raise DsecmodError(f"{where} needs '{key}' as {_KINDS[kind]}, got {value!r:.40}", src, FIX)
     return value
-
-
-def _class_ids(table: np.ndarray, label_set: LabelSet, tax: Taxonomy, path: Path) -> np.ndarray:
-    """Each row's class index in the taxonomy; a class outside it is an error naming the set's own taxonomy."""
-    names, inverse = np.unique(table["class"], return_inverse=True)
-    unknown = [str(n) for n in names if n not in tax.classes]
-    if unknown:
-        raise DsecmodError(f"sequence {label_set.sequence} has classes {', '.join(unknown)}, not in taxonomy "
-                           f"{tax.name}", path, f"export with its own taxonomy (--taxonomy {label_set.meta.taxonomy})")
-    return np.array([tax.class_id(str(n)) for n in names], np.int64)[inverse]
-
-
-def _n_frames(label_set: LabelSet) -> int | None:
-    """The sequence's frame count where known (the LabelSet's, else labels.yaml's)."""
-    return label_set.n_frames if label_set.n_frames is not None else label_set.meta.n_frames
-
-
-def _finite(table: np.ndarray) -> np.ndarray:
-    """Whether each box's corners are finite in float32."""
-    x1, y1, x2, y2 = (np.isfinite(table[k]) for k in ("x1", "y1", "x2", "y2"))
-    finite: np.ndarray = x1 & y1 & x2 & y2
-    return finite

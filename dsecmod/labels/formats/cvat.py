@@ -40,6 +40,7 @@ from dsecmod.errors import DsecmodError
 from dsecmod.files import read_input_bytes, write_bytes_atomic
 from dsecmod.labels.canonical import RECTIFIED_EVENT_FRAME, LabelsMeta, empty_labels, sort_labels
 from dsecmod.labels.collection import ImportResult, LabelSet
+from dsecmod.labels.formats.common import class_ids, finite_boxes, folder_name
 from dsecmod.labels.taxonomy import Taxonomy, load_taxonomy
 
 FIX = "give a CVAT for video 1.1 XML file (annotations.xml of a 'CVAT for video 1.1' export)"
@@ -66,7 +67,7 @@ def read(src: str | Path, sequence: str | None = None, taxonomy: str = "dsec-mod
     unstamped: list[str] = []
     for path in paths:
         task = _parse(path, tax)
-        name = sequence or (_folder_name(task.name, "the task name", path) if task.name else path.stem)
+        name = sequence or (folder_name(task.name, "the task name", path) if task.name else path.stem)
         if name in result.sets:
             raise DsecmodError(f"sequence '{name}' is in two files", path, "give each task its own name")
         result.warnings += task.warnings
@@ -91,7 +92,7 @@ def write(sets: dict[str, LabelSet], out: str | Path, taxonomy: str = "dsec-mod"
     for name, label_set in sets.items():
         write_bytes_atomic(targets[name], _encode(label_set, tax, targets[name]))
     warnings = ["CVAT has no timestamps: t_us is not written (read it back with timestamps, e.g. frames.csv t_us)"]
-    uncounted = sorted(n for n, s in sets.items() if _n_frames(s) is None)
+    uncounted = sorted(n for n, s in sets.items() if s.known_frames is None)
     if uncounted:
         warnings.append(f"frame count unknown for {', '.join(uncounted)}: CVAT's task size = last labelled frame + 1")
     other = sorted(n for n, s in sets.items() if s.meta.frame_space != RECTIFIED_EVENT_FRAME)
@@ -200,7 +201,7 @@ def _track(track: ET.Element, tax: Taxonomy, size: int | None, path: Path, skipp
     table["frame"], table["track_id"], table["class"], table["moving"] = frame, ids[source], label, moving[source]
     with np.errstate(over="ignore"):  # beyond float32: caught just below as an empty box
         table["x1"], table["y1"], table["x2"], table["y2"] = drawn.T
-    empty = ~((table["x2"] > table["x1"]) & (table["y2"] > table["y1"]) & _finite(table))
+    empty = ~((table["x2"] > table["x1"]) & (table["y2"] > table["y1"]) & finite_boxes(table))
     if empty.any():
         raise DsecmodError(f"{where}, frame {table['frame'][np.argmax(empty)]}: the box needs xbr > xtl and "
                            "ybr > ytl (within float32)", path, "fix that box")
@@ -221,14 +222,6 @@ def _interpolate(frames: np.ndarray, boxes: np.ndarray, outside: np.ndarray,
     towards = np.concatenate([boxes[1:], boxes[-1:]])  # the last box stays as it is
     fraction = offset / (ends - frames)[source]
     return frames[source] + offset, boxes[source] + (towards - boxes)[source] * fraction[:, None], source
-
-
-def _folder_name(name: str, what: str, src: Path) -> str:
-    """`name` if it can name a sequence folder (DIR/<seq>/labels.csv), else a DsecmodError."""
-    if not name.strip() or name in (".", "..") or "/" in name or "\\" in name:
-        raise DsecmodError(f"{what} '{name:.40}' cannot name a sequence folder", src,
-                           "give a name without slashes (or pass --sequence)")
-    return name
 
 
 def _int(text: str | None, what: str, path: Path, low: int = 0, high: int = INT32_MAX) -> int:
@@ -292,10 +285,10 @@ def _targets(sets: dict[str, LabelSet], out: Path) -> dict[str, Path]:
 def _encode(label_set: LabelSet, tax: Taxonomy, path: Path) -> bytes:
     """The CVAT XML of one sequence (see the module docstring)."""
     table = label_set.table
-    classes = _class_ids(table, label_set, tax, path)
+    classes = class_ids(table, label_set, tax, path)
     order = np.lexsort((table["frame"], classes, table["track_id"]))
     t, classes = table[order], classes[order]
-    size = max(_n_frames(label_set) or 0, int(t["frame"].max()) + 1 if len(t) else 0)
+    size = max(label_set.known_frames or 0, int(t["frame"].max()) + 1 if len(t) else 0)
     root = ET.Element("annotations")
     ET.SubElement(root, "version").text = "1.1"
     meta = ET.SubElement(root, "meta")
@@ -345,25 +338,3 @@ def _encode(label_set: LabelSet, tax: Taxonomy, path: Path) -> bytes:
     ET.indent(root)
     data: bytes = ET.tostring(root, encoding="utf-8", xml_declaration=True)
     return data + b"\n"
-
-
-def _class_ids(table: np.ndarray, label_set: LabelSet, tax: Taxonomy, path: Path) -> np.ndarray:
-    """Each row's class index in the taxonomy; a class outside it is an error naming the set's own taxonomy."""
-    names, inverse = np.unique(table["class"], return_inverse=True)
-    unknown = [str(n) for n in names if n not in tax.classes]
-    if unknown:
-        raise DsecmodError(f"sequence {label_set.sequence} has classes {', '.join(unknown)}, not in taxonomy "
-                           f"{tax.name}", path, f"export with its own taxonomy (--taxonomy {label_set.meta.taxonomy})")
-    return np.array([tax.class_id(str(n)) for n in names], np.int64)[inverse]
-
-
-def _n_frames(label_set: LabelSet) -> int | None:
-    """The sequence's frame count where known (the LabelSet's, else labels.yaml's)."""
-    return label_set.n_frames if label_set.n_frames is not None else label_set.meta.n_frames
-
-
-def _finite(table: np.ndarray) -> np.ndarray:
-    """Whether each box's corners are finite in float32."""
-    x1, y1, x2, y2 = (np.isfinite(table[k]) for k in ("x1", "y1", "x2", "y2"))
-    finite: np.ndarray = x1 & y1 & x2 & y2
-    return finite

@@ -31,6 +31,7 @@ from dsecmod.errors import DsecmodError
 from dsecmod.files import read_input_bytes, write_bytes_atomic
 from dsecmod.labels.canonical import RECTIFIED_EVENT_FRAME, LabelsMeta, empty_labels, sort_labels
 from dsecmod.labels.collection import ImportResult, LabelSet
+from dsecmod.labels.formats.common import class_ids, finite_boxes
 from dsecmod.labels.taxonomy import Taxonomy, load_taxonomy
 
 FIX = "give a MOT Challenge text file: frame,id,bb_left,bb_top,bb_width,bb_height,conf,class,visibility (frames from 1)"
@@ -70,7 +71,7 @@ def write(sets: dict[str, LabelSet], out: str | Path, taxonomy: str = "dsec-mod"
     warnings = [f"MOT has no class names: class = {tax.name} index + 1 ({mapping})",
                 "MOT has no timestamps: t_us is not written (read it back with timestamps, e.g. frames.csv t_us)",
                 "MOT has no labels.yaml: source not written (a read records the MOT file as the source)"]
-    counted = sorted(n for n, s in sets.items() if _n_frames(s) is not None)
+    counted = sorted(n for n, s in sets.items() if s.known_frames is not None)
     if counted:
         warnings.append(f"MOT has no frame count: n_frames not written for {', '.join(counted)}")
     other = sorted(n for n, s in sets.items() if (s.meta.frame_space, s.meta.image_width, s.meta.image_height)
@@ -127,7 +128,7 @@ def _parse(path: Path, tax: Taxonomy) -> tuple[np.ndarray, list[str]]:
     with np.errstate(over="ignore"):  # beyond float32: caught just below as an empty box
         table["x1"], table["y1"] = v[:, 2], v[:, 3]
         table["x2"], table["y2"] = v[:, 2] + v[:, 4], v[:, 3] + v[:, 5]
-    _fail(path, numbers, ~((table["x2"] > table["x1"]) & (table["y2"] > table["y1"]) & _finite(table)),
+    _fail(path, numbers, ~((table["x2"] > table["x1"]) & (table["y2"] > table["y1"]) & finite_boxes(table)),
           "needs bb_width > 0 and bb_height > 0 (and coordinates within float32)")
     flags = (conf == 0) | (conf == 1)
     table["moving"] = np.where(flags, conf, 1)
@@ -210,29 +211,7 @@ def _encode(label_set: LabelSet, tax: Taxonomy, path: Path) -> bytes:
     t = sort_labels(label_set.table)
     x1, y1, x2, y2 = (np.round(t[k].astype(np.float64), 2) for k in ("x1", "y1", "x2", "y2"))
     rows = np.column_stack([t["frame"] + 1, t["track_id"], x1, y1, x2 - x1, y2 - y1, t["moving"],
-                            _class_ids(t, label_set, tax, path) + 1, np.ones(len(t))])
+                            class_ids(t, label_set, tax, path) + 1, np.ones(len(t))])
     text = io.StringIO()
     np.savetxt(text, rows, fmt=["%d", "%d", "%.2f", "%.2f", "%.2f", "%.2f", "%d", "%d", "%d"], delimiter=",")
     return text.getvalue().encode()
-
-
-def _class_ids(table: np.ndarray, label_set: LabelSet, tax: Taxonomy, path: Path) -> np.ndarray:
-    """Each row's class index in the taxonomy; a class outside it is an error naming the set's own taxonomy."""
-    names, inverse = np.unique(table["class"], return_inverse=True)
-    unknown = [str(n) for n in names if n not in tax.classes]
-    if unknown:
-        raise DsecmodError(f"sequence {label_set.sequence} has classes {', '.join(unknown)}, not in taxonomy "
-                           f"{tax.name}", path, f"export with its own taxonomy (--taxonomy {label_set.meta.taxonomy})")
-    return np.array([tax.class_id(str(n)) for n in names], np.int64)[inverse]
-
-
-def _n_frames(label_set: LabelSet) -> int | None:
-    """The sequence's frame count where known (the LabelSet's, else labels.yaml's)."""
-    return label_set.n_frames if label_set.n_frames is not None else label_set.meta.n_frames
-
-
-def _finite(table: np.ndarray) -> np.ndarray:
-    """Whether each box's corners are finite in float32."""
-    x1, y1, x2, y2 = (np.isfinite(table[k]) for k in ("x1", "y1", "x2", "y2"))
-    finite: np.ndarray = x1 & y1 & x2 & y2
-    return finite

@@ -131,9 +131,9 @@ def write(sets: dict[str, LabelSet], out: Path, splits: dict[str, list[str]] | N
                 tube = np.stack([part["frame"] + 1, part["x1"], part["y1"], part["x2"], part["y2"]], 1)
                 tubes.setdefault(labels.index(str(part["class"][0])), []).append(tube.astype(np.float32))
         gttubes[seq] = tubes
-        if s.meta.n_frames is None:
+        if s.known_frames is None:
             warnings.append(f"{seq}: frame count unknown, nframes = last labelled frame + 1")
-        nframes[seq] = int(s.meta.n_frames if s.meta.n_frames is not None else table["frame"].max() + 1)
+        nframes[seq] = int(s.known_frames if s.known_frames is not None else table["frame"].max() + 1)
         resolution[seq] = (int(s.meta.image_height), int(s.meta.image_width))
     if splits is None:
         split = load_split("dsec-mod")

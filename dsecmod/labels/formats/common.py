@@ -1,0 +1,36 @@
+"""What the label-format modules share: class ids, frame counts, finite boxes, sequence names from paths."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from dsecmod.errors import DsecmodError
+from dsecmod.labels.collection import LabelSet
+from dsecmod.labels.taxonomy import Taxonomy
+
+
+def folder_name(name: str, what: str, src: Path) -> str:
+    """`name` if it can name a sequence folder (DIR/<seq>/labels.csv), else a DsecmodError."""
+    if not name.strip() or name in (".", "..") or "/" in name or "\\" in name:
+        raise DsecmodError(f"{what} '{name:.40}' cannot name a sequence folder", src,
+                           "give a name without slashes (or pass --sequence)")
+    return name
+
+
+def class_ids(table: np.ndarray, label_set: LabelSet, tax: Taxonomy, path: Path) -> np.ndarray:
+    """Each row's class index in the taxonomy; a class outside it is an error naming the set's own taxonomy."""
+    names, inverse = np.unique(table["class"], return_inverse=True)
+    unknown = [str(n) for n in names if n not in tax.classes]
+    if unknown:
+        raise DsecmodError(f"sequence {label_set.sequence} has classes {', '.join(unknown)}, not in taxonomy "
+                           f"{tax.name}", path, f"export with its own taxonomy (--taxonomy {label_set.meta.taxonomy})")
+    return np.array([tax.class_id(str(n)) for n in names], np.int64)[inverse]
+
+
+def finite_boxes(table: np.ndarray) -> np.ndarray:
+    """Whether each box's corners are finite in float32."""
+    x1, y1, x2, y2 = (np.isfinite(table[k]) for k in ("x1", "y1", "x2", "y2"))
+    finite: np.ndarray = x1 & y1 & x2 & y2
+    return finite
