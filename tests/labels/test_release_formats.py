@@ -8,6 +8,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from dsecmod.dsec.frames import write_timestamps
 from dsecmod.errors import DsecmodError
@@ -129,3 +131,30 @@ def test_dsec_detection_errors(realdata: Path, interlaken: Path, tmp_path: Path)
     np.save(shifted, np.zeros(3))
     with pytest.raises(DsecmodError, match="lacks the fields"):
         dsec_det.read(shifted, str(interlaken))
+
+
+@settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(data=st.binary(max_size=400))
+def test_fuzzed_release_pickles_fail_clearly(tmp_path: Path, data: bytes) -> None:
+    path = tmp_path / "fuzz.pkl"
+    path.write_bytes(data)
+    with pytest.raises(DsecmodError) as info:  # never another exception, never code run
+        renet_pkl.read(path)
+    assert str(path) in str(info.value)
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(data=st.binary(max_size=300))
+def test_fuzzed_tracks_files_fail_clearly(tmp_path: Path, interlaken: Path, data: bytes) -> None:
+    path = tmp_path / "tracks.npy"
+    path.write_bytes(b"\x93NUMPY" + data if data[:1] == b"\x00" else data)
+    with pytest.raises(DsecmodError) as info:
+        dsec_det.read(path, str(interlaken))
+    assert str(path) in str(info.value)
+
+
+def test_illumination_where_known(synth_night: Path) -> None:
+    from dsecmod.labels.illumination import sequence_illumination
+
+    assert sequence_illumination("synth_night", synth_night) == "night"
+    assert sequence_illumination("zurich_city_09_b") is None  # unpublished, so not guessed

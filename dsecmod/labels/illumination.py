@@ -1,0 +1,28 @@
+"""Each sequence's illumination (day, twilight, night), where known: annotations/illumination.yaml for DSEC
+sequences, a synthetic sequence's own synth.yaml otherwise."""
+
+from __future__ import annotations
+
+from functools import cache
+from importlib import resources
+from pathlib import Path
+
+import yaml
+
+ILLUMINATIONS = ("day", "twilight", "night")
+
+
+@cache
+def known_illumination() -> dict[str, str]:
+    path = resources.files("dsecmod.annotations") / "illumination.yaml"
+    return dict(yaml.safe_load(path.read_text()).get("sequences") or {})
+
+
+def sequence_illumination(name: str, folder: str | Path | None = None) -> str | None:
+    """The illumination of sequence `name` (its folder may hold a synth.yaml), or None when not known."""
+    if name in known_illumination():
+        return known_illumination()[name]
+    if folder is not None and (Path(folder) / "synth.yaml").is_file():
+        value = yaml.safe_load((Path(folder) / "synth.yaml").read_text()).get("illumination")
+        return str(value) if value in ILLUMINATIONS else None
+    return None
