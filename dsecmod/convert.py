@@ -324,7 +324,9 @@ def _carry_labels(plan: Plan) -> None:
             table[col] = moved[valid, k]
         frame_space = "distorted-event-640x480"
     source = meta.source if meta else str(plan.labels)
-    write_labels(plan.partial, table, LabelsMeta(sequence=plan.name, source=source, frame_space=frame_space))
+    n_frames = Sequence(plan.source).frame_timing.n_frames
+    write_labels(plan.partial, table, LabelsMeta(sequence=plan.name, source=source, frame_space=frame_space,
+                                                 n_frames=n_frames))
 
 
 def sequence_meta(plan: Plan) -> dict:

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import yaml
 
+from dsecmod.dsec.sequence import Sequence
 from dsecmod.errors import DsecmodError
 from dsecmod.files import write_bytes_atomic
 from dsecmod.labels.collection import load_label_sets, write_label_sets
@@ -34,7 +35,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
     imp.add_argument("--from", dest="fmt", required=True, choices=IMPORT_FORMATS)
     imp.add_argument("src", metavar="SRC", help="the file to import")
     imp.add_argument("--out", required=True, help="folder for <seq>/labels.csv")
-    imp.add_argument("--sequence", help="the raw sequence (dsec-det: timestamps and calibration; others: its name)")
+    imp.add_argument("--sequence", help="the raw sequence: dsec-det needs its timestamps and calibration; cvat and mot "
+                     "take its image timestamps for t_us; every format takes its name")
     exp = sub.add_parser("export", help="write canonical labels in another format",
                          description="Export LABELS (a labels.csv, a folder holding one, or DIR/<seq>/labels.csv) "
                          "as the release pickle, COCO JSON, CVAT for video XML or MOT txt.\n\n"
@@ -78,9 +80,15 @@ def _print_warnings(warnings: list[str]) -> None:
 def _import(args: argparse.Namespace) -> int:
     module = _module(args.fmt)
     src = Path(args.src)
-    # dsec-det needs the raw sequence folder; the others take just its name (to pick or name one sequence)
-    sequence = args.sequence if args.fmt == "dsec-det" else (Path(args.sequence).name if args.sequence else None)
-    result = module.read(src, sequence)
+    # dsec-det needs the raw sequence folder; the others take its name (to pick or name one sequence), and CVAT and
+    # MOT, which hold no time, take its image timestamps when it is a raw sequence folder
+    if args.fmt == "dsec-det":
+        result = module.read(src, args.sequence)
+    elif args.sequence and args.fmt in ("cvat", "mot") and Sequence(args.sequence).find("timestamps"):
+        name = Path(args.sequence).name
+        result = module.read(src, name, timestamps={name: Sequence(args.sequence).frame_timing.timestamps_us})
+    else:
+        result = module.read(src, Path(args.sequence).name if args.sequence else None)
     paths = write_label_sets(args.out, result.sets)
     if result.splits:
         write_bytes_atomic(Path(args.out) / SPLIT_FILE, yaml.safe_dump(result.splits, sort_keys=False).encode())

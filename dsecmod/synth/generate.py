@@ -149,7 +149,7 @@ def _generate(folder: Path, name: str, config: SynthConfig, calib: Calibration, 
     write_timestamps(folder / "images/timestamps.txt", ts)
     write_exposure_timestamps(folder / "images/left/exposure_timestamps.txt", start, end)
     source = f"dsecmod {__version__} synth seed={config.seed} illumination={config.illumination}"
-    write_labels(folder, table, LabelsMeta(sequence=name, source=source))
+    write_labels(folder, table, LabelsMeta(sequence=name, source=source, n_frames=len(ts)))
     (folder / "synth.yaml").write_text(yaml.safe_dump({"dsecmod": __version__, **asdict(config)}, sort_keys=False))
     return SynthResult(folder, n_events, len(ts), len(table), len(np.unique(table["track_id"])))
 
