@@ -50,3 +50,18 @@ def read_input_bytes(path: str | Path, fix: str) -> bytes:
         raise DsecmodError("file not found", path, fix) from None
     except OSError as exc:
         raise DsecmodError(f"cannot read file ({exc.strerror or exc})", path, fix) from None
+
+
+def load_annotation(kind: str, name: str, what: str) -> dict:
+    """annotations/<kind>/<name>.yaml (installed as the `dsecmod.annotations` package); an unknown name is a
+    `DsecmodError` naming `what` it is and listing the known ones."""
+    from importlib import resources
+
+    import yaml
+
+    folder = resources.files("dsecmod.annotations") / kind
+    path = folder / f"{name}.yaml"
+    if not path.is_file():
+        known = sorted(p.name.removesuffix(".yaml") for p in folder.iterdir() if p.name.endswith(".yaml"))
+        raise DsecmodError(f"unknown {what} '{name}'", fix=f"use one of: {', '.join(known)}")
+    return dict(yaml.safe_load(path.read_text()))

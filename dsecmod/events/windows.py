@@ -10,13 +10,12 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 from functools import cache
-from importlib import resources
 
 import numpy as np
-import yaml
 
 from dsecmod.dsec.frames import FrameTiming
 from dsecmod.errors import DsecmodError
+from dsecmod.files import load_annotation
 
 ANCHORS = ("exposure_end", "exposure_start", "image_time")
 _DURATION = re.compile(r"^\s*(?:(?P<k>\d+(?:\.\d+)?)\s*\*\s*)?(?P<what>exposure|interval)\s*$"
@@ -80,9 +79,4 @@ def windows_from_config(value: str | list[dict]) -> tuple[WindowSpec, ...]:
 
 @cache
 def load_window_preset(name: str) -> list[dict]:
-    folder = resources.files("dsecmod.annotations") / "windows"
-    path = folder / f"{name}.yaml"
-    if not path.is_file():
-        known = sorted(p.name.removesuffix(".yaml") for p in folder.iterdir() if p.name.endswith(".yaml"))
-        raise DsecmodError(f"unknown window preset '{name}'", fix=f"use one of {', '.join(known)} or list windows")
-    return list(yaml.safe_load(path.read_text())["windows"])
+    return list(load_annotation("windows", name, "window preset")["windows"])

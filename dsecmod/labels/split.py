@@ -4,11 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cache
-from importlib import resources
 
-import yaml
-
-from dsecmod.errors import DsecmodError
+from dsecmod.files import load_annotation
 
 
 @dataclass(frozen=True)
@@ -24,12 +21,7 @@ class Split:
 
 @cache
 def load_split(name: str = "dsec-mod") -> Split:
-    folder = resources.files("dsecmod.annotations") / "splits"
-    path = folder / f"{name}.yaml"
-    if not path.is_file():
-        known = sorted(p.name.removesuffix(".yaml") for p in folder.iterdir() if p.name.endswith(".yaml"))
-        raise DsecmodError(f"unknown split '{name}'", fix=f"use one of {', '.join(known)}")
-    data = yaml.safe_load(path.read_text())
+    data = load_annotation("splits", name, "split")
     parts = {k: v for k, v in data.items() if isinstance(v, dict)}
     return Split(
         name=data["name"],

@@ -4,11 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cache
-from importlib import resources
 
-import yaml
-
-from dsecmod.errors import DsecmodError
+from dsecmod.files import load_annotation
 
 
 @dataclass(frozen=True)
@@ -31,12 +28,7 @@ class Taxonomy:
 
 @cache
 def load_taxonomy(name: str = "dsec-mod") -> Taxonomy:
-    files = resources.files("dsecmod.annotations") / "taxonomies"
-    path = files / f"{name}.yaml"
-    if not path.is_file():
-        known = sorted(p.name.removesuffix(".yaml") for p in files.iterdir() if p.name.endswith(".yaml"))
-        raise DsecmodError(f"unknown taxonomy '{name}'", fix=f"use one of: {', '.join(known)}")
-    data = yaml.safe_load(path.read_text())
+    data = load_annotation("taxonomies", name, "taxonomy")
     entries = sorted(data["classes"], key=lambda c: c["id"])
     return Taxonomy(
         name=data["name"],

@@ -34,3 +34,29 @@ def finite_boxes(table: np.ndarray) -> np.ndarray:
     x1, y1, x2, y2 = (np.isfinite(table[k]) for k in ("x1", "y1", "x2", "y2"))
     finite: np.ndarray = x1 & y1 & x2 & y2
     return finite
+
+
+def stamp_times(table: np.ndarray, stamps: np.ndarray, path: Path, first_frame: int = 0) -> None:
+    """t_us = the timestamp of each box's frame; `first_frame` is the format's own numbering of frame 0."""
+    if len(table) and table["frame"].max() >= len(stamps):
+        raise DsecmodError(f"frame {table['frame'].max() + first_frame} is beyond the {len(stamps)} timestamps given",
+                           path, "give that sequence's timestamps (frames.csv t_us)")
+    table["t_us"] = stamps[table["frame"]]
+
+
+def output_targets(sets: dict[str, LabelSet], out: Path, suffix: str, holds: str) -> dict[str, Path]:
+    """Sequence name -> the file to write: `out` itself when it ends in `suffix` (one sequence), else
+    `out/<seq><suffix>`; `holds` names what one file holds, for the error."""
+    if out.suffix == suffix:
+        if len(sets) != 1:
+            raise DsecmodError(f"a {holds}, here are {len(sets)}", out,
+                               f"give a folder: each sequence becomes <folder>/<seq>{suffix}")
+        folder, targets = out.parent, {name: out for name in sets}
+    else:
+        folder, targets = out, {name: out / f"{name}{suffix}" for name in sets}
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise DsecmodError(f"cannot create the folder ({exc.strerror or exc})", folder,
+                           "give a writable folder that is not a file") from None
+    return targets

@@ -40,7 +40,7 @@ from dsecmod.errors import DsecmodError
 from dsecmod.files import read_input_bytes, write_bytes_atomic
 from dsecmod.labels.canonical import RECTIFIED_EVENT_FRAME, LabelsMeta, empty_labels, sort_labels
 from dsecmod.labels.collection import ImportResult, LabelSet
-from dsecmod.labels.formats.common import class_ids, finite_boxes, folder_name
+from dsecmod.labels.formats.common import class_ids, finite_boxes, folder_name, output_targets, stamp_times
 from dsecmod.labels.taxonomy import Taxonomy, load_taxonomy
 
 FIX = "give a CVAT for video 1.1 XML file (annotations.xml of a 'CVAT for video 1.1' export)"
@@ -75,7 +75,7 @@ def read(src: str | Path, sequence: str | None = None, taxonomy: str = "dsec-mod
         if stamps is None:
             unstamped.append(name)
         else:
-            _stamp(task.table, np.asarray(stamps, np.int64), path)
+            stamp_times(task.table, np.asarray(stamps, np.int64), path)
         meta = LabelsMeta(sequence=name, source=task.source or f"cvat import of {path}", taxonomy=tax.name,
                           image_width=task.width, image_height=task.height, n_frames=task.size)
         result.sets[name] = LabelSet(name, sort_labels(task.table), meta, task.size)
@@ -88,7 +88,7 @@ def read(src: str | Path, sequence: str | None = None, taxonomy: str = "dsec-mod
 def write(sets: dict[str, LabelSet], out: str | Path, taxonomy: str = "dsec-mod") -> list[str]:
     """`out/<seq>.xml` per sequence, or the one file `out` (*.xml); returns what CVAT could not hold."""
     tax = load_taxonomy(taxonomy)
-    targets = _targets(sets, Path(out))
+    targets = output_targets(sets, Path(out), ".xml", "CVAT file holds one task (one sequence)")
     for name, label_set in sets.items():
         write_bytes_atomic(targets[name], _encode(label_set, tax, targets[name]))
     warnings = ["CVAT has no timestamps: t_us is not written (read it back with timestamps, e.g. frames.csv t_us)"]
@@ -255,31 +255,6 @@ def _count(task: ET.Element | None, tag: str, path: Path, low: int = 0, high: in
     """An integer element of meta/task, None where absent."""
     text = None if task is None else task.findtext(tag)
     return None if text is None or not text.strip() else _int(text.strip(), f"meta <{tag}>", path, low, high)
-
-
-def _stamp(table: np.ndarray, stamps: np.ndarray, path: Path) -> None:
-    """t_us = the timestamp of each box's frame."""
-    if len(table) and table["frame"].max() >= len(stamps):
-        raise DsecmodError(f"frame {table['frame'].max()} is beyond the {len(stamps)} timestamps given", path,
-                           "give that sequence's timestamps (frames.csv t_us)")
-    table["t_us"] = stamps[table["frame"]]
-
-
-def _targets(sets: dict[str, LabelSet], out: Path) -> dict[str, Path]:
-    """Sequence name -> the file to write (see the module docstring)."""
-    if out.suffix == ".xml":
-        if len(sets) != 1:
-            raise DsecmodError(f"a CVAT file holds one task (one sequence), here are {len(sets)}", out,
-                               "give a folder: each sequence becomes <folder>/<seq>.xml")
-        folder, targets = out.parent, {name: out for name in sets}
-    else:
-        folder, targets = out, {name: out / f"{name}.xml" for name in sets}
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise DsecmodError(f"cannot create the folder ({exc.strerror or exc})", folder,
-                           "give a writable folder that is not a file") from None
-    return targets
 
 
 def _encode(label_set: LabelSet, tax: Taxonomy, path: Path) -> bytes:

@@ -31,7 +31,7 @@ from dsecmod.errors import DsecmodError
 from dsecmod.files import read_input_bytes, write_bytes_atomic
 from dsecmod.labels.canonical import RECTIFIED_EVENT_FRAME, LabelsMeta, empty_labels, sort_labels
 from dsecmod.labels.collection import ImportResult, LabelSet
-from dsecmod.labels.formats.common import class_ids, finite_boxes
+from dsecmod.labels.formats.common import class_ids, finite_boxes, output_targets, stamp_times
 from dsecmod.labels.taxonomy import Taxonomy, load_taxonomy
 
 FIX = "give a MOT Challenge text file: frame,id,bb_left,bb_top,bb_width,bb_height,conf,class,visibility (frames from 1)"
@@ -51,7 +51,7 @@ def read(src: str | Path, sequence: str | None = None, taxonomy: str = "dsec-mod
         if stamps is None:
             unstamped.append(name)
         else:
-            _stamp(table, np.asarray(stamps, np.int64), path)
+            stamp_times(table, np.asarray(stamps, np.int64), path, 1)
         meta = LabelsMeta(sequence=name, source=f"mot import of {path}", taxonomy=tax.name,
                           n_frames=None if stamps is None else len(stamps))
         result.sets[name] = LabelSet(name, sort_labels(table), meta, meta.n_frames)
@@ -64,7 +64,7 @@ def read(src: str | Path, sequence: str | None = None, taxonomy: str = "dsec-mod
 def write(sets: dict[str, LabelSet], out: str | Path, taxonomy: str = "dsec-mod") -> list[str]:
     """`out/<seq>.txt` per sequence, or the one file `out` (*.txt); returns what MOT could not hold."""
     tax = load_taxonomy(taxonomy)
-    targets = _targets(sets, Path(out))
+    targets = output_targets(sets, Path(out), ".txt", "MOT file holds one sequence")
     for name, label_set in sets.items():
         write_bytes_atomic(targets[name], _encode(label_set, tax, targets[name]))
     mapping = ", ".join(f"{i + 1}={c}" for i, c in enumerate(tax.classes))
@@ -180,31 +180,6 @@ def _fail(path: Path, numbers: np.ndarray, bad: np.ndarray | np.bool_, problem: 
     """A DsecmodError naming the first line where `bad` holds."""
     if bad.any():
         raise DsecmodError(f"line {numbers[np.argmax(bad)]} {problem}", path, FIX)
-
-
-def _stamp(table: np.ndarray, stamps: np.ndarray, path: Path) -> None:
-    """t_us = the timestamp of each box's frame."""
-    if len(table) and table["frame"].max() >= len(stamps):
-        raise DsecmodError(f"frame {table['frame'].max() + 1} (MOT numbering) is beyond the {len(stamps)} "
-                           "timestamps given", path, "give that sequence's timestamps (frames.csv t_us)")
-    table["t_us"] = stamps[table["frame"]]
-
-
-def _targets(sets: dict[str, LabelSet], out: Path) -> dict[str, Path]:
-    """Sequence name -> the file to write (see the module docstring)."""
-    if out.suffix == ".txt":
-        if len(sets) != 1:
-            raise DsecmodError(f"a MOT file holds one sequence, here are {len(sets)}", out,
-                               "give a folder: each sequence becomes <folder>/<seq>.txt")
-        folder, targets = out.parent, {name: out for name in sets}
-    else:
-        folder, targets = out, {name: out / f"{name}.txt" for name in sets}
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise DsecmodError(f"cannot create the folder ({exc.strerror or exc})", folder,
-                           "give a writable folder that is not a file") from None
-    return targets
 
 
 def _encode(label_set: LabelSet, tax: Taxonomy, path: Path) -> bytes:
