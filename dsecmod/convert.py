@@ -426,7 +426,9 @@ def _run(tasks: list[tuple[Plan, int, int]], workers: int, budget: int | None
         for plan, a, b in tasks:
             yield plan, convert_segment(plan, a, b)
         return
-    # fork: workers start in milliseconds with numba and OpenCV loaded; no HDF5 file is open in this process here
+    # fork: workers start in milliseconds with numba and OpenCV loaded; no HDF5 file is open in this process here,
+    # and tqdm's monitor thread is off (a thread holding a lock at fork time could deadlock a worker)
+    tqdm.monitor_interval = 0
     with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("fork")) as pool:
         futures: dict[Future, Plan] = {}
         queue = list(tasks)
