@@ -372,6 +372,8 @@ def convert(sources: list[Path], out_root: Path, config: ConvertConfig, workers:
 
     `stop_after_segments` ends the run early after that many new segments (for tests of resuming)."""
     out_root.mkdir(parents=True, exist_ok=True)
+    if workers > 1:
+        tqdm.monitor_interval = 0  # before any bar exists: no monitor thread when the pool forks
     plans = [plan_sequence(s, out_root, config, frames, labels) for s in sources]
     names = [p.name for p in plans]
     if len(set(names)) != len(names):
@@ -427,8 +429,7 @@ def _run(tasks: list[tuple[Plan, int, int]], workers: int, budget: int | None
             yield plan, convert_segment(plan, a, b)
         return
     # fork: workers start in milliseconds with numba and OpenCV loaded; no HDF5 file is open in this process here,
-    # and tqdm's monitor thread is off (a thread holding a lock at fork time could deadlock a worker)
-    tqdm.monitor_interval = 0
+    # and `convert` turned tqdm's monitor thread off (a thread holding a lock at fork time could deadlock a worker)
     with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("fork")) as pool:
         futures: dict[Future, Plan] = {}
         queue = list(tasks)
