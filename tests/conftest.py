@@ -2,15 +2,22 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import settings
 
 from dsecmod.events.record import Events
 from dsecmod.synth.generate import SynthConfig, synthesize
 
 REALDATA = Path(__file__).resolve().parents[1].parent / "shared" / "realdata"
+
+# CI runs the property tests with a fixed seed, so a submission's CI cannot fail by chance; locally they explore.
+settings.register_profile("ci", derandomize=True)
+if os.environ.get("CI"):
+    settings.load_profile("ci")
 
 
 @pytest.fixture(scope="session")

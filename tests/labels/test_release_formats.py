@@ -89,6 +89,15 @@ def test_malformed_pickles(tmp_path: Path, data: bytes, message: str) -> None:
         renet_pkl.load_pickle(path)
 
 
+def test_pickle_with_the_keys_but_not_the_content(tmp_path: Path) -> None:
+    path = tmp_path / "odd.pkl"
+    path.write_bytes(pickle.dumps({"labels": ["Moving"], "gttubes": {"s": [1, 2]}, "nframes": {}, "resolution": {},
+                                   "train_videos": [[]], "test_videos": [[]]}, protocol=3))
+    with pytest.raises(DsecmodError, match="not the release's") as info:
+        renet_pkl.read(path)
+    assert str(path) in str(info.value)
+
+
 @pytest.fixture(scope="module")
 def interlaken(realdata: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
     """The real interlaken_00_c as far as it is here: calibration, exposures, and its image timestamps (DSEC's

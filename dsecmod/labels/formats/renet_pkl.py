@@ -57,8 +57,8 @@ def load_pickle(path: str | Path) -> dict:
     except RefusedGlobal as exc:
         raise DsecmodError(f"refused to unpickle: {exc} (a release pickle holds only numpy arrays)", path,
                            PICKLE_FIX + "; never load pickles you do not trust with plain pickle") from None
-    except (pickle.UnpicklingError, EOFError, ValueError, TypeError, AttributeError, IndexError, KeyError, MemoryError) as exc:
-        raise DsecmodError(f"not a readable pickle ({type(exc).__name__}: {exc})", path, PICKLE_FIX) from None
+    except Exception as exc:  # noqa: BLE001 -- untrusted bytes: any failure to unpickle them is the file's fault
+        raise DsecmodError(f"not a readable pickle ({type(exc).__name__}: {str(exc)[:200]})", path, PICKLE_FIX) from None
     if not isinstance(content, dict) or any(k not in content for k in REQUIRED_KEYS):
         keys = sorted(content) if isinstance(content, dict) else type(content).__name__
         raise DsecmodError(f"pickle holds {keys}, expected the keys {', '.join(REQUIRED_KEYS)}", path, PICKLE_FIX)
@@ -68,6 +68,14 @@ def load_pickle(path: str | Path) -> dict:
 def read(src: Path, sequence: str | None = None, taxonomy: str = "moving") -> ImportResult:
     """Every sequence of the pickle as a label set (t_us is 0: the pickle has no timestamps)."""
     d = load_pickle(src)
+    try:
+        return _label_sets(d, src, sequence, taxonomy)
+    except (TypeError, KeyError, AttributeError, ValueError, IndexError) as exc:
+        raise DsecmodError(f"the pickle's content is not the release's ({type(exc).__name__}: {str(exc)[:200]})",
+                           src, PICKLE_FIX) from None
+
+
+def _label_sets(d: dict, src: Path, sequence: str | None, taxonomy: str) -> ImportResult:
     labels = [str(x) for x in d["labels"]]
     warnings = ["DSEC-GT.pkl holds no timestamps: t_us is 0 (labels.csv frames index images/timestamps.txt)"]
     sets: dict[str, LabelSet] = {}
