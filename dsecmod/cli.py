@@ -7,6 +7,7 @@ else is a bug and keeps its traceback.
 from __future__ import annotations
 
 import argparse
+import importlib
 import os
 import sys
 from collections.abc import Callable, Sequence
@@ -24,7 +25,7 @@ typical session:
 """
 
 
-def _synth(parser: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]:
+def _synth(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("out", help="folder to write the sequence into (created): OUT/NAME/")
     parser.add_argument("--name", default="synthetic_00_a", help="sequence name (default: %(default)s)")
     parser.add_argument("--seconds", type=float, default=10.0, help="duration in seconds (default: %(default)s)")
@@ -37,42 +38,24 @@ def _synth(parser: argparse.ArgumentParser) -> Callable[[argparse.Namespace], in
     parser.add_argument("--overwrite", action="store_true", help="replace OUT/NAME if it exists")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
-    def run(args: argparse.Namespace) -> int:
-        from dsecmod.synth.cli import main
-
-        return main(args)
-
-    return run
 
 
-def _info(parser: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]:
+def _info(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("sequence", help="a DSEC sequence folder (unzipped layout or per-sequence downloads)")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
     parser.add_argument("--full", action="store_true",
                         help="also scan every event (monotonic t, ms_to_idx, coordinates): slow on big files")
 
-    def run(args: argparse.Namespace) -> int:
-        from dsecmod.dsec.info import main
-
-        return main(args)
-
-    return run
 
 
-def _align(parser: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]:
+def _align(parser: argparse.ArgumentParser) -> None:
     from dsecmod.geometry.align_cli import configure
 
     configure(parser)
 
-    def run(args: argparse.Namespace) -> int:
-        from dsecmod.geometry.align_cli import main
-
-        return main(args)
-
-    return run
 
 
-def _convert(parser: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]:
+def _convert(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("sequences", nargs="+", metavar="SEQ_DIR", help="raw DSEC sequence folders")
     parser.add_argument("--out", required=True, help="output root: OUT/<seq>/ per sequence")
     parser.add_argument("--config", help="YAML: windows (preset name or list), representation, representation_params,"
@@ -84,28 +67,18 @@ def _convert(parser: argparse.ArgumentParser) -> Callable[[argparse.Namespace], 
     parser.add_argument("--labels", help="labels.csv to carry over instead of the sequence's own")
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
 
-    def run(args: argparse.Namespace) -> int:
-        from dsecmod.convert import main
-
-        return main(args)
-
-    return run
 
 
-def _labels(parser: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]:
+def _labels(parser: argparse.ArgumentParser) -> None:
     from dsecmod.labels.cli import configure
 
     configure(parser)
 
-    def run(args: argparse.Namespace) -> int:
-        from dsecmod.labels.cli import main
-
-        return main(args)
-
-    return run
 
 
-COMMANDS: dict[str, tuple[str, str, Callable[[argparse.ArgumentParser], Callable[[argparse.Namespace], int]]]] = {
+# name -> (one-line summary, --help text, adds the arguments, module whose main(args) runs the command; imported
+# only when that command runs)
+COMMANDS: dict[str, tuple[str, str, Callable[[argparse.ArgumentParser], None], str]] = {
     "synth": (
         "write a synthetic DSEC sequence with ground-truth labels",
         "Render a street with moving road users of every DSEC-MOD class through a DSEC calibration and write\n"
@@ -114,6 +87,7 @@ COMMANDS: dict[str, tuple[str, str, Callable[[argparse.ArgumentParser], Callable
         "calibration/cam_to_cam.yaml, plus labels.csv and labels.yaml (boxes in the rectified event frame).\n\n"
         "example: dsecmod synth data --name night_00 --seconds 5 --illumination night --seed 3",
         _synth,
+        "dsecmod.synth.cli",
     ),
     "info": (
         "summarise a DSEC sequence without reading its events",
@@ -122,6 +96,7 @@ COMMANDS: dict[str, tuple[str, str, Callable[[argparse.ArgumentParser], Callable
         "Exit status 1 when problems were found.\n\n"
         "example: dsecmod info data/interlaken_00_c",
         _info,
+        "dsecmod.dsec.info",
     ),
     "align": (
         "warp a rectified RGB frame into the event camera",
@@ -131,6 +106,7 @@ COMMANDS: dict[str, tuple[str, str, Callable[[argparse.ArgumentParser], Callable
         "example: dsecmod align images/left/rectified/000000.png --calib calibration/cam_to_cam.yaml \\\n"
         "           --target distorted --out frame0_distorted.png",
         _align,
+        "dsecmod.geometry.align_cli",
     ),
     "convert": (
         "convert raw DSEC sequences into DSEC-MOD inputs",
@@ -140,6 +116,7 @@ COMMANDS: dict[str, tuple[str, str, Callable[[argparse.ArgumentParser], Callable
         "sequences with the same config and resumes an interrupted one where it stopped.\n\n"
         "example: dsecmod convert data/synth_day data/synth_night --out converted --workers 2",
         _convert,
+        "dsecmod.convert",
     ),
     "labels": (
         "import, export, check and count labels",
@@ -148,31 +125,30 @@ COMMANDS: dict[str, tuple[str, str, Callable[[argparse.ArgumentParser], Callable
         "and count them per split, sequence and class.\n\n"
         "example: dsecmod labels import --from renet-pkl DSEC-GT.pkl --out labels && dsecmod labels stats labels",
         _labels,
+        "dsecmod.labels.cli",
     ),
 }
 
 
-def build_parser() -> tuple[argparse.ArgumentParser, dict[str, Callable[[argparse.Namespace], int]]]:
+def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="dsecmod", description=DESCRIPTION,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--version", action="version", version=f"dsecmod {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    runners = {}
-    for name, (summary, description, configure) in COMMANDS.items():
-        p = sub.add_parser(name, help=summary, description=description,
-                           formatter_class=argparse.RawDescriptionHelpFormatter)
-        runners[name] = configure(p)
-    return parser, runners
+    for name, (summary, description, configure, _) in COMMANDS.items():
+        configure(sub.add_parser(name, help=summary, description=description,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter))
+    return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser, runners = build_parser()
+    parser = build_parser()
     args = parser.parse_args(argv)
     if args.command is None:
         parser.print_help()
         return 2
     try:
-        return runners[args.command](args)
+        return importlib.import_module(COMMANDS[args.command][3]).main(args)
     except DsecmodError as exc:
         print(f"dsecmod {args.command}: error: {exc}", file=sys.stderr)
         return 1

@@ -41,7 +41,7 @@ from dsecmod.files import atomic_path, write_bytes_atomic
 from dsecmod.geometry.align import INTERPOLATIONS, EventRectifier, RgbAligner
 from dsecmod.geometry.boxes import rectified_to_distorted_boxes
 from dsecmod.geometry.homography import rgb_to_event_homography
-from dsecmod.labels.canonical import LabelsMeta, read_labels, write_labels
+from dsecmod.labels.canonical import RECTIFIED_EVENT_FRAME, LabelsMeta, read_labels, write_labels
 
 TARGETS = ("rectified", "distorted")
 DEFAULT_SEGMENT_FRAMES = 8
@@ -261,7 +261,7 @@ def _start(plan: Plan) -> None:
     write_bytes_atomic(plan.partial / "run_key", plan.run_key.encode())
 
 
-def _finish(plan: Plan, seq_meta: dict) -> dict:
+def _finish(plan: Plan) -> dict:
     """Merge the segments into events.h5 chunk by chunk, write frames.csv, meta.yaml and labels; rename."""
     segments = plan.segments()
     windows = [w.name for w in plan.config.windows]
@@ -284,7 +284,8 @@ def _finish(plan: Plan, seq_meta: dict) -> dict:
             with open_h5(plan.partial / "segments" / f"{a:06d}.h5", "segment") as seg:
                 counts.append(np.asarray(seg.attrs["counts"]))
     counts_all = np.concatenate(counts)
-    timing = Sequence(plan.source).frame_timing
+    seq = Sequence(plan.source)  # one reading of its timestamps and calibration for everything below
+    timing = seq.frame_timing
     rows = io.StringIO()
     writer = csv.writer(rows, lineterminator="\n")
     writer.writerow(["frame", "t_us", "exposure_start_us", "exposure_end_us"]
@@ -297,8 +298,8 @@ def _finish(plan: Plan, seq_meta: dict) -> dict:
             row += [int(t0[i]), int(t1[i]), int(counts_all[i, w_index])]
         writer.writerow(row)
     write_bytes_atomic(plan.partial / "frames.csv", rows.getvalue().encode())
-    _carry_labels(plan)
-    meta = {**seq_meta, "frames": len(plan.frames), "events_in_windows": {
+    _carry_labels(plan, seq)
+    meta = {**sequence_meta(plan, seq), "frames": len(plan.frames), "events_in_windows": {
         w: int(counts_all[:, i].sum()) for i, w in enumerate(windows)}}
     write_bytes_atomic(plan.partial / "meta.yaml", yaml.safe_dump(meta, sort_keys=False).encode())
     shutil.rmtree(plan.partial / "segments")
@@ -309,14 +310,13 @@ def _finish(plan: Plan, seq_meta: dict) -> dict:
     return meta
 
 
-def _carry_labels(plan: Plan) -> None:
+def _carry_labels(plan: Plan, seq: Sequence) -> None:
     if plan.labels is None:
         return
     table, meta = read_labels(plan.labels)
     table = table[np.isin(table["frame"], plan.frames)]
-    frame_space = "rectified-event-640x480"
+    frame_space = RECTIFIED_EVENT_FRAME
     if plan.config.target == "distorted":
-        seq = Sequence(plan.source)
         boxes = np.stack([table["x1"], table["y1"], table["x2"], table["y2"]], axis=1).astype(np.float64)
         moved, valid = rectified_to_distorted_boxes(boxes, seq.calibration)
         table = table[valid]
@@ -324,13 +324,12 @@ def _carry_labels(plan: Plan) -> None:
             table[col] = moved[valid, k]
         frame_space = "distorted-event-640x480"
     source = meta.source if meta else str(plan.labels)
-    n_frames = Sequence(plan.source).frame_timing.n_frames
+    n_frames = seq.frame_timing.n_frames
     write_labels(plan.partial, table, LabelsMeta(sequence=plan.name, source=source, frame_space=frame_space,
                                                  n_frames=n_frames))
 
 
-def sequence_meta(plan: Plan) -> dict:
-    seq = Sequence(plan.source)
+def sequence_meta(plan: Plan, seq: Sequence) -> dict:
     calib = seq.calibration
     return {
         "dsecmod": __version__,
@@ -408,7 +407,7 @@ def convert(sources: list[Path], out_root: Path, config: ConvertConfig, workers:
     for plan, result in _run(pending, workers, budget):
         finished(plan, result)
         if remaining[plan.name] == 0 and len(_finished_segments(plan)) == len(plan.segments()):
-            _finish(plan, sequence_meta(plan))
+            _finish(plan)
             bars[plan.name].close()
     for bar in bars.values():
         bar.close()

@@ -15,9 +15,6 @@ class Split:
     frames: dict[str, int]  # sequence -> published frame count
     tubes: dict[str, int]  # sequence -> published tube count
 
-    def split_of(self, sequence: str) -> str | None:
-        return next((k for k, names in self.sequences.items() if sequence in names), None)
-
 
 @cache
 def load_split(name: str = "dsec-mod") -> Split:
