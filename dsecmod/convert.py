@@ -42,6 +42,7 @@ from dsecmod.geometry.align import INTERPOLATIONS, EventRectifier, RgbAligner
 from dsecmod.geometry.boxes import rectified_to_distorted_boxes
 from dsecmod.geometry.homography import rgb_to_event_homography
 from dsecmod.labels.canonical import RECTIFIED_EVENT_FRAME, LabelsMeta, read_labels, write_labels
+from dsecmod.labels.illumination import sequence_illumination
 
 TARGETS = ("rectified", "distorted")
 DEFAULT_SEGMENT_FRAMES = 8
@@ -335,6 +336,7 @@ def sequence_meta(plan: Plan, seq: Sequence) -> dict:
         "dsecmod": __version__,
         "sequence": plan.name,
         "source": str(plan.source),
+        "illumination": sequence_illumination(plan.name, plan.source),
         "config_hash": plan.config.hash,
         "run_key": plan.run_key,
         "source_fingerprint": plan.source_fingerprint,

@@ -41,6 +41,16 @@ def synth_night(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return synthesize(root, "synth_night", SynthConfig(seconds=0.8, seed=8, illumination="night"), progress=False).path
 
 
+@pytest.fixture(scope="session")
+def converted_root(synth_day: Path, synth_night: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Both synthetic sequences converted with the default config: ROOT/synth_day/, ROOT/synth_night/."""
+    from dsecmod.convert import ConvertConfig, convert
+
+    root = tmp_path_factory.mktemp("converted")
+    convert([synth_day, synth_night], root, ConvertConfig.load(None), progress=False)
+    return root
+
+
 @pytest.fixture
 def make_events():
     """Factory: n random, time-sorted events over `span_us` starting at `t0` (absolute us)."""

@@ -23,10 +23,8 @@ from dsecmod.labels.canonical import read_labels
 
 
 @pytest.fixture(scope="module")
-def converted(synth_day: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
-    out = tmp_path_factory.mktemp("converted")
-    assert main(["convert", str(synth_day), "--out", str(out), "--quiet"]) == 0
-    return out / synth_day.name
+def converted(converted_root: Path, synth_day: Path) -> Path:
+    return converted_root / synth_day.name
 
 
 def tree_digest(folder: Path) -> dict[str, str]:
