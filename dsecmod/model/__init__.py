@@ -1,0 +1,2 @@
+"""The bundled RENet reference model (PyTorch): E-TMA, dual ResNet encoders, fusion modules, MOC heads, targets,
+losses, decoding to tubelets, checkpoints. See docs/model.md."""

@@ -1,0 +1,125 @@
+"""Model and training configurations: frozen dataclasses, loaded from YAML in annotations/model/.
+
+`ModelConfig` fixes the network (fusion variant, encoder depths, K, input size, classes); `TrainConfig` the
+schedule. The shipped files: `small` (the reference model: ResNet-18 for both streams, 288x288, K = 3), `paper`
+(the paper's schedule) and `cpu-fast` (a schedule small enough for a CPU).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, fields, replace
+from typing import Any
+
+from dsecmod.errors import DsecmodError
+from dsecmod.files import load_annotation
+from dsecmod.labels.taxonomy import load_taxonomy
+
+FUSIONS = ("rgb", "event", "early", "late", "concat", "se", "cbam", "eca", "cross_attention", "bdc")
+"""rgb / event: one stream; early: input concatenation; late: the two decoded streams fused once; the rest fuse
+at every stage (stem, layer1..4, upsampled output) with cross-stage aggregation."""
+
+MIDDLE_FUSIONS = ("concat", "se", "cbam", "eca", "cross_attention", "bdc")
+RESNET_DEPTHS = (18, 34, 50, 101)
+
+
+@dataclass(frozen=True)
+class ModelConfig:
+    """The two-stream MOC network. Sizes are in pixels of the network input (H, W)."""
+
+    name: str = "renet"
+    fusion: str = "bdc"
+    rgb_depth: int = 18
+    event_depth: int = 18
+    width: int = 64  # the ResNet base width (64 in the standard ResNet); decoder and heads scale with it
+    K: int = 3  # frames per clip; the key frame is frame K // 2
+    input_size: tuple[int, int] = (288, 288)  # (H, W)
+    windows: int = 3  # event windows per frame, ordered shortest to longest
+    event_channels: int = 2  # channels per window (2: OFF/ON polarity histogram)
+    taxonomy: str = "moving"  # annotations/taxonomies/<name>; 'moving' is the class-agnostic release
+    etma: bool = True  # E-TMA over the windows; False: the windows are summed into one image (input accumulation)
+    channel_attention: bool = True  # BDC switches
+    spatial_attention: bool = True
+    head_channels: int = 256
+    max_objects: int = 32  # target slots per clip (the DSEC-MOD release has at most 10 objects in a frame)
+    down_ratio: int = 4  # output stride of the heads
+
+    def __post_init__(self) -> None:
+        check_choice("fusion", self.fusion, FUSIONS)
+        check_choice("rgb_depth", self.rgb_depth, RESNET_DEPTHS)
+        check_choice("event_depth", self.event_depth, RESNET_DEPTHS)
+        load_taxonomy(self.taxonomy)  # an unknown taxonomy fails here, with the known ones listed
+        h, w = self.input_size
+        if h % 32 or w % 32:
+            raise DsecmodError(f"model input_size {self.input_size} is not a multiple of 32",
+                               fix="use e.g. 288x288 (the paper) or 96x96")
+        if self.K < 1 or self.windows < 1 or self.event_channels < 1 or self.width < 8:
+            raise DsecmodError("model K, windows, event_channels must be >= 1 and width >= 8",
+                               fix="correct the model config")
+
+    @property
+    def output_size(self) -> tuple[int, int]:
+        return self.input_size[0] // self.down_ratio, self.input_size[1] // self.down_ratio
+
+    @property
+    def num_classes(self) -> int:
+        return len(load_taxonomy(self.taxonomy).classes)
+
+    @property
+    def key_frame(self) -> int:
+        return self.K // 2
+
+    @property
+    def uses_rgb(self) -> bool:
+        return self.fusion != "event"
+
+    @property
+    def uses_events(self) -> bool:
+        return self.fusion != "rgb"
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """An optimisation schedule: Adam, step decay of the learning rate at the given epochs."""
+
+    name: str = "paper"
+    lr: float = 5e-4
+    lr_steps: tuple[int, ...] = (10, 15)  # epochs at which lr is multiplied by lr_decay
+    lr_decay: float = 0.1
+    epochs: int = 30
+    batch_size: int = 7
+    weight_decay: float = 0.0
+
+
+def check_choice(field: str, value: Any, choices: tuple) -> None:
+    if value not in choices:
+        raise DsecmodError(f"model {field} '{value}' is unknown", fix=f"use one of: {', '.join(map(str, choices))}")
+
+
+def config_from_dict(cls: type, data: dict[str, Any], where: str) -> Any:
+    """A frozen config from a plain dict (YAML or a checkpoint); unknown keys are an error naming `where`."""
+    known = {f.name for f in fields(cls)}
+    unknown = sorted(set(data) - known)
+    if unknown:
+        raise DsecmodError(f"unknown {cls.__name__} keys {unknown}", where, fix=f"use only: {', '.join(sorted(known))}")
+    values = {k: tuple(v) if isinstance(v, list) else v for k, v in data.items()}
+    return cls(**values)
+
+
+def config_to_dict(config: ModelConfig | TrainConfig) -> dict[str, Any]:
+    return asdict(config)
+
+
+def load_model_config(name: str = "small", **overrides: Any) -> ModelConfig:
+    """annotations/model/<name>.yaml (its `model:` section), then `overrides`."""
+    data = load_annotation("model", name, "model config")
+    if "model" not in data:
+        raise DsecmodError(f"model config '{name}' has no 'model' section", fix="use a file with a model: section")
+    return replace(config_from_dict(ModelConfig, data["model"], f"annotations/model/{name}.yaml"), **overrides)
+
+
+def load_train_config(name: str = "paper") -> TrainConfig:
+    """annotations/model/<name>.yaml (its `train:` section)."""
+    data = load_annotation("model", name, "training config")
+    if "train" not in data:
+        raise DsecmodError(f"config '{name}' has no 'train' section", fix="use paper or cpu-fast")
+    return config_from_dict(TrainConfig, {"name": name, **data["train"]}, f"annotations/model/{name}.yaml")

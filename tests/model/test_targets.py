@@ -1,0 +1,90 @@
+"""Targets: encoding ground truth and decoding the targets gives the boxes back; the Gaussian and the resize."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from dsecmod.errors import DsecmodError
+from dsecmod.model.config import ModelConfig
+from dsecmod.model.decode import decode, tubelets_to_original
+from dsecmod.model.inputs import InputTransform, normalise_events, normalise_rgb
+from dsecmod.model.targets import draw_gaussian, encode_targets, gaussian_radius
+
+
+def targets_as_outputs(targets: dict[str, np.ndarray], config: ModelConfig) -> dict[str, torch.Tensor]:
+    """What a perfect network would output: heatmap logits of the target, mov/wh written at the objects' cells."""
+    h, w = config.output_size
+    hm = torch.from_numpy(targets["hm"]).clamp(1e-6, 1 - 1e-6)
+    dense = {}
+    for key in ("mov", "wh"):
+        flat = torch.zeros(2 * config.K, h * w)
+        valid = targets["mask"] > 0
+        flat[:, targets["index"][valid]] = torch.from_numpy(targets[key][valid]).T
+        dense[key] = flat.reshape(1, 2 * config.K, h, w)
+    return {"hm": torch.logit(hm)[None], **dense}
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_encode_then_decode_returns_the_boxes(seed: int, clip_factory, tiny: ModelConfig) -> None:
+    config = ModelConfig(input_size=(288, 288), taxonomy="dsec-mod", max_objects=8)
+    _, clip_boxes = clip_factory
+    rng = np.random.default_rng(seed)
+    boxes = clip_boxes(rng, config, 4) * 1.0
+    classes = rng.integers(0, 8, len(boxes))
+    targets = encode_targets(boxes, classes, config)
+    assert targets["mask"].sum() == 4 and targets["hm"].max() == 1.0
+    tubelets = decode(targets_as_outputs(targets, config), config.down_ratio)[0]
+    found = tubelets[tubelets[:, -2] > 0.999]
+    assert len(found) == len(boxes)
+    for box, cls in zip(boxes, classes):
+        match = found[np.abs(found[:, :-2] - box.reshape(-1)).max(axis=1) < 1.0]
+        assert len(match) == 1 and match[0, -1] == cls
+
+
+def test_gaussian_peak_radius_and_borders() -> None:
+    assert gaussian_radius(40, 40) == pytest.approx(min(
+        (80 + math.sqrt(80**2 - 4 * 1600 * 0.3 / 1.7)) / 2,
+        (160 + math.sqrt(160**2 - 16 * 0.3 * 1600)) / 2,
+        (-2 * 0.7 * 80 + math.sqrt((2 * 0.7 * 80) ** 2 + 4 * 4 * 0.7 * 0.3 * 1600)) / 2))
+    hm = np.zeros((10, 12), np.float32)
+    draw_gaussian(hm, (0, 9), 3)  # a corner: clipped, no error
+    assert hm[9, 0] == 1.0 and hm[9, 1] < 1.0 and hm[:5].max() == 0
+    draw_gaussian(hm, (6, 4), 2)
+    assert hm[4, 6] == 1.0 and hm[4, 4] > 0 and hm[4, 3] == 0  # radius 2 reaches 2 cells
+
+
+def test_movement_is_relative_to_the_key_frame_cell(tiny: ModelConfig) -> None:
+    boxes = np.array([[[8, 8, 24, 24], [12, 8, 28, 24], [16, 8, 32, 24]]], np.float64)  # key = frame 1
+    t = encode_targets(boxes, np.zeros(1, np.int64), tiny)
+    assert t["index"][0] == 4 * 16 + 5  # key centre (20, 16) / 4 = (5, 4)
+    assert t["mov"][0].tolist() == [-1, 0, 0, 0, 1, 0] and t["wh"][0].tolist() == [4] * 6
+
+
+def test_too_many_objects_or_wrong_shape_is_a_clear_error(tiny: ModelConfig) -> None:
+    boxes = np.tile(np.array([10, 10, 20, 20], np.float64), (5, 3, 1))
+    with pytest.raises(DsecmodError, match="exceed max_objects 4"):
+        encode_targets(boxes, np.zeros(5, np.int64), tiny)
+    with pytest.raises(DsecmodError, match=r"boxes \(n, 3, 4\)"):
+        encode_targets(boxes[:, :2], np.zeros(5, np.int64), tiny)
+
+
+def test_resize_transform_round_trips_tubelets() -> None:
+    transform = InputTransform.resize((480, 640), (288, 288))
+    boxes = np.array([[100.0, 50.0, 300.0, 470.0]])
+    assert np.allclose(transform.to_input(boxes), [[45, 30, 135, 282]])
+    tubelets = np.array([[45, 30, 135, 282] * 3 + [0.9, 2]], np.float32)
+    back = tubelets_to_original(tubelets, transform)
+    assert np.allclose(back[0, :12], [100, 50, 300, 470] * 3) and back[0, 12] == np.float32(0.9) and back[0, 13] == 2
+
+
+def test_input_normalisation() -> None:
+    rgb = np.full((3, 2, 2), 255, np.uint8)
+    assert np.allclose(normalise_rgb(rgb)[:, 0, 0], [(1 - 0.408) / 0.289, (1 - 0.447) / 0.274, (1 - 0.470) / 0.278])
+    counts = np.array([0, 1, 255, 1000])
+    out = normalise_events(counts)
+    assert out.dtype == np.float32 and out[0] == 0 and out[2] == pytest.approx(1) and out[3] == pytest.approx(1)
+    assert 0.1 < out[1] < 0.15
