@@ -63,6 +63,8 @@ def _convert(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--target", choices=("rectified", "distorted"),
                         help="event frame of the output: rectified (default) or the raw sensor's (DSEC-Detection)")
     parser.add_argument("--workers", type=int, default=1, help="processes (default: %(default)s)")
+    parser.add_argument("--executor", choices=("local", "ray"), default="local",
+                        help="local process pool (default) or Ray tasks on the cluster RAY_ADDRESS names (docs/export.md)")
     parser.add_argument("--frames", metavar="A:B", help="convert only frames A..B-1 (0-based, as DSEC)")
     parser.add_argument("--labels", help="labels.csv to carry over instead of the sequence's own")
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
@@ -74,6 +76,45 @@ def _labels(parser: argparse.ArgumentParser) -> None:
 
     configure(parser)
 
+
+def _eval(parser: argparse.ArgumentParser) -> None:
+    from dsecmod.evaluation.cli import configure
+
+    configure(parser)
+
+
+def _export(parser: argparse.ArgumentParser) -> None:
+    from dsecmod.export.cli import configure
+
+    configure(parser)
+
+
+
+def _review_inputs(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("sequence", metavar="CONVERTED_SEQ", help="a converted sequence folder (dsecmod convert)")
+    parser.add_argument("--labels", help="labels.csv to show instead of the sequence's own")
+    parser.add_argument("--pred", help="predictions to show beside the labels (docs/evaluation.md formats)")
+    parser.add_argument("--report", metavar="CHECK_REPORT.json", help="findings of `dsecmod labels check --json`")
+    parser.add_argument("--frames", metavar="A:B", help="only frames A..B-1 (original 0-based indices)")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def _review(parser: argparse.ArgumentParser) -> None:
+    _review_inputs(parser)
+    parser.add_argument("--points", action="store_true",
+                        help="also the raw events of the longest window as points (needs the raw sequence)")
+    where = parser.add_mutually_exclusive_group()
+    where.add_argument("--save", metavar="OUT.rrd", help="write a recording file (headless; default)")
+    where.add_argument("--spawn", action="store_true", help="start the rerun viewer and stream into it")
+    where.add_argument("--serve", action="store_true", help="serve to a web viewer and print the URL to open")
+    parser.add_argument("--web-port", type=int, default=9090, help="web viewer port for --serve (default: %(default)s)")
+
+
+def _preview(parser: argparse.ArgumentParser) -> None:
+    _review_inputs(parser)
+    parser.add_argument("--out", required=True, help="folder for sheet_NNN.png and <seq>.mp4")
+    parser.add_argument("--every", type=int, default=10, help="one contact-sheet row every N frames (default: %(default)s)")
+    parser.add_argument("--no-video", action="store_true", help="contact sheets only")
 
 
 # name -> (one-line summary, --help text, adds the arguments, module whose main(args) runs the command; imported
@@ -126,6 +167,44 @@ COMMANDS: dict[str, tuple[str, str, Callable[[argparse.ArgumentParser], None], s
         "example: dsecmod labels import --from renet-pkl DSEC-GT.pkl --out labels && dsecmod labels stats labels",
         _labels,
         "dsecmod.labels.cli",
+    ),
+    "eval": (
+        "score predictions: frame mAP and video mAP as the DSEC-MOD paper (ACT protocol)",
+        "Score per-frame detections (CSV), K-frame tubelets (CSV) or a MOC/RENet inference folder against labels:\n"
+        "F-mAP@0.5, V-mAP@0.2, V-mAP@0.5 and V-mAP@0.5:0.95 exactly as ACT computes them (tubes linked by MOC's\n"
+        "rules), per class and optionally per illumination; --json writes every figure (docs/evaluation.md).\n\n"
+        "example: dsecmod eval --pred detections.csv --gt converted --split test --by illumination --json eval.json",
+        _eval,
+        "dsecmod.evaluation.cli",
+    ),
+    "export": (
+        "write training shards (WebDataset) or the RENet layout",
+        "From converted sequences write WebDataset tar shards per split (one sample per labelled key frame: the\n"
+        "K-frame clip of RGB, event windows as .npy, labels and metadata as JSON; index.json last), or the layout\n"
+        "RENet's training code reads (RGB-images/, Event-images*/, DSEC-GT.pkl). Deterministic and resumable;\n"
+        "--executor ray fans out over a Ray cluster (docs/export.md).\n\n"
+        "example: dsecmod export shards converted --out shards --split synthetic",
+        _export,
+        "dsecmod.export.cli",
+    ),
+    "review": (
+        "review a converted sequence in rerun: RGB, windows, labels, predictions, findings",
+        "Log a converted sequence into rerun: timelines frame and time, the aligned RGB and every event window as\n"
+        "ON/OFF images, ground-truth boxes (class colours, track ids; moving solid, static dimmed), predictions\n"
+        "with scores, the checker's findings as log entries and highlighted boxes, per-frame counts as time\n"
+        "series, and a default layout. --save writes a file with no display; --serve prints a URL to open.\n\n"
+        "example: dsecmod labels check converted/night --converted converted/night --json night.json; \\\n"
+        "         dsecmod review converted/night --report night.json --save night.rrd && rerun night.rrd",
+        _review,
+        "dsecmod.review.record",
+    ),
+    "preview": (
+        "contact sheets (PNG) and an MP4 of a converted sequence with its boxes",
+        "A quick look without rerun: PNG contact sheets, one row per N-th frame (RGB | each window, boxes and\n"
+        "findings drawn), and an MP4 of every frame (RGB | longest window).\n\n"
+        "example: dsecmod preview converted/synth_night --out preview/night --every 5",
+        _preview,
+        "dsecmod.review.preview",
     ),
 }
 

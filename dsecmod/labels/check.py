@@ -86,13 +86,14 @@ class Finding:
     frame: int | None
     track_id: int | None
     message: str
+    box: tuple[float, float, float, float] | None = None  # the region concerned where no labelled box names it
 
 
 def finding(code: str, sequence: str, frame: int | np.integer | None, track_id: int | np.integer | None,
-            message: str) -> Finding:
+            message: str, box: tuple[float, float, float, float] | None = None) -> Finding:
     """A `Finding` with the severity of `RULES[code]`; numpy integers become ints."""
     return Finding(code, RULES[code][0], sequence, None if frame is None else int(frame),
-                   None if track_id is None else int(track_id), message)
+                   None if track_id is None else int(track_id), message, box)
 
 
 @dataclass(frozen=True)
@@ -471,7 +472,7 @@ def _missed_clusters(name: str, grids: np.ndarray, covered: np.ndarray, frames: 
             x, y, w, h = (int(v) * config.missed_cell_px for v in stats[c, :4])
             out.append(finding("missed-cluster", name, frames[k], None,
                                f"{excess[c]:.0f} events above the background in {area[c]} px at x {x}..{x + w}, "
-                               f"y {y}..{y + h} touch no box"))
+                               f"y {y}..{y + h} touch no box", box=(x, y, x + w, y + h)))
     return out
 
 

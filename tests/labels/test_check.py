@@ -189,6 +189,11 @@ def test_unlabelled_frame_is_a_missed_cluster(truth: LabelSet, raw: dict[str, Se
     """Frame 0 without its boxes (car 1, car 3 and the bus; tracks 1, 3, 4 then start at frame 1)."""
     findings = run(truth, truth.table[truth.table["frame"] != 0], sequences=raw)
     assert keys(findings) - CLEAN == {("missed-cluster", 0, None)}
+    (missed,) = (f for f in findings if f.code == "missed-cluster")
+    x1, y1, x2, y2 = missed.box
+    removed = truth.table[truth.table["frame"] == 0]
+    # the reported region overlaps a box that was removed
+    assert any(min(x2, b["x2"]) > max(x1, b["x1"]) and min(y2, b["y2"]) > max(y1, b["y1"]) for b in removed)
 
 
 def test_moving_box_on_the_sky_holds_no_events(truth: LabelSet, raw: dict[str, Sequence]) -> None:

@@ -1,0 +1,117 @@
+"""What a review shows of one converted sequence: its frames, labels, predictions and the checker's findings.
+
+`review` (rerun) and `preview` (PNG sheets, MP4) read the same inputs the same way; both draw boxes per frame with
+`boxes_at`, so a box looks the same in both: moving objects solid in their class colour with `class #track`,
+static ones dashed and dimmed, predictions thin with their score, findings thick in red (errors) or amber.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from dsecmod.converted import ConvertedSequence
+from dsecmod.errors import DsecmodError
+from dsecmod.files import read_input_bytes
+from dsecmod.labels.canonical import read_labels
+from dsecmod.labels.check import Finding
+from dsecmod.labels.taxonomy import Taxonomy, load_taxonomy
+from dsecmod.review.render import DrawnBox
+
+SEVERITY_RGB = {"error": (255, 0, 0), "warning": (255, 176, 0), "info": (160, 160, 160)}
+PREDICTION_RGB = (255, 255, 255)
+REPORT_FIX = "give the JSON written by `dsecmod labels check ... --json REPORT`"
+
+
+@dataclass(frozen=True)
+class ReviewInputs:
+    """One sequence to review: the rows shown, its labels, predictions (may be empty) and findings."""
+
+    seq: ConvertedSequence
+    rows: np.ndarray  # converted rows to show, in order
+    labels: np.ndarray  # LABEL_DTYPE
+    taxonomy: Taxonomy
+    predictions: np.ndarray | None  # per-frame detections of dsecmod.evaluation for this sequence, or none given
+    findings: tuple[Finding, ...]
+
+    @property
+    def frames(self) -> np.ndarray:
+        """Original frame indices of the rows shown."""
+        return self.seq.frames.frame[self.rows]
+
+    def class_color(self, name: str) -> tuple[int, int, int]:
+        return self.taxonomy.colors[self.taxonomy.class_id(name)]
+
+    def label_boxes(self, frame: int) -> list[DrawnBox]:
+        """Ground truth at `frame`: moving solid, static dashed and dimmed."""
+        out = []
+        for r in self.labels[self.labels["frame"] == frame]:
+            color = self.class_color(str(r["class"]))
+            moving = bool(r["moving"])
+            out.append(DrawnBox(float(r["x1"]), float(r["y1"]), float(r["x2"]), float(r["y2"]),
+                                color if moving else tuple(c // 2 for c in color),  # type: ignore[arg-type]
+                                f"{r['class']} #{r['track_id']}" + ("" if moving else " static"), dashed=not moving))
+        return out
+
+    def prediction_boxes(self, frame: int) -> list[DrawnBox]:
+        if self.predictions is None:
+            return []
+        return [DrawnBox(float(p["x1"]), float(p["y1"]), float(p["x2"]), float(p["y2"]), PREDICTION_RGB,
+                         f"{p['class']} {p['score']:.2f}", dashed=True)
+                for p in self.predictions[self.predictions["frame"] == frame]]
+
+    def finding_boxes(self, frame: int) -> list[DrawnBox]:
+        """Each finding at `frame` on its region, or on the labelled box of its track."""
+        out = []
+        for f in self.findings:
+            if f.frame != frame:
+                continue
+            box = f.box
+            if box is None and f.track_id is not None:
+                hit = self.labels[(self.labels["frame"] == frame) & (self.labels["track_id"] == f.track_id)]
+                if len(hit):
+                    box = (float(hit["x1"][0]), float(hit["y1"][0]), float(hit["x2"][0]), float(hit["y2"][0]))
+            if box is not None:
+                out.append(DrawnBox(*(float(v) for v in box), SEVERITY_RGB[f.severity], f.code, thickness=2))
+        return out
+
+    def boxes_at(self, frame: int) -> list[DrawnBox]:
+        return self.label_boxes(frame) + self.prediction_boxes(frame) + self.finding_boxes(frame)
+
+
+def load_review_inputs(folder: str | Path, labels: str | Path | None = None, predictions: str | Path | None = None,
+                       report: str | Path | None = None, frames: slice | None = None) -> ReviewInputs:
+    """Open a converted sequence with its labels (or `labels`), predictions and check report for this sequence."""
+    seq = ConvertedSequence.open(folder)
+    table, meta = read_labels(labels) if labels else seq.labels()
+    rows = np.arange(seq.n_frames)
+    if frames is not None:
+        wanted = seq.frames.frame
+        lo = wanted[0] if frames.start is None else frames.start
+        hi = wanted[-1] + 1 if frames.stop is None else frames.stop
+        rows = rows[(wanted >= lo) & (wanted < hi)]
+        if not len(rows):
+            raise DsecmodError(f"no converted frame in {lo}:{hi}", seq.folder / "frames.csv",
+                               f"use frames in {wanted[0]}..{wanted[-1]}")
+    detections = None
+    if predictions:
+        from dsecmod.evaluation.predictions import read_predictions
+
+        detections = read_predictions(predictions)
+        detections = detections[detections["sequence"] == seq.name]
+    return ReviewInputs(seq, rows, table, load_taxonomy(meta.taxonomy if meta else "dsec-mod"), detections,
+                        read_findings(report, seq.name) if report else ())
+
+
+def read_findings(path: str | Path, sequence: str) -> tuple[Finding, ...]:
+    """The findings of `sequence` in a `labels check --json` report."""
+    try:
+        report = json.loads(read_input_bytes(path, REPORT_FIX))
+        found = tuple(Finding(**{**f, "box": tuple(f["box"]) if f.get("box") else None})
+                      for f in report["findings"] if f["sequence"] == sequence)
+    except (json.JSONDecodeError, UnicodeDecodeError, KeyError, TypeError) as exc:
+        raise DsecmodError(f"not a check report ({exc.__class__.__name__}: {exc})", path, REPORT_FIX) from None
+    return found

@@ -1,0 +1,258 @@
+"""`dsecmod review`: one converted sequence as a rerun recording, frame by frame.
+
+Timelines: `frame` (the original 0-based frame index) and `time` (the image clock, seconds). Entities:
+`rgb` (the aligned RGB as its own PNG bytes), `events/<window>` (each window as an ON/OFF colour image),
+`events/points` (optional: the raw events of the longest window, rectified, as points), `boxes/gt/moving`,
+`boxes/gt/static`, `boxes/pred`, `boxes/findings`, `findings` (text log), `scalars/...` (events per window,
+boxes, predictions, findings per frame). Class colours and names come from an `AnnotationContext` of the
+taxonomy. Everything is logged in columns (`send_columns`), a batch of frames per call, and nothing is encoded on
+the way, so a 1,000-frame sequence takes seconds, not minutes (tools/bench/bench_review.py).
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import rerun as rr
+import rerun.blueprint as rrb
+from tqdm import tqdm
+
+from dsecmod.dsec.sequence import Sequence
+from dsecmod.errors import DsecmodError
+from dsecmod.files import tmp_path
+from dsecmod.geometry.align import EventRectifier
+from dsecmod.review.inputs import SEVERITY_RGB, ReviewInputs, load_review_inputs
+from dsecmod.review.render import DrawnBox, window_image
+
+APPLICATION_ID = "dsecmod"
+BATCH_FRAMES = 64
+MAX_POINTS_PER_FRAME = 30_000
+# windows go in raw: the recording's own LZ4 chunk compression shrinks sparse event images ~6x, losslessly, at a
+# fraction of the cost of encoding PNGs (the RGB is logged as the PNG bytes on disk)
+WINDOW_FORMAT = rr.components.ImageFormat(width=640, height=480, color_model="RGB", channel_datatype="U8")
+BOX_ENTITIES = ("boxes/gt/moving", "boxes/gt/static", "boxes/pred", "boxes/findings")
+
+
+@dataclass(frozen=True)
+class RecordSummary:
+    frames: int
+    boxes: int
+    predictions: int
+    findings: int
+    seconds: float
+
+
+def blueprint(window_names: tuple[str, ...], points: bool) -> rrb.Blueprint:
+    """RGB with boxes on top, the windows with the same boxes beside each other, time series and findings below."""
+    boxes = ["/boxes/**"]
+    longest = window_names[-1]
+    windows = [rrb.Spatial2DView(name=w, origin="/", contents=[f"/events/{w}", *boxes]
+                                 + (["/events/points"] if points and w == longest else []))
+               for w in window_names]
+    return rrb.Blueprint(
+        rrb.Vertical(
+            rrb.Spatial2DView(name="RGB", origin="/", contents=["/rgb", *boxes]),
+            rrb.Horizontal(*windows),
+            rrb.Horizontal(
+                rrb.TimeSeriesView(name="events per window", origin="/scalars/events"),
+                rrb.TimeSeriesView(name="boxes and findings", origin="/scalars/labels"),
+                rrb.TextLogView(name="findings", origin="/findings"),
+            ),
+            row_shares=[3, 2, 2],
+        ),
+        rrb.TimePanel(state="expanded"),
+        collapse_panels=False,
+    )
+
+
+def annotation_context(inputs: ReviewInputs) -> rr.AnnotationContext:
+    return rr.AnnotationContext([rr.AnnotationInfo(id=i, label=name, color=color)
+                                 for i, (name, color) in enumerate(zip(inputs.taxonomy.classes,
+                                                                       inputs.taxonomy.colors))])
+
+
+def record(inputs: ReviewInputs, rec: rr.RecordingStream, points: bool = False, progress: bool = True
+           ) -> RecordSummary:
+    """Log the whole review of `inputs` into `rec` (any sink: file, viewer, server)."""
+    started = time.perf_counter()
+    seq = inputs.seq
+    rec.log("/", annotation_context(inputs), static=True)
+    frames = inputs.frames
+    times = seq.frames.t_us[inputs.rows] * 1e-6
+
+    def index(select: np.ndarray | slice = slice(None)) -> list[rr.TimeColumn]:
+        return [rr.TimeColumn("frame", sequence=frames[select]), rr.TimeColumn("time", duration=times[select])]
+
+    _send_boxes(inputs, rec, index())
+    n_findings = _send_findings(inputs, rec)
+    _send_scalars(inputs, rec, index())
+    stream = rectifier = None
+    if points:
+        stream, rectifier = _raw_events(inputs)
+    bar = tqdm(total=len(frames), desc=f"review {seq.name}", unit="frame", disable=not progress, mininterval=0.5)
+    with seq.events() as f:
+        for a in range(0, len(frames), BATCH_FRAMES):
+            rows = inputs.rows[a:a + BATCH_FRAMES]
+            select = slice(a, a + len(rows))
+            blobs = [seq.rgb_path(r).read_bytes() for r in rows]
+            rec.send_columns("rgb", indexes=index(select),
+                             columns=rr.EncodedImage.columns(blob=blobs, media_type=["image/png"] * len(rows)))
+            for w in seq.window_names:
+                images = [window_image(t) for t in f[w][rows[0]:rows[-1] + 1][rows - rows[0]]]
+                rec.send_columns(f"events/{w}", indexes=index(select), columns=rr.Image.columns(
+                    buffer=[i.tobytes() for i in images], format=[WINDOW_FORMAT] * len(images)))
+            if stream is not None and rectifier is not None:
+                _send_points(inputs, rec, rows, stream, rectifier, index(select))
+            bar.update(len(rows))
+    bar.close()
+    if stream is not None:
+        stream.close()
+    n_boxes = int(np.isin(inputs.labels["frame"], frames).sum())
+    n_predictions = 0 if inputs.predictions is None else int(np.isin(inputs.predictions["frame"], frames).sum())
+    return RecordSummary(len(frames), n_boxes, n_predictions, n_findings, time.perf_counter() - started)
+
+
+def _send_boxes(inputs: ReviewInputs, rec: rr.RecordingStream, index: list[rr.TimeColumn]) -> None:
+    """One column per box entity: every frame gets its (possibly empty) list, so stale boxes never linger."""
+    per_entity: dict[str, list[list[DrawnBox]]] = {e: [] for e in BOX_ENTITIES}
+    class_ids: dict[str, list[int]] = {e: [] for e in BOX_ENTITIES}
+    for frame in inputs.frames:
+        labels = inputs.label_boxes(int(frame))
+        rows = inputs.labels[inputs.labels["frame"] == frame]
+        moving = rows["moving"].astype(bool)
+        per_entity["boxes/gt/moving"].append([b for b, m in zip(labels, moving) if m])
+        per_entity["boxes/gt/static"].append([b for b, m in zip(labels, moving) if not m])
+        class_ids["boxes/gt/moving"] += [inputs.taxonomy.class_id(str(c)) for c in rows["class"][moving]]
+        class_ids["boxes/gt/static"] += [inputs.taxonomy.class_id(str(c)) for c in rows["class"][~moving]]
+        per_entity["boxes/pred"].append(inputs.prediction_boxes(int(frame)))
+        per_entity["boxes/findings"].append(inputs.finding_boxes(int(frame)))
+    radii = {"boxes/findings": 1.5, "boxes/pred": 0.5}
+    for entity, lists in per_entity.items():
+        flat = [b for frame_boxes in lists for b in frame_boxes]
+        corners = np.array([(b.x1, b.y1, b.x2, b.y2) for b in flat], np.float32).reshape(-1, 4)
+        columns = rr.Boxes2D.columns(
+            centers=(corners[:, :2] + corners[:, 2:]) / 2, half_sizes=(corners[:, 2:] - corners[:, :2]) / 2,
+            labels=[b.label for b in flat], radii=np.full(len(flat), radii.get(entity, 1.0), np.float32),
+            colors=None if entity == "boxes/gt/moving" else np.array([b.color for b in flat], np.uint8).reshape(-1, 3),
+            class_ids=class_ids[entity] if class_ids[entity] else None,
+        )
+        rec.send_columns(entity, indexes=index, columns=columns.partition([len(x) for x in lists]))
+
+
+def _send_findings(inputs: ReviewInputs, rec: rr.RecordingStream) -> int:
+    """The checker's findings as a text log at their frame (sequence-level ones at the first frame shown)."""
+    first = int(inputs.frames[0])
+    shown = [f for f in inputs.findings if f.frame is None or int(f.frame) in set(inputs.frames.tolist())]
+    if not shown:
+        return 0
+    level = {"error": rr.TextLogLevel.ERROR, "warning": rr.TextLogLevel.WARN}
+    rec.send_columns(
+        "findings", indexes=[rr.TimeColumn("frame", sequence=[first if f.frame is None else f.frame for f in shown])],
+        columns=rr.TextLog.columns(
+            text=[f"{f.code}" + (f" track {f.track_id}" if f.track_id is not None else "") + f": {f.message}"
+                  for f in shown],
+            level=[level.get(f.severity, rr.TextLogLevel.INFO) for f in shown],
+            color=np.array([SEVERITY_RGB[f.severity] for f in shown], np.uint8)))
+    return len(shown)
+
+
+def _send_scalars(inputs: ReviewInputs, rec: rr.RecordingStream, index: list[rr.TimeColumn]) -> None:
+    seq = inputs.seq
+    for w in seq.window_names:
+        rec.send_columns(f"scalars/events/{w}", indexes=index,
+                         columns=rr.Scalars.columns(scalars=seq.frames.window_events[w][inputs.rows]))
+    frames = inputs.frames
+    labels = inputs.labels
+    series: dict[str, Callable[[int], int]] = {
+        "moving_boxes": lambda f: int(((labels["frame"] == f) & (labels["moving"] == 1)).sum()),
+        "static_boxes": lambda f: int(((labels["frame"] == f) & (labels["moving"] == 0)).sum()),
+        "predictions": lambda f: len(inputs.prediction_boxes(f)),
+        "findings": lambda f: sum(1 for x in inputs.findings if x.frame == f),
+    }
+    for name, count in series.items():
+        rec.send_columns(f"scalars/labels/{name}", indexes=index,
+                         columns=rr.Scalars.columns(scalars=np.array([count(int(f)) for f in frames], np.float64)))
+
+
+def _raw_events(inputs: ReviewInputs):  # type: ignore[no-untyped-def]
+    """The raw sequence the conversion read (meta.yaml `source`) and its event rectifier into the target frame."""
+    source = Path(inputs.seq.meta.get("source", ""))
+    if not (source / "events").exists() and not any(source.glob("*events*")):
+        raise DsecmodError("--points needs the raw sequence this was converted from, which is not there", source,
+                           "run review where the raw sequence is, or leave out --points")
+    raw = Sequence(source)
+    return raw.events(), EventRectifier.create(raw.rectify_map, inputs.seq.target)  # type: ignore[arg-type]
+
+
+def _send_points(inputs: ReviewInputs, rec: rr.RecordingStream, rows: np.ndarray, stream, rectifier: EventRectifier,
+                 index: list[rr.TimeColumn]) -> None:  # type: ignore[no-untyped-def]
+    """The raw events of the longest window at each frame, rectified, at most MAX_POINTS_PER_FRAME (evenly)."""
+    w = inputs.seq.window_names[-1]
+    positions, colors, lengths = [], [], []
+    for r in rows:
+        events, _ = rectifier.rectify(stream.window(int(inputs.seq.frames.window_t0_us[w][r]),
+                                                    int(inputs.seq.frames.window_t1_us[w][r])))
+        keep = np.linspace(0, len(events.x) - 1, min(len(events.x), MAX_POINTS_PER_FRAME)).astype(np.int64)
+        positions.append(np.stack([events.x[keep], events.y[keep]], axis=1).astype(np.float32) + 0.5)
+        colors.append(np.where(events.p[keep, None] == 1, (255, 64, 32), (32, 128, 255)).astype(np.uint8))
+        lengths.append(len(keep))
+    rec.send_columns("events/points", indexes=index,
+                     columns=rr.Points2D.columns(positions=np.concatenate(positions), colors=np.concatenate(colors),
+                                                 radii=np.full(sum(lengths), 0.5, np.float32)).partition(lengths))
+
+
+def save(inputs: ReviewInputs, out: str | Path, points: bool = False, progress: bool = True) -> RecordSummary:
+    """Write the review as an .rrd file (no viewer needed), atomically."""
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = tmp_path(out)
+    rec = rr.RecordingStream(APPLICATION_ID, recording_id=f"{inputs.seq.name}")
+    try:
+        rec.save(tmp, default_blueprint=blueprint(inputs.seq.window_names, points))
+        summary = record(inputs, rec, points, progress)
+        rec.flush()
+        rec.disconnect()
+        os.replace(tmp, out)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return summary
+
+
+def main(args) -> int:  # type: ignore[no-untyped-def]
+    from dsecmod.convert import parse_frames
+
+    inputs = load_review_inputs(args.sequence, args.labels, args.pred, args.report, parse_frames(args.frames))
+    bp = blueprint(inputs.seq.window_names, args.points)
+    if args.save:
+        summary = save(inputs, args.save, args.points, not args.quiet)
+        where = f"saved {args.save} ({Path(args.save).stat().st_size / 1e6:.1f} MB); open it with: rerun {args.save}"
+    else:
+        rec = rr.RecordingStream(APPLICATION_ID, recording_id=inputs.seq.name)
+        if args.spawn:
+            try:
+                rec.spawn(default_blueprint=bp)
+            except Exception as exc:  # the viewer binary could not start (no display, not installed)
+                raise DsecmodError(f"cannot start the rerun viewer ({exc})",
+                                   fix="save a file instead: --save review.rrd, then open it where a display is") \
+                    from None
+            where = "sent to the rerun viewer"
+        else:
+            url = rec.serve_grpc(default_blueprint=bp, server_memory_limit="25%")
+            rr.serve_web_viewer(web_port=args.web_port, open_browser=False, connect_to=url)
+            where = f"serving: open http://localhost:{args.web_port}/?url={url} (or `rerun {url}`); Ctrl-C stops"
+        summary = record(inputs, rec, args.points, not args.quiet)
+        rec.flush()
+    print(f"{inputs.seq.name}: {summary.frames} frames, {summary.boxes} boxes, {summary.predictions} predictions, "
+          f"{summary.findings} findings logged in {summary.seconds:.1f} s; {where}", flush=True)
+    if args.serve:
+        try:
+            while True:
+                time.sleep(1)
+        except KeyboardInterrupt:
+            return 0
+    return 0

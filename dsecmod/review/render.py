@@ -1,0 +1,100 @@
+"""Pictures for people: event-window tensors as colour images, and boxes drawn onto images (preview, docs).
+
+Event colours follow the usual convention: ON events red, OFF events blue, on black; both at a pixel give magenta.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+ON_RGB = np.array([255, 64, 32], np.float32)
+OFF_RGB = np.array([32, 128, 255], np.float32)
+COUNT_FULL_SCALE = 4  # events at a pixel shown at full colour (histograms); fewer fade towards black
+
+
+def _ramp(value: np.ndarray) -> np.ndarray:
+    """Display weight in [0, 1]: a square-root ramp to COUNT_FULL_SCALE, so single events stay visible."""
+    return np.minimum(1.0, np.sqrt(np.asarray(value, np.float32) / COUNT_FULL_SCALE))
+
+
+def _colour(on: np.ndarray, off: np.ndarray) -> np.ndarray:
+    return np.minimum(on[..., None] * ON_RGB + off[..., None] * OFF_RGB, 255).astype(np.uint8)
+
+
+# counts clipped at COUNT_FULL_SCALE index one table of every (ON, OFF) colour: one gather per pixel
+_LEVELS = COUNT_FULL_SCALE + 1
+COUNT_LUT = _colour(*np.meshgrid(_ramp(np.arange(_LEVELS)), _ramp(np.arange(_LEVELS)), indexing="ij")
+                    ).reshape(_LEVELS * _LEVELS, 3)
+
+
+def window_image(tensor: np.ndarray) -> np.ndarray:
+    """One event-window tensor (C, H, W) as an (H, W, 3) uint8 RGB image.
+
+    C = 2: OFF/ON channels (polarity histograms as counts, time surfaces in [0, 1]); C = 3 uint8: already an
+    image (the RENet-style representation); otherwise (voxel grids): the signed sum over bins, positive as ON."""
+    if tensor.shape[0] == 3 and tensor.dtype == np.uint8:
+        return np.ascontiguousarray(tensor.transpose(1, 2, 0))
+    if tensor.shape[0] == 2 and tensor.dtype == np.uint8:
+        level = np.minimum(tensor[1], COUNT_FULL_SCALE) * _LEVELS + np.minimum(tensor[0], COUNT_FULL_SCALE)
+        return np.take(COUNT_LUT, level, axis=0)
+    if tensor.shape[0] == 2:
+        off, on = tensor[0].astype(np.float32), tensor[1].astype(np.float32)
+    else:
+        signed = tensor.astype(np.float32).sum(axis=0)
+        on, off = np.maximum(signed, 0), np.maximum(-signed, 0)
+    if max(on.max(initial=0), off.max(initial=0)) <= 1.0:  # time surfaces: already a [0, 1] intensity
+        return _colour(on, off)
+    return _colour(_ramp(on), _ramp(off))
+
+
+@dataclass(frozen=True)
+class DrawnBox:
+    """A box to draw: pixel corners, an RGB colour, a label, and whether it is drawn solid or dashed."""
+
+    x1: float
+    y1: float
+    x2: float
+    y2: float
+    color: tuple[int, int, int]
+    label: str = ""
+    dashed: bool = False
+    thickness: int = 1
+
+
+def draw_boxes(image: np.ndarray, boxes: Iterable[DrawnBox], scale: float = 1.0) -> np.ndarray:
+    """`image` (H, W, 3 RGB) with the boxes drawn on a copy; `scale` maps box pixels to image pixels."""
+    out = image.copy()
+    for b in boxes:
+        p1 = (int(round(b.x1 * scale)), int(round(b.y1 * scale)))
+        p2 = (int(round(b.x2 * scale)), int(round(b.y2 * scale)))
+        if b.dashed:
+            _dashed_rectangle(out, p1, p2, b.color, b.thickness)
+        else:
+            cv2.rectangle(out, p1, p2, b.color, b.thickness, cv2.LINE_AA)
+        if b.label:
+            cv2.putText(out, b.label, (p1[0], max(9, p1[1] - 3)), cv2.FONT_HERSHEY_SIMPLEX, 0.35, b.color, 1,
+                        cv2.LINE_AA)
+    return out
+
+
+def _dashed_rectangle(image: np.ndarray, p1: tuple[int, int], p2: tuple[int, int], color: tuple[int, int, int],
+                      thickness: int, dash: int = 4) -> None:
+    (x1, y1), (x2, y2) = p1, p2
+    for a, b in (((x1, y1), (x2, y1)), ((x2, y1), (x2, y2)), ((x2, y2), (x1, y2)), ((x1, y2), (x1, y1))):
+        length = max(abs(b[0] - a[0]), abs(b[1] - a[1]))
+        for s in range(0, length, 2 * dash):
+            e = min(s + dash, length)
+            start = (a[0] + (b[0] - a[0]) * s // max(length, 1), a[1] + (b[1] - a[1]) * s // max(length, 1))
+            end = (a[0] + (b[0] - a[0]) * e // max(length, 1), a[1] + (b[1] - a[1]) * e // max(length, 1))
+            cv2.line(image, start, end, color, thickness, cv2.LINE_AA)
+
+
+def caption(image: np.ndarray, text: str) -> np.ndarray:
+    """`image` with `text` in its top-left corner on a dark band (in place, returned)."""
+    cv2.rectangle(image, (0, 0), (min(image.shape[1], 8 + 7 * len(text)), 16), (0, 0, 0), -1)
+    cv2.putText(image, text, (4, 12), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (255, 255, 255), 1, cv2.LINE_AA)
+    return image

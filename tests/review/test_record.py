@@ -1,0 +1,156 @@
+"""`dsecmod review --save`: the recording read back with rerun's own reader holds what the sequence holds."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import time
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pytest
+from rerun.chunk import RrdReader
+
+from dsecmod.cli import main
+from dsecmod.converted import ConvertedSequence
+from dsecmod.labels.taxonomy import load_taxonomy
+from dsecmod.review.record import MAX_POINTS_PER_FRAME
+from dsecmod.review.render import window_image
+
+
+def read_rrd(path: Path) -> dict[str, list[dict]]:
+    """entity path -> rows (time columns and components) of the recording in `path`; image bytes as numpy."""
+    reader = RrdReader(path)
+    assert len(reader.recordings()) == 1 and len(reader.blueprints()) == 1  # the default layout travels along
+    rows: dict[str, list[dict]] = defaultdict(list)
+    for chunk in reader.stream():
+        batch = chunk.to_record_batch()
+        for i in range(batch.num_rows):
+            row = {}
+            for name, column in zip(batch.schema.names, batch.columns):
+                if name.endswith((":blob", ":buffer")):  # one blob per row: list<list<uint8>>
+                    row[name] = column[i].values[0].values.to_numpy()
+                elif pa.types.is_duration(column.type):
+                    row[name] = column.cast(pa.int64())[i].as_py()  # ns
+                else:
+                    row[name] = column[i].as_py()
+            rows[chunk.entity_path].append(row)
+    return rows
+
+
+@pytest.fixture(scope="module")
+def night(converted_root: Path) -> Path:
+    return converted_root / "synth_night"
+
+
+@pytest.fixture(scope="module")
+def report(night: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    path = tmp_path_factory.mktemp("report") / "night.json"
+    main(["labels", "check", str(night), "--converted", str(night), "--json", str(path)])
+    return path
+
+
+@pytest.fixture(scope="module")
+def recording(night: Path, report: Path, tmp_path_factory: pytest.TempPathFactory) -> dict[str, list[dict]]:
+    out = tmp_path_factory.mktemp("review") / "night.rrd"
+    assert main(["review", str(night), "--report", str(report), "--save", str(out), "--quiet"]) == 0
+    assert not out.with_name("night.rrd.tmp").exists()
+    return read_rrd(out)
+
+
+def test_entities_and_frames(recording: dict[str, list[dict]], night: Path) -> None:
+    seq = ConvertedSequence.open(night)
+    expected = {"/rgb", "/boxes/gt/moving", "/boxes/gt/static", "/boxes/pred", "/boxes/findings", "/findings",
+                *(f"/events/{w}" for w in seq.window_names), *(f"/scalars/events/{w}" for w in seq.window_names),
+                "/scalars/labels/moving_boxes", "/scalars/labels/findings"}
+    assert expected <= set(recording)
+    assert "/events/points" not in recording
+    for entity in ("/rgb", "/events/interval", "/boxes/gt/moving", "/scalars/events/interval"):
+        assert [r["frame"] for r in recording[entity]] == seq.frames.frame.tolist(), entity
+    times = [r["time"] for r in recording["/rgb"]]
+    assert times[1] - times[0] == pytest.approx(np.diff(seq.frames.t_us[:2])[0] * 1000, rel=1e-9)  # ns
+
+
+def test_images_are_the_sequence_s(recording: dict[str, list[dict]], night: Path) -> None:
+    seq = ConvertedSequence.open(night)
+    row = 7
+    assert recording["/rgb"][row]["EncodedImage:blob"].tobytes() == seq.rgb_path(row).read_bytes()
+    logged = recording["/events/interval"][row]["Image:buffer"].reshape(480, 640, 3)
+    np.testing.assert_array_equal(logged, window_image(seq.windows(row)["interval"]))
+    counts = [r["Scalars:scalars"][0] for r in recording["/scalars/events/exposure"]]
+    assert counts == seq.frames.window_events["exposure"].tolist()
+
+
+def test_boxes_of_a_chosen_frame(recording: dict[str, list[dict]], night: Path) -> None:
+    table, _ = ConvertedSequence.open(night).labels()
+    taxonomy = load_taxonomy()
+    frame = int(np.bincount(table["frame"]).argmax())  # the busiest frame
+    for entity, moving in (("/boxes/gt/moving", 1), ("/boxes/gt/static", 0)):
+        truth = table[(table["frame"] == frame) & (table["moving"] == moving)]
+        (row,) = (r for r in recording[entity] if r["frame"] == frame)
+        centers, half = np.array(row["Boxes2D:centers"] or np.zeros((0, 2))), np.array(
+            row["Boxes2D:half_sizes"] or np.zeros((0, 2)))
+        boxes = np.concatenate([centers - half, centers + half], axis=1).reshape(-1, 4)
+        expected = np.stack([truth["x1"], truth["y1"], truth["x2"], truth["y2"]], axis=1)
+        np.testing.assert_allclose(boxes, expected, atol=1e-3)
+        assert (row["Boxes2D:class_ids"] or []) == [taxonomy.class_id(c) for c in truth["class"]]
+        assert (row["Boxes2D:labels"] or []) == [
+            f"{c} #{t}" + ("" if moving else " static") for c, t in zip(truth["class"], truth["track_id"])]
+
+
+def test_findings_at_their_frames(recording: dict[str, list[dict]], report: Path) -> None:
+    findings = [f for f in json.loads(report.read_text())["findings"] if f["sequence"] == "synth_night"]
+    assert findings  # the synthetic night has short tracks and gaps
+    logged = recording["/findings"]
+    assert len(logged) == len(findings)
+    assert sorted(r["frame"] for r in logged) == sorted(f["frame"] if f["frame"] is not None else 0 for f in findings)
+    assert all(any(f["code"] in text for text in r["TextLog:text"]) for r, f in zip(
+        sorted(logged, key=lambda r: (r["frame"], r["TextLog:text"][0])),
+        sorted(findings, key=lambda f: (f["frame"], f["code"]))))
+    with_box = [f for f in findings if f["track_id"] is not None]
+    per_frame = {r["frame"]: len(r["Boxes2D:labels"] or []) for r in recording["/boxes/findings"]}
+    assert sum(per_frame.values()) >= 1 and sum(per_frame.values()) <= len(with_box)
+
+
+def test_frames_and_points(night: Path, tmp_path: Path) -> None:
+    out = tmp_path / "part.rrd"
+    assert main(["review", str(night), "--frames", "3:7", "--points", "--save", str(out), "--quiet"]) == 0
+    rows = read_rrd(out)
+    assert [r["frame"] for r in rows["/rgb"]] == [3, 4, 5, 6]
+    seq = ConvertedSequence.open(night)
+    for r in rows["/events/points"]:
+        n = len(r["Points2D:positions"])
+        assert 0 < n <= min(MAX_POINTS_PER_FRAME, seq.frames.window_events["interval"][seq.row_of(r["frame"])])
+
+
+def test_bad_inputs(night: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["review", str(tmp_path), "--save", str(tmp_path / "x.rrd")]) == 1
+    assert "not a converted sequence" in capsys.readouterr().err
+    bad = tmp_path / "bad.json"
+    bad.write_text("{not json")
+    assert main(["review", str(night), "--report", str(bad), "--save", str(tmp_path / "x.rrd")]) == 1
+    err = capsys.readouterr().err
+    assert "not a check report" in err and "bad.json" in err
+    assert main(["review", str(night), "--frames", "900:910", "--save", str(tmp_path / "x.rrd")]) == 1
+    assert "no converted frame" in capsys.readouterr().err
+    assert not (tmp_path / "x.rrd").exists()
+
+
+def test_serve_prints_the_url(night: Path) -> None:
+    proc = subprocess.Popen([sys.executable, "-m", "dsecmod.cli", "review", str(night), "--frames", "0:3", "--serve",
+                             "--quiet", "--web-port", "9193"], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
+                            text=True)
+    try:
+        deadline = time.monotonic() + 60
+        line = ""
+        while time.monotonic() < deadline and "serving" not in line:
+            line = proc.stdout.readline() if proc.stdout else ""
+            if proc.poll() is not None:
+                break
+        assert "serving: open http://localhost:9193/?url=" in line
+    finally:
+        proc.terminate()
+        proc.wait(timeout=20)
