@@ -29,6 +29,7 @@ def decode(outputs: dict[str, torch.Tensor], down_ratio: int = 4, top: int = 100
     mov, wh = gather_at(outputs["mov"], cell), gather_at(outputs["wh"], cell)  # (B, N, 2K)
     cx = (cell % w).float()[..., None] + mov[..., 0::2]
     cy = (cell // w).float()[..., None] + mov[..., 1::2]
+    wh = wh.clamp(min=0)  # an untrained size head can be negative; a box is never inverted
     half_w, half_h = wh[..., 0::2] / 2, wh[..., 1::2] / 2
     boxes = torch.stack([cx - half_w, cy - half_h, cx + half_w, cy + half_h], dim=-1) * down_ratio  # (B, N, K, 4)
     rows = torch.cat([boxes.reshape(b, -1, 4 * k), scores[..., None], class_index.float()[..., None]], dim=-1)

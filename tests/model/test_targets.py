@@ -88,3 +88,22 @@ def test_input_normalisation() -> None:
     out = normalise_events(counts)
     assert out.dtype == np.float32 and out[0] == 0 and out[2] == pytest.approx(1) and out[3] == pytest.approx(1)
     assert 0.1 < out[1] < 0.15
+
+
+def test_decoded_tubelets_become_evaluation_records(tmp_path, tiny: ModelConfig, tiny_batch) -> None:
+    from dsecmod.evaluation.predictions import check_predictions, read_tubelets_csv, write_tubelets_csv
+    from dsecmod.labels.taxonomy import load_taxonomy
+    from dsecmod.model.records import tubelet_records
+    from dsecmod.model.registry import build_model
+
+    torch.manual_seed(0)
+    model = build_model("renet", tiny).eval()
+    with torch.no_grad():
+        tubelets = decode(model(tiny_batch["rgb"], tiny_batch["events"]), tiny.down_ratio, top=5)[0]
+    original = tubelets_to_original(tubelets, InputTransform.resize((480, 640), tiny.input_size))
+    table = tubelet_records(original, "synth_day", 12, load_taxonomy(tiny.taxonomy).classes)
+    check_predictions(table)  # untrained sizes are clamped: no inverted box
+    back = read_tubelets_csv(write_tubelets_csv(tmp_path / "t.csv", table))
+    assert len(back) == 5 and (back["start_frame"] == 12).all() and set(back["class"]) == {"Moving"}
+    assert np.allclose(back["boxes"], original[:, :12].reshape(5, 3, 4), atol=0.01)
+    assert np.allclose(back["score"], original[:, 12])
