@@ -5,7 +5,7 @@ Per sequence, `OUT/<seq>/` holds meta.yaml, frames.csv, rgb/%06d.png (640x480), 
 consecutive frames; each segment reads its span of events once, and is written atomically into
 `OUT/.<seq>.partial/`, so a killed run resumes at the first unfinished segment and gives byte-identical output.
 When all segments are done they are merged chunk by chunk (no recompression) and the folder is renamed.
-Segments run on a local process pool (`--workers N`).
+Segments run inline, on a local process pool (`--workers N`) or as Ray tasks (`--executor ray`, dsecmod.executor).
 """
 
 from __future__ import annotations
@@ -17,11 +17,8 @@ import json
 import os
 import shutil
 import time
-from collections.abc import Iterator
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import asdict, dataclass, field
 from functools import cache
-from multiprocessing import get_context
 from pathlib import Path
 
 import cv2
@@ -37,6 +34,7 @@ from dsecmod.dsec.sequence import EVENT_HEIGHT, EVENT_WIDTH, Sequence
 from dsecmod.errors import DsecmodError
 from dsecmod.events.representations import REPRESENTATIONS, mapped_polarity_histogram, represent
 from dsecmod.events.windows import WindowSpec, windows_from_config
+from dsecmod.executor import run_tasks
 from dsecmod.files import atomic_path, write_bytes_atomic
 from dsecmod.geometry.align import INTERPOLATIONS, EventRectifier, RgbAligner
 from dsecmod.geometry.boxes import rectified_to_distorted_boxes
@@ -368,13 +366,14 @@ class SequenceReport:
 
 def convert(sources: list[Path], out_root: Path, config: ConvertConfig, workers: int = 1,
             frames: slice | None = None, labels: Path | None = None, progress: bool = True,
-            stop_after_segments: int | None = None) -> list[SequenceReport]:
-    """Convert every sequence; segments of all sequences share one pool of `workers` processes.
+            stop_after_segments: int | None = None, executor: str = "local") -> list[SequenceReport]:
+    """Convert every sequence; segments of all sequences share one pool of `workers` processes (or Ray tasks).
 
     `stop_after_segments` ends the run early after that many new segments (for tests of resuming)."""
+    if executor == "ray":  # tasks may run on other nodes, in other working directories
+        sources, out_root = [Path(s).resolve() for s in sources], Path(out_root).resolve()
+        labels = labels.resolve() if labels else None
     out_root.mkdir(parents=True, exist_ok=True)
-    if workers > 1:
-        tqdm.monitor_interval = 0  # before any bar exists: no monitor thread when the pool forks
     plans = [plan_sequence(s, out_root, config, frames, labels) for s in sources]
     names = [p.name for p in plans]
     if len(set(names)) != len(names):
@@ -406,7 +405,8 @@ def convert(sources: list[Path], out_root: Path, config: ConvertConfig, workers:
         bars[plan.name].update(result.frames)
         remaining[plan.name] -= 1
 
-    for plan, result in _run(pending, workers, budget):
+    tasks = pending if budget is None else pending[:budget]
+    for (plan, _, _), result in run_tasks(convert_segment, tasks, executor, workers):
         finished(plan, result)
         if remaining[plan.name] == 0 and len(_finished_segments(plan)) == len(plan.segments()):
             _finish(plan)
@@ -418,29 +418,6 @@ def convert(sources: list[Path], out_root: Path, config: ConvertConfig, workers:
         if report.status != "up to date":
             report.seconds = elapsed
     return reports
-
-
-def _run(tasks: list[tuple[Plan, int, int]], workers: int, budget: int | None
-         ) -> Iterator[tuple[Plan, SegmentResult]]:
-    """Run segment tasks inline (1 worker) or on a process pool; yield results as they finish."""
-    if budget is not None:
-        tasks = tasks[:budget]
-    if workers <= 1:
-        for plan, a, b in tasks:
-            yield plan, convert_segment(plan, a, b)
-        return
-    # fork: workers start in milliseconds with numba and OpenCV loaded; no HDF5 file is open in this process here,
-    # and `convert` turned tqdm's monitor thread off (a thread holding a lock at fork time could deadlock a worker)
-    with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("fork")) as pool:
-        futures: dict[Future, Plan] = {}
-        queue = list(tasks)
-        while queue or futures:
-            while queue and len(futures) < 2 * workers:
-                plan, a, b = queue.pop(0)
-                futures[pool.submit(convert_segment, plan, a, b)] = plan
-            done, _ = wait(futures, return_when=FIRST_COMPLETED)
-            for future in done:
-                yield futures.pop(future), future.result()
 
 
 def parse_frames(text: str | None) -> slice | None:
@@ -458,7 +435,8 @@ def main(args) -> int:  # type: ignore[no-untyped-def]
     config = ConvertConfig.load(args.config, args.target)
     sources = [Path(s) for s in args.sequences]
     reports = convert(sources, Path(args.out), config, workers=args.workers, frames=parse_frames(args.frames),
-                      labels=Path(args.labels) if args.labels else None, progress=not args.quiet)
+                      labels=Path(args.labels) if args.labels else None, progress=not args.quiet,
+                      executor=args.executor)
     print(f"{'sequence':24} {'status':11} {'frames':>7} {'events read':>12}")
     for r in reports:
         print(f"{r.name:24} {r.status:11} {r.frames:7d} {r.events_read:12,d}")

@@ -17,6 +17,9 @@ class DsecmodError(Exception):
         self.fix = fix
         super().__init__(str(self))
 
+    def __reduce__(self) -> tuple:  # rebuilt from its parts when it crosses a process boundary (pools, Ray)
+        return (DsecmodError, (self.problem, self.path, self.fix))
+
     def __str__(self) -> str:
         where = f"{self.path}: " if self.path is not None else ""
         fix = f" Fix: {self.fix}" if self.fix else ""

@@ -274,7 +274,7 @@ def time_surface_reference(
 # --- RENet-style event image --------------------------------------------------------------------------------------
 
 
-def _ink(counts: np.ndarray, step: int) -> np.ndarray:
+def renet_image_from_counts(counts: np.ndarray, step: int = 128) -> np.ndarray:
     """RGB (3, H, W) uint8 from (2, H, W) OFF/ON counts: white paper, each ON event absorbs `step` of green and
     blue (red ink), each OFF event `step` of red and green (blue ink), each colour saturating at full."""
     off, on = np.minimum(counts.astype(np.uint16) * step, 255)
@@ -296,7 +296,7 @@ def renet_image(x: np.ndarray, y: np.ndarray, p: np.ndarray, height: int, width:
     """
     if not 1 <= step <= 255:
         raise ValueError(f"step must lie in 1..255, not {step}")
-    return _ink(polarity_histogram(x, y, p, height, width), step)
+    return renet_image_from_counts(polarity_histogram(x, y, p, height, width), step)
 
 
 # --- registry -----------------------------------------------------------------------------------------------------

@@ -1,0 +1,1 @@
+"""dsecmod export: training shards (WebDataset), the RENet layout."""

@@ -1,0 +1,102 @@
+"""`dsecmod export shards | renet | verify`."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from dsecmod.executor import EXECUTORS
+
+EXAMPLES = {
+    "shards": "dsecmod export shards converted --out shards --split synthetic --shard-size 64",
+    "renet": "dsecmod export renet converted --out renet --split synthetic",
+    "verify": "dsecmod export verify shards",
+}
+
+
+def _windows(text: str) -> tuple[str, ...]:
+    return tuple(w.strip() for w in text.split(",") if w.strip())
+
+
+def _run_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("root", metavar="CONVERTED_ROOT", help="a converted sequence or a folder of them")
+    parser.add_argument("--out", required=True, help="output folder")
+    parser.add_argument("--split", default="dsec-mod",
+                        help="split name in annotations/splits/ or a split YAML file (default: %(default)s)")
+    parser.add_argument("--executor", choices=EXECUTORS, default="local",
+                        help="local process pool (default) or Ray tasks on the cluster RAY_ADDRESS names")
+    parser.add_argument("--workers", type=int, default=1, help="processes, or Ray tasks in flight / 2 (default: 1)")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    sub = parser.add_subparsers(dest="export_command", metavar="ACTION", required=True)
+    shards = sub.add_parser("shards", help="WebDataset tar shards per split, one sample per labelled key frame",
+                            description="Write WebDataset tar shards per split: one sample per labelled key frame "
+                            "(the K-frame clip starting there: RGB, event windows as .npy, labels and metadata as "
+                            "JSON) and index.json. Deterministic; a rerun of a killed export resumes (docs/export.md)."
+                            f"\n\nexample: {EXAMPLES['shards']}", formatter_class=argparse.RawDescriptionHelpFormatter)
+    _run_options(shards)
+    shards.add_argument("--clip", type=int, default=3, help="frames per sample, K (default: %(default)s, as RENet)")
+    shards.add_argument("--stride", type=int, default=1, help="a sample every S-th frame (default: %(default)s)")
+    shards.add_argument("--shard-size", type=float, default=256.0, metavar="MB",
+                        help="shard size bound in MB (estimated; default: %(default)s)")
+    shards.add_argument("--image-format", choices=("png", "jpg"), default="png",
+                        help="png: the converted PNGs as they are (default); jpg: quality 95")
+    shards.add_argument("--windows", type=_windows, default=(), metavar="NAMES",
+                        help="comma-separated event windows (default: all converted)")
+    renet = sub.add_parser("renet", help="the RENet training layout and DSEC-GT.pkl",
+                           description="Write RGB-images/, Event-images/ (shortest window), Event-images_30ms/, "
+                           "Event-images_50ms/ as <seq>/%%06d.png numbered from 1, and DSEC-GT.pkl in the release "
+                           f"format.\n\nexample: {EXAMPLES['renet']}", formatter_class=argparse.RawDescriptionHelpFormatter)
+    _run_options(renet)
+    renet.add_argument("--windows", type=_windows, default=(), metavar="SHORT,MIDDLE,LONG",
+                       help="the windows of Event-images, _30ms and _50ms (default: the three by duration)")
+    verify = sub.add_parser("verify", help="check an export's shards against index.json",
+                            description="Check that every shard index.json lists exists with its size and sha256.\n\n"
+                            f"example: {EXAMPLES['verify']}", formatter_class=argparse.RawDescriptionHelpFormatter)
+    verify.add_argument("out", metavar="DIR", help="the folder dsecmod export shards wrote")
+
+
+def main(args: argparse.Namespace) -> int:
+    if args.export_command == "shards":
+        return _shards(args)
+    if args.export_command == "renet":
+        return _renet(args)
+    return _verify(args)
+
+
+def _shards(args: argparse.Namespace) -> int:
+    from dsecmod.export.shards import ShardOptions, export_shards
+
+    options = ShardOptions(clip=args.clip, stride=args.stride, shard_bytes=int(args.shard_size * 1e6),
+                           image_format=args.image_format, windows=args.windows, split=args.split)
+    report = export_shards(args.root, args.out, options, args.executor, args.workers, progress=not args.quiet)
+    for split, part in report.manifest["splits"].items():
+        print(f"{split:8} {part['samples']:7d} samples in {len(part['shards']):4d} shards  {args.out}/{part['pattern']}")
+    print(f"{report.status}: {report.shards_written} shards written, {report.shards_kept} kept "
+          f"(config {report.manifest['config_hash']}); manifest {Path(args.out) / 'index.json'}")
+    return 0
+
+
+def _renet(args: argparse.Namespace) -> int:
+    from dsecmod.export.renet_layout import export_renet
+
+    report = export_renet(args.root, args.out, args.split, args.windows, args.executor, args.workers,
+                          progress=not args.quiet)
+    for warning in report.warnings:
+        print(f"warning: {warning}")
+    for name, part in sorted(report.sequences.items()):
+        print(f"{name:24} {part}")
+    print(f"wrote {report.frames} frames x (RGB + 3 event images) and DSEC-GT.pkl into {args.out}")
+    return 0
+
+
+def _verify(args: argparse.Namespace) -> int:
+    from dsecmod.export.manifest import shard_entries, verify_shards
+
+    manifest = verify_shards(args.out)
+    entries = shard_entries(args.out, manifest)
+    print(f"ok: {len(entries)} shards, {sum(e.samples for e in entries)} samples, "
+          f"{sum(e.bytes for e in entries) / 1e6:.1f} MB match index.json (config {manifest['config_hash']})")
+    return 0

@@ -1,0 +1,165 @@
+"""`dsecmod export renet`: the layout RENet's public training code reads.
+
+`OUT/RGB-images/<seq>/%06d.png` (the aligned RGB), `OUT/Event-images/<seq>/%06d.png` (shortest window),
+`Event-images_30ms/` (middle) and `Event-images_50ms/` (longest), numbered from 1 (file n is the original 0-based
+frame n - 1), plus `OUT/DSEC-GT.pkl` in the release's format (moving boxes only, class 'Moving', train/test videos
+from the split) through the one release-pickle writer (labels/formats/renet_pkl.py).
+
+Event PNGs are 8-bit RGB in the style of the release (representations.renet_image_from_counts) drawn from the
+converted polarity histograms, or copied when the conversion's representation is already renet_image. Windows go
+by duration: the conversion's three windows sorted by mean length (or --windows SHORT,MIDDLE,LONG). Work is cut
+into chunks of frames, one task each; every PNG is written atomically and a rerun with the same run key keeps the
+PNGs that exist.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import cv2
+import numpy as np
+from tqdm import tqdm
+
+from dsecmod.converted import ConvertedSequence, find_converted
+from dsecmod.dsec.images import write_rgb_png
+from dsecmod.errors import DsecmodError
+from dsecmod.events.representations import renet_image_from_counts
+from dsecmod.executor import run_tasks
+from dsecmod.files import read_input_bytes, write_bytes_atomic
+from dsecmod.labels.canonical import LabelsMeta
+from dsecmod.labels.collection import LabelSet
+from dsecmod.labels.formats import renet_pkl
+from dsecmod.labels.split import load_split
+
+RGB_DIR = "RGB-images"
+EVENT_DIRS = ("Event-images", "Event-images_30ms", "Event-images_50ms")  # shortest, middle, longest window
+PICKLE = "DSEC-GT.pkl"
+PROGRESS_FILE = ".renet_run_key"
+CHUNK_FRAMES = 64
+RENET_CLASS = "Moving"  # the release is class-agnostic (taxonomy `moving`)
+DRAWABLE = ("polarity_histogram", "renet_image")
+
+
+@dataclass(frozen=True)
+class RenetTask:
+    """Rows [start, stop) of one converted sequence into the layout under `out`."""
+
+    folder: str
+    start: int
+    stop: int
+    out: Path
+    windows: tuple[str, str, str]  # shortest, middle, longest
+    keep_existing: bool
+
+
+@dataclass(frozen=True)
+class RenetReport:
+    sequences: dict[str, str]  # name -> split part
+    frames: int
+    warnings: list[str]
+
+
+def window_order(seq: ConvertedSequence, chosen: tuple[str, ...] = ()) -> tuple[str, str, str]:
+    """The windows for Event-images, _30ms and _50ms: `chosen` as given, else the conversion's three by mean
+    duration (shortest first; ties keep the conversion's order)."""
+    names = chosen or seq.window_names
+    if len(names) != 3 or any(w not in seq.window_names for w in names):
+        raise DsecmodError(f"the RENet layout needs 3 windows, the conversion has {', '.join(seq.window_names)}"
+                           + (f" and --windows gave {', '.join(chosen)}" if chosen else ""), seq.folder / "meta.yaml",
+                           "give --windows SHORT,MIDDLE,LONG among the converted windows")
+    if chosen:
+        return chosen  # type: ignore[return-value]
+    fr = seq.frames
+    length = {w: float(np.mean(fr.window_t1_us[w] - fr.window_t0_us[w])) for w in names}
+    return tuple(sorted(names, key=lambda w: length[w]))  # type: ignore[return-value]
+
+
+def event_image(tensor: np.ndarray, representation: str) -> np.ndarray:
+    """(480, 640, 3) RGB uint8 of one converted window tensor."""
+    if representation == "renet_image":
+        return np.ascontiguousarray(tensor.transpose(1, 2, 0))
+    return np.ascontiguousarray(renet_image_from_counts(tensor).transpose(1, 2, 0))
+
+
+def png_name(frame: int) -> str:
+    """The layout's file name of original 0-based frame `frame`: numbered from 1."""
+    return f"{frame + 1:06d}.png"
+
+
+def write_chunk(task: RenetTask) -> int:
+    """RGB and the three event PNGs of rows [start, stop); returns the frames written."""
+    cv2.setNumThreads(1)
+    seq = ConvertedSequence.open(task.folder)
+    representation = str(seq.meta.get("representation"))
+    folders = [task.out / RGB_DIR / seq.name] + [task.out / d / seq.name for d in EVENT_DIRS]
+    for folder in folders:
+        folder.mkdir(parents=True, exist_ok=True)
+    with seq.events() as f:
+        for row in range(task.start, task.stop):
+            name = png_name(int(seq.frames.frame[row]))
+            rgb_path = folders[0] / name
+            if not (task.keep_existing and rgb_path.is_file()):
+                write_bytes_atomic(rgb_path, read_input_bytes(seq.rgb_path(row), "convert the sequence again"))
+            for folder, window in zip(folders[1:], task.windows):
+                if not (task.keep_existing and (folder / name).is_file()):
+                    write_rgb_png(folder / name, event_image(f[window][row], representation))
+    return task.stop - task.start
+
+
+def _label_sets(sources: list[ConvertedSequence]) -> dict[str, LabelSet]:
+    """Each sequence's labels as the release holds them: one class, frames up to the last converted one."""
+    sets = {}
+    for seq in sources:
+        table, meta = seq.labels()
+        table = table.copy()
+        table["class"] = RENET_CLASS
+        labels_meta = replace(meta or LabelsMeta(sequence=seq.name, source=str(seq.folder)), taxonomy="moving")
+        sets[seq.name] = LabelSet(seq.name, table, labels_meta, int(seq.frames.frame[-1]) + 1)
+    return sets
+
+
+def export_renet(root: str | Path, out: str | Path, split_name: str = "dsec-mod", windows: tuple[str, ...] = (),
+                 executor: str = "local", workers: int = 1, progress: bool = True) -> RenetReport:
+    """Write the RENet layout of every labelled converted sequence in the split, then DSEC-GT.pkl."""
+    out = Path(out).resolve()
+    split = load_split(split_name)
+    found = find_converted(Path(root).resolve())
+    loose = [s.name for s in found if split.part_of(s.name) is None]
+    if loose:
+        raise DsecmodError(f"sequences {loose} are in no part of split '{split.name}'", None,
+                           "give --split NAME or FILE listing them, e.g. annotations/splits/synthetic.yaml")
+    sources = [s for s in found if (s.folder / "labels.csv").is_file()]
+    warnings = [f"{s.name}: no labels.csv, left out" for s in found if s not in sources]
+    if not sources:
+        raise DsecmodError("no converted sequence has labels (labels.csv)", root, "convert sequences that have labels")
+    orders = {}
+    for seq in sources:
+        if seq.meta.get("representation") not in DRAWABLE:
+            raise DsecmodError(f"event images are drawn from {' or '.join(DRAWABLE)}, this conversion holds "
+                               f"{seq.meta.get('representation')}", seq.folder / "meta.yaml",
+                               "convert with representation: polarity_histogram (the default)")
+        orders[seq.name] = window_order(seq, windows)
+        if int(seq.frames.frame[0]) != 0:
+            warnings.append(f"{seq.name}: converted from frame {seq.frames.frame[0]}, so files 1..{seq.frames.frame[0]}"
+                            f" are absent")
+    run_key = hashlib.sha256("|".join(f"{s.name}:{s.meta.get('run_key')}:{orders[s.name]}" for s in sources)
+                             .encode()).hexdigest()[:16]
+    out.mkdir(parents=True, exist_ok=True)
+    progress_file = out / PROGRESS_FILE
+    keep = progress_file.is_file() and progress_file.read_text().strip() == run_key
+    write_bytes_atomic(progress_file, run_key.encode())
+    tasks = [(RenetTask(str(s.folder), a, min(a + CHUNK_FRAMES, s.n_frames), out, orders[s.name], keep),)
+             for s in sources for a in range(0, s.n_frames, CHUNK_FRAMES)]
+    total = sum(s.n_frames for s in sources)
+    with tqdm(total=total, unit="frame", desc="renet layout", disable=not progress) as bar:
+        for _, frames in run_tasks(write_chunk, tasks, executor, workers):
+            bar.update(frames)
+    parts = {s.name: str(split.part_of(s.name)) for s in sources}
+    splits = {k: [n for n, p in parts.items() if p == k] for k in ("train", "test")}
+    others = sorted(n for n, p in parts.items() if p not in splits)
+    if others:
+        warnings.append(f"in neither train_videos nor test_videos (parts other than train/test): {others}")
+    warnings += renet_pkl.write(_label_sets(sources), out / PICKLE, splits)
+    return RenetReport(parts, total, warnings)

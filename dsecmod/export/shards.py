@@ -1,0 +1,480 @@
+"""`dsecmod export shards`: converted sequences into WebDataset tar shards, one sample per labelled key frame.
+
+A sample is the K-frame clip starting at its key frame: converted rows r, r+1, ..., r+K-1 of one sequence (frames
+consecutive), keyed `<sequence>/<key frame:06d>`. Its tar members (docs/export.md):
+`rgb_<k>.png|jpg` (aligned RGB of clip frame k), `events_<window>.npy` ((K, C, 480, 640) as converted),
+`labels.json` (every box of every clip frame) and `meta.json` (sequence, frames, timestamps, illumination).
+
+The whole sample list is planned first and cut into shards by a size estimate computed from the inputs alone, so
+the shards do not depend on the executor or the worker count. Each shard is one task writing `name.tar.tmp` and
+renaming it; members carry fixed metadata (mtime 0, uid/gid 0, no user names) in sorted order, so the same input
+gives byte-identical shards and a rerun of a killed export skips finished shards and rewrites the rest. index.json
+(manifest.py) is written last: its presence means the export finished.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import re
+import tarfile
+from collections.abc import Iterator
+from dataclasses import asdict, dataclass
+from functools import cached_property
+from itertools import groupby
+from pathlib import Path
+
+import cv2
+import numpy as np
+from tqdm import tqdm
+
+from dsecmod import __version__
+from dsecmod.converted import ConvertedSequence, find_converted
+from dsecmod.dsec.images import read_bgr
+from dsecmod.errors import DsecmodError
+from dsecmod.executor import run_tasks
+from dsecmod.export.manifest import FORMAT, FORMAT_VERSION, MANIFEST, file_sha256, load_manifest, write_manifest
+from dsecmod.files import atomic_path, read_input_bytes, write_bytes_atomic
+from dsecmod.labels.split import Split, load_split
+from dsecmod.labels.taxonomy import load_taxonomy
+
+DEFAULT_CLIP = 3  # RENet's K
+DEFAULT_SHARD_MB = 256.0
+IMAGE_FORMATS = ("png", "jpg")
+JPEG_QUALITY = 95
+PROGRESS_FILE = ".export_run_key"  # the run key of an unfinished export in OUT: its finished shards are kept
+SHARD_NAME = re.compile(r"^[A-Za-z0-9_-]+-\d{6}\.tar(\.tmp)?$")
+SAFE_NAME = re.compile(r"^[A-Za-z0-9_-]+$")  # no dot: WebDataset splits key and extension at the first dot
+MEMBER_OVERHEAD = 1024  # a tar header block and the padding of the last block, at most
+JSON_ESTIMATE = 4096  # labels.json + meta.json of one sample, for the size estimate only
+SPLIT_FIX = "give --split NAME (annotations/splits/) or --split FILE listing them, e.g. annotations/splits/synthetic.yaml"
+
+
+@dataclass(frozen=True)
+class ShardOptions:
+    """What determines the shards besides the inputs; its hash is the manifest's config_hash."""
+
+    clip: int = DEFAULT_CLIP
+    stride: int = 1
+    shard_bytes: int = int(DEFAULT_SHARD_MB * 1e6)
+    image_format: str = "png"
+    windows: tuple[str, ...] = ()  # () = every window of the converted sequences
+    split: str = "dsec-mod"
+
+    def __post_init__(self) -> None:
+        if self.clip < 1 or self.stride < 1:
+            raise DsecmodError(f"--clip {self.clip} and --stride {self.stride} must be at least 1",
+                               fix="e.g. --clip 3 --stride 1")
+        if self.shard_bytes < 1:
+            raise DsecmodError("--shard-size must be positive", fix="e.g. --shard-size 256 (MB)")
+        if self.image_format not in IMAGE_FORMATS:
+            raise DsecmodError(f"unknown image format '{self.image_format}'", fix="use png or jpg")
+
+    @property
+    def config_hash(self) -> str:
+        text = json.dumps({**asdict(self), "format_version": FORMAT_VERSION}, sort_keys=True)
+        return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+@dataclass(frozen=True)
+class SampleRef:
+    """One sample: the clip of `clip` rows of the converted sequence in `folder` starting at `row`."""
+
+    folder: str
+    row: int
+
+
+@dataclass(frozen=True)
+class ShardTask:
+    """One shard: its file and the samples it holds, in order."""
+
+    path: Path
+    split: str
+    samples: tuple[SampleRef, ...]
+    options: ShardOptions
+
+
+@dataclass(frozen=True)
+class ShardResult:
+    name: str
+    samples: int
+    bytes: int
+    sha256: str
+
+
+@dataclass(frozen=True)
+class Source:
+    """A converted, labelled sequence in a split, with its key frames."""
+
+    seq: ConvertedSequence
+    split: str
+    rows: np.ndarray  # the rows that start a sample
+    sample_bytes: np.ndarray  # estimated bytes of each sample
+
+    @cached_property
+    def labels_sha256(self) -> str:
+        return hashlib.sha256((self.seq.folder / "labels.csv").read_bytes()).hexdigest()
+
+
+@dataclass(frozen=True)
+class ShardPlan:
+    out: Path
+    options: ShardOptions
+    sources: tuple[Source, ...]
+    unlabelled: tuple[str, ...]
+    tasks: tuple[ShardTask, ...]
+    taxonomy: str
+    windows: dict[str, dict]  # name -> dtype, shape of one sample's array
+
+    @cached_property
+    def run_key(self) -> str:
+        """Config and inputs (each sequence's conversion run key and labels): another key means start over."""
+        parts = [self.options.config_hash] + [f"{s.seq.name}:{s.seq.meta.get('run_key')}:{s.labels_sha256}:{s.split}"
+                                              for s in self.sources]
+        return hashlib.sha256("|".join(parts).encode()).hexdigest()[:16]
+
+
+def key_rows(frames: np.ndarray, clip: int, stride: int) -> np.ndarray:
+    """Rows starting a clip of `clip` consecutive frames, every `stride`-th row."""
+    starts = np.arange(0, len(frames) - clip + 1, stride)
+    return starts[frames[starts + clip - 1] - frames[starts] == clip - 1]
+
+
+def sample_key(sequence: str, frame: int) -> str:
+    return f"{sequence}/{frame:06d}"
+
+
+def plan_shards(root: str | Path, out: str | Path, options: ShardOptions) -> ShardPlan:
+    """Every sample of every labelled sequence in the split, cut into shards of at most `shard_bytes` (estimated:
+    a sample larger than that gets a shard of its own)."""
+    split = load_split(options.split)
+    found = find_converted(Path(root).resolve())  # absolute: tasks may run in other processes and on other nodes
+    _check_names(found, split)
+    windows = options.windows or found[0].window_names
+    labelled = [s for s in found if (s.folder / "labels.csv").is_file()]
+    if not labelled:
+        raise DsecmodError("no converted sequence has labels (labels.csv)", root,
+                           "convert sequences that have labels, or give convert --labels")
+    sources: list[Source] = []
+    shapes: dict[str, dict] = {}
+    for seq in labelled:
+        missing = [w for w in windows if w not in seq.window_names]
+        if missing:
+            raise DsecmodError(f"windows {missing} are not in this conversion ({', '.join(seq.window_names)})",
+                               seq.folder / "meta.yaml", "choose --windows among the converted ones")
+        with seq.events() as f:
+            here = {w: {"dtype": str(f[w].dtype), "shape": [options.clip, *f[w].shape[1:]]} for w in windows}
+        if shapes and here != shapes:
+            raise DsecmodError(f"window tensors {here} differ from the other sequences' {shapes}", seq.folder,
+                               "export sequences converted with the same config together")
+        shapes = here
+        rows = key_rows(seq.frames.frame, options.clip, options.stride)
+        sources.append(Source(seq, str(split.part_of(seq.name)), rows, _sample_bytes(seq, rows, here, options)))
+    taxonomies = {m.taxonomy for m in (s.seq.labels()[1] for s in sources) if m is not None} or {"dsec-mod"}
+    if len(taxonomies) > 1:
+        raise DsecmodError(f"the sequences' labels mix taxonomies {sorted(taxonomies)}", root,
+                           "export sequences of one taxonomy together")
+    out = Path(out).resolve()
+    tasks = _cut(out, sources, options)
+    return ShardPlan(out, options, tuple(sources), tuple(s.name for s in found if s not in labelled), tasks,
+                     taxonomies.pop(), shapes)
+
+
+def _check_names(found: list[ConvertedSequence], split: Split) -> None:
+    bad = [s.name for s in found if not SAFE_NAME.match(s.name)]
+    if bad:
+        raise DsecmodError(f"sequence names {bad} hold characters other than letters, digits, _ and -",
+                           found[0].folder.parent, "rename them (a dot would break WebDataset's keys)")
+    loose = [s.name for s in found if split.part_of(s.name) is None]
+    if loose:
+        raise DsecmodError(f"sequences {loose} are in no part of split '{split.name}'", None, SPLIT_FIX)
+    parts = {split.part_of(s.name) for s in found}
+    if not all(SAFE_NAME.match(str(p)) for p in parts):
+        raise DsecmodError(f"split parts {sorted(map(str, parts))} must be letters, digits, _ and -", None, SPLIT_FIX)
+
+
+def _sample_bytes(seq: ConvertedSequence, rows: np.ndarray, shapes: dict[str, dict], options: ShardOptions
+                  ) -> np.ndarray:
+    """Estimated tar bytes per sample: exact .npy sizes, the converted PNGs' sizes (an upper bound for jpg)."""
+    rgb = np.array([seq.rgb_path(r).stat().st_size for r in range(seq.n_frames)], np.int64)
+    window_sum = np.concatenate([[0], np.cumsum(rgb)])
+    events = sum(int(np.prod(s["shape"])) * np.dtype(s["dtype"]).itemsize + 128 for s in shapes.values())
+    members = options.clip + len(shapes) + 2
+    return window_sum[rows + options.clip] - window_sum[rows] + events + JSON_ESTIMATE + members * MEMBER_OVERHEAD
+
+
+def _cut(out: Path, sources: list[Source], options: ShardOptions) -> tuple[ShardTask, ...]:
+    """Per split, samples in sequence order cut into shards by the size estimate."""
+    tasks: list[ShardTask] = []
+    for part in sorted({s.split for s in sources}):
+        current: list[SampleRef] = []
+        size = 0
+        shards: list[tuple[SampleRef, ...]] = []
+        for source in (s for s in sources if s.split == part):
+            for row, nbytes in zip(source.rows.tolist(), source.sample_bytes.tolist()):
+                if current and size + nbytes > options.shard_bytes:
+                    shards.append(tuple(current))
+                    current, size = [], 0
+                current.append(SampleRef(str(source.seq.folder), int(row)))
+                size += nbytes
+        if current:
+            shards.append(tuple(current))
+        tasks += [ShardTask(out / f"{part}-{i:06d}.tar", part, refs, options) for i, refs in enumerate(shards)]
+    return tuple(tasks)
+
+
+# --- writing ------------------------------------------------------------------------------------------------------
+
+
+class _HashingWriter:
+    """A write-only file wrapper that hashes and counts what passes through (tarfile needs write and tell)."""
+
+    def __init__(self, raw: io.BufferedWriter) -> None:
+        self.raw = raw
+        self.sha = hashlib.sha256()
+        self.count = 0
+
+    def write(self, data: bytes) -> int:
+        self.sha.update(data)
+        self.count += len(data)
+        return self.raw.write(data)
+
+    def tell(self) -> int:
+        return self.count
+
+
+def _add(tar: tarfile.TarFile, name: str, data: bytes) -> None:
+    info = tarfile.TarInfo(name)
+    info.size, info.mtime, info.mode, info.uid, info.gid, info.uname, info.gname = len(data), 0, 0o644, 0, 0, "", ""
+    tar.addfile(info, io.BytesIO(data))
+
+
+def npy_bytes(array: np.ndarray) -> bytes:
+    buffer = io.BytesIO()
+    np.lib.format.write_array(buffer, np.ascontiguousarray(array), version=(1, 0), allow_pickle=False)
+    return buffer.getvalue()
+
+
+def _json_bytes(content: dict) -> bytes:
+    return json.dumps(content, sort_keys=True, separators=(",", ":")).encode()
+
+
+class _ClipReader:
+    """Window rows of one sequence for consecutive clips: a row read once serves every clip that holds it."""
+
+    def __init__(self, f, windows: tuple[str, ...]) -> None:  # type: ignore[no-untyped-def]
+        self.f, self.windows = f, windows
+        self.cache: dict[int, dict[str, np.ndarray]] = {}
+
+    def clip(self, start: int, length: int) -> dict[str, np.ndarray]:
+        for row in [r for r in self.cache if r < start]:
+            del self.cache[row]
+        for row in range(start, start + length):
+            if row not in self.cache:
+                self.cache[row] = {w: self.f[w][row] for w in self.windows}
+        return {w: np.stack([self.cache[r][w] for r in range(start, start + length)]) for w in self.windows}
+
+
+def _frame_labels(table: np.ndarray, frames: np.ndarray, taxonomy: str) -> dict:
+    """labels.json: per clip frame, lists of boxes [x1, y1, x2, y2], classes, class ids, track ids, moving flags."""
+    classes = load_taxonomy(taxonomy).classes
+    out: dict[str, list] = {"frames": frames.tolist(), "boxes": [], "classes": [], "class_ids": [], "track_ids": [],
+                            "moving": []}
+    lo, hi = np.searchsorted(table["frame"], frames), np.searchsorted(table["frame"], frames, side="right")
+    for a, b in zip(lo, hi):
+        rows = table[a:b]
+        out["boxes"].append([[round(float(r[c]), 2) for c in ("x1", "y1", "x2", "y2")] for r in rows])
+        out["classes"].append([str(c) for c in rows["class"]])
+        out["class_ids"].append([classes.index(str(c)) for c in rows["class"]])
+        out["track_ids"].append(rows["track_id"].tolist())
+        out["moving"].append(rows["moving"].astype(int).tolist())
+    return out
+
+
+def _meta(seq: ConvertedSequence, split: str, rows: np.ndarray, windows: tuple[str, ...]) -> dict:
+    fr = seq.frames
+    return {
+        "sequence": seq.name, "split": split, "illumination": seq.illumination, "key_frame": int(fr.frame[rows[0]]),
+        "frames": fr.frame[rows].tolist(), "t_us": fr.t_us[rows].tolist(),
+        "exposure_start_us": fr.exposure_start_us[rows].tolist(), "exposure_end_us": fr.exposure_end_us[rows].tolist(),
+        "windows": {w: {"t0_us": fr.window_t0_us[w][rows].tolist(), "t1_us": fr.window_t1_us[w][rows].tolist(),
+                        "events": fr.window_events[w][rows].tolist()} for w in windows},
+        "target": seq.target, "representation": seq.meta.get("representation"),
+    }
+
+
+def _rgb_bytes(seq: ConvertedSequence, row: int, image_format: str) -> bytes:
+    path = seq.rgb_path(row)
+    if image_format == "png":  # the converted PNG as it is: no decode, no encode
+        return read_input_bytes(path, "convert the sequence again")
+    ok, data = cv2.imencode(".jpg", read_bgr(path), [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY])
+    if not ok:
+        raise DsecmodError("image could not be encoded as JPEG", path, "check the converted PNG")
+    return data.tobytes()
+
+
+def write_shard(task: ShardTask) -> ShardResult:
+    """Write one shard atomically; returns its sample count, size and sha256."""
+    clip = task.options.clip
+    with atomic_path(task.path) as tmp, tmp.open("wb") as raw:
+        out = _HashingWriter(raw)
+        with tarfile.open(fileobj=out, mode="w", format=tarfile.USTAR_FORMAT) as tar:  # type: ignore[call-overload]
+            for folder, refs in groupby(task.samples, key=lambda r: r.folder):
+                seq = ConvertedSequence.open(folder)
+                table, meta = seq.labels()
+                taxonomy = meta.taxonomy if meta else "dsec-mod"
+                with seq.events() as f:
+                    windows = task.options.windows or seq.window_names
+                    reader = _ClipReader(f, windows)
+                    for ref in refs:
+                        rows = np.arange(ref.row, ref.row + clip)
+                        key = sample_key(seq.name, int(seq.frames.frame[ref.row]))
+                        members = {f"rgb_{k}.{task.options.image_format}": _rgb_bytes(seq, int(r), task.options.image_format)
+                                   for k, r in enumerate(rows)}
+                        members |= {f"events_{w}.npy": npy_bytes(a) for w, a in reader.clip(ref.row, clip).items()}
+                        members["labels.json"] = _json_bytes(_frame_labels(table, seq.frames.frame[rows], taxonomy))
+                        members["meta.json"] = _json_bytes(_meta(seq, task.split, rows, windows))
+                        for name in sorted(members):
+                            _add(tar, f"{key}.{name}", members[name])
+    return ShardResult(task.path.name, len(task.samples), out.count, out.sha.hexdigest())
+
+
+# --- the export ---------------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class ExportReport:
+    status: str  # exported, resumed, up to date
+    shards_written: int
+    shards_kept: int
+    samples: dict[str, int]  # split -> samples
+    manifest: dict
+
+
+def export_shards(root: str | Path, out: str | Path, options: ShardOptions, executor: str = "local",
+                  workers: int = 1, progress: bool = True, stop_after_shards: int | None = None) -> ExportReport:
+    """Plan, write the missing shards (all of them unless a killed run with the same run key left some), then
+    index.json. `stop_after_shards` ends early after that many new shards (for tests of resuming)."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    plan = plan_shards(root, out, options)
+    if (out / MANIFEST).is_file() and load_manifest(out).get("run_key") == plan.run_key:
+        manifest = load_manifest(out)
+        return ExportReport("up to date", 0, len(plan.tasks), _samples(plan), manifest)
+    progress_file = out / PROGRESS_FILE
+    resuming = progress_file.is_file() and progress_file.read_text().strip() == plan.run_key
+    if not resuming:
+        _clear(out)
+        write_bytes_atomic(progress_file, plan.run_key.encode())
+    (out / MANIFEST).unlink(missing_ok=True)
+    todo = [(t,) for t in plan.tasks if not t.path.is_file()]
+    kept = {t.path.name: _result_of(t) for t in plan.tasks if t.path.is_file()}
+    if stop_after_shards is not None:
+        todo = todo[:stop_after_shards]
+    results = dict(kept)
+    with tqdm(total=len(plan.tasks), initial=len(kept), unit="shard", desc="shards", disable=not progress) as bar:
+        for (task,), result in run_tasks(write_shard, todo, executor, workers):
+            results[task.path.name] = result
+            bar.update(1)
+    if len(results) < len(plan.tasks):
+        return ExportReport("interrupted", len(results) - len(kept), len(kept), _samples(plan), {})
+    manifest = build_manifest(plan, results)
+    write_manifest(out, manifest)
+    progress_file.unlink()
+    return ExportReport("resumed" if resuming and kept else "exported", len(results) - len(kept), len(kept),
+                        _samples(plan), manifest)
+
+
+def _clear(out: Path) -> None:
+    """Remove another run's shards (only files named like ours) and its manifest."""
+    for path in out.iterdir():
+        if path.is_file() and SHARD_NAME.match(path.name):
+            path.unlink()
+    (out / MANIFEST).unlink(missing_ok=True)
+
+
+def _result_of(task: ShardTask) -> ShardResult:
+    """A finished shard of an interrupted run (complete: it was renamed into place), hashed again."""
+    return ShardResult(task.path.name, len(task.samples), task.path.stat().st_size, file_sha256(task.path))
+
+
+def _samples(plan: ShardPlan) -> dict[str, int]:
+    counts: dict[str, int] = {}
+    for task in plan.tasks:
+        counts[task.split] = counts.get(task.split, 0) + len(task.samples)
+    return counts
+
+
+def build_manifest(plan: ShardPlan, results: dict[str, ShardResult]) -> dict:
+    """index.json: what the shards hold and how a sample is laid out (docs/export.md)."""
+    taxonomy = load_taxonomy(plan.taxonomy)
+    splits: dict[str, dict] = {}
+    for split, tasks in groupby(plan.tasks, key=lambda t: t.split):
+        tasks = list(tasks)
+        splits[split] = {
+            "samples": sum(len(t.samples) for t in tasks),
+            "pattern": f"{split}-{{000000..{len(tasks) - 1:06d}}}.tar",
+            "shards": [{"name": t.path.name, "samples": len(t.samples), "bytes": results[t.path.name].bytes,
+                        "sha256": results[t.path.name].sha256} for t in tasks],
+        }
+    options = plan.options
+    return {
+        "format": FORMAT, "format_version": FORMAT_VERSION, "dsecmod": __version__,
+        "config_hash": options.config_hash, "run_key": plan.run_key,
+        "config": {**asdict(options), "windows": list(options.windows or plan.windows)},
+        "sample": {
+            "key": "<sequence>/<key frame:06d>",
+            "clip": options.clip,
+            "key_frame": "the first frame of the clip: clip frames are key frame + 0..K-1 (consecutive)",
+            "members": [f"rgb_<k>.{options.image_format}"] + [f"events_{w}.npy" for w in plan.windows]
+                       + ["labels.json", "meta.json"],
+            "rgb": {"shape": [480, 640, 3], "channel_order": "RGB when decoded", "format": options.image_format},
+            "events": plan.windows,
+        },
+        "taxonomy": {"name": taxonomy.name, "classes": list(taxonomy.classes)},
+        "sources": {s.seq.name: {"split": s.split, "illumination": s.seq.illumination, "frames": s.seq.n_frames,
+                                 "first_frame": int(s.seq.frames.frame[0]), "samples": len(s.rows),
+                                 "convert_run_key": s.seq.meta.get("run_key"), "labels_sha256": s.labels_sha256}
+                    for s in plan.sources},
+        "unlabelled": list(plan.unlabelled),
+        "splits": splits,
+    }
+
+
+def iter_samples(path: str | Path) -> Iterator[dict]:
+    """The samples of one shard with plain `tarfile` + numpy + OpenCV: {"__key__", member name -> decoded value}
+    (RGB as (480, 640, 3) uint8 RGB, .npy as arrays, .json as dicts). A damaged shard is a DsecmodError naming it."""
+    path = Path(path)
+    fix = "export again (dsecmod export shards), or fetch the shard again and check it with dsecmod export verify"
+    sample: dict = {}
+    try:
+        with tarfile.open(path, "r") as tar:
+            for info in tar:
+                key, _, member = info.name.partition(".")
+                if sample and sample["__key__"] != key:
+                    yield sample
+                    sample = {}
+                sample["__key__"] = key
+                sample[member] = decode_member(member, tar.extractfile(info).read())  # type: ignore[union-attr]
+            # tarfile ends quietly when a file is cut at a member boundary: a whole one ends in two zero blocks
+            if path.stat().st_size < tar.offset + 2 * tarfile.BLOCKSIZE:
+                raise EOFError(f"the file ends at byte {path.stat().st_size} without the end-of-archive blocks")
+    except (tarfile.TarError, EOFError, ValueError, OSError) as exc:
+        raise DsecmodError(f"shard is damaged or truncated ({type(exc).__name__}: {exc})", path, fix) from None
+    if sample:
+        yield sample
+
+
+def decode_member(name: str, data: bytes) -> object:
+    """One member's value by its extension: png/jpg -> RGB array, npy -> array, json -> dict."""
+    if name.endswith((".png", ".jpg")):
+        bgr = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
+        if bgr is None:
+            raise ValueError(f"member {name} is not a decodable image")
+        return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+    if name.endswith(".npy"):
+        return np.lib.format.read_array(io.BytesIO(data), allow_pickle=False)
+    if name.endswith(".json"):
+        return json.loads(data)
+    return data
