@@ -50,15 +50,21 @@ class RestrictedUnpickler(pickle.Unpickler):
             raise RefusedGlobal(f"global '{module}.{name}' is not allowed") from None
 
 
-def load_pickle(path: str | Path) -> dict:
-    data = read_input_bytes(path, PICKLE_FIX)
+def restricted_load(path: str | Path, fix: str) -> object:
+    """The content of a pickle that should hold only numpy arrays and builtin containers (release and MOC/RENet
+    detection pickles), through `RestrictedUnpickler`; any failure is a DsecmodError with `fix`."""
+    data = read_input_bytes(path, fix)
     try:
-        content = RestrictedUnpickler(io.BytesIO(data), encoding="latin1").load()
+        return RestrictedUnpickler(io.BytesIO(data), encoding="latin1").load()
     except RefusedGlobal as exc:
-        raise DsecmodError(f"refused to unpickle: {exc} (a release pickle holds only numpy arrays)", path,
-                           PICKLE_FIX + "; never load pickles you do not trust with plain pickle") from None
+        raise DsecmodError(f"refused to unpickle: {exc} (such a pickle holds only numpy arrays)", path,
+                           fix + "; never load pickles you do not trust with plain pickle") from None
     except Exception as exc:  # noqa: BLE001 -- untrusted bytes: any failure to unpickle them is the file's fault
-        raise DsecmodError(f"not a readable pickle ({type(exc).__name__}: {str(exc)[:200]})", path, PICKLE_FIX) from None
+        raise DsecmodError(f"not a readable pickle ({type(exc).__name__}: {str(exc)[:200]})", path, fix) from None
+
+
+def load_pickle(path: str | Path) -> dict:
+    content = restricted_load(path, PICKLE_FIX)
     if not isinstance(content, dict) or any(k not in content for k in REQUIRED_KEYS):
         keys = sorted(content) if isinstance(content, dict) else type(content).__name__
         raise DsecmodError(f"pickle holds {keys}, expected the keys {', '.join(REQUIRED_KEYS)}", path, PICKLE_FIX)
