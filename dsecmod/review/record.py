@@ -1,7 +1,8 @@
 """`dsecmod review`: one converted sequence as a rerun recording, frame by frame.
 
 Timelines: `frame` (the original 0-based frame index) and `time` (the image clock, seconds). Entities:
-`rgb` (the aligned RGB as its own PNG bytes), `events/<window>` (each window as an ON/OFF colour image),
+`rgb` (the aligned RGB as its own PNG bytes), `events/<window>` (each window as an ON/OFF colour image; polarity
+histograms as one byte a pixel, a segmentation image whose `/events` context names and colours each level),
 `events/points` (optional: the raw events of the longest window, rectified, as points), `boxes/gt/moving`,
 `boxes/gt/static`, `boxes/pred`, `boxes/findings`, `findings` (text log), `scalars/...` (events per window,
 boxes, predictions, findings per frame). Class colours and names come from an `AnnotationContext` of the
@@ -27,14 +28,13 @@ from dsecmod.errors import DsecmodError
 from dsecmod.files import tmp_path
 from dsecmod.geometry.align import EventRectifier
 from dsecmod.review.inputs import SEVERITY_RGB, ReviewInputs, load_review_inputs
-from dsecmod.review.render import DrawnBox, window_image
+from dsecmod.review.render import LEVEL_RGB, DrawnBox, histogram_levels, is_histogram, level_name, window_image
 
 APPLICATION_ID = "dsecmod"
 BATCH_FRAMES = 64
 MAX_POINTS_PER_FRAME = 30_000
-# windows go in raw: the recording's own LZ4 chunk compression shrinks sparse event images ~6x, losslessly, at a
-# fraction of the cost of encoding PNGs (the RGB is logged as the PNG bytes on disk)
-WINDOW_FORMAT = rr.components.ImageFormat(width=640, height=480, color_model="RGB", channel_datatype="U8")
+RGB_FORMAT = rr.components.ImageFormat(width=640, height=480, color_model="RGB", channel_datatype="U8")
+LEVEL_FORMAT = rr.components.ImageFormat(width=640, height=480, channel_datatype="U8")
 BOX_ENTITIES = ("boxes/gt/moving", "boxes/gt/static", "boxes/pred", "boxes/findings")
 
 
@@ -71,9 +71,16 @@ def blueprint(window_names: tuple[str, ...], points: bool) -> rrb.Blueprint:
 
 
 def annotation_context(inputs: ReviewInputs) -> rr.AnnotationContext:
+    """The taxonomy: class id -> name and colour, for every box."""
     return rr.AnnotationContext([rr.AnnotationInfo(id=i, label=name, color=color)
                                  for i, (name, color) in enumerate(zip(inputs.taxonomy.classes,
                                                                        inputs.taxonomy.colors))])
+
+
+def level_context() -> rr.AnnotationContext:
+    """Histogram levels -> their colour and meaning ('ON 1, OFF 0'), for the window images under /events."""
+    return rr.AnnotationContext([rr.AnnotationInfo(id=k, label=level_name(k), color=tuple(int(c) for c in rgb))
+                                 for k, rgb in enumerate(LEVEL_RGB)])
 
 
 def record(inputs: ReviewInputs, rec: rr.RecordingStream, points: bool = False, progress: bool = True
@@ -82,6 +89,7 @@ def record(inputs: ReviewInputs, rec: rr.RecordingStream, points: bool = False, 
     started = time.perf_counter()
     seq = inputs.seq
     rec.log("/", annotation_context(inputs), static=True)
+    rec.log("/events", level_context(), static=True)
     frames = inputs.frames
     times = seq.frames.t_us[inputs.rows] * 1e-6
 
@@ -103,9 +111,9 @@ def record(inputs: ReviewInputs, rec: rr.RecordingStream, points: bool = False, 
             rec.send_columns("rgb", indexes=index(select),
                              columns=rr.EncodedImage.columns(blob=blobs, media_type=["image/png"] * len(rows)))
             for w in seq.window_names:
-                images = [window_image(t) for t in f[w][rows[0]:rows[-1] + 1][rows - rows[0]]]
-                rec.send_columns(f"events/{w}", indexes=index(select), columns=rr.Image.columns(
-                    buffer=[i.tobytes() for i in images], format=[WINDOW_FORMAT] * len(images)))
+                slab = f[w][rows[0]:rows[-1] + 1]
+                tensors = [slab[r - rows[0]] for r in rows]
+                rec.send_columns(f"events/{w}", indexes=index(select), columns=_window_columns(tensors))
             if stream is not None and rectifier is not None:
                 _send_points(inputs, rec, rows, stream, rectifier, index(select))
             bar.update(len(rows))
@@ -115,6 +123,16 @@ def record(inputs: ReviewInputs, rec: rr.RecordingStream, points: bool = False, 
     n_boxes = int(np.isin(inputs.labels["frame"], frames).sum())
     n_predictions = 0 if inputs.predictions is None else int(np.isin(inputs.predictions["frame"], frames).sum())
     return RecordSummary(len(frames), n_boxes, n_predictions, n_findings, time.perf_counter() - started)
+
+
+def _window_columns(tensors: list[np.ndarray]) -> rr.ComponentColumnList:
+    """Polarity histograms as one-byte levels (a segmentation image coloured by the /events context), anything
+    else as RGB; raw either way (the recording's LZ4 chunk compression shrinks sparse event images ~6x)."""
+    if is_histogram(tensors[0]):
+        levels = np.stack([histogram_levels(t) for t in tensors]).reshape(len(tensors), -1)
+        return rr.SegmentationImage.columns(buffer=levels, format=[LEVEL_FORMAT] * len(tensors))
+    images = np.stack([window_image(t) for t in tensors]).reshape(len(tensors), -1)
+    return rr.Image.columns(buffer=images, format=[RGB_FORMAT] * len(tensors))
 
 
 def _send_boxes(inputs: ReviewInputs, rec: rr.RecordingStream, index: list[rr.TimeColumn]) -> None:

@@ -9,6 +9,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 
 import cv2
+import numba
 import numpy as np
 
 ON_RGB = np.array([255, 64, 32], np.float32)
@@ -25,10 +26,36 @@ def _colour(on: np.ndarray, off: np.ndarray) -> np.ndarray:
     return np.minimum(on[..., None] * ON_RGB + off[..., None] * OFF_RGB, 255).astype(np.uint8)
 
 
-# counts clipped at COUNT_FULL_SCALE index one table of every (ON, OFF) colour: one gather per pixel
-_LEVELS = COUNT_FULL_SCALE + 1
-COUNT_LUT = _colour(*np.meshgrid(_ramp(np.arange(_LEVELS)), _ramp(np.arange(_LEVELS)), indexing="ij")
-                    ).reshape(_LEVELS * _LEVELS, 3)
+# a polarity histogram's pixel, its OFF and ON counts clipped at COUNT_FULL_SCALE, is one of LEVELS^2 levels
+# (ON * LEVELS + OFF); LEVEL_RGB holds each level's colour
+LEVELS = COUNT_FULL_SCALE + 1
+LEVEL_RGB = _colour(*np.meshgrid(_ramp(np.arange(LEVELS)), _ramp(np.arange(LEVELS)), indexing="ij")
+                    ).reshape(LEVELS * LEVELS, 3)
+
+
+def level_name(level: int) -> str:
+    """What a level means, e.g. 'ON 2, OFF 4+' (shown when hovering a pixel in rerun)."""
+    on, off = divmod(level, LEVELS)
+    return ", ".join(f"{name} {n}{'+' if n == COUNT_FULL_SCALE else ''}" for name, n in (("ON", on), ("OFF", off)))
+
+
+@numba.njit(cache=True, nogil=True)
+def _levels_kernel(tensor: np.ndarray, full: int) -> np.ndarray:
+    h, w = tensor.shape[1], tensor.shape[2]
+    out = np.empty((h, w), np.uint8)
+    for y in range(h):
+        for x in range(w):
+            out[y, x] = min(tensor[1, y, x], full) * (full + 1) + min(tensor[0, y, x], full)
+    return out
+
+
+def histogram_levels(tensor: np.ndarray) -> np.ndarray:
+    """A uint8 (2, H, W) polarity histogram as (H, W) uint8 levels: one byte a pixel, coloured by LEVEL_RGB."""
+    return _levels_kernel(tensor, COUNT_FULL_SCALE)
+
+
+def is_histogram(tensor: np.ndarray) -> bool:
+    return tensor.ndim == 3 and tensor.shape[0] == 2 and tensor.dtype == np.uint8
 
 
 def window_image(tensor: np.ndarray) -> np.ndarray:
@@ -38,9 +65,8 @@ def window_image(tensor: np.ndarray) -> np.ndarray:
     image (the RENet-style representation); otherwise (voxel grids): the signed sum over bins, positive as ON."""
     if tensor.shape[0] == 3 and tensor.dtype == np.uint8:
         return np.ascontiguousarray(tensor.transpose(1, 2, 0))
-    if tensor.shape[0] == 2 and tensor.dtype == np.uint8:
-        level = np.minimum(tensor[1], COUNT_FULL_SCALE) * _LEVELS + np.minimum(tensor[0], COUNT_FULL_SCALE)
-        return np.take(COUNT_LUT, level, axis=0)
+    if is_histogram(tensor):
+        return np.take(LEVEL_RGB, histogram_levels(tensor), axis=0)
     if tensor.shape[0] == 2:
         off, on = tensor[0].astype(np.float32), tensor[1].astype(np.float32)
     else:

@@ -18,7 +18,7 @@ from dsecmod.cli import main
 from dsecmod.converted import ConvertedSequence
 from dsecmod.labels.taxonomy import load_taxonomy
 from dsecmod.review.record import MAX_POINTS_PER_FRAME
-from dsecmod.review.render import window_image
+from dsecmod.review.render import LEVEL_RGB, LEVELS, window_image
 
 
 def read_rrd(path: Path) -> dict[str, list[dict]]:
@@ -78,8 +78,13 @@ def test_images_are_the_sequence_s(recording: dict[str, list[dict]], night: Path
     seq = ConvertedSequence.open(night)
     row = 7
     assert recording["/rgb"][row]["EncodedImage:blob"].tobytes() == seq.rgb_path(row).read_bytes()
-    logged = recording["/events/interval"][row]["Image:buffer"].reshape(480, 640, 3)
-    np.testing.assert_array_equal(logged, window_image(seq.windows(row)["interval"]))
+    # histograms go in as one-byte levels; the /events annotation context colours them as preview draws them
+    levels = recording["/events/interval"][row]["SegmentationImage:buffer"].reshape(480, 640)
+    np.testing.assert_array_equal(LEVEL_RGB[levels], window_image(seq.windows(row)["interval"]))
+    (context,) = recording["/events"]
+    infos = {e["class_id"]: e["class_description"]["info"] for e in context["AnnotationContext:context"][0]}
+    assert len(infos) == len(LEVEL_RGB) and infos[LEVELS + 2]["label"] == "ON 1, OFF 2"
+    assert tuple(infos[LEVELS + 2]["color"].to_bytes(4, "big")[:3]) == tuple(LEVEL_RGB[LEVELS + 2])  # RGBA
     counts = [r["Scalars:scalars"][0] for r in recording["/scalars/events/exposure"]]
     assert counts == seq.frames.window_events["exposure"].tolist()
 
