@@ -46,10 +46,10 @@ def encode_targets(boxes: np.ndarray, classes: np.ndarray, config: ModelConfig) 
     """Targets of one clip. boxes (n, K, 4) x1, y1, x2, y2 in network-input pixels (objects present in all K
     frames), classes (n,) -> hm (classes, h, w) float32, mov and wh (max_objects, 2K) float32 in output-grid
     pixels, index (max_objects,) int64 (y * w + x of the key-frame centre cell), mask (max_objects,) float32."""
-    n, k = boxes.shape[:2]
-    if boxes.shape != (n, config.K, 4) or classes.shape != (n,):
+    if boxes.ndim != 3 or boxes.shape[1:] != (config.K, 4) or classes.shape != boxes.shape[:1]:
         raise DsecmodError(f"targets need boxes (n, {config.K}, 4) and classes (n,), got {boxes.shape} and "
                            f"{classes.shape}", fix="pass the boxes of the objects present in all K frames")
+    n, k = boxes.shape[:2]
     if n > config.max_objects:
         raise DsecmodError(f"{n} objects in one clip exceed max_objects {config.max_objects}",
                            fix="raise max_objects in the model config")

@@ -64,12 +64,26 @@ def test_movement_is_relative_to_the_key_frame_cell(tiny: ModelConfig) -> None:
     assert t["mov"][0].tolist() == [-1, 0, 0, 0, 1, 0] and t["wh"][0].tolist() == [4] * 6
 
 
+def test_a_clip_without_objects(tiny: ModelConfig) -> None:
+    from dsecmod.model.loss import moc_loss
+
+    t = encode_targets(np.zeros((0, 3, 4)), np.zeros(0, np.int64), tiny)
+    assert t["hm"].max() == 0 and t["mask"].sum() == 0
+    batch = {k: torch.from_numpy(v)[None] for k, v in t.items()}
+    h, w = tiny.output_size
+    outputs = {"hm": torch.zeros(1, 1, h, w), "mov": torch.ones(1, 6, h, w), "wh": torch.ones(1, 6, h, w)}
+    losses = moc_loss(outputs, batch)
+    assert losses["mov"] == 0 and losses["wh"] == 0 and 0 < float(losses["hm"]) < 1e4
+
+
 def test_too_many_objects_or_wrong_shape_is_a_clear_error(tiny: ModelConfig) -> None:
     boxes = np.tile(np.array([10, 10, 20, 20], np.float64), (5, 3, 1))
     with pytest.raises(DsecmodError, match="exceed max_objects 4"):
         encode_targets(boxes, np.zeros(5, np.int64), tiny)
     with pytest.raises(DsecmodError, match=r"boxes \(n, 3, 4\)"):
         encode_targets(boxes[:, :2], np.zeros(5, np.int64), tiny)
+    with pytest.raises(DsecmodError, match=r"boxes \(n, 3, 4\)"):
+        encode_targets(boxes[0], np.zeros(3, np.int64), tiny)
 
 
 def test_resize_transform_round_trips_tubelets() -> None:
