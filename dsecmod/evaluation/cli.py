@@ -49,10 +49,13 @@ def main(args: argparse.Namespace) -> int:
     if args.by and not any(illumination.values()):  # type: ignore[union-attr]
         raise DsecmodError("the illumination of no sequence is known", args.gt,
                            "convert the sequences (meta.yaml records it), or list them in annotations/illumination.yaml")
+    agnostic = args.class_agnostic or (pickle_folder and classes is None)
     result = evaluate(predictions, sets, frame_iou=args.iou, illumination=illumination, static=args.static,
-                      class_agnostic=args.class_agnostic or (pickle_folder and classes is None))
+                      class_agnostic=agnostic)
     kind = "tubelets" if is_tubelets(predictions) else "per-frame detections"
-    print(f"{len(sets)} sequences; {len(predictions):,} {kind} from {args.pred}")
+    scored = "class-agnostic" if agnostic else "per class"
+    print(f"{len(sets)} sequences; {len(predictions):,} {kind} from {args.pred}; scored {scored}, static objects: "
+          f"{args.static}")
     print(format_table(result))
     for warning in result.warnings:
         print(f"warning: {warning}")
@@ -96,17 +99,17 @@ def _percent(value: float | None) -> str:
 
 
 def _row(name: str, frame_ap: float | None, video: dict[str, float | None], extra: str = "") -> str:
-    return f"{name:<14}{_percent(frame_ap):>10}" + "".join(f"{_percent(v):>11}" for v in video.values()) + extra
+    return f"{name:<14}{_percent(frame_ap):>10}" + "".join(f"{_percent(v):>15}" for v in video.values()) + extra
 
 
 def format_table(result: EvalResult) -> str:
     """The paper's table (percent): all sequences, then each illumination, then each class with ground truth."""
     iou = f"{result.frame_iou:g}"
-    header = f"{'':<14}{'F-mAP@' + iou:>10}" + "".join(f"{'V-mAP@' + k:>11}" for k in result.video_map)
+    header = f"{'':<14}{'F-mAP@' + iou:>10}" + "".join(f"{'V-mAP@' + k:>15}" for k in result.video_map)
     groups: dict[str, Scores] = {"all": result.overall, **result.per_illumination}
     lines = [header] + [_row(name, s.frame_map, s.video_map, f"   ({len(s.sequences)} sequences)")
                         for name, s in groups.items()]
-    lines += ["", f"{'class':<14}{'F-AP@' + iou:>10}" + "".join(f"{'V-AP@' + k:>11}" for k in result.video_map)
+    lines += ["", f"{'class':<14}{'F-AP@' + iou:>10}" + "".join(f"{'V-AP@' + k:>15}" for k in result.video_map)
               + f"{'boxes':>9}{'tubes':>7}"]
     lines += [_row(name, c.frame_ap, c.video_ap, f"{c.ground_truth_boxes:>9}{c.ground_truth_tubes:>7}")
               for name, c in result.per_class.items() if c.ground_truth_boxes]

@@ -157,14 +157,14 @@ def _classes(ground_truth: Mapping[str, LabelSet], predictions: np.ndarray, clas
 
 def _predictions_of(predictions: np.ndarray, coding: Coding, class_agnostic: bool) -> tuple[CodedBoxes, list[str]]:
     """The coded predictions of sequences with ground truth, and warnings about the rest."""
-    coded = code_predictions(predictions, coding, class_agnostic).canonical()
+    coded = code_predictions(predictions, coding, class_agnostic)
     warnings = []
     outside = coded.sequence < 0
     if outside.any():
         names = sorted(set(predictions["sequence"][outside].tolist()))
         warnings.append(f"{int(outside.sum())} predictions of {len(names)} sequences without ground truth are left "
                         f"out: {', '.join(names[:5])}{' ...' if len(names) > 5 else ''}")
-    coded = coded.take(np.flatnonzero(~outside))
+    coded = coded.take(np.flatnonzero(~outside)).canonical()
     silent = [n for i, n in enumerate(coding.sequences) if not np.any(coded.sequence == i)]
     if silent:
         warnings.append(f"no predictions at all for {', '.join(silent)} (every object there is missed)")

@@ -119,7 +119,7 @@ def test_degenerate_inputs_have_defined_results() -> None:
     result = evaluate(detections(as_detections(track(range(0, 20)))), static_only)
     assert result.frame_map is None and result.video_map["0.2"] is None and result.to_json()["frame_map@0.5"] is None
     other = evaluate(detections(as_detections(track(range(0, 20))), name="elsewhere"), gt)
-    assert other.frame_map == 0.0 and any("without ground truth" in w for w in other.warnings)
+    assert other.frame_map == 0.0 and any("without ground truth are left out: elsewhere" in w for w in other.warnings)
     with pytest.raises(DsecmodError, match="not in the ground truth's taxonomy"):
         evaluate(detections([(0, "Moving", 0.9, 0, 0, 9, 9)]), gt)
     one_box = detections([(0, "Moving", 0.9, *track(range(0, 1))[0][3:7])])

@@ -149,3 +149,48 @@ def test_eval_command_errors(tmp_path: Path, capsys: pytest.CaptureFixture[str])
     assert "use --split all" in capsys.readouterr().err
     assert cli(["eval", "--pred", str(tmp_path / "missing.csv"), "--gt", str(root)]) == 1
     assert "predictions file not found" in capsys.readouterr().err
+
+
+def test_release_ground_truth_scores_one_on_the_test_split(realdata: Path, tmp_path: Path,
+                                                             capsys: pytest.CaptureFixture[str]) -> None:
+    from dsecmod.labels.collection import write_label_sets
+    from dsecmod.labels.formats import renet_pkl
+
+    sets = renet_pkl.read(realdata / "renet" / "DSEC-GT.pkl").sets
+    write_label_sets(tmp_path / "labels", sets)
+    det = empty_detections(sum(len(s.table) for s in sets.values()))
+    tables = [s.table for s in sets.values()]
+    det["sequence"] = np.repeat(list(sets), [len(t) for t in tables])
+    truth = np.concatenate(tables)
+    for c in ("frame", "x1", "y1", "x2", "y2", "class"):
+        det[c] = truth[c]
+    det["score"] = 1.0
+    every = evaluate(det, sets)
+    # ground-truth tubes are the release's: 698 tubes, 54,068 boxes
+    assert every.per_class["Moving"].ground_truth_tubes == 698 and every.per_class["Moving"].ground_truth_boxes == 54068
+    assert every.frame_map == 1.0
+    pred = write_detections_csv(tmp_path / "gt_as_pred.csv", det)
+    out = tmp_path / "test.json"
+    assert cli(["eval", "--pred", str(pred), "--gt", str(tmp_path / "labels"), "--split", "test", "--json", str(out)]) == 0
+    scores = json.loads(out.read_text())
+    assert len(scores["sequences"]) == 5 and scores["per_class"]["Moving"]["ground_truth_tubes"] == 122
+    assert (scores["frame_map@0.5"], scores["video_map@0.2"], scores["video_map@0.5"]) == (1.0, 1.0, 1.0)
+    assert "of 11 sequences without ground truth are left out" in capsys.readouterr().out  # the train sequences
+
+
+def test_eval_command_reads_a_moc_folder_class_agnostic(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    root = labelled_root(tmp_path / "labels")
+    frames = {}
+    for start in range(28):  # K = 3 tubelets over seq_day's 30 frames, pickles named by 1-based start frame
+        boxes = [[100 + f, 50, 140 + f, 90] for f in range(start, start + 3)]
+        frames[start + 1] = {1: np.array([sum(boxes, []) + [0.8]], np.float32)}
+    folder = write_moc_folder(tmp_path / "inference", "seq_day", frames)
+    out = tmp_path / "eval.json"
+    assert cli(["eval", "--pred", str(folder), "--gt", str(root), "--json", str(out)]) == 0
+    assert "scored class-agnostic" in capsys.readouterr().out
+    scores = json.loads(out.read_text())
+    # seq_day found whole, seq_night not at all: recall 1/2 at precision 1, one of two tubes
+    assert scores["frame_map@0.5"] == pytest.approx(0.5) and scores["video_map@0.5"] == pytest.approx(0.5)
+    assert list(scores["per_class"]) == [AGNOSTIC_CLASS]
+    assert cli(["eval", "--pred", str(folder), "--gt", str(root), "--pickle-taxonomy", "dsec-mod"]) == 0
+    assert "car" in capsys.readouterr().out
