@@ -48,7 +48,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
     renet = sub.add_parser("renet", help="the RENet training layout and DSEC-GT.pkl",
                            description="Write RGB-images/, Event-images/ (shortest window), Event-images_30ms/, "
                            "Event-images_50ms/ as <seq>/%%06d.png numbered from 1, and DSEC-GT.pkl in the release "
-                           f"format.\n\nexample: {EXAMPLES['renet']}", formatter_class=argparse.RawDescriptionHelpFormatter)
+                           f"format.\n\nexample: {EXAMPLES['renet']}",
+                           formatter_class=argparse.RawDescriptionHelpFormatter)
     _run_options(renet)
     renet.add_argument("--windows", type=_windows, default=(), metavar="SHORT,MIDDLE,LONG",
                        help="the windows of Event-images, _30ms and _50ms (default: the three by duration)")
@@ -73,7 +74,8 @@ def _shards(args: argparse.Namespace) -> int:
                            image_format=args.image_format, windows=args.windows, split=args.split)
     report = export_shards(args.root, args.out, options, args.executor, args.workers, progress=not args.quiet)
     for split, part in report.manifest["splits"].items():
-        print(f"{split:8} {part['samples']:7d} samples in {len(part['shards']):4d} shards  {args.out}/{part['pattern']}")
+        print(f"{split:8} {part['samples']:7d} samples in {len(part['shards']):4d} shards  "
+              f"{Path(args.out) / part['pattern']}")
     print(f"{report.status}: {report.shards_written} shards written, {report.shards_kept} kept "
           f"(config {report.manifest['config_hash']}); manifest {Path(args.out) / 'index.json'}")
     return 0

@@ -22,16 +22,16 @@ import cv2
 import numpy as np
 from tqdm import tqdm
 
-from dsecmod.converted import ConvertedSequence, find_converted
+from dsecmod.converted import ConvertedSequence
 from dsecmod.dsec.images import write_rgb_png
 from dsecmod.errors import DsecmodError
 from dsecmod.events.representations import renet_image_from_counts
 from dsecmod.executor import run_tasks
+from dsecmod.export.sources import labelled_sequences
 from dsecmod.files import read_input_bytes, write_bytes_atomic
 from dsecmod.labels.canonical import LabelsMeta
 from dsecmod.labels.collection import LabelSet
 from dsecmod.labels.formats import renet_pkl
-from dsecmod.labels.split import load_split
 
 RGB_DIR = "RGB-images"
 EVENT_DIRS = ("Event-images", "Event-images_30ms", "Event-images_50ms")  # shortest, middle, longest window
@@ -124,16 +124,9 @@ def export_renet(root: str | Path, out: str | Path, split_name: str = "dsec-mod"
                  executor: str = "local", workers: int = 1, progress: bool = True) -> RenetReport:
     """Write the RENet layout of every labelled converted sequence in the split, then DSEC-GT.pkl."""
     out = Path(out).resolve()
-    split = load_split(split_name)
-    found = find_converted(Path(root).resolve())
-    loose = [s.name for s in found if split.part_of(s.name) is None]
-    if loose:
-        raise DsecmodError(f"sequences {loose} are in no part of split '{split.name}'", None,
-                           "give --split NAME or FILE listing them, e.g. annotations/splits/synthetic.yaml")
-    sources = [s for s in found if (s.folder / "labels.csv").is_file()]
-    warnings = [f"{s.name}: no labels.csv, left out" for s in found if s not in sources]
-    if not sources:
-        raise DsecmodError("no converted sequence has labels (labels.csv)", root, "convert sequences that have labels")
+    found = labelled_sequences(root, split_name)
+    sources, parts = found.sequences, found.parts
+    warnings = [f"{name}: no labels.csv, left out" for name in found.unlabelled]
     orders = {}
     for seq in sources:
         if seq.meta.get("representation") not in DRAWABLE:
@@ -156,7 +149,6 @@ def export_renet(root: str | Path, out: str | Path, split_name: str = "dsec-mod"
     with tqdm(total=total, unit="frame", desc="renet layout", disable=not progress) as bar:
         for _, frames in run_tasks(write_chunk, tasks, executor, workers):
             bar.update(frames)
-    parts = {s.name: str(split.part_of(s.name)) for s in sources}
     splits = {k: [n for n, p in parts.items() if p == k] for k in ("train", "test")}
     others = sorted(n for n, p in parts.items() if p not in splits)
     if others:

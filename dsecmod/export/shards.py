@@ -26,17 +26,18 @@ from itertools import groupby
 from pathlib import Path
 
 import cv2
+import h5py
 import numpy as np
 from tqdm import tqdm
 
 from dsecmod import __version__
-from dsecmod.converted import ConvertedSequence, find_converted
+from dsecmod.converted import ConvertedSequence
 from dsecmod.dsec.images import read_bgr
 from dsecmod.errors import DsecmodError
 from dsecmod.executor import run_tasks
 from dsecmod.export.manifest import FORMAT, FORMAT_VERSION, MANIFEST, file_sha256, load_manifest, write_manifest
+from dsecmod.export.sources import labelled_sequences
 from dsecmod.files import atomic_path, read_input_bytes, write_bytes_atomic
-from dsecmod.labels.split import Split, load_split
 from dsecmod.labels.taxonomy import load_taxonomy
 
 DEFAULT_CLIP = 3  # RENet's K
@@ -45,10 +46,8 @@ IMAGE_FORMATS = ("png", "jpg")
 JPEG_QUALITY = 95
 PROGRESS_FILE = ".export_run_key"  # the run key of an unfinished export in OUT: its finished shards are kept
 SHARD_NAME = re.compile(r"^[A-Za-z0-9_-]+-\d{6}\.tar(\.tmp)?$")
-SAFE_NAME = re.compile(r"^[A-Za-z0-9_-]+$")  # no dot: WebDataset splits key and extension at the first dot
 MEMBER_OVERHEAD = 1024  # a tar header block and the padding of the last block, at most
 JSON_ESTIMATE = 4096  # labels.json + meta.json of one sample, for the size estimate only
-SPLIT_FIX = "give --split NAME (annotations/splits/) or --split FILE listing them, e.g. annotations/splits/synthetic.yaml"
 
 
 @dataclass(frozen=True)
@@ -148,14 +147,9 @@ def sample_key(sequence: str, frame: int) -> str:
 def plan_shards(root: str | Path, out: str | Path, options: ShardOptions) -> ShardPlan:
     """Every sample of every labelled sequence in the split, cut into shards of at most `shard_bytes` (estimated:
     a sample larger than that gets a shard of its own)."""
-    split = load_split(options.split)
-    found = find_converted(Path(root).resolve())  # absolute: tasks may run in other processes and on other nodes
-    _check_names(found, split)
-    windows = options.windows or found[0].window_names
-    labelled = [s for s in found if (s.folder / "labels.csv").is_file()]
-    if not labelled:
-        raise DsecmodError("no converted sequence has labels (labels.csv)", root,
-                           "convert sequences that have labels, or give convert --labels")
+    found = labelled_sequences(root, options.split)
+    labelled, parts = found.sequences, found.parts
+    windows = options.windows or labelled[0].window_names
     sources: list[Source] = []
     shapes: dict[str, dict] = {}
     for seq in labelled:
@@ -170,28 +164,14 @@ def plan_shards(root: str | Path, out: str | Path, options: ShardOptions) -> Sha
                                "export sequences converted with the same config together")
         shapes = here
         rows = key_rows(seq.frames.frame, options.clip, options.stride)
-        sources.append(Source(seq, str(split.part_of(seq.name)), rows, _sample_bytes(seq, rows, here, options)))
+        sources.append(Source(seq, parts[seq.name], rows, _sample_bytes(seq, rows, here, options)))
     taxonomies = {m.taxonomy for m in (s.seq.labels()[1] for s in sources) if m is not None} or {"dsec-mod"}
     if len(taxonomies) > 1:
         raise DsecmodError(f"the sequences' labels mix taxonomies {sorted(taxonomies)}", root,
                            "export sequences of one taxonomy together")
     out = Path(out).resolve()
     tasks = _cut(out, sources, options)
-    return ShardPlan(out, options, tuple(sources), tuple(s.name for s in found if s not in labelled), tasks,
-                     taxonomies.pop(), shapes)
-
-
-def _check_names(found: list[ConvertedSequence], split: Split) -> None:
-    bad = [s.name for s in found if not SAFE_NAME.match(s.name)]
-    if bad:
-        raise DsecmodError(f"sequence names {bad} hold characters other than letters, digits, _ and -",
-                           found[0].folder.parent, "rename them (a dot would break WebDataset's keys)")
-    loose = [s.name for s in found if split.part_of(s.name) is None]
-    if loose:
-        raise DsecmodError(f"sequences {loose} are in no part of split '{split.name}'", None, SPLIT_FIX)
-    parts = {split.part_of(s.name) for s in found}
-    if not all(SAFE_NAME.match(str(p)) for p in parts):
-        raise DsecmodError(f"split parts {sorted(map(str, parts))} must be letters, digits, _ and -", None, SPLIT_FIX)
+    return ShardPlan(out, options, tuple(sources), tuple(found.unlabelled), tasks, taxonomies.pop(), shapes)
 
 
 def _sample_bytes(seq: ConvertedSequence, rows: np.ndarray, shapes: dict[str, dict], options: ShardOptions
@@ -261,19 +241,24 @@ def _json_bytes(content: dict) -> bytes:
 
 
 class _ClipReader:
-    """Window rows of one sequence for consecutive clips: a row read once serves every clip that holds it."""
+    """Rows of one sequence for consecutive clips: each row's window tensors and encoded RGB are read once and
+    serve every clip that holds the row."""
 
-    def __init__(self, f, windows: tuple[str, ...]) -> None:  # type: ignore[no-untyped-def]
-        self.f, self.windows = f, windows
-        self.cache: dict[int, dict[str, np.ndarray]] = {}
+    def __init__(self, seq: ConvertedSequence, f: h5py.File, windows: tuple[str, ...], image_format: str) -> None:
+        self.seq, self.f, self.windows, self.image_format = seq, f, windows, image_format
+        self.cache: dict[int, tuple[bytes, dict[str, np.ndarray]]] = {}
 
-    def clip(self, start: int, length: int) -> dict[str, np.ndarray]:
+    def members(self, start: int, length: int) -> dict[str, bytes]:
+        """The clip's `rgb_<k>.<format>` and `events_<window>.npy` members."""
         for row in [r for r in self.cache if r < start]:
             del self.cache[row]
         for row in range(start, start + length):
             if row not in self.cache:
-                self.cache[row] = {w: self.f[w][row] for w in self.windows}
-        return {w: np.stack([self.cache[r][w] for r in range(start, start + length)]) for w in self.windows}
+                self.cache[row] = (_rgb_bytes(self.seq, row, self.image_format),
+                                   {w: self.f[w][row] for w in self.windows})
+        clip = [self.cache[r] for r in range(start, start + length)]
+        members = {f"rgb_{k}.{self.image_format}": rgb for k, (rgb, _) in enumerate(clip)}
+        return members | {f"events_{w}.npy": npy_bytes(np.stack([t[w] for _, t in clip])) for w in self.windows}
 
 
 def _frame_labels(table: np.ndarray, frames: np.ndarray, taxonomy: str) -> dict:
@@ -326,13 +311,11 @@ def write_shard(task: ShardTask) -> ShardResult:
                 taxonomy = meta.taxonomy if meta else "dsec-mod"
                 with seq.events() as f:
                     windows = task.options.windows or seq.window_names
-                    reader = _ClipReader(f, windows)
+                    reader = _ClipReader(seq, f, windows, task.options.image_format)
                     for ref in refs:
                         rows = np.arange(ref.row, ref.row + clip)
                         key = sample_key(seq.name, int(seq.frames.frame[ref.row]))
-                        members = {f"rgb_{k}.{task.options.image_format}": _rgb_bytes(seq, int(r), task.options.image_format)
-                                   for k, r in enumerate(rows)}
-                        members |= {f"events_{w}.npy": npy_bytes(a) for w, a in reader.clip(ref.row, clip).items()}
+                        members = reader.members(ref.row, clip)
                         members["labels.json"] = _json_bytes(_frame_labels(table, seq.frames.frame[rows], taxonomy))
                         members["meta.json"] = _json_bytes(_meta(seq, task.split, rows, windows))
                         for name in sorted(members):

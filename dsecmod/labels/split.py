@@ -32,6 +32,16 @@ class Split:
                 return part
         return next((part for glob, part in self.patterns if fnmatchcase(sequence, glob)), None)
 
+    def parts_of(self, sequences: list[str]) -> dict[str, str]:
+        """Each sequence's part; sequences in none are one error listing them."""
+        parts = {name: self.part_of(name) for name in sequences}
+        loose = [name for name, part in parts.items() if part is None]
+        if loose:
+            raise DsecmodError(f"sequences {loose} are in no part of split '{self.name}'", None,
+                               "give --split NAME (annotations/splits/) or --split FILE naming them, e.g. "
+                               "annotations/splits/synthetic.yaml (name patterns)")
+        return parts  # type: ignore[return-value]
+
 
 @cache
 def load_split(name: str = "dsec-mod") -> Split:
