@@ -142,13 +142,24 @@ def test_eval_command_prints_the_paper_table_and_json(tmp_path: Path, capsys: py
     assert scores["per_class"]["car"]["ground_truth_boxes"] == 60
 
 
-def test_eval_command_errors(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_eval_command_split_file_and_errors(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     root = labelled_root(tmp_path / "labels")
     pred = write_detections_csv(tmp_path / "pred.csv", empty_detections())
-    assert cli(["eval", "--pred", str(pred), "--gt", str(root), "--split", "test"]) == 1
+    split = tmp_path / "split.yaml"
+    split.write_text(yaml.safe_dump({"name": "mine", "train": ["seq_day"], "test": ["seq_night"]}))
+    out = tmp_path / "eval.json"
+    assert cli(["eval", "--pred", str(pred), "--gt", str(root), "--split", "test", "--split-file", str(split),
+                "--json", str(out)]) == 0
+    assert json.loads(out.read_text())["sequences"] == ["seq_night"]
+    capsys.readouterr()
+    assert cli(["eval", "--pred", str(pred), "--gt", str(root), "--split", "test"]) == 1  # not DSEC-MOD names
     assert "use --split all" in capsys.readouterr().err
     assert cli(["eval", "--pred", str(tmp_path / "missing.csv"), "--gt", str(root)]) == 1
     assert "predictions file not found" in capsys.readouterr().err
+    for name in ("seq_day", "seq_night"):
+        (root / name / "synth.yaml").unlink()
+    assert cli(["eval", "--pred", str(pred), "--gt", str(root), "--by", "illumination"]) == 1
+    assert "illumination of no sequence is known" in capsys.readouterr().err
 
 
 def test_release_ground_truth_scores_one_on_the_test_split(realdata: Path, tmp_path: Path,
