@@ -77,11 +77,11 @@ def code_predictions(table: np.ndarray, coding: Coding, class_agnostic: bool) ->
 
 
 def code_labels(sets: dict[str, LabelSet], coding: Coding, moving: int, class_agnostic: bool) -> CodedBoxes:
-    """The boxes of every label set whose `moving` flag is `moving` (1: the ground truth, 0: static objects)."""
+    """The boxes of every label set (at least one) whose `moving` flag is `moving` (1: the ground truth, 0: static
+    objects)."""
     tables = [s.table[s.table["moving"] == moving] for s in sets.values()]
-    table = np.concatenate(tables) if tables else np.zeros(0, next(iter(sets.values())).table.dtype)
-    sequence = np.repeat(coding.codes(np.array(list(sets), dtype=object).astype(str), coding.sequences),
-                         [len(t) for t in tables])
+    table = np.concatenate(tables)
+    sequence = np.repeat(coding.codes(np.array(list(sets)), coding.sequences), [len(t) for t in tables])
     cls = np.zeros(len(table), np.int64) if class_agnostic else coding.codes(table["class"], coding.classes)
     boxes = np.stack([table[c].astype(np.float64) for c in ("x1", "y1", "x2", "y2")], axis=1)[:, None, :]
     return CodedBoxes(sequence, cls, table["frame"].astype(np.int64), boxes, np.ones(len(table)),
