@@ -98,9 +98,12 @@ def load_review_inputs(folder: str | Path, labels: str | Path | None = None, pre
                                f"use frames in {wanted[0]}..{wanted[-1]}")
     detections = None
     if predictions:
-        from dsecmod.evaluation.predictions import read_predictions
+        from dsecmod.evaluation.predictions import is_tubelets, read_predictions
 
         detections = read_predictions(predictions)
+        if is_tubelets(detections):
+            raise DsecmodError("review shows per-frame detections; this file holds tubelets", predictions,
+                               "give the per-frame detections CSV (`baseline predict` writes it beside the tubelets)")
         detections = detections[detections["sequence"] == seq.name]
     return ReviewInputs(seq, rows, table, load_taxonomy(meta.taxonomy if meta else "dsec-mod"), detections,
                         read_findings(report, seq.name) if report else ())

@@ -159,3 +159,26 @@ def test_serve_prints_the_url(night: Path) -> None:
     finally:
         proc.terminate()
         proc.wait(timeout=20)
+
+
+def test_predictions_beside_the_labels(night: Path, tmp_path: Path) -> None:
+    from dsecmod.evaluation.predictions import empty_detections, write_detections_csv
+
+    table, _ = ConvertedSequence.open(night).labels()
+    moving = table[table["moving"] == 1]
+    pred = empty_detections(len(moving))
+    pred["sequence"], pred["frame"], pred["class"] = "synth_night", moving["frame"], moving["class"]
+    for c in ("x1", "y1", "x2", "y2"):
+        pred[c] = moving[c] + 2.0
+    pred["score"] = np.linspace(0.9, 0.1, len(moving))
+    write_detections_csv(tmp_path / "pred.csv", pred)
+    out = tmp_path / "pred.rrd"
+    assert main(["review", str(night), "--pred", str(tmp_path / "pred.csv"), "--save", str(out), "--quiet"]) == 0
+    rows = read_rrd(out)
+    frame = int(moving["frame"][0])
+    (row,) = (r for r in rows["/boxes/pred"] if r["frame"] == frame)
+    expected = pred[pred["frame"] == frame]
+    assert row["Boxes2D:labels"] == [f"{c} {s:.2f}" for c, s in zip(expected["class"], expected["score"])]
+    centers = np.array(row["Boxes2D:centers"])
+    np.testing.assert_allclose(centers[:, 0], (expected["x1"] + expected["x2"]) / 2, atol=1e-3)
+    assert sum(r["Scalars:scalars"][0] for r in rows["/scalars/labels/predictions"]) == len(pred)
