@@ -98,8 +98,9 @@ class MocNet(nn.Module):
             aggregated = aggregate(torch.cat([current, resize(aggregated, current.shape[-2:])], dim=1))
         return aggregated
 
-    def forward(self, rgb: torch.Tensor, events: torch.Tensor) -> dict[str, torch.Tensor]:
-        b, k = rgb.shape[:2]
+    def forward(self, rgb: torch.Tensor | None, events: torch.Tensor | None) -> dict[str, torch.Tensor]:
+        """The stream a variant does not read may be None."""
+        b, k = (rgb if self.config.uses_rgb else events).shape[:2]
         features = self.frame_features(rgb.flatten(0, 1) if self.config.uses_rgb else None,
                                        events.flatten(0, 1) if self.config.uses_events else None)
         return self.heads(features.reshape(b, k, *features.shape[1:]))

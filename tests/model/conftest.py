@@ -58,3 +58,13 @@ def tiny_batch() -> dict[str, torch.Tensor]:
 def clip_factory():
     """make_batch(config, batch, seed) and clip_boxes(rng, config, n) for tests that need their own clips."""
     return make_batch, clip_boxes
+
+
+@pytest.fixture(scope="session", autouse=True)
+def one_torch_thread():
+    """One intra-op thread: on the shared 2-core machine, OpenMP's spinning threads slow down badly when other
+    processes compete for the cores; one thread keeps the model tests' time steady."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)

@@ -47,6 +47,11 @@ def test_variants_differ_in_what_they_read(tiny: ModelConfig, tiny_batch: dict[s
             rgb = model(changed_rgb["rgb"], changed_rgb["events"])["hm"]
         assert torch.equal(base, events) == same_with_events, name
         assert torch.equal(base, rgb) == same_with_rgb, name
+        if same_with_events or same_with_rgb:  # the stream it does not read may be left out
+            with torch.no_grad():
+                alone = model(None if same_with_rgb else tiny_batch["rgb"],
+                              None if same_with_events else tiny_batch["events"])["hm"]
+            assert torch.equal(base, alone), name
 
 
 def test_deeper_rgb_encoder_and_eight_classes(tiny: ModelConfig, tiny_batch: dict[str, torch.Tensor]) -> None:
