@@ -25,7 +25,7 @@ def _run_options(parser: argparse.ArgumentParser) -> None:
                         help="split name in annotations/splits/ or a split YAML file (default: %(default)s)")
     parser.add_argument("--executor", choices=EXECUTORS, default="local",
                         help="local process pool (default) or Ray tasks on the cluster RAY_ADDRESS names")
-    parser.add_argument("--workers", type=int, default=1, help="processes, or Ray tasks in flight / 2 (default: 1)")
+    parser.add_argument("--workers", type=int, default=1, help="processes (default: 1); with ray, 2 x N tasks in flight (0: twice the cluster's CPUs)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 

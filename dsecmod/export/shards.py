@@ -35,7 +35,16 @@ from dsecmod.converted import ConvertedSequence
 from dsecmod.dsec.images import read_bgr
 from dsecmod.errors import DsecmodError
 from dsecmod.executor import run_tasks
-from dsecmod.export.manifest import FORMAT, FORMAT_VERSION, MANIFEST, file_sha256, load_manifest, write_manifest
+from dsecmod.export.manifest import (
+    FORMAT,
+    FORMAT_VERSION,
+    MANIFEST,
+    check_shard,
+    file_sha256,
+    load_manifest,
+    shard_entries,
+    write_manifest,
+)
 from dsecmod.export.sources import labelled_sequences
 from dsecmod.files import atomic_path, read_input_bytes, write_bytes_atomic
 from dsecmod.labels.taxonomy import load_taxonomy
@@ -48,6 +57,7 @@ PROGRESS_FILE = ".export_run_key"  # the run key of an unfinished export in OUT:
 SHARD_NAME = re.compile(r"^[A-Za-z0-9_-]+-\d{6}\.tar(\.tmp)?$")
 MEMBER_OVERHEAD = 1024  # a tar header block and the padding of the last block, at most
 JSON_ESTIMATE = 4096  # labels.json + meta.json of one sample, for the size estimate only
+TAR_END = 2 * tarfile.RECORDSIZE  # end-of-archive blocks and the padding to a whole record, at most
 
 
 @dataclass(frozen=True)
@@ -189,13 +199,13 @@ def _cut(out: Path, sources: list[Source], options: ShardOptions) -> tuple[Shard
     tasks: list[ShardTask] = []
     for part in sorted({s.split for s in sources}):
         current: list[SampleRef] = []
-        size = 0
+        size = TAR_END
         shards: list[tuple[SampleRef, ...]] = []
         for source in (s for s in sources if s.split == part):
             for row, nbytes in zip(source.rows.tolist(), source.sample_bytes.tolist()):
                 if current and size + nbytes > options.shard_bytes:
                     shards.append(tuple(current))
-                    current, size = [], 0
+                    current, size = [], TAR_END
                 current.append(SampleRef(str(source.seq.folder), int(row)))
                 size += nbytes
         if current:
@@ -342,10 +352,12 @@ def export_shards(root: str | Path, out: str | Path, options: ShardOptions, exec
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     plan = plan_shards(root, out, options)
+    progress_file = out / PROGRESS_FILE
     if (out / MANIFEST).is_file() and load_manifest(out).get("run_key") == plan.run_key:
         manifest = load_manifest(out)
-        return ExportReport("up to date", 0, len(plan.tasks), _samples(plan), manifest)
-    progress_file = out / PROGRESS_FILE
+        if not _remove_damaged(out, manifest):
+            return ExportReport("up to date", 0, len(plan.tasks), _samples(plan), manifest)
+        write_bytes_atomic(progress_file, plan.run_key.encode())  # finished once: keep the whole shards
     resuming = progress_file.is_file() and progress_file.read_text().strip() == plan.run_key
     if not resuming:
         _clear(out)
@@ -367,6 +379,18 @@ def export_shards(root: str | Path, out: str | Path, options: ShardOptions, exec
     progress_file.unlink()
     return ExportReport("resumed" if resuming and kept else "exported", len(results) - len(kept), len(kept),
                         _samples(plan), manifest)
+
+
+def _remove_damaged(out: Path, manifest: dict) -> int:
+    """Remove the shards of a finished export that are missing or not of the manifest's size; how many."""
+    damaged = 0
+    for entry in shard_entries(out, manifest):
+        try:
+            check_shard(entry, full=False)
+        except DsecmodError:
+            entry.path.unlink(missing_ok=True)
+            damaged += 1
+    return damaged
 
 
 def _clear(out: Path) -> None:

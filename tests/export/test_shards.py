@@ -110,6 +110,10 @@ def test_rerun_is_byte_identical_and_up_to_date(shards: Path, converted_root: Pa
     again = export_shards(converted_root, tmp_path, OPTIONS, workers=2, progress=False)
     assert again.status == "exported" and digest(tmp_path) == digest(shards)
     assert export_shards(converted_root, tmp_path, OPTIONS, progress=False).status == "up to date"
+    lost = sorted(tmp_path.glob("train-*.tar"))[1]
+    lost.write_bytes(lost.read_bytes()[:1000])  # a finished export damaged later: that shard is written again
+    repaired = export_shards(converted_root, tmp_path, OPTIONS, progress=False)
+    assert (repaired.status, repaired.shards_written) == ("resumed", 1) and digest(tmp_path) == digest(shards)
 
 
 def test_interrupted_export_resumes_identically(shards: Path, converted_root: Path, tmp_path: Path) -> None:
