@@ -107,8 +107,8 @@ def format_table(result: EvalResult) -> str:
     iou = f"{result.frame_iou:g}"
     header = f"{'':<14}{'F-mAP@' + iou:>10}" + "".join(f"{'V-mAP@' + k:>15}" for k in result.video_map)
     groups: dict[str, Scores] = {"all": result.overall, **result.per_illumination}
-    lines = [header] + [_row(name, s.frame_map, s.video_map, f"   ({len(s.sequences)} sequences)")
-                        for name, s in groups.items()]
+    lines = [header] + [_row(name, s.frame_map, s.video_map, f"   ({len(s.sequences)} sequence"
+                             f"{'' if len(s.sequences) == 1 else 's'})") for name, s in groups.items()]
     lines += ["", f"{'class':<14}{'F-AP@' + iou:>10}" + "".join(f"{'V-AP@' + k:>15}" for k in result.video_map)
               + f"{'boxes':>9}{'tubes':>7}"]
     lines += [_row(name, c.frame_ap, c.video_ap, f"{c.ground_truth_boxes:>9}{c.ground_truth_tubes:>7}")

@@ -112,8 +112,13 @@ def evaluate(predictions: np.ndarray, ground_truth: Mapping[str, LabelSet], *, f
     shape = (len(coding.sequences), len(coding.classes))
     frame = match_frames(frame_detections(coded, is_tubelets(predictions)), truth, static_boxes, frame_iou, shape)
     thresholds = tuple(sorted(set(video_ious) | set(VIDEO_RANGE)))
-    video = match_tubes(nms_tubes(build_tubes(coded, rules)), ground_truth_tubes(truth),
-                        ground_truth_tubes(static_boxes), thresholds, shape)
+    truth_tubes = ground_truth_tubes(truth)
+    short = int(np.count_nonzero(truth_tubes.length < rules.min_length))
+    if short:
+        warnings.append(f"{short} of {len(truth_tubes)} ground-truth tubes are shorter than the {rules.min_length} "
+                        "frames a detected tube needs: no detector can find them (the release has none)")
+    video = match_tubes(nms_tubes(build_tubes(coded, rules)), truth_tubes, ground_truth_tubes(static_boxes),
+                        thresholds, shape)
     everything = np.ones(shape[0], np.bool_)
     groups, unknown = _illumination_groups(coding, illumination)
     if illumination is not None and unknown:

@@ -157,6 +157,9 @@ def test_tubes_end_after_k_frames_without_extension_and_short_ones_drop() -> Non
     assert bridged.per_class["car"].tubes == 1 and bridged.video_map["0.5"] == 1.0  # K = 3 bridges 3 start frames
     short = detections(as_detections(rows[:14]))
     assert evaluate(short, gt).per_class["car"].tubes == 0  # 14 frames < 15
+    short_truth = evaluate(short, labels(rows[:14]))
+    assert short_truth.video_map["0.2"] == 0.0 and any("1 of 1 ground-truth tubes are shorter" in w
+                                                        for w in short_truth.warnings)
     faint = detections(as_detections(rows, score=0.004))
     assert evaluate(faint, gt).per_class["car"].tubes == 0  # mean score < 0.005
 
