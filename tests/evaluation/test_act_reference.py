@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from dsecmod.evaluation import evaluate
 from dsecmod.evaluation.predictions import empty_detections, empty_tubelets
@@ -54,7 +56,7 @@ def ref_frame_ap(dets: list[tuple], gts: list[tuple], cls: str, threshold: float
             gt.setdefault((s, f), []).append(box)
     n_gt = sum(len(v) for v in gt.values())
     outcomes = []
-    for s, f, c, score, box in sorted((d for d in dets if d[2] == cls), key=lambda d: (-d[3], d[0], d[1])):
+    for s, f, c, score, box in sorted((d for d in dets if d[2] == cls), key=lambda d: (-d[3], d[0], d[1], *d[4])):
         positive = False
         if (s, f) in gt:
             ious = [ref_iou(g, box) for g in gt[(s, f)]]
@@ -288,3 +290,29 @@ def test_built_tubes_agree_with_the_reference() -> None:
                   for i in range(len(ours)))
     theirs = sorted((s, c, round(p, 12), b, boxes.round(6).tolist()) for s, c, p, b, boxes in reference)
     assert mine == theirs
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 2**32 - 1))
+def test_frame_ap_with_ties_agrees_with_the_reference(seed: int) -> None:
+    """Coarse scores and boxes on a grid: many ties in score, in IoU and exact duplicates; ACT's loop with ties
+    broken by (score, sequence, frame, corners) as the evaluation documents."""
+    rng = np.random.default_rng(seed)
+    grid = lambda n: rng.integers(0, 6, n) * 10.0  # noqa: E731
+    rows = [(int(f), 1, str(c), x, y, x + 19, y + 19, 1) for f, c, x, y in
+            zip(rng.integers(0, 3, 8), rng.choice(CLASSES, 8), grid(8), grid(8))]
+    table = np.array([(f, 0, t, c, x1, y1, x2, y2, m) for f, t, c, x1, y1, x2, y2, m in rows], LABEL_DTYPE)
+    sets = {"seq_0": LabelSet("seq_0", table, LabelsMeta("seq_0", "test"))}
+    n = int(rng.integers(0, 14))
+    det = empty_detections(n)
+    det["sequence"], det["frame"], det["class"] = "seq_0", rng.integers(0, 3, n), rng.choice(CLASSES, n)
+    det["x1"], det["y1"] = grid(n), grid(n)
+    det["x2"], det["y2"] = det["x1"] + rng.choice([19, 29], n), det["y1"] + 19
+    det["score"] = rng.choice([0.25, 0.5, 0.75], n)
+    result = evaluate(det, sets)
+    gts = [("seq_0", int(r["frame"]), str(r["class"]), [float(r[c]) for c in ("x1", "y1", "x2", "y2")]) for r in table]
+    dets = [(str(r["sequence"]), int(r["frame"]), str(r["class"]), float(r["score"]),
+             [float(r[c]) for c in ("x1", "y1", "x2", "y2")]) for r in det]
+    for cls in CLASSES:
+        expected = ref_frame_ap(dets, gts, cls, 0.5) if any(g[2] == cls for g in gts) else None
+        assert result.per_class[cls].frame_ap == (pytest.approx(expected, abs=1e-12) if expected is not None else None)
