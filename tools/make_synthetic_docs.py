@@ -1,8 +1,8 @@
 """Regenerate the pictures and the statistics table of docs/synthetic-data.md.
 
 Synthesises a day and a night sequence (fixed seeds), draws one frame of each (RGB beside the events of the frame
-interval, ground-truth boxes on both), and measures 50 ms windows of them with the same code that measures the
-real Prophesee Gen3 recordings in ../shared/realdata/events.
+interval, ground-truth boxes on both, drawn as `review` and `preview` draw them), and measures 50 ms windows of
+them with the same code that measures the real Prophesee Gen3 recordings in ../shared/realdata/events.
 
     python tools/make_synthetic_docs.py
 """
@@ -17,10 +17,13 @@ import numpy as np
 
 from dsecmod.dsec.sequence import Sequence
 from dsecmod.events.prophesee import read_evt2
+from dsecmod.events.representations import polarity_histogram
 from dsecmod.events.statistics import event_statistics, statistics_table
 from dsecmod.geometry.align import EventRectifier, RgbAligner
 from dsecmod.labels.canonical import read_labels
 from dsecmod.labels.taxonomy import load_taxonomy
+from dsecmod.review.inputs import drawn_labels
+from dsecmod.review.render import draw_boxes, window_image
 from dsecmod.synth.generate import SynthConfig, synthesize
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -30,28 +33,10 @@ REAL_FILES = {"real Gen3 (expelliarmus sample)": "expelliarmus_gen3_evt2/evt2_sa
 
 
 def event_image(seq: Sequence, t0: int, t1: int) -> np.ndarray:
-    """ON events red, OFF blue, rectified into the event frame (nearest pixel), on black."""
+    """The events of [t0, t1), rectified into the event frame (nearest pixel), drawn as review draws windows."""
     with seq.events() as stream:
         ev, _ = EventRectifier.create(seq.rectify_map).rectify(stream.window(t0, t1))
-    image = np.zeros((480, 640, 3), np.uint8)
-    for polarity, channel in ((1, 0), (0, 2)):
-        sel = ev.p == polarity
-        counts = np.bincount(ev.y[sel].astype(np.int64) * 640 + ev.x[sel], minlength=640 * 480).reshape(480, 640)
-        image[..., channel] = np.clip(counts * 60, 0, 255)
-    return image
-
-
-def draw_boxes(image: np.ndarray, rows: np.ndarray, scale: float) -> np.ndarray:
-    taxonomy = load_taxonomy()
-    out = image.copy()
-    for r in rows:
-        colour = taxonomy.colors[taxonomy.class_id(str(r["class"]))]
-        p1 = (int(r["x1"] * scale), int(r["y1"] * scale))
-        p2 = (int(r["x2"] * scale), int(r["y2"] * scale))
-        cv2.rectangle(out, p1, p2, colour if r["moving"] else (200, 200, 200), 2 if r["moving"] else 1)
-        cv2.putText(out, f"{r['class']} {r['track_id']}", (p1[0], max(10, p1[1] - 3)), cv2.FONT_HERSHEY_SIMPLEX,
-                    0.4, colour, 1, cv2.LINE_AA)
-    return out
+    return window_image(polarity_histogram(ev.x, ev.y, ev.p))
 
 
 def figure(seq: Sequence, frame: int, out: Path) -> None:
@@ -62,7 +47,8 @@ def figure(seq: Sequence, frame: int, out: Path) -> None:
     rgb = RgbAligner.create(calib).warp(seq.image(frame))  # into the event camera (infinite depth)
     end = int(timing.exposure_end_us[frame])
     events = event_image(seq, end - int(timing.interval_us[max(frame - 1, 0)]), end)
-    panel = np.hstack([draw_boxes(rgb, rows, 1.0), draw_boxes(events, rows, 1.0)])
+    boxes = drawn_labels(rows, load_taxonomy())
+    panel = np.hstack([draw_boxes(rgb, boxes), draw_boxes(events, boxes)])
     cv2.imwrite(str(out), cv2.cvtColor(panel, cv2.COLOR_RGB2BGR))
 
 

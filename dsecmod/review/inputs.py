@@ -42,19 +42,8 @@ class ReviewInputs:
         """Original frame indices of the rows shown."""
         return self.seq.frames.frame[self.rows]
 
-    def class_color(self, name: str) -> tuple[int, int, int]:
-        return self.taxonomy.colors[self.taxonomy.class_id(name)]
-
     def label_boxes(self, frame: int) -> list[DrawnBox]:
-        """Ground truth at `frame`: moving solid, static dashed and dimmed."""
-        out = []
-        for r in self.labels[self.labels["frame"] == frame]:
-            color = self.class_color(str(r["class"]))
-            moving = bool(r["moving"])
-            out.append(DrawnBox(float(r["x1"]), float(r["y1"]), float(r["x2"]), float(r["y2"]),
-                                color if moving else tuple(c // 2 for c in color),  # type: ignore[arg-type]
-                                f"{r['class']} #{r['track_id']}" + ("" if moving else " static"), dashed=not moving))
-        return out
+        return drawn_labels(self.labels[self.labels["frame"] == frame], self.taxonomy)
 
     def prediction_boxes(self, frame: int) -> list[DrawnBox]:
         if self.predictions is None:
@@ -80,6 +69,18 @@ class ReviewInputs:
 
     def boxes_at(self, frame: int) -> list[DrawnBox]:
         return self.label_boxes(frame) + self.prediction_boxes(frame) + self.finding_boxes(frame)
+
+
+def drawn_labels(rows: np.ndarray, taxonomy: Taxonomy) -> list[DrawnBox]:
+    """Label rows (LABEL_DTYPE) as boxes to draw: moving solid in the class colour, static dashed and dimmed."""
+    out = []
+    for r in rows:
+        color = taxonomy.colors[taxonomy.class_id(str(r["class"]))]
+        moving = bool(r["moving"])
+        out.append(DrawnBox(float(r["x1"]), float(r["y1"]), float(r["x2"]), float(r["y2"]),
+                            color if moving else tuple(c // 2 for c in color),  # type: ignore[arg-type]
+                            f"{r['class']} #{r['track_id']}" + ("" if moving else " static"), dashed=not moving))
+    return out
 
 
 def load_review_inputs(folder: str | Path, labels: str | Path | None = None, predictions: str | Path | None = None,
