@@ -239,7 +239,7 @@ def test_cli_report_and_exit_status(truth: LabelSet, synth_day: Path, converted:
     assert set(data) == {"findings", "summary", "config"}
     assert data["config"]["min_track_frames"] == 1
     assert [(f["code"], f["severity"]) for f in data["findings"]] == [("few-moving-classes", "warning")]
-    assert set(data["findings"][0]) == {"code", "severity", "sequence", "frame", "track_id", "message"}
+    assert set(data["findings"][0]) == {"code", "severity", "sequence", "frame", "track_id", "message", "box"}
     assert data["summary"]["by_code"] == {"few-moving-classes": 1} and data["summary"]["errors"] == 0
 
     assert main(parse([str(synth_day), "--converted", str(converted), *config])) == 1
