@@ -1,0 +1,66 @@
+"""The `Clip` record both datasets yield: the K frames of one sample (RGB, event windows) and its objects as a
+track table (boxes per track and frame), built from the shard sample's labels.json / meta.json content."""
+
+from __future__ import annotations
+
+import zlib
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Clip:
+    """K consecutive frames of one sequence, with its objects as tracks.
+
+    `boxes[i, k]` is track i's x1, y1, x2, y2 in frame k (pixels of this clip's frame), NaN where track i has no
+    box in frame k; `moving[i, k]` its moving flag there (False where absent)."""
+
+    key: str  # <sequence>/<key frame:06d>, the shard sample key
+    rgb: np.ndarray  # (K, H, W, 3) uint8, RGB
+    events: dict[str, np.ndarray]  # window -> (K, C, H, W), dtype as converted
+    boxes: np.ndarray  # (n, K, 4) float32, NaN where absent
+    classes: tuple[str, ...]  # (n,) class names of the manifest's taxonomy
+    track_ids: np.ndarray  # (n,) int64; -1 for a box without a track (then alone in its row)
+    moving: np.ndarray  # (n, K) bool
+    meta: dict  # meta.json of the sample (sequence, frames, t_us, illumination, windows ...)
+
+    @property
+    def K(self) -> int:
+        return self.rgb.shape[0]
+
+    @property
+    def size(self) -> tuple[int, int]:
+        """(H, W) of the frames."""
+        return self.rgb.shape[1], self.rgb.shape[2]
+
+    @property
+    def present(self) -> np.ndarray:
+        """(n, K) bool: track i has a box in frame k."""
+        return ~np.isnan(self.boxes[..., 0])
+
+
+def make_clip(key: str, rgb: list[np.ndarray], events: dict[str, np.ndarray], labels: dict, meta: dict) -> Clip:
+    """A Clip from decoded frames and the content of a sample's labels.json and meta.json (docs/export.md)."""
+    k = len(rgb)
+    rows: dict[object, int] = {}
+    entries: list[tuple[int, int, list[float], str, int, bool]] = []  # row, frame, box, class, track, moving
+    for frame in range(k):
+        for i, track in enumerate(labels["track_ids"][frame]):
+            row_key = track if track >= 0 else ("untracked", frame, i)
+            row = rows.setdefault(row_key, len(rows))
+            entries.append((row, frame, labels["boxes"][frame][i], labels["classes"][frame][i], int(track),
+                            bool(labels["moving"][frame][i])))
+    n = len(rows)
+    boxes = np.full((n, k, 4), np.nan, np.float32)
+    moving = np.zeros((n, k), bool)
+    classes = [""] * n
+    track_ids = np.zeros(n, np.int64)
+    for row, frame, box, name, track, is_moving in entries:
+        boxes[row, frame], moving[row, frame], classes[row], track_ids[row] = box, is_moving, name, track
+    return Clip(key, np.stack(rgb), events, boxes, tuple(classes), track_ids, moving, meta)
+
+
+def sample_rng(seed: int, epoch: int, key: str) -> np.random.Generator:
+    """The augmentation generator of one sample in one epoch: the same whatever the worker, rank or dataset."""
+    return np.random.default_rng([seed, epoch, zlib.crc32(key.encode())])

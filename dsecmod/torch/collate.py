@@ -1,0 +1,97 @@
+"""Clips -> the model's batch (docs/model.md): `ModelInputs` turns one Clip into numpy arrays (in DataLoader
+workers: resample/augment, normalise, encode targets), `collate` only stacks them into tensors.
+
+Targets (MOC's rule): the tracks with a box in all K frames, and by default only those moving in all K frames
+(the release's tubes hold moving boxes only: static objects are not targets). A track in only some frames is no
+target; its pixels stay in the input, unlabelled, as the release's tubes leave them."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from dsecmod.errors import DsecmodError
+from dsecmod.labels.taxonomy import load_taxonomy
+from dsecmod.model.config import ModelConfig
+from dsecmod.model.inputs import normalise_events, normalise_rgb
+from dsecmod.model.targets import encode_targets
+from dsecmod.torch.augment import AugmentConfig, augment, resize
+from dsecmod.torch.clips import Clip
+
+DEFAULT_WINDOWS = ("exposure", "exposure2x", "interval")  # shortest to longest, the model's window order
+RGB_LUT = normalise_rgb(np.broadcast_to(np.arange(256, dtype=np.uint8), (3, 1, 256)))[:, 0]  # (3, 256)
+EVENT_LUT = normalise_events(np.arange(256))  # (256,): exact for uint8 counts
+
+
+def class_indices(classes: tuple[str, ...], taxonomy: str) -> np.ndarray:
+    """Class names -> indices of the model's taxonomy: all 0 for a one-class taxonomy ('moving')."""
+    known = load_taxonomy(taxonomy).classes
+    if len(known) == 1:
+        return np.zeros(len(classes), np.int64)
+    unknown = sorted(set(classes) - set(known))
+    if unknown:
+        raise DsecmodError(f"classes {unknown} are not in the model's taxonomy '{taxonomy}' ({', '.join(known)})",
+                           fix="train with taxonomy: moving, or export labels in the model's taxonomy")
+    return np.array([known.index(c) for c in classes], np.int64)
+
+
+def target_tracks(clip: Clip, moving_only: bool = True) -> np.ndarray:
+    """(n,) bool: the tracks that are targets (in all K frames; moving in all of them when `moving_only`)."""
+    keep = clip.present.all(axis=1)
+    return keep & clip.moving.all(axis=1) if moving_only else keep
+
+
+def rgb_tensor(rgb: np.ndarray) -> np.ndarray:
+    """(K, H, W, 3) uint8 -> (K, 3, H, W) float32 normalised, by lookup (equal to `normalise_rgb`)."""
+    out = np.empty((rgb.shape[0], 3, *rgb.shape[1:3]), np.float32)
+    for c in range(3):
+        np.take(RGB_LUT[c], rgb[..., c], out=out[:, c])
+    return out
+
+
+def event_tensor(events: dict[str, np.ndarray], windows: tuple[str, ...]) -> np.ndarray:
+    """{window: (K, C, H, W)} -> (K, W_n, C, H, W) float32 in the model's window order, `normalise_events`."""
+    missing = [w for w in windows if w not in events]
+    if missing:
+        raise DsecmodError(f"windows {missing} are not in the clip ({', '.join(events)})",
+                           fix="pass windows= among the exported ones, shortest to longest")
+    counts = np.stack([events[w] for w in windows], axis=1)
+    return EVENT_LUT[counts] if counts.dtype == np.uint8 else normalise_events(counts)
+
+
+@dataclass(frozen=True)
+class ModelInputs:
+    """A dataset transform: Clip (+ its generator) -> the numpy arrays of one batch row. With `augment`, a random
+    view/flip/jitter; without, the whole frame resized to the model input."""
+
+    config: ModelConfig
+    augment: AugmentConfig | None = None
+    windows: tuple[str, ...] = DEFAULT_WINDOWS
+    moving_only: bool = True
+
+    def __call__(self, clip: Clip, rng: np.random.Generator | None = None) -> dict[str, np.ndarray]:
+        size = self.config.input_size
+        if self.augment is not None and rng is not None:
+            clip = augment(clip, size, self.augment, rng)
+        elif clip.size != size:
+            clip = resize(clip, size)
+        if clip.K != self.config.K:
+            raise DsecmodError(f"clips of {clip.K} frames, the model takes K = {self.config.K}",
+                               fix="export shards with --clip equal to the model's K")
+        keep = target_tracks(clip, self.moving_only)
+        classes = class_indices(tuple(c for c, k in zip(clip.classes, keep) if k), self.config.taxonomy)
+        return {"rgb": rgb_tensor(clip.rgb), "events": event_tensor(clip.events, self.windows),
+                **encode_targets(clip.boxes[keep].astype(np.float64), classes, self.config)}
+
+
+def collate(samples: list[dict[str, np.ndarray]]) -> dict[str, torch.Tensor]:
+    """Stack ModelInputs rows into the batch dict (the DataLoader's collate_fn)."""
+    return {name: torch.from_numpy(np.stack([s[name] for s in samples])) for name in samples[0]}
+
+
+def collate_clips(clips: list[Clip], config: ModelConfig, moving_only: bool = True) -> dict[str, torch.Tensor]:
+    """Clips (any size) -> the model's batch, without augmentation."""
+    inputs = ModelInputs(config, moving_only=moving_only)
+    return collate([inputs(c) for c in clips])

@@ -1,0 +1,103 @@
+"""`ShardDataset`: an IterableDataset over one split of a shard export (docs/export.md), its shards split across
+DDP ranks and DataLoader workers, optionally shuffled per epoch (shard order + a sample shuffle buffer)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch.distributed as dist
+from torch.utils.data import IterableDataset, get_worker_info
+
+from dsecmod.errors import DsecmodError
+from dsecmod.export.manifest import MANIFEST, ShardEntry, load_manifest, shard_entries
+from dsecmod.export.shards import iter_samples
+from dsecmod.torch.clips import Clip, make_clip, sample_rng
+
+Transform = Callable[[Clip, np.random.Generator], Any]
+
+
+def clip_from_sample(sample: dict) -> Clip:
+    """A Clip from one decoded shard sample (`iter_samples`' dict)."""
+    rgb_names = sorted((m for m in sample if m.startswith("rgb_")), key=lambda m: int(m[4:].partition(".")[0]))
+    events = {m[len("events_"):-len(".npy")]: v for m, v in sample.items() if m.startswith("events_")}
+    return make_clip(sample["__key__"], [sample[m] for m in rgb_names], dict(sorted(events.items())),
+                     sample["labels.json"], sample["meta.json"])
+
+
+def distributed_rank() -> tuple[int, int]:
+    """(rank, world size) of torch.distributed when it is initialised, else (0, 1)."""
+    if dist.is_available() and dist.is_initialized():
+        return dist.get_rank(), dist.get_world_size()
+    return 0, 1
+
+
+class ShardDataset(IterableDataset):
+    """The samples of split `split` of the export in `folder` as Clips (or `transform(clip, rng)`).
+
+    Consumer c of n (n = world size x workers, c = rank x workers + worker id) reads the shards i with
+    i % n == c of the epoch's shard order: every sample once per epoch over all consumers. With `shuffle`, the
+    shard order is permuted by (seed, epoch) and samples pass a shuffle buffer of `buffer` clips. Each sample's
+    augmentation generator depends on (seed, epoch, key) only."""
+
+    def __init__(self, folder: str | Path, split: str, transform: Transform | None = None, shuffle: bool = False,
+                 buffer: int = 64, seed: int = 0, rank: int | None = None, world_size: int | None = None) -> None:
+        super().__init__()
+        self.folder = Path(folder)
+        manifest = load_manifest(self.folder)
+        if split not in manifest["splits"]:
+            raise DsecmodError(f"split '{split}' is not in this export (it has {', '.join(manifest['splits'])})",
+                               self.folder / MANIFEST, "choose one of its splits, or export with that split")
+        self.shards: list[ShardEntry] = [e for e in shard_entries(self.folder, manifest) if e.split == split]
+        self.samples = int(manifest["splits"][split]["samples"])
+        self.taxonomy: str = manifest["taxonomy"]["name"]
+        self.transform, self.shuffle, self.buffer, self.seed = transform, shuffle, buffer, seed
+        self.rank, self.world_size = rank, world_size
+        self.epoch = 0
+
+    def set_epoch(self, epoch: int) -> None:
+        """Call before each epoch (as DistributedSampler): it changes the shard order, buffer and augmentation."""
+        self.epoch = epoch
+
+    def consumer(self) -> tuple[int, int]:
+        """(index, count) of this reader among all ranks x workers."""
+        rank, world = distributed_rank()
+        rank = rank if self.rank is None else self.rank
+        world = world if self.world_size is None else self.world_size
+        info = get_worker_info()
+        worker, workers = (info.id, info.num_workers) if info is not None else (0, 1)
+        return rank * workers + worker, world * workers
+
+    def my_shards(self) -> list[ShardEntry]:
+        order = np.arange(len(self.shards))
+        if self.shuffle:
+            order = np.random.default_rng([self.seed, self.epoch]).permutation(order)
+        index, count = self.consumer()
+        return [self.shards[i] for i in order[index::count]]
+
+    def clips(self) -> Iterator[Clip]:
+        for entry in self.my_shards():
+            for sample in iter_samples(entry.path):
+                yield clip_from_sample(sample)
+
+    def __iter__(self) -> Iterator[Any]:
+        clips = self.clips()
+        if self.shuffle:
+            clips = shuffle_buffer(clips, self.buffer, np.random.default_rng([self.seed, self.epoch, *self.consumer()]))
+        for clip in clips:
+            yield clip if self.transform is None else self.transform(clip, sample_rng(self.seed, self.epoch, clip.key))
+
+
+def shuffle_buffer(items: Iterator[Clip], size: int, rng: np.random.Generator) -> Iterator[Clip]:
+    """Items in a random order drawn from a buffer of `size` (WebDataset's shuffle)."""
+    buffer: list[Clip] = []
+    for item in items:
+        buffer.append(item)
+        if len(buffer) >= size:
+            yield buffer.pop(int(rng.integers(len(buffer))))
+    while buffer:
+        yield buffer.pop(int(rng.integers(len(buffer))))
+
+

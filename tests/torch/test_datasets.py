@@ -1,0 +1,97 @@
+"""dsecmod.torch datasets: shards split over ranks x workers cover every sample once, seeded order, the map-style
+converted dataset equals the shards, bad input is a DsecmodError."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from torch.utils.data import DataLoader
+
+from dsecmod.errors import DsecmodError
+from dsecmod.export.manifest import load_manifest
+from dsecmod.export.shards import ShardOptions, export_shards
+from dsecmod.torch.clips import Clip
+from dsecmod.torch.converted import ConvertedClips
+from dsecmod.torch.shards import ShardDataset
+
+OPTIONS = ShardOptions(split="synthetic", shard_bytes=20_000_000)
+
+
+@pytest.fixture(scope="package")
+def shards(converted_root: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("torch_shards")
+    export_shards(converted_root, out, OPTIONS, progress=False)
+    return out
+
+
+def keys_of(dataset: ShardDataset, workers: int) -> list[str]:
+    loader = DataLoader(dataset, batch_size=None, num_workers=workers, collate_fn=lambda c: c.key)
+    return list(loader)
+
+
+def test_ranks_and_workers_cover_every_sample_once(shards: Path) -> None:
+    manifest = load_manifest(shards)
+    assert len(manifest["splits"]["train"]["shards"]) >= 4
+    seen = [k for rank in range(2) for k in keys_of(ShardDataset(shards, "train", rank=rank, world_size=2), 2)]
+    assert len(seen) == manifest["splits"]["train"]["samples"] == len(set(seen))
+    assert {k.partition("/")[0] for k in seen} == {"synth_day"}
+    single = [c.key for c in ShardDataset(shards, "train")]
+    assert sorted(seen) == sorted(single) and single == sorted(single)
+
+
+def test_same_seed_same_order(shards: Path) -> None:
+    def order(seed: int, epoch: int) -> list[str]:
+        dataset = ShardDataset(shards, "train", shuffle=True, buffer=8, seed=seed)
+        dataset.set_epoch(epoch)
+        return [c.key for c in dataset]
+
+    first = order(3, 0)
+    assert first == order(3, 0)
+    assert first != order(3, 1) and sorted(first) == sorted(order(3, 1))
+    assert first != sorted(first)
+
+
+def test_converted_clips_equal_the_shards(shards: Path, converted_root: Path) -> None:
+    converted = ConvertedClips(converted_root, "synthetic")
+    from_shards = {c.key: c for split in ("train", "test") for c in ShardDataset(shards, split)}
+    assert len(converted) == len(from_shards)
+    for i in range(len(converted)):
+        a = converted[i]
+        b = from_shards[a.key]
+        assert isinstance(a, Clip) and a.rgb.shape == (3, 480, 640, 3) and a.rgb.dtype == np.uint8
+        np.testing.assert_array_equal(a.rgb, b.rgb)
+        assert sorted(a.events) == sorted(b.events)
+        for w in a.events:
+            np.testing.assert_array_equal(a.events[w], b.events[w])
+        np.testing.assert_array_equal(a.boxes, b.boxes)
+        np.testing.assert_array_equal(a.track_ids, b.track_ids)
+        np.testing.assert_array_equal(a.moving, b.moving)
+        assert a.classes == b.classes and json.loads(json.dumps(a.meta)) == b.meta
+    test_part = ConvertedClips(converted_root, "synthetic", part="test")
+    assert {test_part[i].key.partition("/")[0] for i in range(len(test_part))} == {"synth_night"}
+
+
+def test_clip_tracks_follow_labels(converted_root: Path) -> None:
+    dataset = ConvertedClips(converted_root, "synthetic", part="train")
+    clip = dataset[0]
+    from dsecmod.converted import ConvertedSequence
+
+    seq = ConvertedSequence.open(converted_root / "synth_day")
+    table, _ = seq.labels()
+    for k, frame in enumerate(clip.meta["frames"]):
+        rows = table[table["frame"] == frame]
+        assert int(clip.present[:, k].sum()) == len(rows)
+        for r in rows:
+            i = int(np.flatnonzero(clip.track_ids == r["track_id"])[0])
+            np.testing.assert_allclose(clip.boxes[i, k], [r["x1"], r["y1"], r["x2"], r["y2"]], atol=0.01)
+            assert clip.moving[i, k] == bool(r["moving"]) and clip.classes[i] == r["class"]
+
+
+def test_bad_input_is_an_error(shards: Path, tmp_path: Path) -> None:
+    with pytest.raises(DsecmodError, match="index.json"):
+        ShardDataset(tmp_path, "train")
+    with pytest.raises(DsecmodError, match="split 'val' is not in this export"):
+        ShardDataset(shards, "val")
