@@ -87,8 +87,10 @@ def test_resize_transform_round_trips_tubelets() -> None:
     boxes = np.array([[100.0, 50.0, 300.0, 470.0]])
     assert np.allclose(transform.to_input(boxes), [[45, 30, 135, 282]])
     tubelets = np.array([[45, 30, 135, 282] * 3 + [0.9, 2]], np.float32)
-    back = tubelets_to_original(tubelets, transform)
+    back = tubelets_to_original(tubelets, transform, (480, 640))
     assert np.allclose(back[0, :12], [100, 50, 300, 470] * 3) and back[0, 12] == np.float32(0.9) and back[0, 13] == 2
+    outside = tubelets_to_original(np.array([[-9, -9, 300, 300] * 3 + [0.5, 0]], np.float32), transform, (480, 640))
+    assert np.allclose(outside[0, :4], [0, 0, 639, 479])
 
 
 def test_input_normalisation() -> None:
@@ -110,7 +112,7 @@ def test_decoded_tubelets_become_evaluation_records(tmp_path, tiny: ModelConfig,
     model = build_model("renet", tiny).eval()
     with torch.no_grad():
         tubelets = decode(model(tiny_batch["rgb"], tiny_batch["events"]), tiny.down_ratio, top=5)[0]
-    original = tubelets_to_original(tubelets, InputTransform.resize((480, 640), tiny.input_size))
+    original = tubelets_to_original(tubelets, InputTransform.resize((480, 640), tiny.input_size), (480, 640))
     table = tubelet_records(original, "synth_day", 12, load_taxonomy(tiny.taxonomy).classes)
     check_predictions(table)  # untrained sizes are clamped: no inverted box
     back = read_tubelets_csv(write_tubelets_csv(tmp_path / "t.csv", table))
