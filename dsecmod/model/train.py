@@ -18,9 +18,17 @@ def make_scheduler(optimizer: torch.optim.Optimizer, config: TrainConfig) -> tor
     return torch.optim.lr_scheduler.MultiStepLR(optimizer, list(config.lr_steps), config.lr_decay)
 
 
+def to_device(batch: dict[str, torch.Tensor], model: nn.Module) -> dict[str, torch.Tensor]:
+    """The batch on the model's device (CPU, or CUDA when the model was moved there)."""
+    device = next(model.parameters()).device
+    return {k: v.to(device, non_blocking=True) for k, v in batch.items()}
+
+
 def train_step(model: nn.Module, batch: dict[str, torch.Tensor], optimizer: torch.optim.Optimizer) -> dict[str, float]:
-    """Forward, MOC loss, backward, optimiser step on one batch (docs/model.md); the loss parts as floats."""
+    """Forward, MOC loss, backward, optimiser step on one batch (docs/model.md, moved to the model's device); the
+    loss parts as floats."""
     model.train()
+    batch = to_device(batch, model)
     losses = moc_loss(model(batch["rgb"], batch["events"]), batch)
     optimizer.zero_grad(set_to_none=True)
     losses["loss"].backward()
