@@ -4,11 +4,14 @@ byte-identical reruns and resumes, and clear errors for bad manifests and damage
 from __future__ import annotations
 
 import hashlib
+import io
 import json
+import re
 import shutil
 import tarfile
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
 
@@ -87,6 +90,22 @@ def test_sample_holds_the_converted_clip(shards: Path, converted_root: Path) -> 
         np.testing.assert_allclose(labels["boxes"][k], np.stack([here[c] for c in ("x1", "y1", "x2", "y2")], 1),
                                    atol=0.006)
         assert [load_taxonomy("dsec-mod").classes[i] for i in labels["class_ids"][k]] == labels["classes"][k]
+
+
+def test_plain_tarfile_and_numpy_read_it_without_dsecmod(shards: Path, converted_root: Path) -> None:
+    """What a reader without this toolkit does: tarfile, numpy's .npy reader, json, any PNG decoder."""
+    seq = ConvertedSequence.open(converted_root / "synth_night")
+    path = shards / json.loads((shards / "index.json").read_text())["splits"]["test"]["shards"][0]["name"]
+    with tarfile.open(path) as tar:
+        members = {m.name: tar.extractfile(m).read() for m in tar}  # type: ignore[union-attr]
+    first = "synth_night/000000"
+    events = np.load(io.BytesIO(members[f"{first}.events_interval.npy"]), allow_pickle=False)
+    with seq.events() as f:
+        np.testing.assert_array_equal(events, f["interval"][0:3])
+    assert json.loads(members[f"{first}.meta.json"])["frames"] == [0, 1, 2]
+    png = cv2.imdecode(np.frombuffer(members[f"{first}.rgb_2.png"], np.uint8), cv2.IMREAD_COLOR)
+    np.testing.assert_array_equal(png[..., ::-1], seq.rgb(2))
+    assert all(re.fullmatch(r"synth_night/\d{6}", m.split(".", 1)[0]) for m in members)  # WebDataset's key
 
 
 def test_webdataset_reads_what_tarfile_reads(shards: Path) -> None:
