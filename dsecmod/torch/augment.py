@@ -3,9 +3,10 @@
 horizontal flip, and photometric jitter of the RGB only. Boxes follow the geometry; a track whose box leaves the
 output in any frame is dropped from every frame.
 
-Resampling happens on uint8 before any float conversion: RGB with OpenCV's area filter (the expanded border takes
-the RGB mean colour, as MOC), event counts with `resample_counts`, which keeps counts (every event lands in the
-output pixels its source pixel overlaps, saturating at 255) so that a single event survives the downscale."""
+Resampling reads the uint8 frames as they are (no float copy of the 640x480 input): RGB with OpenCV's area filter
+(the expanded border takes the RGB mean colour, as MOC), event counts with `resample_counts`, which keeps counts:
+each source pixel's count is shared among the output pixels it overlaps, by area, into float32, so the events of
+the view all stay (an area average rounded to uint8 would drop isolated events at a 2.2x downscale)."""
 
 from __future__ import annotations
 
@@ -118,15 +119,15 @@ def _scatter_counts(src, y_idx, y_frac, x_idx, x_frac, out):  # pragma: no cover
 
 
 def resample_counts(counts: np.ndarray, view: View, out_hw: tuple[int, int]) -> np.ndarray:
-    """(..., H, W) uint8 event counts -> (..., oh, ow) uint8 of the view, every count kept (rounded, at most 255);
-    outside the frame is 0."""
+    """(..., H, W) event counts -> (..., oh, ow) float32 counts of the view (their sum is the view's); outside the
+    frame is 0."""
     lead, (h, w) = counts.shape[:-2], counts.shape[-2:]
     t = view.transform(out_hw)
     ys = _spread(h, view.y0, t.scale_y, out_hw[0])
     xs = _spread(w, view.x0, t.scale_x, out_hw[1])
     out = np.zeros((int(np.prod(lead)), *out_hw), np.float32)
     _scatter_counts(np.ascontiguousarray(counts).reshape(-1, h, w), *ys, *xs, out)
-    return np.minimum(np.rint(out), 255).astype(np.uint8).reshape(*lead, *out_hw)
+    return out.reshape(*lead, *out_hw)
 
 
 def transform_boxes(boxes: np.ndarray, view: View, out_hw: tuple[int, int], flip: bool) -> np.ndarray:

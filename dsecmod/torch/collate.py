@@ -21,8 +21,6 @@ from dsecmod.torch.augment import AugmentConfig, augment, resize
 from dsecmod.torch.clips import Clip
 
 DEFAULT_WINDOWS = ("exposure", "exposure2x", "interval")  # shortest to longest, the model's window order
-RGB_LUT = normalise_rgb(np.broadcast_to(np.arange(256, dtype=np.uint8), (3, 1, 256)))[:, 0]  # (3, 256)
-EVENT_LUT = normalise_events(np.arange(256))  # (256,): exact for uint8 counts
 
 
 def class_indices(classes: tuple[str, ...], taxonomy: str) -> np.ndarray:
@@ -44,21 +42,17 @@ def target_tracks(clip: Clip, moving_only: bool = True) -> np.ndarray:
 
 
 def rgb_tensor(rgb: np.ndarray) -> np.ndarray:
-    """(K, H, W, 3) uint8 -> (K, 3, H, W) float32 normalised, by lookup (equal to `normalise_rgb`)."""
-    out = np.empty((rgb.shape[0], 3, *rgb.shape[1:3]), np.float32)
-    for c in range(3):
-        np.take(RGB_LUT[c], rgb[..., c], out=out[:, c])
-    return out
+    """(K, H, W, 3) uint8 -> (K, 3, H, W) float32, `normalise_rgb`."""
+    return normalise_rgb(rgb.transpose(0, 3, 1, 2))
 
 
 def event_tensor(events: dict[str, np.ndarray], windows: tuple[str, ...]) -> np.ndarray:
-    """{window: (K, C, H, W)} -> (K, W_n, C, H, W) float32 in the model's window order, `normalise_events`."""
+    """{window: (K, C, H, W) counts} -> (K, W_n, C, H, W) float32 in the model's window order, `normalise_events`."""
     missing = [w for w in windows if w not in events]
     if missing:
         raise DsecmodError(f"windows {missing} are not in the clip ({', '.join(events)})",
                            fix="pass windows= among the exported ones, shortest to longest")
-    counts = np.stack([events[w] for w in windows], axis=1)
-    return EVENT_LUT[counts] if counts.dtype == np.uint8 else normalise_events(counts)
+    return normalise_events(np.stack([events[w] for w in windows], axis=1))
 
 
 @dataclass(frozen=True)

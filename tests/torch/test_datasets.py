@@ -12,19 +12,9 @@ from torch.utils.data import DataLoader
 
 from dsecmod.errors import DsecmodError
 from dsecmod.export.manifest import load_manifest
-from dsecmod.export.shards import ShardOptions, export_shards
 from dsecmod.torch.clips import Clip
 from dsecmod.torch.converted import ConvertedClips
 from dsecmod.torch.shards import ShardDataset
-
-OPTIONS = ShardOptions(split="synthetic", shard_bytes=20_000_000)
-
-
-@pytest.fixture(scope="package")
-def shards(converted_root: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
-    out = tmp_path_factory.mktemp("torch_shards")
-    export_shards(converted_root, out, OPTIONS, progress=False)
-    return out
 
 
 def keys_of(dataset: ShardDataset, workers: int) -> list[str]:
