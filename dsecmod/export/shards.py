@@ -47,6 +47,7 @@ from dsecmod.export.manifest import (
 )
 from dsecmod.export.sources import labelled_sequences
 from dsecmod.files import atomic_path, read_input_bytes, write_bytes_atomic
+from dsecmod.labels.canonical import sort_labels
 from dsecmod.labels.taxonomy import load_taxonomy
 
 DEFAULT_CLIP = 3  # RENet's K
@@ -318,6 +319,7 @@ def write_shard(task: ShardTask) -> ShardResult:
             for folder, refs in groupby(task.samples, key=lambda r: r.folder):
                 seq = ConvertedSequence.open(folder)
                 table, meta = seq.labels()
+                table = sort_labels(table)  # by frame: each clip frame's boxes are one slice
                 taxonomy = meta.taxonomy if meta else "dsec-mod"
                 with seq.events() as f:
                     windows = task.options.windows or seq.window_names
