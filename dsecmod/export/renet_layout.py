@@ -8,13 +8,14 @@ from the split) through the one release-pickle writer (labels/formats/renet_pkl.
 Event PNGs are 8-bit RGB in the style of the release (representations.renet_image_from_counts) drawn from the
 converted polarity histograms, or copied when the conversion's representation is already renet_image. Windows go
 by duration: the conversion's three windows sorted by mean length (or --windows SHORT,MIDDLE,LONG). Work is cut
-into chunks of frames, one task each; every PNG is written atomically and a rerun with the same run key keeps the
-PNGs that exist.
+into chunks of frames, one task each; every PNG is written atomically. A rerun with the same run key
+(`OUT/.renet_run_key`) keeps the PNGs that exist; another key first removes what was there for these sequences.
 """
 
 from __future__ import annotations
 
 import hashlib
+import shutil
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -51,7 +52,6 @@ class RenetTask:
     stop: int
     out: Path
     windows: tuple[str, str, str]  # shortest, middle, longest
-    keep_existing: bool
 
 
 @dataclass(frozen=True)
@@ -100,10 +100,10 @@ def write_chunk(task: RenetTask) -> int:
         for row in range(task.start, task.stop):
             name = png_name(int(seq.frames.frame[row]))
             rgb_path = folders[0] / name
-            if not (task.keep_existing and rgb_path.is_file()):
+            if not rgb_path.is_file():  # a PNG there was written whole by this run key (atomic)
                 write_bytes_atomic(rgb_path, read_input_bytes(seq.rgb_path(row), "convert the sequence again"))
             for folder, window in zip(folders[1:], task.windows):
-                if not (task.keep_existing and (folder / name).is_file()):
+                if not (folder / name).is_file():
                     write_rgb_png(folder / name, event_image(f[window][row], representation))
     return task.stop - task.start
 
@@ -118,6 +118,14 @@ def _label_sets(sources: list[ConvertedSequence]) -> dict[str, LabelSet]:
         labels_meta = replace(meta or LabelsMeta(sequence=seq.name, source=str(seq.folder)), taxonomy="moving")
         sets[seq.name] = LabelSet(seq.name, table, labels_meta, int(seq.frames.frame[-1]) + 1)
     return sets
+
+
+def _clear(out: Path, sources: list[ConvertedSequence]) -> None:
+    """Remove what another run key wrote for these sequences, so that every PNG left belongs to this run."""
+    for folder in (RGB_DIR, *EVENT_DIRS):
+        for seq in sources:
+            shutil.rmtree(out / folder / seq.name, ignore_errors=True)
+    (out / PICKLE).unlink(missing_ok=True)
 
 
 def export_renet(root: str | Path, out: str | Path, split_name: str = "dsec-mod", windows: tuple[str, ...] = (),
@@ -141,9 +149,10 @@ def export_renet(root: str | Path, out: str | Path, split_name: str = "dsec-mod"
                              .encode()).hexdigest()[:16]
     out.mkdir(parents=True, exist_ok=True)
     progress_file = out / PROGRESS_FILE
-    keep = progress_file.is_file() and progress_file.read_text().strip() == run_key
-    write_bytes_atomic(progress_file, run_key.encode())
-    tasks = [(RenetTask(str(s.folder), a, min(a + CHUNK_FRAMES, s.n_frames), out, orders[s.name], keep),)
+    if not (progress_file.is_file() and progress_file.read_text().strip() == run_key):
+        _clear(out, sources)
+        write_bytes_atomic(progress_file, run_key.encode())
+    tasks = [(RenetTask(str(s.folder), a, min(a + CHUNK_FRAMES, s.n_frames), out, orders[s.name]),)
              for s in sources for a in range(0, s.n_frames, CHUNK_FRAMES)]
     total = sum(s.n_frames for s in sources)
     with tqdm(total=total, unit="frame", desc="renet layout", disable=not progress) as bar:

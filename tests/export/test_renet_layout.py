@@ -88,6 +88,10 @@ def test_rerun_keeps_the_files(layout: Path, converted_root: Path, tmp_path: Pat
     export_renet(converted_root / "synth_night", out, "synthetic", progress=False)
     assert png.stat().st_mtime_ns == stamp and png_missing.read_bytes() == (
         layout / RGB_DIR / "synth_night" / "000003.png").read_bytes()
+    swapped = ("interval", "exposure2x", "exposure")  # another run key: nothing of the old one is kept
+    export_renet(converted_root / "synth_night", out, "synthetic", windows=swapped, progress=False)
+    np.testing.assert_array_equal(read_rgb(out / EVENT_DIRS[0] / "synth_night" / "000002.png"),
+                                  read_rgb(layout / EVENT_DIRS[2] / "synth_night" / "000002.png"))
 
 
 def test_bad_windows_and_splits(converted_root: Path, tmp_path: Path) -> None:
