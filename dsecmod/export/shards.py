@@ -460,6 +460,8 @@ def iter_samples(path: str | Path) -> Iterator[dict]:
     try:
         with tarfile.open(path, "r") as tar:
             for info in tar:
+                if not info.isfile():  # a directory entry of a hand-made tar holds no sample data
+                    continue
                 key, _, member = info.name.partition(".")
                 if sample and sample["__key__"] != key:
                     yield sample
