@@ -76,8 +76,9 @@ def _intersection(view: View, size: tuple[int, int], out_hw: tuple[int, int]) ->
     return (sy0, sy1, sx0, sx1), (max(0, oy0), min(out_hw[0], oy1), max(0, ox0), min(out_hw[1], ox1))
 
 
-def resample_rgb(rgb: np.ndarray, view: View, out_hw: tuple[int, int]) -> np.ndarray:
-    """(K, H, W, 3) uint8 -> (K, oh, ow, 3) uint8 of the view, area filter, border in the mean colour."""
+def resample_rgb(rgb: np.ndarray, view: View, out_hw: tuple[int, int], flip: bool = False) -> np.ndarray:
+    """(K, H, W, 3) uint8 -> (K, oh, ow, 3) uint8 of the view (mirrored when `flip`), area filter, border in the
+    mean colour."""
     (sy0, sy1, sx0, sx1), (oy0, oy1, ox0, ox1) = _intersection(view, rgb.shape[1:3], out_hw)
     out = np.empty((rgb.shape[0], *out_hw, 3), np.uint8)
     out[:] = FILL_RGB
@@ -85,6 +86,8 @@ def resample_rgb(rgb: np.ndarray, view: View, out_hw: tuple[int, int]) -> np.nda
         for k in range(rgb.shape[0]):
             out[k, oy0:oy1, ox0:ox1] = cv2.resize(rgb[k, sy0:sy1, sx0:sx1], (ox1 - ox0, oy1 - oy0),
                                                   interpolation=cv2.INTER_AREA)
+            if flip:
+                out[k] = cv2.flip(out[k], 1)
     return out
 
 
@@ -101,30 +104,38 @@ def _spread(n_in: int, start: float, scale: float, n_out: int) -> tuple[np.ndarr
 
 @numba.njit(cache=True, nogil=True)
 def _scatter_counts(src, y_idx, y_frac, x_idx, x_frac, out):  # pragma: no cover - compiled
-    """out[p, oy, ox] += src[p, y, x] * its fractions in (oy, ox), over the non-zero source pixels."""
+    """out[p, oy, ox] += src[p, y, x] * its fractions in (oy, ox): each source row's non-zero pixels are spread
+    along x into a row buffer, which is then added to the output rows the source row overlaps."""
     planes, h, w = src.shape
+    row = np.zeros(out.shape[2], np.float32)
     for p in range(planes):
         for y in range(h):
+            row[:] = 0
+            empty = True
+            for x in range(w):
+                v = src[p, y, x]
+                if v != 0:
+                    empty = False
+                    for tx in range(x_idx.shape[1]):
+                        row[x_idx[x, tx]] += v * x_frac[x, tx]
+            if empty:
+                continue
             for ty in range(y_idx.shape[1]):
                 fy = y_frac[y, ty]
-                if fy == 0:
-                    continue
-                oy = y_idx[y, ty]
-                for x in range(w):
-                    v = src[p, y, x]
-                    if v == 0:
-                        continue
-                    for tx in range(x_idx.shape[1]):
-                        out[p, oy, x_idx[x, tx]] += v * fy * x_frac[x, tx]
+                if fy != 0:
+                    target = out[p, y_idx[y, ty]]
+                    for j in range(row.shape[0]):
+                        target[j] += fy * row[j]
 
 
-def resample_counts(counts: np.ndarray, view: View, out_hw: tuple[int, int]) -> np.ndarray:
-    """(..., H, W) event counts -> (..., oh, ow) float32 counts of the view (their sum is the view's); outside the
-    frame is 0."""
+def resample_counts(counts: np.ndarray, view: View, out_hw: tuple[int, int], flip: bool = False) -> np.ndarray:
+    """(..., H, W) event counts -> (..., oh, ow) float32 counts of the view (their sum is the view's), mirrored
+    when `flip`; outside the frame is 0."""
     lead, (h, w) = counts.shape[:-2], counts.shape[-2:]
     t = view.transform(out_hw)
     ys = _spread(h, view.y0, t.scale_y, out_hw[0])
-    xs = _spread(w, view.x0, t.scale_x, out_hw[1])
+    x_idx, x_frac = _spread(w, view.x0, t.scale_x, out_hw[1])
+    xs = (out_hw[1] - 1 - x_idx if flip else x_idx), x_frac
     out = np.zeros((int(np.prod(lead)), *out_hw), np.float32)
     _scatter_counts(np.ascontiguousarray(counts).reshape(-1, h, w), *ys, *xs, out)
     return out.reshape(*lead, *out_hw)
@@ -132,7 +143,7 @@ def resample_counts(counts: np.ndarray, view: View, out_hw: tuple[int, int]) -> 
 
 def transform_boxes(boxes: np.ndarray, view: View, out_hw: tuple[int, int], flip: bool) -> np.ndarray:
     """(n, K, 4) boxes of the frame -> output pixels (NaN stays NaN), unclipped."""
-    out = InputTransform.to_input(view.transform(out_hw), boxes.astype(np.float64))
+    out = view.transform(out_hw).to_input(boxes.astype(np.float64))
     if flip:
         out = np.stack([out_hw[1] - out[..., 2], out[..., 1], out_hw[1] - out[..., 0], out[..., 3]], axis=-1)
     return out
@@ -152,11 +163,8 @@ def clip_boxes(boxes: np.ndarray, out_hw: tuple[int, int]) -> tuple[np.ndarray, 
 
 def geometric(clip: Clip, view: View, out_hw: tuple[int, int], flip: bool = False) -> Clip:
     """The clip seen through `view` at `out_hw`, mirrored when `flip`; tracks leaving the output dropped."""
-    rgb = resample_rgb(clip.rgb, view, out_hw)
-    events = {name: resample_counts(e, view, out_hw) for name, e in clip.events.items()}
-    if flip:
-        rgb = np.ascontiguousarray(rgb[:, :, ::-1])
-        events = {name: np.ascontiguousarray(e[..., ::-1]) for name, e in events.items()}
+    rgb = resample_rgb(clip.rgb, view, out_hw, flip)
+    events = {name: resample_counts(e, view, out_hw, flip) for name, e in clip.events.items()}
     boxes, keep = clip_boxes(transform_boxes(clip.boxes, view, out_hw, flip), out_hw)
     return replace(clip, rgb=rgb, events=events, boxes=boxes[keep].astype(np.float32),
                    classes=tuple(c for c, k in zip(clip.classes, keep) if k), track_ids=clip.track_ids[keep],

@@ -43,7 +43,7 @@ def target_tracks(clip: Clip, moving_only: bool = True) -> np.ndarray:
 
 def rgb_tensor(rgb: np.ndarray) -> np.ndarray:
     """(K, H, W, 3) uint8 -> (K, 3, H, W) float32, `normalise_rgb`."""
-    return normalise_rgb(rgb.transpose(0, 3, 1, 2))
+    return normalise_rgb(np.ascontiguousarray(rgb.transpose(0, 3, 1, 2)))  # uint8 transposed: the cheap copy
 
 
 def event_tensor(events: dict[str, np.ndarray], windows: tuple[str, ...]) -> np.ndarray:
