@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import torch
+from torch.utils.data import default_collate
 
 from dsecmod.errors import DsecmodError
 from dsecmod.labels.taxonomy import load_taxonomy
@@ -81,8 +82,9 @@ class ModelInputs:
 
 
 def collate(samples: list[dict[str, np.ndarray]]) -> dict[str, torch.Tensor]:
-    """Stack ModelInputs rows into the batch dict (the DataLoader's collate_fn)."""
-    return {name: torch.from_numpy(np.stack([s[name] for s in samples])) for name in samples[0]}
+    """Stack ModelInputs rows into the batch dict (the DataLoader's collate_fn). PyTorch's default_collate: in a
+    worker it stacks straight into shared memory, saving the copy a tensor gets when it is sent to the trainer."""
+    return default_collate(samples)
 
 
 def collate_clips(clips: list[Clip], config: ModelConfig, moving_only: bool = True) -> dict[str, torch.Tensor]:

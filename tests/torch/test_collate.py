@@ -20,6 +20,7 @@ from dsecmod.model.train import make_optimizer, train_step
 from dsecmod.torch.augment import AugmentConfig, resize
 from dsecmod.torch.collate import ModelInputs, class_indices, collate, collate_clips, target_tracks
 from dsecmod.torch.converted import ConvertedClips
+from dsecmod.torch.loader import make_loader
 from dsecmod.torch.shards import ShardDataset
 
 CONFIG = load_model_config("small")
@@ -32,8 +33,8 @@ def clips(converted_root: Path) -> list:
 
 
 def test_batch_matches_the_model_convention(shards: Path) -> None:
-    loader = DataLoader(ShardDataset(shards, "train", transform=ModelInputs(CONFIG, AugmentConfig()), shuffle=True),
-                        batch_size=3, num_workers=2, collate_fn=collate)
+    loader = make_loader(ShardDataset(shards, "train", transform=ModelInputs(CONFIG, AugmentConfig()), shuffle=True),
+                         batch_size=3, workers=2)
     batch = next(iter(loader))
     h, w = CONFIG.input_size
     expected = {"rgb": ((3, 3, 3, h, w), torch.float32), "events": ((3, 3, 3, 2, h, w), torch.float32),

@@ -1,0 +1,143 @@
+"""Training-loader throughput in clips/s (K = 3, 288x288, the `small` model config): a naive baseline (webdataset
+`.decode("rgb8")`, float conversion of the full 640x480 frames, torch bilinear/area interpolation, flip, then
+normalisation and targets) against `dsecmod.torch` (ShardDataset + ModelInputs with the full augmentation: view,
+flip, jitter; uint8 resampling before any float) with 0 and 2 DataLoader workers. Every path ends in the model's
+batch dict. The data: a synthetic day sequence converted and exported (page cache warm).
+
+    python tools/bench/bench_loader.py [--seconds 2] [--image-format jpg|png] [--epochs 4] [--batch 8]
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+import torch
+import torch.nn.functional as F
+from timing import best
+from torch.utils.data import DataLoader
+
+from dsecmod.convert import ConvertConfig, convert
+from dsecmod.export.manifest import load_manifest, shard_entries
+from dsecmod.export.shards import ShardOptions, export_shards, iter_samples
+from dsecmod.model.config import ModelConfig, load_model_config
+from dsecmod.model.inputs import InputTransform, normalise_events, normalise_rgb
+from dsecmod.model.targets import encode_targets
+from dsecmod.synth.generate import SynthConfig, synthesize
+from dsecmod.torch.augment import AugmentConfig, geometric, jitter_rgb, random_view, resample_counts, resample_rgb
+from dsecmod.torch.collate import DEFAULT_WINDOWS, ModelInputs, class_indices, collate, target_tracks
+from dsecmod.torch.loader import make_loader
+from dsecmod.torch.shards import ShardDataset, clip_from_sample
+
+
+def naive_sample(sample: dict, config: ModelConfig, rng: np.random.Generator) -> dict[str, torch.Tensor]:
+    """One clip the straightforward way: float first, then torch resizing of the full frames."""
+    clip = clip_from_sample({k: v for k, v in sample.items() if k != "__url__"})
+    h, w = config.input_size
+    rgb = torch.from_numpy(clip.rgb.astype(np.float32)).permute(0, 3, 1, 2)
+    rgb = F.interpolate(rgb, size=(h, w), mode="bilinear", align_corners=False).numpy()
+    events = torch.from_numpy(np.stack([clip.events[n] for n in DEFAULT_WINDOWS], axis=1).astype(np.float32))
+    events = F.interpolate(events.reshape(-1, 1, 480, 640), size=(h, w), mode="area").reshape(3, 3, 2, h, w)
+    boxes = InputTransform.resize((480, 640), (h, w)).to_input(clip.boxes.astype(np.float64))
+    if rng.random() < 0.5:
+        rgb, events = rgb[..., ::-1], events.flip(-1)
+        boxes = np.stack([w - boxes[..., 2], boxes[..., 1], w - boxes[..., 0], boxes[..., 3]], axis=-1)
+    keep = target_tracks(clip)
+    targets = encode_targets(boxes[keep], class_indices(tuple(np.array(clip.classes)[keep]), config.taxonomy),
+                             config)
+    arrays = {"rgb": normalise_rgb(rgb), "events": normalise_events(events.numpy() * (640 * 480 / h / w)),
+              **targets}
+    return {k: torch.from_numpy(np.ascontiguousarray(v)) for k, v in arrays.items()}
+
+
+def rate(loader: DataLoader, epochs: int, dataset: object) -> float:
+    """Clips/s over `epochs` epochs after one warm-up epoch (worker start, numba compilation)."""
+    def run() -> int:
+        count = 0
+        for batch in loader:
+            count += batch["rgb"].shape[0]
+        return count
+
+    run()
+    start = time.perf_counter()
+    count = 0
+    for epoch in range(1, epochs + 1):
+        if hasattr(dataset, "set_epoch"):
+            dataset.set_epoch(epoch)  # type: ignore[attr-defined]
+        count += run()
+    return count / (time.perf_counter() - start)
+
+
+def stages(paths: list[str], config: ModelConfig) -> dict[str, float]:
+    """Milliseconds a clip per step of ours, in one process: where a worker's time goes."""
+    samples = [s for p in paths[:6] for s in iter_samples(p)]
+    clips = [clip_from_sample(s) for s in samples]
+    size, aug = config.input_size, AugmentConfig()
+    rngs = [np.random.default_rng(i) for i in range(len(clips))]
+    views = [random_view(c.size, aug.zoom, r) for c, r in zip(clips, rngs)]
+    small = [geometric(c, v, size, True) for c, v in zip(clips, views)]
+    inputs = ModelInputs(config)
+    steps = {
+        "read + decode (tar, npy, 3 images)": lambda: [list(iter_samples(p)) for p in paths[:6]],
+        "Clip records": lambda: [clip_from_sample(s) for s in samples],
+        "resample RGB (crop/expand, area filter, flip)": lambda: [resample_rgb(c.rgb, v, size, True)
+                                                                  for c, v in zip(clips, views)],
+        "resample events (3 windows, counts kept)": lambda: [[resample_counts(e, v, size, True)
+                                                              for e in c.events.values()]
+                                                             for c, v in zip(clips, views)],
+        "RGB jitter": lambda: [jitter_rgb(c.rgb, aug, r) for c, r in zip(small, rngs)],
+        "normalise + targets": lambda: [inputs(c) for c in small],
+        "collate (batches of 8)": lambda: [collate([inputs(c) for c in small[i:i + 8]])
+                                           for i in range(0, len(small), 8)],
+    }
+    times = {name: best(f, 3)[0] * 1e3 / len(clips) for name, f in steps.items()}
+    times["collate (batches of 8)"] -= times["normalise + targets"]
+    return times
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--seconds", type=float, default=4.0)
+    parser.add_argument("--image-format", choices=("png", "jpg"), default="jpg")
+    parser.add_argument("--epochs", type=int, default=4)
+    parser.add_argument("--batch", type=int, default=8)
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    cv2.setNumThreads(1)
+    config = load_model_config("small")
+    with tempfile.TemporaryDirectory() as tmp:
+        raw = synthesize(tmp, "synth_day", SynthConfig(seconds=args.seconds), progress=False).path
+        convert([raw], Path(tmp) / "converted", ConvertConfig.load(None), progress=False)
+        out = Path(tmp) / "shards"
+        export_shards(Path(tmp) / "converted", out, ShardOptions(split="synthetic", image_format=args.image_format,
+                                                                 shard_bytes=24_000_000), progress=False)
+        paths = [str(e.path) for e in shard_entries(out, load_manifest(out)) if e.split == "train"]
+        import webdataset as wds
+
+        breakdown = stages(paths, config)
+
+        rng = np.random.default_rng(0)
+        naive = wds.WebDataset(paths, shardshuffle=False, empty_check=False).decode("rgb8").map(
+            lambda s: naive_sample(s, config, rng))
+        results = {"naive (webdataset rgb8 + float + torch interpolate), 0 workers":
+                   rate(DataLoader(naive, batch_size=args.batch, num_workers=0), args.epochs, naive)}
+        for workers in (0, 2):
+            dataset = ShardDataset(out, "train", ModelInputs(config, AugmentConfig()), shuffle=True, buffer=4)
+            results[f"dsecmod.torch (augmented), {workers} workers"] = rate(
+                make_loader(dataset, args.batch, workers), args.epochs, dataset)
+    print("one process, ms a clip:")
+    for name, ms in breakdown.items():
+        print(f"  {name:48}: {ms:6.2f}")
+    print(f"  {'sum':48}: {sum(breakdown.values()):6.2f}  ({1e3 / sum(breakdown.values()):.0f} clips/s a core)")
+    print(f"{len(paths)} train shards, RGB as {args.image_format}, K = 3 at 288x288, batch {args.batch}")
+    base = next(iter(results.values()))
+    for name, clips_per_s in results.items():
+        print(f"{name:66}: {clips_per_s:7.1f} clips/s  {clips_per_s / base:5.2f}x the naive rate")
+
+
+if __name__ == "__main__":
+    main()
