@@ -4,7 +4,9 @@ track table (boxes per track and frame), built from the shard sample's labels.js
 from __future__ import annotations
 
 import zlib
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -18,7 +20,7 @@ class Clip:
 
     key: str  # <sequence>/<key frame:06d>, the shard sample key
     rgb: np.ndarray  # (K, H, W, 3) uint8, RGB
-    events: dict[str, np.ndarray]  # window -> (K, C, H, W), dtype as converted
+    events: dict[str, np.ndarray]  # window -> (K, C, H, W) counts: as converted when read, float32 once resampled
     boxes: np.ndarray  # (n, K, 4) float32, NaN where absent
     classes: tuple[str, ...]  # (n,) class names of the manifest's taxonomy
     track_ids: np.ndarray  # (n,) int64; -1 for a box without a track (then alone in its row)
@@ -64,3 +66,6 @@ def make_clip(key: str, rgb: list[np.ndarray], events: dict[str, np.ndarray], la
 def sample_rng(seed: int, epoch: int, key: str) -> np.random.Generator:
     """The augmentation generator of one sample in one epoch: the same whatever the worker, rank or dataset."""
     return np.random.default_rng([seed, epoch, zlib.crc32(key.encode())])
+
+
+Transform = Callable[[Clip, np.random.Generator], Any]  # what the datasets apply to each clip, with its generator

@@ -16,8 +16,7 @@ from dsecmod.converted import ConvertedSequence
 from dsecmod.dsec.h5 import open_h5
 from dsecmod.export.shards import DEFAULT_CLIP, _frame_labels, _meta, key_rows, sample_key
 from dsecmod.export.sources import labelled_sequences
-from dsecmod.torch.clips import Clip, make_clip, sample_rng
-from dsecmod.torch.shards import Transform
+from dsecmod.torch.clips import Clip, Transform, make_clip, sample_rng
 
 
 class ConvertedClips(Dataset):

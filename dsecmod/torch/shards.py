@@ -3,7 +3,7 @@ DDP ranks and DataLoader workers, optionally shuffled per epoch (shard order + a
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -14,9 +14,7 @@ from torch.utils.data import IterableDataset, get_worker_info
 from dsecmod.errors import DsecmodError
 from dsecmod.export.manifest import MANIFEST, ShardEntry, load_manifest, shard_entries
 from dsecmod.export.shards import iter_samples
-from dsecmod.torch.clips import Clip, make_clip, sample_rng
-
-Transform = Callable[[Clip, np.random.Generator], Any]
+from dsecmod.torch.clips import Clip, Transform, make_clip, sample_rng
 
 
 def clip_from_sample(sample: dict) -> Clip:
@@ -37,8 +35,8 @@ def distributed_rank() -> tuple[int, int]:
 class ShardDataset(IterableDataset):
     """The samples of split `split` of the export in `folder` as Clips (or `transform(clip, rng)`).
 
-    Consumer c of n (n = world size x workers, c = rank x workers + worker id) reads the shards i with
-    i % n == c of the epoch's shard order: every sample once per epoch over all consumers. With `shuffle`, the
+    Reader c of n (n = world size x workers, c = rank x workers + worker id) reads the shards at positions
+    c, c + n, c + 2n ... of the epoch's shard order: every sample once per epoch over all readers. With `shuffle`, the
     shard order is permuted by (seed, epoch) and samples pass a shuffle buffer of `buffer` clips. Each sample's
     augmentation generator depends on (seed, epoch, key) only."""
 
@@ -51,8 +49,6 @@ class ShardDataset(IterableDataset):
             raise DsecmodError(f"split '{split}' is not in this export (it has {', '.join(manifest['splits'])})",
                                self.folder / MANIFEST, "choose one of its splits, or export with that split")
         self.shards: list[ShardEntry] = [e for e in shard_entries(self.folder, manifest) if e.split == split]
-        self.samples = int(manifest["splits"][split]["samples"])
-        self.taxonomy: str = manifest["taxonomy"]["name"]
         self.transform, self.shuffle, self.buffer, self.seed = transform, shuffle, buffer, seed
         self.rank, self.world_size = rank, world_size
         self.epoch = 0
@@ -61,7 +57,7 @@ class ShardDataset(IterableDataset):
         """Call before each epoch (as DistributedSampler): it changes the shard order, buffer and augmentation."""
         self.epoch = epoch
 
-    def consumer(self) -> tuple[int, int]:
+    def reader(self) -> tuple[int, int]:
         """(index, count) of this reader among all ranks x workers."""
         rank, world = distributed_rank()
         rank = rank if self.rank is None else self.rank
@@ -74,7 +70,7 @@ class ShardDataset(IterableDataset):
         order = np.arange(len(self.shards))
         if self.shuffle:
             order = np.random.default_rng([self.seed, self.epoch]).permutation(order)
-        index, count = self.consumer()
+        index, count = self.reader()
         return [self.shards[i] for i in order[index::count]]
 
     def clips(self) -> Iterator[Clip]:
@@ -85,7 +81,7 @@ class ShardDataset(IterableDataset):
     def __iter__(self) -> Iterator[Any]:
         clips = self.clips()
         if self.shuffle:
-            clips = shuffle_buffer(clips, self.buffer, np.random.default_rng([self.seed, self.epoch, *self.consumer()]))
+            clips = shuffle_buffer(clips, self.buffer, np.random.default_rng([self.seed, self.epoch, *self.reader()]))
         for clip in clips:
             yield clip if self.transform is None else self.transform(clip, sample_rng(self.seed, self.epoch, clip.key))
 

@@ -116,6 +116,7 @@ def main() -> None:
         export_shards(Path(tmp) / "converted", out, ShardOptions(split="synthetic", image_format=args.image_format,
                                                                  shard_bytes=24_000_000), progress=False)
         paths = [str(e.path) for e in shard_entries(out, load_manifest(out)) if e.split == "train"]
+        samples = load_manifest(out)["splits"]["train"]["samples"]
         import webdataset as wds
 
         breakdown = stages(paths, config)
@@ -133,7 +134,7 @@ def main() -> None:
     for name, ms in breakdown.items():
         print(f"  {name:48}: {ms:6.2f}")
     print(f"  {'sum':48}: {sum(breakdown.values()):6.2f}  ({1e3 / sum(breakdown.values()):.0f} clips/s a core)")
-    print(f"{len(paths)} train shards, RGB as {args.image_format}, K = 3 at 288x288, batch {args.batch}")
+    print(f"{samples} train clips in {len(paths)} shards, RGB as {args.image_format}, K = 3 at 288x288, batch {args.batch}")
     base = next(iter(results.values()))
     for name, clips_per_s in results.items():
         print(f"{name:66}: {clips_per_s:7.1f} clips/s  {clips_per_s / base:5.2f}x the naive rate")
