@@ -3,8 +3,9 @@
 horizontal flip, and photometric jitter of the RGB only. Boxes follow the geometry; a track whose box leaves the
 output in any frame is dropped from every frame.
 
-Resampling reads the uint8 frames as they are (no float copy of the 640x480 input): RGB with OpenCV's area filter
-(the expanded border takes the RGB mean colour, as MOC), event counts with `resample_counts`, which keeps counts:
+Resampling reads the uint8 frames as they are (no float copy of the 640x480 input): RGB bilinear as MOC's
+pipeline does (cv2 INTER_LINEAR, 6x faster than the area filter; the expanded border takes the RGB mean colour, as
+MOC's expand), event counts with `resample_counts`, which keeps counts:
 each source pixel's count is shared among the output pixels it overlaps, by area, into float32, so the events of
 the view all stay (an area average rounded to uint8 would drop isolated events at a 2.2x downscale)."""
 
@@ -77,7 +78,7 @@ def _intersection(view: View, size: tuple[int, int], out_hw: tuple[int, int]) ->
 
 
 def resample_rgb(rgb: np.ndarray, view: View, out_hw: tuple[int, int], flip: bool = False) -> np.ndarray:
-    """(K, H, W, 3) uint8 -> (K, oh, ow, 3) uint8 of the view (mirrored when `flip`), area filter, border in the
+    """(K, H, W, 3) uint8 -> (K, oh, ow, 3) uint8 of the view (mirrored when `flip`), bilinear, border in the
     mean colour."""
     (sy0, sy1, sx0, sx1), (oy0, oy1, ox0, ox1) = _intersection(view, rgb.shape[1:3], out_hw)
     out = np.empty((rgb.shape[0], *out_hw, 3), np.uint8)
@@ -85,7 +86,7 @@ def resample_rgb(rgb: np.ndarray, view: View, out_hw: tuple[int, int], flip: boo
     if oy1 > oy0 and ox1 > ox0:
         for k in range(rgb.shape[0]):
             out[k, oy0:oy1, ox0:ox1] = cv2.resize(rgb[k, sy0:sy1, sx0:sx1], (ox1 - ox0, oy1 - oy0),
-                                                  interpolation=cv2.INTER_AREA)
+                                                  interpolation=cv2.INTER_LINEAR)
             if flip:
                 out[k] = cv2.flip(out[k], 1)
     return out

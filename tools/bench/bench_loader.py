@@ -84,7 +84,7 @@ def stages(paths: list[str], config: ModelConfig) -> dict[str, float]:
     steps = {
         "read + decode (tar, npy, 3 images)": lambda: [list(iter_samples(p)) for p in paths[:6]],
         "Clip records": lambda: [clip_from_sample(s) for s in samples],
-        "resample RGB (crop/expand, area filter, flip)": lambda: [resample_rgb(c.rgb, v, size, True)
+        "resample RGB (crop/expand, bilinear, flip)": lambda: [resample_rgb(c.rgb, v, size, True)
                                                                   for c, v in zip(clips, views)],
         "resample events (3 windows, counts kept)": lambda: [[resample_counts(e, v, size, True)
                                                               for e in c.events.values()]
