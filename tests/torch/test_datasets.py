@@ -85,3 +85,11 @@ def test_bad_input_is_an_error(shards: Path, tmp_path: Path) -> None:
         ShardDataset(tmp_path, "train")
     with pytest.raises(DsecmodError, match="split 'val' is not in this export"):
         ShardDataset(shards, "val")
+
+
+def test_converted_clips_in_workers(converted_root: Path) -> None:
+    dataset = ConvertedClips(converted_root, "synthetic", part="test", stride=2)
+    dataset[0]  # events.h5 opened in this process first: the workers must open their own
+    loader = DataLoader(dataset, batch_size=None, num_workers=2, collate_fn=lambda c: c.key)
+    assert list(loader) == [dataset[i].key for i in range(len(dataset))]
+    assert [int(k[-6:]) for k in loader][:3] == [0, 2, 4]
