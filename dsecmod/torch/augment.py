@@ -58,12 +58,12 @@ class View:
 
 def random_view(size: tuple[int, int], zoom: tuple[float, float], rng: np.random.Generator) -> View:
     """A window of the frame's aspect, `zoom` times its size, placed uniformly (inside the frame when smaller,
-    containing it when larger)."""
+    containing it when larger), on whole pixels: the RGB crop is then exact, as the boxes' transform."""
     h, w = size
     z = float(rng.uniform(*zoom))
-    width, height = w * z, h * z
-    return View(float(rng.uniform(0, w - width)) if z < 1 else float(rng.uniform(w - width, 0)),
-                float(rng.uniform(0, h - height)) if z < 1 else float(rng.uniform(h - height, 0)), width, height)
+    width, height = float(round(w * z)), float(round(h * z))
+    return View(float(round(rng.uniform(0, w - width) if z < 1 else rng.uniform(w - width, 0))),
+                float(round(rng.uniform(0, h - height) if z < 1 else rng.uniform(h - height, 0))), width, height)
 
 
 def _intersection(view: View, size: tuple[int, int], out_hw: tuple[int, int]) -> tuple[tuple[int, ...], tuple[int, ...]]:
