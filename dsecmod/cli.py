@@ -117,6 +117,12 @@ def _preview(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-video", action="store_true", help="contact sheets only")
 
 
+def _baseline(parser: argparse.ArgumentParser) -> None:
+    from dsecmod.baseline.cli import configure
+
+    configure(parser)
+
+
 # name -> (one-line summary, --help text, adds the arguments, module whose main(args) runs the command; imported
 # only when that command runs)
 COMMANDS: dict[str, tuple[str, str, Callable[[argparse.ArgumentParser], None], str]] = {
@@ -205,6 +211,16 @@ COMMANDS: dict[str, tuple[str, str, Callable[[argparse.ArgumentParser], None], s
         "example: dsecmod preview converted/synth_night --out preview/night --every 5",
         _preview,
         "dsecmod.review.preview",
+    ),
+    "baseline": (
+        "train, predict and score the bundled RENet and its fusion alternatives",
+        "The bundled models (docs/model.md) as sanity baselines: list them, train one on exported shards\n"
+        "(resumable run folders), write its predictions in the evaluation formats, score them, or run the whole\n"
+        "synthetic sanity check (docs/baselines.md).\n\n"
+        "example: dsecmod baseline train --shards shards --model renet --config cpu-fast --out runs/renet && \\\n"
+        "         dsecmod baseline eval runs/renet --data shards --gt converted --split synthetic",
+        _baseline,
+        "dsecmod.baseline.cli",
     ),
 }
 

@@ -14,9 +14,10 @@ import numba
 import numpy as np
 
 from dsecmod.evaluation.ap import Matched, by_score, greedy_outcomes
-from dsecmod.evaluation.coded import CodedBoxes
+from dsecmod.evaluation.coded import CodedBoxes, Coding, code_predictions
 from dsecmod.evaluation.iou import box_iou_one
 from dsecmod.evaluation.nms import group_starts, nms
+from dsecmod.evaluation.predictions import empty_detections
 
 FRAME_NMS = 0.6
 
@@ -31,6 +32,21 @@ def frame_detections(predictions: CodedBoxes, tubelets: bool) -> CodedBoxes:
                         (predictions.frame[:, None] + np.arange(k)).ravel(), predictions.boxes.reshape(n * k, 1, 4),
                         np.repeat(predictions.score, k), np.repeat(predictions.track, k))
     return nms(spread, FRAME_NMS)
+
+
+def frame_detection_table(tubelets: np.ndarray) -> np.ndarray:
+    """The per-frame detections frame AP scores for a tubelet table (each tubelet on each of its frames, NMS 0.6
+    per frame and class), as a detection table: what a per-frame viewer or detector-agnostic tool should show."""
+    coding = Coding(tuple(sorted(set(tubelets["sequence"].tolist()))), tuple(sorted(set(tubelets["class"].tolist()))))
+    rows = frame_detections(code_predictions(tubelets, coding, False).canonical(), True)
+    out = empty_detections(len(rows))
+    out["sequence"] = np.array(coding.sequences, dtype=out.dtype["sequence"])[rows.sequence]
+    out["class"] = np.array(coding.classes, dtype=out.dtype["class"])[rows.cls]
+    out["frame"] = rows.frame
+    for k, corner in enumerate(("x1", "y1", "x2", "y2")):
+        out[corner] = rows.boxes[:, 0, k]
+    out["score"] = rows.score
+    return out
 
 
 @numba.njit(cache=True, nogil=True)

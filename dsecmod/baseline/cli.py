@@ -1,0 +1,136 @@
+"""`dsecmod baseline list | train | predict | eval | sanity`: the bundled models as sanity baselines."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from dsecmod.errors import DsecmodError
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    sub = parser.add_subparsers(dest="action", metavar="ACTION", required=True)
+    sub.add_parser("list", help="the model names (the paper's Table I and ablations) with parameter counts")
+
+    train = sub.add_parser("train", help="train a model on exported shards (resumes a run folder)",
+                           formatter_class=argparse.RawDescriptionHelpFormatter, description=(
+                               "Train on the train split of an export (dsecmod export shards). RUN gets run.yaml,\n"
+                               "checkpoint.pt (every epoch and at the end), losses.csv and losses.png; rerunning the\n"
+                               "same command resumes.\n\n"
+                               "example: dsecmod baseline train --shards shards --model renet --config cpu-fast \\\n"
+                               "           --out runs/renet --max-steps 200"))
+    train.add_argument("--shards", required=True, help="folder written by dsecmod export shards")
+    train.add_argument("--model", required=True, help="a name of `dsecmod baseline list`")
+    train.add_argument("--config", default="paper",
+                       help="annotations/model/NAME (paper: the paper's schedule; cpu-fast: minutes on a CPU) or a "
+                       "YAML file with model:/train: sections (default: %(default)s)")
+    train.add_argument("--out", required=True, metavar="RUN", help="run folder")
+    train.add_argument("--max-steps", type=int, help="stop after N optimiser steps (smoke runs)")
+    train.add_argument("--minutes", type=float, help="stop after this much training time")
+    train.add_argument("--device", choices=("cpu", "cuda"), default="cpu")
+    train.add_argument("--workers", type=int, default=1, help="DataLoader workers (default: %(default)s)")
+    train.add_argument("--seed", type=int, default=0)
+    train.add_argument("--quiet", action="store_true")
+
+    for name, summary in (("predict", "predictions of a trained run: PRED.csv (per frame) + PRED.tubelets.csv"),
+                          ("eval", "predict, then score with dsecmod eval (F-mAP@0.5, V-mAP@0.2/0.5)")):
+        p = sub.add_parser(name, help=summary)
+        p.add_argument("run", metavar="RUN", help="a run folder (or a checkpoint.pt)")
+        p.add_argument("--data", required=True, help="shards (their test split) or a converted root")
+        p.add_argument("--part", default="test", help="split part to predict (default: %(default)s)")
+        p.add_argument("--split", default="dsec-mod",
+                       help="split of a converted root (annotations/splits/ name or YAML; default: %(default)s)")
+        p.add_argument("--device", choices=("cpu", "cuda"), default="cpu")
+        p.add_argument("--quiet", action="store_true")
+        if name == "predict":
+            p.add_argument("--out", required=True, metavar="PRED.csv", help="per-frame detections CSV")
+        else:
+            p.add_argument("--gt", required=True, metavar="LABELS", help="ground truth (as dsecmod eval --gt)")
+            p.add_argument("--json", metavar="OUT", help="also write the scores as JSON")
+
+    sanity = sub.add_parser("sanity", help="synthesise, convert, export, train RENet and RGB-only, score both",
+                            formatter_class=argparse.RawDescriptionHelpFormatter, description=(
+                                "The sanity baselines of docs/baselines.md, end to end in OUT: synthetic day and\n"
+                                "night sequences for train and test, converted, exported, then each model trained\n"
+                                "(a bounded time), an untrained one beside them, and all scored on the test part.\n\n"
+                                "example: dsecmod baseline sanity sanity --minutes 20"))
+    sanity.add_argument("out", metavar="OUT")
+    sanity.add_argument("--models", default="renet,rgb-only", help="comma-separated (default: %(default)s)")
+    sanity.add_argument("--config", default="sanity", help="model/training config (default: %(default)s)")
+    sanity.add_argument("--minutes", type=float, default=20.0, help="training time per model (default: %(default)s)")
+    sanity.add_argument("--max-steps", type=int, help="also stop each model after N steps")
+    sanity.add_argument("--train-seconds", type=float, default=12.0,
+                        help="length of each synthetic train sequence (default: %(default)s)")
+    sanity.add_argument("--test-seconds", type=float, default=8.0,
+                        help="length of each synthetic test sequence (default: %(default)s)")
+    sanity.add_argument("--workers", type=int, default=2, help="conversion processes (default: %(default)s)")
+
+
+def main(args: argparse.Namespace) -> int:
+    if args.action == "list":
+        return _list()
+    if args.action == "train":
+        return _train(args)
+    if args.action == "sanity":
+        from dsecmod.baseline.sanity import SanityConfig, run_sanity
+
+        run_sanity(Path(args.out), SanityConfig(models=tuple(m for m in args.models.split(",") if m),
+                                                config=args.config, minutes=args.minutes, max_steps=args.max_steps,
+                                                train_seconds=args.train_seconds, test_seconds=args.test_seconds,
+                                                workers=args.workers))
+        return 0
+    from dsecmod.baseline.predict import predict
+
+    out = Path(args.out) if args.action == "predict" else _run_folder(args.run) / f"pred_{args.part}.csv"
+    report = predict(args.run, args.data, out, args.split, args.part, args.device, not args.quiet)
+    print(f"{report.clips} clips -> {report.tubelets:,} tubelets ({report.tubelets_path}) and {report.detections:,} "
+          f"per-frame detections ({report.detections_path}) in {report.seconds:.1f} s")
+    if args.action == "predict":
+        return 0
+    return evaluate_run(args.run, report.tubelets_path, args.gt, args.part, args.split, args.json)
+
+
+def evaluate_run(run: str | Path, tubelets: Path, gt: str | Path, part: str, split: str, json_out: str | None
+                 ) -> int:
+    """dsecmod eval on a run's tubelets, class-agnostic when the model is (the release's one class)."""
+    from dsecmod.baseline.predict import checkpoint_of
+    from dsecmod.cli import build_parser
+    from dsecmod.evaluation.cli import main as eval_main
+    from dsecmod.model.checkpoint import load_checkpoint
+
+    agnostic = load_checkpoint(checkpoint_of(run)).model.config.taxonomy == "moving"
+    argv = ["eval", "--pred", str(tubelets), "--gt", str(gt), "--split", part, "--split-file", split,
+            "--by", "illumination", *(["--class-agnostic"] if agnostic else []), *(["--json", json_out] if json_out
+                                                                                  else [])]
+    return eval_main(build_parser().parse_args(argv))
+
+
+def _run_folder(run: str | Path) -> Path:
+    run = Path(run)
+    return run if run.is_dir() else run.parent
+
+
+def _list() -> int:
+    from dsecmod.model.config import load_model_config
+    from dsecmod.model.registry import MODELS, build_model
+
+    small, fast = load_model_config("small"), load_model_config("cpu-fast")
+    print(f"{'model':24} {'params small (M)':>16} {'params cpu-fast (M)':>19}  what")
+    for name, variant in MODELS.items():
+        counts = [sum(p.numel() for p in build_model(name, c).parameters()) / 1e6 for c in (small, fast)]
+        print(f"{name:24} {counts[0]:16.2f} {counts[1]:19.2f}  {variant.summary}")
+    return 0
+
+
+def _train(args: argparse.Namespace) -> int:
+    from dsecmod.baseline.train import RunSettings, train
+
+    if not Path(args.shards).is_dir():
+        raise DsecmodError("shards folder not found", args.shards, "export them first: dsecmod export shards ...")
+    report = train(RunSettings(args.model, args.config, str(Path(args.shards).resolve()), args.seed), args.out,
+                   max_steps=args.max_steps, minutes=args.minutes, device=args.device, workers=args.workers,
+                   progress=not args.quiet)
+    print(f"{args.model}: {report.steps} steps ({report.epochs} epochs) in {report.seconds:.0f} s; loss "
+          f"{report.first_loss:.3f} -> {report.last_loss:.3f} (mean of the last 20); checkpoint {report.checkpoint}; "
+          f"losses in {Path(args.out) / 'losses.csv'} and losses.png")
+    return 0

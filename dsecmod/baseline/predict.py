@@ -1,0 +1,111 @@
+"""Predictions of a trained run: `dsecmod baseline predict` and `baseline eval`.
+
+Every clip of the data (shards of an export, or converted sequences read directly) goes through the network once;
+its decoded K-frame tubelets, mapped back to the 640x480 frame, form the tubelet table that the ACT metrics score
+(PRED.tubelets.csv). PRED.csv holds the per-frame detections that frame AP scores (each tubelet on each of its
+frames, NMS 0.6), for `dsecmod review --pred` and frame-based tools.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from dsecmod.errors import DsecmodError
+from dsecmod.evaluation.frame_ap import frame_detection_table
+from dsecmod.evaluation.predictions import empty_tubelets, write_detections_csv, write_tubelets_csv
+from dsecmod.export.manifest import MANIFEST
+from dsecmod.labels.taxonomy import load_taxonomy
+from dsecmod.model.checkpoint import load_checkpoint
+from dsecmod.model.decode import decode, tubelets_to_original
+from dsecmod.model.inputs import InputTransform
+from dsecmod.model.network import MocNet
+from dsecmod.model.records import tubelet_records
+from dsecmod.torch.clips import Clip
+from dsecmod.torch.collate import collate_clips
+from dsecmod.torch.converted import ConvertedClips
+from dsecmod.torch.shards import ShardDataset
+
+BATCH = 8
+TOP_PER_CLIP = 20  # tubelets kept per clip: the tube builder keeps 10 per frame after NMS
+
+
+@dataclass(frozen=True)
+class PredictReport:
+    clips: int
+    tubelets: int
+    detections: int
+    seconds: float
+    tubelets_path: Path
+    detections_path: Path
+
+
+def clips_of(data: str | Path, split: str, part: str, clip: int) -> Iterator[Clip]:
+    """The clips of part `part`: from shards (DIR with index.json; their own split) or from converted sequences
+    (`split` names the split file; key frames every row, so every start frame yields a tubelet)."""
+    data = Path(data)
+    if (data / MANIFEST).is_file():
+        yield from ShardDataset(data, part).clips()
+        return
+    dataset = ConvertedClips(data, split=split, part=part, clip=clip)
+    if not len(dataset):
+        raise DsecmodError(f"no labelled converted sequence in part '{part}' of split '{split}'", data,
+                           "pass the split the sequences belong to (--split) or another --part")
+    for i in range(len(dataset)):
+        yield dataset.clip_at(i)
+
+
+def predict_tubelets(model: MocNet, clips: Iterator[Clip], device: str = "cpu", progress: bool = True
+                     ) -> tuple[np.ndarray, int]:
+    """All tubelets of `clips` as one tubelet table (boxes in the clips' frame), and the number of clips."""
+    config = model.config
+    classes = load_taxonomy(config.taxonomy).classes
+    tables, n, batch = [], 0, []
+    bar = tqdm(desc="predict", unit="clip", disable=not progress, mininterval=1.0)
+
+    def run(batch: list[Clip]) -> None:
+        inputs = collate_clips(batch, config)
+        with torch.no_grad():
+            outputs = model(inputs["rgb"].to(device) if config.uses_rgb else None,
+                            inputs["events"].to(device) if config.uses_events else None)
+        for clip, tubelets in zip(batch, decode(outputs, config.down_ratio, top=TOP_PER_CLIP)):
+            original = tubelets_to_original(tubelets, InputTransform.resize(clip.size, config.input_size), clip.size)
+            tables.append(tubelet_records(original, clip.meta["sequence"], int(clip.meta["frames"][0]), classes))
+        bar.update(len(batch))
+
+    for clip in clips:
+        batch.append(clip)
+        n += 1
+        if len(batch) == BATCH:
+            run(batch)
+            batch = []
+    if batch:
+        run(batch)
+    bar.close()
+    return (np.concatenate(tables) if tables else empty_tubelets(config.K)), n
+
+
+def predict(run: str | Path, data: str | Path, out: str | Path, split: str = "dsec-mod", part: str = "test",
+            device: str = "cpu", progress: bool = True) -> PredictReport:
+    """Write OUT (per-frame detections) and OUT's .tubelets.csv sibling for the clips of `data`."""
+    started = time.perf_counter()
+    model = load_checkpoint(checkpoint_of(run), device).model.eval()
+    tubelets, n = predict_tubelets(model, clips_of(data, split, part, model.config.K), device, progress)
+    out = Path(out)
+    tubelets_path = out.with_name(out.stem + ".tubelets.csv")
+    write_tubelets_csv(tubelets_path, tubelets)
+    detections = frame_detection_table(tubelets)
+    write_detections_csv(out, detections)
+    return PredictReport(n, len(tubelets), len(detections), time.perf_counter() - started, tubelets_path, out)
+
+
+def checkpoint_of(run: str | Path) -> Path:
+    """RUN/checkpoint.pt, or the checkpoint file itself."""
+    run = Path(run)
+    return run / "checkpoint.pt" if run.is_dir() else run

@@ -1,0 +1,96 @@
+"""`dsecmod baseline`: train from shards (resumable), predict in the evaluation formats, score, list."""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dsecmod.cli import main
+from dsecmod.evaluation.predictions import is_tubelets, read_predictions
+from dsecmod.export.manifest import load_manifest
+from dsecmod.model.checkpoint import load_checkpoint
+from dsecmod.model.registry import MODELS
+
+TINY = """\
+model: {width: 8, head_channels: 16, input_size: [64, 64]}
+train: {lr: 1.0e-3, lr_steps: [50], epochs: 2, batch_size: 2}
+"""
+
+
+@pytest.fixture(scope="module")
+def shards(converted_root: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("shards")
+    assert main(["export", "shards", str(converted_root), "--out", str(out), "--split", "synthetic", "--stride", "2",
+                 "--quiet"]) == 0
+    return out
+
+
+@pytest.fixture(scope="module")
+def config(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    path = tmp_path_factory.mktemp("config") / "tiny.yaml"
+    path.write_text(TINY)
+    return path
+
+
+def losses(run: Path) -> list[dict]:
+    with (run / "losses.csv").open(newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def test_list_names_every_model(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["baseline", "list"]) == 0
+    out = capsys.readouterr().out
+    assert all(f"\n{name} " in out for name in MODELS)
+
+
+def test_train_resume_predict_eval(shards: Path, config: Path, converted_root: Path, tmp_path: Path,
+                                   capsys: pytest.CaptureFixture[str]) -> None:
+    run = tmp_path / "run"
+    train = ["baseline", "train", "--shards", str(shards), "--model", "renet", "--config", str(config),
+             "--out", str(run), "--workers", "0", "--quiet"]
+    assert main([*train, "--max-steps", "3"]) == 0
+    first = losses(run)
+    assert [int(r["step"]) for r in first] == [1, 2, 3]
+    assert (run / "losses.png").stat().st_size > 1000 and (run / "run.yaml").is_file()
+    assert load_checkpoint(run / "checkpoint.pt").step == 3
+    # the same command with a larger budget resumes from the checkpoint; the logged steps so far stay
+    assert main([*train, "--max-steps", "5"]) == 0
+    resumed = losses(run)
+    assert [int(r["step"]) for r in resumed] == [1, 2, 3, 4, 5] and resumed[:3] == first
+    assert load_checkpoint(run / "checkpoint.pt").step == 5
+    # another model into the same run folder is refused
+    other = [a if a != "renet" else "rgb-only" for a in train]
+    assert main([*other, "--max-steps", "6"]) == 1
+    assert "other settings" in capsys.readouterr().err
+
+    pred = tmp_path / "pred.csv"
+    assert main(["baseline", "predict", str(run), "--data", str(shards), "--out", str(pred), "--quiet"]) == 0
+    tubelets = read_predictions(tmp_path / "pred.tubelets.csv")
+    detections = read_predictions(pred)
+    assert is_tubelets(tubelets) and not is_tubelets(detections)
+    test_samples = load_manifest(shards)["splits"]["test"]["samples"]
+    starts = {(s, f) for s, f in zip(tubelets["sequence"], tubelets["start_frame"])}
+    assert len(starts) == test_samples  # every test clip gave its tubelets
+    assert set(tubelets["sequence"]) == {"synth_night"} and set(tubelets["class"]) == {"Moving"}
+    assert np.all(tubelets["boxes"][..., 2] <= 640) and np.all(detections["y2"] <= 480)
+
+    capsys.readouterr()
+    assert main(["baseline", "eval", str(run), "--data", str(shards), "--gt", str(converted_root), "--split",
+                 "synthetic", "--json", str(tmp_path / "eval.json"), "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert "F-mAP@0.5" in out and "night" in out and (tmp_path / "eval.json").is_file()
+
+
+def test_bad_inputs(tmp_path: Path, config: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["baseline", "train", "--shards", str(tmp_path / "none"), "--model", "renet", "--out",
+                 str(tmp_path / "run")]) == 1
+    assert "shards folder not found" in capsys.readouterr().err
+    assert main(["baseline", "train", "--shards", str(tmp_path), "--model", "nonet", "--config", str(config),
+                 "--out", str(tmp_path / "run")]) == 1
+    assert "unknown model 'nonet'" in capsys.readouterr().err
+    assert main(["baseline", "predict", str(tmp_path / "missing"), "--data", str(tmp_path), "--out",
+                 str(tmp_path / "p.csv")]) == 1
+    assert "checkpoint not found" in capsys.readouterr().err
