@@ -93,7 +93,9 @@ def _export(parser: argparse.ArgumentParser) -> None:
 def _review_inputs(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("sequence", metavar="CONVERTED_SEQ", help="a converted sequence folder (dsecmod convert)")
     parser.add_argument("--labels", help="labels.csv to show instead of the sequence's own")
-    parser.add_argument("--pred", help="predictions to show beside the labels (docs/evaluation.md formats)")
+    parser.add_argument("--pred", help="per-frame detections to show beside the labels (docs/evaluation.md)")
+    parser.add_argument("--min-score", type=float, default=0.2,
+                        help="show predictions scoring at least this (default: %(default)s)")
     parser.add_argument("--report", metavar="CHECK_REPORT.json", help="findings of `dsecmod labels check --json`")
     parser.add_argument("--frames", metavar="A:B", help="only frames A..B-1 (original 0-based indices)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")

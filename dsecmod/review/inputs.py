@@ -84,8 +84,10 @@ def drawn_labels(rows: np.ndarray, taxonomy: Taxonomy) -> list[DrawnBox]:
 
 
 def load_review_inputs(folder: str | Path, labels: str | Path | None = None, predictions: str | Path | None = None,
-                       report: str | Path | None = None, frames: slice | None = None) -> ReviewInputs:
-    """Open a converted sequence with its labels (or `labels`), predictions and check report for this sequence."""
+                       report: str | Path | None = None, frames: slice | None = None, min_score: float = 0.0
+                       ) -> ReviewInputs:
+    """Open a converted sequence with its labels (or `labels`), predictions scoring at least `min_score` and the
+    check report, for this sequence."""
     seq = ConvertedSequence.open(folder)
     table, meta = read_labels(labels) if labels else seq.labels()
     rows = np.arange(seq.n_frames)
@@ -105,7 +107,7 @@ def load_review_inputs(folder: str | Path, labels: str | Path | None = None, pre
         if is_tubelets(detections):
             raise DsecmodError("review shows per-frame detections; this file holds tubelets", predictions,
                                "give the per-frame detections CSV (`baseline predict` writes it beside the tubelets)")
-        detections = detections[detections["sequence"] == seq.name]
+        detections = detections[(detections["sequence"] == seq.name) & (detections["score"] >= min_score)]
     return ReviewInputs(seq, rows, table, load_taxonomy(meta.taxonomy if meta else "dsec-mod"), detections,
                         read_findings(report, seq.name) if report else ())
 

@@ -95,7 +95,8 @@ def preview(inputs: ReviewInputs, out: str | Path, every: int = 10, with_video: 
 def main(args) -> int:  # type: ignore[no-untyped-def]
     from dsecmod.convert import parse_frames
 
-    inputs = load_review_inputs(args.sequence, args.labels, args.pred, args.report, parse_frames(args.frames))
+    inputs = load_review_inputs(args.sequence, args.labels, args.pred, args.report, parse_frames(args.frames),
+                                args.min_score)
     summary = preview(inputs, args.out, args.every, not args.no_video, not args.quiet)
     print(f"{inputs.seq.name}: {len(summary.sheets)} contact sheet(s) of every {args.every}th frame in {args.out}"
           + (f"; {summary.frames_in_video} frames in {summary.video}" if summary.video else ""))

@@ -244,7 +244,8 @@ def save(inputs: ReviewInputs, out: str | Path, points: bool = False, progress: 
 def main(args) -> int:  # type: ignore[no-untyped-def]
     from dsecmod.convert import parse_frames
 
-    inputs = load_review_inputs(args.sequence, args.labels, args.pred, args.report, parse_frames(args.frames))
+    inputs = load_review_inputs(args.sequence, args.labels, args.pred, args.report, parse_frames(args.frames),
+                                args.min_score)
     bp = blueprint(inputs.seq.window_names, args.points)
     if args.save:
         summary = save(inputs, args.save, args.points, not args.quiet)

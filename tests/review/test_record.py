@@ -178,7 +178,9 @@ def test_predictions_beside_the_labels(night: Path, tmp_path: Path) -> None:
     frame = int(moving["frame"][0])
     (row,) = (r for r in rows["/boxes/pred"] if r["frame"] == frame)
     expected = pred[pred["frame"] == frame]
+    assert expected["score"].min() >= 0.2  # the first frame's predictions score high: all shown
     assert row["Boxes2D:labels"] == [f"{c} {s:.2f}" for c, s in zip(expected["class"], expected["score"])]
     centers = np.array(row["Boxes2D:centers"])
     np.testing.assert_allclose(centers[:, 0], (expected["x1"] + expected["x2"]) / 2, atol=1e-3)
-    assert sum(r["Scalars:scalars"][0] for r in rows["/scalars/labels/predictions"]) == len(pred)
+    # predictions below --min-score (default 0.2) are not shown
+    assert sum(r["Scalars:scalars"][0] for r in rows["/scalars/labels/predictions"]) == (pred["score"] >= 0.2).sum()
