@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import subprocess
 import sys
 from collections.abc import Iterator
 from dataclasses import replace
@@ -100,3 +101,31 @@ def test_convert_and_export_on_ray_match_local(local_ray: None, synth_night: Pat
     shards = tree_digest(tmp_path / "shards_local")
     assert len([n for n in shards if n.endswith(".tar")]) > 2 and shards == tree_digest(tmp_path / "shards_ray")
     assert tree_digest(tmp_path / "renet_local") == tree_digest(tmp_path / "renet_ray")
+
+
+FORK_AFTER_OPENCV = """
+import numpy as np, cv2
+from dsecmod.executor import run_tasks
+from forkcv_task import work
+cv2.setNumThreads(2)
+for _ in range(5):
+    cv2.resize(np.ones((1080, 1440, 3), np.uint8), (640, 480))  # OpenCV's thread pool is alive in this process
+print(sorted(r for _, r in run_tasks(work, [(i,) for i in range(4)], workers=2)))
+"""
+FORK_TASK = """
+import numpy as np, cv2
+def work(i):
+    cv2.setNumThreads(1)  # what convert's segments do first
+    return float(cv2.resize(np.full((1080, 1440, 3), i, np.uint8), (640, 480)).sum())
+"""
+
+
+def test_pool_survives_a_live_opencv_thread_pool(tmp_path: Path) -> None:
+    """A process that used OpenCV's threads before forking the pool (synth then convert in one process) used to
+    deadlock its workers; the pool now starts only after OpenCV is down to one thread."""
+    (tmp_path / "forkcv_task.py").write_text(FORK_TASK)
+    (tmp_path / "main.py").write_text(FORK_AFTER_OPENCV)
+    done = subprocess.run([sys.executable, str(tmp_path / "main.py")], cwd=tmp_path, capture_output=True, text=True,
+                          timeout=120, env={**os.environ, "PYTHONPATH": str(tmp_path)})
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == str([float(i * 640 * 480 * 3) for i in range(4)])
