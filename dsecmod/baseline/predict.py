@@ -23,6 +23,7 @@ from dsecmod.evaluation.predictions import empty_tubelets, write_detections_csv,
 from dsecmod.export.manifest import MANIFEST
 from dsecmod.labels.taxonomy import load_taxonomy
 from dsecmod.model.checkpoint import load_checkpoint
+from dsecmod.model.config import ModelConfig
 from dsecmod.model.decode import decode, tubelets_to_original
 from dsecmod.model.inputs import InputTransform
 from dsecmod.model.network import MocNet
@@ -61,19 +62,38 @@ def clips_of(data: str | Path, split: str, part: str, clip: int) -> Iterator[Cli
         yield dataset.clip_at(i)
 
 
-def predict_tubelets(model: MocNet, clips: Iterator[Clip], device: str = "cpu", progress: bool = True
+def target_outputs(batch: dict[str, torch.Tensor], config: ModelConfig) -> dict[str, torch.Tensor]:
+    """Head outputs that are the batch's own targets (a centre logit of +10 where the heatmap target is a peak,
+    -10 elsewhere; movement and size at the centre cells): what a perfect network would output. Decoding them
+    through the same path as a model's scores the decoder, the box mapping and the metrics, not the network."""
+    b, h, w = batch["hm"].shape[0], *config.output_size
+    mov = torch.zeros(b, 2 * config.K, h * w)
+    wh = torch.zeros(b, 2 * config.K, h * w)
+    for i in range(b):
+        valid = batch["mask"][i] > 0
+        mov[i][:, batch["index"][i][valid]] = batch["mov"][i][valid].T
+        wh[i][:, batch["index"][i][valid]] = batch["wh"][i][valid].T
+    return {"hm": torch.where(batch["hm"] >= 1.0, 10.0, -10.0), "mov": mov.view(b, -1, h, w),
+            "wh": wh.view(b, -1, h, w)}
+
+
+def predict_tubelets(model: MocNet | ModelConfig, clips: Iterator[Clip], device: str = "cpu", progress: bool = True
                      ) -> tuple[np.ndarray, int]:
-    """All tubelets of `clips` as one tubelet table (boxes in the clips' frame), and the number of clips."""
-    config = model.config
+    """All tubelets of `clips` as one tubelet table (boxes in the clips' frame), and the number of clips. Given a
+    ModelConfig instead of a model: the oracle of `target_outputs`."""
+    config = model if isinstance(model, ModelConfig) else model.config
     classes = load_taxonomy(config.taxonomy).classes
     tables, n, batch = [], 0, []
     bar = tqdm(desc="predict", unit="clip", disable=not progress, mininterval=1.0)
 
     def run(batch: list[Clip]) -> None:
         inputs = collate_clips(batch, config)
-        with torch.no_grad():
-            outputs = model(inputs["rgb"].to(device) if config.uses_rgb else None,
-                            inputs["events"].to(device) if config.uses_events else None)
+        if isinstance(model, ModelConfig):
+            outputs = target_outputs(inputs, config)
+        else:
+            with torch.no_grad():
+                outputs = model(inputs["rgb"].to(device) if config.uses_rgb else None,
+                                inputs["events"].to(device) if config.uses_events else None)
         for clip, tubelets in zip(batch, decode(outputs, config.down_ratio, top=TOP_PER_CLIP)):
             original = tubelets_to_original(tubelets, InputTransform.resize(clip.size, config.input_size), clip.size)
             tables.append(tubelet_records(original, clip.meta["sequence"], int(clip.meta["frames"][0]), classes))

@@ -2,8 +2,9 @@
 
 OUT/raw: synthetic day and night sequences for train (`*_train`) and test (`*_test`; the `synthetic` split
 sorts them by name); OUT/converted; OUT/shards (K = 3, stride 1); OUT/runs/<model> trained for a bounded time,
-OUT/runs/untrained (RENet with its initial weights) beside them; every run scored on the test part, overall and
-per illumination. The table goes to the terminal, OUT/sanity.md and OUT/sanity.json. Every stage resumes: a rerun
+OUT/runs/untrained (RENet with its initial weights) beside them, and an oracle (the test clips' own targets decoded
+through the same path: the ceiling of the decoder, box mapping and metrics); every run scored on the test part,
+overall and per illumination. The table goes to the terminal, OUT/sanity.md and OUT/sanity.json. Every stage resumes: a rerun
 skips what is done.
 """
 
@@ -14,9 +15,10 @@ import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+import numpy as np
 import torch
 
-from dsecmod.baseline.predict import predict
+from dsecmod.baseline.predict import predict, predict_tubelets
 from dsecmod.baseline.train import RunSettings, run_configs, train
 from dsecmod.cli import main as dsecmod
 from dsecmod.converted import find_converted
@@ -27,6 +29,7 @@ from dsecmod.files import write_bytes_atomic
 from dsecmod.labels.collection import LabelSet
 from dsecmod.model.checkpoint import save_checkpoint
 from dsecmod.model.registry import build_model, variant_config
+from dsecmod.torch.shards import ShardDataset
 
 SPLIT = "synthetic"
 SEQUENCES = (  # name, illumination, seed, part
@@ -34,6 +37,7 @@ SEQUENCES = (  # name, illumination, seed, part
     ("synth_day_test", "day", 200, "test"), ("synth_night_test", "night", 201, "test"),
 )
 UNTRAINED = "untrained"
+ORACLE = "oracle (targets decoded)"
 
 
 @dataclass(frozen=True)
@@ -79,13 +83,15 @@ def untrained_run(out: Path, model: str, config: str) -> Path:
 
 def score(run: Path, shards: Path, converted: Path) -> dict:
     """The run's F-mAP@0.5 and V-mAP@0.2/0.5 on the test part, overall and per illumination (fractions)."""
-    pred = run / "pred_test.csv"
-    report = predict(run, shards, pred, progress=False)
+    report = predict(run, shards, run / "pred_test.csv", progress=False)
+    return score_tubelets(read_predictions(report.tubelets_path), converted)
+
+
+def score_tubelets(tubelets: np.ndarray, converted: Path) -> dict:
     sequences = [s for s in find_converted(converted) if s.name.endswith("_test")]
     sets = {s.name: LabelSet(s.name, *s.labels()) for s in sequences}
-    result = evaluate(read_predictions(report.tubelets_path), sets, class_agnostic=True,
-                      illumination={s.name: s.illumination for s in sequences})
-    return result.to_json()
+    return evaluate(tubelets, sets, class_agnostic=True,
+                    illumination={s.name: s.illumination for s in sequences}).to_json()
 
 
 def run_sanity(out: Path, config: SanityConfig) -> dict:
@@ -101,6 +107,10 @@ def run_sanity(out: Path, config: SanityConfig) -> dict:
               f"{report.last_loss:.3f}", flush=True)
     untrained_run(out, config.models[0], config.config)
     scores = {name: score(out / "runs" / name, shards, out / "converted") for name in (*config.models, UNTRAINED)}
+    model_cfg, _ = run_configs(config.config)
+    scores[ORACLE] = score_tubelets(predict_tubelets(model_cfg, ShardDataset(shards, "test").clips(), progress=False)[0],
+                                    out / "converted")
+    steps[ORACLE] = 0
     table = sanity_table(scores, steps)
     print(table)
     summary = {"config": asdict(config), "steps": steps, "scores": scores,

@@ -13,6 +13,7 @@ import io
 import math
 import os
 import time
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -113,8 +114,10 @@ def train(settings: RunSettings, out: str | Path, *, max_steps: int | None = Non
     steps_per_epoch = max(1, math.ceil(sum(s.samples for s in dataset.shards) / train_cfg.batch_size))
     epoch = step // steps_per_epoch
     scheduler = make_scheduler(optimizer, train_cfg)
-    for _ in range(epoch):
-        scheduler.step()
+    with warnings.catch_warnings():  # fast-forwarding a resumed run's schedule, before any optimiser step
+        warnings.simplefilter("ignore", UserWarning)
+        for _ in range(epoch):
+            scheduler.step()
     losses = _LossLog(out / "losses.csv", keep_until=step)
     started = time.perf_counter()
     deadline = started + minutes * 60 if minutes else math.inf

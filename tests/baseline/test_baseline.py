@@ -94,3 +94,21 @@ def test_bad_inputs(tmp_path: Path, config: Path, capsys: pytest.CaptureFixture[
     assert main(["baseline", "predict", str(tmp_path / "missing"), "--data", str(tmp_path), "--out",
                  str(tmp_path / "p.csv")]) == 1
     assert "checkpoint not found" in capsys.readouterr().err
+
+
+def test_the_oracle_scores_near_one(shards: Path, converted_root: Path) -> None:
+    """The test clips' own targets, decoded through predict's path, find the moving objects: the decoder, the box
+    mapping back to 640x480 and the metrics agree with each other."""
+    from dsecmod.baseline.predict import predict_tubelets
+    from dsecmod.baseline.train import run_configs
+    from dsecmod.converted import ConvertedSequence
+    from dsecmod.evaluation.evaluate import evaluate
+    from dsecmod.labels.collection import LabelSet
+    from dsecmod.torch.shards import ShardDataset
+
+    config, _ = run_configs("cpu-fast")
+    tubelets, clips = predict_tubelets(config, ShardDataset(shards, "test").clips(), progress=False)
+    assert clips == load_manifest(shards)["splits"]["test"]["samples"]
+    night = ConvertedSequence.open(converted_root / "synth_night")
+    result = evaluate(tubelets, {"synth_night": LabelSet("synth_night", *night.labels())}, class_agnostic=True)
+    assert result.to_json()["frame_map@0.5"] > 0.8  # stride-2 clips at 96x96 cover most moving boxes
