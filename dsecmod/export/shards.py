@@ -17,6 +17,7 @@ from __future__ import annotations
 import hashlib
 import io
 import json
+import math
 import re
 import tarfile
 from collections.abc import Iterator
@@ -477,15 +478,27 @@ def iter_samples(path: str | Path) -> Iterator[dict]:
         yield sample
 
 
+def read_npy(data: bytes) -> np.ndarray:
+    """A .npy file's array over its bytes, without a copy (read-only): the events of a sample are megabytes."""
+    stream = io.BytesIO(data)
+    version = np.lib.format.read_magic(stream)
+    header = np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
+    shape, fortran, dtype = header(stream)
+    if dtype.hasobject:
+        raise ValueError("a .npy member holds Python objects")
+    array = np.frombuffer(data, dtype, math.prod(shape), stream.tell())
+    return array.reshape(shape[::-1]).T if fortran else array.reshape(shape)
+
+
 def decode_member(name: str, data: bytes) -> object:
     """One member's value by its extension: png/jpg -> RGB array, npy -> array, json -> dict."""
     if name.endswith((".png", ".jpg")):
-        bgr = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
-        if bgr is None:
+        rgb = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR_RGB)  # the decoder writes RGB itself
+        if rgb is None:
             raise ValueError(f"member {name} is not a decodable image")
-        return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+        return rgb
     if name.endswith(".npy"):
-        return np.lib.format.read_array(io.BytesIO(data), allow_pickle=False)
+        return read_npy(data)
     if name.endswith(".json"):
         return json.loads(data)
     return data

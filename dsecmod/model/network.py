@@ -16,6 +16,7 @@ from dsecmod.model.config import MIDDLE_FUSIONS, ModelConfig
 from dsecmod.model.etma import ETMA, InputAccumulation
 from dsecmod.model.fusion import ConcatFusion, make_fusion
 from dsecmod.model.heads import MocHeads
+from dsecmod.model.inputs import InputNormalisation
 from dsecmod.model.resnet import ResNet, conv_bn_relu, init_weights, resnet_stem
 
 
@@ -44,11 +45,13 @@ class Decoder(nn.Module):
 
 
 class MocNet(nn.Module):
-    """forward(rgb (B, K, 3, H, W), events (B, K, W_n, C, H, W)) -> {'hm', 'mov', 'wh'} (see heads.MocHeads)."""
+    """forward(rgb (B, K, 3, H, W), events (B, K, W_n, C, H, W)) -> {'hm', 'mov', 'wh'} (see heads.MocHeads).
+    Inputs: uint8 as the batch of docs/model.md, or float32 already normalised (inputs.InputNormalisation)."""
 
     def __init__(self, config: ModelConfig) -> None:
         super().__init__()
         self.config = config
+        self.normalise = InputNormalisation()
         w, fusion = config.width, config.fusion
         event_inputs = config.windows * config.event_channels
         self.rgb = self.event = self.rgb_decoder = self.event_decoder = None
@@ -77,7 +80,9 @@ class MocNet(nn.Module):
                 init_weights(part)
 
     def frame_features(self, rgb: torch.Tensor | None, events: torch.Tensor | None) -> torch.Tensor:
-        """Per-frame features (N, w, H/4, W/4) of N frames: rgb (N, 3, H, W), events (N, W_n, C, H, W)."""
+        """Per-frame features (N, w, H/4, W/4) of N frames: rgb (N, 3, H, W), events (N, W_n, C, H, W), uint8 as
+        the batch carries them (normalised here, on the model's device) or float32 already normalised."""
+        rgb, events = self.normalise(rgb, events)
         fusion = self.config.fusion
         if fusion == "early":
             rgb = torch.cat([rgb, events.flatten(1, 2)], dim=1)

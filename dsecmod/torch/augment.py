@@ -3,11 +3,12 @@
 horizontal flip, and photometric jitter of the RGB only. Boxes follow the geometry; a track whose box leaves the
 output in any frame is dropped from every frame.
 
-Resampling reads the uint8 frames as they are (no float copy of the 640x480 input): RGB bilinear as MOC's
-pipeline does (cv2 INTER_LINEAR, 6x faster than the area filter; the expanded border takes the RGB mean colour, as
-MOC's expand), event counts with `resample_counts`, which keeps counts:
-each source pixel's count is shared among the output pixels it overlaps, by area, into float32, so the events of
-the view all stay (an area average rounded to uint8 would drop isolated events at a 2.2x downscale)."""
+View, resize and flip are one affine map, applied in one pass per plane on the uint8 frames as read (no float
+copy of the 640x480 input): RGB by cv2.warpAffine, bilinear as MOC's pipeline (the expanded border takes the RGB
+mean colour, as MOC's expand); events by `resample_events`, which keeps counts: each source pixel's count is
+shared among the output pixels it overlaps, by area (an isolated event stays, where an area average rounded to
+uint8 would drop it at the 2.2x downscale), and the counts become the model's uint8 event levels
+(`inputs.quantise_events`) in the same pass."""
 
 from __future__ import annotations
 
@@ -18,7 +19,7 @@ import cv2
 import numba
 import numpy as np
 
-from dsecmod.model.inputs import RGB_MEAN, InputTransform
+from dsecmod.model.inputs import EVENT_LEVEL_STEPS, EVENT_LEVELS, RGB_MEAN, InputTransform
 from dsecmod.torch.clips import Clip
 
 FILL_RGB = tuple(round(255 * m) for m in RGB_MEAN)  # the expanded border (MOC's expand fills with the mean)
@@ -66,29 +67,30 @@ def random_view(size: tuple[int, int], zoom: tuple[float, float], rng: np.random
                 float(round(rng.uniform(0, h - height) if z < 1 else rng.uniform(h - height, 0))), width, height)
 
 
-def _intersection(view: View, size: tuple[int, int], out_hw: tuple[int, int]) -> tuple[tuple[int, ...], tuple[int, ...]]:
-    """The frame part inside the view (integer source rows/cols) and where it lands in the output."""
-    h, w = size
+def view_matrix(view: View, out_hw: tuple[int, int], flip: bool) -> np.ndarray:
+    """The 2x3 affine map frame pixel -> output pixel of the view (mirrored when `flip`), pixel centres at
+    +0.5 as cv2.resize: cv2.warpAffine with it crops or expands, resizes and flips in one pass."""
     t = view.transform(out_hw)
-    sx0, sy0 = max(0, math.floor(view.x0)), max(0, math.floor(view.y0))
-    sx1, sy1 = min(w, math.ceil(view.x0 + view.width)), min(h, math.ceil(view.y0 + view.height))
-    ox0, oy0 = round(sx0 * t.scale_x + t.offset_x), round(sy0 * t.scale_y + t.offset_y)
-    ox1, oy1 = round(sx1 * t.scale_x + t.offset_x), round(sy1 * t.scale_y + t.offset_y)
-    return (sy0, sy1, sx0, sx1), (max(0, oy0), min(out_hw[0], oy1), max(0, ox0), min(out_hw[1], ox1))
+    sx = -t.scale_x if flip else t.scale_x
+    ox = out_hw[1] - 1 - (t.offset_x + 0.5 * t.scale_x - 0.5) if flip else t.offset_x + 0.5 * t.scale_x - 0.5
+    return np.array([[sx, 0.0, ox], [0.0, t.scale_y, t.offset_y + 0.5 * t.scale_y - 0.5]])
+
+
+def inside(view: View, size: tuple[int, int]) -> bool:
+    """Whether the view lies within the frame (a crop, or the whole frame), not an expansion."""
+    return view.x0 >= 0 and view.y0 >= 0 and view.x0 + view.width <= size[1] and view.y0 + view.height <= size[0]
 
 
 def resample_rgb(rgb: np.ndarray, view: View, out_hw: tuple[int, int], flip: bool = False) -> np.ndarray:
-    """(K, H, W, 3) uint8 -> (K, oh, ow, 3) uint8 of the view (mirrored when `flip`), bilinear, border in the
-    mean colour."""
-    (sy0, sy1, sx0, sx1), (oy0, oy1, ox0, ox1) = _intersection(view, rgb.shape[1:3], out_hw)
+    """(K, H, W, 3) uint8 -> (K, oh, ow, 3) uint8 of the view (mirrored when `flip`): one bilinear warp per frame,
+    the edge pixels repeated inside the frame, the mean colour past its borders (an expanded view)."""
+    size = rgb.shape[1:3]
+    matrix = view_matrix(view, out_hw, flip)
+    border = cv2.BORDER_REPLICATE if inside(view, size) else cv2.BORDER_CONSTANT
     out = np.empty((rgb.shape[0], *out_hw, 3), np.uint8)
-    out[:] = FILL_RGB
-    if oy1 > oy0 and ox1 > ox0:
-        for k in range(rgb.shape[0]):
-            out[k, oy0:oy1, ox0:ox1] = cv2.resize(rgb[k, sy0:sy1, sx0:sx1], (ox1 - ox0, oy1 - oy0),
-                                                  interpolation=cv2.INTER_LINEAR)
-            if flip:
-                out[k] = cv2.flip(out[k], 1)
+    for k in range(rgb.shape[0]):
+        cv2.warpAffine(rgb[k], matrix, out_hw[::-1], dst=out[k], flags=cv2.INTER_LINEAR, borderMode=border,
+                       borderValue=FILL_RGB)
     return out
 
 
@@ -104,42 +106,94 @@ def _spread(n_in: int, start: float, scale: float, n_out: int) -> tuple[np.ndarr
 
 
 @numba.njit(cache=True, nogil=True)
-def _scatter_counts(src, y_idx, y_frac, x_idx, x_frac, out):  # pragma: no cover - compiled
-    """out[p, oy, ox] += src[p, y, x] * its fractions in (oy, ox): each source row's non-zero pixels are spread
-    along x into a row buffer, which is then added to the output rows the source row overlaps."""
-    planes, h, w = src.shape
-    row = np.zeros(out.shape[2], np.float32)
-    for p in range(planes):
-        for y in range(h):
-            row[:] = 0
-            empty = True
-            for x in range(w):
-                v = src[p, y, x]
-                if v != 0:
-                    empty = False
-                    for tx in range(x_idx.shape[1]):
-                        row[x_idx[x, tx]] += v * x_frac[x, tx]
-            if empty:
+def _accumulate(src, words, y_idx, y_frac, x_idx, x_frac, box, acc):  # pragma: no cover - compiled
+    """acc[oy, ox] = sum of src[y, x] * its fractions in (oy, ox) over the rows box[0]:box[1] and words
+    box[2]:box[3] of one plane (the view's part). Zero pixels are skipped 8 at a time (`words`: the plane's rows as
+    uint64), so the cost follows the events, not the frame size. Two taps a pixel (a downscale, every view of the
+    standard configs) are unrolled: 20 % faster than the general loops."""
+    acc[:] = 0
+    two = y_idx.shape[1] == 2 and x_idx.shape[1] == 2
+    for y in range(box[0], box[1]):
+        r0, r1, fy0, fy1 = acc[y_idx[y, 0]], acc[y_idx[y, 1]], y_frac[y, 0], y_frac[y, 1]
+        for word in range(box[2], box[3]):
+            if words[y, word] == 0:
                 continue
-            for ty in range(y_idx.shape[1]):
-                fy = y_frac[y, ty]
-                if fy != 0:
-                    target = out[p, y_idx[y, ty]]
-                    for j in range(row.shape[0]):
-                        target[j] += fy * row[j]
+            for x in range(8 * word, 8 * word + 8):
+                v = np.float32(src[y, x])
+                if v == 0:
+                    continue
+                if two:
+                    a, b, j0, j1 = v * x_frac[x, 0], v * x_frac[x, 1], x_idx[x, 0], x_idx[x, 1]
+                    r0[j0] += fy0 * a
+                    r0[j1] += fy0 * b
+                    r1[j0] += fy1 * a
+                    r1[j1] += fy1 * b
+                    continue
+                for ty in range(y_idx.shape[1]):
+                    row, fy = acc[y_idx[y, ty]], y_frac[y, ty]
+                    for tx in range(x_idx.shape[1]):
+                        row[x_idx[x, tx]] += fy * (v * x_frac[x, tx])
+
+
+@numba.njit(cache=True, nogil=True)
+def _scatter_counts(src, words, y_idx, y_frac, x_idx, x_frac, box, out):  # pragma: no cover - compiled
+    for p in range(src.shape[0]):
+        _accumulate(src[p], words[p], y_idx, y_frac, x_idx, x_frac, box, out[p])
+
+
+@numba.njit(cache=True, nogil=True)
+def _scatter_levels(src, words, y_idx, y_frac, x_idx, x_frac, box, levels, out):  # pragma: no cover - compiled
+    """As _scatter_counts, each plane's counts then turned into event levels by the `levels` table (index =
+    floor(count * EVENT_LEVEL_STEPS), clipped), straight into uint8."""
+    acc = np.empty(out.shape[1:], np.float32)
+    last = levels.shape[0] - 1
+    for p in range(src.shape[0]):
+        _accumulate(src[p], words[p], y_idx, y_frac, x_idx, x_frac, box, acc)
+        for i in range(acc.shape[0]):
+            for j in range(acc.shape[1]):
+                out[p, i, j] = levels[min(int(acc[i, j] * EVENT_LEVEL_STEPS), last)]
+
+
+def _planes(counts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(..., H, W) counts as uint8 planes (P, H, W') and their rows as uint64 words (P, H, W' / 8); W' is W
+    padded to a multiple of 8 (zero columns, which no output pixel reads)."""
+    if counts.dtype != np.uint8:
+        raise TypeError(f"event counts must be uint8 (as converted), not {counts.dtype}")
+    h, w = counts.shape[-2:]
+    planes = np.ascontiguousarray(counts.reshape(-1, h, w))
+    if w % 8:
+        planes = np.pad(planes, ((0, 0), (0, 0), (0, 8 - w % 8)))
+    return planes, planes.view(np.uint64)
+
+
+def _taps(shape: tuple[int, int], view: View, out_hw: tuple[int, int], flip: bool) -> tuple[np.ndarray, ...]:
+    """The per-row and per-column spread tables of the view (x mirrored when `flip`; x padded like _planes) and
+    the source box they cover: rows and 8-pixel words (4,) int64."""
+    t = view.transform(out_hw)
+    y_idx, y_frac = _spread(shape[0], view.y0, t.scale_y, out_hw[0])
+    x_idx, x_frac = _spread(shape[1] + (-shape[1]) % 8, view.x0, t.scale_x, out_hw[1])
+    x_frac[shape[1]:] = 0
+    rows, cols = np.flatnonzero(y_frac.any(axis=1)), np.flatnonzero(x_frac.any(axis=1))
+    box = np.array([rows[0], rows[-1] + 1, cols[0] // 8, cols[-1] // 8 + 1] if len(rows) and len(cols) else [0] * 4)
+    return y_idx, y_frac, (out_hw[1] - 1 - x_idx if flip else x_idx), x_frac, box
 
 
 def resample_counts(counts: np.ndarray, view: View, out_hw: tuple[int, int], flip: bool = False) -> np.ndarray:
-    """(..., H, W) event counts -> (..., oh, ow) float32 counts of the view (their sum is the view's), mirrored
-    when `flip`; outside the frame is 0."""
-    lead, (h, w) = counts.shape[:-2], counts.shape[-2:]
-    t = view.transform(out_hw)
-    ys = _spread(h, view.y0, t.scale_y, out_hw[0])
-    x_idx, x_frac = _spread(w, view.x0, t.scale_x, out_hw[1])
-    xs = (out_hw[1] - 1 - x_idx if flip else x_idx), x_frac
-    out = np.zeros((int(np.prod(lead)), *out_hw), np.float32)
-    _scatter_counts(np.ascontiguousarray(counts).reshape(-1, h, w), *ys, *xs, out)
-    return out.reshape(*lead, *out_hw)
+    """(..., H, W) uint8 event counts -> (..., oh, ow) float32 counts of the view (their sum is the view's),
+    mirrored when `flip`; outside the frame is 0."""
+    planes, words = _planes(counts)
+    out = np.empty((planes.shape[0], *out_hw), np.float32)
+    _scatter_counts(planes, words, *_taps(counts.shape[-2:], view, out_hw, flip), out)
+    return out.reshape(*counts.shape[:-2], *out_hw)
+
+
+def resample_events(counts: np.ndarray, view: View, out_hw: tuple[int, int], flip: bool = False) -> np.ndarray:
+    """(..., H, W) uint8 event counts -> (..., oh, ow) uint8 event levels of the view: `quantise_events` of
+    `resample_counts`, array for array, in one pass without the float32 copy."""
+    planes, words = _planes(counts)
+    out = np.empty((planes.shape[0], *out_hw), np.uint8)
+    _scatter_levels(planes, words, *_taps(counts.shape[-2:], view, out_hw, flip), EVENT_LEVELS, out)
+    return out.reshape(*counts.shape[:-2], *out_hw)
 
 
 def transform_boxes(boxes: np.ndarray, view: View, out_hw: tuple[int, int], flip: bool) -> np.ndarray:
@@ -163,9 +217,10 @@ def clip_boxes(boxes: np.ndarray, out_hw: tuple[int, int]) -> tuple[np.ndarray, 
 
 
 def geometric(clip: Clip, view: View, out_hw: tuple[int, int], flip: bool = False) -> Clip:
-    """The clip seen through `view` at `out_hw`, mirrored when `flip`; tracks leaving the output dropped."""
+    """The clip seen through `view` at `out_hw`, mirrored when `flip`, its events as uint8 event levels; tracks
+    leaving the output dropped."""
     rgb = resample_rgb(clip.rgb, view, out_hw, flip)
-    events = {name: resample_counts(e, view, out_hw, flip) for name, e in clip.events.items()}
+    events = {name: resample_events(e, view, out_hw, flip) for name, e in clip.events.items()}
     boxes, keep = clip_boxes(transform_boxes(clip.boxes, view, out_hw, flip), out_hw)
     return replace(clip, rgb=rgb, events=events, boxes=boxes[keep].astype(np.float32),
                    classes=tuple(c for c, k in zip(clip.classes, keep) if k), track_ids=clip.track_ids[keep],
@@ -179,25 +234,24 @@ def resize(clip: Clip, out_hw: tuple[int, int]) -> Clip:
 
 def jitter_rgb(rgb: np.ndarray, config: AugmentConfig, rng: np.random.Generator) -> np.ndarray:
     """Brightness, contrast, saturation and hue changes (each with probability `config.jitter`), the same for all
-    K frames of (K, h, w, 3) uint8 RGB."""
+    K frames of (K, h, w, 3) uint8 RGB (done on the K frames as one image: one OpenCV call per change)."""
     draws = rng.random(4) < config.jitter
     alpha = float(rng.uniform(*config.contrast)) if draws[1] else 1.0
     beta = float(rng.uniform(-config.brightness, config.brightness)) if draws[0] else 0.0
     saturation = float(rng.uniform(*config.saturation)) if draws[2] else 1.0
     hue = int(round(rng.uniform(-config.hue, config.hue))) if draws[3] else 0
     lut = np.clip(alpha * (np.arange(256) - 128.0) + 128.0 + beta, 0, 255).astype(np.uint8)
-    out = np.empty_like(rgb)
-    for k, frame in enumerate(rgb):
-        frame = cv2.LUT(frame, lut)
-        if saturation != 1.0:
-            grey = cv2.cvtColor(cv2.cvtColor(frame, cv2.COLOR_RGB2GRAY), cv2.COLOR_GRAY2RGB)
-            frame = cv2.addWeighted(frame, saturation, grey, 1.0 - saturation, 0.0)
-        if hue:
-            hsv = cv2.cvtColor(frame, cv2.COLOR_RGB2HSV)
-            hsv[..., 0] = ((hsv[..., 0].astype(np.int16) + hue) % 180).astype(np.uint8)
-            frame = cv2.cvtColor(hsv, cv2.COLOR_HSV2RGB)
-        out[k] = frame
-    return out
+    k, h, w, _ = rgb.shape
+    frames = cv2.LUT(np.ascontiguousarray(rgb).reshape(k * h, w, 3), lut)
+    if saturation != 1.0:
+        grey = cv2.cvtColor(cv2.cvtColor(frames, cv2.COLOR_RGB2GRAY), cv2.COLOR_GRAY2RGB)
+        frames = cv2.addWeighted(frames, saturation, grey, 1.0 - saturation, 0.0)
+    if hue:
+        levels = np.arange(256)
+        shift = np.stack([(levels + hue) % 180, levels, levels], axis=-1).astype(np.uint8)  # 8-bit hue: 0..179
+        frames = cv2.cvtColor(cv2.LUT(cv2.cvtColor(frames, cv2.COLOR_RGB2HSV), shift.reshape(256, 1, 3)),
+                              cv2.COLOR_HSV2RGB)
+    return frames.reshape(k, h, w, 3)
 
 
 def augment(clip: Clip, out_hw: tuple[int, int], config: AugmentConfig, rng: np.random.Generator) -> Clip:

@@ -1,5 +1,6 @@
 """Clips -> the model's batch (docs/model.md): `ModelInputs` turns one Clip into numpy arrays (in DataLoader
-workers: resample/augment, normalise, encode targets), `collate` only stacks them into tensors.
+workers: resample/augment into uint8 RGB and event levels, encode targets), `collate` only stacks them into
+tensors. The float normalisation is the network's first step, on its device (`model.inputs.InputNormalisation`).
 
 Targets (MOC's rule): the tracks with a box in all K frames, and by default only those moving in all K frames
 (the release's tubes hold moving boxes only: static objects are not targets). A track in only some frames is no
@@ -16,7 +17,6 @@ from torch.utils.data import default_collate
 from dsecmod.errors import DsecmodError
 from dsecmod.labels.taxonomy import load_taxonomy
 from dsecmod.model.config import ModelConfig
-from dsecmod.model.inputs import normalise_events, normalise_rgb
 from dsecmod.model.targets import encode_targets
 from dsecmod.torch.augment import AugmentConfig, augment, resize
 from dsecmod.torch.clips import Clip
@@ -43,23 +43,25 @@ def target_tracks(clip: Clip, moving_only: bool = True) -> np.ndarray:
 
 
 def rgb_tensor(rgb: np.ndarray) -> np.ndarray:
-    """(K, H, W, 3) uint8 -> (K, 3, H, W) float32, `normalise_rgb`."""
-    return normalise_rgb(np.ascontiguousarray(rgb.transpose(0, 3, 1, 2)))  # uint8 transposed: the cheap copy
+    """(K, H, W, 3) uint8 -> (K, 3, H, W) uint8, a transposed view: the batch's stack into shared memory is then
+    the one copy."""
+    return rgb.transpose(0, 3, 1, 2)
 
 
 def event_tensor(events: dict[str, np.ndarray], windows: tuple[str, ...]) -> np.ndarray:
-    """{window: (K, C, H, W) counts} -> (K, W_n, C, H, W) float32 in the model's window order, `normalise_events`."""
+    """{window: (K, C, H, W) uint8 event levels} -> (K, W_n, C, H, W) uint8 in the model's window order."""
     missing = [w for w in windows if w not in events]
     if missing:
         raise DsecmodError(f"windows {missing} are not in the clip ({', '.join(events)})",
                            fix="pass windows= among the exported ones, shortest to longest")
-    return normalise_events(np.stack([events[w] for w in windows], axis=1))
+    return np.stack([events[w] for w in windows], axis=1)
 
 
 @dataclass(frozen=True)
 class ModelInputs:
     """A dataset transform: Clip (+ its generator) -> the numpy arrays of one batch row. With `augment`, a random
-    view/flip/jitter; without, the whole frame resized to the model input."""
+    view/flip/jitter; without, the whole frame resized to the model input (always resampled, also at the input
+    size: that is where event counts become event levels)."""
 
     config: ModelConfig
     augment: AugmentConfig | None = None
@@ -70,7 +72,7 @@ class ModelInputs:
         size = self.config.input_size
         if self.augment is not None and rng is not None:
             clip = augment(clip, size, self.augment, rng)
-        elif clip.size != size:
+        else:
             clip = resize(clip, size)
         if clip.K != self.config.K:
             raise DsecmodError(f"clips of {clip.K} frames, the model takes K = {self.config.K}",

@@ -27,7 +27,7 @@ def test_converted_clips_train_and_decode(converted_root: Path, tiny: ModelConfi
     batch = collate([dataset[i] for i in items])
     h, w = tiny.input_size
     assert batch["rgb"].shape == (2, tiny.K, 3, h, w) and batch["events"].shape == (2, tiny.K, 3, 2, h, w)
-    assert batch["mask"].sum() > 0 and 0 <= float(batch["events"].min()) and float(batch["events"].max()) <= 1
+    assert batch["mask"].sum() > 0 and batch["rgb"].dtype == batch["events"].dtype == torch.uint8
     torch.manual_seed(0)
     model = build_model("renet", tiny)
     losses = train_step(model, batch, torch.optim.Adam(model.parameters(), lr=1e-3))

@@ -9,7 +9,15 @@ import torch
 from dsecmod.errors import DsecmodError
 from dsecmod.model.config import ModelConfig
 from dsecmod.model.decode import decode, tubelets_to_original
-from dsecmod.model.inputs import InputTransform, normalise_events, normalise_rgb
+from dsecmod.model.inputs import (
+    EVENT_LEVELS,
+    InputNormalisation,
+    InputTransform,
+    normalise_events,
+    normalise_rgb,
+    quantise_events,
+)
+from dsecmod.model.registry import build_model
 from dsecmod.model.targets import draw_gaussian, encode_targets, gaussian_radius
 
 
@@ -100,6 +108,31 @@ def test_input_normalisation() -> None:
     out = normalise_events(counts)
     assert out.dtype == np.float32 and out[0] == 0 and out[2] == pytest.approx(1) and out[3] == pytest.approx(1)
     assert 0.1 < out[1] < 0.15
+
+
+def test_event_levels_and_the_network_normalisation(tiny: ModelConfig) -> None:
+    counts = np.arange(300)
+    assert np.array_equal(quantise_events(counts), np.round(255 * normalise_events(counts)).astype(np.uint8))
+    assert quantise_events(np.array([0.0, 0.3, 1.0, 254.99, 1e6], np.float32)).tolist() == [0, 12, 32, 255, 255]
+    assert np.all(np.diff(EVENT_LEVELS.astype(int)) >= 0)
+    rng = np.random.default_rng(0)
+    rgb = rng.integers(0, 256, (2, 3, 3, 8, 8), dtype=np.uint8)
+    levels = rng.integers(0, 256, (2, 3, 3, 2, 8, 8), dtype=np.uint8)
+    net_rgb, net_events = InputNormalisation()(torch.from_numpy(rgb), torch.from_numpy(levels))
+    assert net_rgb.dtype == net_events.dtype == torch.float32
+    np.testing.assert_allclose(net_rgb.numpy(), normalise_rgb(rgb), rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(net_events.numpy(), levels / 255, rtol=1e-6)
+    floats = torch.randn(2, 3, 8, 8)
+    assert InputNormalisation()(floats, None)[0] is floats  # already normalised: unchanged
+    model = build_model("renet", tiny).eval()
+    h, w = tiny.input_size
+    rgb = torch.from_numpy(rng.integers(0, 256, (1, tiny.K, 3, h, w), dtype=np.uint8))
+    events = torch.from_numpy(rng.integers(0, 256, (1, tiny.K, 3, 2, h, w), dtype=np.uint8))
+    with torch.no_grad():
+        raw = model(rgb, events)["hm"]
+        normalised = model(*model.normalise(rgb, events))["hm"]  # the float inputs it turns the uint8 into
+    torch.testing.assert_close(raw, normalised, rtol=0, atol=0)
+    assert "normalise.rgb_shift" not in model.state_dict()  # checkpoints are unchanged
 
 
 def test_decoded_tubelets_become_evaluation_records(tmp_path, tiny: ModelConfig, tiny_batch) -> None:

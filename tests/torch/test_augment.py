@@ -1,5 +1,5 @@
 """Augmentations keep boxes on their objects, are the same on every stream, leave events out of the jitter;
-the count resampling keeps events."""
+the count resampling keeps events, and an isolated event stays visible in the uint8 event levels."""
 
 from __future__ import annotations
 
@@ -8,7 +8,17 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from dsecmod.torch.augment import AugmentConfig, View, augment, geometric, resample_counts, resize
+from dsecmod.model.inputs import EVENT_LEVEL_STEPS, EVENT_LEVELS, quantise_events
+from dsecmod.torch.augment import (
+    AugmentConfig,
+    View,
+    augment,
+    geometric,
+    random_view,
+    resample_counts,
+    resample_events,
+    resize,
+)
 from dsecmod.torch.clips import Clip, make_clip
 
 OUT = (288, 288)
@@ -52,16 +62,22 @@ def test_resize_maps_boxes_with_the_pixels() -> None:
     assert_box_covers_drawing(clip, rgb=True)
 
 
-def test_flip_twice_is_identity() -> None:
+def test_flip_is_a_mirror_and_twice_the_identity() -> None:
     once = geometric(drawn_clip(), View.whole((480, 640)), OUT, flip=True)
-    twice = geometric(once, View.whole(OUT), OUT, flip=True)
     plain = resize(drawn_clip(), OUT)
-    np.testing.assert_array_equal(twice.rgb, plain.rgb)
+    np.testing.assert_array_equal(once.rgb, plain.rgb[:, :, ::-1])
     for w in plain.events:
-        np.testing.assert_array_equal(twice.events[w], plain.events[w])
+        np.testing.assert_array_equal(once.events[w], plain.events[w][..., ::-1])
+    twice = geometric(once, View.whole(OUT), OUT, flip=True)  # RGB and boxes (the events are levels by now)
+    np.testing.assert_array_equal(twice.rgb, plain.rgb)
     np.testing.assert_allclose(twice.boxes, plain.boxes, atol=1e-4)
     assert not np.allclose(np.nan_to_num(once.boxes), np.nan_to_num(plain.boxes))
     assert_box_covers_drawing(once, rgb=True)
+    counts = drawn_clip().events["exposure"]
+    whole = View.whole((480, 640))
+    mirrored = resample_counts(counts, whole, (480, 640), flip=True)
+    np.testing.assert_array_equal(mirrored, counts[..., ::-1])
+    np.testing.assert_array_equal(resample_counts(mirrored.astype(np.uint8), whole, (480, 640), flip=True), counts)
 
 
 @pytest.mark.parametrize("seed", range(12))
@@ -102,3 +118,27 @@ def test_count_resampling_keeps_every_event() -> None:
     assert out.max() < 1.01 * 640 * 480 / 288**2  # shared, not summed onto a few pixels
     half = resample_counts(counts, View(0.0, 0.0, 320.0, 480.0), (480, 320))  # scale 1: the left half as it is
     np.testing.assert_array_equal(half, counts[:, :, :320])
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_event_levels_are_the_quantised_resampled_counts(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    counts = ((rng.random((3, 2, 480, 636)) < 0.05) * rng.integers(1, 256, (3, 2, 480, 636))).astype(np.uint8)
+    view, flip = random_view((480, 636), (0.6, 1.5), rng), bool(seed % 2)
+    for out_hw in (OUT, (480, 640)):  # a downscale (two taps a pixel) and, for crops, an upscale
+        levels = resample_events(counts, view, out_hw, flip)
+        assert levels.dtype == np.uint8 and levels.shape == (3, 2, *out_hw)
+        np.testing.assert_array_equal(levels, quantise_events(resample_counts(counts, view, out_hw, flip)))
+
+
+def test_an_isolated_event_stays_visible() -> None:
+    rng = np.random.default_rng(1)
+    views = [View.whole((480, 640)), View(-160.0, -120.0, 960.0, 720.0), View(100.0, 50.0, 384.0, 288.0)]
+    quarter = EVENT_LEVELS[EVENT_LEVEL_STEPS // 4]  # a source pixel keeps >= 1/4 of itself in some output pixel
+    assert quarter >= 10
+    for view in views:
+        for y, x in zip(rng.integers(50, 338, 20), rng.integers(100, 484, 20)):
+            one = np.zeros((1, 480, 640), np.uint8)
+            one[0, y, x] = 1
+            levels = resample_events(one, view, OUT, flip=bool(x % 2))
+            assert levels.max() >= quarter and levels.sum() > 0

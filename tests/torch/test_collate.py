@@ -1,5 +1,5 @@
-"""Collate: the batch of docs/model.md (shapes, dtypes, normalisation), targets that decode back to the boxes,
-the target rule (tracks in all K frames, moving only by default) and the class mapping."""
+"""Collate: the batch of docs/model.md (shapes, uint8 inputs), targets that decode back to the boxes, the target
+rule (tracks in all K frames, moving only by default) and the class mapping."""
 
 from __future__ import annotations
 
@@ -14,10 +14,10 @@ from torch.utils.data import DataLoader
 from dsecmod.errors import DsecmodError
 from dsecmod.model.config import load_model_config, load_train_config
 from dsecmod.model.decode import decode
-from dsecmod.model.inputs import normalise_events, normalise_rgb
+from dsecmod.model.inputs import quantise_events
 from dsecmod.model.registry import build_model
 from dsecmod.model.train import make_optimizer, train_step
-from dsecmod.torch.augment import AugmentConfig, resize
+from dsecmod.torch.augment import AugmentConfig, View, resample_counts, resize
 from dsecmod.torch.collate import ModelInputs, class_indices, collate, collate_clips, target_tracks
 from dsecmod.torch.converted import ConvertedClips
 from dsecmod.torch.loader import make_loader
@@ -37,21 +37,25 @@ def test_batch_matches_the_model_convention(shards: Path) -> None:
                          batch_size=3, workers=2)
     batch = next(iter(loader))
     h, w = CONFIG.input_size
-    expected = {"rgb": ((3, 3, 3, h, w), torch.float32), "events": ((3, 3, 3, 2, h, w), torch.float32),
+    expected = {"rgb": ((3, 3, 3, h, w), torch.uint8), "events": ((3, 3, 3, 2, h, w), torch.uint8),
                 "hm": ((3, 1, h // 4, w // 4), torch.float32), "mov": ((3, CONFIG.max_objects, 6), torch.float32),
                 "wh": ((3, CONFIG.max_objects, 6), torch.float32), "index": ((3, CONFIG.max_objects), torch.int64),
                 "mask": ((3, CONFIG.max_objects), torch.float32)}
     assert {k: (tuple(v.shape), v.dtype) for k, v in batch.items()} == expected
-    assert 0 <= float(batch["events"].min()) and float(batch["events"].max()) <= 1
+    assert int(batch["events"].max()) > 0 and int(batch["rgb"].max()) > int(batch["rgb"].min())
+    assert all(v.is_contiguous() for v in batch.values())
     assert float(batch["mask"].sum()) > 0 and float(batch["hm"].max()) == 1.0
 
 
-def test_inputs_are_the_normalised_resized_clip(clips: list) -> None:
+def test_inputs_are_the_resized_clip_as_uint8(clips: list) -> None:
     row = ModelInputs(CONFIG)(clips[0])
     small = resize(clips[0], CONFIG.input_size)
-    np.testing.assert_array_equal(row["rgb"], normalise_rgb(small.rgb.transpose(0, 3, 1, 2)))
+    np.testing.assert_array_equal(row["rgb"], small.rgb.transpose(0, 3, 1, 2))
+    whole = View.whole(clips[0].size)
     for i, window in enumerate(("exposure", "exposure2x", "interval")):
-        np.testing.assert_array_equal(row["events"][:, i], normalise_events(small.events[window]))
+        levels = quantise_events(resample_counts(clips[0].events[window], whole, CONFIG.input_size))
+        np.testing.assert_array_equal(row["events"][:, i], levels)
+        assert row["events"][:, i].dtype == np.uint8 and levels.max() > 0
 
 
 def test_targets_decode_back_to_the_boxes(clips: list) -> None:
