@@ -126,8 +126,9 @@ def _accumulate(src, words, y_idx, y_frac, x_idx, x_frac, box, acc):  # pragma: 
                     a, b, j0, j1 = v * x_frac[x, 0], v * x_frac[x, 1], x_idx[x, 0], x_idx[x, 1]
                     r0[j0] += fy0 * a
                     r0[j1] += fy0 * b
-                    r1[j0] += fy1 * a
-                    r1[j1] += fy1 * b
+                    if fy1 != 0:  # the row straddles two output rows (the same answer for the whole row)
+                        r1[j0] += fy1 * a
+                        r1[j1] += fy1 * b
                     continue
                 for ty in range(y_idx.shape[1]):
                     row, fy = acc[y_idx[y, ty]], y_frac[y, ty]

@@ -1,8 +1,10 @@
 """Training-loader throughput in clips/s (K = 3, 288x288, the `small` model config): a naive baseline (webdataset
 `.decode("rgb8")`, float conversion of the full 640x480 frames, torch bilinear/area interpolation, flip, then
-normalisation and targets) against `dsecmod.torch` (ShardDataset + ModelInputs with the full augmentation: view,
-flip, jitter; uint8 resampling before any float) with 0 and 2 DataLoader workers. Every path ends in the model's
-batch dict. The data: a synthetic day sequence converted and exported (page cache warm).
+float32 normalisation and targets) against `dsecmod.torch` (ShardDataset + ModelInputs with the full augmentation:
+view, flip, jitter; one uint8 warp per RGB frame, one resample + quantise pass per event plane, a uint8 batch) with
+0 and 2 DataLoader workers. Every path ends in a batch the model takes (the naive one float32, ours uint8, which
+the network normalises on its device: its CPU cost is printed apart). The data: a synthetic day sequence converted
+and exported (page cache warm).
 
     python tools/bench/bench_loader.py [--seconds 2] [--image-format jpg|png] [--epochs 4] [--batch 8]
 """
@@ -25,11 +27,11 @@ from dsecmod.convert import ConvertConfig, convert
 from dsecmod.export.manifest import load_manifest, shard_entries
 from dsecmod.export.shards import ShardOptions, export_shards, iter_samples
 from dsecmod.model.config import ModelConfig, load_model_config
-from dsecmod.model.inputs import InputTransform, normalise_events, normalise_rgb
+from dsecmod.model.inputs import InputNormalisation, InputTransform, normalise_events, normalise_rgb
 from dsecmod.model.targets import encode_targets
 from dsecmod.synth.generate import SynthConfig, synthesize
-from dsecmod.torch.augment import AugmentConfig, geometric, jitter_rgb, random_view, resample_counts, resample_rgb
-from dsecmod.torch.collate import DEFAULT_WINDOWS, ModelInputs, class_indices, collate, target_tracks
+from dsecmod.torch.augment import AugmentConfig, geometric, jitter_rgb, random_view, resample_events, resample_rgb
+from dsecmod.torch.collate import DEFAULT_WINDOWS, ModelInputs, class_indices, collate, event_tensor, target_tracks
 from dsecmod.torch.loader import make_loader
 from dsecmod.torch.shards import ShardDataset, clip_from_sample
 
@@ -72,8 +74,9 @@ def rate(loader: DataLoader, epochs: int, dataset: object) -> float:
     return count / (time.perf_counter() - start)
 
 
-def stages(paths: list[str], config: ModelConfig) -> dict[str, float]:
-    """Milliseconds a clip per step of ours, in one process: where a worker's time goes."""
+def stages(paths: list[str], config: ModelConfig) -> tuple[dict[str, float], float]:
+    """Milliseconds a clip per step of ours, in one process (where a worker's time goes), and of the network's
+    input normalisation of a uint8 batch of 8 on this CPU (on a GPU it runs there)."""
     samples = [s for p in paths[:6] for s in iter_samples(p)]
     clips = [clip_from_sample(s) for s in samples]
     size, aug = config.input_size, AugmentConfig()
@@ -81,22 +84,30 @@ def stages(paths: list[str], config: ModelConfig) -> dict[str, float]:
     views = [random_view(c.size, aug.zoom, r) for c, r in zip(clips, rngs)]
     small = [geometric(c, v, size, True) for c, v in zip(clips, views)]
     inputs = ModelInputs(config)
+    rows = [inputs(c) for c in small]
+
+    def targets(clip: object) -> dict:
+        keep = target_tracks(clip)
+        return encode_targets(clip.boxes[keep].astype(np.float64), np.zeros(int(keep.sum()), np.int64), config)
+
     steps = {
         "read + decode (tar, npy, 3 images)": lambda: [list(iter_samples(p)) for p in paths[:6]],
         "Clip records": lambda: [clip_from_sample(s) for s in samples],
-        "resample RGB (crop/expand, bilinear, flip)": lambda: [resample_rgb(c.rgb, v, size, True)
-                                                                  for c, v in zip(clips, views)],
-        "resample events (3 windows, counts kept)": lambda: [[resample_counts(e, v, size, True)
-                                                              for e in c.events.values()]
-                                                             for c, v in zip(clips, views)],
+        "RGB: view, resize, flip (one warpAffine a frame)": lambda: [resample_rgb(c.rgb, v, size, True)
+                                                                        for c, v in zip(clips, views)],
+        "events: resample + quantise (one pass a plane)": lambda: [[resample_events(e, v, size, True)
+                                                                     for e in c.events.values()]
+                                                                    for c, v in zip(clips, views)],
         "RGB jitter": lambda: [jitter_rgb(c.rgb, aug, r) for c, r in zip(small, rngs)],
-        "normalise + targets": lambda: [inputs(c) for c in small],
-        "collate (batches of 8)": lambda: [collate([inputs(c) for c in small[i:i + 8]])
-                                           for i in range(0, len(small), 8)],
+        "batch row (window stack, targets)": lambda: [(event_tensor(c.events, DEFAULT_WINDOWS), targets(c))
+                                                       for c in small],
+        "collate (batches of 8, uint8)": lambda: [collate(rows[i:i + 8]) for i in range(0, len(rows), 8)],
     }
     times = {name: best(f, 3)[0] * 1e3 / len(clips) for name, f in steps.items()}
-    times["collate (batches of 8)"] -= times["normalise + targets"]
-    return times
+    batch = collate(rows[:8])
+    normalise = InputNormalisation()
+    network = best(lambda: normalise(batch["rgb"], batch["events"]), 5)[0] * 1e3 / len(batch["rgb"])
+    return times, network
 
 
 def main() -> None:
@@ -119,7 +130,7 @@ def main() -> None:
         samples = load_manifest(out)["splits"]["train"]["samples"]
         import webdataset as wds
 
-        breakdown = stages(paths, config)
+        breakdown, network = stages(paths, config)
 
         rng = np.random.default_rng(0)
         naive = wds.WebDataset(paths, shardshuffle=False, empty_check=False).decode("rgb8").map(
@@ -134,6 +145,7 @@ def main() -> None:
     for name, ms in breakdown.items():
         print(f"  {name:48}: {ms:6.2f}")
     print(f"  {'sum':48}: {sum(breakdown.values()):6.2f}  ({1e3 / sum(breakdown.values()):.0f} clips/s a core)")
+    print(f"  {'network input normalisation (CPU, not a worker)':48}: {network:6.2f}")
     print(f"{samples} train clips in {len(paths)} shards, RGB as {args.image_format}, K = 3 at 288x288, batch {args.batch}")
     base = next(iter(results.values()))
     for name, clips_per_s in results.items():
