@@ -18,6 +18,7 @@ import hashlib
 import io
 import json
 import math
+import mmap
 import re
 import tarfile
 from collections.abc import Iterator
@@ -25,6 +26,7 @@ from dataclasses import asdict, dataclass
 from functools import cached_property
 from itertools import groupby
 from pathlib import Path
+from typing import BinaryIO
 
 import cv2
 import h5py
@@ -459,7 +461,8 @@ def iter_samples(path: str | Path) -> Iterator[dict]:
     fix = "export again (dsecmod export shards), or fetch the shard again and check it with dsecmod export verify"
     sample: dict = {}
     try:
-        with tarfile.open(path, "r") as tar:
+        with open(path, "rb") as file, tarfile.open(fileobj=file, mode="r") as tar:
+            data = mapped(file)
             for info in tar:
                 if not info.isfile():  # a directory entry of a hand-made tar holds no sample data
                     continue
@@ -468,7 +471,10 @@ def iter_samples(path: str | Path) -> Iterator[dict]:
                     yield sample
                     sample = {}
                 sample["__key__"] = key
-                sample[member] = decode_member(member, tar.extractfile(info).read())  # type: ignore[union-attr]
+                end = info.offset_data + info.size
+                if end > len(data):
+                    raise EOFError(f"member {info.name} ends at byte {end}, past the end of the file")
+                sample[member] = decode_member(member, data[info.offset_data:end])
             # tarfile ends quietly when a file is cut at a member boundary: a whole one ends in two zero blocks
             if path.stat().st_size < tar.offset + 2 * tarfile.BLOCKSIZE:
                 raise EOFError(f"the file ends at byte {path.stat().st_size} without the end-of-archive blocks")
@@ -478,20 +484,29 @@ def iter_samples(path: str | Path) -> Iterator[dict]:
         yield sample
 
 
-def read_npy(data: bytes) -> np.ndarray:
+def mapped(file: BinaryIO) -> memoryview:
+    """The file's bytes, memory-mapped read-only and paged in at once: members are then slices of the page cache,
+    with no read into a fresh buffer (at ~6 MB a sample, that copy and its page faults cost ~1 ms)."""
+    flags = mmap.MAP_SHARED | getattr(mmap, "MAP_POPULATE", 0)
+    return memoryview(mmap.mmap(file.fileno(), 0, flags=flags, prot=mmap.PROT_READ))
+
+
+def read_npy(data: bytes | memoryview) -> np.ndarray:
     """A .npy file's array over its bytes, without a copy (read-only): the events of a sample are megabytes."""
-    stream = io.BytesIO(data)
+    length_bytes = 2 if data[6] == 1 else 4  # the format's major version: 1 has a 2-byte header length, 2 and 3 four
+    start = 8 + length_bytes + int.from_bytes(data[8:8 + length_bytes], "little")
+    stream = io.BytesIO(bytes(data[:start]))
     version = np.lib.format.read_magic(stream)
     header = np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
     shape, fortran, dtype = header(stream)
     if dtype.hasobject:
         raise ValueError("a .npy member holds Python objects")
-    array = np.frombuffer(data, dtype, math.prod(shape), stream.tell())
+    array = np.frombuffer(data, dtype, math.prod(shape), start)
     return array.reshape(shape[::-1]).T if fortran else array.reshape(shape)
 
 
-def decode_member(name: str, data: bytes) -> object:
-    """One member's value by its extension: png/jpg -> RGB array, npy -> array, json -> dict."""
+def decode_member(name: str, data: bytes | memoryview) -> object:
+    """One member's value by its extension: png/jpg -> RGB array, npy -> array, json -> dict, else the bytes."""
     if name.endswith((".png", ".jpg")):
         rgb = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR_RGB)  # the decoder writes RGB itself
         if rgb is None:
@@ -500,5 +515,5 @@ def decode_member(name: str, data: bytes) -> object:
     if name.endswith(".npy"):
         return read_npy(data)
     if name.endswith(".json"):
-        return json.loads(data)
-    return data
+        return json.loads(bytes(data))
+    return bytes(data)
