@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from functools import lru_cache
 
 import cv2
 import numba
@@ -167,16 +168,20 @@ def _planes(counts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return planes, planes.view(np.uint64)
 
 
+@lru_cache(maxsize=8)
 def _taps(shape: tuple[int, int], view: View, out_hw: tuple[int, int], flip: bool) -> tuple[np.ndarray, ...]:
     """The per-row and per-column spread tables of the view (x mirrored when `flip`; x padded like _planes) and
-    the source box they cover: rows and 8-pixel words (4,) int64."""
+    the source box they cover: rows and 8-pixel words (4,) int64. Cached: a clip's windows share them (read-only)."""
     t = view.transform(out_hw)
     y_idx, y_frac = _spread(shape[0], view.y0, t.scale_y, out_hw[0])
     x_idx, x_frac = _spread(shape[1] + (-shape[1]) % 8, view.x0, t.scale_x, out_hw[1])
     x_frac[shape[1]:] = 0
     rows, cols = np.flatnonzero(y_frac.any(axis=1)), np.flatnonzero(x_frac.any(axis=1))
     box = np.array([rows[0], rows[-1] + 1, cols[0] // 8, cols[-1] // 8 + 1] if len(rows) and len(cols) else [0] * 4)
-    return y_idx, y_frac, (out_hw[1] - 1 - x_idx if flip else x_idx), x_frac, box
+    tables = y_idx, y_frac, (out_hw[1] - 1 - x_idx if flip else x_idx), x_frac, box
+    for table in tables:
+        table.flags.writeable = False
+    return tables
 
 
 def resample_counts(counts: np.ndarray, view: View, out_hw: tuple[int, int], flip: bool = False) -> np.ndarray:
@@ -241,9 +246,10 @@ def jitter_rgb(rgb: np.ndarray, config: AugmentConfig, rng: np.random.Generator)
     beta = float(rng.uniform(-config.brightness, config.brightness)) if draws[0] else 0.0
     saturation = float(rng.uniform(*config.saturation)) if draws[2] else 1.0
     hue = int(round(rng.uniform(-config.hue, config.hue))) if draws[3] else 0
-    lut = np.clip(alpha * (np.arange(256) - 128.0) + 128.0 + beta, 0, 255).astype(np.uint8)
     k, h, w, _ = rgb.shape
-    frames = cv2.LUT(np.ascontiguousarray(rgb).reshape(k * h, w, 3), lut)
+    frames = np.ascontiguousarray(rgb).reshape(k * h, w, 3)
+    if alpha != 1.0 or beta != 0.0:
+        frames = cv2.LUT(frames, np.clip(alpha * (np.arange(256) - 128.0) + 128.0 + beta, 0, 255).astype(np.uint8))
     if saturation != 1.0:
         grey = cv2.cvtColor(cv2.cvtColor(frames, cv2.COLOR_RGB2GRAY), cv2.COLOR_GRAY2RGB)
         frames = cv2.addWeighted(frames, saturation, grey, 1.0 - saturation, 0.0)
