@@ -485,10 +485,9 @@ def iter_samples(path: str | Path) -> Iterator[dict]:
 
 
 def mapped(file: BinaryIO) -> memoryview:
-    """The file's bytes, memory-mapped read-only and paged in at once: members are then slices of the page cache,
-    with no read into a fresh buffer (at ~6 MB a sample, that copy and its page faults cost ~1 ms)."""
-    flags = mmap.MAP_SHARED | getattr(mmap, "MAP_POPULATE", 0)
-    return memoryview(mmap.mmap(file.fileno(), 0, flags=flags, prot=mmap.PROT_READ))
+    """The file's bytes, memory-mapped read-only: members are then slices of the page cache, with no read into a
+    fresh buffer (at ~6 MB a sample, that copy and its page faults cost ~1 ms)."""
+    return memoryview(mmap.mmap(file.fileno(), 0, access=mmap.ACCESS_READ))
 
 
 def read_npy(data: bytes | memoryview) -> np.ndarray:
