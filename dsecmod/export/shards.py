@@ -275,7 +275,7 @@ class _ClipReader:
         return members | {f"events_{w}.npy": npy_bytes(np.stack([t[w] for _, t in clip])) for w in self.windows}
 
 
-def _frame_labels(table: np.ndarray, frames: np.ndarray, taxonomy: str) -> dict:
+def clip_labels(table: np.ndarray, frames: np.ndarray, taxonomy: str) -> dict:
     """labels.json: per clip frame, lists of boxes [x1, y1, x2, y2], classes, class ids, track ids, moving flags."""
     classes = load_taxonomy(taxonomy).classes
     out: dict[str, list] = {"frames": frames.tolist(), "boxes": [], "classes": [], "class_ids": [], "track_ids": [],
@@ -291,7 +291,8 @@ def _frame_labels(table: np.ndarray, frames: np.ndarray, taxonomy: str) -> dict:
     return out
 
 
-def _meta(seq: ConvertedSequence, split: str, rows: np.ndarray, windows: tuple[str, ...]) -> dict:
+def sample_meta(seq: ConvertedSequence, split: str, rows: np.ndarray, windows: tuple[str, ...]) -> dict:
+    """meta.json: the sequence, split, illumination, frames and their times, each window's bounds and counts."""
     fr = seq.frames
     return {
         "sequence": seq.name, "split": split, "illumination": seq.illumination, "key_frame": int(fr.frame[rows[0]]),
@@ -331,8 +332,8 @@ def write_shard(task: ShardTask) -> ShardResult:
                         rows = np.arange(ref.row, ref.row + clip)
                         key = sample_key(seq.name, int(seq.frames.frame[ref.row]))
                         members = reader.members(ref.row, clip)
-                        members["labels.json"] = _json_bytes(_frame_labels(table, seq.frames.frame[rows], taxonomy))
-                        members["meta.json"] = _json_bytes(_meta(seq, task.split, rows, windows))
+                        members["labels.json"] = _json_bytes(clip_labels(table, seq.frames.frame[rows], taxonomy))
+                        members["meta.json"] = _json_bytes(sample_meta(seq, task.split, rows, windows))
                         for name in sorted(members):
                             _add(tar, f"{key}.{name}", members[name])
     return ShardResult(task.path.name, len(task.samples), out.count, out.sha.hexdigest())

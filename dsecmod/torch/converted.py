@@ -14,7 +14,7 @@ from torch.utils.data import Dataset
 
 from dsecmod.converted import ConvertedSequence
 from dsecmod.dsec.h5 import open_h5
-from dsecmod.export.shards import DEFAULT_CLIP, _frame_labels, _meta, key_rows, sample_key
+from dsecmod.export.shards import DEFAULT_CLIP, clip_labels, key_rows, sample_key, sample_meta
 from dsecmod.export.sources import labelled_sequences
 from dsecmod.torch.clips import Clip, Transform, make_clip, sample_rng
 
@@ -59,7 +59,7 @@ class ConvertedClips(Dataset):
         events = {w: f[w][row:row + self.clip] for w in sorted(seq.window_names)}
         frames = seq.frames.frame[rows]
         return make_clip(sample_key(seq.name, int(frames[0])), [seq.rgb(int(r)) for r in rows], events,
-                         _frame_labels(table, frames, taxonomy), _meta(seq, self.parts[seq.name], rows,
+                         clip_labels(table, frames, taxonomy), sample_meta(seq, self.parts[seq.name], rows,
                                                                        seq.window_names))
 
     def __getitem__(self, item: int) -> Any:
