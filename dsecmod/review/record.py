@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import os
 import time
-from collections.abc import Callable
+from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -27,7 +27,7 @@ from dsecmod.dsec.sequence import Sequence
 from dsecmod.errors import DsecmodError
 from dsecmod.files import tmp_path
 from dsecmod.geometry.align import EventRectifier
-from dsecmod.review.inputs import SEVERITY_RGB, ReviewInputs, load_review_inputs
+from dsecmod.review.inputs import SEVERITY_RGB, ReviewInputs, drawn_labels, load_review_inputs
 from dsecmod.review.render import LEVEL_RGB, DrawnBox, histogram_levels, is_histogram, level_name, window_image
 
 APPLICATION_ID = "dsecmod"
@@ -96,9 +96,10 @@ def record(inputs: ReviewInputs, rec: rr.RecordingStream, points: bool = False, 
     def index(select: np.ndarray | slice = slice(None)) -> list[rr.TimeColumn]:
         return [rr.TimeColumn("frame", sequence=frames[select]), rr.TimeColumn("time", duration=times[select])]
 
-    _send_boxes(inputs, rec, index())
+    shown = frame_boxes(inputs)
+    _send_boxes(shown, rec, index())
     n_findings = _send_findings(inputs, rec)
-    _send_scalars(inputs, rec, index())
+    _send_scalars(inputs, shown, rec, index())
     stream = rectifier = None
     if points:
         stream, rectifier = _raw_events(inputs)
@@ -135,29 +136,41 @@ def _window_columns(tensors: list[np.ndarray]) -> rr.ComponentColumnList:
     return rr.Image.columns(buffer=images, format=[RGB_FORMAT] * len(tensors))
 
 
-def _send_boxes(inputs: ReviewInputs, rec: rr.RecordingStream, index: list[rr.TimeColumn]) -> None:
-    """One column per box entity: every frame gets its (possibly empty) list, so stale boxes never linger."""
-    per_entity: dict[str, list[list[DrawnBox]]] = {e: [] for e in BOX_ENTITIES}
+@dataclass(frozen=True)
+class FrameBoxes:
+    """Per box entity, each shown frame's boxes (in frame order), and the class ids of the ground-truth ones."""
+
+    boxes: dict[str, list[list[DrawnBox]]]
+    class_ids: dict[str, list[int]]
+
+
+def frame_boxes(inputs: ReviewInputs) -> FrameBoxes:
+    """Every shown frame's boxes, built once for the box columns and the per-frame counts."""
+    boxes: dict[str, list[list[DrawnBox]]] = {e: [] for e in BOX_ENTITIES}
     class_ids: dict[str, list[int]] = {e: [] for e in BOX_ENTITIES}
     for frame in inputs.frames:
-        labels = inputs.label_boxes(int(frame))
         rows = inputs.labels[inputs.labels["frame"] == frame]
         moving = rows["moving"].astype(bool)
-        per_entity["boxes/gt/moving"].append([b for b, m in zip(labels, moving) if m])
-        per_entity["boxes/gt/static"].append([b for b, m in zip(labels, moving) if not m])
-        class_ids["boxes/gt/moving"] += [inputs.taxonomy.class_id(str(c)) for c in rows["class"][moving]]
-        class_ids["boxes/gt/static"] += [inputs.taxonomy.class_id(str(c)) for c in rows["class"][~moving]]
-        per_entity["boxes/pred"].append(inputs.prediction_boxes(int(frame)))
-        per_entity["boxes/findings"].append(inputs.finding_boxes(int(frame)))
+        for entity, chosen in (("boxes/gt/moving", moving), ("boxes/gt/static", ~moving)):
+            boxes[entity].append(drawn_labels(rows[chosen], inputs.taxonomy))
+            class_ids[entity] += [inputs.taxonomy.class_id(str(c)) for c in rows["class"][chosen]]
+        boxes["boxes/pred"].append(inputs.prediction_boxes(int(frame)))
+        boxes["boxes/findings"].append(inputs.finding_boxes(int(frame)))
+    return FrameBoxes(boxes, class_ids)
+
+
+def _send_boxes(shown: FrameBoxes, rec: rr.RecordingStream, index: list[rr.TimeColumn]) -> None:
+    """One column per box entity: every frame gets its (possibly empty) list, so stale boxes never linger."""
     radii = {"boxes/findings": 1.5, "boxes/pred": 0.5}
-    for entity, lists in per_entity.items():
+    for entity, lists in shown.boxes.items():
         flat = [b for frame_boxes in lists for b in frame_boxes]
         corners = np.array([(b.x1, b.y1, b.x2, b.y2) for b in flat], np.float32).reshape(-1, 4)
+        class_ids = shown.class_ids[entity]
         columns = rr.Boxes2D.columns(
             centers=(corners[:, :2] + corners[:, 2:]) / 2, half_sizes=(corners[:, 2:] - corners[:, :2]) / 2,
             labels=[b.label for b in flat], radii=np.full(len(flat), radii.get(entity, 1.0), np.float32),
             colors=None if entity == "boxes/gt/moving" else np.array([b.color for b in flat], np.uint8).reshape(-1, 3),
-            class_ids=class_ids[entity] if class_ids[entity] else None,
+            class_ids=class_ids if class_ids else None,
         )
         rec.send_columns(entity, indexes=index, columns=columns.partition([len(x) for x in lists]))
 
@@ -165,7 +178,8 @@ def _send_boxes(inputs: ReviewInputs, rec: rr.RecordingStream, index: list[rr.Ti
 def _send_findings(inputs: ReviewInputs, rec: rr.RecordingStream) -> int:
     """The checker's findings as a text log at their frame (sequence-level ones at the first frame shown)."""
     first = int(inputs.frames[0])
-    shown = [f for f in inputs.findings if f.frame is None or int(f.frame) in set(inputs.frames.tolist())]
+    frames = set(inputs.frames.tolist())
+    shown = [f for f in inputs.findings if f.frame is None or int(f.frame) in frames]
     if not shown:
         return 0
     level = {"error": rr.TextLogLevel.ERROR, "warning": rr.TextLogLevel.WARN}
@@ -179,22 +193,22 @@ def _send_findings(inputs: ReviewInputs, rec: rr.RecordingStream) -> int:
     return len(shown)
 
 
-def _send_scalars(inputs: ReviewInputs, rec: rr.RecordingStream, index: list[rr.TimeColumn]) -> None:
+def _send_scalars(inputs: ReviewInputs, shown: FrameBoxes, rec: rr.RecordingStream, index: list[rr.TimeColumn]
+                  ) -> None:
     seq = inputs.seq
     for w in seq.window_names:
         rec.send_columns(f"scalars/events/{w}", indexes=index,
                          columns=rr.Scalars.columns(scalars=seq.frames.window_events[w][inputs.rows]))
-    frames = inputs.frames
-    labels = inputs.labels
-    series: dict[str, Callable[[int], int]] = {
-        "moving_boxes": lambda f: int(((labels["frame"] == f) & (labels["moving"] == 1)).sum()),
-        "static_boxes": lambda f: int(((labels["frame"] == f) & (labels["moving"] == 0)).sum()),
-        "predictions": lambda f: len(inputs.prediction_boxes(f)),
-        "findings": lambda f: sum(1 for x in inputs.findings if x.frame == f),
+    findings = Counter(f.frame for f in inputs.findings)
+    series = {
+        "moving_boxes": [len(b) for b in shown.boxes["boxes/gt/moving"]],
+        "static_boxes": [len(b) for b in shown.boxes["boxes/gt/static"]],
+        "predictions": [len(b) for b in shown.boxes["boxes/pred"]],
+        "findings": [findings[int(f)] for f in inputs.frames],
     }
-    for name, count in series.items():
+    for name, counts in series.items():
         rec.send_columns(f"scalars/labels/{name}", indexes=index,
-                         columns=rr.Scalars.columns(scalars=np.array([count(int(f)) for f in frames], np.float64)))
+                         columns=rr.Scalars.columns(scalars=np.array(counts, np.float64)))
 
 
 def _raw_events(inputs: ReviewInputs):  # type: ignore[no-untyped-def]
@@ -246,12 +260,12 @@ def main(args) -> int:  # type: ignore[no-untyped-def]
 
     inputs = load_review_inputs(args.sequence, args.labels, args.pred, args.report, parse_frames(args.frames),
                                 args.min_score)
-    bp = blueprint(inputs.seq.window_names, args.points)
     if args.save:
         summary = save(inputs, args.save, args.points, not args.quiet)
         where = f"saved {args.save} ({Path(args.save).stat().st_size / 1e6:.1f} MB); open it with: rerun {args.save}"
     else:
         rec = rr.RecordingStream(APPLICATION_ID, recording_id=inputs.seq.name)
+        bp = blueprint(inputs.seq.window_names, args.points)
         if args.spawn:
             try:
                 rec.spawn(default_blueprint=bp)
