@@ -87,18 +87,14 @@ def main(args: argparse.Namespace) -> int:
           f"per-frame detections ({report.detections_path}) in {report.seconds:.1f} s")
     if args.action == "predict":
         return 0
-    return evaluate_run(args.run, report.tubelets_path, args.gt, args.part, args.split, args.json)
+    return evaluate_run(report.tubelets_path, report.taxonomy == "moving", args.gt, args.part, args.split, args.json)
 
 
-def evaluate_run(run: str | Path, tubelets: Path, gt: str | Path, part: str, split: str, json_out: str | None
-                 ) -> int:
+def evaluate_run(tubelets: Path, agnostic: bool, gt: str | Path, part: str, split: str, json_out: str | None) -> int:
     """dsecmod eval on a run's tubelets, class-agnostic when the model is (the release's one class)."""
-    from dsecmod.baseline.predict import checkpoint_of
     from dsecmod.cli import build_parser
     from dsecmod.evaluation.cli import main as eval_main
-    from dsecmod.model.checkpoint import load_checkpoint
 
-    agnostic = load_checkpoint(checkpoint_of(run)).model.config.taxonomy == "moving"
     argv = ["eval", "--pred", str(tubelets), "--gt", str(gt), "--split", part, "--split-file", split,
             "--by", "illumination", *(["--class-agnostic"] if agnostic else []), *(["--json", json_out] if json_out
                                                                                   else [])]

@@ -45,6 +45,7 @@ class PredictReport:
     seconds: float
     tubelets_path: Path
     detections_path: Path
+    taxonomy: str  # the model's: 'moving' is the release's one class
 
 
 def clips_of(data: str | Path, split: str, part: str, clip: int) -> Iterator[Clip]:
@@ -122,7 +123,8 @@ def predict(run: str | Path, data: str | Path, out: str | Path, split: str = "ds
     write_tubelets_csv(tubelets_path, tubelets)
     detections = frame_detection_table(tubelets)
     write_detections_csv(out, detections)
-    return PredictReport(n, len(tubelets), len(detections), time.perf_counter() - started, tubelets_path, out)
+    return PredictReport(n, len(tubelets), len(detections), time.perf_counter() - started, tubelets_path, out,
+                         model.config.taxonomy)
 
 
 def checkpoint_of(run: str | Path) -> Path:
