@@ -1,12 +1,15 @@
-"""What the label-format modules share: class ids, frame counts, finite boxes, sequence names from paths."""
+"""What the label-format modules share: class ids, frame counts, finite boxes, sequence names from paths, one file
+per sequence written, the missing-timestamps warning."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
 from dsecmod.errors import DsecmodError
+from dsecmod.files import write_bytes_atomic
 from dsecmod.labels.collection import LabelSet
 from dsecmod.labels.taxonomy import Taxonomy
 
@@ -60,3 +63,19 @@ def output_targets(sets: dict[str, LabelSet], out: Path, suffix: str, holds: str
         raise DsecmodError(f"cannot create the folder ({exc.strerror or exc})", folder,
                            "give a writable folder that is not a file") from None
     return targets
+
+
+def write_each(sets: dict[str, LabelSet], out: Path, suffix: str, holds: str,
+               encode: Callable[[LabelSet, Path], bytes]) -> None:
+    """Every set encoded into its `output_targets` file, atomically."""
+    targets = output_targets(sets, out, suffix, holds)
+    for name, label_set in sets.items():
+        write_bytes_atomic(targets[name], encode(label_set, targets[name]))
+
+
+def unstamped_warnings(format_name: str, names: list[str]) -> list[str]:
+    """The warning of an import whose sequences `names` got no timestamps (none when every one did)."""
+    if not names:
+        return []
+    return [f"{format_name} holds no timestamps: t_us = 0 for {', '.join(names)} "
+            "(pass timestamps, e.g. frames.csv t_us of the converted sequence)"]

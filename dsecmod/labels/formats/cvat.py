@@ -37,10 +37,17 @@ from pathlib import Path
 import numpy as np
 
 from dsecmod.errors import DsecmodError
-from dsecmod.files import read_input_bytes, write_bytes_atomic
+from dsecmod.files import read_input_bytes
 from dsecmod.labels.canonical import RECTIFIED_EVENT_FRAME, LabelsMeta, empty_labels, sort_labels
 from dsecmod.labels.collection import ImportResult, LabelSet
-from dsecmod.labels.formats.common import class_ids, finite_boxes, folder_name, output_targets, stamp_times
+from dsecmod.labels.formats.common import (
+    class_ids,
+    finite_boxes,
+    folder_name,
+    stamp_times,
+    unstamped_warnings,
+    write_each,
+)
 from dsecmod.labels.taxonomy import Taxonomy, load_taxonomy
 
 FIX = "give a CVAT for video 1.1 XML file (annotations.xml of a 'CVAT for video 1.1' export)"
@@ -79,18 +86,15 @@ def read(src: str | Path, sequence: str | None = None, taxonomy: str = "dsec-mod
         meta = LabelsMeta(sequence=name, source=task.source or f"cvat import of {path}", taxonomy=tax.name,
                           image_width=task.width, image_height=task.height, n_frames=task.size)
         result.sets[name] = LabelSet(name, sort_labels(task.table), meta, task.size)
-    if unstamped:
-        result.warnings.append(f"CVAT holds no timestamps: t_us = 0 for {', '.join(unstamped)} "
-                               "(pass timestamps, e.g. frames.csv t_us of the converted sequence)")
+    result.warnings += unstamped_warnings("CVAT", unstamped)
     return result
 
 
 def write(sets: dict[str, LabelSet], out: str | Path, taxonomy: str = "dsec-mod") -> list[str]:
     """`out/<seq>.xml` per sequence, or the one file `out` (*.xml); returns what CVAT could not hold."""
     tax = load_taxonomy(taxonomy)
-    targets = output_targets(sets, Path(out), ".xml", "CVAT file holds one task (one sequence)")
-    for name, label_set in sets.items():
-        write_bytes_atomic(targets[name], _encode(label_set, tax, targets[name]))
+    write_each(sets, Path(out), ".xml", "CVAT file holds one task (one sequence)",
+               lambda label_set, target: _encode(label_set, tax, target))
     warnings = ["CVAT has no timestamps: t_us is not written (read it back with timestamps, e.g. frames.csv t_us)"]
     uncounted = sorted(n for n, s in sets.items() if s.known_frames is None)
     if uncounted:

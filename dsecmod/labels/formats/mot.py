@@ -28,10 +28,10 @@ from pathlib import Path
 import numpy as np
 
 from dsecmod.errors import DsecmodError
-from dsecmod.files import read_input_bytes, write_bytes_atomic
+from dsecmod.files import read_input_bytes
 from dsecmod.labels.canonical import RECTIFIED_EVENT_FRAME, LabelsMeta, empty_labels, sort_labels
 from dsecmod.labels.collection import ImportResult, LabelSet
-from dsecmod.labels.formats.common import class_ids, finite_boxes, output_targets, stamp_times
+from dsecmod.labels.formats.common import class_ids, finite_boxes, stamp_times, unstamped_warnings, write_each
 from dsecmod.labels.taxonomy import Taxonomy, load_taxonomy
 
 FIX = "give a MOT Challenge text file: frame,id,bb_left,bb_top,bb_width,bb_height,conf,class,visibility (frames from 1)"
@@ -55,18 +55,15 @@ def read(src: str | Path, sequence: str | None = None, taxonomy: str = "dsec-mod
         meta = LabelsMeta(sequence=name, source=f"mot import of {path}", taxonomy=tax.name,
                           n_frames=None if stamps is None else len(stamps))
         result.sets[name] = LabelSet(name, sort_labels(table), meta, meta.n_frames)
-    if unstamped:
-        result.warnings.append(f"MOT holds no timestamps: t_us = 0 for {', '.join(unstamped)} "
-                               "(pass timestamps, e.g. frames.csv t_us of the converted sequence)")
+    result.warnings += unstamped_warnings("MOT", unstamped)
     return result
 
 
 def write(sets: dict[str, LabelSet], out: str | Path, taxonomy: str = "dsec-mod") -> list[str]:
     """`out/<seq>.txt` per sequence, or the one file `out` (*.txt); returns what MOT could not hold."""
     tax = load_taxonomy(taxonomy)
-    targets = output_targets(sets, Path(out), ".txt", "MOT file holds one sequence")
-    for name, label_set in sets.items():
-        write_bytes_atomic(targets[name], _encode(label_set, tax, targets[name]))
+    write_each(sets, Path(out), ".txt", "MOT file holds one sequence",
+               lambda label_set, target: _encode(label_set, tax, target))
     mapping = ", ".join(f"{i + 1}={c}" for i, c in enumerate(tax.classes))
     warnings = [f"MOT has no class names: class = {tax.name} index + 1 ({mapping})",
                 "MOT has no timestamps: t_us is not written (read it back with timestamps, e.g. frames.csv t_us)",
