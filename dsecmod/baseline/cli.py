@@ -53,13 +53,15 @@ def configure(parser: argparse.ArgumentParser) -> None:
                                 "The sanity baselines of docs/baselines.md, end to end in OUT: synthetic day and\n"
                                 "night sequences for train and test, converted, exported, then each model trained\n"
                                 "(a bounded time), an untrained one beside them, and all scored on the test part.\n\n"
-                                "example: dsecmod baseline sanity sanity --minutes 20"))
+                                "example: dsecmod baseline sanity sanity"))
     sanity.add_argument("out", metavar="OUT")
     sanity.add_argument("--models", default="renet,rgb-only", help="comma-separated (default: %(default)s)")
     sanity.add_argument("--config", default="sanity", help="model/training config (default: %(default)s)")
-    sanity.add_argument("--minutes", type=float, default=20.0, help="training time per model (default: %(default)s)")
+    sanity.add_argument("--minutes", type=float, default=25.0,
+                        help="cap on each model's training time; the config's schedule, the same number of steps "
+                             "for every model, usually ends first (default: %(default)s)")
     sanity.add_argument("--max-steps", type=int, help="also stop each model after N steps")
-    sanity.add_argument("--train-seconds", type=float, default=12.0,
+    sanity.add_argument("--train-seconds", type=float, default=10.0,
                         help="length of each synthetic train sequence (default: %(default)s)")
     sanity.add_argument("--test-seconds", type=float, default=8.0,
                         help="length of each synthetic test sequence (default: %(default)s)")

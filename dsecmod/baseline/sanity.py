@@ -25,15 +25,19 @@ from dsecmod.converted import find_converted
 from dsecmod.errors import DsecmodError
 from dsecmod.evaluation.evaluate import evaluate
 from dsecmod.evaluation.predictions import read_predictions
+from dsecmod.executor import run_tasks
 from dsecmod.files import write_bytes_atomic
 from dsecmod.labels.collection import LabelSet
 from dsecmod.model.checkpoint import save_checkpoint
 from dsecmod.model.registry import build_model, variant_config
+from dsecmod.synth.generate import SynthConfig, synthesize
 from dsecmod.torch.shards import ShardDataset
 
 SPLIT = "synthetic"
+TRAIN_SEQUENCES = 3  # per illumination: distinct streets, traffic and textures (seeds)
 SEQUENCES = (  # name, illumination, seed, part
-    ("synth_day_train", "day", 100, "train"), ("synth_night_train", "night", 101, "train"),
+    *((f"synth_{light}_{i}_train", light, 100 + 2 * i + j, "train") for i in range(TRAIN_SEQUENCES)
+      for j, light in enumerate(("day", "night"))),
     ("synth_day_test", "day", 200, "test"), ("synth_night_test", "night", 201, "test"),
 )
 UNTRAINED = "untrained"
@@ -44,9 +48,9 @@ ORACLE = "oracle (targets decoded)"
 class SanityConfig:
     models: tuple[str, ...] = ("renet", "rgb-only")
     config: str = "sanity"
-    minutes: float = 20.0
+    minutes: float = 25.0  # a cap: the config's schedule (the same steps for every model) usually ends first
     max_steps: int | None = None
-    train_seconds: float = 12.0
+    train_seconds: float = 10.0
     test_seconds: float = 8.0
     workers: int = 2
 
@@ -58,16 +62,21 @@ def _run(argv: list[str]) -> None:
 
 
 def prepare_data(out: Path, config: SanityConfig) -> Path:
-    """Synthesise, convert and export (each stage skipped or resumed when already done); the shards folder."""
-    for name, illumination, seed, part in SEQUENCES:
-        if not (out / "raw" / name).is_dir():
-            seconds = config.train_seconds if part == "train" else config.test_seconds
-            _run(["synth", str(out / "raw"), "--name", name, "--seconds", str(seconds), "--illumination",
-                  illumination, "--seed", str(seed), "--quiet"])
+    """Synthesise (the sequences in parallel), convert and export (each stage skipped or resumed when already
+    done); the shards folder."""
+    missing = [(out / "raw", name, SynthConfig(seconds=config.train_seconds if part == "train" else
+                                               config.test_seconds, seed=seed, illumination=illumination))
+               for name, illumination, seed, part in SEQUENCES if not (out / "raw" / name).is_dir()]
+    for (_, name, _), _ in run_tasks(_synthesize, missing, workers=config.workers):
+        print(f"synthesised {out / 'raw' / name}", flush=True)
     _run(["convert", *(str(out / "raw" / s[0]) for s in SEQUENCES), "--out", str(out / "converted"),
           "--workers", str(config.workers), "--quiet"])
     _run(["export", "shards", str(out / "converted"), "--out", str(out / "shards"), "--split", SPLIT, "--quiet"])
     return out / "shards"
+
+
+def _synthesize(out: Path, name: str, config: SynthConfig) -> None:
+    synthesize(out, name, config, progress=False)
 
 
 def untrained_run(out: Path, model: str, config: str) -> Path:

@@ -109,8 +109,9 @@ def train(settings: RunSettings, out: str | Path, *, max_steps: int | None = Non
         if saved.optimizer_state is not None:
             optimizer.load_state_dict(saved.optimizer_state)
         step = saved.step
-    dataset = ShardDataset(settings.shards, "train", transform=ModelInputs(model_cfg, AugmentConfig()), shuffle=True,
-                           seed=settings.seed)
+    inputs = ModelInputs(train_cfg.view_config(model_cfg), AugmentConfig(zoom=train_cfg.zoom))
+    dataset = ShardDataset(settings.shards, "train", transform=inputs, shuffle=True,
+                           buffer=train_cfg.shuffle_buffer, seed=settings.seed)
     steps_per_epoch = max(1, math.ceil(sum(s.samples for s in dataset.shards) / train_cfg.batch_size))
     epoch = step // steps_per_epoch
     scheduler = make_scheduler(optimizer, train_cfg)

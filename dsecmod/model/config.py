@@ -79,7 +79,12 @@ class ModelConfig:
 
 @dataclass(frozen=True)
 class TrainConfig:
-    """An optimisation schedule: Adam, step decay of the learning rate at the given epochs."""
+    """An optimisation schedule (Adam, step decay of the learning rate at the given epochs) and the training views.
+
+    Training views are windows of the frame `zoom` times its size (< 1 crops, > 1 expands past the borders),
+    resampled to `crop_size` (None: the model's input_size). The network is fully convolutional: with a crop_size
+    below input_size and zoom ~ crop_size / input_size it trains on crops at the scale it predicts whole frames at
+    (objects keep their size in cells, at a fraction of the cost per step)."""
 
     name: str = "paper"
     lr: float = 5e-4
@@ -88,6 +93,18 @@ class TrainConfig:
     epochs: int = 30
     batch_size: int = 7
     weight_decay: float = 0.0
+    crop_size: tuple[int, int] | None = None  # (H, W), multiples of 32
+    zoom: tuple[float, float] = (0.6, 1.5)
+    shuffle_buffer: int = 64  # clips drawn at random from a buffer of this many (shards hold consecutive clips)
+
+    def __post_init__(self) -> None:
+        if not 0 < self.zoom[0] <= self.zoom[1]:
+            raise DsecmodError(f"train zoom {self.zoom} is not a range of positive factors (low <= high)",
+                               fix="use e.g. zoom: [0.6, 1.5]")
+
+    def view_config(self, model: ModelConfig) -> ModelConfig:
+        """The model config seen by training's inputs and targets: input_size replaced by crop_size."""
+        return model if self.crop_size is None else replace(model, input_size=self.crop_size)
 
 
 def check_choice(field: str, value: Any, choices: tuple) -> None:

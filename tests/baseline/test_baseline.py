@@ -16,7 +16,7 @@ from dsecmod.model.registry import MODELS
 
 TINY = """\
 model: {width: 8, head_channels: 16, input_size: [64, 64]}
-train: {lr: 1.0e-3, lr_steps: [50], epochs: 2, batch_size: 2}
+train: {lr: 1.0e-3, lr_steps: [50], epochs: 2, batch_size: 2, crop_size: [32, 64], zoom: [0.4, 0.6]}
 """
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from dsecmod.errors import DsecmodError
-from dsecmod.model.config import ModelConfig, config_from_dict, load_model_config, load_train_config
+from dsecmod.model.config import ModelConfig, TrainConfig, config_from_dict, load_model_config, load_train_config
 
 
 def test_shipped_configs() -> None:
@@ -18,6 +18,19 @@ def test_shipped_configs() -> None:
     assert (paper.lr, paper.lr_steps, paper.lr_decay, paper.epochs, paper.batch_size) == (5e-4, (10, 15), 0.1, 30, 7)
     assert load_train_config("cpu-fast").epochs < paper.epochs
     assert load_model_config("small", fusion="rgb").fusion == "rgb"
+    assert paper.crop_size is None and paper.view_config(small) == small  # the paper trains on whole views
+
+
+def test_training_views_are_crops_of_the_prediction_scale() -> None:
+    model, train = load_model_config("sanity"), load_train_config("sanity")
+    assert model.input_size == (256, 320) and train.crop_size == (128, 160)
+    view = train.view_config(model)
+    assert view.input_size == train.crop_size and view.output_size == (32, 40)
+    assert view == ModelConfig(**{**model.__dict__, "input_size": (128, 160)})
+    # the zoom range keeps objects at about the scale the whole frame is predicted at (640x480 -> 320x256)
+    assert train.zoom[0] < 160 / 320 < train.zoom[1]
+    with pytest.raises(DsecmodError, match="not a multiple of 32"):
+        TrainConfig(crop_size=(100, 160)).view_config(model)
 
 
 def test_config_errors() -> None:
@@ -27,3 +40,5 @@ def test_config_errors() -> None:
         load_model_config("huge")
     with pytest.raises(DsecmodError, match="rgb_depth '20' is unknown"):
         ModelConfig(rgb_depth=20)
+    with pytest.raises(DsecmodError, match="train zoom \\(1.5, 0.5\\) is not a range"):
+        TrainConfig(zoom=(1.5, 0.5))
