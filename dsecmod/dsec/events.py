@@ -13,6 +13,7 @@ from pathlib import Path
 from types import TracebackType
 
 import h5py
+import numba
 import numpy as np
 
 from dsecmod.dsec.h5 import DEFAULT_CHUNK_CACHE_BYTES, blosc_zstd, open_h5, reading
@@ -132,16 +133,17 @@ class EventStream:
         return lo + int(np.searchsorted(bucket, rel_us, "left"))
 
     def _refine(self, t0_us: int, t1_us: int) -> tuple[int, int, np.ndarray]:
-        """Exact index range and relative t (stored dtype) of the events in [t0_us, t1_us)."""
+        """Exact index range and absolute int64 t of the events in [t0_us, t1_us) (t checked non-decreasing)."""
         if t1_us <= t0_us or not self.n_events:
-            return 0, 0, np.empty(0, np.uint32)
+            return 0, 0, np.empty(0, np.int64)
         lo = self._first_at_or_after(int(t0_us) - self.t_offset)
         hi = self._first_at_or_after(int(t1_us) - self.t_offset)
         if hi <= lo:
-            return lo, lo, np.empty(0, np.uint32)
+            return lo, lo, np.empty(0, np.int64)
         with reading(self.path, "events file"):
-            t = self._datasets["t"][lo:hi]
-        if t.size > 1 and np.any(t[1:] < t[:-1]):
+            t_rel = self._datasets["t"][lo:hi]
+        t = np.empty(len(t_rel), np.int64)
+        if _absolute_times(t_rel, self.t_offset, t) >= 0:
             raise DsecmodError(
                 f"event timestamps decrease between indices {lo} and {hi}; t must be non-decreasing",
                 self.path,
@@ -151,14 +153,14 @@ class EventStream:
 
     def window(self, t0_us: int, t1_us: int) -> Events:
         """Events with absolute time in [t0_us, t1_us); t in the result is absolute int64."""
-        lo, hi, t_rel = self._refine(t0_us, t1_us)
+        lo, hi, t = self._refine(t0_us, t1_us)
         if hi <= lo:
             return Events.empty()
         with reading(self.path, "events file"):
             x = self._datasets["x"][lo:hi]
             y = self._datasets["y"][lo:hi]
             p = self._datasets["p"][lo:hi]
-        return Events(x=x, y=y, p=p, t=t_rel.astype(np.int64) + self.t_offset)
+        return Events(x=x, y=y, p=p, t=t)
 
     def read_range(self, lo: int, hi: int) -> Events:
         """Events by index range [lo, hi), clipped to the file."""
@@ -209,6 +211,21 @@ class EventStream:
 
     def __repr__(self) -> str:
         return f"EventStream({str(self.path)!r}, n_events={self.n_events}, t_offset={self.t_offset})"
+
+
+@numba.njit(cache=True, nogil=True)
+def _absolute_times(t_rel: np.ndarray, offset: int, out: np.ndarray) -> int:  # pragma: no cover - compiled
+    """out = t_rel + offset as int64 and the order check in one pass (a window's t is read once and touched once):
+    the index of the first decrease, or -1."""
+    first_decrease = -1
+    previous = t_rel[0] if len(t_rel) else 0
+    for i in range(len(t_rel)):
+        value = t_rel[i]
+        if value < previous and first_decrease < 0:
+            first_decrease = i
+        previous = value
+        out[i] = np.int64(value) + offset
+    return first_decrease
 
 
 def _read_t_offset(file: h5py.File, path: Path) -> int:

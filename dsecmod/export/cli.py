@@ -41,8 +41,10 @@ def configure(parser: argparse.ArgumentParser) -> None:
     shards.add_argument("--stride", type=int, default=1, help="a sample every S-th frame (default: %(default)s)")
     shards.add_argument("--shard-size", type=float, default=256.0, metavar="MB",
                         help="shard size bound in MB (estimated; default: %(default)s)")
-    shards.add_argument("--image-format", choices=("png", "jpg"), default="png",
-                        help="png: the converted PNGs as they are (default); jpg: quality 95")
+    shards.add_argument("--image-format", choices=("png", "jpg", "npy"), default="png",
+                        help="png: the converted PNGs as they are (default); jpg: quality 95, smaller, decodes "
+                             "~3x faster; npy: raw uint8 RGB, ~1.4x the png bytes, nothing to decode (the "
+                             "fastest training loader)")
     shards.add_argument("--windows", type=_windows, default=(), metavar="NAMES",
                         help="comma-separated event windows (default: all converted)")
     renet = sub.add_parser("renet", help="the RENet training layout and DSEC-GT.pkl",

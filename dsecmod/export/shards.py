@@ -2,7 +2,7 @@
 
 A sample is the K-frame clip starting at its key frame: converted rows r, r+1, ..., r+K-1 of one sequence (frames
 consecutive), keyed `<sequence>/<key frame:06d>`. Its tar members (docs/export.md):
-`rgb_<k>.png|jpg` (aligned RGB of clip frame k), `events_<window>.npy` ((K, C, 480, 640) as converted),
+`rgb_<k>.png|jpg|npy` (aligned RGB of clip frame k), `events_<window>.npy` ((K, C, 480, 640) as converted),
 `labels.json` (every box of every clip frame) and `meta.json` (sequence, frames, timestamps, illumination).
 
 The whole sample list is planned first and cut into shards by a size estimate computed from the inputs alone, so
@@ -36,6 +36,7 @@ from tqdm import tqdm
 from dsecmod import __version__
 from dsecmod.converted import ConvertedSequence
 from dsecmod.dsec.images import read_bgr
+from dsecmod.dsec.sequence import EVENT_HEIGHT, EVENT_WIDTH
 from dsecmod.errors import DsecmodError
 from dsecmod.executor import run_tasks
 from dsecmod.export.manifest import (
@@ -55,7 +56,7 @@ from dsecmod.labels.taxonomy import load_taxonomy
 
 DEFAULT_CLIP = 3  # RENet's K
 DEFAULT_SHARD_MB = 256.0
-IMAGE_FORMATS = ("png", "jpg")
+IMAGE_FORMATS = ("png", "jpg", "npy")  # npy: raw (480, 640, 3) uint8 RGB, no decode when read
 JPEG_QUALITY = 95
 PROGRESS_FILE = ".export_run_key"  # the run key of an unfinished export in OUT: its finished shards are kept
 SHARD_NAME = re.compile(r"^[A-Za-z0-9_-]+-\d{6}\.tar(\.tmp)?$")
@@ -82,7 +83,7 @@ class ShardOptions:
         if self.shard_bytes < 1:
             raise DsecmodError("--shard-size must be positive", fix="e.g. --shard-size 256 (MB)")
         if self.image_format not in IMAGE_FORMATS:
-            raise DsecmodError(f"unknown image format '{self.image_format}'", fix="use png or jpg")
+            raise DsecmodError(f"unknown image format '{self.image_format}'", fix="use png, jpg or npy")
 
     @property
     def config_hash(self) -> str:
@@ -190,8 +191,12 @@ def plan_shards(root: str | Path, out: str | Path, options: ShardOptions) -> Sha
 
 def _sample_bytes(seq: ConvertedSequence, rows: np.ndarray, shapes: dict[str, dict], options: ShardOptions
                   ) -> np.ndarray:
-    """Estimated tar bytes per sample: exact .npy sizes, the converted PNGs' sizes (an upper bound for jpg)."""
-    rgb = np.array([seq.rgb_path(r).stat().st_size for r in range(seq.n_frames)], np.int64)
+    """Estimated tar bytes per sample: exact .npy sizes (events, and RGB as npy), the converted PNGs' sizes (an
+    upper bound for jpg)."""
+    if options.image_format == "npy":
+        rgb = np.full(seq.n_frames, EVENT_HEIGHT * EVENT_WIDTH * 3 + 128, np.int64)
+    else:
+        rgb = np.array([seq.rgb_path(r).stat().st_size for r in range(seq.n_frames)], np.int64)
     window_sum = np.concatenate([[0], np.cumsum(rgb)])
     events = sum(int(np.prod(s["shape"])) * np.dtype(s["dtype"]).itemsize + 128 for s in shapes.values())
     members = options.clip + len(shapes) + 2
@@ -308,6 +313,8 @@ def _rgb_bytes(seq: ConvertedSequence, row: int, image_format: str) -> bytes:
     path = seq.rgb_path(row)
     if image_format == "png":  # the converted PNG as it is: no decode, no encode
         return read_input_bytes(path, "convert the sequence again")
+    if image_format == "npy":
+        return npy_bytes(cv2.cvtColor(read_bgr(path), cv2.COLOR_BGR2RGB))
     ok, data = cv2.imencode(".jpg", read_bgr(path), [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY])
     if not ok:
         raise DsecmodError("image could not be encoded as JPEG", path, "check the converted PNG")

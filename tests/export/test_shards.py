@@ -182,6 +182,25 @@ def test_jpg_images(converted_root: Path, tmp_path: Path) -> None:
     assert np.abs(sample["rgb_0.jpg"].astype(int) - png).mean() < 3
 
 
+def test_npy_images_are_the_converted_pixels_and_read_by_webdataset(converted_root: Path, tmp_path: Path) -> None:
+    import webdataset as wds
+
+    options = ShardOptions(split="synthetic", image_format="npy", windows=("exposure",))
+    report = export_shards(converted_root / "synth_night", tmp_path, options, progress=False)
+    seq = ConvertedSequence.open(converted_root / "synth_night")
+    sample = next(iter_samples(tmp_path / "test-000000.tar"))
+    assert [m for m in sample if m.startswith("rgb_")] == ["rgb_0.npy", "rgb_1.npy", "rgb_2.npy"]
+    for k in range(3):
+        assert sample[f"rgb_{k}.npy"].dtype == np.uint8 and np.array_equal(sample[f"rgb_{k}.npy"], seq.rgb(k))
+    assert report.manifest["sample"]["rgb"]["format"] == "npy"
+    first = next(iter(wds.WebDataset(str(tmp_path / "test-000000.tar"), shardshuffle=False, empty_check=False
+                                     ).decode()))
+    assert np.array_equal(first["rgb_1.npy"], seq.rgb(1))
+    # the size estimate is exact for npy images: shards stay within --shard-size
+    tars = sorted(tmp_path.glob("test-*.tar"))
+    assert all(t.stat().st_size <= options.shard_bytes for t in tars[:-1]) or len(tars) == 1
+
+
 def test_bad_manifest_is_a_clear_error(shards: Path, tmp_path: Path) -> None:
     shutil.copytree(shards, tmp_path / "s")
     manifest = tmp_path / "s" / "index.json"

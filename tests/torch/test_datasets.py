@@ -93,3 +93,16 @@ def test_converted_clips_in_workers(converted_root: Path) -> None:
     loader = DataLoader(dataset, batch_size=None, num_workers=2, collate_fn=lambda c: c.key)
     assert list(loader) == [dataset[i].key for i in range(len(dataset))]
     assert [int(k[-6:]) for k in loader][:3] == [0, 2, 4]
+
+
+def test_npy_shards_give_the_same_clips(shards: Path, converted_root: Path, tmp_path: Path) -> None:
+    from dsecmod.export.shards import ShardOptions, export_shards
+
+    export_shards(converted_root / "synth_night", tmp_path, ShardOptions(split="synthetic", image_format="npy"),
+                  progress=False)
+    png = {c.key: c for c in ShardDataset(shards, "test")}
+    npy = list(ShardDataset(tmp_path, "test"))
+    assert len(npy) == len(png)
+    for clip in npy:
+        np.testing.assert_array_equal(clip.rgb, png[clip.key].rgb)
+        assert clip.rgb.flags.c_contiguous and clip.events.keys() == png[clip.key].events.keys()

@@ -6,7 +6,7 @@ view, flip, jitter; one uint8 warp per RGB frame, one resample + quantise pass p
 the network normalises on its device: its CPU cost is printed apart). The data: a synthetic day sequence converted
 and exported (page cache warm).
 
-    python tools/bench/bench_loader.py [--seconds 12] [--image-format jpg|png] [--epochs 4] [--batch 8]
+    python tools/bench/bench_loader.py [--seconds 12] [--image-format jpg|png|npy] [--epochs 4] [--batch 8]
 """
 
 from __future__ import annotations
@@ -114,7 +114,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--seconds", type=float, default=12.0)  # ~230 clips: an epoch long enough that the workers'
     # restart at each epoch (~0.2 s until the first batch) weighs little, as in training
-    parser.add_argument("--image-format", choices=("png", "jpg"), default="jpg")
+    parser.add_argument("--image-format", choices=("png", "jpg", "npy"), default="jpg")
     parser.add_argument("--epochs", type=int, default=4)
     parser.add_argument("--batch", type=int, default=8)
     args = parser.parse_args()
