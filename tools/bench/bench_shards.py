@@ -5,7 +5,7 @@
 A sample is a K = 3 clip: 3 aligned RGB PNGs and the three default windows as (3, 2, 480, 640) uint8 .npy (about
 6.5 MB). Page cache warm.
 
-    python tools/bench/bench_shards.py [--seconds 2] [--shard-size 64] [--image-format png|jpg]
+    python tools/bench/bench_shards.py [--seconds 2] [--shard-size 64] [--image-format png|jpg|npy]
 """
 
 from __future__ import annotations
@@ -49,7 +49,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--seconds", type=float, default=2.0)
     parser.add_argument("--shard-size", type=float, default=64.0, help="MB")
-    parser.add_argument("--image-format", choices=("png", "jpg"), default="png")
+    parser.add_argument("--image-format", choices=("png", "jpg", "npy"), default="png")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         raw = synthesize(tmp, "synth_day", SynthConfig(seconds=args.seconds), progress=False).path
