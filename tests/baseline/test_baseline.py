@@ -112,3 +112,19 @@ def test_the_oracle_scores_near_one(shards: Path, converted_root: Path) -> None:
     night = ConvertedSequence.open(converted_root / "synth_night")
     result = evaluate(tubelets, {"synth_night": LabelSet("synth_night", *night.labels())}, class_agnostic=True)
     assert result.to_json()["frame_map@0.5"] > 0.8  # stride-2 clips at 96x96 cover most moving boxes
+
+
+def test_sanity_data_covers_both_illuminations_in_each_part(tmp_path: Path) -> None:
+    """The sanity run's data stage: the eight sequences synthesised in parallel, converted and exported with the
+    synthetic split (train: three day and three night streets; test: one of each); a rerun skips every stage."""
+    from dsecmod.baseline.sanity import SEQUENCES, SanityConfig, prepare_data
+
+    config = SanityConfig(train_seconds=0.3, test_seconds=0.3)
+    shards = prepare_data(tmp_path, config)
+    sources = load_manifest(shards)["sources"]
+    assert sorted(sources) == sorted(name for name, *_ in SEQUENCES)
+    parts = {(s["split"], s["illumination"]) for s in sources.values()}
+    assert parts == {("train", "day"), ("train", "night"), ("test", "day"), ("test", "night")}
+    assert sum(s["split"] == "train" for s in sources.values()) == 6
+    stamp = (shards / "index.json").stat().st_mtime_ns
+    assert prepare_data(tmp_path, config) == shards and (shards / "index.json").stat().st_mtime_ns == stamp
