@@ -38,7 +38,9 @@ class ShardDataset(IterableDataset):
     Reader c of n (n = world size x workers, c = rank x workers + worker id) reads the shards at positions
     c, c + n, c + 2n ... of the epoch's shard order: every sample once per epoch over all readers. With `shuffle`, the
     shard order is permuted by (seed, epoch) and samples pass a shuffle buffer of `buffer` clips. Each sample's
-    augmentation generator depends on (seed, epoch, key) only."""
+    augmentation generator depends on (seed, epoch, key) only. Every iteration advances the epoch by one, in the
+    process that iterates: persistent DataLoader workers (`make_loader`'s), which a `set_epoch` in the main process
+    cannot reach, move on to a new order and new augmentations each epoch all the same."""
 
     def __init__(self, folder: str | Path, split: str, transform: Transform | None = None, shuffle: bool = False,
                  buffer: int = 64, seed: int = 0, rank: int | None = None, world_size: int | None = None) -> None:
@@ -54,7 +56,8 @@ class ShardDataset(IterableDataset):
         self.epoch = 0
 
     def set_epoch(self, epoch: int) -> None:
-        """Call before each epoch (as DistributedSampler): it changes the shard order, buffer and augmentation."""
+        """The epoch of the next iteration (as DistributedSampler's; to resume, or before a loader starts its
+        workers): it sets the shard order, buffer and augmentation."""
         self.epoch = epoch
 
     def reader(self) -> tuple[int, int]:
@@ -66,24 +69,29 @@ class ShardDataset(IterableDataset):
         worker, workers = (info.id, info.num_workers) if info is not None else (0, 1)
         return rank * workers + worker, world * workers
 
-    def my_shards(self) -> list[ShardEntry]:
+    def my_shards(self, epoch: int | None = None) -> list[ShardEntry]:
         order = np.arange(len(self.shards))
         if self.shuffle:
-            order = np.random.default_rng([self.seed, self.epoch]).permutation(order)
+            order = np.random.default_rng([self.seed, self.epoch if epoch is None else epoch]).permutation(order)
         index, count = self.reader()
         return [self.shards[i] for i in order[index::count]]
 
-    def clips(self) -> Iterator[Clip]:
-        for entry in self.my_shards():
+    def clips(self, epoch: int | None = None) -> Iterator[Clip]:
+        """This reader's clips in the shard order of `epoch` (default: the next iteration's), untransformed."""
+        for entry in self.my_shards(epoch):
             for sample in iter_samples(entry.path):
                 yield clip_from_sample(sample)
 
     def __iter__(self) -> Iterator[Any]:
-        clips = self.clips()
+        epoch, self.epoch = self.epoch, self.epoch + 1
+        return self._epoch(epoch)
+
+    def _epoch(self, epoch: int) -> Iterator[Any]:
+        clips = self.clips(epoch)
         if self.shuffle:
-            clips = shuffle_buffer(clips, self.buffer, np.random.default_rng([self.seed, self.epoch, *self.reader()]))
+            clips = shuffle_buffer(clips, self.buffer, np.random.default_rng([self.seed, epoch, *self.reader()]))
         for clip in clips:
-            yield clip if self.transform is None else self.transform(clip, sample_rng(self.seed, self.epoch, clip.key))
+            yield clip if self.transform is None else self.transform(clip, sample_rng(self.seed, epoch, clip.key))
 
 
 def shuffle_buffer(items: Iterator[Clip], size: int, rng: np.random.Generator) -> Iterator[Clip]:

@@ -44,6 +44,26 @@ def test_same_seed_same_order(shards: Path) -> None:
     assert first != sorted(first)
 
 
+def test_each_iteration_is_the_next_epoch_also_in_persistent_workers(shards: Path) -> None:
+    """A persistent worker keeps its copy of the dataset, which a set_epoch in the main process cannot reach: the
+    epoch advances with every iteration instead, so one loader gives epochs 0, 1, 2 as fresh loaders would."""
+    def dataset(epoch: int = 0) -> ShardDataset:
+        ds = ShardDataset(shards, "train", shuffle=True, buffer=8, seed=5)
+        ds.set_epoch(epoch)
+        return ds
+
+    def loader(ds: ShardDataset, persistent: bool) -> DataLoader:
+        return DataLoader(ds, batch_size=None, num_workers=2, collate_fn=lambda c: c.key,
+                          persistent_workers=persistent)
+
+    persistent = loader(dataset(), True)
+    epochs = [list(persistent) for _ in range(3)]
+    assert epochs == [list(loader(dataset(e), False)) for e in range(3)]
+    assert epochs[0] != epochs[1] != epochs[2] and sorted(epochs[0]) == sorted(epochs[2])
+    in_process = dataset(1)
+    assert [c.key for c in in_process] == [c.key for c in dataset(1)] and in_process.epoch == 2
+
+
 def test_converted_clips_equal_the_shards(shards: Path, converted_root: Path) -> None:
     converted = ConvertedClips(converted_root, "synthetic")
     from_shards = {c.key: c for split in ("train", "test") for c in ShardDataset(shards, split)}
