@@ -126,12 +126,12 @@ def train(settings: RunSettings, out: str | Path, *, max_steps: int | None = Non
     bar = tqdm(total=int(total), initial=min(step, int(total)), desc=f"train {settings.model}", unit="step",
                disable=not progress, mininterval=1.0)
     stop = step >= total
+    dataset.set_epoch(epoch)
+    # one loader for the run: its persistent workers take each pass as the next epoch (ShardDataset); forkserver
+    # workers start clean (a forked OpenCV thread pool of this process can deadlock a worker)
+    loader = make_loader(dataset, train_cfg.batch_size, workers,
+                         multiprocessing_context="forkserver" if workers else None)
     while not stop and epoch < train_cfg.epochs:
-        dataset.set_epoch(epoch)
-        # a fresh loader each epoch carries the epoch into its workers; forkserver workers start clean (a forked
-        # OpenCV thread pool of this process can deadlock a worker)
-        loader = make_loader(dataset, train_cfg.batch_size, workers,
-                             multiprocessing_context="forkserver" if workers else None)
         for batch in loader:
             row = train_step(model, {k: v.to(device) for k, v in batch.items()}, optimizer)
             step += 1

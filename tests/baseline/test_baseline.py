@@ -84,6 +84,17 @@ def test_train_resume_predict_eval(shards: Path, config: Path, converted_root: P
     assert "F-mAP@0.5" in out and "night" in out and (tmp_path / "eval.json").is_file()
 
 
+def test_train_with_workers_runs_every_epoch(shards: Path, config: Path, tmp_path: Path) -> None:
+    """One loader for the run, its persistent workers: the schedule's two epochs are two full passes."""
+    run = tmp_path / "run"
+    assert main(["baseline", "train", "--shards", str(shards), "--model", "rgb-only", "--config", str(config),
+                 "--out", str(run), "--workers", "2", "--quiet"]) == 0
+    rows = losses(run)
+    per_epoch = -(-load_manifest(shards)["splits"]["train"]["samples"] // 2)  # batch 2
+    assert [int(r["step"]) for r in rows] == list(range(1, 2 * per_epoch + 1))
+    assert [int(r["epoch"]) for r in rows] == [0] * per_epoch + [1] * per_epoch
+
+
 def test_bad_inputs(tmp_path: Path, config: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["baseline", "train", "--shards", str(tmp_path / "none"), "--model", "renet", "--out",
                  str(tmp_path / "run")]) == 1
