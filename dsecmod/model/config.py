@@ -101,6 +101,11 @@ class TrainConfig:
         if not 0 < self.zoom[0] <= self.zoom[1]:
             raise DsecmodError(f"train zoom {self.zoom} is not a range of positive factors (low <= high)",
                                fix="use e.g. zoom: [0.6, 1.5]")
+        if self.crop_size is not None and (len(self.crop_size) != 2 or any(v <= 0 or v % 32 for v in self.crop_size)):
+            raise DsecmodError(f"train crop_size {self.crop_size} is not (H, W) in positive multiples of 32",
+                               fix="use e.g. crop_size: [128, 160], or leave it out to train on input_size views")
+        if self.shuffle_buffer < 1:
+            raise DsecmodError("train shuffle_buffer must be >= 1", fix="use e.g. shuffle_buffer: 64")
 
     def view_config(self, model: ModelConfig) -> ModelConfig:
         """The model config seen by training's inputs and targets: input_size replaced by crop_size."""
@@ -119,7 +124,10 @@ def config_from_dict(cls: type, data: dict[str, Any], where: str) -> Any:
     if unknown:
         raise DsecmodError(f"unknown {cls.__name__} keys {unknown}", where, fix=f"use only: {', '.join(sorted(known))}")
     values = {k: tuple(v) if isinstance(v, list) else v for k, v in data.items()}
-    return cls(**values)
+    try:
+        return cls(**values)
+    except DsecmodError as exc:  # a bad value: name the file it came from
+        raise DsecmodError(exc.problem, exc.path or where, exc.fix) from None
 
 
 def config_to_dict(config: ModelConfig | TrainConfig) -> dict[str, Any]:

@@ -29,8 +29,12 @@ def test_training_views_are_crops_of_the_prediction_scale() -> None:
     assert view == ModelConfig(**{**model.__dict__, "input_size": (128, 160)})
     # the zoom range keeps objects at about the scale the whole frame is predicted at (640x480 -> 320x256)
     assert train.zoom[0] < 160 / 320 < train.zoom[1]
-    with pytest.raises(DsecmodError, match="not a multiple of 32"):
-        TrainConfig(crop_size=(100, 160)).view_config(model)
+    with pytest.raises(DsecmodError, match="crop_size \\(100, 160\\) is not \\(H, W\\) in positive multiples of 32"):
+        TrainConfig(crop_size=(100, 160))
+    with pytest.raises(DsecmodError, match="shuffle_buffer must be >= 1"):
+        TrainConfig(shuffle_buffer=0)
+    with pytest.raises(DsecmodError, match="^mine.yaml: train zoom"):  # a bad value names its file
+        config_from_dict(TrainConfig, {"zoom": [2.0, 1.0]}, "mine.yaml")
 
 
 def test_config_errors() -> None:
