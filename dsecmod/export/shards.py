@@ -35,7 +35,7 @@ from tqdm import tqdm
 
 from dsecmod import __version__
 from dsecmod.converted import ConvertedSequence
-from dsecmod.dsec.images import read_bgr
+from dsecmod.dsec.images import read_bgr, read_rgb
 from dsecmod.dsec.sequence import EVENT_HEIGHT, EVENT_WIDTH
 from dsecmod.errors import DsecmodError
 from dsecmod.executor import run_tasks
@@ -314,7 +314,7 @@ def _rgb_bytes(seq: ConvertedSequence, row: int, image_format: str) -> bytes:
     if image_format == "png":  # the converted PNG as it is: no decode, no encode
         return read_input_bytes(path, "convert the sequence again")
     if image_format == "npy":
-        return npy_bytes(cv2.cvtColor(read_bgr(path), cv2.COLOR_BGR2RGB))
+        return npy_bytes(read_rgb(path))
     ok, data = cv2.imencode(".jpg", read_bgr(path), [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY])
     if not ok:
         raise DsecmodError("image could not be encoded as JPEG", path, "check the converted PNG")
