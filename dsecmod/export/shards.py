@@ -23,7 +23,7 @@ import re
 import tarfile
 from collections.abc import Iterator
 from dataclasses import asdict, dataclass
-from functools import cached_property
+from functools import cached_property, lru_cache
 from itertools import groupby
 from pathlib import Path
 from typing import BinaryIO
@@ -498,16 +498,24 @@ def mapped(file: BinaryIO) -> memoryview:
     return memoryview(mmap.mmap(file.fileno(), 0, access=mmap.ACCESS_READ))
 
 
+@lru_cache(maxsize=64)
+def npy_header(header: bytes) -> tuple[tuple[int, ...], bool, np.dtype]:
+    """(shape, fortran order, dtype) of a .npy header (magic to the end of its dict). Cached: the members of a
+    split share a few headers, and numpy parses each with `ast.literal_eval` (~0.2 ms a sample)."""
+    stream = io.BytesIO(header)
+    version = np.lib.format.read_magic(stream)
+    read = np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
+    shape, fortran, dtype = read(stream)
+    if dtype.hasobject:
+        raise ValueError("a .npy member holds Python objects")
+    return shape, fortran, dtype
+
+
 def read_npy(data: bytes | memoryview) -> np.ndarray:
     """A .npy file's array over its bytes, without a copy (read-only): the events of a sample are megabytes."""
     length_bytes = 2 if data[6] == 1 else 4  # the format's major version: 1 has a 2-byte header length, 2 and 3 four
     start = 8 + length_bytes + int.from_bytes(data[8:8 + length_bytes], "little")
-    stream = io.BytesIO(bytes(data[:start]))
-    version = np.lib.format.read_magic(stream)
-    header = np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
-    shape, fortran, dtype = header(stream)
-    if dtype.hasobject:
-        raise ValueError("a .npy member holds Python objects")
+    shape, fortran, dtype = npy_header(bytes(data[:start]))
     array = np.frombuffer(data, dtype, math.prod(shape), start)
     return array.reshape(shape[::-1]).T if fortran else array.reshape(shape)
 

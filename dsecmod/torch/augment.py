@@ -109,25 +109,25 @@ def _spread(n_in: int, start: float, scale: float, n_out: int) -> tuple[np.ndarr
 @numba.njit(cache=True, nogil=True)
 def _accumulate(src, words, y_idx, y_frac, x_idx, x_frac, box, acc):  # pragma: no cover - compiled
     """acc[oy, ox] = sum of src[y, x] * its fractions in (oy, ox) over the rows box[0]:box[1] and words
-    box[2]:box[3] of one plane (the view's part). Zero pixels are skipped 8 at a time (`words`: the plane's rows as
-    uint64), so the cost follows the events, not the frame size. Two taps a pixel (a downscale, every view of the
-    standard configs) are unrolled: 20 % faster than the general loops."""
+    box[2]:box[3] of one plane (the view's part). All-zero words are skipped (`words`: the plane's rows as uint64),
+    so the cost follows the events, not the frame size; inside a word every pixel is added (a zero adds nothing,
+    and a branch per pixel mispredicts). Two taps a pixel (a downscale, every view of the standard configs) are
+    unrolled."""
     acc[:] = 0
     two = y_idx.shape[1] == 2 and x_idx.shape[1] == 2
     for y in range(box[0], box[1]):
-        r0, r1, fy0, fy1 = acc[y_idx[y, 0]], acc[y_idx[y, 1]], y_frac[y, 0], y_frac[y, 1]
+        r0, r1, fy0, fy1 = acc[y_idx[y, 0]], acc[y_idx[y, -1]], y_frac[y, 0], y_frac[y, -1]
+        straddles = fy1 != 0  # the row reaches two output rows (the same answer for the whole row)
         for word in range(box[2], box[3]):
             if words[y, word] == 0:
                 continue
             for x in range(8 * word, 8 * word + 8):
                 v = np.float32(src[y, x])
-                if v == 0:
-                    continue
                 if two:
                     a, b, j0, j1 = v * x_frac[x, 0], v * x_frac[x, 1], x_idx[x, 0], x_idx[x, 1]
                     r0[j0] += fy0 * a
                     r0[j1] += fy0 * b
-                    if fy1 != 0:  # the row straddles two output rows (the same answer for the whole row)
+                    if straddles:
                         r1[j0] += fy1 * a
                         r1[j1] += fy1 * b
                     continue
@@ -148,12 +148,16 @@ def _scatter_levels(src, words, y_idx, y_frac, x_idx, x_frac, box, levels, out):
     """As _scatter_counts, each plane's counts then turned into event levels by the `levels` table (index =
     floor(count * EVENT_LEVEL_STEPS), clipped), straight into uint8."""
     acc = np.empty(out.shape[1:], np.float32)
-    last = levels.shape[0] - 1
+    index = np.empty(out.shape[2], np.int32)
+    last = np.int32(levels.shape[0] - 1)
     for p in range(src.shape[0]):
         _accumulate(src[p], words[p], y_idx, y_frac, x_idx, x_frac, box, acc)
         for i in range(acc.shape[0]):
-            for j in range(acc.shape[1]):
-                out[p, i, j] = levels[min(int(acc[i, j] * EVENT_LEVEL_STEPS), last)]
+            row, level_row = acc[i], out[p, i]
+            for j in range(row.shape[0]):  # the table indices first: this loop vectorises, the lookups cannot
+                index[j] = min(np.int32(row[j] * np.float32(EVENT_LEVEL_STEPS)), last)
+            for j in range(row.shape[0]):
+                level_row[j] = levels[index[j]]
 
 
 def _planes(counts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
