@@ -106,22 +106,34 @@ def _spread(n_in: int, start: float, scale: float, n_out: int) -> tuple[np.ndarr
     return np.clip(j, 0, n_out - 1), fraction.astype(np.float32)
 
 
+LOW7 = np.uint64(0x7F7F7F7F7F7F7F7F)  # the low 7 bits of each byte of a word
+HIGH = np.uint64(0x8080808080808080)  # the high bit of each byte
+DE_BRUIJN = 0x03F79D71B4CB0A89  # (lowest set bit * DE_BRUIJN) >> 58 is unique per bit: a table gives its index
+LOWEST_BIT = np.zeros(64, np.int64)
+LOWEST_BIT[[((1 << i) * DE_BRUIJN % 2**64) >> 58 for i in range(64)]] = np.arange(64)
+
+
 @numba.njit(cache=True, nogil=True)
 def _accumulate(src, words, y_idx, y_frac, x_idx, x_frac, box, acc):  # pragma: no cover - compiled
     """acc[oy, ox] = sum of src[y, x] * its fractions in (oy, ox) over the rows box[0]:box[1] and words
-    box[2]:box[3] of one plane (the view's part). All-zero words are skipped (`words`: the plane's rows as uint64),
-    so the cost follows the events, not the frame size; inside a word every pixel is added (a zero adds nothing,
-    and a branch per pixel mispredicts). Two taps a pixel (a downscale, every view of the standard configs) are
-    unrolled."""
+    box[2]:box[3] of one plane (the view's part). Only non-zero pixels are visited: all-zero words (`words`: the
+    plane's rows as uint64) are skipped, and in a word the non-zero bytes are found by bit arithmetic (no branch
+    per pixel, which mispredicts), so the cost follows the events, not the frame size. Two taps a pixel (a
+    downscale, every view of the standard configs) are unrolled."""
     acc[:] = 0
     two = y_idx.shape[1] == 2 and x_idx.shape[1] == 2
     for y in range(box[0], box[1]):
         r0, r1, fy0, fy1 = acc[y_idx[y, 0]], acc[y_idx[y, -1]], y_frac[y, 0], y_frac[y, -1]
         straddles = fy1 != 0  # the row reaches two output rows (the same answer for the whole row)
         for word in range(box[2], box[3]):
-            if words[y, word] == 0:
+            w = words[y, word]
+            if w == 0:  # most words of a sparse window
                 continue
-            for x in range(8 * word, 8 * word + 8):
+            nonzero = (((w & LOW7) + LOW7) | w) & HIGH  # the high bit of each non-zero byte
+            while nonzero:
+                lowest = nonzero & (~nonzero + np.uint64(1))
+                nonzero ^= lowest
+                x = 8 * word + (LOWEST_BIT[(lowest * np.uint64(DE_BRUIJN)) >> np.uint64(58)] >> 3)
                 v = np.float32(src[y, x])
                 if two:
                     a, b, j0, j1 = v * x_frac[x, 0], v * x_frac[x, 1], x_idx[x, 0], x_idx[x, 1]
