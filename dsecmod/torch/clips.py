@@ -3,6 +3,7 @@ track table (boxes per track and frame), built from the shard sample's labels.js
 
 from __future__ import annotations
 
+import mmap
 import zlib
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -60,7 +61,31 @@ def make_clip(key: str, rgb: list[np.ndarray], events: dict[str, np.ndarray], la
     track_ids = np.zeros(n, np.int64)
     for row, frame, box, name, track, is_moving in entries:
         boxes[row, frame], moving[row, frame], classes[row], track_ids[row] = box, is_moving, name, track
-    return Clip(key, np.stack(rgb), events, boxes, tuple(classes), track_ids, moving, meta)
+    return Clip(key, stack_frames(rgb), events, boxes, tuple(classes), track_ids, moving, meta)
+
+
+def stack_frames(frames: list[np.ndarray]) -> np.ndarray:
+    """The frames as one (K, H, W, 3) array. Frames read from one memory-mapped shard (`iter_samples`: npy
+    members, consecutive and equally spaced in the file) become a strided read-only view of the mapping, without
+    the copy (2.8 MB a clip); any others are stacked."""
+    first, buffer = frames[0], mapped_buffer(frames[0])
+    step = frames[1].ctypes.data - first.ctypes.data if len(frames) > 1 else 0
+    if buffer is None or step <= 0 or not all(
+            f.shape == first.shape and f.dtype == first.dtype and f.flags.c_contiguous
+            and mapped_buffer(f) is buffer and f.ctypes.data == first.ctypes.data + k * step
+            for k, f in enumerate(frames)):
+        return np.stack(frames)
+    return np.lib.stride_tricks.as_strided(first, (len(frames), *first.shape), (step, *first.strides),
+                                           writeable=False)
+
+
+def mapped_buffer(array: np.ndarray) -> object | None:
+    """The mmap an array is a view of (through numpy views and a memoryview), else None."""
+    base = array
+    while isinstance(base, np.ndarray) and base.base is not None:
+        base = base.base
+    root = base.obj if isinstance(base, memoryview) else None
+    return root if isinstance(root, mmap.mmap) else None
 
 
 def sample_rng(seed: int, epoch: int, key: str) -> np.random.Generator:

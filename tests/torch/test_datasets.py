@@ -4,6 +4,7 @@ converted dataset equals the shards, bad input is a DsecmodError."""
 from __future__ import annotations
 
 import json
+import mmap
 from pathlib import Path
 
 import numpy as np
@@ -12,7 +13,7 @@ from torch.utils.data import DataLoader
 
 from dsecmod.errors import DsecmodError
 from dsecmod.export.manifest import load_manifest
-from dsecmod.torch.clips import Clip
+from dsecmod.torch.clips import Clip, stack_frames
 from dsecmod.torch.converted import ConvertedClips
 from dsecmod.torch.shards import ShardDataset
 
@@ -125,4 +126,22 @@ def test_npy_shards_give_the_same_clips(shards: Path, converted_root: Path, tmp_
     assert len(npy) == len(png)
     for clip in npy:
         np.testing.assert_array_equal(clip.rgb, png[clip.key].rgb)
-        assert clip.rgb.flags.c_contiguous and clip.events.keys() == png[clip.key].events.keys()
+        assert clip.events.keys() == png[clip.key].events.keys()
+        assert not clip.rgb.flags.writeable and not clip.rgb.flags.c_contiguous  # a view of the mapped shard
+
+
+def test_frames_are_a_view_only_when_equally_spaced_in_one_mapping(tmp_path: Path) -> None:
+    frames = [np.full((4, 6, 3), k, np.uint8) for k in range(3)]
+    path = tmp_path / "frames.bin"
+    path.write_bytes(b"".join(f.tobytes() + bytes(10) for f in frames))  # each frame followed by 10 other bytes
+    with open(path, "rb") as file:
+        data = memoryview(mmap.mmap(file.fileno(), 0, access=mmap.ACCESS_READ))
+    step = frames[0].nbytes + 10
+    mapped = [np.frombuffer(data[k * step:k * step + 72], np.uint8).reshape(4, 6, 3) for k in range(3)]
+    view = stack_frames(mapped)
+    np.testing.assert_array_equal(view, np.stack(frames))
+    assert view.strides[0] == step and np.shares_memory(view, mapped[2])
+    for others in (frames, mapped[::-1], [mapped[0], mapped[2], mapped[1]], mapped[:1] + frames[1:]):
+        stacked = stack_frames(others)
+        assert stacked.flags.c_contiguous and not np.shares_memory(stacked, mapped[0])
+        np.testing.assert_array_equal(stacked, np.stack(others))
