@@ -95,15 +95,24 @@ def resample_rgb(rgb: np.ndarray, view: View, out_hw: tuple[int, int], flip: boo
     return out
 
 
-def _spread(n_in: int, start: float, scale: float, n_out: int) -> tuple[np.ndarray, np.ndarray]:
+@numba.njit(cache=True, nogil=True)
+def _spread(n_in: int, start: float, scale: float, n_out: int) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover
     """Per source pixel i (covering output [(i - start) * scale, (i + 1 - start) * scale)): the output pixels it
-    overlaps and the fraction of it in each, (n_in, taps) each (fraction 0 for an unused tap or one outside)."""
-    a = (np.arange(n_in) - start) * scale
-    first = np.floor(a).astype(np.int64)
-    j = first[:, None] + np.arange(math.ceil(scale) + 1)[None, :]
-    fraction = (np.minimum(a[:, None] + scale, j + 1) - np.maximum(a[:, None], j)) / scale
-    fraction[(j < 0) | (j >= n_out) | (fraction < 0)] = 0
-    return np.clip(j, 0, n_out - 1), fraction.astype(np.float32)
+    overlaps and the fraction of it in each, (n_in, taps) each (fraction 0 for an unused tap or one outside).
+    Compiled: a new view each clip, and numpy's small-array calls cost ~0.1 ms here."""
+    taps = math.ceil(scale) + 1
+    index = np.empty((n_in, taps), np.int64)
+    fraction = np.zeros((n_in, taps), np.float32)
+    for i in range(n_in):
+        a = (i - start) * scale
+        first = math.floor(a)
+        for t in range(taps):
+            j = first + t
+            share = (min(a + scale, j + 1) - max(a, j)) / scale
+            if 0 <= j < n_out and share >= 0:
+                fraction[i, t] = share
+            index[i, t] = min(max(j, 0), n_out - 1)
+    return index, fraction
 
 
 LOW7 = np.uint64(0x7F7F7F7F7F7F7F7F)  # the low 7 bits of each byte of a word
