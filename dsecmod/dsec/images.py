@@ -1,11 +1,14 @@
-"""DSEC's rectified RGB frames: 8-bit PNG, read and written with OpenCV, RGB channel order in memory."""
+"""DSEC's rectified RGB frames: 8-bit PNG, read with OpenCV and written by `encode_png` (ISA-L deflate), RGB channel
+order in memory."""
 
 from __future__ import annotations
 
+import struct
 from pathlib import Path
 
 import cv2
 import numpy as np
+from isal import isal_zlib
 
 from dsecmod.errors import DsecmodError
 from dsecmod.files import write_bytes_atomic
@@ -24,20 +27,43 @@ def read_rgb(path: str | Path) -> np.ndarray:
     return cv2.cvtColor(read_bgr(path), cv2.COLOR_BGR2RGB)
 
 
-# zlib level 1, Huffman coding only, the UP filter: 1.2x faster than OpenCV 5's default (itself 1.7x faster than
-# an explicit level 1) for 3 % more bytes on a real DSEC frame, and smaller files on 640x480 ones (bench_png.py)
-PNG_PARAMS = [cv2.IMWRITE_PNG_COMPRESSION, 1, cv2.IMWRITE_PNG_STRATEGY, cv2.IMWRITE_PNG_STRATEGY_HUFFMAN_ONLY,
-              cv2.IMWRITE_PNG_FILTER, cv2.IMWRITE_PNG_FILTER_UP]
-
-
 def write_bgr_png(path: str | Path, bgr: np.ndarray) -> None:
-    """Write a BGR uint8 image (OpenCV's order) as PNG with `PNG_PARAMS`, atomically."""
-    ok, data = cv2.imencode(".png", bgr, PNG_PARAMS)
-    if not ok:
-        raise DsecmodError("image could not be encoded", path, "pass an 8-bit 3-channel array")
-    write_bytes_atomic(path, data.tobytes())
+    """Write a BGR uint8 image (OpenCV's order) as PNG (`encode_png`), atomically."""
+    _check_colour(path, bgr)
+    write_bytes_atomic(path, encode_png(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)))
 
 
 def write_rgb_png(path: str | Path, rgb: np.ndarray) -> None:
-    """Write an RGB uint8 image as PNG with `PNG_PARAMS`, atomically."""
-    write_bgr_png(path, cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
+    """Write an RGB uint8 image as PNG (`encode_png`), atomically."""
+    _check_colour(path, rgb)
+    write_bytes_atomic(path, encode_png(rgb))
+
+
+def _check_colour(path: str | Path, image: np.ndarray) -> None:
+    if image.ndim != 3 or image.shape[2] != 3 or image.dtype != np.uint8:
+        raise DsecmodError(f"image is {image.shape} {image.dtype}, not (H, W, 3) uint8", path,
+                           "pass an 8-bit 3-channel array")
+
+
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+PNG_DEFLATE_LEVEL = 2  # ISA-L's levels run 0..3
+
+
+def encode_png(rgb: np.ndarray) -> bytes:
+    """An (H, W, 3) uint8 RGB image as an 8-bit RGB PNG: every row UP-filtered (the row minus the one above),
+    deflated by ISA-L (level 2) in one IDAT chunk: 2.7x (1440x1080) to 3.1x (640x480) faster than OpenCV's fastest
+    PNG settings (zlib level 1, Huffman coding only, UP), with 2-5 % fewer bytes, on real DSEC frames
+    (bench_png.py). Any PNG decoder reads it."""
+    h, w, _ = rgb.shape
+    flat = np.ascontiguousarray(rgb).reshape(h, 3 * w)
+    rows = np.empty((h, 1 + 3 * w), np.uint8)
+    rows[:, 0] = 2  # filter type UP
+    rows[0, 1:] = flat[0]  # the row above the first is zero
+    np.subtract(flat[1:], flat[:-1], out=rows[1:, 1:])  # modulo 256, as PNG defines it
+    header = struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0)  # 8 bits, truecolour, deflate, filter set 0, no interlace
+    return b"".join((PNG_SIGNATURE, _chunk(b"IHDR", header), _chunk(b"IDAT", isal_zlib.compress(rows, PNG_DEFLATE_LEVEL)),
+                     _chunk(b"IEND", b"")))
+
+
+def _chunk(kind: bytes, data: bytes) -> bytes:
+    return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", isal_zlib.crc32(data, isal_zlib.crc32(kind)))

@@ -1,7 +1,9 @@
-"""PNG I/O of DSEC's 1440x1080 RGB frames: the settings dsecmod writes with (`PNG_PARAMS`: zlib level 1, Huffman
-only, UP filter) against OpenCV's default and the explicit zlib levels other tools pass (1 and 3), and decoding.
+"""PNG writing and reading of DSEC frames: dsecmod's writer (`encode_png`: UP filter, ISA-L deflate) against
+OpenCV's fastest settings (zlib level 1, Huffman coding only, the UP filter: what dsecmod wrote with before), its
+default and the explicit zlib levels other tools pass (1 and 3), and decoding what each wrote.
 
-Uses the real DSEC frame in ../shared/realdata when present (texture decides PNG speed), else a synthetic one.
+Texture decides PNG speed: it uses the real DSEC frames in ../shared/realdata when present (the 1440x1080 RGB
+frame a converter reads and its published 640x480 warp, the size convert writes), else synthetic ones.
 
     python tools/bench/bench_png.py
 """
@@ -12,37 +14,46 @@ import tempfile
 from pathlib import Path
 
 import cv2
+import numpy as np
 from timing import best
 
-from dsecmod.dsec.images import read_rgb, write_rgb_png
+from dsecmod.dsec.images import encode_png, read_rgb
 
-REAL = Path(__file__).resolve().parents[2].parent / "shared/realdata/dsec/interlaken_00_c/images_left_rectified_000000.png"
+REAL = Path(__file__).resolve().parents[2].parent / "shared/realdata/dsec/interlaken_00_c"
+OPENCV_FASTEST = [cv2.IMWRITE_PNG_COMPRESSION, 1, cv2.IMWRITE_PNG_STRATEGY, cv2.IMWRITE_PNG_STRATEGY_HUFFMAN_ONLY,
+                  cv2.IMWRITE_PNG_FILTER, cv2.IMWRITE_PNG_FILTER_UP]
+
+
+def frames(tmp: str) -> list[tuple[str, np.ndarray]]:
+    if REAL.is_dir():
+        return [("real DSEC frame 1440x1080 (interlaken_00_c 000000)", read_rgb(REAL / "images_left_rectified_000000.png")),
+                ("real DSEC frame warped to 640x480", read_rgb(REAL / "images_left_distorted_000000.png"))]
+    from dsecmod.synth.generate import SynthConfig, synthesize
+
+    seq = synthesize(tmp, "s", SynthConfig(seconds=0.3), progress=False).path
+    rgb = read_rgb(seq / "images/left/rectified/000002.png")
+    return [("synthetic frame 1440x1080", rgb), ("synthetic frame resized to 640x480", cv2.resize(rgb, (640, 480)))]
 
 
 def main() -> None:
     cv2.setNumThreads(1)
     with tempfile.TemporaryDirectory() as tmp:
-        if REAL.is_file():
-            source, rgb = "real DSEC frame (interlaken_00_c 000000)", read_rgb(REAL)
-        else:
-            from dsecmod.synth.generate import SynthConfig, synthesize
-
-            seq = synthesize(tmp, "s", SynthConfig(seconds=0.3), progress=False).path
-            source, rgb = "synthetic frame", read_rgb(seq / "images/left/rectified/000002.png")
-        bgr = cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR)
-        ours = Path(tmp) / "ours.png"
-        t_ours = best(lambda: write_rgb_png(ours, rgb), 7)[0]
-        assert (read_rgb(ours) == rgb).all()  # lossless
-        print(f"{source}, 1440x1080, one thread")
-        print(f"write, dsecmod PNG_PARAMS       : {t_ours * 1e3:5.0f} ms  {ours.stat().st_size / 1e6:.2f} MB")
-        for label, params in (("OpenCV default", []), ("zlib level 1 explicitly", [cv2.IMWRITE_PNG_COMPRESSION, 1]),
-                              ("zlib level 3 explicitly", [cv2.IMWRITE_PNG_COMPRESSION, 3])):
-            other = Path(tmp) / "other.png"
-            t = best(lambda: cv2.imwrite(str(other), bgr, params), 7)[0]
-            print(f"write, {label:24} : {t * 1e3:5.0f} ms  {other.stat().st_size / 1e6:.2f} MB  "
-                  f"-> ours {t / t_ours:.2f}x faster")
-        t_read = best(lambda: read_rgb(ours), 7)[0]
-        print(f"read (cv2.imread + RGB)         : {t_read * 1e3:5.0f} ms  ({1 / t_read:.0f} frames/s per core)")
+        for source, rgb in frames(tmp):
+            bgr = cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR)
+            t_ours, ours = best(lambda: encode_png(rgb), 9)
+            decoded = cv2.imdecode(np.frombuffer(ours, np.uint8), cv2.IMREAD_COLOR)
+            assert np.array_equal(decoded, bgr)  # lossless
+            print(f"{source}, one thread")
+            print(f"  write, {'dsecmod encode_png (ISA-L)':38}: {t_ours * 1e3:6.2f} ms  {len(ours) / 1e6:.3f} MB")
+            for label, params in (("OpenCV fastest (level 1, Huffman, UP)", OPENCV_FASTEST),
+                                  ("OpenCV default", []), ("zlib level 1 explicitly", [cv2.IMWRITE_PNG_COMPRESSION, 1]),
+                                  ("zlib level 3 explicitly", [cv2.IMWRITE_PNG_COMPRESSION, 3])):
+                t, (_, data) = best(lambda: cv2.imencode(".png", bgr, params), 9)
+                print(f"  write, {label:38}: {t * 1e3:6.2f} ms  {len(data) / 1e6:.3f} MB  "
+                      f"-> ours {t / t_ours:.2f}x faster, {len(ours) / len(data):.2f}x the bytes")
+            for label, data in (("ours", ours), ("OpenCV fastest", cv2.imencode(".png", bgr, OPENCV_FASTEST)[1])):
+                t = best(lambda: cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR), 9)[0]
+                print(f"  read what {label:15} wrote (cv2.imdecode) : {t * 1e3:6.2f} ms")
 
 
 if __name__ == "__main__":
