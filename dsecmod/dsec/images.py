@@ -39,6 +39,17 @@ def write_rgb_png(path: str | Path, rgb: np.ndarray) -> None:
     write_bytes_atomic(path, encode_png(rgb))
 
 
+def write_dsec_png(path: str | Path, rgb: np.ndarray) -> None:
+    """Write an RGB uint8 image as DSEC wrote its frames, atomically: OpenCV's default PNG settings (zlib level 1,
+    run-length matching, the SUB filter) reproduce DSEC's interlaken_00_c frame byte for byte (tested), and so
+    decode as slowly as the real files (the synthetic sequences' source images)."""
+    _check_colour(path, rgb)
+    ok, data = cv2.imencode(".png", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
+    if not ok:
+        raise DsecmodError("image could not be encoded", path, "pass an 8-bit 3-channel array")
+    write_bytes_atomic(path, data.tobytes())
+
+
 def _check_colour(path: str | Path, image: np.ndarray) -> None:
     if image.ndim != 3 or image.shape[2] != 3 or image.dtype != np.uint8:
         raise DsecmodError(f"image is {image.shape} {image.dtype}, not (H, W, 3) uint8", path,

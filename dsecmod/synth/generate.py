@@ -22,7 +22,7 @@ from dsecmod import __version__
 from dsecmod.dsec.calibration import Calibration, write_calibration
 from dsecmod.dsec.events import EventWriter
 from dsecmod.dsec.frames import write_exposure_timestamps, write_timestamps
-from dsecmod.dsec.images import write_rgb_png
+from dsecmod.dsec.images import write_dsec_png
 from dsecmod.dsec.rectify import RectifyMap
 from dsecmod.errors import DsecmodError
 from dsecmod.events.record import Events
@@ -291,7 +291,7 @@ def _render_frames(folder: Path, config: SynthConfig, light: Illumination, rng: 
         oy, ox, ry, rx = rng.integers(0, pad, 4)
         image = expose(radiance, exposure_ms * SIGNAL_PER_MS, FULL_WELL_E, READ_NOISE_E, float(gain[i]),
                        pool[oy:oy + h, ox:ox + w], pool[ry:ry + h, rx:rx + w], GAMMA_LUT)
-        write_rgb_png(image_dir / f"{i:06d}.png", image)
+        write_dsec_png(image_dir / f"{i:06d}.png", image)
         rows += _frame_labels(gray, cameras, ego, i, int(mid[i]), t_offset, ids)
         bar.update()
     table = empty_labels(len(rows))

@@ -10,7 +10,7 @@ import cv2
 import numpy as np
 import pytest
 
-from dsecmod.dsec.images import encode_png, read_bgr, read_rgb, write_bgr_png, write_rgb_png
+from dsecmod.dsec.images import encode_png, read_bgr, read_rgb, write_bgr_png, write_dsec_png, write_rgb_png
 from dsecmod.errors import DsecmodError
 
 
@@ -65,3 +65,9 @@ def test_not_rgb_is_a_clear_error(bad: np.ndarray, tmp_path: Path) -> None:
     with pytest.raises(DsecmodError, match="not \\(H, W, 3\\) uint8"):
         write_rgb_png(tmp_path / "x.png", bad)
     assert not (tmp_path / "x.png").exists()
+
+
+def test_dsec_png_reproduces_a_real_frame_byte_for_byte(realdata: Path, tmp_path: Path) -> None:
+    real = realdata / "dsec/interlaken_00_c/images_left_rectified_000000.png"
+    write_dsec_png(tmp_path / "again.png", read_rgb(real))
+    assert (tmp_path / "again.png").read_bytes() == real.read_bytes()
