@@ -50,6 +50,7 @@ from dsecmod.export.manifest import (
     write_manifest,
 )
 from dsecmod.export.sources import labelled_sequences
+from dsecmod.export.tar import tar_members
 from dsecmod.files import atomic_path, read_input_bytes, write_bytes_atomic
 from dsecmod.labels.canonical import sort_labels
 from dsecmod.labels.taxonomy import load_taxonomy
@@ -463,30 +464,23 @@ def build_manifest(plan: ShardPlan, results: dict[str, ShardResult]) -> dict:
 
 
 def iter_samples(path: str | Path) -> Iterator[dict]:
-    """The samples of one shard with plain `tarfile` + numpy + OpenCV: {"__key__", member name -> decoded value}
-    (RGB as (480, 640, 3) uint8 RGB, .npy as arrays, .json as dicts). A damaged shard is a DsecmodError naming it."""
+    """The samples of one shard, from its memory-mapped bytes (`tar_members`) with numpy + OpenCV: {"__key__",
+    member name -> decoded value} (RGB as (480, 640, 3) uint8 RGB, .npy as arrays, .json as dicts). A damaged
+    shard is a DsecmodError naming it."""
     path = Path(path)
     fix = "export again (dsecmod export shards), or fetch the shard again and check it with dsecmod export verify"
     sample: dict = {}
     try:
-        with open(path, "rb") as file, tarfile.open(fileobj=file, mode="r") as tar:
+        with open(path, "rb") as file:
             data = mapped(file)
-            for info in tar:
-                if not info.isfile():  # a directory entry of a hand-made tar holds no sample data
-                    continue
-                key, _, member = info.name.partition(".")
-                if sample and sample["__key__"] != key:
-                    yield sample
-                    sample = {}
-                sample["__key__"] = key
-                end = info.offset_data + info.size
-                if end > len(data):
-                    raise EOFError(f"member {info.name} ends at byte {end}, past the end of the file")
-                sample[member] = decode_member(member, data[info.offset_data:end])
-            # tarfile ends quietly when a file is cut at a member boundary: a whole one ends in two zero blocks
-            if path.stat().st_size < tar.offset + 2 * tarfile.BLOCKSIZE:
-                raise EOFError(f"the file ends at byte {path.stat().st_size} without the end-of-archive blocks")
-    except (tarfile.TarError, EOFError, ValueError, OSError) as exc:
+        for name, start, size in tar_members(data):
+            key, _, member = name.partition(".")
+            if sample and sample["__key__"] != key:
+                yield sample
+                sample = {}
+            sample["__key__"] = key
+            sample[member] = decode_member(member, data[start:start + size])
+    except (EOFError, ValueError, OSError) as exc:
         raise DsecmodError(f"shard is damaged or truncated ({type(exc).__name__}: {exc})", path, fix) from None
     if sample:
         yield sample

@@ -20,8 +20,10 @@ from dsecmod.converted import ConvertedSequence
 from dsecmod.errors import DsecmodError
 from dsecmod.export.manifest import load_manifest, shard_entries, verify_shards
 from dsecmod.export.shards import ShardOptions, export_shards, iter_samples
+from dsecmod.export.tar import tar_members
 from dsecmod.labels.canonical import read_labels, write_labels
 from dsecmod.labels.taxonomy import load_taxonomy
+from tests.export.test_tar import members_by_tarfile
 
 OPTIONS = ShardOptions(split="synthetic", shard_bytes=30_000_000)
 SPLIT_OF = {"synth_day": "train", "synth_night": "test"}  # annotations/splits/synthetic.yaml
@@ -250,3 +252,9 @@ def test_cli(converted_root: Path, tmp_path: Path, capsys: pytest.CaptureFixture
     assert "index.json: manifest holds list" in capsys.readouterr().err
     assert main(["export", "shards", str(converted_root), "--out", str(tmp_path / "x"), "--quiet"]) == 1
     assert "in no part of split 'dsec-mod'" in capsys.readouterr().err
+
+
+def test_tar_members_of_exported_shards(shards: Path) -> None:
+    for entry in shard_entries(shards, load_manifest(shards)):
+        data = entry.path.read_bytes()
+        assert list(tar_members(data)) == members_by_tarfile(data)
