@@ -1,18 +1,35 @@
 """A DataLoader set up for the clip datasets: one OpenCV thread per worker (the workers are the parallelism),
-the numpy-stacking collate, persistent workers."""
+freed buffers kept for reuse in each worker, the numpy-stacking collate, persistent workers."""
 
 from __future__ import annotations
+
+import ctypes
+import sys
 
 import cv2
 from torch.utils.data import DataLoader, Dataset, IterableDataset
 
 from dsecmod.torch.collate import collate
 
+M_TRIM_THRESHOLD, M_MMAP_THRESHOLD = -1, -3  # glibc's mallopt parameters
+KEEP_BYTES = 256 << 20
+
 
 def worker_init(_: int) -> None:
     """Each DataLoader worker decodes and resizes with a single OpenCV thread (PyTorch already sets one torch
-    thread in workers): N workers use N cores, not N x cores."""
+    thread in workers): N workers use N cores, not N x cores. It also keeps freed memory (`keep_freed_memory`)."""
     cv2.setNumThreads(1)
+    keep_freed_memory()
+
+
+def keep_freed_memory() -> bool:
+    """Make glibc keep freed buffers of up to 256 MB in the heap for reuse instead of handing them back to the
+    kernel: a worker allocates and frees megabytes a clip, and each fresh page costs a fault when next written
+    (~5 % of the loader's throughput, bench_loader.py). Only in worker processes (a process-wide setting); a no-op
+    where the C library is not glibc. Whether it was applied."""
+    mallopt = getattr(ctypes.CDLL(None), "mallopt", None) if sys.platform.startswith("linux") else None
+    return mallopt is not None and all(mallopt(param, value) == 1 for param, value in (
+        (M_MMAP_THRESHOLD, KEEP_BYTES), (M_TRIM_THRESHOLD, 2 * KEEP_BYTES)))
 
 
 def make_loader(dataset: Dataset | IterableDataset, batch_size: int, workers: int = 2, **kwargs: object

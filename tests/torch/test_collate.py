@@ -113,3 +113,13 @@ def test_a_batch_trains(shards: Path) -> None:
     model = build_model("renet", config)
     losses = train_step(model, next(iter(loader)), make_optimizer(model, load_train_config("cpu-fast")))
     assert np.isfinite(losses["loss"]) and losses["loss"] > 0
+
+
+def test_workers_keep_freed_memory() -> None:
+    import subprocess
+    import sys
+
+    # in a fresh process: the setting is process-wide, and a worker is where make_loader applies it
+    code = "from dsecmod.torch.loader import keep_freed_memory; print(keep_freed_memory())"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
+    assert out == ("True" if sys.platform.startswith("linux") else "False")
