@@ -116,10 +116,11 @@ def test_a_batch_trains(shards: Path) -> None:
 
 
 def test_workers_keep_freed_memory() -> None:
+    import platform
     import subprocess
     import sys
 
     # in a fresh process: the setting is process-wide, and a worker is where make_loader applies it
     code = "from dsecmod.torch.loader import keep_freed_memory; print(keep_freed_memory())"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
-    assert out == ("True" if sys.platform.startswith("linux") else "False")
+    assert out == str(sys.platform.startswith("linux") and platform.libc_ver()[0] == "glibc")
