@@ -279,11 +279,17 @@ def jitter_rgb(rgb: np.ndarray, config: AugmentConfig, rng: np.random.Generator)
         grey = cv2.cvtColor(cv2.cvtColor(frames, cv2.COLOR_RGB2GRAY), cv2.COLOR_GRAY2RGB)
         frames = cv2.addWeighted(frames, saturation, grey, 1.0 - saturation, 0.0)
     if hue:
-        levels = np.arange(256)
-        shift = np.stack([(levels + hue) % 180, levels, levels], axis=-1).astype(np.uint8)  # 8-bit hue: 0..179
-        frames = cv2.cvtColor(cv2.LUT(cv2.cvtColor(frames, cv2.COLOR_RGB2HSV), shift.reshape(256, 1, 3)),
-                              cv2.COLOR_HSV2RGB)
+        hsv = cv2.cvtColor(frames, cv2.COLOR_RGB2HSV)
+        _shift_hue(hsv.reshape(-1, 3), ((np.arange(256) + hue) % 180).astype(np.uint8))  # 8-bit hue: 0..179
+        frames = cv2.cvtColor(hsv, cv2.COLOR_HSV2RGB)
     return frames.reshape(k, h, w, 3)
+
+
+@numba.njit(cache=True, nogil=True)
+def _shift_hue(hsv, table):  # pragma: no cover - compiled
+    """hsv[:, 0] = table[hsv[:, 0]] in place: the hue channel only (a 3-channel cv2.LUT costs 3x as much)."""
+    for i in range(hsv.shape[0]):
+        hsv[i, 0] = table[hsv[i, 0]]
 
 
 def augment(clip: Clip, out_hw: tuple[int, int], config: AugmentConfig, rng: np.random.Generator) -> Clip:
