@@ -4,7 +4,8 @@ float32 normalisation and targets) against `dsecmod.torch` (ShardDataset + Model
 view, flip, jitter; one uint8 warp per RGB frame, one resample + quantise pass per event plane, a uint8 batch) with
 0 and 2 DataLoader workers. Every path ends in a batch the model takes (the naive one float32, ours uint8, which
 the network normalises on its device: its CPU cost is printed apart). The data: a synthetic day sequence converted
-and exported (page cache warm).
+and exported (page cache warm). Rates are overall (four epochs of ~240 clips, each ending in the pipeline's drain
+and refill) and within the epochs (first batch to last: the steady rate a long training epoch sees).
 
     python tools/bench/bench_loader.py [--seconds 12] [--image-format jpg|png|npy] [--epochs 4] [--batch 8]
 """
@@ -56,22 +57,23 @@ def naive_sample(sample: dict, config: ModelConfig, rng: np.random.Generator) ->
     return {k: torch.from_numpy(np.ascontiguousarray(v)) for k, v in arrays.items()}
 
 
-def rate(loader: DataLoader, epochs: int, dataset: object) -> float:
-    """Clips/s over `epochs` epochs after one warm-up epoch (worker start, numba compilation)."""
-    def run() -> int:
-        count = 0
-        for batch in loader:
-            count += batch["rgb"].shape[0]
-        return count
+def rate(loader: DataLoader, epochs: int, dataset: object) -> tuple[float, float]:
+    """Clips/s over `epochs` epochs after one warm-up epoch (worker start, numba compilation): overall, and within
+    the epochs (first batch to last: what a long training epoch sees, without the pipeline's drain and refill at
+    each of these short epochs' ends)."""
+    def run() -> list[tuple[float, int]]:
+        return [(time.perf_counter(), batch["rgb"].shape[0]) for batch in loader]
 
     run()
     start = time.perf_counter()
-    count = 0
+    passes = []
     for epoch in range(1, epochs + 1):
         if hasattr(dataset, "set_epoch"):
             dataset.set_epoch(epoch)  # type: ignore[attr-defined]
-        count += run()
-    return count / (time.perf_counter() - start)
+        passes.append(run())
+    overall = sum(n for stamps in passes for _, n in stamps) / (time.perf_counter() - start)
+    within = sum(n for stamps in passes for _, n in stamps[1:]) / sum(s[-1][0] - s[0][0] for s in passes)
+    return overall, within
 
 
 def stages(paths: list[str], config: ModelConfig) -> tuple[dict[str, float], float]:
@@ -148,9 +150,10 @@ def main() -> None:
     print(f"  {'sum':48}: {sum(breakdown.values()):6.2f}  ({1e3 / sum(breakdown.values()):.0f} clips/s a core)")
     print(f"  {'network input normalisation (CPU, not a worker)':48}: {network:6.2f}")
     print(f"{samples} train clips in {len(paths)} shards, RGB as {args.image_format}, K = 3 at 288x288, batch {args.batch}")
-    base = next(iter(results.values()))
-    for name, clips_per_s in results.items():
-        print(f"{name:66}: {clips_per_s:7.1f} clips/s  {clips_per_s / base:5.2f}x the naive rate")
+    base = next(iter(results.values()))[0]
+    for name, (clips_per_s, within) in results.items():
+        print(f"{name:66}: {clips_per_s:7.1f} clips/s  {clips_per_s / base:5.2f}x the naive rate  "
+              f"(within epochs {within:.1f})")
 
 
 if __name__ == "__main__":
