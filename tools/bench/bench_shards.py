@@ -1,5 +1,5 @@
 """Shard writing and reading in samples/s: `dsecmod export shards`, then the same shards read by plain `tarfile`
-(bytes only: the floor), by `dsecmod.export.shards.iter_samples` (tarfile + numpy + OpenCV) and by `webdataset`
+(bytes only: the floor), by `dsecmod.export.shards.iter_samples` (its own tar header walk + numpy + OpenCV) and by `webdataset`
 (bytes only, and decoded with its `rgb8` decoder), with the ratios.
 
 A sample is a K = 3 clip: 3 aligned RGB PNGs and the three default windows as (3, 2, 480, 640) uint8 .npy (about
@@ -69,7 +69,7 @@ def main() -> None:
         timings = {
             "tarfile, bytes only": best(lambda: tar_bytes(paths), 3),
             "webdataset, bytes only": best(lambda: webdataset_read(paths, False), 3),
-            "dsecmod iter_samples (tarfile + numpy + OpenCV)": best(lambda: ours_decoded(paths), 3),
+            "dsecmod iter_samples (tar_members + numpy + OpenCV)": best(lambda: ours_decoded(paths), 3),
             "webdataset .decode('rgb8')": best(lambda: webdataset_read(paths, True), 3),
         }
     print(f"{n} samples ({size / n:.1f} MB each, RGB as {args.image_format}) in {len(paths)} shards of at most "
@@ -80,8 +80,8 @@ def main() -> None:
         assert count == n, (name, count, n)
         print(f"read, {name:48}: {n / seconds:8.1f} samples/s  {size / seconds:7.0f} MB/s  "
               f"{seconds / floor:5.2f}x tarfile's time")
-    ratio = timings["webdataset .decode('rgb8')"][0] / timings["dsecmod iter_samples (tarfile + numpy + OpenCV)"][0]
-    print(f"decoded: webdataset takes {ratio:.2f}x the time of plain tarfile + numpy + OpenCV")
+    ratio = timings["webdataset .decode('rgb8')"][0] / timings["dsecmod iter_samples (tar_members + numpy + OpenCV)"][0]
+    print(f"decoded: webdataset takes {ratio:.2f}x the time of iter_samples")
 
 
 if __name__ == "__main__":
