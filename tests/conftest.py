@@ -22,9 +22,16 @@ if os.environ.get("CI"):
 
 @pytest.fixture(scope="session")
 def realdata() -> Path:
-    if not REALDATA.is_dir():
-        pytest.skip(f"real DSEC files are absent ({REALDATA}); they live in ../shared/realdata beside the project")
-    return REALDATA
+    return real_file("")
+
+
+def real_file(path: str | Path) -> Path:
+    """A file or folder of ../shared/realdata (relative to it, or absolute), or the test skips, saying why: the
+    real files are never copied into the repo."""
+    path = REALDATA / path
+    if not path.exists():
+        pytest.skip(f"real data {path} is absent; it lives in ../shared/realdata beside the project")
+    return path
 
 
 @pytest.fixture(scope="session")

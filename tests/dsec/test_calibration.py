@@ -20,26 +20,21 @@ from dsecmod.dsec.calibration import (
     write_calibration,
 )
 from dsecmod.errors import DsecmodError
+from tests.conftest import REALDATA, real_file
 
-REALDATA = Path(__file__).resolve().parents[2].parent / "shared" / "realdata" / "dsec"
-INTERLAKEN = REALDATA / "interlaken_00_c" / "cam_to_cam.yaml"
-ZURICH = REALDATA / "zurich_city_group_00_01_02_03_09_10_12_14" / "cam_to_cam.yaml"
-LIDAR = REALDATA / "interlaken_00_c" / "cam_to_lidar.yaml"
+DSEC = REALDATA / "dsec"
+INTERLAKEN = DSEC / "interlaken_00_c" / "cam_to_cam.yaml"
+ZURICH = DSEC / "zurich_city_group_00_01_02_03_09_10_12_14" / "cam_to_cam.yaml"
+LIDAR = DSEC / "interlaken_00_c" / "cam_to_lidar.yaml"
 REAL_FILES = [pytest.param(INTERLAKEN, id="interlaken"), pytest.param(ZURICH, id="zurich")]
 
 
-def real(path: Path) -> Path:
-    if not path.is_file():
-        pytest.skip(f"real DSEC file {path} is absent (expected in ../shared/realdata next to the repo)")
-    return path
-
-
 def real_dict() -> dict[str, Any]:
-    return yaml.safe_load(real(INTERLAKEN).read_bytes())
+    return yaml.safe_load(real_file(INTERLAKEN).read_bytes())
 
 
 def test_interlaken_values() -> None:
-    calib = read_calibration(real(INTERLAKEN))
+    calib = read_calibration(real_file(INTERLAKEN))
     cam0 = calib.event_raw
     assert cam0.name == "cam0" and cam0.camera_type == "event" and cam0.location == "left"
     assert not cam0.is_rectified
@@ -66,7 +61,7 @@ def test_interlaken_values() -> None:
 
 @pytest.mark.parametrize("path", REAL_FILES)
 def test_real_structure(path: Path) -> None:
-    calib = read_calibration(real(path))
+    calib = read_calibration(real_file(path))
     assert list(calib.cameras) == list(CAMERA_NAMES)
     for name, cam in calib.cameras.items():
         assert cam.name == name and cam.is_rectified == name.startswith("camRect")
@@ -82,7 +77,7 @@ def test_real_structure(path: Path) -> None:
 
 
 def test_zurich_differs() -> None:
-    zurich = read_calibration(real(ZURICH))
+    zurich = read_calibration(real_file(ZURICH))
     assert zurich.event_raw.camera_matrix[0] == 556.7176612320709
     assert zurich.event_raw.distortion[3] == 6.716111923650996e-05
 
@@ -90,7 +85,7 @@ def test_zurich_differs() -> None:
 @pytest.mark.parametrize("path", REAL_FILES)
 def test_real_file_round_trips_byte_for_byte(path: Path, tmp_path: Path) -> None:
     out = tmp_path / "cam_to_cam.yaml"
-    write_calibration(read_calibration(real(path)), out)
+    write_calibration(read_calibration(real_file(path)), out)
     assert out.read_bytes() == path.read_bytes()
     assert not (tmp_path / "cam_to_cam.yaml.tmp").exists()
 
@@ -120,7 +115,7 @@ def test_write_into_missing_folder(tmp_path: Path) -> None:
 
 
 def test_cam_to_lidar() -> None:
-    T = read_cam_to_lidar(real(LIDAR))
+    T = read_cam_to_lidar(real_file(LIDAR))
     assert T.shape == (4, 4) and T.dtype == np.float64
     np.testing.assert_array_equal(T[:3, 3], [0.448, 0.255, -0.215])
     np.testing.assert_allclose(T[:3, :3] @ T[:3, :3].T, np.eye(3), atol=1e-6)

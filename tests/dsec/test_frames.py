@@ -19,22 +19,16 @@ from dsecmod.dsec.frames import (
     write_timestamps,
 )
 from dsecmod.errors import DsecmodError
+from tests.conftest import real_file
 
-REALDATA = Path(__file__).resolve().parents[2].parent / "shared" / "realdata" / "dsec"
-EXPOSURE = REALDATA / "interlaken_00_c" / "interlaken_00_c_image_exposure_timestamps_left.txt"
+EXPOSURE = "dsec/interlaken_00_c/interlaken_00_c_image_exposure_timestamps_left.txt"
 
 increments = st.lists(st.integers(1, 10**7), min_size=1, max_size=300)
 origins = st.integers(-(10**12), 10**15)
 
 
-def real_exposure() -> Path:
-    if not EXPOSURE.is_file():
-        pytest.skip(f"real DSEC file {EXPOSURE} is absent (expected in ../shared/realdata next to the repo)")
-    return EXPOSURE
-
-
 def test_real_exposure_file() -> None:
-    start, end = read_exposure_timestamps(real_exposure())
+    start, end = read_exposure_timestamps(real_file(EXPOSURE))
     assert len(start) == len(end) == 537
     assert start.dtype == end.dtype == np.int64
     assert (start[0], end[0]) == (51805200087, 51805201557)
@@ -44,10 +38,10 @@ def test_real_exposure_file() -> None:
 
 
 def test_real_exposure_round_trips_byte_for_byte(tmp_path: Path) -> None:
-    original = real_exposure().read_bytes()
+    original = real_file(EXPOSURE).read_bytes()
     assert not original.endswith(b"\n")
     out = tmp_path / "exposure_timestamps.txt"
-    write_exposure_timestamps(out, *read_exposure_timestamps(EXPOSURE))
+    write_exposure_timestamps(out, *read_exposure_timestamps(real_file(EXPOSURE)))
     assert out.read_bytes() == original
     assert [p.name for p in tmp_path.iterdir()] == [out.name]
 

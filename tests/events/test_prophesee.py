@@ -9,26 +9,19 @@ import pytest
 
 from dsecmod.errors import DsecmodError
 from dsecmod.events.prophesee import read_evt2
+from tests.conftest import real_file
 
-REALDATA = Path(__file__).resolve().parents[2].parent / "shared" / "realdata"
 REAL_EVT2 = [
     ("expelliarmus_gen3_evt2/evt2_sample.raw", 539_481),
     ("faery_gen3_evt2/evt2.raw", 521_252),
 ]
 
 
-def _real_file(relative: str) -> Path:
-    path = REALDATA / "events" / relative
-    if not path.is_file():
-        pytest.skip(f"real EVT 2.0 recording {path} is absent (shared/realdata is not checked out next to the repo)")
-    return path
-
-
 @pytest.mark.parametrize(("relative", "n_events"), REAL_EVT2)
 def test_real_files_match_expelliarmus_exactly(relative: str, n_events: int) -> None:
     from expelliarmus import Wizard
 
-    path = _real_file(relative)
+    path = real_file(f"events/{relative}")
     events, size = read_evt2(path)
     reference = Wizard(encoding="evt2").read(path)
     assert size == (640, 480)

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,8 +11,8 @@ import pytest
 from dsecmod.events.prophesee import read_evt2
 from dsecmod.events.record import Events
 from dsecmod.events.statistics import EventStatistics, event_statistics, statistics_table
+from tests.conftest import real_file
 
-REALDATA = Path(__file__).resolve().parents[2].parent / "shared" / "realdata"
 NAN = math.nan
 
 
@@ -108,9 +107,7 @@ REAL = [
 def real_statistics() -> dict[str, EventStatistics]:
     found = {}
     for relative, *_ in REAL:
-        path = REALDATA / "events" / relative
-        if not path.is_file():
-            pytest.skip(f"real EVT 2.0 recording {path} is absent (shared/realdata is not checked out next to the repo)")
+        path = real_file(f"events/{relative}")
         events, (width, height) = read_evt2(path)
         found[relative] = event_statistics(events, width, height)
     return found

@@ -21,16 +21,12 @@ from dsecmod.geometry.align import EventRectifier, RgbAligner, rectify_events
 from dsecmod.geometry.boxes import box_outline, distorted_to_rectified_boxes, rectified_to_distorted_boxes
 from dsecmod.geometry.homography import apply_homography, rgb_to_event_homography
 from dsecmod.geometry.radtan import project_rectified_to_raw
-
-REALDATA = Path(__file__).resolve().parents[2].parent / "shared" / "realdata"
-SEQUENCE = REALDATA / "dsec" / "interlaken_00_c"
+from tests.conftest import real_file
 
 
 @pytest.fixture(scope="module")
 def seq() -> Path:
-    if not SEQUENCE.is_dir():
-        pytest.skip(f"real DSEC files are absent ({SEQUENCE}); they live in ../shared/realdata beside the project")
-    return SEQUENCE
+    return real_file("dsec/interlaken_00_c")
 
 
 @pytest.fixture(scope="module")
