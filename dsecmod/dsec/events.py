@@ -111,9 +111,12 @@ class EventStream:
     # --- reading --------------------------------------------------------------------------------------------
 
     def index_range(self, t0_us: int, t1_us: int) -> tuple[int, int]:
-        """Exact index range [lo, hi) of the events with absolute time in [t0_us, t1_us)."""
-        lo, hi, _ = self._refine(t0_us, t1_us)
-        return lo, hi
+        """Exact index range [lo, hi) of the events with absolute time in [t0_us, t1_us): only the two `ms_to_idx`
+        buckets at its ends are read."""
+        if t1_us <= t0_us or not self.n_events:
+            return 0, 0
+        lo = self._first_at_or_after(int(t0_us) - self.t_offset)
+        return lo, max(lo, self._first_at_or_after(int(t1_us) - self.t_offset))
 
     def _first_at_or_after(self, rel_us: int) -> int:
         """Index of the first event with relative t >= rel_us: `ms_to_idx` names the 1 ms bucket holding it, and a
@@ -134,10 +137,7 @@ class EventStream:
 
     def _refine(self, t0_us: int, t1_us: int) -> tuple[int, int, np.ndarray]:
         """Exact index range and absolute int64 t of the events in [t0_us, t1_us) (t checked non-decreasing)."""
-        if t1_us <= t0_us or not self.n_events:
-            return 0, 0, np.empty(0, np.int64)
-        lo = self._first_at_or_after(int(t0_us) - self.t_offset)
-        hi = self._first_at_or_after(int(t1_us) - self.t_offset)
+        lo, hi = self.index_range(t0_us, t1_us)
         if hi <= lo:
             return lo, lo, np.empty(0, np.int64)
         with reading(self.path, "events file"):
