@@ -195,11 +195,11 @@ def _sample_bytes(seq: ConvertedSequence, rows: np.ndarray, shapes: dict[str, di
     """Estimated tar bytes per sample: exact .npy sizes (events, and RGB as npy), the converted PNGs' sizes (an
     upper bound for jpg)."""
     if options.image_format == "npy":
-        rgb = np.full(seq.n_frames, EVENT_HEIGHT * EVENT_WIDTH * 3 + 128, np.int64)
+        rgb = np.full(seq.n_frames, _npy_size((EVENT_HEIGHT, EVENT_WIDTH, 3), np.uint8), np.int64)
     else:
         rgb = np.array([seq.rgb_path(r).stat().st_size for r in range(seq.n_frames)], np.int64)
     window_sum = np.concatenate([[0], np.cumsum(rgb)])
-    events = sum(int(np.prod(s["shape"])) * np.dtype(s["dtype"]).itemsize + 128 for s in shapes.values())
+    events = sum(_npy_size(s["shape"], s["dtype"]) for s in shapes.values())
     members = options.clip + len(shapes) + 2
     return window_sum[rows + options.clip] - window_sum[rows] + events + JSON_ESTIMATE + members * MEMBER_OVERHEAD
 
@@ -248,6 +248,12 @@ def _add(tar: tarfile.TarFile, name: str, data: bytes) -> None:
     info = tarfile.TarInfo(name)
     info.size, info.mtime, info.mode, info.uid, info.gid, info.uname, info.gname = len(data), 0, 0o644, 0, 0, "", ""
     tar.addfile(info, io.BytesIO(data))
+
+
+def _npy_size(shape: tuple[int, ...] | list[int], dtype: object) -> int:
+    """Bytes of `npy_bytes` for an array of this shape and dtype: the data and the 128-byte version 1.0 header
+    (numpy pads it to 64-byte alignment; 128 for the shapes written here)."""
+    return int(np.prod(shape)) * np.dtype(dtype).itemsize + 128
 
 
 def npy_bytes(array: np.ndarray) -> bytes:

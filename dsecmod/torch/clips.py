@@ -70,10 +70,10 @@ def stack_frames(frames: list[np.ndarray]) -> np.ndarray:
     the copy (2.8 MB a clip); any others are stacked."""
     first, buffer = frames[0], mapped_buffer(frames[0])
     step = frames[1].ctypes.data - first.ctypes.data if len(frames) > 1 else 0
-    if buffer is None or step <= 0 or not all(
+    if buffer is None or step <= 0 or not first.flags.c_contiguous or not all(
             f.shape == first.shape and f.dtype == first.dtype and f.flags.c_contiguous
             and mapped_buffer(f) is buffer and f.ctypes.data == first.ctypes.data + k * step
-            for k, f in enumerate(frames)):
+            for k, f in enumerate(frames[1:], 1)):
         return np.stack(frames)
     return np.lib.stride_tricks.as_strided(first, (len(frames), *first.shape), (step, *first.strides),
                                            writeable=False)
