@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 from dsecmod.converted import ConvertedSequence
 from dsecmod.errors import DsecmodError
 from dsecmod.evaluation.evaluate import STATIC_POLICIES, EvalResult, Scores, evaluate
+from dsecmod.evaluation.nms import NMS_MODES
 from dsecmod.evaluation.predictions import is_tubelets, read_predictions
 from dsecmod.files import write_bytes_atomic
 from dsecmod.labels.collection import LabelSet, load_label_sets
@@ -35,6 +37,14 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--static", choices=STATIC_POLICIES, default="false-positive",
                         help="a detection on a static object (moving=0): a false positive as in the paper (default), "
                         "or left out")
+    parser.add_argument("--nms", choices=NMS_MODES, default="soft",
+                        help="NMS 0.6 per frame (frame AP) and per start frame (tube building): soft, the paper's own "
+                        "code (overlaps rescored by 1 - IoU, nothing dropped; default); hard (overlaps dropped, as "
+                        "ACT describes it); none (scored as given, for detectors that did their own NMS)")
+    parser.add_argument("--allow-unmatched", action="store_true",
+                        help="score predictions of no ground-truth sequence, or past a sequence's last frame, as "
+                        "false positives with a warning instead of stopping (the usual cause is a 1-based frame "
+                        "number or a misnamed sequence)")
     parser.add_argument("--pickle-taxonomy", metavar="NAME",
                         help="the taxonomy whose classes a MOC/RENet pickle's 1-based label keys index; without it a "
                         "pickle folder is scored class-agnostic")
@@ -51,14 +61,14 @@ def main(args: argparse.Namespace) -> int:
                            "convert the sequences (meta.yaml records it), or list them in annotations/illumination.yaml")
     agnostic = args.class_agnostic or (pickle_folder and classes is None)
     result = evaluate(predictions, sets, frame_iou=args.iou, illumination=illumination, static=args.static,
-                      class_agnostic=agnostic)
+                      class_agnostic=agnostic, nms=args.nms, allow_unmatched=args.allow_unmatched)
     kind = "tubelets" if is_tubelets(predictions) else "per-frame detections"
     scored = "class-agnostic" if agnostic else "per class"
     print(f"{len(sets)} sequences; {len(predictions):,} {kind} from {args.pred}; scored {scored}, static objects: "
-          f"{args.static}")
+          f"{args.static}; {args.nms} NMS")
     print(format_table(result))
     for warning in result.warnings:
-        print(f"warning: {warning}")
+        print(f"warning: {warning}", file=sys.stderr)
     if args.json:
         write_bytes_atomic(args.json, (json.dumps(result.to_json(), indent=2) + "\n").encode())
         print(f"wrote {args.json}")

@@ -6,6 +6,9 @@ positive (as in the paper, whose ground truth holds no static objects at all); w
 that matches no moving object but overlaps a static one by the threshold is left out of the curve. Classes: per
 class of the labels' taxonomy, the mean over the classes that have ground truth; or class-agnostic (one class).
 Ties in score are broken by a fixed order of the predictions' own fields, so the input order never matters.
+NMS (per frame for frame AP, per start frame for tube building) is soft by default, as the paper's code does it
+(`nms`). Predictions that cannot be meant for this ground truth (no sequence in common, frames past a sequence's
+end: the 0-/1-based slip) are an error unless `allow_unmatched`.
 """
 
 from __future__ import annotations
@@ -19,6 +22,7 @@ from dsecmod.errors import DsecmodError
 from dsecmod.evaluation.ap import Matched
 from dsecmod.evaluation.coded import CodedBoxes, Coding, code_labels, code_predictions
 from dsecmod.evaluation.frame_ap import frame_detections, match_frames
+from dsecmod.evaluation.nms import NMS_MODES
 from dsecmod.evaluation.predictions import AGNOSTIC_CLASS, PREDICTIONS_FIX, check_predictions, is_tubelets
 from dsecmod.evaluation.tubes import TubeRules, build_tubes, ground_truth_tubes
 from dsecmod.evaluation.video_ap import match_tubes, nms_tubes
@@ -96,34 +100,34 @@ class EvalResult:
 def evaluate(predictions: np.ndarray, ground_truth: Mapping[str, LabelSet], *, frame_iou: float = 0.5,
              video_ious: tuple[float, ...] = VIDEO_IOUS, class_agnostic: bool = False,
              static: str = "false-positive", illumination: Mapping[str, str | None] | None = None,
-             rules: TubeRules = TubeRules()) -> EvalResult:
+             rules: TubeRules = TubeRules(), nms: str = "soft", allow_unmatched: bool = False) -> EvalResult:
     """Frame mAP at `frame_iou` and video mAP at `video_ious` and 0.5:0.95 of a detection or tubelet table
     (dsecmod.evaluation.predictions) against label sets by sequence name; per illumination where `illumination`
-    names each sequence's (None: unknown)."""
+    names each sequence's (None: unknown). `nms`: soft (the paper's), hard or none (dsecmod.evaluation.nms)."""
     check_predictions(predictions)
-    _check_settings(ground_truth, frame_iou, video_ious, static)
+    _check_settings(ground_truth, frame_iou, video_ious, static, nms)
     coding = Coding(tuple(sorted(ground_truth)), _classes(ground_truth, predictions, class_agnostic))
-    coded, warnings = _predictions_of(predictions, coding, class_agnostic)
+    coded, warnings = _predictions_of(predictions, coding, class_agnostic, ground_truth, allow_unmatched)
     sets = {name: ground_truth[name] for name in coding.sequences}
     truth = code_labels(sets, coding, 1, class_agnostic)
     static_boxes = code_labels(sets, coding, 0, class_agnostic)
     if static != "ignore":
         static_boxes = static_boxes.take(np.zeros(0, np.int64))
     shape = (len(coding.sequences), len(coding.classes))
-    frame = match_frames(frame_detections(coded, is_tubelets(predictions)), truth, static_boxes, frame_iou, shape)
+    frame = match_frames(frame_detections(coded, nms), truth, static_boxes, frame_iou, shape)
     thresholds = tuple(sorted(set(video_ious) | set(VIDEO_RANGE)))
     truth_tubes = ground_truth_tubes(truth)
     short = int(np.count_nonzero(truth_tubes.length < rules.min_length))
     if short:
         warnings.append(f"{short} of {len(truth_tubes)} ground-truth tubes are shorter than the {rules.min_length} "
                         "frames a detected tube needs: no detector can find them (the release has none)")
-    video = match_tubes(nms_tubes(build_tubes(coded, rules)), truth_tubes, ground_truth_tubes(static_boxes),
+    video = match_tubes(nms_tubes(build_tubes(coded, rules, nms)), truth_tubes, ground_truth_tubes(static_boxes),
                         thresholds, shape)
     everything = np.ones(shape[0], np.bool_)
     groups, unknown = _illumination_groups(coding, illumination)
     if illumination is not None and unknown:
         warnings.append(f"illumination unknown, so in no illumination group: {', '.join(unknown)}")
-    settings = {"class_agnostic": class_agnostic, "static": static, "frame_iou": frame_iou,
+    settings = {"nms": nms, "class_agnostic": class_agnostic, "static": static, "frame_iou": frame_iou,
                 "video_ious": list(video_ious), "tubelets": is_tubelets(predictions), "tube_rules": asdict(rules)}
     return EvalResult(
         overall=_scores(coding, everything, frame, video, video_ious),
@@ -133,7 +137,7 @@ def evaluate(predictions: np.ndarray, ground_truth: Mapping[str, LabelSet], *, f
 
 
 def _check_settings(ground_truth: Mapping[str, LabelSet], frame_iou: float, video_ious: tuple[float, ...],
-                    static: str) -> None:
+                    static: str, nms: str) -> None:
     if not ground_truth:
         raise DsecmodError("no ground-truth sequences to evaluate on", fix="give at least one label set")
     if not all(0 < t <= 1 for t in (frame_iou, *video_ious)):
@@ -141,6 +145,8 @@ def _check_settings(ground_truth: Mapping[str, LabelSet], frame_iou: float, vide
                            fix="use e.g. 0.5")
     if static not in STATIC_POLICIES:
         raise DsecmodError(f"unknown static policy '{static}'", fix=f"use one of {', '.join(STATIC_POLICIES)}")
+    if nms not in NMS_MODES:
+        raise DsecmodError(f"unknown NMS mode '{nms}'", fix=f"use one of {', '.join(NMS_MODES)}")
 
 
 def _classes(ground_truth: Mapping[str, LabelSet], predictions: np.ndarray, class_agnostic: bool) -> tuple[str, ...]:
@@ -160,20 +166,52 @@ def _classes(ground_truth: Mapping[str, LabelSet], predictions: np.ndarray, clas
     return classes
 
 
-def _predictions_of(predictions: np.ndarray, coding: Coding, class_agnostic: bool) -> tuple[CodedBoxes, list[str]]:
-    """The coded predictions of sequences with ground truth, and warnings about the rest."""
+def _predictions_of(predictions: np.ndarray, coding: Coding, class_agnostic: bool,
+                    ground_truth: Mapping[str, LabelSet], allow_unmatched: bool) -> tuple[CodedBoxes, list[str]]:
+    """The coded predictions of sequences with ground truth, and warnings about the rest. Predictions of no known
+    sequence at all, or on frames past a sequence's end, are an error (a warning with `allow_unmatched`)."""
     coded = code_predictions(predictions, coding, class_agnostic)
-    warnings = []
+    warnings: list[str] = []
     outside = coded.sequence < 0
     if outside.any():
         names = sorted(set(predictions["sequence"][outside].tolist()))
-        warnings.append(f"{int(outside.sum())} predictions of {len(names)} sequences without ground truth are left "
-                        f"out: {', '.join(names[:5])}{' ...' if len(names) > 5 else ''}")
-    coded = coded.take(np.flatnonzero(~outside)).canonical()
+        message = (f"{int(outside.sum())} predictions of {len(names)} sequences without ground truth are left out: "
+                   f"{', '.join(names[:5])}{' ...' if len(names) > 5 else ''}")
+        if outside.all() and not allow_unmatched:
+            raise DsecmodError(f"no prediction is for a ground-truth sequence: {message}; the ground truth has "
+                               f"{', '.join(coding.sequences[:5])}{' ...' if len(coding.sequences) > 5 else ''}",
+                               fix="check the predictions' sequence names (or pass --allow-unmatched)")
+        warnings.append(message)
+    coded = coded.take(np.flatnonzero(~outside))
+    beyond = _beyond_the_end(coded, coding, ground_truth)
+    if beyond:
+        if not allow_unmatched:
+            raise DsecmodError(f"predictions for frames past the sequence's end: {'; '.join(beyond)}",
+                               fix="frames are 0-based like labels.csv (a 1-based source needs frame - 1), or pass "
+                               "--allow-unmatched")
+        warnings.append(f"predictions for frames past the sequence's end are scored as false positives: "
+                        f"{'; '.join(beyond)}")
+    coded = coded.canonical()
     silent = [n for i, n in enumerate(coding.sequences) if not np.any(coded.sequence == i)]
     if silent:
         warnings.append(f"no predictions at all for {', '.join(silent)} (every object there is missed)")
     return coded, warnings
+
+
+def _beyond_the_end(coded: CodedBoxes, coding: Coding, ground_truth: Mapping[str, LabelSet]) -> list[str]:
+    """For each sequence of known length with predictions on frames past its last one: what and where."""
+    out = []
+    last_covered = coded.frame + coded.k - 1
+    for code, name in enumerate(coding.sequences):
+        n_frames = ground_truth[name].known_frames
+        mine = coded.sequence == code
+        if n_frames is None or not mine.any():
+            continue
+        late = mine & (last_covered >= n_frames)
+        if late.any():
+            out.append(f"{int(late.sum())} predictions of {name} reach frame {int(last_covered[late].max())} but it "
+                       f"has frames 0..{n_frames - 1}")
+    return out
 
 
 def _illumination_groups(coding: Coding, illumination: Mapping[str, str | None] | None,

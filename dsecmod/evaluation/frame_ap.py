@@ -1,7 +1,8 @@
 """Frame AP (ACT's frameAP): every frame's detections of a class pooled over the sequences, sorted by score,
 each matched greedily to the unmatched ground truth of its own frame. Tubelet inputs first become per-frame boxes
-(each tubelet gives its box on each of its K frames, with its score) and go through NMS 0.6 per frame and class;
-per-frame detections are taken as the detector gave them.
+(each tubelet gives its box on each of its K frames, with its score); every frame's boxes then go through NMS 0.6
+per class, soft by default as in the paper's code (per-frame detection inputs too: that code passes every frame's
+detections through it), see `nms`.
 
 Greedy matching in score order only ever looks at one frame's boxes, so each (sequence, class, frame) group is
 matched on its own (one numba pass over all groups) and the pooled curve is built afterwards: the same outcomes as
@@ -22,23 +23,24 @@ from dsecmod.evaluation.predictions import empty_detections
 FRAME_NMS = 0.6
 
 
-def frame_detections(predictions: CodedBoxes, tubelets: bool) -> CodedBoxes:
-    """Per-frame boxes (K = 1) to score: tubelets spread over their frames, then NMS 0.6 per frame and class.
-    Ties in score keep the predictions' order: give them in canonical order."""
-    if not tubelets:
-        return predictions
+def frame_detections(predictions: CodedBoxes, nms_mode: str = "soft") -> CodedBoxes:
+    """Per-frame boxes (K = 1) to score: tubelets spread over their frames, then NMS 0.6 per frame and class in
+    `nms_mode`. Ties in score keep the predictions' order: give them in canonical order."""
+    if predictions.k == 1:
+        return nms(predictions, FRAME_NMS, mode=nms_mode)
     n, k = len(predictions), predictions.k
     spread = CodedBoxes(np.repeat(predictions.sequence, k), np.repeat(predictions.cls, k),
                         (predictions.frame[:, None] + np.arange(k)).ravel(), predictions.boxes.reshape(n * k, 1, 4),
                         np.repeat(predictions.score, k), np.repeat(predictions.track, k))
-    return nms(spread, FRAME_NMS)
+    return nms(spread, FRAME_NMS, mode=nms_mode)
 
 
-def frame_detection_table(tubelets: np.ndarray) -> np.ndarray:
+def frame_detection_table(tubelets: np.ndarray, nms_mode: str = "soft") -> np.ndarray:
     """The per-frame detections frame AP scores for a tubelet table (each tubelet on each of its frames, NMS 0.6
-    per frame and class), as a detection table: what a per-frame viewer or detector-agnostic tool should show."""
+    per frame and class, soft by default: overlapping boxes stay with lowered scores), as a detection table: what
+    a per-frame viewer or detector-agnostic tool should show."""
     coding = Coding(tuple(sorted(set(tubelets["sequence"].tolist()))), tuple(sorted(set(tubelets["class"].tolist()))))
-    rows = frame_detections(code_predictions(tubelets, coding, False).canonical(), True)
+    rows = frame_detections(code_predictions(tubelets, coding, False).canonical(), nms_mode)
     out = empty_detections(len(rows))
     out["sequence"] = np.array(coding.sequences, dtype=out.dtype["sequence"])[rows.sequence]
     out["class"] = np.array(coding.classes, dtype=out.dtype["class"])[rows.cls]

@@ -1,5 +1,16 @@
-"""Greedy non-maximum suppression as ACT does it: highest score first, a box (or K-frame tubelet, by its mean IoU over
-the K frames) is suppressed when its overlap with a kept one exceeds the threshold; optionally only the top k kept."""
+"""Non-maximum suppression of boxes (K = 1) or K-frame tubelets within each (sequence, class, frame) group, in the
+three modes `dsecmod eval --nms` offers.
+
+- ``soft`` (the default; what the DSEC-MOD paper's evaluation code, shared with MOC, does in both places): walk
+  the rows by falling score; a row whose IoU summed over the K frames with the current top row exceeds
+  threshold * K is not dropped: its score is multiplied by 1 - summed IoU (negative where the sum exceeds 1) and it
+  is not compared again. Then the group is re-sorted by the new scores and its top k kept.
+- ``hard``: the same walk, but such a row is dropped (ACT's description, and common practice).
+- ``none``: nothing suppressed or rescored; only the top k kept (for detectors that did their own NMS).
+
+Ties: rows come in canonical order (score descending, then the fixed order of `CodedBoxes.canonical`), and every
+sort here is stable, so of two rows with equal (new) scores the one earlier in that order ranks first.
+"""
 
 from __future__ import annotations
 
@@ -9,24 +20,22 @@ import numpy as np
 from dsecmod.evaluation.coded import CodedBoxes
 from dsecmod.evaluation.iou import box_iou_one
 
+NMS_MODES = ("soft", "hard", "none")
+
 
 @numba.njit(cache=True, nogil=True)
-def _nms_kernel(boxes: np.ndarray, group_start: np.ndarray, threshold: float, top_k: int) -> np.ndarray:
-    """Keep flags for (n, K, 4) rows sorted by group, then score descending; group g is rows
-    group_start[g]..group_start[g+1]-1. ACT's test: sum of the K IoUs > threshold * K suppresses."""
-    keep = np.zeros(boxes.shape[0], np.bool_)
+def _walk_kernel(boxes: np.ndarray, group_start: np.ndarray, threshold: float, soft: bool) -> np.ndarray:
+    """Score weights of (n, K, 4) rows sorted by group, then score descending (group g: rows group_start[g] ..
+    group_start[g+1]-1): 1 for a row that was never suppressed; 1 - summed IoU (soft) or 0 (hard, meaning dropped)
+    for a row whose summed IoU with an unsuppressed higher row first exceeded threshold * K."""
+    weight = np.ones(boxes.shape[0])
     k = boxes.shape[1]
     for g in range(group_start.shape[0] - 1):
         a, b = group_start[g], group_start[g + 1]
         suppressed = np.zeros(b - a, np.bool_)
-        kept = 0
         for i in range(a, b):
             if suppressed[i - a]:
                 continue
-            keep[i] = True
-            kept += 1
-            if kept == top_k:
-                break
             for j in range(i + 1, b):
                 if not suppressed[j - a]:
                     total = 0.0
@@ -34,7 +43,8 @@ def _nms_kernel(boxes: np.ndarray, group_start: np.ndarray, threshold: float, to
                         total += box_iou_one(boxes[i, q], boxes[j, q])
                     if total > threshold * k:
                         suppressed[j - a] = True
-    return keep
+                        weight[j] = 1.0 - total if soft else 0.0
+    return weight
 
 
 def group_starts(*columns: np.ndarray) -> np.ndarray:
@@ -46,9 +56,27 @@ def group_starts(*columns: np.ndarray) -> np.ndarray:
     return np.concatenate([[0], np.flatnonzero(changed) + 1, [n] if n else []]).astype(np.int64)
 
 
-def nms(rows: CodedBoxes, threshold: float, top_k: int = -1) -> CodedBoxes:
-    """The rows that survive NMS within each (sequence, class, frame) group, grouped (top_k < 0: all). Ties in
-    score keep the rows' order: give them in canonical order."""
-    rows = rows.grouped()
+def _top_k(rows: CodedBoxes, top_k: int) -> CodedBoxes:
+    """The first `top_k` rows of each (sequence, class, frame) group of grouped rows (top_k < 0: all)."""
+    if top_k < 0:
+        return rows
     starts = group_starts(rows.sequence, rows.cls, rows.frame)
-    return rows.take(_nms_kernel(rows.boxes, starts, threshold, top_k))
+    rank = np.arange(len(rows)) - np.repeat(starts[:-1], np.diff(starts))
+    return rows.take(np.flatnonzero(rank < top_k))
+
+
+def nms(rows: CodedBoxes, threshold: float, top_k: int = -1, mode: str = "soft") -> CodedBoxes:
+    """The rows of each (sequence, class, frame) group after NMS in `mode` (module docstring), grouped with their
+    (new) scores descending, at most `top_k` a group (top_k < 0: all). Give rows in canonical order."""
+    if mode not in NMS_MODES:
+        raise ValueError(f"unknown NMS mode {mode!r}: one of {', '.join(NMS_MODES)}")
+    rows = rows.grouped()
+    if mode != "none":
+        weight = _walk_kernel(rows.boxes, group_starts(rows.sequence, rows.cls, rows.frame), threshold,
+                              mode == "soft")
+        if mode == "hard":
+            rows = rows.take(np.flatnonzero(weight > 0))
+        else:
+            rows = CodedBoxes(rows.sequence, rows.cls, rows.frame, rows.boxes, rows.score * weight,
+                              rows.track).grouped()
+    return _top_k(rows, top_k)

@@ -1,6 +1,8 @@
 """Tubes: detected ones linked from tubelets by MOC's rules, ground-truth ones from label tracks.
 
-Linking (MOC / ACT, per sequence and class, start frame by start frame): keep the top 10 tubelets after NMS 0.6;
+Linking (MOC / ACT, per sequence and class, start frame by start frame): keep the top 10 tubelets after NMS 0.6
+(soft by default, as the paper's code: overlapping tubelets are rescored, not dropped, and the top 10 taken by the
+new scores; see `nms`);
 visit the live tubes by mean score, highest first; a tube takes the highest-scored free tubelet whose mean IoU with
 its last tubelet over the frames they share (or, when they share none, between its last box and the tubelet's first)
 is >= 0.5; a tube that has gone K start frames without one is finished; every free tubelet starts a tube. A tube's
@@ -144,10 +146,10 @@ def _link_kernel(start: np.ndarray, boxes: np.ndarray, score: np.ndarray, group_
     return tube_of
 
 
-def build_tubes(tubelets: CodedBoxes, rules: TubeRules = TubeRules()) -> Tubes:
-    """Tubes linked from K-frame tubelets (per-frame detections: K = 1) by MOC's rules; give them in canonical
-    order (ties in score keep it)."""
-    kept = nms(tubelets, rules.nms, rules.top_k)  # grouped: sequence, class, start frame, score descending
+def build_tubes(tubelets: CodedBoxes, rules: TubeRules = TubeRules(), nms_mode: str = "soft") -> Tubes:
+    """Tubes linked from K-frame tubelets (per-frame detections: K = 1) by MOC's rules, with tubelet NMS in
+    `nms_mode`; give them in canonical order (ties in score keep it)."""
+    kept = nms(tubelets, rules.nms, rules.top_k, nms_mode)  # grouped: sequence, class, start frame, new score desc
     tube_of = _link_kernel(kept.frame, kept.boxes, kept.score, group_starts(kept.sequence, kept.cls), rules.link_iou)
     order = np.argsort(tube_of, kind="stable")  # each tube's tubelets together, by start frame
     kept, tube_of = kept.take(order), tube_of[order]

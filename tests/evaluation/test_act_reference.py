@@ -36,16 +36,37 @@ def ref_ap(outcomes: list[bool], n_gt: int) -> float:
     return sum((r1 - r0) * (p1 + p0) / 2 for (p0, r0), (p1, r1) in zip(points, points[1:]))
 
 
-def ref_nms(items: list[tuple[float, list[list[float]]]], threshold: float, top_k: int | None = None) -> list:
-    """items (score, K boxes); ACT: keep the best, drop those whose summed IoU over K exceeds threshold * K."""
+def ref_nms(items: list[tuple[float, list[list[float]]]], threshold: float, top_k: int | None = None,
+            mode: str = "soft") -> list:
+    """items (score, K boxes), the paper's written protocol: walk by falling score; the current top item is kept;
+    each later item whose IoU summed over the K frames with it exceeds threshold * K leaves the walk, its score
+    times (1 - summed IoU) (soft) or dropped (hard); then sort by the new scores and keep the top k."""
     order = sorted(items, key=lambda it: -it[0])
-    kept = []
-    while order and (top_k is None or len(kept) < top_k):
+    if mode == "none":
+        return order[:top_k]
+    done = []
+    while order:
         best, order = order[0], order[1:]
-        kept.append(best)
+        done.append(best)
         k = len(best[1])
-        order = [o for o in order if sum(ref_iou(best[1][q], o[1][q]) for q in range(k)) <= threshold * k]
-    return kept
+        walk = []
+        for o in order:
+            total = sum(ref_iou(best[1][q], o[1][q]) for q in range(k))
+            if total <= threshold * k:
+                walk.append(o)
+            elif mode == "soft":
+                done.append((o[0] * (1 - total), o[1]))
+        order = walk
+    return sorted(done, key=lambda it: -it[0])[:top_k]
+
+
+def ref_frame_nms(dets: list[tuple], mode: str = "soft") -> list[tuple]:
+    """Per-frame boxes (seq, frame, cls, score, box) after NMS 0.6 per frame and class."""
+    frames: dict[tuple, list] = {}
+    for s, f, c, score, box in dets:
+        frames.setdefault((s, f, c), []).append((score, [box]))
+    return [(s, f, c, score, boxes[0]) for (s, f, c), items in frames.items()
+            for score, boxes in ref_nms(items, 0.6, mode=mode)]
 
 
 def ref_frame_ap(dets: list[tuple], gts: list[tuple], cls: str, threshold: float) -> float:
@@ -70,16 +91,13 @@ def ref_frame_ap(dets: list[tuple], gts: list[tuple], cls: str, threshold: float
     return ref_ap(outcomes, n_gt)
 
 
-def ref_spread(tubelets: list[tuple]) -> list[tuple]:
+def ref_spread(tubelets: list[tuple], mode: str = "soft") -> list[tuple]:
     """Tubelets (seq, start, cls, score, K boxes) -> per-frame boxes after NMS 0.6 per frame and class."""
-    frames: dict[tuple, list] = {}
-    for s, start, c, score, boxes in tubelets:
-        for q, box in enumerate(boxes):
-            frames.setdefault((s, start + q, c), []).append((score, [box]))
-    return [(s, f, c, score, boxes[0]) for (s, f, c), items in frames.items() for score, boxes in ref_nms(items, 0.6)]
+    return ref_frame_nms([(s, start + q, c, score, box) for s, start, c, score, boxes in tubelets
+                          for q, box in enumerate(boxes)], mode)
 
 
-def ref_tubes(tubelets: list[tuple], k: int) -> list[tuple]:
+def ref_tubes(tubelets: list[tuple], k: int, mode: str = "soft") -> list[tuple]:
     """MOC's tube building for every (sequence, class): (seq, cls, score, first frame, [boxes per frame])."""
     out = []
     for s, c in sorted({(t[0], t[2]) for t in tubelets}):
@@ -89,7 +107,7 @@ def ref_tubes(tubelets: list[tuple], k: int) -> list[tuple]:
             by_frame.setdefault(t[1], []).append((t[3], t[4]))
         finished, current = [], []
         for frame in range(min(by_frame), max(by_frame) + 1):
-            fresh = ref_nms(by_frame.get(frame, []), 0.6, top_k=10)
+            fresh = ref_nms(by_frame.get(frame, []), 0.6, top_k=10, mode=mode)
             current.sort(key=lambda tube: -np.mean([x[1][0] for x in tube]))
             done = []
             for i, tube in enumerate(current):
@@ -244,15 +262,17 @@ def reference_inputs(sets: dict[str, LabelSet], table: np.ndarray) -> tuple[list
 
 # --- the comparisons ----------------------------------------------------------------------------------------------
 
+@pytest.mark.parametrize("mode", ["soft", "hard"])
 @pytest.mark.parametrize(("seed", "k"), [(1, 3), (2, 1), (3, 2)])
-def test_tubelets_agree_with_the_reference(seed: int, k: int) -> None:
+def test_tubelets_agree_with_the_reference(seed: int, k: int, mode: str) -> None:
     sets = scene(seed)
     table = random_tubelets(sets, k, seed)
-    result = evaluate(table, sets)
+    result = evaluate(table, sets, nms=mode)
+    assert result.settings["nms"] == mode
     gts, tubelets, gt_tubes = reference_inputs(sets, table)
-    tubes = ref_tubes(tubelets, k)
+    tubes = ref_tubes(tubelets, k, mode)
     assert len(tubes) > 3
-    spread = ref_spread(tubelets)
+    spread = ref_spread(tubelets, mode)
     for cls in CLASSES:
         assert result.per_class[cls].frame_ap == pytest.approx(ref_frame_ap(spread, gts, cls, 0.5), abs=1e-12)
         for t in (0.2, 0.5):
@@ -261,17 +281,75 @@ def test_tubelets_agree_with_the_reference(seed: int, k: int) -> None:
     assert 0 < result.frame_map < 1
 
 
-def test_detections_agree_with_the_reference() -> None:
+@pytest.mark.parametrize("mode", ["soft", "hard", "none"])
+def test_detections_agree_with_the_reference(mode: str) -> None:
     sets = scene(4, sequences=3)
     det = as_detections(random_tubelets(sets, 1, 4))
-    result = evaluate(det, sets, frame_iou=0.6)
+    result = evaluate(det, sets, frame_iou=0.6, nms=mode)
     gts, _, gt_tubes = reference_inputs(sets, random_tubelets(sets, 1, 4))
     dets = [(str(r["sequence"]), int(r["frame"]), str(r["class"]), float(r["score"]),
              [float(r[c]) for c in ("x1", "y1", "x2", "y2")]) for r in det]
-    tubes = ref_tubes([(s, f, c, p, [b]) for s, f, c, p, b in dets], 1)
+    tubes = ref_tubes([(s, f, c, p, [b]) for s, f, c, p, b in dets], 1, mode)
     for cls in CLASSES:
-        assert result.per_class[cls].frame_ap == pytest.approx(ref_frame_ap(dets, gts, cls, 0.6), abs=1e-12)
+        expected = ref_frame_ap(ref_frame_nms(dets, mode) if mode != "none" else dets, gts, cls, 0.6)
+        assert result.per_class[cls].frame_ap == pytest.approx(expected, abs=1e-12)
         assert result.per_class[cls].video_ap["0.2"] == pytest.approx(ref_video_ap(tubes, gt_tubes, cls, 0.2), abs=1e-12)
+
+
+def crossing(frames: int = 40, k: int = 3) -> tuple[dict[str, LabelSet], np.ndarray]:
+    """Car A stands at x 100..139 while car B drives across it at 4 px a frame; exact tubelets, A's scored 0.9 and
+    B's 0.8. Where B passes A their tubelets overlap by IoU > 0.6 on every frame: hard NMS drops B's, soft NMS
+    keeps them with negative scores, so B's tube either breaks in two or runs through."""
+    rows = []
+    for f in range(frames):
+        rows.append((f, 0, 1, "car", 100, 200, 139, 239, 1))
+        rows.append((f, 0, 2, "car", 20 + 4 * f, 200, 59 + 4 * f, 239, 1))
+    sets = {"seq_0": LabelSet("seq_0", np.array(rows, LABEL_DTYPE), LabelsMeta("seq_0", "test"))}
+    table = empty_tubelets(k, 2 * (frames - k + 1))
+    for start in range(frames - k + 1):
+        for i, (track, score) in enumerate(((1, 0.9), (2, 0.8))):
+            boxes = [[r[4], r[5], r[6], r[7]] for r in rows if r[2] == track and start <= r[0] < start + k]
+            table[2 * start + i] = ("seq_0", start, np.array(boxes, np.float64), score, "car")
+    return sets, table
+
+
+def test_the_default_is_the_papers_soft_nms_not_hard() -> None:
+    """The reference of the paper's protocol (soft) tells the default apart from hard NMS: on a scene where two
+    cars cross, every figure of the default matches it, and hard NMS moves frame AP and video AP away from it."""
+    sets, table = crossing()
+    gts, tubelets, gt_tubes = reference_inputs(sets, table)
+    soft, hard = evaluate(table, sets), evaluate(table, sets, nms="hard")
+    for threshold, key in ((0.2, "0.2"), (0.5, "0.5")):
+        paper = ref_video_ap(ref_tubes(tubelets, 3), gt_tubes, "car", threshold)
+        assert soft.per_class["car"].video_ap[key] == pytest.approx(paper, abs=1e-12)
+    assert soft.frame_map == pytest.approx(ref_frame_ap(ref_spread(tubelets), gts, "car", 0.5), abs=1e-12)
+    assert soft.video_map["0.5"] == pytest.approx(1.0)  # both tubes whole
+    assert hard.video_map["0.5"] < 0.75  # B's tube broken where it passes A
+    assert hard.frame_map < soft.frame_map  # B's boxes beside A dropped, not kept with a lower score
+
+
+def test_soft_nms_rescores_instead_of_dropping() -> None:
+    """Two boxes on one frame overlapping by IoU 0.8: soft NMS keeps both, the second at score x 0.2; a tubelet
+    pair whose IoU summed over K = 2 frames is 1.6 (> 0.6 x 2) gets weight 1 - 1.6 < 0 (ranked below a weaker,
+    separate tubelet, then cut by the top k)."""
+    from dsecmod.evaluation.coded import CodedBoxes
+    from dsecmod.evaluation.nms import nms
+
+    def rows(boxes: list, scores: list) -> CodedBoxes:
+        n = len(scores)
+        return CodedBoxes(np.zeros(n, np.int64), np.zeros(n, np.int64), np.zeros(n, np.int64),
+                          np.array(boxes, np.float64), np.array(scores), np.full(n, -1, np.int64))
+
+    near = [0.0, 0.0, 9.0, 11.0]  # [0,0,9,9] inside it: IoU 100 / 120
+    pair = rows([[[0, 0, 9, 9]], [near]], [0.9, 0.8])
+    soft = nms(pair, 0.6)
+    assert soft.score.tolist() == pytest.approx([0.9, 0.8 * (1 - 100 / 120)])
+    assert nms(pair, 0.6, mode="hard").score.tolist() == [0.9]
+    assert nms(pair, 0.6, mode="none").score.tolist() == [0.9, 0.8]
+    tubelets = rows([[[0, 0, 9, 9]] * 2, [near] * 2, [[50, 50, 59, 59]] * 2], [0.9, 0.8, 0.1])
+    kept = nms(tubelets, 0.6, top_k=2)
+    assert kept.score.tolist() == pytest.approx([0.9, 0.1])
+    assert nms(tubelets, 0.6).score[-1] == pytest.approx(0.8 * (1 - 2 * 100 / 120))
 
 
 def test_built_tubes_agree_with_the_reference() -> None:
@@ -296,7 +374,8 @@ def test_built_tubes_agree_with_the_reference() -> None:
 @given(st.integers(0, 2**32 - 1))
 def test_frame_ap_with_ties_agrees_with_the_reference(seed: int) -> None:
     """Coarse scores and boxes on a grid: many ties in score, in IoU and exact duplicates; ACT's loop with ties
-    broken by (score, sequence, frame, corners) as the evaluation documents."""
+    broken by (score, sequence, frame, corners) as the evaluation documents (boxes scored as given: the matching's
+    tie rule, without NMS's rescoring)."""
     rng = np.random.default_rng(seed)
     grid = lambda n: rng.integers(0, 6, n) * 10.0  # noqa: E731
     rows = [(int(f), 1, str(c), x, y, x + 19, y + 19, 1) for f, c, x, y in
@@ -309,7 +388,7 @@ def test_frame_ap_with_ties_agrees_with_the_reference(seed: int) -> None:
     det["x1"], det["y1"] = grid(n), grid(n)
     det["x2"], det["y2"] = det["x1"] + rng.choice([19, 29], n), det["y1"] + 19
     det["score"] = rng.choice([0.25, 0.5, 0.75], n)
-    result = evaluate(det, sets)
+    result = evaluate(det, sets, nms="none")
     gts = [("seq_0", int(r["frame"]), str(r["class"]), [float(r[c]) for c in ("x1", "y1", "x2", "y2")]) for r in table]
     dets = [(str(r["sequence"]), int(r["frame"]), str(r["class"]), float(r["score"]),
              [float(r[c]) for c in ("x1", "y1", "x2", "y2")]) for r in det]

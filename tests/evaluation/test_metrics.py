@@ -76,9 +76,12 @@ def test_shifted_missing_duplicated_and_low_scored_by_hand() -> None:
     expected = 0.25 * 1 + 0 + 0.25 * (0.5 + 2 / 3) / 2 + 0.25 * (2 / 3 + 0.75) / 2
     assert evaluate(detections(shifted), gt).frame_map == pytest.approx(expected)
     # a duplicate of the best box ranked second: (1, .25) (.5, .25) (2/3, .5) (.75, .75) (.8, 1)
+    # (as given: --nms none; the default soft NMS rescores the duplicate by 1 - IoU = 0, so it ranks last: AP 1)
     duplicated = [exact[0], (0, "car", 0.85, 0, 0, 39, 39), *exact[1:]]
     expected = 0.25 + 0.25 * (0.5 + 2 / 3) / 2 + 0.25 * (2 / 3 + 0.75) / 2 + 0.25 * (0.75 + 0.8) / 2
-    assert evaluate(detections(duplicated), gt).frame_map == pytest.approx(expected)
+    assert evaluate(detections(duplicated), gt, nms="none").frame_map == pytest.approx(expected)
+    assert evaluate(detections(duplicated), gt).frame_map == 1.0
+    assert evaluate(detections(duplicated), gt, nms="hard").frame_map == 1.0
     # a false positive scored below every true one changes nothing; scored above, it halves the first step
     assert evaluate(detections([*exact, (0, "car", 0.1, 300, 300, 339, 339)]), gt).frame_map == 1.0
     top_fp = [(0, "car", 0.95, 300, 300, 339, 339), *exact]
@@ -118,7 +121,10 @@ def test_degenerate_inputs_have_defined_results() -> None:
     static_only = labels(track(range(0, 20), moving=0))
     result = evaluate(detections(as_detections(track(range(0, 20)))), static_only)
     assert result.frame_map is None and result.video_map["0.2"] is None and result.to_json()["frame_map@0.5"] is None
-    other = evaluate(detections(as_detections(track(range(0, 20))), name="elsewhere"), gt)
+    elsewhere = detections(as_detections(track(range(0, 20))), name="elsewhere")
+    with pytest.raises(DsecmodError, match="no prediction is for a ground-truth sequence.*elsewhere.*has seq"):
+        evaluate(elsewhere, gt)
+    other = evaluate(elsewhere, gt, allow_unmatched=True)
     assert other.frame_map == 0.0 and any("without ground truth are left out: elsewhere" in w for w in other.warnings)
     with pytest.raises(DsecmodError, match="not in the ground truth's taxonomy"):
         evaluate(detections([(0, "Moving", 0.9, 0, 0, 9, 9)]), gt)
@@ -135,9 +141,12 @@ def test_tubelet_frames_go_through_nms_and_link_into_one_tube() -> None:
         boxes = [rows[start + q][3:7] for q in range(k)]
         tubelets[start] = ("seq", start, boxes, 0.5 + 0.01 * start, "car")
     result = evaluate(tubelets, gt)
-    # each frame gets up to 3 identical boxes; NMS 0.6 keeps one, so no duplicate false positives
-    assert result.per_class["car"].detections == 30
-    assert result.frame_map == 1.0 and result.video_map["0.5"] == 1.0 and result.per_class["car"].tubes == 1
+    # each frame gets up to 3 identical boxes; soft NMS keeps all 84, the copies at score x (1 - IoU) = 0, below
+    # every true one; hard NMS keeps one a frame: no duplicate false positives either way
+    assert result.per_class["car"].detections == 84
+    assert result.frame_map == pytest.approx(1.0) and result.video_map["0.5"] == 1.0 and result.per_class["car"].tubes == 1
+    hard = evaluate(tubelets, gt, nms="hard")
+    assert hard.per_class["car"].detections == 30 and hard.frame_map == 1.0 and hard.video_map["0.5"] == 1.0
 
 
 def test_tubes_end_after_k_frames_without_extension_and_short_ones_drop() -> None:

@@ -186,7 +186,7 @@ def test_release_ground_truth_scores_one_on_the_test_split(realdata: Path, tmp_p
     scores = json.loads(out.read_text())
     assert len(scores["sequences"]) == 5 and scores["per_class"]["Moving"]["ground_truth_tubes"] == 122
     assert (scores["frame_map@0.5"], scores["video_map@0.2"], scores["video_map@0.5"]) == (1.0, 1.0, 1.0)
-    assert "of 11 sequences without ground truth are left out" in capsys.readouterr().out  # the train sequences
+    assert "of 11 sequences without ground truth are left out" in capsys.readouterr().err  # the train sequences
 
 
 def test_eval_command_reads_a_moc_folder_class_agnostic(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
