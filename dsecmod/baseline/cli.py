@@ -57,9 +57,12 @@ def configure(parser: argparse.ArgumentParser) -> None:
     sanity.add_argument("out", metavar="OUT")
     sanity.add_argument("--models", default="renet,rgb-only", help="comma-separated (default: %(default)s)")
     sanity.add_argument("--config", default="sanity", help="model/training config (default: %(default)s)")
-    sanity.add_argument("--minutes", type=float, default=25.0,
-                        help="cap on each model's training time; the config's schedule, the same number of steps "
-                             "for every model, usually ends first (default: %(default)s)")
+    sanity.add_argument("--seeds", default="0,1,2",
+                        help="comma-separated training seeds; each model is trained once per seed and the table shows "
+                        "the mean and spread (default: %(default)s)")
+    sanity.add_argument("--minutes", type=float,
+                        help="cap on each model's training time (off by default: the config's schedule, the same "
+                        "steps for every model, decides, so results do not depend on the machine's speed)")
     sanity.add_argument("--max-steps", type=int, help="also stop each model after N steps")
     sanity.add_argument("--train-seconds", type=float, default=10.0,
                         help="length of each synthetic train sequence (default: %(default)s)")
@@ -77,7 +80,8 @@ def main(args: argparse.Namespace) -> int:
         from dsecmod.baseline.sanity import SanityConfig, run_sanity
 
         run_sanity(Path(args.out), SanityConfig(models=tuple(m for m in args.models.split(",") if m),
-                                                config=args.config, minutes=args.minutes, max_steps=args.max_steps,
+                                                config=args.config, seeds=_seeds(args.seeds), minutes=args.minutes,
+                                                max_steps=args.max_steps,
                                                 train_seconds=args.train_seconds, test_seconds=args.test_seconds,
                                                 workers=args.workers))
         return 0
@@ -101,6 +105,17 @@ def evaluate_run(tubelets: Path, agnostic: bool, gt: str | Path, part: str, spli
             "--by", "illumination", *(["--class-agnostic"] if agnostic else []), *(["--json", json_out] if json_out
                                                                                   else [])]
     return eval_main(build_parser().parse_args(argv))
+
+
+def _seeds(text: str) -> tuple[int, ...]:
+    try:
+        seeds = tuple(int(s) for s in text.split(",") if s.strip())
+    except ValueError:
+        raise DsecmodError(f"--seeds must be comma-separated integers, got '{text}'", fix="use e.g. --seeds 0,1,2") \
+            from None
+    if not seeds:
+        raise DsecmodError("--seeds names no seed", fix="use e.g. --seeds 0,1,2")
+    return seeds
 
 
 def _run_folder(run: str | Path) -> Path:
@@ -130,5 +145,5 @@ def _train(args: argparse.Namespace) -> int:
                    progress=not args.quiet)
     print(f"{args.model}: {report.steps} steps ({report.epochs} epochs) in {report.seconds:.0f} s; loss "
           f"{report.first_loss:.3f} -> {report.last_loss:.3f} (mean of the last 20); checkpoint {report.checkpoint}; "
-          f"losses in {Path(args.out) / 'losses.csv'} and losses.png")
+          f"losses in {Path(args.out) / 'losses.csv'} and losses.png; {report.memory_summary()}")
     return 0

@@ -1,11 +1,13 @@
 """`dsecmod baseline sanity OUT`: the sanity baselines end to end on synthetic data.
 
 OUT/raw: synthetic day and night sequences for train (`*_train`) and test (`*_test`; the `synthetic` split
-sorts them by name); OUT/converted; OUT/shards (K = 3, stride 1); OUT/runs/<model> trained for a bounded time,
-OUT/runs/untrained (RENet with its initial weights) beside them, and an oracle (the test clips' own targets decoded
-through the same path: the ceiling of the decoder, box mapping and metrics); every run scored on the test part,
-overall and per illumination. The table goes to the terminal, OUT/sanity.md and OUT/sanity.json. Every stage resumes: a rerun
-skips what is done.
+sorts them by name); OUT/converted; OUT/shards (K = 3, stride 1); OUT/runs/seed-<s>/<model> trained with the
+config's schedule for each seed (initial weights, data order and augmentation; deterministic: the same seed gives
+the same weights on the same machine), OUT/runs/untrained (RENet with its initial weights) beside them, and an
+oracle (the test clips' own targets decoded through the same path: the ceiling of the decoder, box mapping and
+metrics); every run scored on the test part, overall and per illumination. The table (mean and spread over the
+seeds, then every seed) goes to the terminal, OUT/sanity.md and OUT/sanity.json. Every stage resumes: a rerun skips
+what is done and scores again with the current evaluation.
 """
 
 from __future__ import annotations
@@ -48,7 +50,8 @@ ORACLE = "oracle (targets decoded)"
 class SanityConfig:
     models: tuple[str, ...] = ("renet", "rgb-only")
     config: str = "sanity"
-    minutes: float = 25.0  # a cap: the config's schedule (the same steps for every model) usually ends first
+    seeds: tuple[int, ...] = (0, 1, 2)
+    minutes: float | None = None  # an optional cap (results then depend on the machine's speed)
     max_steps: int | None = None
     train_seconds: float = 10.0
     test_seconds: float = 8.0
@@ -103,42 +106,85 @@ def score_tubelets(tubelets: np.ndarray, converted: Path) -> dict:
                     illumination={s.name: s.illumination for s in sequences}).to_json()
 
 
+def run_folder(out: Path, seed: int, model: str) -> Path:
+    return out / "runs" / f"seed-{seed}" / model
+
+
 def run_sanity(out: Path, config: SanityConfig) -> dict:
     started = time.perf_counter()
     shards = prepare_data(out, config)
-    steps: dict[str, int] = {UNTRAINED: 0}
-    for model in config.models:
-        print(f"training {model} ({config.config}) for at most {config.minutes:g} min", flush=True)
-        report = train(RunSettings(model, config.config, str(shards.resolve())), out / "runs" / model,
-                       max_steps=config.max_steps, minutes=config.minutes)
-        steps[model] = report.steps
-        print(f"  {report.steps} steps in {report.seconds:.0f} s, loss {report.first_loss:.3f} -> "
-              f"{report.last_loss:.3f}", flush=True)
-    untrained_run(out, config.models[0], config.config)
-    scores = {name: score(out / "runs" / name, shards, out / "converted") for name in (*config.models, UNTRAINED)}
+    runs: dict[str, dict] = {}
+    for seed in config.seeds:
+        for model in config.models:
+            print(f"training {model} ({config.config}), seed {seed}", flush=True)
+            report = train(RunSettings(model, config.config, str(shards.resolve()), seed), run_folder(out, seed, model),
+                           max_steps=config.max_steps, minutes=config.minutes, progress=False)
+            print(f"  {report.steps} steps in {report.seconds:.0f} s, loss {report.first_loss:.3f} -> "
+                  f"{report.last_loss:.3f}; {report.memory_summary()}", flush=True)
+            runs[f"{model} seed {seed}"] = {"model": model, "seed": seed, "steps": report.steps,
+                                            "train_seconds": round(report.seconds, 1),
+                                            "peak_memory": report.peak_memory}
+    for name, run in runs.items():
+        run["scores"] = score(run_folder(out, run["seed"], run["model"]), shards, out / "converted")
+    untrained = untrained_run(out, config.models[0], config.config)
+    references = {UNTRAINED: score(untrained, shards, out / "converted")}
     model_cfg, _ = run_configs(config.config)
-    scores[ORACLE] = score_tubelets(predict_tubelets(model_cfg, ShardDataset(shards, "test").clips(), progress=False)[0],
-                                    out / "converted")
-    steps[ORACLE] = 0
-    table = sanity_table(scores, steps)
+    references[ORACLE] = score_tubelets(predict_tubelets(model_cfg, ShardDataset(shards, "test").clips(),
+                                                         progress=False)[0], out / "converted")
+    table = sanity_table(runs, references, config.models)
     print(table)
-    summary = {"config": asdict(config), "steps": steps, "scores": scores,
+    summary = {"config": asdict(config), "runs": runs, "references": references, "mean": seed_means(runs),
                "seconds": round(time.perf_counter() - started, 1)}
     write_bytes_atomic(out / "sanity.json", (json.dumps(summary, indent=2) + "\n").encode())
     write_bytes_atomic(out / "sanity.md", (table + "\n").encode())
     return summary
 
 
-def sanity_table(scores: dict[str, dict], steps: dict[str, int]) -> str:
-    """Markdown: per run, steps and the paper's three numbers overall, then F-mAP@0.5 by illumination (percent)."""
-    def pct(value: float | None) -> str:
-        return "-" if value is None else f"{100 * value:.2f}"
+COLUMNS = (("F-mAP@0.5", None, "frame_map@0.5"), ("V-mAP@0.2", None, "video_map@0.2"),
+           ("V-mAP@0.5", None, "video_map@0.5"), ("F-mAP@0.5 day", "day", "frame_map@0.5"),
+           ("F-mAP@0.5 night", "night", "frame_map@0.5"))
 
-    lines = ["| model | steps | F-mAP@0.5 | V-mAP@0.2 | V-mAP@0.5 | F-mAP@0.5 day | F-mAP@0.5 night |",
-             "|---|---|---|---|---|---|---|"]
-    for name, s in scores.items():
-        by = s.get("per_illumination", {})
-        lines.append(f"| {name} | {steps.get(name, 0)} | {pct(s['frame_map@0.5'])} | {pct(s['video_map@0.2'])} | "
-                     f"{pct(s['video_map@0.5'])} | {pct(by.get('day', {}).get('frame_map@0.5'))} | "
-                     f"{pct(by.get('night', {}).get('frame_map@0.5'))} |")
+
+def _figure(scores: dict, illumination: str | None, key: str) -> float | None:
+    source = scores if illumination is None else scores.get("per_illumination", {}).get(illumination, {})
+    value = source.get(key)
+    return None if value is None else 100 * value
+
+
+def seed_means(runs: dict[str, dict]) -> dict[str, dict[str, list[float]]]:
+    """Per model and column: [mean, sample standard deviation, min, max] over the seeds (percent)."""
+    out: dict[str, dict[str, list[float]]] = {}
+    for model in dict.fromkeys(r["model"] for r in runs.values()):
+        mine = [r["scores"] for r in runs.values() if r["model"] == model]
+        out[model] = {}
+        for title, light, key in COLUMNS:
+            values = np.array([v for s in mine if (v := _figure(s, light, key)) is not None])
+            if len(values):
+                spread = float(values.std(ddof=1)) if len(values) > 1 else 0.0
+                out[model][title] = [round(float(values.mean()), 2), round(spread, 2), round(float(values.min()), 2),
+                                     round(float(values.max()), 2)]
+    return out
+
+
+def sanity_table(runs: dict[str, dict], references: dict[str, dict], models: tuple[str, ...]) -> str:
+    """Markdown: per model the mean +- standard deviation over the seeds of the paper's three numbers and
+    F-mAP@0.5 by illumination (percent), the references, then every seed's run."""
+    def pct(value: float | None) -> str:
+        return "-" if value is None else f"{value:.2f}"
+
+    header = "| model | seeds | steps | " + " | ".join(t for t, _, _ in COLUMNS) + " |"
+    rule = "|---" * (len(COLUMNS) + 3) + "|"
+    means = seed_means(runs)
+    lines = [header, rule]
+    for model in models:
+        mine = [r for r in runs.values() if r["model"] == model]
+        cells = [f"{m[0]:.2f} ± {m[1]:.2f}" if (m := means[model].get(t)) else "-" for t, _, _ in COLUMNS]
+        lines.append(f"| {model} | {len(mine)} | {mine[0]['steps'] if mine else 0} | " + " | ".join(cells) + " |")
+    for name, scores in references.items():
+        lines.append(f"| {name} | - | 0 | " + " | ".join(pct(_figure(scores, light, key)) for _, light, key in COLUMNS)
+                     + " |")
+    lines += ["", "Every seed:", "", header.replace("| seeds |", "| seed |"), rule]
+    for run in runs.values():
+        lines.append(f"| {run['model']} | {run['seed']} | {run['steps']} | " + " | ".join(
+            pct(_figure(run["scores"], light, key)) for _, light, key in COLUMNS) + " |")
     return "\n".join(lines)

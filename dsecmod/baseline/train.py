@@ -85,6 +85,50 @@ class TrainReport:
     first_loss: float
     last_loss: float
     checkpoint: Path
+    peak_memory: dict[str, int]  # peak resident bytes: "main" and "workers" (the sum of their peaks)
+
+    def memory_summary(self) -> str:
+        gb = {k: v / 1e9 for k, v in self.peak_memory.items()}
+        return (f"peak memory {gb['main'] + gb['workers']:.2f} GB: training process {gb['main']:.2f} GB, "
+                f"DataLoader workers {gb['workers']:.2f} GB")
+
+
+def _peak_resident_bytes(pid: int) -> int:
+    """VmHWM (the peak resident set) of a live process, 0 where /proc does not tell."""
+    try:
+        status = Path(f"/proc/{pid}/status").read_text()
+    except OSError:
+        return 0
+    line = next((x for x in status.splitlines() if x.startswith("VmHWM:")), None)
+    return int(line.split()[1]) * 1024 if line else 0
+
+
+def _descendants(pid: int) -> list[int]:
+    """Every live descendant of `pid` (DataLoader workers and the forkserver they come from), from /proc."""
+    parent_of: dict[int, int] = {}
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rpartition(")")[2].split()
+        except OSError:
+            continue
+        parent_of[int(stat.parent.name)] = int(fields[1])
+    out, frontier = [], [pid]
+    while frontier:
+        children = [c for c, p in parent_of.items() if p in frontier]
+        out += children
+        frontier = children
+    return out
+
+
+def peak_memory() -> dict[str, int]:
+    """Peak resident bytes of this process and the sum over its live descendants (Linux /proc; elsewhere the
+    process's own ru_maxrss and 0)."""
+    main = _peak_resident_bytes(os.getpid())
+    if not main:
+        import resource
+
+        return {"main": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024, "workers": 0}
+    return {"main": main, "workers": sum(_peak_resident_bytes(p) for p in _descendants(os.getpid()))}
 
 
 def train(settings: RunSettings, out: str | Path, *, max_steps: int | None = None, minutes: float | None = None,
@@ -99,6 +143,7 @@ def train(settings: RunSettings, out: str | Path, *, max_steps: int | None = Non
     model_cfg = variant_config(settings.model, model_cfg)
     _check_or_write_settings(out, settings, model_cfg, train_cfg)
     torch.manual_seed(settings.seed)
+    torch.use_deterministic_algorithms(True, warn_only=True)  # same seed, same weights (tested on the CPU)
     model = build_model(settings.model, model_cfg).to(device)
     optimizer = make_optimizer(model, train_cfg)
     step = 0
@@ -147,12 +192,14 @@ def train(settings: RunSettings, out: str | Path, *, max_steps: int | None = Non
         save_checkpoint(checkpoint, model, step, optimizer)
         losses.flush()
     bar.close()
+    memory = peak_memory()  # before the workers stop
+    del loader
     save_checkpoint(checkpoint, model, step, optimizer)
     losses.flush()
     plot_losses(out / "losses.csv", out / "losses.png", settings.model)
     values = [r["loss"] for r in losses.rows]
     return TrainReport(step, epoch, time.perf_counter() - started, values[0] if values else math.nan,
-                       float(np.mean(values[-20:])) if values else math.nan, checkpoint)
+                       float(np.mean(values[-20:])) if values else math.nan, checkpoint, memory)
 
 
 def _check_or_write_settings(out: Path, settings: RunSettings, model: ModelConfig, train: TrainConfig) -> None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 import torch.distributed as dist
@@ -87,16 +87,24 @@ class ShardDataset(IterableDataset):
         return self._epoch(epoch)
 
     def _epoch(self, epoch: int) -> Iterator[Any]:
-        clips = self.clips(epoch)
+        """The epoch's items, transformed before the shuffle buffer: a transform's generator depends on the clip's
+        key only, so the items and their order are those of shuffling the clips, while the buffer holds model
+        inputs (0.56 MB a clip at the sanity config's 128x160 crops) instead of decoded clips (8.3 MB at K = 3)."""
+        items: Iterator[Any] = self.clips(epoch)
+        if self.transform is not None:
+            transform = self.transform
+            items = (transform(clip, sample_rng(self.seed, epoch, clip.key)) for clip in items)
         if self.shuffle:
-            clips = shuffle_buffer(clips, self.buffer, np.random.default_rng([self.seed, epoch, *self.reader()]))
-        for clip in clips:
-            yield clip if self.transform is None else self.transform(clip, sample_rng(self.seed, epoch, clip.key))
+            items = shuffle_buffer(items, self.buffer, np.random.default_rng([self.seed, epoch, *self.reader()]))
+        yield from items
 
 
-def shuffle_buffer(items: Iterator[Clip], size: int, rng: np.random.Generator) -> Iterator[Clip]:
+T = TypeVar("T")
+
+
+def shuffle_buffer(items: Iterator[T], size: int, rng: np.random.Generator) -> Iterator[T]:
     """Items in a random order drawn from a buffer of `size` (WebDataset's shuffle)."""
-    buffer: list[Clip] = []
+    buffer: list[T] = []
     for item in items:
         buffer.append(item)
         if len(buffer) >= size:
