@@ -33,6 +33,7 @@ from dsecmod.files import read_input_bytes, write_bytes_atomic
 from dsecmod.labels.canonical import LabelsMeta
 from dsecmod.labels.collection import LabelSet
 from dsecmod.labels.formats import renet_pkl
+from dsecmod.labels.split import load_split
 
 RGB_DIR = "RGB-images"
 EVENT_DIRS = ("Event-images", "Event-images_30ms", "Event-images_50ms")  # shortest, middle, longest window
@@ -134,6 +135,7 @@ def export_renet(root: str | Path, out: str | Path, split_name: str = "dsec-mod"
     out = Path(out).resolve()
     found = labelled_sequences(root, split_name)
     sources, parts = found.sequences, found.parts
+    renet_pkl.train_or_test([s.name for s in sources], load_split(split_name), out / PICKLE)  # before any file
     warnings = [f"{name}: no labels.csv, left out" for name in found.unlabelled]
     orders = {}
     for seq in sources:
@@ -158,9 +160,5 @@ def export_renet(root: str | Path, out: str | Path, split_name: str = "dsec-mod"
     with tqdm(total=total, unit="frame", desc="renet layout", disable=not progress) as bar:
         for _, frames in run_tasks(write_chunk, tasks, executor, workers):
             bar.update(frames)
-    splits = {k: [n for n, p in parts.items() if p == k] for k in ("train", "test")}
-    others = sorted(n for n, p in parts.items() if p not in splits)
-    if others:
-        warnings.append(f"in neither train_videos nor test_videos (parts other than train/test): {others}")
-    warnings += renet_pkl.write(_label_sets(sources), out / PICKLE, splits)
+    warnings += renet_pkl.write(_label_sets(sources), out / PICKLE, load_split(split_name))
     return RenetReport(parts, total, warnings)

@@ -45,6 +45,10 @@ def configure(parser: argparse.ArgumentParser) -> None:
     exp.add_argument("--to", dest="fmt", required=True, choices=EXPORT_FORMATS)
     exp.add_argument("labels", metavar="LABELS")
     exp.add_argument("--out", required=True, help="the file (a folder for MOT with several sequences)")
+    exp.add_argument("--split", metavar="NAME|FILE",
+                     help="renet-pkl: the split whose train/test parts fill train_videos/test_videos (a name of "
+                     "annotations/splits/ or a YAML; default: LABELS/split.yaml where an import left one, else "
+                     "dsec-mod); a sequence in neither part is an error")
     st = sub.add_parser("stats", help="frames, tracks, boxes, lengths, sizes per split, sequence and class",
                         description="Figures of LABELS per split (annotations/splits), sequence and class.\n\n"
                         "example: dsecmod labels stats labels/", formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -105,8 +109,11 @@ def _export(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if args.fmt == "renet-pkl":
         split_file = Path(args.labels) / SPLIT_FILE
-        splits = yaml.safe_load(split_file.read_text()) if split_file.is_file() else None
-        warnings = module.write(sets, out, splits)
+        warnings = module.write(sets, out, load_split(args.split or (str(split_file) if split_file.is_file()
+                                                                      else "dsec-mod")))
+    elif args.split:
+        raise DsecmodError(f"--split is for --to renet-pkl; {args.fmt} holds no splits", args.labels,
+                           "leave --split out")
     else:
         taxonomies = {s.meta.taxonomy for s in sets.values()}
         if len(taxonomies) != 1:

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -32,7 +33,8 @@ def test_round_trip_reproduces_the_release_exactly(release: Path, tmp_path: Path
     for name, s in again.items():
         s.n_frames = imported.sets[name].n_frames
     out = tmp_path / "DSEC-GT.pkl"
-    renet_pkl.write(again, out, imported.splits)
+    (tmp_path / "split.yaml").write_text(yaml.safe_dump(imported.splits, sort_keys=False))
+    renet_pkl.write(again, out, load_split(str(tmp_path / "split.yaml")))
     original, written = renet_pkl.load_pickle(release), renet_pkl.load_pickle(out)
     assert sorted(original) == sorted(written)
     assert original["labels"] == written["labels"] == ["Moving"]
@@ -47,6 +49,42 @@ def test_round_trip_reproduces_the_release_exactly(release: Path, tmp_path: Path
         for ta, tb in zip(a, b):
             assert ta.dtype == tb.dtype == np.float32
             np.testing.assert_array_equal(ta, tb)
+
+
+def release_loader_accepts(path: Path) -> dict:
+    """What the paper's dataset class asserts of DSEC-GT.pkl before it reads a frame (facts of its loader, not its
+    code): every sequence in exactly one of train_videos[0] / test_videos[0], nframes for each."""
+    with path.open("rb") as f:
+        content = pickle.load(f, encoding="iso-8859-1")
+    train, test = content["train_videos"][0], content["test_videos"][0]
+    assert len(train) + len(test) == len(content["nframes"]) == len(content["gttubes"])
+    assert set(train) | set(test) == set(content["nframes"]) and not set(train) & set(test)
+    return content
+
+
+def test_export_places_every_sequence_in_train_or_test(tmp_path: Path) -> None:
+    """`labels export --to renet-pkl --split synthetic`: both synthetic sequences placed (the pickle the paper's
+    loader takes); without a split that names them it is an error naming them, and no file is written."""
+    from dsecmod.cli import main
+    from dsecmod.labels.canonical import LABEL_DTYPE, LabelsMeta
+    from dsecmod.labels.collection import LabelSet
+
+    rows = np.array([(f, 0, 1, "Moving", 10, 10, 50, 50, 1) for f in range(20)], LABEL_DTYPE)
+    sets = {n: LabelSet(n, rows, LabelsMeta(n, "test", taxonomy="moving", n_frames=20))
+            for n in ("synth_day_train", "synth_night_test")}
+    write_label_sets(tmp_path / "labels", sets)
+    out = tmp_path / "gt.pkl"
+    assert main(["labels", "export", "--to", "renet-pkl", str(tmp_path / "labels"), "--out", str(out),
+                 "--split", "synthetic"]) == 0
+    content = release_loader_accepts(out)
+    assert content["train_videos"] == [["synth_day_train"]] and content["test_videos"] == [["synth_night_test"]]
+    refused = tmp_path / "refused.pkl"
+    with pytest.raises(DsecmodError, match=r"2 sequences are in neither train nor test of split 'dsec-mod': "
+                                           r"synth_day_train \(in no part\), synth_night_test"):
+        renet_pkl.write(load_label_sets(tmp_path / "labels"), refused)
+    assert not refused.exists()
+    assert main(["labels", "export", "--to", "renet-pkl", str(tmp_path / "labels"), "--out", str(refused)]) == 1
+    assert not refused.exists()
 
 
 def test_release_figures(release: Path) -> None:

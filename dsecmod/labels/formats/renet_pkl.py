@@ -21,7 +21,7 @@ from dsecmod.errors import DsecmodError
 from dsecmod.files import read_input_bytes, write_bytes_atomic
 from dsecmod.labels.canonical import LABEL_DTYPE, LabelsMeta, sort_labels
 from dsecmod.labels.collection import ImportResult, LabelSet
-from dsecmod.labels.split import load_split
+from dsecmod.labels.split import Split, load_split
 from dsecmod.labels.taxonomy import load_taxonomy
 
 PICKLE_FIX = "give the DSEC-GT.pkl of the DSEC-MOD release (protocol 3, numpy arrays only)"
@@ -34,6 +34,7 @@ _ALLOWED = {
     ("numpy", "dtype"): np.dtype,
 }
 REQUIRED_KEYS = ("labels", "gttubes", "nframes", "resolution", "train_videos", "test_videos")
+SPLIT_PARTS = ("train", "test")  # the only lists the release's loader reads
 
 
 class RefusedGlobal(pickle.UnpicklingError):
@@ -117,9 +118,13 @@ def _label_sets(d: dict, src: Path, sequence: str | None, taxonomy: str) -> Impo
     return ImportResult(sets, warnings, splits)
 
 
-def write(sets: dict[str, LabelSet], out: Path, splits: dict[str, list[str]] | None = None) -> list[str]:
+def write(sets: dict[str, LabelSet], out: Path, split: Split | None = None) -> list[str]:
     """The release pickle (protocol 3) of the label sets; only moving boxes (the release holds no others).
-    `labels` is the sets' taxonomy (the release's own is `moving`: ['Moving'])."""
+    `labels` is the sets' taxonomy (the release's own is `moving`: ['Moving']). Every sequence goes into
+    `train_videos` or `test_videos` by `split` (default: dsec-mod); one in neither is an error, as the paper's
+    loader asserts that the two lists hold every sequence."""
+    split = split or load_split("dsec-mod")
+    parts = train_or_test(list(sets), split, out)
     warnings: list[str] = []
     taxonomies = {s.meta.taxonomy for s in sets.values()}
     if len(taxonomies) != 1:
@@ -149,13 +154,24 @@ def write(sets: dict[str, LabelSet], out: Path, splits: dict[str, list[str]] | N
             warnings.append(f"{seq}: frame count unknown, nframes = last labelled frame + 1")
         nframes[seq] = int(s.known_frames if s.known_frames is not None else table["frame"].max() + 1)
         resolution[seq] = (int(s.meta.image_height), int(s.meta.image_width))
-    if splits is None:
-        split = load_split("dsec-mod")
-        splits = {k: [n for n in split.sequences.get(k, ()) if n in sets] for k in ("train", "test")}
-        unknown = sorted(set(sets) - set(splits["train"]) - set(splits["test"]))
-        if unknown:
-            warnings.append(f"not in the DSEC-MOD split, so in neither train_videos nor test_videos: {unknown}")
-    content = {"labels": labels, "gttubes": gttubes, "nframes": nframes, "train_videos": [list(splits["train"])],
-               "test_videos": [list(splits["test"])], "resolution": resolution}
+    videos = {}  # the split's own order for the sequences it lists, then those its patterns place, sorted
+    for part in SPLIT_PARTS:
+        listed = [seq for seq in split.sequences.get(part, ()) if seq in sets]
+        videos[part] = listed + sorted(seq for seq in sets if parts[seq] == part and seq not in listed)
+    content = {"labels": labels, "gttubes": gttubes, "nframes": nframes, "train_videos": [videos["train"]],
+               "test_videos": [videos["test"]], "resolution": resolution}
     write_bytes_atomic(out, pickle.dumps(content, protocol=3))
     return warnings
+
+
+def train_or_test(sequences: list[str], split: Split, out: Path) -> dict[str, str]:
+    """Each sequence's part (train or test) in `split`; sequences in neither are one error naming them."""
+    parts = {seq: split.part_of(seq) for seq in sequences}
+    loose = sorted(seq for seq, part in parts.items() if part not in SPLIT_PARTS)
+    if loose:
+        shown = ", ".join(f"{seq} ({parts[seq] or 'in no part'})" for seq in loose[:6])
+        raise DsecmodError(f"{len(loose)} sequences are in neither train nor test of split '{split.name}': {shown}"
+                           f"{' ...' if len(loose) > 6 else ''} (the release's loader needs every sequence in one)",
+                           out, "give --split NAME|FILE whose train/test parts name them (e.g. --split synthetic "
+                           "for synthetic sequences), or export only sequences of the split")
+    return parts  # type: ignore[return-value]
