@@ -395,3 +395,24 @@ def test_frame_ap_with_ties_agrees_with_the_reference(seed: int) -> None:
     for cls in CLASSES:
         expected = ref_frame_ap(dets, gts, cls, 0.5) if any(g[2] == cls for g in gts) else None
         assert result.per_class[cls].frame_ap == (pytest.approx(expected, abs=1e-12) if expected is not None else None)
+
+
+@pytest.mark.parametrize("mode", ["soft", "hard"])
+def test_release_ground_truth_agrees_with_the_reference(mode: str) -> None:
+    """The real release's ground truth (one test sequence of DSEC-GT.pkl) with sparse K = 3 tubelets: jittered
+    true ones, near-duplicates and clutter, scored class-agnostic as the release is."""
+    from dsecmod.labels.formats import renet_pkl
+    from tests.conftest import real_file
+
+    sets = {n: s for n, s in renet_pkl.read(real_file("renet/DSEC-GT.pkl")).sets.items() if n == "zurich_city_13_b"}
+    table = random_tubelets(sets, 3, 7)
+    table = table[table["start_frame"] + 3 <= sets["zurich_city_13_b"].known_frames]  # none past the last frame
+    table["class"] = "Moving"
+    result = evaluate(table, sets, class_agnostic=True, nms=mode)
+    gts, tubelets, gt_tubes = reference_inputs(sets, table)
+    assert result.per_class["Moving"].ground_truth_tubes == len(gt_tubes) == 6
+    assert result.frame_map == pytest.approx(ref_frame_ap(ref_spread(tubelets, mode), gts, "Moving", 0.5), abs=1e-12)
+    tubes = ref_tubes(tubelets, 3, mode)
+    for t in (0.2, 0.5):
+        assert result.video_map[f"{t:g}"] == pytest.approx(ref_video_ap(tubes, gt_tubes, "Moving", t), abs=1e-12)
+    assert 0 < result.frame_map < 1

@@ -205,3 +205,47 @@ def test_eval_command_reads_a_moc_folder_class_agnostic(tmp_path: Path, capsys: 
     assert list(scores["per_class"]) == [AGNOSTIC_CLASS]
     assert cli(["eval", "--pred", str(folder), "--gt", str(root), "--pickle-taxonomy", "dsec-mod"]) == 0
     assert "car" in capsys.readouterr().out
+
+
+def test_eval_refuses_predictions_that_cannot_be_meant_for_the_ground_truth(
+        realdata: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """The release's test ground truth given back 1-based (the typical slip) stops with the sequence and frame
+    range; misnamed sequences only stop when none is known; --allow-unmatched scores them; --nms is recorded."""
+    from dsecmod.labels.collection import write_label_sets
+    from dsecmod.labels.formats import renet_pkl
+
+    sets = {n: s for n, s in renet_pkl.read(realdata / "renet" / "DSEC-GT.pkl").sets.items() if n == "zurich_city_13_b"}
+    write_label_sets(tmp_path / "labels", sets)
+    truth = sets["zurich_city_13_b"].table
+    det = empty_detections(len(truth))
+    det["sequence"] = "zurich_city_13_b"
+    for c in ("frame", "x1", "y1", "x2", "y2", "class"):
+        det[c] = truth[c]
+    det["score"] = np.linspace(1, 0.5, len(det))
+    det["frame"] += 1  # 1-based
+    pred = write_detections_csv(tmp_path / "one_based.csv", det)
+    labels = str(tmp_path / "labels")
+    assert cli(["eval", "--pred", str(pred), "--gt", labels]) == 1
+    err = capsys.readouterr().err
+    assert "predictions of zurich_city_13_b reach frame 313 but it has frames 0..312" in err and "0-based" in err
+    out = tmp_path / "eval.json"
+    assert cli(["eval", "--pred", str(pred), "--gt", labels, "--allow-unmatched", "--nms", "hard", "--json",
+                str(out)]) == 0
+    assert "past the sequence's end are scored as false positives" in capsys.readouterr().err
+    report = json.loads(out.read_text())
+    # off by one frame scores nearly as well (slow objects): why the slip must stop the evaluation, not pass
+    assert report["settings"]["nms"] == "hard" and 0.5 < report["frame_map@0.5"] < 1
+    det["frame"] -= 1
+    det["sequence"] = "zurich_city_13_x"
+    misnamed = write_detections_csv(tmp_path / "misnamed.csv", det)
+    assert cli(["eval", "--pred", str(misnamed), "--gt", labels]) == 1
+    err = capsys.readouterr().err
+    assert "no prediction is for a ground-truth sequence" in err and "zurich_city_13_x" in err
+    assert "the ground truth has zurich_city_13_b" in err
+    known = det.copy()
+    known["sequence"] = "zurich_city_13_b"
+    mixed = write_detections_csv(tmp_path / "mixed.csv", np.concatenate([known, det[:10]]))
+    assert cli(["eval", "--pred", str(mixed), "--gt", labels, "--json", str(out)]) == 0
+    assert "10 predictions of 1 sequences without ground truth are left out: zurich_city_13_x" in \
+        capsys.readouterr().err
+    assert json.loads(out.read_text())["settings"]["nms"] == "soft"

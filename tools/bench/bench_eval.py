@@ -1,6 +1,8 @@
 """Evaluation speed: `evaluate` (frame AP + tube building + video AP) on a large synthetic case against a
 straightforward per-detection Python loop of ACT's frame AP (dict of ground truth per frame, numpy IoU of one
-detection against that frame's boxes, delete the match) on a subset, compared per detection.
+detection against that frame's boxes, delete the match) on a subset, compared per detection; each NMS mode
+(soft, the paper's and the default; hard; none); and a test split of DSEC-MOD's size scored as RENet's output
+comes (2,819 frames, the top 100 K = 3 tubelets of every start frame).
 
     python tools/bench/bench_eval.py [--frames 10000] [--boxes 50000] [--detections 200000] [--subset 20000]
 """
@@ -20,6 +22,7 @@ from dsecmod.evaluation import evaluate  # noqa: E402
 from dsecmod.evaluation.coded import Coding, code_labels, code_predictions  # noqa: E402
 from dsecmod.evaluation.frame_ap import match_frames  # noqa: E402
 from dsecmod.evaluation.iou import box_iou  # noqa: E402
+from dsecmod.evaluation.nms import NMS_MODES  # noqa: E402
 from dsecmod.evaluation.predictions import empty_detections, empty_tubelets  # noqa: E402
 from dsecmod.labels.canonical import LABEL_DTYPE, LabelsMeta  # noqa: E402
 from dsecmod.labels.collection import LabelSet  # noqa: E402
@@ -112,6 +115,38 @@ def ours_frame_ap(sets: dict[str, LabelSet], det: np.ndarray) -> float:
     return float(matched.class_aps(np.ones(len(coding.sequences), np.bool_))[0])
 
 
+def dsec_mod_test_case(frames: int = 2819, per_start: int = 100, k: int = 3, seed: int = 1,
+                       ) -> tuple[dict[str, LabelSet], np.ndarray]:
+    """Ground truth of the test split's size (5 sequences, 2,819 frames, ~10k boxes) and a detector's output as
+    RENet writes it: per start frame its top `per_start` tubelets, jittered copies of the K boxes ahead of every
+    object there (scores 0.4..1) and clutter for the rest (scores 0..0.4)."""
+    rng = np.random.default_rng(seed)
+    sets, _ = make_case(frames, 10_000, 0, seed)
+    rows = []
+    for name, s in sets.items():
+        last = int(s.table["frame"].max()) + 1
+        by_track = {int(t): s.table[s.table["track_id"] == t] for t in np.unique(s.table["track_id"])}
+        for start in range(last - k + 1):
+            boxes = [np.stack([part[c][(part["frame"] >= start) & (part["frame"] < start + k)] for c in CORNERS], 1)
+                     for part in by_track.values()]
+            true = [b for b in boxes if len(b) == k][:per_start]
+            for b in true:
+                rows.append((name, start, b + rng.normal(0, 3, (k, 4)), 0.4 + 0.6 * rng.random(), "car"))
+            for _ in range(per_start - len(true)):
+                x, y = rng.uniform(0, 560), rng.uniform(0, 420)
+                box = np.array([x, y, x + rng.uniform(10, 80), y + rng.uniform(10, 60)])
+                rows.append((name, start, box + rng.normal(0, 2, (k, 4)), 0.4 * rng.random(), "car"))
+    table = empty_tubelets(k, len(rows))
+    for i, row in enumerate(rows):
+        table[i] = row
+    x1, x2 = np.minimum(table["boxes"][..., 0], table["boxes"][..., 2]), np.maximum(table["boxes"][..., 0],
+                                                                                    table["boxes"][..., 2])
+    y1, y2 = np.minimum(table["boxes"][..., 1], table["boxes"][..., 3]), np.maximum(table["boxes"][..., 1],
+                                                                                    table["boxes"][..., 3])
+    table["boxes"] = np.stack([x1, y1, x2, y2], -1)
+    return sets, table
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--frames", type=int, default=10_000)
@@ -120,26 +155,38 @@ def main() -> None:
     parser.add_argument("--subset", type=int, default=20_000, help="detections the loop baseline scores")
     args = parser.parse_args()
     sets, det = make_case(args.frames, args.boxes, args.detections)
-    evaluate(det[:1000], sets)  # compile the kernels (numba caches them on disk) outside the timing
-    ours_s, result = best(lambda: evaluate(det, sets), repeats=3)
+    for mode in NMS_MODES:  # compile the kernels (numba caches them on disk) outside the timing
+        evaluate(det[:1000], sets, nms=mode)
     n_boxes = sum(len(s.table) for s in sets.values())
-    print(f"{args.frames} frames, {n_boxes} ground-truth boxes, {len(det)} detections: evaluate {ours_s:.2f} s "
-          f"(frame AP + tubes + video AP), F-mAP {result.frame_map:.4f}, V-mAP@0.5 {result.video_map['0.5']:.4f}, "
-          f"{result.per_class['car'].tubes} tubes")
+    for mode in NMS_MODES:
+        mode_s, mode_result = best(lambda: evaluate(det, sets, nms=mode), repeats=3)
+        print(f"{args.frames} frames, {n_boxes} ground-truth boxes, {len(det)} detections, {mode} NMS: evaluate "
+              f"{mode_s:.2f} s (frame AP + tubes + video AP), F-mAP {mode_result.frame_map:.4f}, V-mAP@0.5 "
+              f"{mode_result.video_map['0.5']:.4f}, {mode_result.per_class['car'].tubes} tubes")
+        if mode == "none":
+            ours_s, result = mode_s, mode_result
     tubelets = empty_tubelets(3, len(det))
     for c in ("sequence", "score", "class"):
         tubelets[c] = det[c]
     tubelets["start_frame"] = det["frame"]
     tubelets["boxes"] = np.stack([det[c] for c in CORNERS], 1)[:, None, :]  # the box held over K = 3 frames
-    tubelets_s, tubelet_result = best(lambda: evaluate(tubelets, sets), repeats=3)
-    print(f"the same as {len(tubelets)} K=3 tubelets (spread over 3 frames + NMS 0.6 per frame): evaluate "
-          f"{tubelets_s:.2f} s, F-mAP {tubelet_result.frame_map:.4f}, V-mAP@0.5 {tubelet_result.video_map['0.5']:.4f}")
+    for mode in NMS_MODES:
+        tubelets_s, tubelet_result = best(lambda: evaluate(tubelets, sets, nms=mode), repeats=3)
+        print(f"the same as {len(tubelets)} K=3 tubelets (spread over 3 frames + {mode} NMS 0.6 per frame): evaluate "
+              f"{tubelets_s:.2f} s, F-mAP {tubelet_result.frame_map:.4f}, V-mAP@0.5 "
+              f"{tubelet_result.video_map['0.5']:.4f}")
+    dsec_sets, dsec_tubelets = dsec_mod_test_case()
+    for mode in NMS_MODES:
+        dsec_s, dsec_result = best(lambda: evaluate(dsec_tubelets, dsec_sets, nms=mode), repeats=2)
+        print(f"DSEC-MOD test-split size ({sum(len(s.table) for s in dsec_sets.values())} boxes, "
+              f"{len(dsec_tubelets)} K=3 tubelets: the top 100 of each start frame), {mode} NMS: evaluate "
+              f"{dsec_s:.2f} s, F-mAP {dsec_result.frame_map:.4f}, V-mAP@0.5 {dsec_result.video_map['0.5']:.4f}")
     subset_sets = {n: sets[n] for n in list(sets)[:1]}
     subset = det[det["sequence"] == list(sets)[0]][: args.subset]
     loop_s, loop_ap = best(lambda: loop_frame_ap(subset_sets, subset), repeats=1)
-    ours_subset_s, ours_subset = best(lambda: evaluate(subset, subset_sets), repeats=3)
+    ours_subset_s, ours_subset = best(lambda: evaluate(subset, subset_sets, nms="none"), repeats=3)
     assert abs(ours_subset.frame_map - loop_ap) < 1e-9, (ours_subset.frame_map, loop_ap)
-    frame_s, frame_ap = best(lambda: ours_frame_ap(sets, det), repeats=3)
+    frame_s, frame_ap = best(lambda: ours_frame_ap(sets, det), repeats=3)  # as given (the loop's rule)
     assert abs(frame_ap - result.frame_map) < 1e-12
     per_det_loop = loop_s / len(subset)
     print(f"frame AP alone: ours {frame_s:.3f} s for {len(det)} detections = {frame_s / len(det) * 1e6:.2f} us per "
