@@ -95,6 +95,26 @@ def test_train_with_workers_runs_every_epoch(shards: Path, config: Path, tmp_pat
     assert [int(r["epoch"]) for r in rows] == [0] * per_epoch + [1] * per_epoch
 
 
+def test_the_same_seed_gives_the_same_weights(shards: Path, config: Path, tmp_path: Path,
+                                              capsys: pytest.CaptureFixture[str]) -> None:
+    """Training is deterministic on the CPU: the same seed (and workers) gives bit-identical weights and losses,
+    shuffled and augmented data included; another seed does not. The peak memory is reported."""
+    import torch
+
+    def run(name: str, seed: int) -> dict:
+        out = tmp_path / name
+        assert main(["baseline", "train", "--shards", str(shards), "--model", "renet", "--config", str(config),
+                     "--out", str(out), "--workers", "1", "--seed", str(seed), "--max-steps", "4", "--quiet"]) == 0
+        assert "peak memory" in capsys.readouterr().out
+        return {"weights": load_checkpoint(out / "checkpoint.pt").model.state_dict(),
+                "losses": [{k: v for k, v in r.items() if k != "seconds"} for r in losses(out)]}
+
+    first, again, other = run("a", 3), run("b", 3), run("c", 4)
+    assert first["losses"] == again["losses"] != other["losses"]
+    assert all(torch.equal(first["weights"][k], again["weights"][k]) for k in first["weights"])
+    assert not all(torch.equal(first["weights"][k], other["weights"][k]) for k in first["weights"])
+
+
 def test_bad_inputs(tmp_path: Path, config: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["baseline", "train", "--shards", str(tmp_path / "none"), "--model", "renet", "--out",
                  str(tmp_path / "run")]) == 1

@@ -1,0 +1,127 @@
+"""Why a detector's video mAP is what it is: measurements of its tubelets and of the tubes linked from them.
+
+    python tools/tube_diagnostics.py PRED.tubelets.csv [MORE.tubelets.csv ...] --gt CONVERTED_OR_LABELS [--top 20]
+
+For each tubelet table (class-agnostic, the sanity baselines' setting), against the moving ground truth:
+- frame mAP@0.5 and video mAP@0.2 / 0.5 (soft NMS, the paper's) with the table as given, and with each start
+  frame cut to its `--top` best tubelets (what `baseline predict` keeps);
+- *tubelet consistency*: for the best tubelet on each ground-truth object's K frames (by its key-frame IoU >= 0.5),
+  the mean IoU with the ground truth on frame 1, 2, ..., K (a movement head that drifts loses IoU past frame 1);
+- *links*: of consecutive start frames where an object has such a tubelet on both, the share whose tubelets
+  overlap by mean IoU >= 0.5 over their shared frames (MOC's linking rule): a broken link ends or splits a tube;
+- *tubes*: how many are built, their lengths, the share of ground-truth tubes whose best detected tube reaches
+  ST-IoU 0.2 / 0.5, the temporal coverage of those best tubes, and the score of true against false tubes
+  (score calibration: true tubes must outrank false ones for AP).
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+from dsecmod.evaluation import evaluate
+from dsecmod.evaluation.coded import Coding, code_labels, code_predictions
+from dsecmod.evaluation.iou import box_iou, tube_iou_matrix
+from dsecmod.evaluation.predictions import read_predictions
+from dsecmod.evaluation.tubes import Tubes, build_tubes, ground_truth_tubes
+from dsecmod.evaluation.video_ap import nms_tubes
+from dsecmod.labels.collection import load_label_sets
+
+
+def top_per_start(table: np.ndarray, top: int) -> np.ndarray:
+    """The `top` highest-scored tubelets of each (sequence, start frame)."""
+    order = np.lexsort((-table["score"], table["start_frame"], table["sequence"]))
+    table = table[order]
+    key = np.char.add(table["sequence"].astype(str), table["start_frame"].astype(str))
+    first = np.r_[True, key[1:] != key[:-1]]
+    start = np.maximum.accumulate(np.where(first, np.arange(len(table)), 0))
+    return table[np.arange(len(table)) - start < top]
+
+
+def consistency_and_links(table: np.ndarray, sets: dict, k: int) -> tuple[np.ndarray, float, int]:
+    """Mean IoU with the ground truth per tubelet frame (best key-frame match per object and start frame), the
+    share of linkable consecutive pairs, and the number of pairs."""
+    ious, links = [], []
+    for name, s in sets.items():
+        moving = s.table[s.table["moving"] == 1]
+        mine = table[table["sequence"] == name]
+        for track in np.unique(moving["track_id"]):
+            rows = moving[moving["track_id"] == track]
+            by_frame = {int(r["frame"]): np.array([r["x1"], r["y1"], r["x2"], r["y2"]], np.float64) for r in rows}
+            best: dict[int, np.ndarray] = {}
+            for start in sorted(by_frame):
+                if not all(start + q in by_frame for q in range(k)):
+                    continue
+                cand = mine[mine["start_frame"] == start]
+                if not len(cand):
+                    continue
+                key_iou = box_iou(cand["boxes"][:, 0], by_frame[start][None])[:, 0]
+                j = int(np.argmax(key_iou))
+                if key_iou[j] < 0.5:
+                    continue
+                best[start] = cand["boxes"][j]
+                ious.append([box_iou(cand["boxes"][j, q][None], by_frame[start + q][None])[0, 0] for q in range(k)])
+            for start, boxes in best.items():
+                if start + 1 in best:
+                    nxt = best[start + 1]
+                    shared = np.mean([box_iou(nxt[q][None], boxes[q + 1][None])[0, 0] for q in range(k - 1)]) \
+                        if k > 1 else box_iou(nxt[0][None], boxes[0][None])[0, 0]
+                    links.append(shared >= 0.5)
+    return (np.mean(ious, axis=0) if ious else np.zeros(k)), (float(np.mean(links)) if links else float("nan")), \
+        len(links)
+
+
+def tube_figures(table: np.ndarray, sets: dict) -> dict[str, float]:
+    coding = Coding(tuple(sorted(sets)), ("Moving",))
+    kept = {n: sets[n] for n in coding.sequences}
+    truth = ground_truth_tubes(code_labels(kept, coding, 1, class_agnostic=True))
+    tubes: Tubes = nms_tubes(build_tubes(code_predictions(table, coding, class_agnostic=True).canonical()))
+    iou = tube_iou_matrix(truth.start, truth.length, truth.offset, truth.boxes, tubes.start, tubes.length,
+                          tubes.offset, tubes.boxes)
+    same = truth.sequence[:, None] == tubes.sequence[None, :]
+    iou = np.where(same, iou, 0.0)
+    best = iou.max(axis=1) if len(tubes) else np.zeros(len(truth))
+    best_tube = iou.argmax(axis=1) if len(tubes) else np.zeros(len(truth), np.int64)
+    coverage = []
+    for g, t in enumerate(best_tube):
+        if len(tubes) and best[g] > 0:
+            first = max(truth.start[g], tubes.start[t])
+            last = min(truth.start[g] + truth.length[g], tubes.start[t] + tubes.length[t])
+            coverage.append((last - first) / truth.length[g])
+    true_tube = iou.max(axis=0) >= 0.5 if len(truth) and len(tubes) else np.zeros(len(tubes), np.bool_)
+    return {"tubes": len(tubes), "tube_length_median": float(np.median(tubes.length)) if len(tubes) else 0.0,
+            "gt_tubes": len(truth), "gt_found@0.2": float(np.mean(best >= 0.2)),
+            "gt_found@0.5": float(np.mean(best >= 0.5)),
+            "coverage_of_best": float(np.mean(coverage)) if coverage else 0.0,
+            "score_true_tubes": float(np.median(tubes.score[true_tube])) if true_tube.any() else float("nan"),
+            "score_false_tubes": float(np.median(tubes.score[~true_tube])) if (~true_tube).any() else float("nan"),
+            "false_above_best_true": int(np.sum(tubes.score[~true_tube] > tubes.score[true_tube].max()))
+            if true_tube.any() else len(tubes)}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("tubelets", nargs="+")
+    parser.add_argument("--gt", required=True)
+    parser.add_argument("--top", type=int, default=20)
+    args = parser.parse_args()
+    for path in args.tubelets:
+        table = read_predictions(path)
+        names = sorted(set(table["sequence"].tolist()))
+        sets = {n: s for n, s in load_label_sets(args.gt).items() if n in names}
+        k = table["boxes"].shape[1]
+        print(f"== {path}: {len(table):,} tubelets, K = {k}, {len(sets)} sequences")
+        for label, t in (("as given", table), (f"top {args.top} a start frame", top_per_start(table, args.top))):
+            r = evaluate(t, sets, class_agnostic=True)
+            print(f"  {label:<24} F-mAP@0.5 {100 * r.frame_map:6.2f}  V-mAP@0.2 {100 * r.video_map['0.2']:6.2f}  "
+                  f"V-mAP@0.5 {100 * r.video_map['0.5']:6.2f}")
+        per_frame, link_rate, pairs = consistency_and_links(table, sets, k)
+        print("  tubelet IoU with the ground truth on frames 1..K: " + " ".join(f"{v:.3f}" for v in per_frame))
+        print(f"  linkable consecutive start frames: {100 * link_rate:.1f} % of {pairs}")
+        print("  tubes: " + ", ".join(f"{key} {value:.3g}" if isinstance(value, float) else f"{key} {value}"
+                                     for key, value in tube_figures(table, sets).items()))
+
+
+if __name__ == "__main__":
+    main()
