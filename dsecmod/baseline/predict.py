@@ -3,7 +3,8 @@
 Every clip of the data (shards of an export, or converted sequences read directly) goes through the network once;
 its decoded K-frame tubelets, mapped back to the 640x480 frame, form the tubelet table that the ACT metrics score
 (PRED.tubelets.csv). PRED.csv holds the per-frame detections that frame AP scores (each tubelet on each of its
-frames, NMS 0.6), for `dsecmod review --pred` and frame-based tools.
+frames after the paper's soft NMS 0.6: overlapping boxes kept with lowered scores), for `dsecmod review --pred`
+and frame-based tools; score the tubelets (PRED.csv through `dsecmod eval` would go through the NMS again).
 """
 
 from __future__ import annotations
