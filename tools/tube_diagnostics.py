@@ -5,6 +5,9 @@
 For each tubelet table (class-agnostic, the sanity baselines' setting), against the moving ground truth:
 - frame mAP@0.5 and video mAP@0.2 / 0.5 (soft NMS, the paper's) with the table as given, and with each start
   frame cut to its `--top` best tubelets (what `baseline predict` keeps);
+- *recall of tubelets*: of the (object, start frame) pairs whose object is on all K frames, the share with a
+  tubelet at key-frame IoU >= 0.5 among all given, and among the 10 that tube building takes after the soft NMS;
+  and how long such runs of consecutive start frames last (a tube needs 13 start frames for its 15 frames);
 - *tubelet consistency*: for the best tubelet on each ground-truth object's K frames (by its key-frame IoU >= 0.5),
   the mean IoU with the ground truth on frame 1, 2, ..., K (a movement head that drifts loses IoU past frame 1);
 - *links*: of consecutive start frames where an object has such a tubelet on both, the share whose tubelets
@@ -23,8 +26,9 @@ import numpy as np
 from dsecmod.evaluation import evaluate
 from dsecmod.evaluation.coded import Coding, code_labels, code_predictions
 from dsecmod.evaluation.iou import box_iou, tube_iou_matrix
-from dsecmod.evaluation.predictions import read_predictions
-from dsecmod.evaluation.tubes import Tubes, build_tubes, ground_truth_tubes
+from dsecmod.evaluation.nms import nms
+from dsecmod.evaluation.predictions import empty_tubelets, read_predictions
+from dsecmod.evaluation.tubes import TubeRules, Tubes, build_tubes, ground_truth_tubes
 from dsecmod.evaluation.video_ap import nms_tubes
 from dsecmod.labels.collection import load_label_sets
 
@@ -37,6 +41,44 @@ def top_per_start(table: np.ndarray, top: int) -> np.ndarray:
     first = np.r_[True, key[1:] != key[:-1]]
     start = np.maximum.accumulate(np.where(first, np.arange(len(table)), 0))
     return table[np.arange(len(table)) - start < top]
+
+
+def kept_for_linking(table: np.ndarray, sets: dict) -> np.ndarray:
+    """The tubelets that tube building takes: per start frame the top 10 after the soft tubelet NMS."""
+    coding = Coding(tuple(sorted(sets)), ("Moving",))
+    kept = nms(code_predictions(table, coding, class_agnostic=True).canonical(), TubeRules().nms, TubeRules().top_k)
+    out = empty_tubelets(table["boxes"].shape[1], len(kept))
+    out["sequence"] = np.array(coding.sequences)[kept.sequence]
+    out["start_frame"], out["boxes"], out["score"], out["class"] = kept.frame, kept.boxes, kept.score, "Moving"
+    return out
+
+
+def recall_and_runs(table: np.ndarray, sets: dict, k: int) -> tuple[float, list[int], int]:
+    """Share of (object, start frame) pairs with a tubelet at key-frame IoU >= 0.5, the lengths of the runs of
+    consecutive such start frames, and the number of pairs."""
+    found, runs, pairs = 0, [], 0
+    for name, s in sets.items():
+        moving = s.table[s.table["moving"] == 1]
+        mine = table[table["sequence"] == name]
+        for track in np.unique(moving["track_id"]):
+            rows = moving[moving["track_id"] == track]
+            by_frame = {int(r["frame"]): np.array([r["x1"], r["y1"], r["x2"], r["y2"]], np.float64) for r in rows}
+            run = 0
+            for start in range(min(by_frame), max(by_frame) + 1):
+                if not all(start + q in by_frame for q in range(k)):
+                    runs, run = runs + [run] if run else runs, 0
+                    continue
+                pairs += 1
+                cand = mine["boxes"][mine["start_frame"] == start]
+                hit = len(cand) > 0 and box_iou(cand[:, 0], by_frame[start][None]).max() >= 0.5
+                found += hit
+                if hit:
+                    run += 1
+                elif run:
+                    runs, run = runs + [run], 0
+            if run:
+                runs.append(run)
+    return found / max(pairs, 1), runs, pairs
 
 
 def consistency_and_links(table: np.ndarray, sets: dict, k: int) -> tuple[np.ndarray, float, int]:
@@ -116,6 +158,11 @@ def main() -> None:
             r = evaluate(t, sets, class_agnostic=True)
             print(f"  {label:<24} F-mAP@0.5 {100 * r.frame_map:6.2f}  V-mAP@0.2 {100 * r.video_map['0.2']:6.2f}  "
                   f"V-mAP@0.5 {100 * r.video_map['0.5']:6.2f}")
+        for label, t in (("all given", table), ("top 10 after soft NMS", kept_for_linking(table, sets))):
+            recall, runs, pairs = recall_and_runs(t, sets, k)
+            print(f"  tubelet recall ({label}): {100 * recall:.1f} % of {pairs} (object, start frame) pairs; runs of "
+                  f"consecutive start frames: {len(runs)}, median {np.median(runs) if runs else 0:.0f}, "
+                  f"{sum(r >= 13 for r in runs)} long enough for a 15-frame tube")
         per_frame, link_rate, pairs = consistency_and_links(table, sets, k)
         print("  tubelet IoU with the ground truth on frames 1..K: " + " ".join(f"{v:.3f}" for v in per_frame))
         print(f"  linkable consecutive start frames: {100 * link_rate:.1f} % of {pairs}")

@@ -41,6 +41,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
         p.add_argument("--split", default="dsec-mod",
                        help="split of a converted root (annotations/splits/ name or YAML; default: %(default)s)")
         p.add_argument("--device", choices=("cpu", "cuda"), default="cpu")
+        p.add_argument("--top", type=int,
+                       help="tubelets kept per clip, highest scores first (default: dsecmod.baseline.predict's "
+                       "TOP_PER_CLIP)")
         p.add_argument("--quiet", action="store_true")
         if name == "predict":
             p.add_argument("--out", required=True, metavar="PRED.csv", help="per-frame detections CSV")
@@ -88,7 +91,7 @@ def main(args: argparse.Namespace) -> int:
     from dsecmod.baseline.predict import predict
 
     out = Path(args.out) if args.action == "predict" else _run_folder(args.run) / f"pred_{args.part}.csv"
-    report = predict(args.run, args.data, out, args.split, args.part, args.device, not args.quiet)
+    report = predict(args.run, args.data, out, args.split, args.part, args.device, not args.quiet, args.top)
     print(f"{report.clips} clips -> {report.tubelets:,} tubelets ({report.tubelets_path}) and {report.detections:,} "
           f"per-frame detections ({report.detections_path}) in {report.seconds:.1f} s")
     if args.action == "predict":

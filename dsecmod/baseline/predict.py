@@ -35,7 +35,7 @@ from dsecmod.torch.converted import ConvertedClips
 from dsecmod.torch.shards import ShardDataset
 
 BATCH = 8
-TOP_PER_CLIP = 20  # tubelets kept per clip: the tube builder keeps 10 per frame after NMS
+TOP_PER_CLIP = 20  # tubelets kept per clip (the paper's inference keeps N = 100); the tube builder takes 10 after NMS
 
 
 @dataclass(frozen=True)
@@ -79,10 +79,10 @@ def target_outputs(batch: dict[str, torch.Tensor], config: ModelConfig) -> dict[
             "wh": wh.view(b, -1, h, w)}
 
 
-def predict_tubelets(model: MocNet | ModelConfig, clips: Iterator[Clip], device: str = "cpu", progress: bool = True
-                     ) -> tuple[np.ndarray, int]:
-    """All tubelets of `clips` as one tubelet table (boxes in the clips' frame), and the number of clips. Given a
-    ModelConfig instead of a model: the oracle of `target_outputs`."""
+def predict_tubelets(model: MocNet | ModelConfig, clips: Iterator[Clip], device: str = "cpu", progress: bool = True,
+                     top: int = TOP_PER_CLIP) -> tuple[np.ndarray, int]:
+    """The `top` tubelets of each of `clips` as one tubelet table (boxes in the clips' frame), and the number of
+    clips. Given a ModelConfig instead of a model: the oracle of `target_outputs`."""
     config = model if isinstance(model, ModelConfig) else model.config
     classes = load_taxonomy(config.taxonomy).classes
     tables, n, batch = [], 0, []
@@ -96,7 +96,7 @@ def predict_tubelets(model: MocNet | ModelConfig, clips: Iterator[Clip], device:
             with torch.no_grad():
                 outputs = model(inputs["rgb"].to(device) if config.uses_rgb else None,
                                 inputs["events"].to(device) if config.uses_events else None)
-        for clip, tubelets in zip(batch, decode(outputs, config.down_ratio, top=TOP_PER_CLIP)):
+        for clip, tubelets in zip(batch, decode(outputs, config.down_ratio, top=top)):
             original = tubelets_to_original(tubelets, InputTransform.resize(clip.size, config.input_size), clip.size)
             tables.append(tubelet_records(original, clip.meta["sequence"], int(clip.meta["frames"][0]), classes))
         bar.update(len(batch))
@@ -114,11 +114,13 @@ def predict_tubelets(model: MocNet | ModelConfig, clips: Iterator[Clip], device:
 
 
 def predict(run: str | Path, data: str | Path, out: str | Path, split: str = "dsec-mod", part: str = "test",
-            device: str = "cpu", progress: bool = True) -> PredictReport:
-    """Write OUT (per-frame detections) and OUT's .tubelets.csv sibling for the clips of `data`."""
+            device: str = "cpu", progress: bool = True, top: int | None = None) -> PredictReport:
+    """Write OUT (per-frame detections) and OUT's .tubelets.csv sibling for the clips of `data` (`top` tubelets a
+    clip)."""
     started = time.perf_counter()
     model = load_checkpoint(checkpoint_of(run), device).model.eval()
-    tubelets, n = predict_tubelets(model, clips_of(data, split, part, model.config.K), device, progress)
+    tubelets, n = predict_tubelets(model, clips_of(data, split, part, model.config.K), device, progress,
+                                   top or TOP_PER_CLIP)
     out = Path(out)
     tubelets_path = out.with_name(out.stem + ".tubelets.csv")
     write_tubelets_csv(tubelets_path, tubelets)
