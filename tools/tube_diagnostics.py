@@ -1,6 +1,7 @@
 """Why a detector's video mAP is what it is: measurements of its tubelets and of the tubes linked from them.
 
     python tools/tube_diagnostics.py PRED.tubelets.csv [MORE.tubelets.csv ...] --gt CONVERTED_OR_LABELS [--top 20]
+        [--tracks] [--ranked 15]
 
 For each tubelet table (class-agnostic, the sanity baselines' setting), against the moving ground truth:
 - frame mAP@0.5 and video mAP@0.2 / 0.5 (soft NMS, the paper's) with the table as given, and with each start
@@ -14,7 +15,11 @@ For each tubelet table (class-agnostic, the sanity baselines' setting), against 
   overlap by mean IoU >= 0.5 over their shared frames (MOC's linking rule): a broken link ends or splits a tube;
 - *tubes*: how many are built, their lengths, the share of ground-truth tubes whose best detected tube reaches
   ST-IoU 0.2 / 0.5, the temporal coverage of those best tubes, and the score of true against false tubes
-  (score calibration: true tubes must outrank false ones for AP).
+  (score calibration: true tubes must outrank false ones for AP);
+- `--ranked N`: the N best-scored tubes (after 3D NMS), each with its length and its ST-IoU with the nearest moving
+  and static ground-truth tube: a false tube on a moving object is a fragment of it;
+- `--tracks` (GT a converted root): per ground-truth track of 30 frames or more, its length, size, image speed,
+  events per pixel in its box (the first window, every 10th frame) and each table's tubelet recall on it.
 """
 
 from __future__ import annotations
@@ -142,12 +147,70 @@ def tube_figures(table: np.ndarray, sets: dict) -> dict[str, float]:
             if true_tube.any() else len(tubes)}
 
 
+def ranked_tubes(table: np.ndarray, sets: dict, n: int) -> list[str]:
+    """The n best tubes after 3D NMS: sequence, score, length, ST-IoU with the nearest moving / static tube."""
+    coding = Coding(tuple(sorted(sets)), ("Moving",))
+    tubes = nms_tubes(build_tubes(code_predictions(table, coding, class_agnostic=True).canonical()))
+    nearest = []
+    for moving in (1, 0):
+        truth = ground_truth_tubes(code_labels(sets, coding, moving, class_agnostic=True))
+        iou = tube_iou_matrix(tubes.start, tubes.length, tubes.offset, tubes.boxes, truth.start, truth.length,
+                              truth.offset, truth.boxes)
+        iou = np.where(tubes.sequence[:, None] == truth.sequence[None, :], iou, 0.0)
+        nearest.append(iou.max(axis=1) if iou.shape[1] else np.zeros(len(tubes)))
+    return [f"    {rank:2d} {coding.sequences[tubes.sequence[i]]:<20} score {tubes.score[i]:.3f} length "
+            f"{tubes.length[i]:4d}  ST-IoU moving {nearest[0][i]:.2f} static {nearest[1][i]:.2f}"
+            for rank, i in enumerate(np.argsort(-tubes.score, kind="stable")[:n])]
+
+
+def track_table(root: str, tables: dict[str, np.ndarray], k: int) -> list[str]:
+    """Per ground-truth track (>= 30 frames) of each converted sequence the tables cover: what makes it easy or
+    hard, and each table's share of its start frames with a tubelet at key-frame IoU >= 0.5."""
+    from dsecmod.converted import ConvertedSequence
+
+    lines = []
+    names = sorted({n for t in tables.values() for n in set(t["sequence"].tolist())})
+    for name in names:
+        seq = ConvertedSequence.open(f"{root}/{name}")
+        table, _ = seq.labels()
+        moving = table[table["moving"] == 1]
+        window = seq.window_names[0]
+        for track in np.unique(moving["track_id"]):
+            rows = moving[moving["track_id"] == track]
+            if len(rows) < 30:
+                continue
+            density = []
+            for r in rows[::10]:
+                counts = seq.windows(seq.row_of(int(r["frame"])), (window,))[window]
+                x1, y1, x2, y2 = (int(round(float(r[c]))) for c in ("x1", "y1", "x2", "y2"))
+                density.append(counts[:, y1:y2 + 1, x1:x2 + 1].sum() / ((x2 - x1 + 1) * (y2 - y1 + 1)))
+            centre = np.stack([(rows["x1"] + rows["x2"]) / 2, (rows["y1"] + rows["y2"]) / 2], 1)
+            speed = float(np.median(np.hypot(*np.diff(centre, axis=0).T)))
+            one = {name: LabelSetView(rows)}
+            recall = {label: recall_and_runs(t, one, k)[0] for label, t in tables.items()}
+            lines.append(f"    {name:<18} track {int(track):3d} {str(rows['class'][0]):<12} {len(rows):4d} frames "
+                         f"{np.median(rows['x2'] - rows['x1']):5.1f} px wide {speed:5.2f} px/frame "
+                         f"{np.mean(density):.3f} events/px  " + "  ".join(f"{label} {100 * v:5.1f} %"
+                                                                         for label, v in recall.items()))
+    return lines
+
+
+class LabelSetView:
+    """The `table` attribute recall_and_runs reads, over a few label rows."""
+
+    def __init__(self, table: np.ndarray) -> None:
+        self.table = table
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("tubelets", nargs="+")
     parser.add_argument("--gt", required=True)
     parser.add_argument("--top", type=int, default=20)
+    parser.add_argument("--ranked", type=int, default=0, help="list the N best tubes of each table")
+    parser.add_argument("--tracks", action="store_true", help="per-track figures (GT a converted root)")
     args = parser.parse_args()
+    tables = {}
     for path in args.tubelets:
         table = read_predictions(path)
         names = sorted(set(table["sequence"].tolist()))
@@ -168,6 +231,12 @@ def main() -> None:
         print(f"  linkable consecutive start frames: {100 * link_rate:.1f} % of {pairs}")
         print("  tubes: " + ", ".join(f"{key} {value:.3g}" if isinstance(value, float) else f"{key} {value}"
                                      for key, value in tube_figures(table, sets).items()))
+        if args.ranked:
+            print("\n".join(["  best tubes:", *ranked_tubes(table, sets, args.ranked)]))
+        tables[path] = table
+    if args.tracks:
+        print("\n".join(["per track (tubelet recall by table, in the order given):",
+                         *track_table(args.gt, {f"#{i}": t for i, t in enumerate(tables.values())}, k)]))
 
 
 if __name__ == "__main__":
