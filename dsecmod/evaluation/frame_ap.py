@@ -25,9 +25,8 @@ FRAME_NMS = 0.6
 
 def frame_detections(predictions: CodedBoxes, nms_mode: str = "soft") -> CodedBoxes:
     """Per-frame boxes (K = 1) to score: tubelets spread over their frames, then NMS 0.6 per frame and class in
-    `nms_mode`. Ties in score keep the predictions' order: give them in canonical order."""
-    if predictions.k == 1:
-        return nms(predictions, FRAME_NMS, mode=nms_mode)
+    `nms_mode` (per-frame detections, K = 1, are their own spread). Ties in score keep the predictions' order: give
+    them in canonical order."""
     n, k = len(predictions), predictions.k
     spread = CodedBoxes(np.repeat(predictions.sequence, k), np.repeat(predictions.cls, k),
                         (predictions.frame[:, None] + np.arange(k)).ravel(), predictions.boxes.reshape(n * k, 1, 4),
