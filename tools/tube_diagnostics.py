@@ -25,6 +25,7 @@ For each tubelet table (class-agnostic, the sanity baselines' setting), against 
 from __future__ import annotations
 
 import argparse
+from collections.abc import Iterator
 
 import numpy as np
 
@@ -35,7 +36,7 @@ from dsecmod.evaluation.nms import nms
 from dsecmod.evaluation.predictions import empty_tubelets, read_predictions
 from dsecmod.evaluation.tubes import TubeRules, Tubes, build_tubes, ground_truth_tubes
 from dsecmod.evaluation.video_ap import nms_tubes
-from dsecmod.labels.collection import load_label_sets
+from dsecmod.labels.collection import LabelSet, load_label_sets
 
 
 def top_per_start(table: np.ndarray, top: int) -> np.ndarray:
@@ -58,31 +59,41 @@ def kept_for_linking(table: np.ndarray, sets: dict) -> np.ndarray:
     return out
 
 
+def moving_tracks(sets: dict) -> Iterator[tuple[str, np.ndarray, dict[int, np.ndarray]]]:
+    """Every moving ground-truth track: its sequence, its label rows and its box on each frame."""
+    for name, s in sets.items():
+        moving = s.table[s.table["moving"] == 1]
+        for track in np.unique(moving["track_id"]):
+            rows = moving[moving["track_id"] == track]
+            yield name, rows, {int(r["frame"]): np.array([r["x1"], r["y1"], r["x2"], r["y2"]], np.float64)
+                               for r in rows}
+
+
+def track_recall(mine: np.ndarray, by_frame: dict[int, np.ndarray], k: int) -> tuple[int, int, list[int]]:
+    """For one track and the tubelets of its sequence: the start frames with a tubelet at key-frame IoU >= 0.5,
+    the start frames where the track is on all K frames, and the lengths of the runs of consecutive hits."""
+    found, pairs, runs, run = 0, 0, [], 0
+    for start in range(min(by_frame), max(by_frame) + 1):
+        hit = False
+        if all(start + q in by_frame for q in range(k)):
+            pairs += 1
+            cand = mine["boxes"][mine["start_frame"] == start]
+            hit = len(cand) > 0 and box_iou(cand[:, 0], by_frame[start][None]).max() >= 0.5
+            found += hit
+        if hit:
+            run += 1
+        elif run:
+            runs, run = runs + [run], 0
+    return found, pairs, runs + [run] if run else runs
+
+
 def recall_and_runs(table: np.ndarray, sets: dict, k: int) -> tuple[float, list[int], int]:
     """Share of (object, start frame) pairs with a tubelet at key-frame IoU >= 0.5, the lengths of the runs of
     consecutive such start frames, and the number of pairs."""
-    found, runs, pairs = 0, [], 0
-    for name, s in sets.items():
-        moving = s.table[s.table["moving"] == 1]
-        mine = table[table["sequence"] == name]
-        for track in np.unique(moving["track_id"]):
-            rows = moving[moving["track_id"] == track]
-            by_frame = {int(r["frame"]): np.array([r["x1"], r["y1"], r["x2"], r["y2"]], np.float64) for r in rows}
-            run = 0
-            for start in range(min(by_frame), max(by_frame) + 1):
-                if not all(start + q in by_frame for q in range(k)):
-                    runs, run = runs + [run] if run else runs, 0
-                    continue
-                pairs += 1
-                cand = mine["boxes"][mine["start_frame"] == start]
-                hit = len(cand) > 0 and box_iou(cand[:, 0], by_frame[start][None]).max() >= 0.5
-                found += hit
-                if hit:
-                    run += 1
-                elif run:
-                    runs, run = runs + [run], 0
-            if run:
-                runs.append(run)
+    found, pairs, runs = 0, 0, []
+    for name, _, by_frame in moving_tracks(sets):
+        f, p, r = track_recall(table[table["sequence"] == name], by_frame, k)
+        found, pairs, runs = found + f, pairs + p, runs + r
     return found / max(pairs, 1), runs, pairs
 
 
@@ -90,31 +101,27 @@ def consistency_and_links(table: np.ndarray, sets: dict, k: int) -> tuple[np.nda
     """Mean IoU with the ground truth per tubelet frame (best key-frame match per object and start frame), the
     share of linkable consecutive pairs, and the number of pairs."""
     ious, links = [], []
-    for name, s in sets.items():
-        moving = s.table[s.table["moving"] == 1]
+    for name, _, by_frame in moving_tracks(sets):
         mine = table[table["sequence"] == name]
-        for track in np.unique(moving["track_id"]):
-            rows = moving[moving["track_id"] == track]
-            by_frame = {int(r["frame"]): np.array([r["x1"], r["y1"], r["x2"], r["y2"]], np.float64) for r in rows}
-            best: dict[int, np.ndarray] = {}
-            for start in sorted(by_frame):
-                if not all(start + q in by_frame for q in range(k)):
-                    continue
-                cand = mine[mine["start_frame"] == start]
-                if not len(cand):
-                    continue
-                key_iou = box_iou(cand["boxes"][:, 0], by_frame[start][None])[:, 0]
-                j = int(np.argmax(key_iou))
-                if key_iou[j] < 0.5:
-                    continue
-                best[start] = cand["boxes"][j]
-                ious.append([box_iou(cand["boxes"][j, q][None], by_frame[start + q][None])[0, 0] for q in range(k)])
-            for start, boxes in best.items():
-                if start + 1 in best:
-                    nxt = best[start + 1]
-                    shared = np.mean([box_iou(nxt[q][None], boxes[q + 1][None])[0, 0] for q in range(k - 1)]) \
-                        if k > 1 else box_iou(nxt[0][None], boxes[0][None])[0, 0]
-                    links.append(shared >= 0.5)
+        best: dict[int, np.ndarray] = {}
+        for start in sorted(by_frame):
+            if not all(start + q in by_frame for q in range(k)):
+                continue
+            cand = mine[mine["start_frame"] == start]
+            if not len(cand):
+                continue
+            key_iou = box_iou(cand["boxes"][:, 0], by_frame[start][None])[:, 0]
+            j = int(np.argmax(key_iou))
+            if key_iou[j] < 0.5:
+                continue
+            best[start] = cand["boxes"][j]
+            ious.append([box_iou(cand["boxes"][j, q][None], by_frame[start + q][None])[0, 0] for q in range(k)])
+        for start, boxes in best.items():
+            if start + 1 in best:
+                nxt = best[start + 1]
+                shared = np.mean([box_iou(nxt[q][None], boxes[q + 1][None])[0, 0] for q in range(k - 1)]) \
+                    if k > 1 else box_iou(nxt[0][None], boxes[0][None])[0, 0]
+                links.append(shared >= 0.5)
     return (np.mean(ious, axis=0) if ious else np.zeros(k)), (float(np.mean(links)) if links else float("nan")), \
         len(links)
 
@@ -172,11 +179,8 @@ def track_table(root: str, tables: dict[str, np.ndarray], k: int) -> list[str]:
     names = sorted({n for t in tables.values() for n in set(t["sequence"].tolist())})
     for name in names:
         seq = ConvertedSequence.open(f"{root}/{name}")
-        table, _ = seq.labels()
-        moving = table[table["moving"] == 1]
         window = seq.window_names[0]
-        for track in np.unique(moving["track_id"]):
-            rows = moving[moving["track_id"] == track]
+        for _, rows, by_frame in moving_tracks({name: LabelSet(name, *seq.labels())}):
             if len(rows) < 30:
                 continue
             density = []
@@ -186,20 +190,15 @@ def track_table(root: str, tables: dict[str, np.ndarray], k: int) -> list[str]:
                 density.append(counts[:, y1:y2 + 1, x1:x2 + 1].sum() / ((x2 - x1 + 1) * (y2 - y1 + 1)))
             centre = np.stack([(rows["x1"] + rows["x2"]) / 2, (rows["y1"] + rows["y2"]) / 2], 1)
             speed = float(np.median(np.hypot(*np.diff(centre, axis=0).T)))
-            one = {name: LabelSetView(rows)}
-            recall = {label: recall_and_runs(t, one, k)[0] for label, t in tables.items()}
-            lines.append(f"    {name:<18} track {int(track):3d} {str(rows['class'][0]):<12} {len(rows):4d} frames "
-                         f"{np.median(rows['x2'] - rows['x1']):5.1f} px wide {speed:5.2f} px/frame "
-                         f"{np.mean(density):.3f} events/px  " + "  ".join(f"{label} {100 * v:5.1f} %"
-                                                                         for label, v in recall.items()))
+            recall = {}
+            for label, t in tables.items():
+                found, pairs, _ = track_recall(t[t["sequence"] == name], by_frame, k)
+                recall[label] = found / max(pairs, 1)
+            lines.append(f"    {name:<18} track {int(rows['track_id'][0]):3d} {str(rows['class'][0]):<12} "
+                         f"{len(rows):4d} frames {np.median(rows['x2'] - rows['x1']):5.1f} px wide {speed:5.2f} "
+                         f"px/frame {np.mean(density):.3f} events/px  "
+                         + "  ".join(f"{label} {100 * v:5.1f} %" for label, v in recall.items()))
     return lines
-
-
-class LabelSetView:
-    """The `table` attribute recall_and_runs reads, over a few label rows."""
-
-    def __init__(self, table: np.ndarray) -> None:
-        self.table = table
 
 
 def main() -> None:
