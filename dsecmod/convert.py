@@ -39,10 +39,10 @@ from dsecmod.files import atomic_path, write_bytes_atomic
 from dsecmod.geometry.align import INTERPOLATIONS, EventRectifier, RgbAligner
 from dsecmod.geometry.boxes import rectified_to_distorted_boxes
 from dsecmod.geometry.homography import rgb_to_event_homography
+from dsecmod.geometry.targets import TARGETS
 from dsecmod.labels.canonical import RECTIFIED_EVENT_FRAME, LabelsMeta, read_labels, write_labels
 from dsecmod.labels.illumination import sequence_illumination
 
-TARGETS = ("rectified", "distorted")
 DEFAULT_SEGMENT_FRAMES = 8
 CONFIG_FIX = ("see docs/convert.md for the config keys (windows, representation, representation_params, target, "
               "interpolation, segment_frames)")
@@ -418,34 +418,3 @@ def convert(sources: list[Path], out_root: Path, config: ConvertConfig, workers:
         if report.status != "up to date":
             report.seconds = elapsed
     return reports
-
-
-def parse_frames(text: str | None) -> slice | None:
-    """'A:B' (either side may be empty) -> slice."""
-    if not text:
-        return None
-    try:
-        a, b = text.split(":")
-        return slice(int(a) if a else None, int(b) if b else None)
-    except ValueError:
-        raise DsecmodError(f"--frames '{text}' is not A:B", fix="e.g. --frames 0:100 or --frames 50:") from None
-
-
-def main(args) -> int:  # type: ignore[no-untyped-def]
-    config = ConvertConfig.load(args.config, args.target)
-    sources = [Path(s) for s in args.sequences]
-    reports = convert(sources, Path(args.out), config, workers=args.workers, frames=parse_frames(args.frames),
-                      labels=Path(args.labels) if args.labels else None, progress=not args.quiet,
-                      executor=args.executor)
-    print(f"{'sequence':24} {'status':11} {'frames':>7} {'events read':>12}")
-    for r in reports:
-        print(f"{r.name:24} {r.status:11} {r.frames:7d} {r.events_read:12,d}")
-    frames_done = sum(r.frames for r in reports if r.status != "up to date")
-    events_done = sum(r.events_read for r in reports)
-    seconds = max((r.seconds for r in reports), default=0.0)
-    if seconds:
-        print(f"converted {frames_done} frames and read {events_done / 1e6:.1f} M events in {seconds:.1f} s with "
-              f"{args.workers} worker(s): {frames_done / seconds:.1f} frames/s, {events_done / seconds / 1e6:.1f} M events/s")
-    print(f"output: {args.out}  (config {config.hash}, target {config.target}, windows "
-          f"{', '.join(w.name for w in config.windows)}, {config.representation})")
-    return 0

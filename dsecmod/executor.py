@@ -20,7 +20,6 @@ from dataclasses import dataclass
 from multiprocessing import get_context
 from typing import Any, TypeVar
 
-import cv2
 from tqdm import tqdm
 
 from dsecmod.errors import DsecmodError
@@ -56,6 +55,8 @@ def _run_pool(fn: Callable[..., R], tasks: list[T], workers: int) -> Iterator[tu
     # fork: no HDF5 file may be open in this process while the pool starts (callers open none across run_tasks),
     # and no OpenCV thread pool may be alive: a forked copy of one deadlocks the child at its first OpenCV call
     # that touches it (seen when synth ran in the same process before convert). One OpenCV thread here stops it.
+    import cv2
+
     cv2.setNumThreads(1)
     with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("fork")) as pool:
         futures: dict[Future, T] = {}

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 import yaml
 
-from dsecmod.cli import main
+from dsecmod.commands import main
 from dsecmod.convert import ConvertConfig, convert
 from dsecmod.dsec.frames import write_exposure_timestamps, write_timestamps
 from dsecmod.dsec.images import read_rgb

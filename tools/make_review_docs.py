@@ -9,7 +9,7 @@ from __future__ import annotations
 import tempfile
 from pathlib import Path
 
-from dsecmod.cli import main as dsecmod
+from dsecmod.commands import main as dsecmod
 from dsecmod.dsec.images import read_rgb, write_rgb_png
 from dsecmod.review.preview import TILE_SCALE
 

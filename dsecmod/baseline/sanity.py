@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import json
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -22,12 +23,12 @@ import torch
 
 from dsecmod.baseline.predict import predict, predict_tubelets
 from dsecmod.baseline.train import RunSettings, run_configs, train
-from dsecmod.cli import main as dsecmod
+from dsecmod.convert import ConvertConfig, convert
 from dsecmod.converted import find_converted
-from dsecmod.errors import DsecmodError
-from dsecmod.evaluation.evaluate import evaluate
 from dsecmod.evaluation.predictions import read_predictions
+from dsecmod.evaluation.scoring import evaluate
 from dsecmod.executor import run_tasks
+from dsecmod.export.shards import ShardOptions, export_shards
 from dsecmod.files import write_bytes_atomic
 from dsecmod.labels.collection import LabelSet
 from dsecmod.model.checkpoint import save_checkpoint
@@ -58,23 +59,19 @@ class SanityConfig:
     workers: int = 2
 
 
-def _run(argv: list[str]) -> None:
-    print("$ dsecmod " + " ".join(argv), flush=True)
-    if dsecmod(argv) != 0:
-        raise DsecmodError(f"`dsecmod {' '.join(argv)}` failed", fix="see its message above")
-
-
-def prepare_data(out: Path, config: SanityConfig) -> Path:
+def prepare_data(out: Path, config: SanityConfig, log: Callable[[str], None] = print) -> Path:
     """Synthesise (the sequences in parallel), convert and export (each stage skipped or resumed when already
     done); the shards folder."""
     missing = [(out / "raw", name, SynthConfig(seconds=config.train_seconds if part == "train" else
                                                config.test_seconds, seed=seed, illumination=illumination))
                for name, illumination, seed, part in SEQUENCES if not (out / "raw" / name).is_dir()]
     for (_, name, _), _ in run_tasks(_synthesize, missing, workers=config.workers):
-        print(f"synthesised {out / 'raw' / name}", flush=True)
-    _run(["convert", *(str(out / "raw" / s[0]) for s in SEQUENCES), "--out", str(out / "converted"),
-          "--workers", str(config.workers), "--quiet"])
-    _run(["export", "shards", str(out / "converted"), "--out", str(out / "shards"), "--split", SPLIT, "--quiet"])
+        log(f"synthesised {out / 'raw' / name}")
+    reports = convert([out / "raw" / s[0] for s in SEQUENCES], out / "converted", ConvertConfig.load(None),
+                      workers=config.workers, progress=False)
+    log(f"converted {sum(r.frames for r in reports)} frames into {out / 'converted'}")
+    export = export_shards(out / "converted", out / "shards", ShardOptions(split=SPLIT), progress=False)
+    log(f"exported shards: {export.status}, {export.shards_written} written, {export.shards_kept} kept")
     return out / "shards"
 
 
@@ -110,17 +107,18 @@ def run_folder(out: Path, seed: int, model: str) -> Path:
     return out / "runs" / f"seed-{seed}" / model
 
 
-def run_sanity(out: Path, config: SanityConfig) -> dict:
+def run_sanity(out: Path, config: SanityConfig, log: Callable[[str], None] = print) -> dict:
+    """Every stage (see the module's docstring); `log` receives one line per step done."""
     started = time.perf_counter()
-    shards = prepare_data(out, config)
+    shards = prepare_data(out, config, log)
     runs: dict[str, dict] = {}
     for seed in config.seeds:
         for model in config.models:
-            print(f"training {model} ({config.config}), seed {seed}", flush=True)
+            log(f"training {model} ({config.config}), seed {seed}")
             report = train(RunSettings(model, config.config, str(shards.resolve()), seed), run_folder(out, seed, model),
                            max_steps=config.max_steps, minutes=config.minutes, progress=False)
-            print(f"  {report.steps} steps in {report.seconds:.0f} s, loss {report.first_loss:.3f} -> "
-                  f"{report.last_loss:.3f}; {report.memory_summary()}", flush=True)
+            log(f"  {report.steps} steps in {report.seconds:.0f} s, loss {report.first_loss:.3f} -> "
+                f"{report.last_loss:.3f}; {report.memory_summary()}")
             runs[f"{model} seed {seed}"] = {"model": model, "seed": seed, "steps": report.steps,
                                             "train_seconds": round(report.seconds, 1),
                                             "peak_memory": report.peak_memory}
@@ -132,7 +130,7 @@ def run_sanity(out: Path, config: SanityConfig) -> dict:
     references[ORACLE] = score_tubelets(predict_tubelets(model_cfg, ShardDataset(shards, "test").clips(),
                                                          progress=False)[0], out / "converted")
     table = sanity_table(runs, references, config.models)
-    print(table)
+    log(table)
     summary = {"config": asdict(config), "runs": runs, "references": references, "mean": seed_means(runs),
                "seconds": round(time.perf_counter() - started, 1)}
     write_bytes_atomic(out / "sanity.json", (json.dumps(summary, indent=2) + "\n").encode())

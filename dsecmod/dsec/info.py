@@ -1,16 +1,12 @@
-"""`dsecmod info`: what is in a DSEC sequence and what is wrong with it, read without decoding its events."""
+"""What is in a DSEC sequence and what is wrong with it: the summary `dsecmod info` prints, and the full event scan."""
 
 from __future__ import annotations
-
-import argparse
-import json
-from dataclasses import asdict
 
 import numpy as np
 from tqdm import tqdm
 
 from dsecmod.dsec.events import EventStream
-from dsecmod.dsec.sequence import EVENT_HEIGHT, EVENT_WIDTH, Sequence, SequenceSummary
+from dsecmod.dsec.sequence import EVENT_HEIGHT, EVENT_WIDTH, SequenceSummary
 
 
 def format_summary(s: SequenceSummary) -> str:
@@ -73,18 +69,3 @@ def full_scan(stream: EventStream) -> list[str]:
     if len(expected) != len(ms) or np.any(expected != ms):
         problems.append(f"{stream.path}: ms_to_idx differs from the index recomputed from t")
     return problems
-
-
-def main(args: argparse.Namespace) -> int:
-    sequence = Sequence(args.sequence)
-    summary = sequence.summary()
-    if args.full:
-        with sequence.events() as stream:
-            summary = SequenceSummary(**{**asdict(summary), "problems": summary.problems + tuple(full_scan(stream))})
-    if args.json:
-        data = asdict(summary)
-        data.update(path=str(summary.path), duration_s=summary.duration_s, event_rate_mev_s=summary.event_rate_mev_s)
-        print(json.dumps(data, indent=2))
-    else:
-        print(format_summary(summary))
-    return 1 if summary.problems else 0

@@ -19,8 +19,7 @@ import numpy as np
 
 from dsecmod.evaluation.coded import CodedBoxes
 from dsecmod.evaluation.iou import box_iou_one
-
-NMS_MODES = ("soft", "hard", "none")
+from dsecmod.evaluation.options import NMS_MODES
 
 
 @numba.njit(cache=True, nogil=True)

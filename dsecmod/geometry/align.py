@@ -19,15 +19,9 @@ from dsecmod.dsec.calibration import Calibration
 from dsecmod.dsec.rectify import RectifyMap
 from dsecmod.events.record import Events
 from dsecmod.geometry.homography import apply_homography, rgb_to_event_homography
+from dsecmod.geometry.targets import AUTO_INTERPOLATION, TARGETS, Interpolation, Target
 
-Target = Literal["rectified", "distorted"]
-Interpolation = Literal["linear", "cubic"]
-
-TARGETS: tuple[Target, ...] = ("rectified", "distorted")
 INTERPOLATIONS: dict[Interpolation, int] = {"linear": cv2.INTER_LINEAR, "cubic": cv2.INTER_CUBIC}
-# "auto": each target's reference pipeline. Into the rectified frame DSEC-MOD warps with cv2.warpPerspective's
-# default (linear); into the distorted frame DSEC-Detection remaps with INTER_CUBIC.
-AUTO_INTERPOLATION: dict[str, Interpolation] = {"rectified": "linear", "distorted": "cubic"}
 
 
 @dataclass(frozen=True, eq=False)

@@ -29,3 +29,13 @@ def apply_homography(H: np.ndarray, x: np.ndarray, y: np.ndarray) -> tuple[np.nd
     v = H[1, 0] * x + H[1, 1] * y + H[1, 2]
     w = H[2, 0] * x + H[2, 1] * y + H[2, 2]
     return u / w, v / w
+
+
+def homography_summary(H: np.ndarray, rgb_size: tuple[int, int]) -> str:
+    """One phrase: the scale from RGB to event pixels and where the RGB image centre lands."""
+    w, h = rgb_size
+    cx, cy = (w - 1) / 2, (h - 1) / 2
+    (u0, u1), (v0, v1) = apply_homography(H, np.array([cx, cx + 1.0]), np.array([cy, cy]))
+    scale = float(np.hypot(u1 - u0, v1 - v0))
+    return (f"H camRect1->camRect0 {scale:.4f} event px per RGB px, "
+            f"RGB centre ({cx:.1f}, {cy:.1f}) -> ({u0:.1f}, {v0:.1f})")

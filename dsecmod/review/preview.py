@@ -13,7 +13,7 @@ from tqdm import tqdm
 
 from dsecmod.dsec.images import write_rgb_png
 from dsecmod.errors import DsecmodError
-from dsecmod.review.inputs import ReviewInputs, load_review_inputs
+from dsecmod.review.inputs import ReviewInputs
 from dsecmod.review.render import caption, draw_boxes, window_image
 
 ROWS_PER_SHEET = 6
@@ -90,14 +90,3 @@ def preview(inputs: ReviewInputs, out: str | Path, every: int = 10, with_video: 
     mp4 = out / f"{inputs.seq.name}.mp4" if with_video else None
     n = video(inputs, mp4, progress) if mp4 is not None else 0
     return PreviewSummary(sheets, mp4, n)
-
-
-def main(args) -> int:  # type: ignore[no-untyped-def]
-    from dsecmod.convert import parse_frames
-
-    inputs = load_review_inputs(args.sequence, args.labels, args.pred, args.report, parse_frames(args.frames),
-                                args.min_score)
-    summary = preview(inputs, args.out, args.every, not args.no_video, not args.quiet)
-    print(f"{inputs.seq.name}: {len(summary.sheets)} contact sheet(s) of every {args.every}th frame in {args.out}"
-          + (f"; {summary.frames_in_video} frames in {summary.video}" if summary.video else ""))
-    return 0

@@ -27,7 +27,7 @@ from dsecmod.dsec.sequence import Sequence
 from dsecmod.errors import DsecmodError
 from dsecmod.files import tmp_path
 from dsecmod.geometry.align import EventRectifier
-from dsecmod.review.inputs import SEVERITY_RGB, ReviewInputs, drawn_labels, load_review_inputs
+from dsecmod.review.inputs import SEVERITY_RGB, ReviewInputs, drawn_labels
 from dsecmod.review.render import LEVEL_RGB, DrawnBox, histogram_levels, is_histogram, level_name, window_image
 
 APPLICATION_ID = "dsecmod"
@@ -255,37 +255,26 @@ def save(inputs: ReviewInputs, out: str | Path, points: bool = False, progress: 
     return summary
 
 
-def main(args) -> int:  # type: ignore[no-untyped-def]
-    from dsecmod.convert import parse_frames
+def spawn(inputs: ReviewInputs, points: bool = False, progress: bool = True) -> RecordSummary:
+    """Start the rerun viewer and stream the review into it."""
+    rec = rr.RecordingStream(APPLICATION_ID, recording_id=inputs.seq.name)
+    try:
+        rec.spawn(default_blueprint=blueprint(inputs.seq.window_names, points))
+    except Exception as exc:  # the viewer binary could not start (no display, not installed)
+        raise DsecmodError(f"cannot start the rerun viewer ({exc})",
+                           fix="save a file instead: --save review.rrd, then open it where a display is") from None
+    summary = record(inputs, rec, points, progress)
+    rec.flush()
+    return summary
 
-    inputs = load_review_inputs(args.sequence, args.labels, args.pred, args.report, parse_frames(args.frames),
-                                args.min_score)
-    if args.save:
-        summary = save(inputs, args.save, args.points, not args.quiet)
-        where = f"saved {args.save} ({Path(args.save).stat().st_size / 1e6:.1f} MB); open it with: rerun {args.save}"
-    else:
-        rec = rr.RecordingStream(APPLICATION_ID, recording_id=inputs.seq.name)
-        bp = blueprint(inputs.seq.window_names, args.points)
-        if args.spawn:
-            try:
-                rec.spawn(default_blueprint=bp)
-            except Exception as exc:  # the viewer binary could not start (no display, not installed)
-                raise DsecmodError(f"cannot start the rerun viewer ({exc})",
-                                   fix="save a file instead: --save review.rrd, then open it where a display is") \
-                    from None
-            where = "sent to the rerun viewer"
-        else:
-            url = rec.serve_grpc(default_blueprint=bp, server_memory_limit="25%")
-            rr.serve_web_viewer(web_port=args.web_port, open_browser=False, connect_to=url)
-            where = f"serving: open http://localhost:{args.web_port}/?url={url} (or `rerun {url}`); Ctrl-C stops"
-        summary = record(inputs, rec, args.points, not args.quiet)
-        rec.flush()
-    print(f"{inputs.seq.name}: {summary.frames} frames, {summary.boxes} boxes, {summary.predictions} predictions, "
-          f"{summary.findings} findings logged in {summary.seconds:.1f} s; {where}", flush=True)
-    if args.serve:
-        try:
-            while True:
-                time.sleep(1)
-        except KeyboardInterrupt:
-            return 0
-    return 0
+
+def serve(inputs: ReviewInputs, web_port: int, points: bool = False, progress: bool = True
+          ) -> tuple[RecordSummary, str]:
+    """Serve the review to a web viewer on `web_port` (this process must stay alive while it is watched); the
+    summary and the URL to open."""
+    rec = rr.RecordingStream(APPLICATION_ID, recording_id=inputs.seq.name)
+    url = rec.serve_grpc(default_blueprint=blueprint(inputs.seq.window_names, points), server_memory_limit="25%")
+    rr.serve_web_viewer(web_port=web_port, open_browser=False, connect_to=url)
+    summary = record(inputs, rec, points, progress)
+    rec.flush()
+    return summary, f"http://localhost:{web_port}/?url={url}"

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dsecmod.cli import main
+from dsecmod.commands import main
 from dsecmod.evaluation.predictions import is_tubelets, read_predictions
 from dsecmod.export.manifest import load_manifest
 from dsecmod.model.checkpoint import load_checkpoint
@@ -133,7 +133,7 @@ def test_the_oracle_scores_near_one(shards: Path, converted_root: Path) -> None:
     from dsecmod.baseline.predict import predict_tubelets
     from dsecmod.baseline.train import run_configs
     from dsecmod.converted import ConvertedSequence
-    from dsecmod.evaluation.evaluate import evaluate
+    from dsecmod.evaluation.scoring import evaluate
     from dsecmod.labels.collection import LabelSet
     from dsecmod.torch.shards import ShardDataset
 

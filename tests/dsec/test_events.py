@@ -244,7 +244,7 @@ def test_missing_blosc_filter_is_one_clear_message(synth_day: Path) -> None:
     """Without hdf5plugin, h5py cannot decode DSEC's events: the CLI must say so, naming the file and the fix."""
     code = (
         "import sys; sys.modules['hdf5plugin'] = None\n"
-        "from dsecmod.cli import main\n"
+        "from dsecmod.commands import main\n"
         f"sys.exit(main(['info', {str(synth_day)!r}]))\n"
     )
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)

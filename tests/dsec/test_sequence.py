@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from dsecmod.cli import main
+from dsecmod.commands import main
 from dsecmod.dsec.sequence import Sequence
 from dsecmod.errors import DsecmodError
 

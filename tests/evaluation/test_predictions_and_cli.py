@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import yaml
 
-from dsecmod.cli import main as cli
+from dsecmod.commands import main as cli
 from dsecmod.errors import DsecmodError
 from dsecmod.evaluation import evaluate
 from dsecmod.evaluation.predictions import (

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import yaml
 
-from dsecmod.cli import main
+from dsecmod.commands import main
 from dsecmod.converted import ConvertedSequence
 from dsecmod.dsec.images import read_rgb
 from dsecmod.errors import DsecmodError

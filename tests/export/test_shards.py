@@ -15,7 +15,7 @@ import cv2
 import numpy as np
 import pytest
 
-from dsecmod.cli import main
+from dsecmod.commands import main
 from dsecmod.converted import ConvertedSequence
 from dsecmod.errors import DsecmodError
 from dsecmod.export.manifest import load_manifest, shard_entries, verify_shards

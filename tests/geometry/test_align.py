@@ -11,12 +11,12 @@ import cv2
 import numpy as np
 import pytest
 
+from dsecmod.commands import align as align_cli
 from dsecmod.dsec.calibration import Calibration, read_calibration
 from dsecmod.dsec.images import read_rgb, write_rgb_png
 from dsecmod.dsec.rectify import RectifyMap
 from dsecmod.errors import DsecmodError
 from dsecmod.events.record import Events
-from dsecmod.geometry import align_cli
 from dsecmod.geometry.align import EventRectifier, RgbAligner, rectify_events
 from dsecmod.geometry.boxes import box_outline, distorted_to_rectified_boxes, rectified_to_distorted_boxes
 from dsecmod.geometry.homography import apply_homography, rgb_to_event_homography

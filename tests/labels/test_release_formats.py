@@ -65,7 +65,7 @@ def release_loader_accepts(path: Path) -> dict:
 def test_export_places_every_sequence_in_train_or_test(tmp_path: Path) -> None:
     """`labels export --to renet-pkl --split synthetic`: both synthetic sequences placed (the pickle the paper's
     loader takes); without a split that names them it is an error naming them, and no file is written."""
-    from dsecmod.cli import main
+    from dsecmod.commands import main
     from dsecmod.labels.canonical import LABEL_DTYPE, LabelsMeta
     from dsecmod.labels.collection import LabelSet
 

@@ -7,7 +7,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from dsecmod.cli import main
+from dsecmod.commands import main
 from dsecmod.converted import ConvertedSequence
 from dsecmod.dsec.images import read_rgb
 from dsecmod.labels.taxonomy import load_taxonomy

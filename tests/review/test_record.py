@@ -14,7 +14,7 @@ import pyarrow as pa
 import pytest
 from rerun.chunk import RrdReader
 
-from dsecmod.cli import main
+from dsecmod.commands import main
 from dsecmod.converted import ConvertedSequence
 from dsecmod.labels.taxonomy import load_taxonomy
 from dsecmod.review.record import MAX_POINTS_PER_FRAME
@@ -145,7 +145,7 @@ def test_bad_inputs(night: Path, tmp_path: Path, capsys: pytest.CaptureFixture[s
 
 
 def test_serve_prints_the_url(night: Path) -> None:
-    proc = subprocess.Popen([sys.executable, "-m", "dsecmod.cli", "review", str(night), "--frames", "0:3", "--serve",
+    proc = subprocess.Popen([sys.executable, "-m", "dsecmod", "review", str(night), "--frames", "0:3", "--serve",
                              "--quiet", "--web-port", "9193"], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
                             text=True)
     try:

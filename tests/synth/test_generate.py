@@ -10,7 +10,7 @@ import h5py
 import numpy as np
 import pytest
 
-from dsecmod.cli import main
+from dsecmod.commands import main
 from dsecmod.dsec.calibration import read_calibration
 from dsecmod.dsec.events import EventStream
 from dsecmod.dsec.rectify import RectifyMap

@@ -1,17 +1,19 @@
-"""`dsecmod align`: warp one rectified RGB frame into the left event camera's frame (rectified or distorted)."""
+"""`dsecmod align`: warp a rectified RGB frame into the event camera."""
 
 from __future__ import annotations
 
 import argparse
 
-import numpy as np
+from dsecmod.geometry.targets import INTERPOLATION_NAMES, TARGETS
 
-from dsecmod.dsec.calibration import read_calibration
-from dsecmod.dsec.images import read_rgb, write_rgb_png
-from dsecmod.dsec.rectify import RectifyMap
-from dsecmod.errors import DsecmodError
-from dsecmod.geometry.align import INTERPOLATIONS, TARGETS, RgbAligner
-from dsecmod.geometry.homography import apply_homography
+SUMMARY = "warp a rectified RGB frame into the event camera"
+DESCRIPTION = """\
+Warp a rectified 1440x1080 DSEC RGB frame into the 640x480 event camera with the calibration's
+infinite-depth homography: into the rectified event frame (default) or into the distorted sensor frame
+that DSEC-Detection labels live in (through rectify_map.h5, or the map rebuilt from the calibration).
+
+example: dsecmod align images/left/rectified/000000.png --calib calibration/cam_to_cam.yaml \\
+           --target distorted --out frame0_distorted.png"""
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -22,13 +24,20 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--target", choices=TARGETS, default="rectified",
                         help="rectified event frame (camRect0) or distorted sensor frame (cam0, where "
                              "DSEC-Detection labels live) (default: %(default)s)")
-    parser.add_argument("--interpolation", choices=("auto", *INTERPOLATIONS), default="auto",
+    parser.add_argument("--interpolation", choices=("auto", *INTERPOLATION_NAMES), default="auto",
                         help="auto: linear into the rectified frame (as cv2.warpPerspective), cubic into the distorted "
                              "one (reproduces DSEC-Detection's published frames) (default: %(default)s)")
     parser.add_argument("--out", required=True, metavar="OUT.png", help="the warped 640x480 PNG to write")
 
 
 def main(args: argparse.Namespace) -> int:
+    from dsecmod.dsec.calibration import read_calibration
+    from dsecmod.dsec.images import read_rgb, write_rgb_png
+    from dsecmod.dsec.rectify import RectifyMap
+    from dsecmod.errors import DsecmodError
+    from dsecmod.geometry.align import RgbAligner
+    from dsecmod.geometry.homography import homography_summary
+
     calib = read_calibration(args.calib)
     rectify_map = None
     if args.target == "distorted" and args.rectify_map is not None:
@@ -48,13 +57,3 @@ def main(args: argparse.Namespace) -> int:
     print(f"aligned {args.image} -> {args.out}: target {args.target} {aligner.size[0]}x{aligner.size[1]}, "
           f"{args.interpolation}; {homography_summary(aligner.homography, (w, h))}")
     return 0
-
-
-def homography_summary(H: np.ndarray, rgb_size: tuple[int, int]) -> str:
-    """One phrase: the scale from RGB to event pixels and where the RGB image centre lands."""
-    w, h = rgb_size
-    cx, cy = (w - 1) / 2, (h - 1) / 2
-    (u0, u1), (v0, v1) = apply_homography(H, np.array([cx, cx + 1.0]), np.array([cy, cy]))
-    scale = float(np.hypot(u1 - u0, v1 - v0))
-    return (f"H camRect1->camRect0 {scale:.4f} event px per RGB px, "
-            f"RGB centre ({cx:.1f}, {cy:.1f}) -> ({u0:.1f}, {v0:.1f})")

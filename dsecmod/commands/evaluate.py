@@ -3,20 +3,22 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from dsecmod.converted import ConvertedSequence
-from dsecmod.errors import DsecmodError
-from dsecmod.evaluation.evaluate import STATIC_POLICIES, EvalResult, Scores, evaluate
-from dsecmod.evaluation.nms import NMS_MODES
-from dsecmod.evaluation.predictions import is_tubelets, read_predictions
-from dsecmod.files import write_bytes_atomic
-from dsecmod.labels.collection import LabelSet, load_label_sets
-from dsecmod.labels.illumination import sequence_illumination
-from dsecmod.labels.split import load_split
-from dsecmod.labels.taxonomy import load_taxonomy
+from dsecmod.evaluation.options import NMS_MODES, STATIC_POLICIES
+
+if TYPE_CHECKING:
+    from dsecmod.evaluation.scoring import EvalResult
+
+SUMMARY = "score predictions: frame mAP and video mAP as the DSEC-MOD paper (ACT protocol)"
+DESCRIPTION = """\
+Score per-frame detections (CSV), K-frame tubelets (CSV) or a MOC/RENet inference folder against labels:
+F-mAP@0.5, V-mAP@0.2, V-mAP@0.5 and V-mAP@0.5:0.95 exactly as ACT computes them (tubes linked by MOC's
+rules), per class and optionally per illumination; --json writes every figure (docs/evaluation.md).
+
+example: dsecmod eval --pred detections.csv --gt converted --split test --by illumination --json eval.json"""
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -51,14 +53,17 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    sets = _split_sets(load_label_sets(args.gt), args.split, args.split_file, Path(args.gt))
+    from dsecmod.evaluation.ground_truth import illumination_by_sequence, split_part
+    from dsecmod.evaluation.predictions import is_tubelets, read_predictions
+    from dsecmod.evaluation.scoring import evaluate
+    from dsecmod.labels.collection import load_label_sets
+    from dsecmod.labels.taxonomy import load_taxonomy
+
+    sets = split_part(load_label_sets(args.gt), args.split, args.split_file, args.gt)
     pickle_folder = Path(args.pred).is_dir()
     classes = load_taxonomy(args.pickle_taxonomy).classes if args.pickle_taxonomy else None
     predictions = read_predictions(args.pred, classes)
-    illumination = {name: _illumination(name, _folder(Path(args.gt), name)) for name in sets} if args.by else None
-    if args.by and not any(illumination.values()):  # type: ignore[union-attr]
-        raise DsecmodError("the illumination of no sequence is known", args.gt,
-                           "convert the sequences (meta.yaml records it), or list them in annotations/illumination.yaml")
+    illumination = illumination_by_sequence(list(sets), args.gt) if args.by else None
     agnostic = args.class_agnostic or (pickle_folder and classes is None)
     result = evaluate(predictions, sets, frame_iou=args.iou, illumination=illumination, static=args.static,
                       class_agnostic=agnostic, nms=args.nms, allow_unmatched=args.allow_unmatched)
@@ -66,42 +71,22 @@ def main(args: argparse.Namespace) -> int:
     scored = "class-agnostic" if agnostic else "per class"
     print(f"{len(sets)} sequences; {len(predictions):,} {kind} from {args.pred}; scored {scored}, static objects: "
           f"{args.static}; {args.nms} NMS")
-    print(format_table(result))
-    for warning in result.warnings:
-        print(f"warning: {warning}", file=sys.stderr)
-    if args.json:
-        write_bytes_atomic(args.json, (json.dumps(result.to_json(), indent=2) + "\n").encode())
-        print(f"wrote {args.json}")
+    report(result, args.json)
     return 0
 
 
-def _split_sets(sets: dict[str, LabelSet], part: str, split_file: str, gt: Path) -> dict[str, LabelSet]:
-    """The label sets of one part of the split ('all': every one)."""
-    if part == "all":
-        return sets
-    split = load_split(split_file)
-    if part not in split.sequences:
-        raise DsecmodError(f"split {split.name} has no part '{part}'", gt,
-                           f"use --split all or one of {', '.join(split.sequences)}")
-    chosen = {name: s for name, s in sets.items() if split.part_of(name) == part}
-    if not chosen:
-        raise DsecmodError(f"none of the {len(sets)} sequences ({', '.join(list(sets)[:4])}) is in {split.name}'s "
-                           f"{part} part", gt, "use --split all (the default), or a --split-file naming them")
-    return chosen
+def report(result: EvalResult, json_out: str | None) -> None:
+    """Print the paper's table and the warnings; write the JSON when asked."""
+    import json
 
+    from dsecmod.files import write_bytes_atomic
 
-def _folder(gt: Path, name: str) -> Path:
-    """The folder of sequence `name`'s labels.csv under LABELS (see load_label_sets)."""
-    if gt.is_file():
-        return gt.parent
-    return gt if (gt / "labels.csv").is_file() else gt / name
-
-
-def _illumination(name: str, folder: Path) -> str | None:
-    """A converted sequence's meta.yaml, else the known or synthetic illumination."""
-    if (folder / "meta.yaml").is_file():
-        return ConvertedSequence.open(folder).illumination
-    return sequence_illumination(name, folder)
+    print(format_table(result))
+    for warning in result.warnings:
+        print(f"warning: {warning}", file=sys.stderr)
+    if json_out:
+        write_bytes_atomic(json_out, (json.dumps(result.to_json(), indent=2) + "\n").encode())
+        print(f"wrote {json_out}")
 
 
 def _percent(value: float | None) -> str:
@@ -116,7 +101,7 @@ def format_table(result: EvalResult) -> str:
     """The paper's table (percent): all sequences, then each illumination, then each class with ground truth."""
     iou = f"{result.frame_iou:g}"
     header = f"{'':<14}{'F-mAP@' + iou:>10}" + "".join(f"{'V-mAP@' + k:>15}" for k in result.video_map)
-    groups: dict[str, Scores] = {"all": result.overall, **result.per_illumination}
+    groups = {"all": result.overall, **result.per_illumination}
     lines = [header] + [_row(name, s.frame_map, s.video_map, f"   ({len(s.sequences)} sequence"
                              f"{'' if len(s.sequences) == 1 else 's'})") for name, s in groups.items()]
     lines += ["", f"{'class':<14}{'F-AP@' + iou:>10}" + "".join(f"{'V-AP@' + k:>15}" for k in result.video_map)

@@ -1,21 +1,27 @@
-"""`dsecmod export shards | renet | verify`."""
+"""`dsecmod export shards | renet | verify`: training shards, the RENet layout, and checking shards."""
 
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
 
+from dsecmod.commands.arguments import name_list
 from dsecmod.executor import EXECUTORS
+
+SUMMARY = "write training shards (WebDataset) or the RENet layout"
+DESCRIPTION = """\
+From converted sequences write WebDataset tar shards per split (one sample per labelled key frame: the
+K-frame clip of RGB, event windows as .npy, labels and metadata as JSON; index.json last), or the layout
+RENet's training code reads (RGB-images/, Event-images*/, DSEC-GT.pkl). Deterministic and resumable;
+--executor ray fans out over a Ray cluster (docs/export.md).
+
+example: dsecmod export shards converted --out shards --split synthetic"""
 
 EXAMPLES = {
     "shards": "dsecmod export shards converted --out shards --split synthetic --shard-size 64",
     "renet": "dsecmod export renet converted --out renet --split synthetic",
     "verify": "dsecmod export verify shards",
 }
-
-
-def _windows(text: str) -> tuple[str, ...]:
-    return tuple(w.strip() for w in text.split(",") if w.strip())
 
 
 def _run_options(parser: argparse.ArgumentParser) -> None:
@@ -45,7 +51,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="png: the converted PNGs as they are (default); jpg: quality 95, smaller, decodes "
                              "~3x faster; npy: raw uint8 RGB, ~1.4x the png bytes, nothing to decode (the "
                              "fastest training loader)")
-    shards.add_argument("--windows", type=_windows, default=(), metavar="NAMES",
+    shards.add_argument("--windows", type=name_list, default=(), metavar="NAMES",
                         help="comma-separated event windows (default: all converted)")
     renet = sub.add_parser("renet", help="the RENet training layout and DSEC-GT.pkl",
                            description="Write RGB-images/, Event-images/ (shortest window), Event-images_30ms/, "
@@ -53,7 +59,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
                            f"format.\n\nexample: {EXAMPLES['renet']}",
                            formatter_class=argparse.RawDescriptionHelpFormatter)
     _run_options(renet)
-    renet.add_argument("--windows", type=_windows, default=(), metavar="SHORT,MIDDLE,LONG",
+    renet.add_argument("--windows", type=name_list, default=(), metavar="SHORT,MIDDLE,LONG",
                        help="the windows of Event-images, _30ms and _50ms (default: the three by duration)")
     verify = sub.add_parser("verify", help="check an export's shards against index.json",
                             description="Check that every shard index.json lists exists with its size and sha256.\n\n"

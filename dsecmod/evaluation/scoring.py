@@ -22,7 +22,7 @@ from dsecmod.errors import DsecmodError
 from dsecmod.evaluation.ap import Matched
 from dsecmod.evaluation.coded import CodedBoxes, Coding, code_labels, code_predictions
 from dsecmod.evaluation.frame_ap import frame_detections, match_frames
-from dsecmod.evaluation.nms import NMS_MODES
+from dsecmod.evaluation.options import NMS_MODES, STATIC_POLICIES
 from dsecmod.evaluation.predictions import AGNOSTIC_CLASS, PREDICTIONS_FIX, check_predictions, is_tubelets
 from dsecmod.evaluation.tubes import TubeRules, build_tubes, ground_truth_tubes
 from dsecmod.evaluation.video_ap import match_tubes, nms_tubes
@@ -33,7 +33,6 @@ from dsecmod.labels.taxonomy import load_taxonomy
 VIDEO_IOUS = (0.2, 0.5)
 VIDEO_RANGE = tuple(round(0.5 + 0.05 * i, 2) for i in range(10))  # 0.5:0.95, averaged as ACT's videoAP_all
 RANGE_KEY = "0.5:0.95"
-STATIC_POLICIES = ("false-positive", "ignore")
 
 
 @dataclass(frozen=True)

@@ -5,7 +5,17 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from dsecmod.commands.arguments import name_list
 from dsecmod.errors import DsecmodError
+
+SUMMARY = "train, predict and score the bundled RENet and its fusion alternatives"
+DESCRIPTION = """\
+The bundled models (docs/model.md) as sanity baselines: list them, train one on exported shards
+(resumable run folders), write its predictions in the evaluation formats, score them, or run the whole
+synthetic sanity check (docs/baselines.md).
+
+example: dsecmod baseline train --shards shards --model renet --config cpu-fast --out runs/renet && \\
+         dsecmod baseline eval runs/renet --data shards --gt converted --split synthetic"""
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -55,7 +65,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
                             formatter_class=argparse.RawDescriptionHelpFormatter, description=(
                                 "The sanity baselines of docs/baselines.md, end to end in OUT: synthetic day and\n"
                                 "night sequences for train and test, converted, exported, then each model trained\n"
-                                "(a bounded time), an untrained one beside them, and all scored on the test part.\n\n"
+                                "once per seed, an untrained one and an oracle beside them, all scored on the test part.\n\n"
                                 "example: dsecmod baseline sanity sanity"))
     sanity.add_argument("out", metavar="OUT")
     sanity.add_argument("--models", default="renet,rgb-only", help="comma-separated (default: %(default)s)")
@@ -80,14 +90,7 @@ def main(args: argparse.Namespace) -> int:
     if args.action == "train":
         return _train(args)
     if args.action == "sanity":
-        from dsecmod.baseline.sanity import SanityConfig, run_sanity
-
-        run_sanity(Path(args.out), SanityConfig(models=tuple(m for m in args.models.split(",") if m),
-                                                config=args.config, seeds=_seeds(args.seeds), minutes=args.minutes,
-                                                max_steps=args.max_steps,
-                                                train_seconds=args.train_seconds, test_seconds=args.test_seconds,
-                                                workers=args.workers))
-        return 0
+        return _sanity(args)
     from dsecmod.baseline.predict import predict
 
     out = Path(args.out) if args.action == "predict" else _run_folder(args.run) / f"pred_{args.part}.csv"
@@ -96,18 +99,36 @@ def main(args: argparse.Namespace) -> int:
           f"per-frame detections ({report.detections_path}) in {report.seconds:.1f} s")
     if args.action == "predict":
         return 0
-    return evaluate_run(report.tubelets_path, report.taxonomy == "moving", args.gt, args.part, args.split, args.json)
+    return _evaluate(report.tubelets_path, report.taxonomy == "moving", args.gt, args.part, args.split, args.json)
 
 
-def evaluate_run(tubelets: Path, agnostic: bool, gt: str | Path, part: str, split: str, json_out: str | None) -> int:
-    """dsecmod eval on a run's tubelets, class-agnostic when the model is (the release's one class)."""
-    from dsecmod.cli import build_parser
-    from dsecmod.evaluation.cli import main as eval_main
+def _evaluate(tubelets: Path, agnostic: bool, gt: str, part: str, split: str, json_out: str | None) -> int:
+    """Score a run's tubelets as `dsecmod eval --by illumination` does, class-agnostic when the model is (the
+    release's one class)."""
+    from dsecmod.commands.evaluate import report
+    from dsecmod.evaluation.ground_truth import illumination_by_sequence, split_part
+    from dsecmod.evaluation.predictions import read_predictions
+    from dsecmod.evaluation.scoring import evaluate
+    from dsecmod.labels.collection import load_label_sets
 
-    argv = ["eval", "--pred", str(tubelets), "--gt", str(gt), "--split", part, "--split-file", split,
-            "--by", "illumination", *(["--class-agnostic"] if agnostic else []), *(["--json", json_out] if json_out
-                                                                                  else [])]
-    return eval_main(build_parser().parse_args(argv))
+    sets = split_part(load_label_sets(gt), part, split, gt)
+    predictions = read_predictions(tubelets)
+    result = evaluate(predictions, sets, illumination=illumination_by_sequence(list(sets), gt),
+                      class_agnostic=agnostic)
+    print(f"{len(sets)} sequences; {len(predictions):,} tubelets from {tubelets}; scored "
+          f"{'class-agnostic' if agnostic else 'per class'}, static objects: {result.settings['static']}; {result.settings['nms']} NMS")
+    report(result, json_out)
+    return 0
+
+
+def _sanity(args: argparse.Namespace) -> int:
+    from dsecmod.baseline.sanity import SanityConfig, run_sanity
+
+    config = SanityConfig(models=name_list(args.models), config=args.config, seeds=_seeds(args.seeds),
+                          minutes=args.minutes, max_steps=args.max_steps, train_seconds=args.train_seconds,
+                          test_seconds=args.test_seconds, workers=args.workers)
+    run_sanity(Path(args.out), config, log=lambda line: print(line, flush=True))
+    return 0
 
 
 def _seeds(text: str) -> tuple[int, ...]:

@@ -1,0 +1,103 @@
+"""`dsecmod demo OUT`: the main job end to end on synthetic data, each step announced as the command it runs.
+
+The steps are exactly the commands of docs/quickstart.md (a test holds the two together): synthesise a day and a
+night sequence, summarise them, convert both, check their labels against their events, count and export the labels,
+review the night sequence (a rerun recording and contact sheets), export WebDataset shards and the RENet layout,
+train the bundled RENet for a few steps, score it, and review its predictions beside the labels. A rerun resumes:
+existing synthetic sequences are kept (same seed, same files), conversion and export skip what is done.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shlex
+import time
+from pathlib import Path
+
+SUMMARY = "the main job end to end on synthetic data: synthesise, convert, check, review, export, train, score"
+DESCRIPTION = """\
+Run every stage once on two synthetic sequences (a 10 s day and a 5 s night street) into OUT, announcing each
+step as the `dsecmod ...` command it is (docs/quickstart.md lists them to run by hand), and end with a summary of
+what was made and where to look: the rerun recordings, the contact sheets, the shards, the scores.
+--quick makes the sequences 2 s and the training 5 steps (a smoke test).
+
+example: dsecmod demo demo && rerun demo/synth_night.rrd"""
+
+SEQUENCES = (("synth_day", "day", 0, 10.0), ("synth_night", "night", 1, 5.0))  # name, illumination, seed, seconds
+TRAIN_STEPS = 30
+QUICK_SECONDS, QUICK_STEPS = 2.0, 5
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("out", metavar="OUT", help="folder for everything the demo makes (created)")
+    parser.add_argument("--quick", action="store_true", help="2 s sequences and 5 training steps: a smoke test")
+
+
+def steps(out: str, quick: bool = False) -> list[list[str]]:
+    """The demo as `dsecmod` argument lists, in order."""
+    conv = f"{out}/converted"
+    synth = [["synth", out, "--name", name, "--seconds", f"{QUICK_SECONDS if quick else seconds:g}",
+              "--illumination", light, "--seed", str(seed)] for name, light, seed, seconds in SEQUENCES]
+    return [
+        *synth,
+        *(["info", f"{out}/{name}"] for name, *_ in SEQUENCES),
+        ["convert", *(f"{out}/{name}" for name, *_ in SEQUENCES), "--out", conv, "--workers", "2"],
+        *(["labels", "check", f"{conv}/{name}", "--converted", f"{conv}/{name}", "--json", f"{out}/check_{name}.json"]
+          for name, *_ in SEQUENCES),
+        ["labels", "stats", conv],
+        ["labels", "export", "--to", "coco", f"{conv}/synth_day", "--out", f"{out}/synth_day_coco.json"],
+        ["review", f"{conv}/synth_night", "--report", f"{out}/check_synth_night.json", "--save",
+         f"{out}/synth_night.rrd"],
+        ["preview", f"{conv}/synth_night", "--report", f"{out}/check_synth_night.json", "--out",
+         f"{out}/preview_night", "--every", "10"],
+        ["export", "shards", conv, "--out", f"{out}/shards", "--split", "synthetic", "--stride", "5",
+         "--shard-size", "64"],
+        ["export", "verify", f"{out}/shards"],
+        ["export", "renet", conv, "--out", f"{out}/renet", "--split", "synthetic"],
+        ["baseline", "train", "--shards", f"{out}/shards", "--model", "renet", "--config", "cpu-fast", "--out",
+         f"{out}/runs/renet", "--max-steps", str(QUICK_STEPS if quick else TRAIN_STEPS)],
+        ["baseline", "eval", f"{out}/runs/renet", "--data", conv, "--split", "synthetic", "--gt", conv, "--json",
+         f"{out}/eval_renet.json"],
+        ["review", f"{conv}/synth_night", "--pred", f"{out}/runs/renet/pred_test.csv", "--save",
+         f"{out}/synth_night_pred.rrd"],
+    ]
+
+
+def main(args: argparse.Namespace) -> int:
+    from dsecmod.commands import main as dsecmod
+
+    out = str(args.out).rstrip("/") or "."
+    plan = steps(out, args.quick)
+    started = time.perf_counter()
+    for i, argv in enumerate(plan, 1):
+        if argv[0] == "synth" and (Path(argv[1]) / argv[3] / "synth.yaml").is_file():
+            print(f"\n[{i}/{len(plan)}] {out}/{argv[3]} exists: kept (the same seed writes the same files)", flush=True)
+            continue
+        print(f"\n[{i}/{len(plan)}] $ dsecmod {shlex.join(argv)}", flush=True)
+        status = dsecmod(argv)
+        if status != 0:
+            print(f"\ndsecmod demo: step {i} failed (exit {status}): dsecmod {shlex.join(argv)}")
+            return status
+    print(_summary(Path(out), time.perf_counter() - started))
+    return 0
+
+
+def _summary(out: Path, seconds: float) -> str:
+    scores = json.loads((out / "eval_renet.json").read_text())
+    figures = ", ".join(f"{key.replace('_map', '-mAP').replace('frame', 'F').replace('video', 'V')} "
+                        f"{'n/a' if value is None else f'{100 * value:.2f}'}"
+                        for key, value in scores.items() if key.startswith(("frame_map@", "video_map@")))
+    return "\n".join([
+        f"\ndsecmod demo: done in {seconds / 60:.1f} min; everything is in {out}/",
+        f"  raw DSEC sequences  {out}/synth_day, {out}/synth_night  (dsecmod info reads them)",
+        f"  converted           {out}/converted/<seq>/  (meta.yaml, frames.csv, rgb/, events.h5, labels)",
+        f"  label checks        {out}/check_synth_day.json, {out}/check_synth_night.json",
+        f"  review in rerun     rerun {out}/synth_night.rrd  (labels and the checks' findings)",
+        f"                      rerun {out}/synth_night_pred.rrd  (RENet's predictions beside the labels)",
+        f"  contact sheets      {out}/preview_night/sheet_*.png, {out}/preview_night/synth_night.mp4",
+        f"  training data       {out}/shards/ (WebDataset + index.json), {out}/renet/ (RENet's own layout)",
+        f"  model               {out}/runs/renet/ (checkpoint.pt, losses.csv, losses.png)",
+        f"  scores              {out}/eval_renet.json: {figures}",
+        "                      (a smoke run of a few steps, not a result; docs/baselines.md has the baselines)",
+    ])
