@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from dsecmod.commands.arguments import name_list
+from dsecmod.commands.arguments import deprecated_alias, name_list
 from dsecmod.errors import DsecmodError
 
 SUMMARY = "train, predict and score the bundled RENet and its fusion alternatives"
@@ -14,8 +14,8 @@ The bundled models (docs/model.md) as sanity baselines: list them, train one on 
 (resumable run folders), write its predictions in the evaluation formats, score them, or run the whole
 synthetic sanity check (docs/baselines.md).
 
-example: dsecmod baseline train --shards shards --model renet --config cpu-fast --out runs/renet && \\
-         dsecmod baseline eval runs/renet --data shards --gt converted --split synthetic"""
+example: dsecmod baseline train --shards shards --model renet --train-config cpu-fast --out runs/renet && \\
+         dsecmod baseline eval runs/renet --data shards --gt converted --split-file synthetic"""
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -27,18 +27,21 @@ def configure(parser: argparse.ArgumentParser) -> None:
                                "Train on the train split of an export (dsecmod export shards). RUN gets run.yaml,\n"
                                "checkpoint.pt (every epoch and at the end), losses.csv and losses.png; rerunning the\n"
                                "same command resumes.\n\n"
-                               "example: dsecmod baseline train --shards shards --model renet --config cpu-fast \\\n"
+                               "example: dsecmod baseline train --shards shards --model renet --train-config cpu-fast \\\n"
                                "           --out runs/renet --max-steps 200"))
     train.add_argument("--shards", required=True, help="folder written by dsecmod export shards")
     train.add_argument("--model", required=True, help="a name of `dsecmod baseline list`")
-    train.add_argument("--config", default="paper",
+    train_config = train.add_argument("--train-config", default="paper", metavar="NAME|FILE",
                        help="annotations/model/NAME (paper: the paper's schedule; cpu-fast: minutes on a CPU) or a "
                        "YAML file with model:/train: sections (default: %(default)s)")
     train.add_argument("--out", required=True, metavar="RUN", help="run folder")
     train.add_argument("--max-steps", type=int, help="stop after N optimiser steps (smoke runs)")
     train.add_argument("--minutes", type=float, help="stop after this much training time")
     train.add_argument("--device", choices=("cpu", "cuda"), default="cpu")
-    train.add_argument("--workers", type=int, default=1, help="DataLoader workers (default: %(default)s)")
+    deprecated_alias(train, "--config", train_config)
+    loader_workers = train.add_argument("--loader-workers", type=int, default=1, metavar="N",
+                                        help="DataLoader worker processes (default: %(default)s)")
+    deprecated_alias(train, "--workers", loader_workers)
     train.add_argument("--seed", type=int, default=0)
     train.add_argument("--quiet", action="store_true")
 
@@ -48,8 +51,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
         p.add_argument("run", metavar="RUN", help="a run folder (or a checkpoint.pt)")
         p.add_argument("--data", required=True, help="shards (their test split) or a converted root")
         p.add_argument("--part", default="test", help="split part to predict (default: %(default)s)")
-        p.add_argument("--split", default="dsec-mod",
+        split = p.add_argument("--split-file", default="dsec-mod", metavar="NAME|FILE",
                        help="split of a converted root (annotations/splits/ name or YAML; default: %(default)s)")
+        deprecated_alias(p, "--split", split)
         p.add_argument("--device", choices=("cpu", "cuda"), default="cpu")
         p.add_argument("--top", type=int,
                        help="tubelets kept per clip, highest scores first (default: dsecmod.baseline.predict's "
@@ -69,7 +73,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
                                 "example: dsecmod baseline sanity sanity"))
     sanity.add_argument("out", metavar="OUT")
     sanity.add_argument("--models", default="renet,rgb-only", help="comma-separated (default: %(default)s)")
-    sanity.add_argument("--config", default="sanity", help="model/training config (default: %(default)s)")
+    sanity_config = sanity.add_argument("--train-config", default="sanity", metavar="NAME|FILE",
+                                        help="model and training config, as baseline train's (default: %(default)s)")
+    deprecated_alias(sanity, "--config", sanity_config)
     sanity.add_argument("--seeds", default="0,1,2",
                         help="comma-separated training seeds; each model is trained once per seed and the table shows "
                         "the mean and spread (default: %(default)s)")
@@ -94,12 +100,12 @@ def main(args: argparse.Namespace) -> int:
     from dsecmod.baseline.predict import predict
 
     out = Path(args.out) if args.action == "predict" else _run_folder(args.run) / f"pred_{args.part}.csv"
-    report = predict(args.run, args.data, out, args.split, args.part, args.device, not args.quiet, args.top)
+    report = predict(args.run, args.data, out, args.split_file, args.part, args.device, not args.quiet, args.top)
     print(f"{report.clips} clips -> {report.tubelets:,} tubelets ({report.tubelets_path}) and {report.detections:,} "
           f"per-frame detections ({report.detections_path}) in {report.seconds:.1f} s")
     if args.action == "predict":
         return 0
-    return _evaluate(report.tubelets_path, report.taxonomy == "moving", args.gt, args.part, args.split, args.json)
+    return _evaluate(report.tubelets_path, report.taxonomy == "moving", args.gt, args.part, args.split_file, args.json)
 
 
 def _evaluate(tubelets: Path, agnostic: bool, gt: str, part: str, split: str, json_out: str | None) -> int:
@@ -124,7 +130,7 @@ def _evaluate(tubelets: Path, agnostic: bool, gt: str, part: str, split: str, js
 def _sanity(args: argparse.Namespace) -> int:
     from dsecmod.baseline.sanity import SanityConfig, run_sanity
 
-    config = SanityConfig(models=name_list(args.models), config=args.config, seeds=_seeds(args.seeds),
+    config = SanityConfig(models=name_list(args.models), config=args.train_config, seeds=_seeds(args.seeds),
                           minutes=args.minutes, max_steps=args.max_steps, train_seconds=args.train_seconds,
                           test_seconds=args.test_seconds, workers=args.workers)
     run_sanity(Path(args.out), config, log=lambda line: print(line, flush=True))
@@ -164,8 +170,8 @@ def _train(args: argparse.Namespace) -> int:
 
     if not Path(args.shards).is_dir():
         raise DsecmodError("shards folder not found", args.shards, "export them first: dsecmod export shards ...")
-    report = train(RunSettings(args.model, args.config, str(Path(args.shards).resolve()), args.seed), args.out,
-                   max_steps=args.max_steps, minutes=args.minutes, device=args.device, workers=args.workers,
+    report = train(RunSettings(args.model, args.train_config, str(Path(args.shards).resolve()), args.seed), args.out,
+                   max_steps=args.max_steps, minutes=args.minutes, device=args.device, workers=args.loader_workers,
                    progress=not args.quiet)
     print(f"{args.model}: {report.steps} steps ({report.epochs} epochs) in {report.seconds:.0f} s; loss "
           f"{report.first_loss:.3f} -> {report.last_loss:.3f} (mean of the last 20); checkpoint {report.checkpoint}; "

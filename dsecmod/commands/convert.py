@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from dsecmod.commands.arguments import frame_range
+from dsecmod.commands.arguments import deprecated_alias, frame_range
 from dsecmod.executor import EXECUTORS
 from dsecmod.geometry.targets import TARGETS
 
@@ -20,8 +20,9 @@ example: dsecmod convert data/synth_day data/synth_night --out converted --worke
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("sequences", nargs="+", metavar="SEQ_DIR", help="raw DSEC sequence folders")
     parser.add_argument("--out", required=True, help="output root: OUT/<seq>/ per sequence")
-    parser.add_argument("--config", help="YAML: windows (preset name or list), representation, representation_params,"
+    convert_config = parser.add_argument("--convert-config", metavar="FILE", help="YAML: windows (preset name or list), representation, representation_params,"
                         " target (default: dsec-mod windows, polarity histograms, rectified)")
+    deprecated_alias(parser, "--config", convert_config)
     parser.add_argument("--target", choices=TARGETS,
                         help="event frame of the output: rectified (default) or the raw sensor's (DSEC-Detection)")
     parser.add_argument("--workers", type=int, default=1, help="processes (default: %(default)s)")
@@ -37,7 +38,7 @@ def main(args: argparse.Namespace) -> int:
 
     from dsecmod.convert import ConvertConfig, convert
 
-    config = ConvertConfig.load(args.config, args.target)
+    config = ConvertConfig.load(args.convert_config, args.target)
     reports = convert([Path(s) for s in args.sequences], Path(args.out), config, workers=args.workers,
                       frames=frame_range(args.frames), labels=Path(args.labels) if args.labels else None,
                       progress=not args.quiet, executor=args.executor)

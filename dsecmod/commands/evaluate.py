@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from dsecmod.commands.arguments import deprecated_alias
 from dsecmod.evaluation.options import NMS_MODES, STATIC_POLICIES
 
 if TYPE_CHECKING:
@@ -18,7 +19,7 @@ Score per-frame detections (CSV), K-frame tubelets (CSV) or a MOC/RENet inferenc
 F-mAP@0.5, V-mAP@0.2, V-mAP@0.5 and V-mAP@0.5:0.95 exactly as ACT computes them (tubes linked by MOC's
 rules), per class and optionally per illumination; --json writes every figure (docs/evaluation.md).
 
-example: dsecmod eval --pred detections.csv --gt converted --split test --by illumination --json eval.json"""
+example: dsecmod eval --pred detections.csv --gt converted --part test --by illumination --json eval.json"""
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -27,8 +28,10 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         "DIR/<video>/<frame>.pkl (docs/evaluation.md)")
     parser.add_argument("--gt", required=True, metavar="LABELS",
                         help="ground truth: a labels.csv, a folder holding one, DIR/<seq>/labels.csv or a converted root")
-    parser.add_argument("--split", default="all",
-                        help="evaluate only this part of --split-file (train, test) or all sequences given (default)")
+    part = parser.add_argument("--part", default="all",
+                               help="evaluate only this part of --split-file (train, test) or all sequences given "
+                               "(default)")
+    deprecated_alias(parser, "--split", part)
     parser.add_argument("--split-file", default="dsec-mod",
                         help="a split of annotations/splits/ or a split YAML (default: %(default)s)")
     parser.add_argument("--by", choices=("illumination",), help="also score each illumination (day, twilight, night)")
@@ -59,7 +62,7 @@ def main(args: argparse.Namespace) -> int:
     from dsecmod.labels.collection import load_label_sets
     from dsecmod.labels.taxonomy import load_taxonomy
 
-    sets = split_part(load_label_sets(args.gt), args.split, args.split_file, args.gt)
+    sets = split_part(load_label_sets(args.gt), args.part, args.split_file, args.gt)
     pickle_folder = Path(args.pred).is_dir()
     classes = load_taxonomy(args.pickle_taxonomy).classes if args.pickle_taxonomy else None
     predictions = read_predictions(args.pred, classes)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from dsecmod.commands.arguments import name_list
+from dsecmod.commands.arguments import deprecated_alias, name_list
 from dsecmod.executor import EXECUTORS
 
 SUMMARY = "write training shards (WebDataset) or the RENet layout"
@@ -15,11 +15,11 @@ K-frame clip of RGB, event windows as .npy, labels and metadata as JSON; index.j
 RENet's training code reads (RGB-images/, Event-images*/, DSEC-GT.pkl). Deterministic and resumable;
 --executor ray fans out over a Ray cluster (docs/export.md).
 
-example: dsecmod export shards converted --out shards --split synthetic"""
+example: dsecmod export shards converted --out shards --split-file synthetic"""
 
 EXAMPLES = {
-    "shards": "dsecmod export shards converted --out shards --split synthetic --shard-size 64",
-    "renet": "dsecmod export renet converted --out renet --split synthetic",
+    "shards": "dsecmod export shards converted --out shards --split-file synthetic --shard-size 64",
+    "renet": "dsecmod export renet converted --out renet --split-file synthetic",
     "verify": "dsecmod export verify shards",
 }
 
@@ -27,8 +27,9 @@ EXAMPLES = {
 def _run_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("root", metavar="CONVERTED_ROOT", help="a converted sequence or a folder of them")
     parser.add_argument("--out", required=True, help="output folder")
-    parser.add_argument("--split", default="dsec-mod",
-                        help="split name in annotations/splits/ or a split YAML file (default: %(default)s)")
+    split = parser.add_argument("--split-file", default="dsec-mod", metavar="NAME|FILE",
+                                help="split name in annotations/splits/ or a split YAML file (default: %(default)s)")
+    deprecated_alias(parser, "--split", split)
     parser.add_argument("--executor", choices=EXECUTORS, default="local",
                         help="local process pool (default) or Ray tasks on the cluster RAY_ADDRESS names")
     parser.add_argument("--workers", type=int, default=1, help="processes (default: 1); with ray, 2 x N tasks in flight (0: twice the cluster's CPUs)")
@@ -79,7 +80,7 @@ def _shards(args: argparse.Namespace) -> int:
     from dsecmod.export.shards import ShardOptions, export_shards
 
     options = ShardOptions(clip=args.clip, stride=args.stride, shard_bytes=int(args.shard_size * 1e6),
-                           image_format=args.image_format, windows=args.windows, split=args.split)
+                           image_format=args.image_format, windows=args.windows, split=args.split_file)
     report = export_shards(args.root, args.out, options, args.executor, args.workers, progress=not args.quiet)
     for split, part in report.manifest["splits"].items():
         print(f"{split:8} {part['samples']:7d} samples in {len(part['shards']):4d} shards  "
@@ -92,7 +93,7 @@ def _shards(args: argparse.Namespace) -> int:
 def _renet(args: argparse.Namespace) -> int:
     from dsecmod.export.renet_layout import export_renet
 
-    report = export_renet(args.root, args.out, args.split, args.windows, args.executor, args.workers,
+    report = export_renet(args.root, args.out, args.split_file, args.windows, args.executor, args.workers,
                           progress=not args.quiet)
     for warning in report.warnings:
         print(f"warning: {warning}")

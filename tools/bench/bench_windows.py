@@ -59,6 +59,12 @@ def main() -> None:
         plain = [plain_file[f"events/{f}"] for f in "xypt"]
         stream = EventStream(path)
         path.read_bytes(), copy.read_bytes()  # both in the OS page cache alike; chunk caches start cold
+        # warm-up outside the timing: the first window read pays numba's start-up (and its cache load) once; it
+        # reads a window that is not among the timed ones
+        spare = int(np.setdiff1d(slots, starts)[-1])
+        stream.window(spare, spare + width)
+        lo, hi = stream.index_range(spare, spare + width)
+        _ = [d[lo:hi] for d in plain]
         t_ours = t_plain = 0.0
         total = 0
         for i, (s, (lo, hi)) in enumerate(zip(starts, ranges)):
