@@ -3,6 +3,7 @@
 An anchor is a per-frame instant (`exposure_end`, `exposure_start` or `image_time`); a duration is `exposure`,
 `interval` (t_i - t_{i-1}; frame 0 uses t_1 - t_0), a multiple of either (`2*exposure`), or fixed (`15ms`,
 `500us`). A window is [anchor - duration, anchor). Presets live in annotations/windows/*.yaml.
+Windows take any `FrameTimes` (e.g. `dsecmod.dsec.FrameTiming`), so events/ imports nothing from dsec/.
 """
 
 from __future__ import annotations
@@ -10,16 +11,37 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 from functools import cache
+from typing import Protocol
 
 import numpy as np
 
-from dsecmod.dsec.frames import FrameTiming
 from dsecmod.errors import DsecmodError
 from dsecmod.files import load_annotation
 
 ANCHORS = ("exposure_end", "exposure_start", "image_time")
 _DURATION = re.compile(r"^\s*(?:(?P<k>\d+(?:\.\d+)?)\s*\*\s*)?(?P<what>exposure|interval)\s*$"
                        r"|^\s*(?P<n>\d+(?:\.\d+)?)\s*(?P<unit>ms|us)\s*$")
+
+
+class FrameTimes(Protocol):
+    """What a window needs of a sequence's frames: per frame the image time and exposure, absolute microseconds."""
+
+    @property
+    def timestamps_us(self) -> np.ndarray: ...
+
+    @property
+    def exposure_start_us(self) -> np.ndarray: ...
+
+    @property
+    def exposure_end_us(self) -> np.ndarray: ...
+
+    @property
+    def exposure_us(self) -> np.ndarray: ...
+
+    @property
+    def n_frames(self) -> int: ...
+
+
 WINDOW_FIX = "use durations like 'exposure', '2*exposure', 'interval', '15ms' and anchors " + ", ".join(ANCHORS)
 
 
@@ -39,7 +61,7 @@ class WindowSpec:
         if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", self.name):
             raise DsecmodError(f"window name '{self.name}' must be an identifier", fix="use letters, digits and _")
 
-    def bounds(self, timing: FrameTiming) -> tuple[np.ndarray, np.ndarray]:
+    def bounds(self, timing: FrameTimes) -> tuple[np.ndarray, np.ndarray]:
         """(t0, t1) int64 absolute microseconds per frame."""
         anchor = {"exposure_end": timing.exposure_end_us, "exposure_start": timing.exposure_start_us,
                   "image_time": timing.timestamps_us}[self.anchor].astype(np.int64)
@@ -55,7 +77,7 @@ class WindowSpec:
         return anchor - duration, anchor
 
 
-def frame_intervals(timing: FrameTiming) -> np.ndarray:
+def frame_intervals(timing: FrameTimes) -> np.ndarray:
     """t_i - t_{i-1} per frame; frame 0 uses t_1 - t_0."""
     ts = timing.timestamps_us.astype(np.int64)
     if len(ts) < 2:
