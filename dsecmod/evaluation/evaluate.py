@@ -203,7 +203,7 @@ def _beyond_the_end(coded: CodedBoxes, coding: Coding, ground_truth: Mapping[str
     out = []
     last_covered = coded.frame + coded.k - 1
     for code, name in enumerate(coding.sequences):
-        n_frames = ground_truth[name].known_frames
+        n_frames = ground_truth[name].meta.n_frames
         mine = coded.sequence == code
         if n_frames is None or not mine.any():
             continue

@@ -116,8 +116,9 @@ def _label_sets(sources: list[ConvertedSequence]) -> dict[str, LabelSet]:
         table, meta = seq.labels()
         table = table.copy()
         table["class"] = RENET_CLASS
-        labels_meta = replace(meta or LabelsMeta(sequence=seq.name, source=str(seq.folder)), taxonomy="moving")
-        sets[seq.name] = LabelSet(seq.name, table, labels_meta, int(seq.frames.frame[-1]) + 1)
+        labels_meta = replace(meta or LabelsMeta(sequence=seq.name, source=str(seq.folder)), taxonomy="moving",
+                              n_frames=int(seq.frames.frame[-1]) + 1)
+        sets[seq.name] = LabelSet(seq.name, table, labels_meta)
     return sets
 
 

@@ -227,7 +227,7 @@ def check(sets: dict[str, LabelSet], config: CheckConfig, sequences: dict[str, S
           converted: dict[str, Path] | None = None, split: Split | None = None) -> list[Finding]:
     """All findings of every set, sorted by sequence, frame, track and code. Events and frames come from
     `converted[name]` or else `sequences[name]`; without either, event rules are skipped and `frame-outside`
-    uses `LabelSet.n_frames` when known. `split` defaults to `load_split(config.split)`."""
+    uses labels.yaml's `n_frames` when known. `split` defaults to `load_split(config.split)`."""
     split = split or load_split(config.split)
     findings: list[Finding] = []
     for name, label_set in sorted(sets.items()):
@@ -237,8 +237,8 @@ def check(sets: dict[str, LabelSet], config: CheckConfig, sequences: dict[str, S
         elif sequences and name in sequences:
             source = raw_event_source(sequences[name], label_set.meta.frame_space, config.event_window)
         frames = source.frames if source else None
-        if frames is None and label_set.n_frames is not None:
-            frames = np.arange(label_set.n_frames)
+        if frames is None and label_set.meta.n_frames is not None:
+            frames = np.arange(label_set.meta.n_frames)
         findings += table_findings(name, label_set, config, frames)
         findings += split_findings(name, split)
         if source is not None:

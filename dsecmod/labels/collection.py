@@ -15,19 +15,14 @@ from dsecmod.errors import DsecmodError
 from dsecmod.labels.canonical import LabelsMeta, read_labels, write_labels
 
 
-@dataclass
+@dataclass(frozen=True)
 class LabelSet:
-    """One sequence's boxes (LABEL_DTYPE table) with its metadata and, where a format knows it, its frame count."""
+    """One sequence's boxes (LABEL_DTYPE table) with its metadata; the sequence's frame count, where known, is
+    `meta.n_frames` (labels.yaml's), its one home."""
 
     sequence: str
     table: np.ndarray
     meta: LabelsMeta
-    n_frames: int | None = None
-
-    @property
-    def known_frames(self) -> int | None:
-        """The sequence's frame count where known: this set's, else its labels.yaml's."""
-        return self.n_frames if self.n_frames is not None else self.meta.n_frames
 
 
 @dataclass

@@ -27,7 +27,7 @@ class Stats:
 
 def frames_of(s: LabelSet) -> int:
     """The sequence's frame count: from its metadata, else its last labelled frame + 1."""
-    return int(s.known_frames) if s.known_frames is not None else int(s.table["frame"].max(initial=-1)) + 1
+    return int(s.meta.n_frames) if s.meta.n_frames is not None else int(s.table["frame"].max(initial=-1)) + 1
 
 
 def stats_of(sets: list[LabelSet], cls: str | None = None) -> Stats:

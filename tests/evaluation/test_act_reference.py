@@ -406,7 +406,7 @@ def test_release_ground_truth_agrees_with_the_reference(mode: str) -> None:
 
     sets = {n: s for n, s in renet_pkl.read(real_file("renet/DSEC-GT.pkl")).sets.items() if n == "zurich_city_13_b"}
     table = random_tubelets(sets, 3, 7)
-    table = table[table["start_frame"] + 3 <= sets["zurich_city_13_b"].known_frames]  # none past the last frame
+    table = table[table["start_frame"] + 3 <= sets["zurich_city_13_b"].meta.n_frames]  # none past the last frame
     table["class"] = "Moving"
     result = evaluate(table, sets, class_agnostic=True, nms=mode)
     gts, tubelets, gt_tubes = reference_inputs(sets, table)

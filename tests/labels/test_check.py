@@ -71,7 +71,8 @@ def keys(findings: list[Finding]) -> set[Key]:
 
 def run(truth: LabelSet, table: np.ndarray, config: CheckConfig = CONFIG, n_frames: int | None = None,
         sequences: dict[str, Sequence] | None = None, split: Split | None = None) -> list[Finding]:
-    return check({NAME: LabelSet(NAME, sort_labels(table), truth.meta, n_frames)}, config, sequences, split=split)
+    meta = replace(truth.meta, n_frames=n_frames)
+    return check({NAME: LabelSet(NAME, sort_labels(table), meta)}, config, sequences, split=split)
 
 
 def row(table: np.ndarray, frame: int, track: int) -> int:

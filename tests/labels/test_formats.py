@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import xml.etree.ElementTree as ET
 from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -49,7 +50,7 @@ def make_sets(seed: int = 0) -> tuple[dict[str, LabelSet], dict[str, np.ndarray]
             part["x2"], part["y2"] = np.round(xy + size, 2).T
             parts.append(part)
         meta = LabelsMeta(sequence=name, source=f"test seed={seed}", n_frames=N if s == 0 else None)
-        sets[name] = LabelSet(name, sort_labels(np.concatenate(parts)), meta, meta.n_frames)
+        sets[name] = LabelSet(name, sort_labels(np.concatenate(parts)), meta)
     return sets, stamps
 
 
@@ -94,7 +95,6 @@ def test_coco_round_trip_keeps_every_field(tmp_path: Path) -> None:
     assert_same_boxes(result.sets, sets, tol=1e-2)
     for name, s in sets.items():
         assert result.sets[name].meta == s.meta
-        assert result.sets[name].n_frames == s.n_frames
     doc = json.loads(out.read_text())
     images = doc["images"]
     assert len({i["id"] for i in images}) == len(images)
@@ -113,11 +113,11 @@ def test_coco_round_trip_keeps_every_field(tmp_path: Path) -> None:
 
 
 def test_writers_take_the_frame_count_from_labels_yaml(tmp_path: Path) -> None:
-    """Sets loaded from disk carry n_frames in their meta only: the writers use it."""
+    """Sets loaded from disk carry n_frames in labels.yaml: the writers use it."""
     sets, _ = make_sets()
     write_label_sets(tmp_path / "labels", sets)
     loaded = load_label_sets(tmp_path / "labels")
-    assert loaded["seq_a"].n_frames is None and loaded["seq_a"].meta.n_frames == N
+    assert loaded["seq_a"].meta.n_frames == N
     coco.write(loaded, tmp_path / "c.json")
     images = json.loads((tmp_path / "c.json").read_text())["images"]
     assert sum(i["sequence"] == "seq_a" for i in images) == N
@@ -151,7 +151,7 @@ def test_plain_coco_is_imported_with_warnings_for_what_it_lacks(tmp_path: Path) 
     assert t["frame"].tolist() == [12, 13] and t["class"].tolist() == ["car", "pedestrian"]
     assert t["track_id"].tolist() == [11, 5] and t["moving"].tolist() == [1, 0] and t["t_us"].tolist() == [0, 0]
     assert (t["x2"][0], t["y2"][0]) == (40.5, 60.0)
-    assert (s.meta.image_width, s.meta.image_height, s.n_frames) == (1280, 720, None)
+    assert (s.meta.image_width, s.meta.image_height, s.meta.n_frames) == (1280, 720, None)
     text = "\n".join(result.warnings)
     for words in ("track_id = the annotation id", "moving = 1", "t_us = 0", "iscrowd", "segmentation",
                   "no info.dsecmod"):
@@ -167,8 +167,8 @@ def test_cvat_round_trip_keeps_boxes_tracks_and_flags(tmp_path: Path) -> None:
     result = cvat.read(tmp_path / "cvat", timestamps=stamps)
     assert result.warnings == []
     assert_same_boxes(result.sets, sets, tol=1e-2)
-    assert result.sets["seq_a"].n_frames == N
-    assert result.sets["seq_b"].n_frames == sets["seq_b"].table["frame"].max() + 1  # the task's size
+    assert result.sets["seq_a"].meta.n_frames == N
+    assert result.sets["seq_b"].meta.n_frames == sets["seq_b"].table["frame"].max() + 1  # the task's size
     assert result.sets["seq_a"].meta.source == sets["seq_a"].meta.source
     unstamped = cvat.read(tmp_path / "cvat")
     assert_same_boxes(unstamped.sets, sets, tol=1e-2, t_us=False)
@@ -179,7 +179,7 @@ def test_cvat_writes_keyframes_and_outside_boxes_as_cvat_does(tmp_path: Path) ->
     t = empty_labels(4)
     t["frame"], t["track_id"], t["class"], t["moving"] = [0, 1, 4, 9], 7, "car", [1, 1, 0, 0]
     t["x1"], t["y1"], t["x2"], t["y2"] = 1, 2, 3, 4
-    cvat.write({"s": LabelSet("s", t, LabelsMeta("s", "test"), 10)}, tmp_path / "s.xml")
+    cvat.write({"s": LabelSet("s", t, LabelsMeta("s", "test", n_frames=10))}, tmp_path / "s.xml")
     root = ET.parse(tmp_path / "s.xml").getroot()
     assert root.findtext("version") == "1.1" and root.findtext("meta/task/size") == "10"
     assert [label.findtext("name") for label in root.iter("label")] == list(TAX.classes)
@@ -227,7 +227,7 @@ def test_cvat_interpolates_between_keyframes_and_outside_stops_the_track(tmp_pat
     assert car["moving"].tolist() == [0] * 10 + [1, 1]  # interpolated frames take the earlier keyframe's
     assert (car["track_id"] == 1).all()  # CVAT id 0 + 1
     assert bus["frame"].tolist() == list(range(15, 20)) and (bus["track_id"] == 5).all()  # to the task's end
-    assert s.n_frames == 20
+    assert s.meta.n_frames == 20
     text = "\n".join(result.warnings)
     for words in ("4 boxes without a track_id attribute", "2 boxes without a moving attribute", "1 boxes occluded",
                   "1 <polygon> shapes ignored", "1 <tag> elements ignored"):
@@ -247,7 +247,7 @@ def test_mot_round_trip_keeps_boxes_ids_classes_and_moving(tmp_path: Path) -> No
     result = mot.read(tmp_path / "mot", timestamps=stamps)
     assert result.warnings == []
     assert_same_boxes(result.sets, sets, tol=1e-2)
-    assert result.sets["seq_b"].n_frames == N  # from the timestamps
+    assert result.sets["seq_b"].meta.n_frames == N  # from the timestamps
     unstamped = mot.read(tmp_path / "mot")
     assert_same_boxes(unstamped.sets, sets, tol=1e-2, t_us=False)
     assert any("t_us = 0" in w for w in unstamped.warnings)
@@ -378,7 +378,7 @@ def _read_or_error(read: Callable[..., ImportResult], path: Path, data: bytes) -
 def valid_files(tmp_path_factory: pytest.TempPathFactory) -> dict[str, bytes]:
     """Small valid files of each format, for mutation."""
     sets, _ = make_sets(4)
-    small = {"seq_a": LabelSet("seq_a", sets["seq_a"].table[:12], sets["seq_a"].meta, 12)}
+    small = {"seq_a": LabelSet("seq_a", sets["seq_a"].table[:12], replace(sets["seq_a"].meta, n_frames=12))}
     root = tmp_path_factory.mktemp("valid")
     coco.write(small, root / "v.json")
     cvat.write(small, root / "v.xml")

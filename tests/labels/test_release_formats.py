@@ -30,8 +30,6 @@ def test_round_trip_reproduces_the_release_exactly(release: Path, tmp_path: Path
     imported = renet_pkl.read(release)
     write_label_sets(tmp_path / "labels", imported.sets)
     again = load_label_sets(tmp_path / "labels")
-    for name, s in again.items():
-        s.n_frames = imported.sets[name].n_frames
     out = tmp_path / "DSEC-GT.pkl"
     (tmp_path / "split.yaml").write_text(yaml.safe_dump(imported.splits, sort_keys=False))
     renet_pkl.write(again, out, load_split(str(tmp_path / "split.yaml")))

@@ -67,7 +67,7 @@ def read(src: str | Path, sequence: str | None = None, taxonomy: str = "dsec-mod
         width, height = images.sizes[name]
         meta = LabelsMeta(sequence=name, source=entry["source"], taxonomy=tax.name, frame_space=entry["frame_space"],
                           image_width=width, image_height=height, n_frames=entry.get("n_frames"))
-        result.sets[name] = LabelSet(name, sort_labels(table[box_seq == k]), meta, meta.n_frames)
+        result.sets[name] = LabelSet(name, sort_labels(table[box_seq == k]), meta)
     return result
 
 
@@ -88,7 +88,7 @@ def write(sets: dict[str, LabelSet], out: str | Path, taxonomy: str = "dsec-mod"
             warnings.append(f"sequence {name}: boxes of one frame disagree on t_us; COCO holds one per image, the "
                             "first box's is kept")
         stamp = dict(zip(labelled.tolist(), t["t_us"][first].tolist()))
-        frames = np.union1d(labelled, np.arange(label_set.known_frames or 0))
+        frames = np.union1d(labelled, np.arange(label_set.meta.n_frames or 0))
         base, prefix = len(images) + 1, "" if len(sets) == 1 else f"{name}/"
         size = {"width": label_set.meta.image_width, "height": label_set.meta.image_height}
         images += [{"id": base + j, "file_name": f"{prefix}rgb/{f:06d}.png", **size, "sequence": name}
@@ -106,7 +106,7 @@ def write(sets: dict[str, LabelSet], out: str | Path, taxonomy: str = "dsec-mod"
     doc = {
         "info": {"description": "DSEC-MOD labels written by dsecmod", "version": "1",
                  "dsecmod": {"taxonomy": tax.name, "sequences": {
-                     name: {"source": s.meta.source, "frame_space": s.meta.frame_space, "n_frames": s.known_frames}
+                     name: {"source": s.meta.source, "frame_space": s.meta.frame_space, "n_frames": s.meta.n_frames}
                      for name, s in sorted(sets.items())}}},
         "images": images,
         "annotations": annotations,

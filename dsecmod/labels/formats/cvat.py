@@ -85,7 +85,7 @@ def read(src: str | Path, sequence: str | None = None, taxonomy: str = "dsec-mod
             stamp_times(task.table, np.asarray(stamps, np.int64), path)
         meta = LabelsMeta(sequence=name, source=task.source or f"cvat import of {path}", taxonomy=tax.name,
                           image_width=task.width, image_height=task.height, n_frames=task.size)
-        result.sets[name] = LabelSet(name, sort_labels(task.table), meta, task.size)
+        result.sets[name] = LabelSet(name, sort_labels(task.table), meta)
     result.warnings += unstamped_warnings("CVAT", unstamped)
     return result
 
@@ -96,7 +96,7 @@ def write(sets: dict[str, LabelSet], out: str | Path, taxonomy: str = "dsec-mod"
     write_each(sets, Path(out), ".xml", "CVAT file holds one task (one sequence)",
                lambda label_set, target: _encode(label_set, tax, target))
     warnings = ["CVAT has no timestamps: t_us is not written (read it back with timestamps, e.g. frames.csv t_us)"]
-    uncounted = sorted(n for n, s in sets.items() if s.known_frames is None)
+    uncounted = sorted(n for n, s in sets.items() if s.meta.n_frames is None)
     if uncounted:
         warnings.append(f"frame count unknown for {', '.join(uncounted)}: CVAT's task size = last labelled frame + 1")
     other = sorted(n for n, s in sets.items() if s.meta.frame_space != RECTIFIED_EVENT_FRAME)
@@ -267,7 +267,7 @@ def _encode(label_set: LabelSet, tax: Taxonomy, path: Path) -> bytes:
     classes = class_ids(table, label_set, tax, path)
     order = np.lexsort((table["frame"], classes, table["track_id"]))
     t, classes = table[order], classes[order]
-    size = max(label_set.known_frames or 0, int(t["frame"].max()) + 1 if len(t) else 0)
+    size = max(label_set.meta.n_frames or 0, int(t["frame"].max()) + 1 if len(t) else 0)
     root = ET.Element("annotations")
     ET.SubElement(root, "version").text = "1.1"
     meta = ET.SubElement(root, "meta")

@@ -75,4 +75,4 @@ def read(src: Path, sequence: str | None = None, taxonomy: str = "dsec-mod") -> 
     table["moving"] = 1
     meta = LabelsMeta(sequence=seq.name, source=f"dsec-det {Path(src).name}", taxonomy=taxonomy,
                       n_frames=len(timestamps))
-    return ImportResult({seq.name: LabelSet(seq.name, sort_labels(table), meta, len(timestamps))}, warnings)
+    return ImportResult({seq.name: LabelSet(seq.name, sort_labels(table), meta)}, warnings)

@@ -54,7 +54,7 @@ def read(src: str | Path, sequence: str | None = None, taxonomy: str = "dsec-mod
             stamp_times(table, np.asarray(stamps, np.int64), path, 1)
         meta = LabelsMeta(sequence=name, source=f"mot import of {path}", taxonomy=tax.name,
                           n_frames=None if stamps is None else len(stamps))
-        result.sets[name] = LabelSet(name, sort_labels(table), meta, meta.n_frames)
+        result.sets[name] = LabelSet(name, sort_labels(table), meta)
     result.warnings += unstamped_warnings("MOT", unstamped)
     return result
 
@@ -68,7 +68,7 @@ def write(sets: dict[str, LabelSet], out: str | Path, taxonomy: str = "dsec-mod"
     warnings = [f"MOT has no class names: class = {tax.name} index + 1 ({mapping})",
                 "MOT has no timestamps: t_us is not written (read it back with timestamps, e.g. frames.csv t_us)",
                 "MOT has no labels.yaml: source not written (a read records the MOT file as the source)"]
-    counted = sorted(n for n, s in sets.items() if s.known_frames is not None)
+    counted = sorted(n for n, s in sets.items() if s.meta.n_frames is not None)
     if counted:
         warnings.append(f"MOT has no frame count: n_frames not written for {', '.join(counted)}")
     other = sorted(n for n, s in sets.items() if (s.meta.frame_space, s.meta.image_width, s.meta.image_height)

@@ -111,7 +111,7 @@ def _label_sets(d: dict, src: Path, sequence: str | None, taxonomy: str) -> Impo
         n_frames = int(d["nframes"][seq]) if seq in d["nframes"] else None
         meta = LabelsMeta(sequence=seq, source=f"renet-pkl {Path(src).name}", taxonomy=taxonomy, image_width=w,
                           image_height=h, n_frames=n_frames)
-        sets[seq] = LabelSet(seq, table, meta, n_frames)
+        sets[seq] = LabelSet(seq, table, meta)
     splits = {"train": [str(s) for s in d["train_videos"][0]], "test": [str(s) for s in d["test_videos"][0]]}
     if len(d["train_videos"]) > 1 or len(d["test_videos"]) > 1:
         warnings.append(f"only split 0 of {len(d['train_videos'])} is kept")
@@ -150,9 +150,9 @@ def write(sets: dict[str, LabelSet], out: Path, split: Split | None = None) -> l
                 tube = np.stack([part["frame"] + 1, part["x1"], part["y1"], part["x2"], part["y2"]], 1)
                 tubes.setdefault(labels.index(str(part["class"][0])), []).append(tube.astype(np.float32))
         gttubes[seq] = tubes
-        if s.known_frames is None:
+        if s.meta.n_frames is None:
             warnings.append(f"{seq}: frame count unknown, nframes = last labelled frame + 1")
-        nframes[seq] = int(s.known_frames if s.known_frames is not None else table["frame"].max() + 1)
+        nframes[seq] = int(s.meta.n_frames if s.meta.n_frames is not None else table["frame"].max() + 1)
         resolution[seq] = (int(s.meta.image_height), int(s.meta.image_width))
     videos = {}  # the split's own order for the sequences it lists, then those its patterns place, sorted
     for part in SPLIT_PARTS:
