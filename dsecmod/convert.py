@@ -1,7 +1,8 @@
 """`dsecmod convert`: raw DSEC sequences into DSEC-MOD inputs (aligned RGB + event-window tensors + labels).
 
 Per sequence, `OUT/<seq>/` holds meta.yaml, frames.csv, rgb/%06d.png (640x480), events.h5 (one dataset per window,
-(frames, C, 480, 640), one frame a chunk, Blosc-ZSTD) and labels.csv/labels.yaml. Work is cut into segments of
+(frames, C, 480, 640), one frame a chunk, Blosc-ZSTD) and labels.csv/labels.yaml
+(the layout's one schema: `dsecmod.converted`). Work is cut into segments of
 consecutive frames; each segment reads its span of events once, and is written atomically into
 `OUT/.<seq>.partial/`, so a killed run resumes at the first unfinished segment and gives byte-identical output.
 When all segments are done they are merged chunk by chunk (no recompression) and the folder is renamed.
@@ -10,9 +11,7 @@ Segments run inline, on a local process pool (`--workers N`) or as Ray tasks (`-
 
 from __future__ import annotations
 
-import csv
 import hashlib
-import io
 import json
 import os
 import shutil
@@ -28,6 +27,7 @@ import yaml
 from tqdm import tqdm
 
 from dsecmod import __version__
+from dsecmod.converted import EVENTS_FILE, FRAMES_FILE, META_FILE, RGB_DIR, ConvertedMeta, FrameRecord, rgb_name
 from dsecmod.dsec.h5 import blosc_zstd, open_h5
 from dsecmod.dsec.images import read_bgr, write_bgr_png
 from dsecmod.dsec.sequence import EVENT_HEIGHT, EVENT_WIDTH, Sequence
@@ -201,11 +201,11 @@ def convert_segment(plan: Plan, start: int, stop: int) -> SegmentResult:
     began = time.perf_counter()
     cv2.setNumThreads(1)  # parallelism comes from the worker pool, one core per worker
     seq, aligner, rectifier = _aligner(str(plan.source), plan.config.target, plan.config.interpolation)
-    rgb_dir = plan.partial / "rgb"
+    rgb_dir = plan.partial / RGB_DIR
     frames = plan.frames[start:stop]
     for frame in frames:
         # the warp is the same in either channel order: stay in OpenCV's BGR from decode to encode
-        write_bgr_png(rgb_dir / f"{frame:06d}.png", aligner.warp(read_bgr(seq.image_paths[frame])))
+        write_bgr_png(rgb_dir / rgb_name(int(frame)), aligner.warp(read_bgr(seq.image_paths[frame])))
     span0 = min(int(t0[start:stop].min()) for t0, _ in plan.bounds.values())
     span1 = max(int(t1[start:stop].max()) for _, t1 in plan.bounds.values())
     with seq.events() as stream:
@@ -244,8 +244,7 @@ def _finished_segments(plan: Plan) -> set[int]:
 
 def _state(plan: Plan) -> str:
     """'done' (finished with this config), 'resume' (partial with this config) or 'fresh'."""
-    meta = plan.out / "meta.yaml"
-    if meta.is_file() and yaml.safe_load(meta.read_text()).get("run_key") == plan.run_key:
+    if (plan.out / META_FILE).is_file() and _run_key(plan.out) == plan.run_key:
         return "done"
     progress = plan.partial / "run_key"
     if progress.is_file() and progress.read_text().strip() == plan.run_key:
@@ -253,19 +252,27 @@ def _state(plan: Plan) -> str:
     return "fresh"
 
 
+def _run_key(folder: Path) -> str | None:
+    """The run key of the conversion in `folder`; None where its meta.yaml is unreadable (it is then redone)."""
+    try:
+        return ConvertedMeta.read(folder).run_key
+    except DsecmodError:
+        return None
+
+
 def _start(plan: Plan) -> None:
     shutil.rmtree(plan.partial, ignore_errors=True)
-    (plan.partial / "rgb").mkdir(parents=True)
+    (plan.partial / RGB_DIR).mkdir(parents=True)
     (plan.partial / "segments").mkdir()
     write_bytes_atomic(plan.partial / "run_key", plan.run_key.encode())
 
 
-def _finish(plan: Plan) -> dict:
+def _finish(plan: Plan) -> None:
     """Merge the segments into events.h5 chunk by chunk, write frames.csv, meta.yaml and labels; rename."""
     segments = plan.segments()
     windows = [w.name for w in plan.config.windows]
     counts = []
-    with atomic_path(plan.partial / "events.h5") as tmp, h5py.File(tmp, "w") as out:
+    with atomic_path(plan.partial / EVENTS_FILE) as tmp, h5py.File(tmp, "w") as out:
         for name in windows:
             first = open_h5(plan.partial / "segments" / f"{segments[0][0]:06d}.h5", "segment")
             template = first[name]
@@ -285,28 +292,20 @@ def _finish(plan: Plan) -> dict:
     counts_all = np.concatenate(counts)
     seq = Sequence(plan.source)  # one reading of its timestamps and calibration for everything below
     timing = seq.frame_timing
-    rows = io.StringIO()
-    writer = csv.writer(rows, lineterminator="\n")
-    writer.writerow(["frame", "t_us", "exposure_start_us", "exposure_end_us"]
-                    + [f"{w}_{k}" for w in windows for k in ("t0_us", "t1_us", "events")])
-    for i, frame in enumerate(plan.frames):
-        row = [int(frame), int(timing.timestamps_us[frame]), int(timing.exposure_start_us[frame]),
-               int(timing.exposure_end_us[frame])]
-        for w_index, w in enumerate(windows):
-            t0, t1 = plan.bounds[w]
-            row += [int(t0[i]), int(t1[i]), int(counts_all[i, w_index])]
-        writer.writerow(row)
-    write_bytes_atomic(plan.partial / "frames.csv", rows.getvalue().encode())
+    record = FrameRecord(frame=plan.frames, t_us=timing.timestamps_us[plan.frames],
+                         exposure_start_us=timing.exposure_start_us[plan.frames],
+                         exposure_end_us=timing.exposure_end_us[plan.frames],
+                         window_t0_us={w: plan.bounds[w][0] for w in windows},
+                         window_t1_us={w: plan.bounds[w][1] for w in windows},
+                         window_events={w: counts_all[:, i] for i, w in enumerate(windows)})
+    write_bytes_atomic(plan.partial / FRAMES_FILE, record.csv_bytes())
     _carry_labels(plan, seq)
-    meta = {**sequence_meta(plan, seq), "frames": len(plan.frames), "events_in_windows": {
-        w: int(counts_all[:, i].sum()) for i, w in enumerate(windows)}}
-    write_bytes_atomic(plan.partial / "meta.yaml", yaml.safe_dump(meta, sort_keys=False).encode())
+    write_bytes_atomic(plan.partial / META_FILE, converted_meta(plan, seq, record).yaml_bytes())
     shutil.rmtree(plan.partial / "segments")
     (plan.partial / "run_key").unlink()
     if plan.out.exists():
         shutil.rmtree(plan.out)
     os.replace(plan.partial, plan.out)
-    return meta
 
 
 def _carry_labels(plan: Plan, seq: Sequence) -> None:
@@ -328,31 +327,34 @@ def _carry_labels(plan: Plan, seq: Sequence) -> None:
                                                  n_frames=n_frames))
 
 
-def sequence_meta(plan: Plan, seq: Sequence) -> dict:
+def converted_meta(plan: Plan, seq: Sequence, record: FrameRecord) -> ConvertedMeta:
+    """meta.yaml of the finished conversion whose frames.csv is `record`."""
     calib = seq.calibration
-    return {
-        "dsecmod": __version__,
-        "sequence": plan.name,
-        "source": str(plan.source),
-        "illumination": sequence_illumination(plan.name, plan.source),
-        "config_hash": plan.config.hash,
-        "run_key": plan.run_key,
-        "source_fingerprint": plan.source_fingerprint,
-        "config": plan.config.to_dict(),
-        "target": plan.config.target,
-        "homography_rgb_rect_to_event_rect": rgb_to_event_homography(calib).round(12).tolist(),
-        "calibration": {
+    return ConvertedMeta(
+        dsecmod=__version__,
+        sequence=plan.name,
+        source=str(plan.source),
+        illumination=sequence_illumination(plan.name, plan.source),
+        config_hash=plan.config.hash,
+        run_key=plan.run_key,
+        source_fingerprint=plan.source_fingerprint,
+        config=plan.config.to_dict(),
+        target=plan.config.target,
+        homography_rgb_rect_to_event_rect=rgb_to_event_homography(calib).round(12).tolist(),
+        calibration={
             "camRect0_K": calib.cameras["camRect0"].K.round(9).tolist(),
             "camRect1_K": calib.cameras["camRect1"].K.round(9).tolist(),
             "T_10": calib.T_10.round(12).tolist(),
         },
-        "source_sizes": {"rgb": [1440, 1080], "events": [EVENT_WIDTH, EVENT_HEIGHT]},
-        "output_size": [EVENT_WIDTH, EVENT_HEIGHT],
-        "first_frame": int(plan.frames[0]),
-        "last_frame": int(plan.frames[-1]),
-        "windows": [w.name for w in plan.config.windows],
-        "representation": plan.config.representation,
-    }
+        source_sizes={"rgb": [1440, 1080], "events": [EVENT_WIDTH, EVENT_HEIGHT]},
+        output_size=[EVENT_WIDTH, EVENT_HEIGHT],
+        first_frame=int(plan.frames[0]),
+        last_frame=int(plan.frames[-1]),
+        windows=tuple(w.name for w in plan.config.windows),
+        representation=plan.config.representation,
+        frames=len(plan.frames),
+        events_in_windows={w: int(n.sum()) for w, n in record.window_events.items()},
+    )
 
 
 @dataclass

@@ -11,6 +11,7 @@ import pytest
 from dsecmod.converted import ConvertedSequence, find_converted
 from dsecmod.dsec.sequence import Sequence
 from dsecmod.errors import DsecmodError
+from dsecmod.labels.canonical import read_labels_or_empty
 
 
 def test_reads_what_convert_wrote(converted_root: Path, synth_day: Path) -> None:
@@ -26,7 +27,7 @@ def test_reads_what_convert_wrote(converted_root: Path, synth_day: Path) -> None
     assert set(windows) == set(seq.window_names) and windows["interval"].shape == (2, 480, 640)
     # nested windows: the interval holds at least the exposure's events
     assert windows["interval"].astype(int).sum() >= windows["exposure"].astype(int).sum()
-    table, meta = seq.labels()
+    table, meta = read_labels_or_empty(seq.folder)
     assert len(table) and meta is not None and meta.sequence == "synth_day"
     assert seq.row_of(5) == 5
 

@@ -174,13 +174,14 @@ def track_table(root: str, tables: dict[str, np.ndarray], k: int) -> list[str]:
     """Per ground-truth track (>= 30 frames) of each converted sequence the tables cover: what makes it easy or
     hard, and each table's share of its start frames with a tubelet at key-frame IoU >= 0.5."""
     from dsecmod.converted import ConvertedSequence
+    from dsecmod.labels.canonical import read_labels_or_empty
 
     lines = []
     names = sorted({n for t in tables.values() for n in set(t["sequence"].tolist())})
     for name in names:
         seq = ConvertedSequence.open(f"{root}/{name}")
         window = seq.window_names[0]
-        for _, rows, by_frame in moving_tracks({name: LabelSet(name, *seq.labels())}):
+        for _, rows, by_frame in moving_tracks({name: LabelSet(name, *read_labels_or_empty(seq.folder))}):
             if len(rows) < 30:
                 continue
             density = []

@@ -29,6 +29,7 @@ from dsecmod.evaluation.evaluate import evaluate
 from dsecmod.evaluation.predictions import read_predictions
 from dsecmod.executor import run_tasks
 from dsecmod.files import write_bytes_atomic
+from dsecmod.labels.canonical import read_labels_or_empty
 from dsecmod.labels.collection import LabelSet
 from dsecmod.model.checkpoint import save_checkpoint
 from dsecmod.model.registry import build_model, variant_config
@@ -101,7 +102,7 @@ def score(run: Path, shards: Path, converted: Path) -> dict:
 
 def score_tubelets(tubelets: np.ndarray, converted: Path) -> dict:
     sequences = [s for s in find_converted(converted) if s.name.endswith("_test")]
-    sets = {s.name: LabelSet(s.name, *s.labels()) for s in sequences}
+    sets = {s.name: LabelSet(s.name, *read_labels_or_empty(s.folder)) for s in sequences}
     return evaluate(tubelets, sets, class_agnostic=True,
                     illumination={s.name: s.illumination for s in sequences}).to_json()
 

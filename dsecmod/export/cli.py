@@ -75,11 +75,12 @@ def _shards(args: argparse.Namespace) -> int:
     options = ShardOptions(clip=args.clip, stride=args.stride, shard_bytes=int(args.shard_size * 1e6),
                            image_format=args.image_format, windows=args.windows, split=args.split)
     report = export_shards(args.root, args.out, options, args.executor, args.workers, progress=not args.quiet)
-    for split, part in report.manifest["splits"].items():
-        print(f"{split:8} {part['samples']:7d} samples in {len(part['shards']):4d} shards  "
-              f"{Path(args.out) / part['pattern']}")
+    manifest = report.manifest
+    assert manifest is not None  # only a test's stop_after_shards interrupts
+    for split, part in manifest.splits.items():
+        print(f"{split:8} {part.samples:7d} samples in {len(part.shards):4d} shards  {Path(args.out) / part.pattern}")
     print(f"{report.status}: {report.shards_written} shards written, {report.shards_kept} kept "
-          f"(config {report.manifest['config_hash']}); manifest {Path(args.out) / 'index.json'}")
+          f"(config {manifest.config_hash}); manifest {Path(args.out) / 'index.json'}")
     return 0
 
 
@@ -102,5 +103,5 @@ def _verify(args: argparse.Namespace) -> int:
     manifest = verify_shards(args.out)
     entries = shard_entries(args.out, manifest)
     print(f"ok: {len(entries)} shards, {sum(e.samples for e in entries)} samples, "
-          f"{sum(e.bytes for e in entries) / 1e6:.1f} MB match index.json (config {manifest['config_hash']})")
+          f"{sum(e.bytes for e in entries) / 1e6:.1f} MB match index.json (config {manifest.config_hash})")
     return 0

@@ -23,14 +23,14 @@ import cv2
 import numpy as np
 from tqdm import tqdm
 
-from dsecmod.converted import ConvertedSequence
+from dsecmod.converted import META_FILE, ConvertedSequence
 from dsecmod.dsec.images import write_rgb_png
 from dsecmod.errors import DsecmodError
 from dsecmod.events.representations import renet_image_from_counts
 from dsecmod.executor import run_tasks
 from dsecmod.export.sources import labelled_sequences
 from dsecmod.files import read_input_bytes, write_bytes_atomic
-from dsecmod.labels.canonical import LabelsMeta
+from dsecmod.labels.canonical import LabelsMeta, read_labels_or_empty
 from dsecmod.labels.collection import LabelSet
 from dsecmod.labels.formats import renet_pkl
 from dsecmod.labels.split import load_split
@@ -68,7 +68,7 @@ def window_order(seq: ConvertedSequence, chosen: tuple[str, ...] = ()) -> tuple[
     names = chosen or seq.window_names
     if len(names) != 3 or any(w not in seq.window_names for w in names):
         raise DsecmodError(f"the RENet layout needs 3 windows, the conversion has {', '.join(seq.window_names)}"
-                           + (f" and --windows gave {', '.join(chosen)}" if chosen else ""), seq.folder / "meta.yaml",
+                           + (f" and --windows gave {', '.join(chosen)}" if chosen else ""), seq.folder / META_FILE,
                            "give --windows SHORT,MIDDLE,LONG among the converted windows")
     if chosen:
         return chosen  # type: ignore[return-value]
@@ -93,7 +93,7 @@ def write_chunk(task: RenetTask) -> int:
     """RGB and the three event PNGs of rows [start, stop); returns the frames written."""
     cv2.setNumThreads(1)
     seq = ConvertedSequence.open(task.folder)
-    representation = str(seq.meta.get("representation"))
+    representation = seq.meta.representation
     folders = [task.out / RGB_DIR / seq.name] + [task.out / d / seq.name for d in EVENT_DIRS]
     for folder in folders:
         folder.mkdir(parents=True, exist_ok=True)
@@ -113,7 +113,7 @@ def _label_sets(sources: list[ConvertedSequence]) -> dict[str, LabelSet]:
     """Each sequence's labels as the release holds them: one class, frames up to the last converted one."""
     sets = {}
     for seq in sources:
-        table, meta = seq.labels()
+        table, meta = read_labels_or_empty(seq.folder)
         table = table.copy()
         table["class"] = RENET_CLASS
         labels_meta = replace(meta or LabelsMeta(sequence=seq.name, source=str(seq.folder)), taxonomy="moving",
@@ -140,15 +140,15 @@ def export_renet(root: str | Path, out: str | Path, split_name: str = "dsec-mod"
     warnings = [f"{name}: no labels.csv, left out" for name in found.unlabelled]
     orders = {}
     for seq in sources:
-        if seq.meta.get("representation") not in DRAWABLE:
+        if seq.meta.representation not in DRAWABLE:
             raise DsecmodError(f"event images are drawn from {' or '.join(DRAWABLE)}, this conversion holds "
-                               f"{seq.meta.get('representation')}", seq.folder / "meta.yaml",
+                               f"{seq.meta.representation}", seq.folder / META_FILE,
                                "convert with representation: polarity_histogram (the default)")
         orders[seq.name] = window_order(seq, windows)
         if int(seq.frames.frame[0]) != 0:
             warnings.append(f"{seq.name}: converted from frame {seq.frames.frame[0]}, so files 1..{seq.frames.frame[0]}"
                             f" are absent")
-    run_key = hashlib.sha256("|".join(f"{s.name}:{s.meta.get('run_key')}:{orders[s.name]}" for s in sources)
+    run_key = hashlib.sha256("|".join(f"{s.name}:{s.meta.run_key}:{orders[s.name]}" for s in sources)
                              .encode()).hexdigest()[:16]
     out.mkdir(parents=True, exist_ok=True)
     progress_file = out / PROGRESS_FILE

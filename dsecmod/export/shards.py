@@ -1,9 +1,6 @@
 """`dsecmod export shards`: converted sequences into WebDataset tar shards, one sample per labelled key frame.
 
-A sample is the K-frame clip starting at its key frame: converted rows r, r+1, ..., r+K-1 of one sequence (frames
-consecutive), keyed `<sequence>/<key frame:06d>`. Its tar members (docs/export.md):
-`rgb_<k>.png|jpg|npy` (aligned RGB of clip frame k), `events_<window>.npy` ((K, C, 480, 640) as converted),
-`labels.json` (every box of every clip frame) and `meta.json` (sequence, frames, timestamps, illumination).
+The sample (its rows, key, members and their content) is defined in `dsecmod.export.sample`, with its reader.
 
 The whole sample list is planned first and cut into shards by a size estimate computed from the inputs alone, so
 the shards do not depend on the executor or the worker count. Each shard is one task writing `name.tar.tmp` and
@@ -17,16 +14,12 @@ from __future__ import annotations
 import hashlib
 import io
 import json
-import math
-import mmap
 import re
 import tarfile
-from collections.abc import Iterator
 from dataclasses import asdict, dataclass
-from functools import cached_property, lru_cache
+from functools import cached_property
 from itertools import groupby
 from pathlib import Path
-from typing import BinaryIO
 
 import cv2
 import h5py
@@ -34,30 +27,46 @@ import numpy as np
 from tqdm import tqdm
 
 from dsecmod import __version__
-from dsecmod.converted import ConvertedSequence
+from dsecmod.converted import META_FILE, ConvertedSequence
 from dsecmod.dsec.images import read_bgr, read_rgb
 from dsecmod.dsec.sequence import EVENT_HEIGHT, EVENT_WIDTH
 from dsecmod.errors import DsecmodError
 from dsecmod.executor import run_tasks
 from dsecmod.export.manifest import (
-    FORMAT,
     FORMAT_VERSION,
     MANIFEST,
+    Manifest,
+    ShardRecord,
+    SourceRecord,
+    SplitRecord,
+    TaxonomyRecord,
     check_shard,
     file_sha256,
     load_manifest,
     shard_entries,
     write_manifest,
 )
+from dsecmod.export.sample import (
+    DEFAULT_CLIP,
+    IMAGE_FORMATS,
+    LABELS_MEMBER,
+    META_MEMBER,
+    clip_labels,
+    events_member,
+    json_bytes,
+    key_rows,
+    npy_bytes,
+    npy_size,
+    rgb_member,
+    sample_key,
+    sample_meta,
+)
 from dsecmod.export.sources import labelled_sequences
-from dsecmod.export.tar import tar_members
 from dsecmod.files import atomic_path, read_input_bytes, write_bytes_atomic
-from dsecmod.labels.canonical import sort_labels
+from dsecmod.labels.canonical import read_labels_or_empty, sort_labels
 from dsecmod.labels.taxonomy import load_taxonomy
 
-DEFAULT_CLIP = 3  # RENet's K
 DEFAULT_SHARD_MB = 256.0
-IMAGE_FORMATS = ("png", "jpg", "npy")  # npy: raw (480, 640, 3) uint8 RGB, no decode when read
 JPEG_QUALITY = 95
 PROGRESS_FILE = ".export_run_key"  # the run key of an unfinished export in OUT: its finished shards are kept
 SHARD_NAME = re.compile(r"^[A-Za-z0-9_-]+-\d{6}\.tar(\.tmp)?$")
@@ -111,14 +120,6 @@ class ShardTask:
 
 
 @dataclass(frozen=True)
-class ShardResult:
-    name: str
-    samples: int
-    bytes: int
-    sha256: str
-
-
-@dataclass(frozen=True)
 class Source:
     """A converted, labelled sequence in a split, with its key frames."""
 
@@ -145,19 +146,9 @@ class ShardPlan:
     @cached_property
     def run_key(self) -> str:
         """Config and inputs (each sequence's conversion run key and labels): another key means start over."""
-        parts = [self.options.config_hash] + [f"{s.seq.name}:{s.seq.meta.get('run_key')}:{s.labels_sha256}:{s.split}"
+        parts = [self.options.config_hash] + [f"{s.seq.name}:{s.seq.meta.run_key}:{s.labels_sha256}:{s.split}"
                                               for s in self.sources]
         return hashlib.sha256("|".join(parts).encode()).hexdigest()[:16]
-
-
-def key_rows(frames: np.ndarray, clip: int, stride: int) -> np.ndarray:
-    """Rows starting a clip of `clip` consecutive frames, every `stride`-th row."""
-    starts = np.arange(0, len(frames) - clip + 1, stride)
-    return starts[frames[starts + clip - 1] - frames[starts] == clip - 1]
-
-
-def sample_key(sequence: str, frame: int) -> str:
-    return f"{sequence}/{frame:06d}"
 
 
 def plan_shards(root: str | Path, out: str | Path, options: ShardOptions) -> ShardPlan:
@@ -172,7 +163,7 @@ def plan_shards(root: str | Path, out: str | Path, options: ShardOptions) -> Sha
         missing = [w for w in windows if w not in seq.window_names]
         if missing:
             raise DsecmodError(f"windows {missing} are not in this conversion ({', '.join(seq.window_names)})",
-                               seq.folder / "meta.yaml", "choose --windows among the converted ones")
+                               seq.folder / META_FILE, "choose --windows among the converted ones")
         with seq.events() as f:
             here = {w: {"dtype": str(f[w].dtype), "shape": [options.clip, *f[w].shape[1:]]} for w in windows}
         if shapes and here != shapes:
@@ -181,7 +172,8 @@ def plan_shards(root: str | Path, out: str | Path, options: ShardOptions) -> Sha
         shapes = here
         rows = key_rows(seq.frames.frame, options.clip, options.stride)
         sources.append(Source(seq, parts[seq.name], rows, _sample_bytes(seq, rows, here, options)))
-    taxonomies = {m.taxonomy for m in (s.seq.labels()[1] for s in sources) if m is not None} or {"dsec-mod"}
+    metas = (read_labels_or_empty(s.seq.folder)[1] for s in sources)
+    taxonomies = {m.taxonomy for m in metas if m is not None} or {"dsec-mod"}
     if len(taxonomies) > 1:
         raise DsecmodError(f"the sequences' labels mix taxonomies {sorted(taxonomies)}", root,
                            "export sequences of one taxonomy together")
@@ -195,11 +187,11 @@ def _sample_bytes(seq: ConvertedSequence, rows: np.ndarray, shapes: dict[str, di
     """Estimated tar bytes per sample: exact .npy sizes (events, and RGB as npy), the converted PNGs' sizes (an
     upper bound for jpg)."""
     if options.image_format == "npy":
-        rgb = np.full(seq.n_frames, _npy_size((EVENT_HEIGHT, EVENT_WIDTH, 3), np.uint8), np.int64)
+        rgb = np.full(seq.n_frames, npy_size((EVENT_HEIGHT, EVENT_WIDTH, 3), np.uint8), np.int64)
     else:
         rgb = np.array([seq.rgb_path(r).stat().st_size for r in range(seq.n_frames)], np.int64)
     window_sum = np.concatenate([[0], np.cumsum(rgb)])
-    events = sum(_npy_size(s["shape"], s["dtype"]) for s in shapes.values())
+    events = sum(npy_size(s["shape"], s["dtype"]) for s in shapes.values())
     members = options.clip + len(shapes) + 2
     return window_sum[rows + options.clip] - window_sum[rows] + events + JSON_ESTIMATE + members * MEMBER_OVERHEAD
 
@@ -250,22 +242,6 @@ def _add(tar: tarfile.TarFile, name: str, data: bytes) -> None:
     tar.addfile(info, io.BytesIO(data))
 
 
-def _npy_size(shape: tuple[int, ...] | list[int], dtype: object) -> int:
-    """Bytes of `npy_bytes` for an array of this shape and dtype: the data and the 128-byte version 1.0 header
-    (numpy pads it to 64-byte alignment; 128 for the shapes written here)."""
-    return int(np.prod(shape)) * np.dtype(dtype).itemsize + 128
-
-
-def npy_bytes(array: np.ndarray) -> bytes:
-    buffer = io.BytesIO()
-    np.lib.format.write_array(buffer, np.ascontiguousarray(array), version=(1, 0), allow_pickle=False)
-    return buffer.getvalue()
-
-
-def _json_bytes(content: dict) -> bytes:
-    return json.dumps(content, sort_keys=True, separators=(",", ":")).encode()
-
-
 class _ClipReader:
     """Rows of one sequence for consecutive clips: each row's window tensors and encoded RGB are read once and
     serve every clip that holds the row."""
@@ -283,37 +259,8 @@ class _ClipReader:
                 self.cache[row] = (_rgb_bytes(self.seq, row, self.image_format),
                                    {w: self.f[w][row] for w in self.windows})
         clip = [self.cache[r] for r in range(start, start + length)]
-        members = {f"rgb_{k}.{self.image_format}": rgb for k, (rgb, _) in enumerate(clip)}
-        return members | {f"events_{w}.npy": npy_bytes(np.stack([t[w] for _, t in clip])) for w in self.windows}
-
-
-def clip_labels(table: np.ndarray, frames: np.ndarray, taxonomy: str) -> dict:
-    """labels.json: per clip frame, lists of boxes [x1, y1, x2, y2], classes, class ids, track ids, moving flags."""
-    classes = load_taxonomy(taxonomy).classes
-    out: dict[str, list] = {"frames": frames.tolist(), "boxes": [], "classes": [], "class_ids": [], "track_ids": [],
-                            "moving": []}
-    lo, hi = np.searchsorted(table["frame"], frames), np.searchsorted(table["frame"], frames, side="right")
-    for a, b in zip(lo, hi):
-        rows = table[a:b]
-        out["boxes"].append([[round(float(r[c]), 2) for c in ("x1", "y1", "x2", "y2")] for r in rows])
-        out["classes"].append([str(c) for c in rows["class"]])
-        out["class_ids"].append([classes.index(str(c)) for c in rows["class"]])
-        out["track_ids"].append(rows["track_id"].tolist())
-        out["moving"].append(rows["moving"].astype(int).tolist())
-    return out
-
-
-def sample_meta(seq: ConvertedSequence, split: str, rows: np.ndarray, windows: tuple[str, ...]) -> dict:
-    """meta.json: the sequence, split, illumination, frames and their times, each window's bounds and counts."""
-    fr = seq.frames
-    return {
-        "sequence": seq.name, "split": split, "illumination": seq.illumination, "key_frame": int(fr.frame[rows[0]]),
-        "frames": fr.frame[rows].tolist(), "t_us": fr.t_us[rows].tolist(),
-        "exposure_start_us": fr.exposure_start_us[rows].tolist(), "exposure_end_us": fr.exposure_end_us[rows].tolist(),
-        "windows": {w: {"t0_us": fr.window_t0_us[w][rows].tolist(), "t1_us": fr.window_t1_us[w][rows].tolist(),
-                        "events": fr.window_events[w][rows].tolist()} for w in windows},
-        "target": seq.target, "representation": seq.meta.get("representation"),
-    }
+        members = {rgb_member(k, self.image_format): rgb for k, (rgb, _) in enumerate(clip)}
+        return members | {events_member(w): npy_bytes(np.stack([t[w] for _, t in clip])) for w in self.windows}
 
 
 def _rgb_bytes(seq: ConvertedSequence, row: int, image_format: str) -> bytes:
@@ -328,7 +275,7 @@ def _rgb_bytes(seq: ConvertedSequence, row: int, image_format: str) -> bytes:
     return data.tobytes()
 
 
-def write_shard(task: ShardTask) -> ShardResult:
+def write_shard(task: ShardTask) -> ShardRecord:
     """Write one shard atomically; returns its sample count, size and sha256."""
     clip = task.options.clip
     with atomic_path(task.path) as tmp, tmp.open("wb") as raw:
@@ -336,7 +283,7 @@ def write_shard(task: ShardTask) -> ShardResult:
         with tarfile.open(fileobj=out, mode="w", format=tarfile.USTAR_FORMAT) as tar:  # type: ignore[call-overload]
             for folder, refs in groupby(task.samples, key=lambda r: r.folder):
                 seq = ConvertedSequence.open(folder)
-                table, meta = seq.labels()
+                table, meta = read_labels_or_empty(seq.folder)
                 table = sort_labels(table)  # by frame: each clip frame's boxes are one slice
                 taxonomy = meta.taxonomy if meta else "dsec-mod"
                 with seq.events() as f:
@@ -346,11 +293,11 @@ def write_shard(task: ShardTask) -> ShardResult:
                         rows = np.arange(ref.row, ref.row + clip)
                         key = sample_key(seq.name, int(seq.frames.frame[ref.row]))
                         members = reader.members(ref.row, clip)
-                        members["labels.json"] = _json_bytes(clip_labels(table, seq.frames.frame[rows], taxonomy))
-                        members["meta.json"] = _json_bytes(sample_meta(seq, task.split, rows, windows))
+                        members[LABELS_MEMBER] = json_bytes(clip_labels(table, seq.frames.frame[rows], taxonomy))
+                        members[META_MEMBER] = json_bytes(sample_meta(seq, task.split, rows, windows))
                         for name in sorted(members):
                             _add(tar, f"{key}.{name}", members[name])
-    return ShardResult(task.path.name, len(task.samples), out.count, out.sha.hexdigest())
+    return ShardRecord(task.path.name, len(task.samples), out.count, out.sha.hexdigest())
 
 
 # --- the export ---------------------------------------------------------------------------------------------------
@@ -362,7 +309,7 @@ class ExportReport:
     shards_written: int
     shards_kept: int
     samples: dict[str, int]  # split -> samples
-    manifest: dict
+    manifest: Manifest | None  # None when interrupted
 
 
 def export_shards(root: str | Path, out: str | Path, options: ShardOptions, executor: str = "local",
@@ -373,7 +320,7 @@ def export_shards(root: str | Path, out: str | Path, options: ShardOptions, exec
     out.mkdir(parents=True, exist_ok=True)
     plan = plan_shards(root, out, options)
     progress_file = out / PROGRESS_FILE
-    if (out / MANIFEST).is_file() and load_manifest(out).get("run_key") == plan.run_key:
+    if (out / MANIFEST).is_file() and load_manifest(out).run_key == plan.run_key:
         manifest = load_manifest(out)
         if not _remove_damaged(out, manifest):
             return ExportReport("up to date", 0, len(plan.tasks), _samples(plan), manifest)
@@ -393,7 +340,7 @@ def export_shards(root: str | Path, out: str | Path, options: ShardOptions, exec
             results[task.path.name] = result
             bar.update(1)
     if len(results) < len(plan.tasks):
-        return ExportReport("interrupted", len(results) - len(kept), len(kept), _samples(plan), {})
+        return ExportReport("interrupted", len(results) - len(kept), len(kept), _samples(plan), None)
     manifest = build_manifest(plan, results)
     write_manifest(out, manifest)
     progress_file.unlink()
@@ -401,7 +348,7 @@ def export_shards(root: str | Path, out: str | Path, options: ShardOptions, exec
                         _samples(plan), manifest)
 
 
-def _remove_damaged(out: Path, manifest: dict) -> int:
+def _remove_damaged(out: Path, manifest: Manifest) -> int:
     """Remove the shards of a finished export that are missing or not of the manifest's size; how many."""
     damaged = 0
     for entry in shard_entries(out, manifest):
@@ -421,9 +368,9 @@ def _clear(out: Path) -> None:
     (out / MANIFEST).unlink(missing_ok=True)
 
 
-def _result_of(task: ShardTask) -> ShardResult:
+def _result_of(task: ShardTask) -> ShardRecord:
     """A finished shard of an interrupted run (complete: it was renamed into place), hashed again."""
-    return ShardResult(task.path.name, len(task.samples), task.path.stat().st_size, file_sha256(task.path))
+    return ShardRecord(task.path.name, len(task.samples), task.path.stat().st_size, file_sha256(task.path))
 
 
 def _samples(plan: ShardPlan) -> dict[str, int]:
@@ -433,102 +380,33 @@ def _samples(plan: ShardPlan) -> dict[str, int]:
     return counts
 
 
-def build_manifest(plan: ShardPlan, results: dict[str, ShardResult]) -> dict:
+def build_manifest(plan: ShardPlan, results: dict[str, ShardRecord]) -> Manifest:
     """index.json: what the shards hold and how a sample is laid out (docs/export.md)."""
     taxonomy = load_taxonomy(plan.taxonomy)
-    splits: dict[str, dict] = {}
-    for split, tasks in groupby(plan.tasks, key=lambda t: t.split):
-        tasks = list(tasks)
-        splits[split] = {
-            "samples": sum(len(t.samples) for t in tasks),
-            "pattern": f"{split}-{{000000..{len(tasks) - 1:06d}}}.tar",
-            "shards": [{"name": t.path.name, "samples": len(t.samples), "bytes": results[t.path.name].bytes,
-                        "sha256": results[t.path.name].sha256} for t in tasks],
-        }
+    splits: dict[str, SplitRecord] = {}
+    for split, group in groupby(plan.tasks, key=lambda t: t.split):
+        tasks = list(group)
+        splits[split] = SplitRecord(samples=sum(len(t.samples) for t in tasks),
+                                    pattern=f"{split}-{{000000..{len(tasks) - 1:06d}}}.tar",
+                                    shards=tuple(results[t.path.name] for t in tasks))
     options = plan.options
-    return {
-        "format": FORMAT, "format_version": FORMAT_VERSION, "dsecmod": __version__,
-        "config_hash": options.config_hash, "run_key": plan.run_key,
-        "config": {**asdict(options), "windows": list(options.windows or plan.windows)},
-        "sample": {
+    return Manifest(
+        dsecmod=__version__, config_hash=options.config_hash, run_key=plan.run_key,
+        config={**asdict(options), "windows": list(options.windows or plan.windows)},
+        sample={
             "key": "<sequence>/<key frame:06d>",
             "clip": options.clip,
             "key_frame": "the first frame of the clip: clip frames are key frame + 0..K-1 (consecutive)",
-            "members": [f"rgb_<k>.{options.image_format}"] + [f"events_{w}.npy" for w in plan.windows]
-                       + ["labels.json", "meta.json"],
+            "members": [rgb_member("<k>", options.image_format)] + [events_member(w) for w in plan.windows]
+                       + [LABELS_MEMBER, META_MEMBER],
             "rgb": {"shape": [480, 640, 3], "channel_order": "RGB when decoded", "format": options.image_format},
             "events": plan.windows,
         },
-        "taxonomy": {"name": taxonomy.name, "classes": list(taxonomy.classes)},
-        "sources": {s.seq.name: {"split": s.split, "illumination": s.seq.illumination, "frames": s.seq.n_frames,
-                                 "first_frame": int(s.seq.frames.frame[0]), "samples": len(s.rows),
-                                 "convert_run_key": s.seq.meta.get("run_key"), "labels_sha256": s.labels_sha256}
-                    for s in plan.sources},
-        "unlabelled": list(plan.unlabelled),
-        "splits": splits,
-    }
-
-
-def iter_samples(path: str | Path) -> Iterator[dict]:
-    """The samples of one shard, from its memory-mapped bytes (`tar_members`) with numpy + OpenCV: {"__key__",
-    member name -> decoded value} (RGB as (480, 640, 3) uint8 RGB, .npy as arrays, .json as dicts). A damaged
-    shard is a DsecmodError naming it."""
-    path = Path(path)
-    fix = "export again (dsecmod export shards), or fetch the shard again and check it with dsecmod export verify"
-    sample: dict = {}
-    try:
-        with open(path, "rb") as file:
-            data = mapped(file)
-        for name, start, size in tar_members(data):
-            key, _, member = name.partition(".")
-            if sample and sample["__key__"] != key:
-                yield sample
-                sample = {}
-            sample["__key__"] = key
-            sample[member] = decode_member(member, data[start:start + size])
-    except (EOFError, ValueError, OSError) as exc:
-        raise DsecmodError(f"shard is damaged or truncated ({type(exc).__name__}: {exc})", path, fix) from None
-    if sample:
-        yield sample
-
-
-def mapped(file: BinaryIO) -> memoryview:
-    """The file's bytes, memory-mapped read-only: members are then slices of the page cache, with no read into a
-    fresh buffer (at ~6 MB a sample, that copy and its page faults cost ~1 ms)."""
-    return memoryview(mmap.mmap(file.fileno(), 0, access=mmap.ACCESS_READ))
-
-
-@lru_cache(maxsize=64)
-def npy_header(header: bytes) -> tuple[tuple[int, ...], bool, np.dtype]:
-    """(shape, fortran order, dtype) of a .npy header (magic to the end of its dict). Cached: the members of a
-    split share a few headers, and numpy parses each with `ast.literal_eval` (~0.2 ms a sample)."""
-    stream = io.BytesIO(header)
-    version = np.lib.format.read_magic(stream)
-    read = np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
-    shape, fortran, dtype = read(stream)
-    if dtype.hasobject:
-        raise ValueError("a .npy member holds Python objects")
-    return shape, fortran, dtype
-
-
-def read_npy(data: bytes | memoryview) -> np.ndarray:
-    """A .npy file's array over its bytes, without a copy (read-only): the events of a sample are megabytes."""
-    length_bytes = 2 if data[6] == 1 else 4  # the format's major version: 1 has a 2-byte header length, 2 and 3 four
-    start = 8 + length_bytes + int.from_bytes(data[8:8 + length_bytes], "little")
-    shape, fortran, dtype = npy_header(bytes(data[:start]))
-    array = np.frombuffer(data, dtype, math.prod(shape), start)
-    return array.reshape(shape[::-1]).T if fortran else array.reshape(shape)
-
-
-def decode_member(name: str, data: bytes | memoryview) -> object:
-    """One member's value by its extension: png/jpg -> RGB array, npy -> array, json -> dict, else the bytes."""
-    if name.endswith((".png", ".jpg")):
-        rgb = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR_RGB)  # the decoder writes RGB itself
-        if rgb is None:
-            raise ValueError(f"member {name} is not a decodable image")
-        return rgb
-    if name.endswith(".npy"):
-        return read_npy(data)
-    if name.endswith(".json"):
-        return json.loads(bytes(data))
-    return bytes(data)
+        taxonomy=TaxonomyRecord(taxonomy.name, tuple(taxonomy.classes)),
+        sources={s.seq.name: SourceRecord(split=s.split, illumination=s.seq.illumination, frames=s.seq.n_frames,
+                                          first_frame=int(s.seq.frames.frame[0]), samples=len(s.rows),
+                                          convert_run_key=s.seq.meta.run_key, labels_sha256=s.labels_sha256)
+                 for s in plan.sources},
+        unlabelled=plan.unlabelled,
+        splits=splits,
+    )

@@ -105,6 +105,14 @@ def read_labels(path: str | Path) -> tuple[np.ndarray, LabelsMeta | None]:
     return table, meta
 
 
+def read_labels_or_empty(folder: str | Path) -> tuple[np.ndarray, LabelsMeta | None]:
+    """The labels in `folder` (e.g. those a converted sequence carried over), or an empty table and no metadata
+    where it holds no labels.csv."""
+    if not (Path(folder) / "labels.csv").is_file():
+        return empty_labels(), None
+    return read_labels(folder)
+
+
 def _read_meta(path: Path) -> LabelsMeta | None:
     if not path.is_file():
         return None

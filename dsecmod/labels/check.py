@@ -31,8 +31,6 @@ Thresholds are data: annotations/checks.yaml, overlaid by `load_check_config(pat
 
 from __future__ import annotations
 
-import csv
-import io
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, fields
 from importlib import resources
@@ -43,6 +41,7 @@ import cv2
 import numpy as np
 import yaml
 
+from dsecmod.converted import META_FILE, ConvertedSequence
 from dsecmod.dsec.h5 import open_h5, reading
 from dsecmod.dsec.sequence import EVENT_HEIGHT, EVENT_WIDTH, Sequence
 from dsecmod.errors import DsecmodError
@@ -181,19 +180,19 @@ def raw_event_source(seq: Sequence, frame_space: str, window: str) -> EventSourc
 
 
 def converted_event_source(folder: Path, frame_space: str, window: str) -> EventSource:
-    """A converted sequence folder (docs/convert.md): polarity histograms of `window` in events.h5, rows as in
+    """A converted sequence folder (`dsecmod.converted`): polarity histograms of `window` in events.h5, rows as in
     frames.csv, already in the frame of its labels."""
-    meta = yaml.safe_load(read_input_bytes(folder / "meta.yaml", "convert the sequence again"))
+    seq = ConvertedSequence.open(folder)
     fix = "convert with the polarity_histogram representation and the dsec-mod windows"
-    if meta.get("representation") != "polarity_histogram":
-        raise DsecmodError(f"events are {meta.get('representation')}, event rules count polarity histograms",
-                           folder / "meta.yaml", fix)
-    if FRAME_SPACES.get(frame_space) != meta.get("target"):
-        raise DsecmodError(f"labels are in frame space '{frame_space}' but the events in the {meta.get('target')} "
-                           f"frame", folder / "meta.yaml", "check labels converted with the same --target")
-    frames = converted_frames(folder)
+    if seq.meta.representation != "polarity_histogram":
+        raise DsecmodError(f"events are {seq.meta.representation}, event rules count polarity histograms",
+                           folder / META_FILE, fix)
+    if FRAME_SPACES.get(frame_space) != seq.target:
+        raise DsecmodError(f"labels are in frame space '{frame_space}' but the events in the {seq.target} "
+                           f"frame", folder / META_FILE, "check labels converted with the same --target")
+    frames = seq.frames.frame
     row_of = {int(f): i for i, f in enumerate(frames)}
-    path = folder / "events.h5"
+    path = seq.events_path
 
     def counts(wanted: np.ndarray) -> Iterator[np.ndarray]:
         with open_h5(path, "converted events file") as file, reading(path, "converted events file"):
@@ -204,16 +203,6 @@ def converted_event_source(folder: Path, frame_space: str, window: str) -> Event
                 yield dataset[row_of[int(f)]].sum(axis=0, dtype=np.int32)
 
     return EventSource(frames, counts)
-
-
-def converted_frames(folder: Path) -> np.ndarray:
-    """The original frame indices of a converted folder's rows (frames.csv column `frame`)."""
-    path = folder / "frames.csv"
-    rows = list(csv.reader(io.StringIO(read_input_bytes(path, "convert the sequence again").decode())))
-    if not rows or "frame" not in rows[0]:
-        raise DsecmodError("frames.csv has no 'frame' column", path, "convert the sequence again")
-    column = rows[0].index("frame")
-    return np.array([int(r[column]) for r in rows[1:] if r], np.int64)
 
 
 def _target(frame_space: str, where: Path) -> Target:

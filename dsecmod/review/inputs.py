@@ -13,10 +13,10 @@ from pathlib import Path
 
 import numpy as np
 
-from dsecmod.converted import ConvertedSequence
+from dsecmod.converted import FRAMES_FILE, ConvertedSequence
 from dsecmod.errors import DsecmodError
 from dsecmod.files import read_input_bytes
-from dsecmod.labels.canonical import read_labels
+from dsecmod.labels.canonical import read_labels, read_labels_or_empty
 from dsecmod.labels.check import Finding
 from dsecmod.labels.taxonomy import Taxonomy, load_taxonomy
 from dsecmod.review.render import DrawnBox
@@ -89,7 +89,7 @@ def load_review_inputs(folder: str | Path, labels: str | Path | None = None, pre
     """Open a converted sequence with its labels (or `labels`), predictions scoring at least `min_score` and the
     check report, for this sequence."""
     seq = ConvertedSequence.open(folder)
-    table, meta = read_labels(labels) if labels else seq.labels()
+    table, meta = read_labels(labels) if labels else read_labels_or_empty(seq.folder)
     rows = np.arange(seq.n_frames)
     if frames is not None:
         wanted = seq.frames.frame
@@ -97,7 +97,7 @@ def load_review_inputs(folder: str | Path, labels: str | Path | None = None, pre
         hi = wanted[-1] + 1 if frames.stop is None else frames.stop
         rows = rows[(wanted >= lo) & (wanted < hi)]
         if not len(rows):
-            raise DsecmodError(f"no converted frame in {lo}:{hi}", seq.folder / "frames.csv",
+            raise DsecmodError(f"no converted frame in {lo}:{hi}", seq.folder / FRAMES_FILE,
                                f"use frames in {wanted[0]}..{wanted[-1]}")
     detections = None
     if predictions:

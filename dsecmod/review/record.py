@@ -213,7 +213,7 @@ def _send_scalars(inputs: ReviewInputs, shown: FrameBoxes, rec: rr.RecordingStre
 
 def _raw_events(inputs: ReviewInputs):  # type: ignore[no-untyped-def]
     """The raw sequence the conversion read (meta.yaml `source`) and its event rectifier into the target frame."""
-    source = Path(inputs.seq.meta.get("source", ""))
+    source = Path(inputs.seq.meta.source)
     if not (source / "events").exists() and not any(source.glob("*events*")):
         raise DsecmodError("--points needs the raw sequence this was converted from, which is not there", source,
                            "run review where the raw sequence is, or leave out --points")

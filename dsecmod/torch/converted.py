@@ -14,8 +14,9 @@ from torch.utils.data import Dataset
 
 from dsecmod.converted import ConvertedSequence
 from dsecmod.dsec.h5 import open_h5
-from dsecmod.export.shards import DEFAULT_CLIP, clip_labels, key_rows, sample_key, sample_meta
+from dsecmod.export.sample import DEFAULT_CLIP, clip_labels, key_rows, sample_key, sample_meta
 from dsecmod.export.sources import labelled_sequences
+from dsecmod.labels.canonical import read_labels_or_empty
 from dsecmod.torch.clips import Clip, Transform, make_clip, sample_rng
 
 
@@ -33,7 +34,7 @@ class ConvertedClips(Dataset):
         self.clip, self.transform, self.seed, self.epoch = clip, transform, seed, 0
         self._files: dict[int, h5py.File] = {}
         self._pid = -1
-        self._labels = [s.labels() for s in self.sequences]
+        self._labels = [read_labels_or_empty(s.folder) for s in self.sequences]
 
     def __len__(self) -> int:
         return len(self.index)
@@ -46,7 +47,7 @@ class ConvertedClips(Dataset):
         if self._pid != os.getpid():
             self._files, self._pid = {}, os.getpid()
         if i not in self._files:
-            self._files[i] = open_h5(self.sequences[i].folder / "events.h5", "converted events")
+            self._files[i] = open_h5(self.sequences[i].events_path, "converted events")
         return self._files[i]
 
     def clip_at(self, item: int) -> Clip:

@@ -13,16 +13,14 @@ from torch.utils.data import IterableDataset, get_worker_info
 
 from dsecmod.errors import DsecmodError
 from dsecmod.export.manifest import MANIFEST, ShardEntry, load_manifest, shard_entries
-from dsecmod.export.shards import iter_samples
+from dsecmod.export.sample import LABELS_MEMBER, META_MEMBER, clip_members, iter_samples
 from dsecmod.torch.clips import Clip, Transform, make_clip, sample_rng
 
 
 def clip_from_sample(sample: dict) -> Clip:
     """A Clip from one decoded shard sample (`iter_samples`' dict)."""
-    rgb_names = sorted((m for m in sample if m.startswith("rgb_")), key=lambda m: int(m[4:].partition(".")[0]))
-    events = {m[len("events_"):-len(".npy")]: v for m, v in sample.items() if m.startswith("events_")}
-    return make_clip(sample["__key__"], [sample[m] for m in rgb_names], dict(sorted(events.items())),
-                     sample["labels.json"], sample["meta.json"])
+    rgb, events = clip_members(sample)
+    return make_clip(sample["__key__"], rgb, events, sample[LABELS_MEMBER], sample[META_MEMBER])
 
 
 def distributed_rank() -> tuple[int, int]:
@@ -47,8 +45,8 @@ class ShardDataset(IterableDataset):
         super().__init__()
         self.folder = Path(folder)
         manifest = load_manifest(self.folder)
-        if split not in manifest["splits"]:
-            raise DsecmodError(f"split '{split}' is not in this export (it has {', '.join(manifest['splits'])})",
+        if split not in manifest.splits:
+            raise DsecmodError(f"split '{split}' is not in this export (it has {', '.join(manifest.splits)})",
                                self.folder / MANIFEST, "choose one of its splits, or export with that split")
         self.shards: list[ShardEntry] = [e for e in shard_entries(self.folder, manifest) if e.split == split]
         self.transform, self.shuffle, self.buffer, self.seed = transform, shuffle, buffer, seed

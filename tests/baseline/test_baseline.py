@@ -71,7 +71,7 @@ def test_train_resume_predict_eval(shards: Path, config: Path, converted_root: P
     tubelets = read_predictions(tmp_path / "pred.tubelets.csv")
     detections = read_predictions(pred)
     assert is_tubelets(tubelets) and not is_tubelets(detections)
-    test_samples = load_manifest(shards)["splits"]["test"]["samples"]
+    test_samples = load_manifest(shards).splits["test"].samples
     starts = {(s, f) for s, f in zip(tubelets["sequence"], tubelets["start_frame"])}
     assert len(starts) == test_samples  # every test clip gave its tubelets
     assert set(tubelets["sequence"]) == {"synth_night"} and set(tubelets["class"]) == {"Moving"}
@@ -90,7 +90,7 @@ def test_train_with_workers_runs_every_epoch(shards: Path, config: Path, tmp_pat
     assert main(["baseline", "train", "--shards", str(shards), "--model", "rgb-only", "--config", str(config),
                  "--out", str(run), "--workers", "2", "--quiet"]) == 0
     rows = losses(run)
-    per_epoch = -(-load_manifest(shards)["splits"]["train"]["samples"] // 2)  # batch 2
+    per_epoch = -(-load_manifest(shards).splits["train"].samples // 2)  # batch 2
     assert [int(r["step"]) for r in rows] == list(range(1, 2 * per_epoch + 1))
     assert [int(r["epoch"]) for r in rows] == [0] * per_epoch + [1] * per_epoch
 
@@ -134,14 +134,16 @@ def test_the_oracle_scores_near_one(shards: Path, converted_root: Path) -> None:
     from dsecmod.baseline.train import run_configs
     from dsecmod.converted import ConvertedSequence
     from dsecmod.evaluation.evaluate import evaluate
+    from dsecmod.labels.canonical import read_labels_or_empty
     from dsecmod.labels.collection import LabelSet
     from dsecmod.torch.shards import ShardDataset
 
     config, _ = run_configs("cpu-fast")
     tubelets, clips = predict_tubelets(config, ShardDataset(shards, "test").clips(), progress=False)
-    assert clips == load_manifest(shards)["splits"]["test"]["samples"]
+    assert clips == load_manifest(shards).splits["test"].samples
     night = ConvertedSequence.open(converted_root / "synth_night")
-    result = evaluate(tubelets, {"synth_night": LabelSet("synth_night", *night.labels())}, class_agnostic=True)
+    sets = {"synth_night": LabelSet("synth_night", *read_labels_or_empty(night.folder))}
+    result = evaluate(tubelets, sets, class_agnostic=True)
     assert result.to_json()["frame_map@0.5"] > 0.8  # stride-2 clips at 96x96 cover most moving boxes
 
 
@@ -152,9 +154,9 @@ def test_sanity_data_covers_both_illuminations_in_each_part(tmp_path: Path) -> N
 
     config = SanityConfig(train_seconds=0.3, test_seconds=0.3)
     shards = prepare_data(tmp_path, config)
-    sources = load_manifest(shards)["sources"]
+    sources = load_manifest(shards).sources
     assert sorted(sources) == sorted(name for name, *_ in SEQUENCES)
-    parts = {(s["split"], s["illumination"]) for s in sources.values()}
+    parts = {(s.split, s.illumination) for s in sources.values()}
     assert parts == {("train", "day"), ("train", "night"), ("test", "day"), ("test", "night")}
     assert sum(s["split"] == "train" for s in sources.values()) == 6
     stamp = (shards / "index.json").stat().st_mtime_ns

@@ -16,6 +16,7 @@ from dsecmod.dsec.images import read_rgb
 from dsecmod.errors import DsecmodError
 from dsecmod.events.representations import renet_image_from_counts
 from dsecmod.export.renet_layout import EVENT_DIRS, PICKLE, RGB_DIR, event_image, export_renet, window_order
+from dsecmod.labels.canonical import read_labels_or_empty
 from dsecmod.labels.collection import load_label_sets
 from dsecmod.labels.formats.renet_pkl import load_pickle
 from dsecmod.labels.split import load_split
@@ -67,7 +68,7 @@ def test_pickle_round_trips_through_labels_import(layout: Path, converted_root: 
     assert yaml.safe_load((tmp_path / "split.yaml").read_text()) == {"train": ["synth_day"], "test": ["synth_night"]}
     for name in ("synth_day", "synth_night"):
         seq = ConvertedSequence.open(converted_root / name)
-        table, _ = seq.labels()
+        table, _ = read_labels_or_empty(seq.folder)
         moving = table[table["moving"] == 1]
         back = imported[name].table
         assert content["nframes"][name] == seq.n_frames and imported[name].known_frames == seq.n_frames

@@ -18,10 +18,11 @@ import pytest
 from dsecmod.cli import main
 from dsecmod.converted import ConvertedSequence
 from dsecmod.errors import DsecmodError
-from dsecmod.export.manifest import load_manifest, shard_entries, verify_shards
-from dsecmod.export.shards import ShardOptions, export_shards, iter_samples
+from dsecmod.export.manifest import TaxonomyRecord, load_manifest, shard_entries, verify_shards
+from dsecmod.export.sample import iter_samples
+from dsecmod.export.shards import ShardOptions, export_shards
 from dsecmod.export.tar import tar_members
-from dsecmod.labels.canonical import read_labels, write_labels
+from dsecmod.labels.canonical import read_labels, read_labels_or_empty, write_labels
 from dsecmod.labels.taxonomy import load_taxonomy
 from tests.export.test_tar import members_by_tarfile
 
@@ -56,14 +57,14 @@ def shards(converted_root: Path, tmp_path_factory: pytest.TempPathFactory) -> Pa
 def test_one_sample_per_labelled_key_frame(shards: Path, converted_root: Path) -> None:
     manifest = load_manifest(shards)
     keys = expected_keys(converted_root, 3, 1)
-    assert {k: v["samples"] for k, v in manifest["splits"].items()} == {k: len(v) for k, v in keys.items()}
+    assert {k: v.samples for k, v in manifest.splits.items()} == {k: len(v) for k, v in keys.items()}
     samples = all_samples(shards)
-    for split, part in manifest["splits"].items():
+    for split, part in manifest.splits.items():
         assert {s["__key__"] for s in samples if s["meta.json"]["split"] == split} == keys[split]
-        assert sum(s["samples"] for s in part["shards"]) == part["samples"] and len(part["shards"]) > 1
+        assert sum(s.samples for s in part.shards) == part.samples and len(part.shards) > 1
     assert len(samples) == len({s["__key__"] for s in samples})
-    assert manifest["sources"]["synth_night"]["samples"] == len(keys["test"])
-    assert manifest["taxonomy"] == {"name": "dsec-mod", "classes": list(load_taxonomy("dsec-mod").classes)}
+    assert manifest.sources["synth_night"].samples == len(keys["test"])
+    assert manifest.taxonomy == TaxonomyRecord("dsec-mod", tuple(load_taxonomy("dsec-mod").classes))
 
 
 def test_shards_are_bounded(shards: Path) -> None:
@@ -73,7 +74,7 @@ def test_shards_are_bounded(shards: Path) -> None:
 
 def test_sample_holds_the_converted_clip(shards: Path, converted_root: Path) -> None:
     seq = ConvertedSequence.open(converted_root / "synth_day")
-    table, _ = seq.labels()
+    table, _ = read_labels_or_empty(seq.folder)
     sample = next(s for s in all_samples(shards) if s["__key__"] == "synth_day/000005")
     rows = [seq.row_of(f) for f in (5, 6, 7)]
     assert sorted(sample) == ["__key__", "events_exposure.npy", "events_exposure2x.npy", "events_interval.npy",
@@ -115,7 +116,7 @@ def test_webdataset_reads_what_tarfile_reads(shards: Path) -> None:
 
     manifest = load_manifest(shards)
     ours = {s["__key__"]: s for s in all_samples(shards)}
-    urls = [str(shards / s["name"]) for part in manifest["splits"].values() for s in part["shards"]]
+    urls = [str(shards / s.name) for part in manifest.splits.values() for s in part.shards]
     theirs = list(wds.WebDataset(urls, shardshuffle=False, empty_check=False).decode("rgb8"))
     assert sorted(s["__key__"] for s in theirs) == sorted(ours)
     for sample in theirs[:: max(1, len(theirs) // 6)]:
@@ -171,7 +172,7 @@ def test_frames_without_boxes_are_samples_and_unlabelled_sequences_are_not(conve
     report = export_shards(root, tmp_path / "out", ShardOptions(split="synthetic", windows=("exposure",)),
                            progress=False)
     keys = expected_keys(converted_root, 3, 1)
-    assert report.samples == {"test": len(keys["test"])} and report.manifest["unlabelled"] == ["synth_day"]
+    assert report.samples == {"test": len(keys["test"])} and report.manifest is not None and report.manifest.unlabelled == ("synth_day",)
     first = next(iter_samples(tmp_path / "out" / "test-000000.tar"))
     assert first["__key__"] == "synth_night/000000" and first["labels.json"]["boxes"] == [[], [], []]
 
@@ -194,7 +195,7 @@ def test_npy_images_are_the_converted_pixels_and_read_by_webdataset(converted_ro
     assert [m for m in sample if m.startswith("rgb_")] == ["rgb_0.npy", "rgb_1.npy", "rgb_2.npy"]
     for k in range(3):
         assert sample[f"rgb_{k}.npy"].dtype == np.uint8 and np.array_equal(sample[f"rgb_{k}.npy"], seq.rgb(k))
-    assert report.manifest["sample"]["rgb"]["format"] == "npy"
+    assert report.manifest is not None and report.manifest.sample["rgb"]["format"] == "npy"
     first = next(iter(wds.WebDataset(str(tmp_path / "test-000000.tar"), shardshuffle=False, empty_check=False
                                      ).decode()))
     assert np.array_equal(first["rgb_1.npy"], seq.rgb(1))

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from dsecmod.errors import DsecmodError
-from dsecmod.export.shards import iter_samples
+from dsecmod.export.sample import iter_samples
 from dsecmod.export.tar import BLOCK, tar_members
 
 LONG = "sequence_with_a_rather_long_name_" * 4 + "/000001.rgb_0.png"  # 150 characters: past ustar's 100

@@ -10,6 +10,7 @@ import numpy as np
 from dsecmod.cli import main
 from dsecmod.converted import ConvertedSequence
 from dsecmod.dsec.images import read_rgb
+from dsecmod.labels.canonical import read_labels_or_empty
 from dsecmod.labels.taxonomy import load_taxonomy
 from dsecmod.review.preview import ROWS_PER_SHEET, TILE_SCALE
 
@@ -25,7 +26,7 @@ def test_sheets_and_video(converted_root: Path, tmp_path: Path) -> None:
     first = read_rgb(sheets[0])
     assert first.shape == (ROWS_PER_SHEET * tile_h, (1 + len(seq.window_names)) * tile_w, 3)
     # a moving box of the first frame is drawn in its class colour on the RGB tile and on every window tile
-    table, _ = seq.labels()
+    table, _ = read_labels_or_empty(seq.folder)
     box = table[(table["frame"] == 0) & (table["moving"] == 1)][0]
     color = np.array(load_taxonomy().colors[load_taxonomy().class_id(str(box["class"]))])
     y = int(round((box["y1"] + box["y2"]) / 2 * TILE_SCALE))

@@ -16,6 +16,7 @@ from rerun.chunk import RrdReader
 
 from dsecmod.cli import main
 from dsecmod.converted import ConvertedSequence
+from dsecmod.labels.canonical import read_labels
 from dsecmod.labels.taxonomy import load_taxonomy
 from dsecmod.review.record import MAX_POINTS_PER_FRAME
 from dsecmod.review.render import LEVEL_RGB, LEVELS, window_image
@@ -90,7 +91,7 @@ def test_images_are_the_sequence_s(recording: dict[str, list[dict]], night: Path
 
 
 def test_boxes_of_a_chosen_frame(recording: dict[str, list[dict]], night: Path) -> None:
-    table, _ = ConvertedSequence.open(night).labels()
+    table, _ = read_labels(night)
     taxonomy = load_taxonomy()
     frame = int(np.bincount(table["frame"]).argmax())  # the busiest frame
     for entity, moving in (("/boxes/gt/moving", 1), ("/boxes/gt/static", 0)):
@@ -164,7 +165,7 @@ def test_serve_prints_the_url(night: Path) -> None:
 def test_predictions_beside_the_labels(night: Path, tmp_path: Path) -> None:
     from dsecmod.evaluation.predictions import empty_detections, write_detections_csv
 
-    table, _ = ConvertedSequence.open(night).labels()
+    table, _ = read_labels(night)
     moving = table[table["moving"] == 1]
     pred = empty_detections(len(moving))
     pred["sequence"], pred["frame"], pred["class"] = "synth_night", moving["frame"], moving["class"]

@@ -25,9 +25,9 @@ def keys_of(dataset: ShardDataset, workers: int) -> list[str]:
 
 def test_ranks_and_workers_cover_every_sample_once(shards: Path) -> None:
     manifest = load_manifest(shards)
-    assert len(manifest["splits"]["train"]["shards"]) >= 4
+    assert len(manifest.splits["train"].shards) >= 4
     seen = [k for rank in range(2) for k in keys_of(ShardDataset(shards, "train", rank=rank, world_size=2), 2)]
-    assert len(seen) == manifest["splits"]["train"]["samples"] == len(set(seen))
+    assert len(seen) == manifest.splits["train"].samples == len(set(seen))
     assert {k.partition("/")[0] for k in seen} == {"synth_day"}
     single = [c.key for c in ShardDataset(shards, "train")]
     assert sorted(seen) == sorted(single) and single == sorted(single)
@@ -89,9 +89,10 @@ def test_clip_tracks_follow_labels(converted_root: Path) -> None:
     dataset = ConvertedClips(converted_root, "synthetic", part="train")
     clip = dataset[0]
     from dsecmod.converted import ConvertedSequence
+    from dsecmod.labels.canonical import read_labels_or_empty
 
     seq = ConvertedSequence.open(converted_root / "synth_day")
-    table, _ = seq.labels()
+    table, _ = read_labels_or_empty(seq.folder)
     for k, frame in enumerate(clip.meta["frames"]):
         rows = table[table["frame"] == frame]
         assert int(clip.present[:, k].sum()) == len(rows)

@@ -26,7 +26,8 @@ from torch.utils.data import DataLoader
 
 from dsecmod.convert import ConvertConfig, convert
 from dsecmod.export.manifest import load_manifest, shard_entries
-from dsecmod.export.shards import ShardOptions, export_shards, iter_samples
+from dsecmod.export.sample import iter_samples
+from dsecmod.export.shards import ShardOptions, export_shards
 from dsecmod.model.config import ModelConfig, load_model_config
 from dsecmod.model.inputs import InputNormalisation, InputTransform, normalise_events, normalise_rgb
 from dsecmod.model.targets import encode_targets
@@ -130,7 +131,7 @@ def main() -> None:
         export_shards(Path(tmp) / "converted", out, ShardOptions(split="synthetic", image_format=args.image_format,
                                                                  shard_bytes=24_000_000), progress=False)
         paths = [str(e.path) for e in shard_entries(out, load_manifest(out)) if e.split == "train"]
-        samples = load_manifest(out)["splits"]["train"]["samples"]
+        samples = load_manifest(out).splits["train"].samples
         import webdataset as wds
 
         breakdown, network = stages(paths, config)

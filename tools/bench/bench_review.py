@@ -25,7 +25,7 @@ import rerun as rr
 from dsecmod.convert import ConvertConfig, convert
 from dsecmod.converted import ConvertedSequence
 from dsecmod.dsec.h5 import blosc_zstd
-from dsecmod.labels.canonical import LabelsMeta, write_labels
+from dsecmod.labels.canonical import LabelsMeta, read_labels_or_empty, write_labels
 from dsecmod.review.inputs import load_review_inputs
 from dsecmod.review.record import save
 from dsecmod.review.render import window_image
@@ -52,7 +52,7 @@ def tile(source: ConvertedSequence, out: Path, n: int) -> ConvertedSequence:
             for i in range(n):
                 mask, chunk = f[w].id.read_direct_chunk((i % m, 0, 0, 0))
                 ds.id.write_direct_chunk((i, 0, 0, 0), chunk, mask)
-    table, meta = source.labels()
+    table, meta = read_labels_or_empty(source.folder)
     tiled = np.concatenate([table] * (-(-n // m)))
     for k in range(-(-n // m)):
         part = slice(k * len(table), (k + 1) * len(table))
@@ -65,7 +65,7 @@ def tile(source: ConvertedSequence, out: Path, n: int) -> ConvertedSequence:
 
 def per_frame_log(seq: ConvertedSequence, path: Path) -> None:
     """The baseline: one `rr.log` per entity and frame, images raw."""
-    table, _ = seq.labels()
+    table, _ = read_labels_or_empty(seq.folder)
     rec = rr.RecordingStream("bench-baseline")
     rec.save(path)
     with seq.events() as f:

@@ -1,5 +1,5 @@
 """Shard writing and reading in samples/s: `dsecmod export shards`, then the same shards read by plain `tarfile`
-(bytes only: the floor), by `dsecmod.export.shards.iter_samples` (its own tar header walk + numpy + OpenCV) and by `webdataset`
+(bytes only: the floor), by `dsecmod.export.sample.iter_samples` (its own tar header walk + numpy + OpenCV) and by `webdataset`
 (bytes only, and decoded with its `rgb8` decoder), with the ratios.
 
 A sample is a K = 3 clip: 3 aligned RGB PNGs and the three default windows as (3, 2, 480, 640) uint8 .npy (about
@@ -19,7 +19,8 @@ from timing import best
 
 from dsecmod.convert import ConvertConfig, convert
 from dsecmod.export.manifest import load_manifest, shard_entries
-from dsecmod.export.shards import ShardOptions, export_shards, iter_samples
+from dsecmod.export.sample import iter_samples
+from dsecmod.export.shards import ShardOptions, export_shards
 from dsecmod.synth.generate import SynthConfig, synthesize
 
 
