@@ -1,5 +1,5 @@
-"""index.json, the manifest of an export: per split its shards (samples, bytes, sha256), the config hash, the
-taxonomy, the source sequences and the sample layout. Written last, so its presence means the export finished;
+"""index.json, the manifest of an export, and its one schema (`Manifest`): per split its shards (samples, bytes,
+sha256), the config hash, the taxonomy, the source sequences and the sample layout. Written last, so its presence means the export finished;
 `load_manifest` and `verify_shards` turn a bad manifest or a damaged shard into an error naming the file."""
 
 from __future__ import annotations

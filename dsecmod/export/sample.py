@@ -18,10 +18,11 @@ import mmap
 from collections.abc import Iterator
 from functools import lru_cache
 from pathlib import Path
-from typing import BinaryIO
+from typing import Any, BinaryIO
 
 import cv2
 import numpy as np
+from numpy.typing import DTypeLike
 
 from dsecmod.converted import ConvertedSequence
 from dsecmod.errors import DsecmodError
@@ -30,25 +31,40 @@ from dsecmod.labels.taxonomy import load_taxonomy
 
 DEFAULT_CLIP = 3  # RENet's K
 IMAGE_FORMATS = ("png", "jpg", "npy")  # of the rgb_<k> members
+RGB_PREFIX, EVENTS_PREFIX = "rgb_", "events_"
 LABELS_MEMBER = "labels.json"
 META_MEMBER = "meta.json"
 
 
 def rgb_member(k: int | str, image_format: str) -> str:
     """The member of clip frame k's RGB (k may be a placeholder such as "<k>", for the manifest)."""
-    return f"rgb_{k}.{image_format}"
+    return f"{RGB_PREFIX}{k}.{image_format}"
 
 
 def events_member(window: str) -> str:
-    return f"events_{window}.npy"
+    return f"{EVENTS_PREFIX}{window}.npy"
 
 
-def clip_members(sample: dict) -> tuple[list[np.ndarray], dict[str, np.ndarray]]:
+def clip_members(sample: dict[str, Any]) -> tuple[list[np.ndarray], dict[str, np.ndarray]]:
     """From a decoded sample (`iter_samples`' dict): its RGB frames in clip order and its event windows by name,
     sorted."""
-    rgb = sorted((m for m in sample if m.startswith("rgb_")), key=lambda m: int(m[len("rgb_"):].partition(".")[0]))
-    events = {m[len("events_"):-len(".npy")]: sample[m] for m in sorted(sample) if m.startswith("events_")}
+    rgb = sorted((m for m in sample if m.startswith(RGB_PREFIX)), key=lambda m: int(m[len(RGB_PREFIX):].split(".")[0]))
+    events = {m[len(EVENTS_PREFIX):-len(".npy")]: sample[m] for m in sorted(sample) if m.startswith(EVENTS_PREFIX)}
     return [sample[m] for m in rgb], events
+
+
+def sample_layout(clip: int, image_format: str, windows: dict[str, dict[str, Any]]) -> dict[str, Any]:
+    """index.json's `sample`: the layout above, for readers without dsecmod; `windows` maps each window to the
+    dtype and shape of its member."""
+    return {
+        "key": "<sequence>/<key frame:06d>",
+        "clip": clip,
+        "key_frame": "the first frame of the clip: clip frames are key frame + 0..K-1 (consecutive)",
+        "members": [rgb_member("<k>", image_format)] + [events_member(w) for w in windows]
+                   + [LABELS_MEMBER, META_MEMBER],
+        "rgb": {"shape": [480, 640, 3], "channel_order": "RGB when decoded", "format": image_format},
+        "events": windows,
+    }
 
 
 def key_rows(frames: np.ndarray, clip: int, stride: int) -> np.ndarray:
@@ -61,7 +77,7 @@ def sample_key(sequence: str, frame: int) -> str:
     return f"{sequence}/{frame:06d}"
 
 
-def npy_size(shape: tuple[int, ...] | list[int], dtype: object) -> int:
+def npy_size(shape: tuple[int, ...] | list[int], dtype: DTypeLike) -> int:
     """Bytes of `npy_bytes` for an array of this shape and dtype: the data and the 128-byte version 1.0 header
     (numpy pads it to 64-byte alignment; 128 for the shapes written here)."""
     return int(np.prod(shape)) * np.dtype(dtype).itemsize + 128
@@ -74,15 +90,15 @@ def npy_bytes(array: np.ndarray) -> bytes:
     return buffer.getvalue()
 
 
-def json_bytes(content: dict) -> bytes:
+def json_bytes(content: dict[str, Any]) -> bytes:
     """A .json member: compact, keys sorted."""
     return json.dumps(content, sort_keys=True, separators=(",", ":")).encode()
 
 
-def clip_labels(table: np.ndarray, frames: np.ndarray, taxonomy: str) -> dict:
+def clip_labels(table: np.ndarray, frames: np.ndarray, taxonomy: str) -> dict[str, list[Any]]:
     """labels.json: per clip frame, lists of boxes [x1, y1, x2, y2], classes, class ids, track ids, moving flags."""
     classes = load_taxonomy(taxonomy).classes
-    out: dict[str, list] = {"frames": frames.tolist(), "boxes": [], "classes": [], "class_ids": [], "track_ids": [],
+    out: dict[str, list[Any]] = {"frames": frames.tolist(), "boxes": [], "classes": [], "class_ids": [], "track_ids": [],
                             "moving": []}
     lo, hi = np.searchsorted(table["frame"], frames), np.searchsorted(table["frame"], frames, side="right")
     for a, b in zip(lo, hi):
@@ -95,7 +111,7 @@ def clip_labels(table: np.ndarray, frames: np.ndarray, taxonomy: str) -> dict:
     return out
 
 
-def sample_meta(seq: ConvertedSequence, split: str, rows: np.ndarray, windows: tuple[str, ...]) -> dict:
+def sample_meta(seq: ConvertedSequence, split: str, rows: np.ndarray, windows: tuple[str, ...]) -> dict[str, Any]:
     """meta.json: the sequence, split, illumination, frames and their times, each window's bounds and counts."""
     fr = seq.frames
     return {
@@ -108,13 +124,13 @@ def sample_meta(seq: ConvertedSequence, split: str, rows: np.ndarray, windows: t
     }
 
 
-def iter_samples(path: str | Path) -> Iterator[dict]:
+def iter_samples(path: str | Path) -> Iterator[dict[str, Any]]:
     """The samples of one shard, from its memory-mapped bytes (`tar_members`) with numpy + OpenCV: {"__key__",
     member name -> decoded value} (RGB as (480, 640, 3) uint8 RGB, .npy as arrays, .json as dicts). A damaged
     shard is a DsecmodError naming it."""
     path = Path(path)
     fix = "export again (dsecmod export shards), or fetch the shard again and check it with dsecmod export verify"
-    sample: dict = {}
+    sample: dict[str, Any] = {}
     try:
         with open(path, "rb") as file:
             data = mapped(file)

@@ -59,6 +59,7 @@ from dsecmod.export.sample import (
     npy_size,
     rgb_member,
     sample_key,
+    sample_layout,
     sample_meta,
 )
 from dsecmod.export.sources import labelled_sequences
@@ -393,15 +394,7 @@ def build_manifest(plan: ShardPlan, results: dict[str, ShardRecord]) -> Manifest
     return Manifest(
         dsecmod=__version__, config_hash=options.config_hash, run_key=plan.run_key,
         config={**asdict(options), "windows": list(options.windows or plan.windows)},
-        sample={
-            "key": "<sequence>/<key frame:06d>",
-            "clip": options.clip,
-            "key_frame": "the first frame of the clip: clip frames are key frame + 0..K-1 (consecutive)",
-            "members": [rgb_member("<k>", options.image_format)] + [events_member(w) for w in plan.windows]
-                       + [LABELS_MEMBER, META_MEMBER],
-            "rgb": {"shape": [480, 640, 3], "channel_order": "RGB when decoded", "format": options.image_format},
-            "events": plan.windows,
-        },
+        sample=sample_layout(options.clip, options.image_format, plan.windows),
         taxonomy=TaxonomyRecord(taxonomy.name, tuple(taxonomy.classes)),
         sources={s.seq.name: SourceRecord(split=s.split, illumination=s.seq.illumination, frames=s.seq.n_frames,
                                           first_frame=int(s.seq.frames.frame[0]), samples=len(s.rows),

@@ -12,9 +12,9 @@ from __future__ import annotations
 
 import argparse
 import os
-import shutil
 import tempfile
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import cv2
@@ -23,7 +23,7 @@ import numpy as np
 import rerun as rr
 
 from dsecmod.convert import ConvertConfig, convert
-from dsecmod.converted import ConvertedSequence
+from dsecmod.converted import EVENTS_FILE, FRAMES_FILE, META_FILE, RGB_DIR, ConvertedSequence, FrameRecord, rgb_name
 from dsecmod.dsec.h5 import blosc_zstd
 from dsecmod.labels.canonical import LabelsMeta, read_labels_or_empty, write_labels
 from dsecmod.review.inputs import load_review_inputs
@@ -34,18 +34,20 @@ from dsecmod.synth.generate import SynthConfig, synthesize
 
 def tile(source: ConvertedSequence, out: Path, n: int) -> ConvertedSequence:
     """A converted sequence of `n` frames made by repeating `source` (same layout, frame indices 0..n-1)."""
-    (out / "rgb").mkdir(parents=True)
-    m = source.n_frames
-    period = int(source.frames.t_us[-1] - source.frames.t_us[0]) + int(np.diff(source.frames.t_us).mean())
-    header, *lines = (source.folder / "frames.csv").read_text().splitlines()
-    is_time = [name.endswith("_us") for name in header.split(",")]
-    rows = [header]
+    (out / RGB_DIR).mkdir(parents=True)
+    m, fr = source.n_frames, source.frames
+    period = int(fr.t_us[-1] - fr.t_us[0]) + int(np.diff(fr.t_us).mean())
+    rows, shift = np.arange(n) % m, (np.arange(n) // m) * period  # times move on by one period per repetition
+    record = FrameRecord(frame=np.arange(n), t_us=fr.t_us[rows] + shift,
+                         exposure_start_us=fr.exposure_start_us[rows] + shift,
+                         exposure_end_us=fr.exposure_end_us[rows] + shift,
+                         window_t0_us={w: t[rows] + shift for w, t in fr.window_t0_us.items()},
+                         window_t1_us={w: t[rows] + shift for w, t in fr.window_t1_us.items()},
+                         window_events={w: c[rows] for w, c in fr.window_events.items()})
+    (out / FRAMES_FILE).write_bytes(record.csv_bytes())
     for i in range(n):
-        values = [int(v) + (i // m) * period * timed for v, timed in zip(lines[i % m].split(","), is_time)]
-        rows.append(",".join(map(str, [i, *values[1:]])))
-        os.link(source.rgb_path(i % m), out / "rgb" / f"{i:06d}.png")
-    (out / "frames.csv").write_text("\n".join(rows) + "\n")
-    with source.events() as f, h5py.File(out / "events.h5", "w") as g:
+        os.link(source.rgb_path(i % m), out / RGB_DIR / rgb_name(i))
+    with source.events() as f, h5py.File(out / EVENTS_FILE, "w") as g:
         for w in source.window_names:
             ds = g.create_dataset(w, shape=(n, *f[w].shape[1:]), dtype=f[w].dtype, chunks=(1, *f[w].shape[1:]),
                                   **blosc_zstd(bitshuffle=False))
@@ -59,7 +61,7 @@ def tile(source: ConvertedSequence, out: Path, n: int) -> ConvertedSequence:
         tiled["frame"][part] += k * m
         tiled["track_id"][part] += k * 1000
     write_labels(out, tiled[tiled["frame"] < n], LabelsMeta(sequence=source.name, source="tiled", n_frames=n))
-    shutil.copy(source.folder / "meta.yaml", out / "meta.yaml")
+    (out / META_FILE).write_bytes(replace(source.meta, frames=n, first_frame=0, last_frame=n - 1).yaml_bytes())
     return ConvertedSequence.open(out)
 
 
