@@ -158,6 +158,6 @@ def test_sanity_data_covers_both_illuminations_in_each_part(tmp_path: Path) -> N
     assert sorted(sources) == sorted(name for name, *_ in SEQUENCES)
     parts = {(s.split, s.illumination) for s in sources.values()}
     assert parts == {("train", "day"), ("train", "night"), ("test", "day"), ("test", "night")}
-    assert sum(s["split"] == "train" for s in sources.values()) == 6
+    assert sum(s.split == "train" for s in sources.values()) == 6
     stamp = (shards / "index.json").stat().st_mtime_ns
     assert prepare_data(tmp_path, config) == shards and (shards / "index.json").stat().st_mtime_ns == stamp

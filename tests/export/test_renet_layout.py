@@ -71,7 +71,7 @@ def test_pickle_round_trips_through_labels_import(layout: Path, converted_root: 
         table, _ = read_labels_or_empty(seq.folder)
         moving = table[table["moving"] == 1]
         back = imported[name].table
-        assert content["nframes"][name] == seq.n_frames and imported[name].known_frames == seq.n_frames
+        assert content["nframes"][name] == seq.n_frames and imported[name].meta.n_frames == seq.n_frames
         assert content["resolution"][name] == (480, 640) and set(back["class"]) == {"Moving"}
         key = ("frame", "x1", "y1", "x2", "y2")
         ours = np.sort(np.array([tuple(r[k] for k in key) for r in moving]), axis=0)
