@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from dsecmod.converted import ConvertedSequence
+from dsecmod.converted import META_FILE, ConvertedSequence
 from dsecmod.errors import DsecmodError
 from dsecmod.labels.collection import LabelSet
 from dsecmod.labels.illumination import sequence_illumination
@@ -44,6 +44,6 @@ def _folder(gt: Path, name: str) -> Path:
 
 
 def _illumination(name: str, folder: Path) -> str | None:
-    if (folder / "meta.yaml").is_file():
+    if (folder / META_FILE).is_file():
         return ConvertedSequence.open(folder).illumination
     return sequence_illumination(name, folder)
