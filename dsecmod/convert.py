@@ -32,7 +32,7 @@ from dsecmod.dsec.h5 import blosc_zstd, open_h5
 from dsecmod.dsec.images import read_bgr, write_bgr_png
 from dsecmod.dsec.sequence import EVENT_HEIGHT, EVENT_WIDTH, Sequence
 from dsecmod.errors import DsecmodError
-from dsecmod.events.representations import REPRESENTATIONS, mapped_polarity_histogram, represent
+from dsecmod.events.representations import Representation, representation, representation_class
 from dsecmod.events.windows import WindowSpec, windows_from_config
 from dsecmod.executor import run_tasks
 from dsecmod.files import atomic_path, write_bytes_atomic
@@ -64,15 +64,11 @@ class ConvertConfig:
             raise DsecmodError(f"unknown target '{self.target}'", fix="use rectified or distorted")
         if self.interpolation not in ("auto", *INTERPOLATIONS):
             raise DsecmodError(f"unknown interpolation '{self.interpolation}'", fix="use auto, linear or cubic")
-        if self.representation not in REPRESENTATIONS:
-            raise DsecmodError(f"unknown representation '{self.representation}'",
-                               fix=f"use one of {', '.join(REPRESENTATIONS)}")
-        try:  # the parameters fit the representation (e.g. voxel_grid needs bins): try it on no events
-            empty = np.zeros(0, np.uint16)
-            represent(self.representation, empty, empty, empty.astype(np.uint8), empty.astype(np.int64), 0, 1, 1, 1,
-                      **self.representation_params)
-        except (TypeError, ValueError) as exc:
-            raise DsecmodError(f"representation_params do not fit {self.representation} ({exc})", fix=CONFIG_FIX) from None
+        representation_class(self.representation)  # an unknown name lists the known ones
+        try:  # the parameters fit it (e.g. voxel_grid needs bins)
+            self.event_representation
+        except DsecmodError as exc:
+            raise DsecmodError(exc.problem, fix=CONFIG_FIX) from None
         if self.segment_frames < 1:
             raise DsecmodError("segment_frames must be at least 1", fix=CONFIG_FIX)
 
@@ -106,6 +102,11 @@ class ConvertConfig:
         except DsecmodError as exc:
             raise DsecmodError(exc.problem, path, exc.fix) from None
         return config
+
+    @property
+    def event_representation(self) -> Representation:
+        """The representation with its parameters (`events.representations`)."""
+        return representation(self.representation, **self.representation_params)
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -210,10 +211,10 @@ def convert_segment(plan: Plan, start: int, stop: int) -> SegmentResult:
     span1 = max(int(t1[start:stop].max()) for _, t1 in plan.bounds.values())
     with seq.events() as stream:
         events = stream.window(span0, span1)  # every event of the segment, decoded once
-    # the default representation counts through the rectifier's table in one pass; others get rectified events
-    fused = plan.config.representation == "polarity_histogram" and rectifier.lut is not None
+    # a representation with a one-pass form counts through the rectifier's table; the others get rectified events
+    rep = plan.config.event_representation
+    fused = rep.maps_in_one_pass and rectifier.lut is not None
     rectified = events if fused else rectifier.rectify(events)[0]
-    params = plan.config.representation_params
     path = plan.partial / "segments" / f"{start:06d}.h5"
     with atomic_path(path) as tmp, h5py.File(tmp, "w") as out:
         counts = np.zeros((len(frames), len(plan.config.windows)), np.int64)
@@ -222,13 +223,12 @@ def convert_segment(plan: Plan, start: int, stop: int) -> SegmentResult:
             raw_lo, raw_hi = np.searchsorted(events.t, t0s), np.searchsorted(events.t, t1s)
             counts[:, w_index] = raw_hi - raw_lo
             if fused:
-                tensors = [mapped_polarity_histogram(events.x[a:b], events.y[a:b], events.p[a:b], rectifier.lut,
-                                                     rectifier.width, EVENT_HEIGHT, EVENT_WIDTH)
+                tensors = [rep.through_map(events.x[a:b], events.y[a:b], events.p[a:b], rectifier.lut,
+                                           rectifier.width, EVENT_HEIGHT, EVENT_WIDTH)
                            for a, b in zip(raw_lo, raw_hi)]
             else:
-                tensors = [represent(plan.config.representation, rectified.x, rectified.y, rectified.p, rectified.t,
-                                     int(t0), int(t1), EVENT_HEIGHT, EVENT_WIDTH, **params)
-                           for t0, t1 in zip(t0s, t1s)]
+                tensors = [rep.of_window(rectified.x, rectified.y, rectified.p, rectified.t, int(t0), int(t1),
+                                         EVENT_HEIGHT, EVENT_WIDTH) for t0, t1 in zip(t0s, t1s)]
             stack = np.stack(tensors)
             out.create_dataset(window.name, data=stack, chunks=(1, *stack.shape[1:]), track_times=False,
                               **blosc_zstd(bitshuffle=False))

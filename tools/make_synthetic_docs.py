@@ -17,7 +17,7 @@ import numpy as np
 
 from dsecmod.dsec.sequence import Sequence
 from dsecmod.events.prophesee import read_evt2
-from dsecmod.events.representations import polarity_histogram
+from dsecmod.events.representations import PolarityHistogram, polarity_histogram
 from dsecmod.events.statistics import event_statistics, statistics_table
 from dsecmod.geometry.align import EventRectifier, RgbAligner
 from dsecmod.labels.canonical import read_labels
@@ -36,7 +36,7 @@ def event_image(seq: Sequence, t0: int, t1: int) -> np.ndarray:
     """The events of [t0, t1), rectified into the event frame (nearest pixel), drawn as review draws windows."""
     with seq.events() as stream:
         ev, _ = EventRectifier.create(seq.rectify_map).rectify(stream.window(t0, t1))
-    return window_image(polarity_histogram(ev.x, ev.y, ev.p))
+    return window_image(polarity_histogram(ev.x, ev.y, ev.p), PolarityHistogram.drawing)
 
 
 def figure(seq: Sequence, frame: int, out: Path) -> None:

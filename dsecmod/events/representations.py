@@ -6,17 +6,20 @@ writing out of bounds) and returns a (C, H, W) array. Polarity p: 0 = OFF, anyth
 representation has a channel per polarity, channel 0 is OFF and channel 1 is ON.
 
 The hot loops are serial numba kernels; each has a plain-numpy `*_reference` beside it for the test that they agree
-bit for bit. `REPRESENTATIONS` and `represent` let a configuration name a representation.
+bit for bit. `REPRESENTATIONS` holds each representation as a frozen dataclass of its parameters that declares its
+channels, dtype, how review draws it and whether it is event counts (what check, augmentation and the models take);
+`representation(name, **params)` builds one from a configuration, `represent` applies one.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from dataclasses import dataclass
-from typing import Any
+from dataclasses import asdict, dataclass, fields
+from typing import Any, ClassVar, Literal
 
 import numba
 import numpy as np
+
+from dsecmod.errors import DsecmodError
 
 NO_EVENT = np.iinfo(np.int64).min
 """Last-event time of a pixel that has none (time surface)."""
@@ -301,86 +304,177 @@ def renet_image(x: np.ndarray, y: np.ndarray, p: np.ndarray, height: int, width:
 
 # --- registry -----------------------------------------------------------------------------------------------------
 
+Drawing = Literal["levels", "image", "polarity", "signed"]
+"""How review draws a tensor: `levels` OFF/ON event counts as one-byte colour levels; `image` already RGB;
+`polarity` OFF/ON intensities (channel 0, 1); `signed` the signed sum over channels, positive as ON."""
+
 
 @dataclass(frozen=True)
 class Representation:
-    """A representation a configuration can name: its channel count (fixed, or a function of the parameters),
-    dtype, and `fn(x, y, p, t, t0_us, t1_us, height, width, **params)`."""
+    """An event representation a configuration can name. Its fields are its parameters (as tonic's transforms);
+    its class declares what every later stage needs to know, so that a tensor is never told apart by its shape:
 
-    name: str
-    channels: int | Callable[..., int]
-    dtype: type[np.generic]
-    fn: Callable[..., np.ndarray]
+    - `dtype`, and `channels` (a property: it may depend on the parameters), of the (C, H, W) tensor;
+    - `drawing`: how review draws it (`Drawing`);
+    - `counts`: its channels are OFF/ON event counts, so summing them counts events (check's event rules) and
+      augmentation can resample it (the count-preserving resampling of dsecmod.torch.augment, into the model's
+      event levels), hence training and the models (which take `channels` per window) use it;
+    - `maps_in_one_pass`: `through_map` computes it straight from sensor events through a rectification table
+      (convert then skips rectifying first).
+    Calling it on the events of [t0_us, t1_us) gives the tensor; `of_window` picks those events first."""
 
-    def channels_for(self, **params: Any) -> int:
-        """The channel count with these parameters."""
-        return self.channels if isinstance(self.channels, int) else self.channels(**params)
+    name: ClassVar[str]
+    dtype: ClassVar[type[np.generic]]
+    drawing: ClassVar[Drawing]
+    counts: ClassVar[bool] = False
+    maps_in_one_pass: ClassVar[bool] = False
 
+    @property
+    def channels(self) -> int:
+        raise NotImplementedError
 
-def _polarity_histogram_window(
-    x: np.ndarray, y: np.ndarray, p: np.ndarray, t: np.ndarray, t0_us: int, t1_us: int, height: int, width: int
-) -> np.ndarray:
-    return polarity_histogram(x, y, p, height, width)
+    def __call__(self, x: np.ndarray, y: np.ndarray, p: np.ndarray, t: np.ndarray, t0_us: int, t1_us: int,
+                 height: int, width: int) -> np.ndarray:
+        raise NotImplementedError
 
+    def of_window(self, x: np.ndarray, y: np.ndarray, p: np.ndarray, t: np.ndarray, t0_us: int, t1_us: int,
+                  height: int, width: int) -> np.ndarray:
+        """The tensor of the events in [t0_us, t1_us) (t non-decreasing, as in `Events`)."""
+        _check_lengths(x, y, p, t)
+        lo, hi = np.searchsorted(t, [t0_us, t1_us])
+        window = slice(int(lo), int(hi))
+        return self(x[window], y[window], p[window], t[window], t0_us, t1_us, height, width)
 
-def _voxel_grid_window(
-    x: np.ndarray,
-    y: np.ndarray,
-    p: np.ndarray,
-    t: np.ndarray,
-    t0_us: int,
-    t1_us: int,
-    height: int,
-    width: int,
-    bins: int,
-) -> np.ndarray:
-    return voxel_grid(x, y, p, t, t0_us, t1_us, bins, height, width)
+    def through_map(self, x: np.ndarray, y: np.ndarray, p: np.ndarray, pixel_map: np.ndarray, sensor_width: int,
+                    height: int, width: int) -> np.ndarray:
+        """The tensor of sensor events moved through `pixel_map` (`EventRectifier.lut`) in one pass, equal to
+        rectifying first; only where `maps_in_one_pass`."""
+        raise NotImplementedError(f"{self.name} has no one-pass form")
 
+    def params(self) -> dict[str, Any]:
+        """The parameters, as a configuration's `representation_params` names them."""
+        return asdict(self)
 
-def _time_surface_window(
-    x: np.ndarray,
-    y: np.ndarray,
-    p: np.ndarray,
-    t: np.ndarray,
-    t0_us: int,
-    t1_us: int,
-    height: int,
-    width: int,
-    tau_us: float,
-) -> np.ndarray:
-    return time_surface(x, y, p, t, t1_us, tau_us, height, width)
-
-
-def _renet_image_window(
-    x: np.ndarray,
-    y: np.ndarray,
-    p: np.ndarray,
-    t: np.ndarray,
-    t0_us: int,
-    t1_us: int,
-    height: int,
-    width: int,
-    step: int = 128,
-) -> np.ndarray:
-    return renet_image(x, y, p, height, width, step)
+    def require_counts(self, use: str) -> None:
+        """DsecmodError unless the tensors are event counts: `use` (e.g. "training") cannot take another kind."""
+        if not self.counts:
+            known = ", ".join(n for n, r in REPRESENTATIONS.items() if r.counts)
+            raise DsecmodError(f"{use} needs event counts, and {self.name} tensors are not", fix=f"convert with "
+                               f"representation: {known} (the default)")
 
 
-def _bins(bins: int) -> int:
-    """voxel_grid has one channel per bin."""
-    return bins
+@dataclass(frozen=True)
+class PolarityHistogram(Representation):
+    """Event counts per pixel and polarity, uint8 (2, H, W), channel 0 OFF and 1 ON, saturating at 255."""
+
+    name: ClassVar[str] = "polarity_histogram"
+    dtype: ClassVar[type[np.generic]] = np.uint8
+    drawing: ClassVar[Drawing] = "levels"
+    counts: ClassVar[bool] = True
+    maps_in_one_pass: ClassVar[bool] = True
+
+    @property
+    def channels(self) -> int:
+        return 2
+
+    def __call__(self, x: np.ndarray, y: np.ndarray, p: np.ndarray, t: np.ndarray, t0_us: int, t1_us: int,
+                 height: int, width: int) -> np.ndarray:
+        return polarity_histogram(x, y, p, height, width)
+
+    def through_map(self, x: np.ndarray, y: np.ndarray, p: np.ndarray, pixel_map: np.ndarray, sensor_width: int,
+                    height: int, width: int) -> np.ndarray:
+        return mapped_polarity_histogram(x, y, p, pixel_map, sensor_width, height, width)
 
 
-REPRESENTATIONS: dict[str, Representation] = {
-    r.name: r
-    for r in (
-        Representation("polarity_histogram", 2, np.uint8, _polarity_histogram_window),
-        Representation("voxel_grid", _bins, np.float32, _voxel_grid_window),
-        Representation("time_surface", 2, np.float32, _time_surface_window),
-        Representation("renet_image", 3, np.uint8, _renet_image_window),
-    )
+@dataclass(frozen=True)
+class VoxelGrid(Representation):
+    """`voxel_grid`, float32 (bins, H, W)."""
+
+    bins: int
+    name: ClassVar[str] = "voxel_grid"
+    dtype: ClassVar[type[np.generic]] = np.float32
+    drawing: ClassVar[Drawing] = "signed"
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.bins, int):
+            raise TypeError(f"bins must be an integer, not {self.bins!r}")
+        _check_window(0, 1, self.bins)
+
+    @property
+    def channels(self) -> int:
+        return self.bins
+
+    def __call__(self, x: np.ndarray, y: np.ndarray, p: np.ndarray, t: np.ndarray, t0_us: int, t1_us: int,
+                 height: int, width: int) -> np.ndarray:
+        return voxel_grid(x, y, p, t, t0_us, t1_us, self.bins, height, width)
+
+
+@dataclass(frozen=True)
+class TimeSurface(Representation):
+    """`time_surface` at the window end, float32 (2, H, W)."""
+
+    tau_us: float
+    name: ClassVar[str] = "time_surface"
+    dtype: ClassVar[type[np.generic]] = np.float32
+    drawing: ClassVar[Drawing] = "polarity"
+
+    def __post_init__(self) -> None:
+        _check_tau(self.tau_us)
+
+    @property
+    def channels(self) -> int:
+        return 2
+
+    def __call__(self, x: np.ndarray, y: np.ndarray, p: np.ndarray, t: np.ndarray, t0_us: int, t1_us: int,
+                 height: int, width: int) -> np.ndarray:
+        return time_surface(x, y, p, t, t1_us, self.tau_us, height, width)
+
+
+@dataclass(frozen=True)
+class RenetImage(Representation):
+    """`renet_image`, uint8 (3, H, W) RGB."""
+
+    step: int = 128
+    name: ClassVar[str] = "renet_image"
+    dtype: ClassVar[type[np.generic]] = np.uint8
+    drawing: ClassVar[Drawing] = "image"
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.step, int):
+            raise TypeError(f"step must be an integer, not {self.step!r}")
+        if not 1 <= self.step <= 255:
+            raise ValueError(f"step must lie in 1..255, not {self.step}")
+
+    @property
+    def channels(self) -> int:
+        return 3
+
+    def __call__(self, x: np.ndarray, y: np.ndarray, p: np.ndarray, t: np.ndarray, t0_us: int, t1_us: int,
+                 height: int, width: int) -> np.ndarray:
+        return renet_image(x, y, p, height, width, self.step)
+
+
+REPRESENTATIONS: dict[str, type[Representation]] = {
+    r.name: r for r in (PolarityHistogram, VoxelGrid, TimeSurface, RenetImage)
 }
-"""Parameters: voxel_grid needs `bins`; time_surface needs `tau_us` (reference time: the window end);
-renet_image takes an optional `step`."""
+"""Every representation by name; a new one is a `Representation` subclass added here."""
+
+
+def representation_class(name: str) -> type[Representation]:
+    """The representation called `name`; an unknown name is a DsecmodError listing the known ones."""
+    if name not in REPRESENTATIONS:
+        raise DsecmodError(f"unknown representation '{name}'", fix=f"use one of {', '.join(REPRESENTATIONS)}")
+    return REPRESENTATIONS[name]
+
+
+def representation(name: str, **params: Any) -> Representation:
+    """The representation `name` with `params`; unknown names and parameters that do not fit are DsecmodErrors."""
+    cls = representation_class(name)
+    try:
+        return cls(**params)
+    except (TypeError, ValueError) as exc:
+        raise DsecmodError(f"representation_params do not fit {name} ({exc})",
+                           fix=f"{name} takes {', '.join(f.name for f in fields(cls)) or 'no parameters'}") from None
 
 
 def represent(
@@ -396,9 +490,4 @@ def represent(
     **params: Any,
 ) -> np.ndarray:
     """The representation `name` of the events in [t0_us, t1_us) (t non-decreasing, as in `Events`)."""
-    if name not in REPRESENTATIONS:
-        raise ValueError(f"unknown representation {name!r}; known: {', '.join(REPRESENTATIONS)}")
-    _check_lengths(x, y, p, t)
-    lo, hi = np.searchsorted(t, [t0_us, t1_us])
-    window = slice(int(lo), int(hi))
-    return REPRESENTATIONS[name].fn(x[window], y[window], p[window], t[window], t0_us, t1_us, height, width, **params)
+    return representation(name, **params).of_window(x, y, p, t, t0_us, t1_us, height, width)

@@ -26,7 +26,12 @@ from tqdm import tqdm
 from dsecmod.converted import ConvertedSequence
 from dsecmod.dsec.images import write_rgb_png
 from dsecmod.errors import DsecmodError
-from dsecmod.events.representations import renet_image_from_counts
+from dsecmod.events.representations import (
+    REPRESENTATIONS,
+    Representation,
+    renet_image_from_counts,
+    representation_class,
+)
 from dsecmod.executor import run_tasks
 from dsecmod.export.sources import labelled_sequences
 from dsecmod.files import read_input_bytes, write_bytes_atomic
@@ -41,7 +46,6 @@ PICKLE = "DSEC-GT.pkl"
 PROGRESS_FILE = ".renet_run_key"
 CHUNK_FRAMES = 64
 RENET_CLASS = "Moving"  # the release is class-agnostic (taxonomy `moving`)
-DRAWABLE = ("polarity_histogram", "renet_image")
 
 
 @dataclass(frozen=True)
@@ -77,9 +81,14 @@ def window_order(seq: ConvertedSequence, chosen: tuple[str, ...] = ()) -> tuple[
     return tuple(sorted(names, key=lambda w: length[w]))  # type: ignore[return-value]
 
 
-def event_image(tensor: np.ndarray, representation: str) -> np.ndarray:
-    """(480, 640, 3) RGB uint8 of one converted window tensor."""
-    if representation == "renet_image":
+def drawable(rep: type[Representation]) -> bool:
+    """Whether the layout's event PNGs can be made of this representation: RGB images as they are, or counts."""
+    return rep.drawing == "image" or rep.counts
+
+
+def event_image(tensor: np.ndarray, rep: type[Representation]) -> np.ndarray:
+    """(480, 640, 3) RGB uint8 of one converted window tensor of representation `rep`."""
+    if rep.drawing == "image":
         return np.ascontiguousarray(tensor.transpose(1, 2, 0))
     return np.ascontiguousarray(renet_image_from_counts(tensor).transpose(1, 2, 0))
 
@@ -93,7 +102,7 @@ def write_chunk(task: RenetTask) -> int:
     """RGB and the three event PNGs of rows [start, stop); returns the frames written."""
     cv2.setNumThreads(1)
     seq = ConvertedSequence.open(task.folder)
-    representation = str(seq.meta.get("representation"))
+    rep = representation_class(str(seq.meta.get("representation")))
     folders = [task.out / RGB_DIR / seq.name] + [task.out / d / seq.name for d in EVENT_DIRS]
     for folder in folders:
         folder.mkdir(parents=True, exist_ok=True)
@@ -105,7 +114,7 @@ def write_chunk(task: RenetTask) -> int:
                 write_bytes_atomic(rgb_path, read_input_bytes(seq.rgb_path(row), "convert the sequence again"))
             for folder, window in zip(folders[1:], task.windows):
                 if not (folder / name).is_file():
-                    write_rgb_png(folder / name, event_image(f[window][row], representation))
+                    write_rgb_png(folder / name, event_image(f[window][row], rep))
     return task.stop - task.start
 
 
@@ -139,8 +148,9 @@ def export_renet(root: str | Path, out: str | Path, split_name: str = "dsec-mod"
     warnings = [f"{name}: no labels.csv, left out" for name in found.unlabelled]
     orders = {}
     for seq in sources:
-        if seq.meta.get("representation") not in DRAWABLE:
-            raise DsecmodError(f"event images are drawn from {' or '.join(DRAWABLE)}, this conversion holds "
+        if not drawable(representation_class(str(seq.meta.get("representation")))):
+            usable = " or ".join(name for name, rep in REPRESENTATIONS.items() if drawable(rep))
+            raise DsecmodError(f"event images are drawn from {usable}, this conversion holds "
                                f"{seq.meta.get('representation')}", seq.folder / "meta.yaml",
                                "convert with representation: polarity_histogram (the default)")
         orders[seq.name] = window_order(seq, windows)

@@ -15,6 +15,7 @@ import numpy as np
 
 from dsecmod.converted import ConvertedSequence
 from dsecmod.errors import DsecmodError
+from dsecmod.events.representations import Drawing, representation_class
 from dsecmod.files import read_input_bytes
 from dsecmod.labels.canonical import read_labels
 from dsecmod.labels.check import Finding
@@ -36,6 +37,11 @@ class ReviewInputs:
     taxonomy: Taxonomy
     predictions: np.ndarray | None  # per-frame detections of dsecmod.evaluation for this sequence, or none given
     findings: tuple[Finding, ...]
+
+    @property
+    def drawing(self) -> Drawing:
+        """How the event windows are drawn: as the conversion's representation declares."""
+        return representation_class(str(self.seq.meta.get("representation", "polarity_histogram"))).drawing
 
     @property
     def frames(self) -> np.ndarray:

@@ -37,7 +37,7 @@ def frame_row(inputs: ReviewInputs, row: int, tensors: dict[str, np.ndarray], sc
     rgb = draw_boxes(cv2.resize(seq.rgb(row), size, interpolation=cv2.INTER_AREA), boxes, scale)
     tiles = [caption(rgb, f"frame {frame}  t {seq.frames.t_us[row] * 1e-6:.3f} s  {seq.illumination or ''}")]
     for w, tensor in tensors.items():
-        image = cv2.resize(window_image(tensor), size, interpolation=cv2.INTER_AREA)
+        image = cv2.resize(window_image(tensor, inputs.drawing), size, interpolation=cv2.INTER_AREA)
         tiles.append(caption(draw_boxes(image, boxes, scale), f"{w}: {seq.frames.window_events[w][row]:,} events"))
     return np.concatenate(tiles, axis=1)
 

@@ -25,10 +25,11 @@ from tqdm import tqdm
 
 from dsecmod.dsec.sequence import Sequence
 from dsecmod.errors import DsecmodError
+from dsecmod.events.representations import Drawing
 from dsecmod.files import tmp_path
 from dsecmod.geometry.align import EventRectifier
 from dsecmod.review.inputs import SEVERITY_RGB, ReviewInputs, drawn_labels, load_review_inputs
-from dsecmod.review.render import LEVEL_RGB, DrawnBox, histogram_levels, is_histogram, level_name, window_image
+from dsecmod.review.render import LEVEL_RGB, DrawnBox, histogram_levels, level_name, window_image
 
 APPLICATION_ID = "dsecmod"
 BATCH_FRAMES = 64
@@ -114,7 +115,7 @@ def record(inputs: ReviewInputs, rec: rr.RecordingStream, points: bool = False, 
             for w in seq.window_names:
                 slab = f[w][rows[0]:rows[-1] + 1]
                 tensors = [slab[r - rows[0]] for r in rows]
-                rec.send_columns(f"events/{w}", indexes=index(select), columns=_window_columns(tensors))
+                rec.send_columns(f"events/{w}", indexes=index(select), columns=_window_columns(tensors, inputs.drawing))
             if stream is not None and rectifier is not None:
                 _send_points(inputs, rec, rows, stream, rectifier, index(select))
             bar.update(len(rows))
@@ -126,13 +127,13 @@ def record(inputs: ReviewInputs, rec: rr.RecordingStream, points: bool = False, 
     return RecordSummary(len(frames), n_boxes, n_predictions, n_findings, time.perf_counter() - started)
 
 
-def _window_columns(tensors: list[np.ndarray]) -> rr.ComponentColumnList:
-    """Polarity histograms as one-byte levels (a segmentation image coloured by the /events context), anything
-    else as RGB; raw either way (the recording's LZ4 chunk compression shrinks sparse event images ~6x)."""
-    if is_histogram(tensors[0]):
+def _window_columns(tensors: list[np.ndarray], drawing: Drawing) -> rr.ComponentColumnList:
+    """Event counts drawn as levels: one byte a pixel (a segmentation image coloured by the /events context);
+    anything else as RGB; raw either way (the recording's LZ4 chunk compression shrinks sparse event images ~6x)."""
+    if drawing == "levels":
         levels = np.stack([histogram_levels(t) for t in tensors]).reshape(len(tensors), -1)
         return rr.SegmentationImage.columns(buffer=levels, format=[LEVEL_FORMAT] * len(tensors))
-    images = np.stack([window_image(t) for t in tensors]).reshape(len(tensors), -1)
+    images = np.stack([window_image(t, drawing) for t in tensors]).reshape(len(tensors), -1)
     return rr.Image.columns(buffer=images, format=[RGB_FORMAT] * len(tensors))
 
 

@@ -12,6 +12,8 @@ import cv2
 import numba
 import numpy as np
 
+from dsecmod.events.representations import Drawing
+
 ON_RGB = np.array([255, 64, 32], np.float32)
 OFF_RGB = np.array([32, 128, 255], np.float32)
 COUNT_FULL_SCALE = 4  # events at a pixel shown at full colour (histograms); fewer fade towards black
@@ -54,25 +56,21 @@ def histogram_levels(tensor: np.ndarray) -> np.ndarray:
     return _levels_kernel(tensor, COUNT_FULL_SCALE)
 
 
-def is_histogram(tensor: np.ndarray) -> bool:
-    return tensor.ndim == 3 and tensor.shape[0] == 2 and tensor.dtype == np.uint8
-
-
-def window_image(tensor: np.ndarray) -> np.ndarray:
-    """One event-window tensor (C, H, W) as an (H, W, 3) uint8 RGB image.
-
-    C = 2: OFF/ON channels (polarity histograms as counts, time surfaces in [0, 1]); C = 3 uint8: already an
-    image (the RENet-style representation); otherwise (voxel grids): the signed sum over bins, positive as ON."""
-    if tensor.shape[0] == 3 and tensor.dtype == np.uint8:
+def window_image(tensor: np.ndarray, drawing: Drawing) -> np.ndarray:
+    """One event-window tensor (C, H, W) as an (H, W, 3) uint8 RGB image, drawn as its representation declares
+    (`Representation.drawing`): `levels` through LEVEL_RGB, `image` as it is, `polarity` (OFF/ON channels) and
+    `signed` (the sum over channels, positive as ON) as ON/OFF colours: as they are where they lie in [0, 1] (time
+    surfaces), else through the count ramp."""
+    if drawing == "image":
         return np.ascontiguousarray(tensor.transpose(1, 2, 0))
-    if is_histogram(tensor):
+    if drawing == "levels":
         return np.take(LEVEL_RGB, histogram_levels(tensor), axis=0)
-    if tensor.shape[0] == 2:
+    if drawing == "polarity":
         off, on = tensor[0].astype(np.float32), tensor[1].astype(np.float32)
     else:
         signed = tensor.astype(np.float32).sum(axis=0)
         on, off = np.maximum(signed, 0), np.maximum(-signed, 0)
-    if max(on.max(initial=0), off.max(initial=0)) <= 1.0:  # time surfaces: already a [0, 1] intensity
+    if max(on.max(initial=0), off.max(initial=0)) <= 1.0:
         return _colour(on, off)
     return _colour(_ramp(on), _ramp(off))
 

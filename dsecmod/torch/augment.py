@@ -20,6 +20,7 @@ import cv2
 import numba
 import numpy as np
 
+from dsecmod.events.representations import representation_class
 from dsecmod.model.inputs import EVENT_LEVEL_STEPS, EVENT_LEVELS, RGB_MEAN, InputTransform
 from dsecmod.torch.clips import Clip
 
@@ -249,7 +250,9 @@ def clip_boxes(boxes: np.ndarray, out_hw: tuple[int, int]) -> tuple[np.ndarray, 
 
 def geometric(clip: Clip, view: View, out_hw: tuple[int, int], flip: bool = False) -> Clip:
     """The clip seen through `view` at `out_hw`, mirrored when `flip`, its events as uint8 event levels; tracks
-    leaving the output dropped."""
+    leaving the output dropped. The events must be counts (their representation declares `counts`): a resampling
+    that keeps their sum is what makes levels of them."""
+    representation_class(str(clip.meta.get("representation"))).require_counts("resampling a clip for the models")
     rgb = resample_rgb(clip.rgb, view, out_hw, flip)
     events = {name: resample_events(e, view, out_hw, flip) for name, e in clip.events.items()}
     boxes, keep = clip_boxes(transform_boxes(clip.boxes, view, out_hw, flip), out_hw)

@@ -77,6 +77,11 @@ class ModelInputs:
         if clip.K != self.config.K:
             raise DsecmodError(f"clips of {clip.K} frames, the model takes K = {self.config.K}",
                                fix="export shards with --clip equal to the model's K")
+        channels = {e.shape[1] for e in clip.events.values()}
+        if channels != {self.config.event_channels}:
+            raise DsecmodError(f"{clip.meta.get('representation')} windows of {sorted(channels)} channels, the model "
+                               f"takes event_channels = {self.config.event_channels}",
+                               fix="set the model config's event_channels to the representation's channels")
         keep = target_tracks(clip, self.moving_only)
         classes = class_indices(tuple(c for c, k in zip(clip.classes, keep) if k), self.config.taxonomy)
         return {"rgb": rgb_tensor(clip.rgb), "events": event_tensor(clip.events, self.windows),

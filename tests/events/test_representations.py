@@ -10,12 +10,14 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from dsecmod.errors import DsecmodError
 from dsecmod.events.representations import (
     REPRESENTATIONS,
     polarity_histogram,
     polarity_histogram_reference,
     renet_image,
     represent,
+    representation,
     time_surface,
     time_surface_reference,
     voxel_grid,
@@ -282,10 +284,11 @@ def test_registry_names_every_representation() -> None:
 
 @pytest.mark.parametrize("name", PARAMS)
 def test_represent_builds_each_by_name(name: str) -> None:
-    rep = REPRESENTATIONS[name]
+    rep = representation(name, **PARAMS[name])
     out = represent(name, *CASES["random"], T0, T0 + SPAN, H, W, **PARAMS[name])
-    assert out.shape == (rep.channels_for(**PARAMS[name]), H, W)
+    assert out.shape == (rep.channels, H, W)
     assert out.dtype == rep.dtype
+    assert rep.params() == PARAMS[name]
     assert out.any()
 
 
@@ -305,8 +308,23 @@ def test_represent_uses_the_window_and_its_end_as_reference_time() -> None:
 
 
 def test_represent_rejects_unknown_name() -> None:
-    with pytest.raises(ValueError, match="polarity_histogram"):
+    with pytest.raises(DsecmodError, match="polarity_histogram"):
         represent("frames", *CASES["single"], T0, T0 + SPAN, H, W)
+
+
+@pytest.mark.parametrize("name, params", [("voxel_grid", {}), ("voxel_grid", {"bins": 0}), ("voxel_grid", {"bins": 2.5}),
+                                          ("time_surface", {"tau_us": -1}), ("renet_image", {"step": 300}),
+                                          ("polarity_histogram", {"bins": 3})])
+def test_representation_refuses_parameters_that_do_not_fit(name: str, params: dict) -> None:
+    with pytest.raises(DsecmodError, match=f"do not fit {name}"):
+        representation(name, **params)
+
+
+def test_only_event_counts_serve_training() -> None:
+    assert [n for n, r in REPRESENTATIONS.items() if r.counts] == ["polarity_histogram"]
+    representation("polarity_histogram").require_counts("training")
+    with pytest.raises(DsecmodError, match="training needs event counts, and voxel_grid"):
+        representation("voxel_grid", bins=3).require_counts("training")
 
 
 def test_mapped_histogram_equals_rectifying_first() -> None:

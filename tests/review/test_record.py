@@ -80,7 +80,7 @@ def test_images_are_the_sequence_s(recording: dict[str, list[dict]], night: Path
     assert recording["/rgb"][row]["EncodedImage:blob"].tobytes() == seq.rgb_path(row).read_bytes()
     # histograms go in as one-byte levels; the /events annotation context colours them as preview draws them
     levels = recording["/events/interval"][row]["SegmentationImage:buffer"].reshape(480, 640)
-    np.testing.assert_array_equal(LEVEL_RGB[levels], window_image(seq.windows(row)["interval"]))
+    np.testing.assert_array_equal(LEVEL_RGB[levels], window_image(seq.windows(row)["interval"], "levels"))
     (context,) = recording["/events"]
     infos = {e["class_id"]: e["class_description"]["info"] for e in context["AnnotationContext:context"][0]}
     assert len(infos) == len(LEVEL_RGB) and infos[LEVELS + 2]["label"] == "ON 1, OFF 2"

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from dsecmod.events.representations import represent
+from dsecmod.events.representations import REPRESENTATIONS, represent
 from dsecmod.review.render import COUNT_FULL_SCALE, DrawnBox, _colour, _ramp, draw_boxes, window_image
 
 
@@ -14,7 +14,7 @@ def test_histogram_lookup_equals_the_float_reference() -> None:
     tensor = rng.integers(0, 256, (2, 48, 64)).astype(np.uint8)
     tensor[:, rng.random((48, 64)) < 0.7] = 0  # sparse, like events
     expected = _colour(_ramp(np.minimum(tensor[1], COUNT_FULL_SCALE)), _ramp(np.minimum(tensor[0], COUNT_FULL_SCALE)))
-    np.testing.assert_array_equal(window_image(tensor), expected)
+    np.testing.assert_array_equal(window_image(tensor, "levels"), expected)
 
 
 def test_polarity_colours() -> None:
@@ -22,7 +22,7 @@ def test_polarity_colours() -> None:
     tensor[1, 0, 0] = 9  # ON only
     tensor[0, 1, 1] = 9  # OFF only
     tensor[:, 2, 2] = 1  # one of each
-    image = window_image(tensor)
+    image = window_image(tensor, "levels")
     assert image.shape == (4, 4, 3) and image.dtype == np.uint8
     assert image[0, 0, 0] > 200 and image[0, 0, 2] < 100  # red
     assert image[1, 1, 2] > 200 and image[1, 1, 0] < 100  # blue
@@ -36,7 +36,7 @@ def test_every_representation_draws(make_events, name: str, params: dict) -> Non
     events = make_events(5_000, span_us=40_000)
     tensor = represent(name, events.x, events.y, events.p, events.t, int(events.t[0]), int(events.t[-1]) + 1, 480,
                        640, **params)
-    image = window_image(tensor)
+    image = window_image(tensor, REPRESENTATIONS[name].drawing)
     assert image.shape == (480, 640, 3) and image.dtype == np.uint8
     assert image.any()
 

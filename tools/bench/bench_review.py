@@ -25,6 +25,7 @@ import rerun as rr
 from dsecmod.convert import ConvertConfig, convert
 from dsecmod.converted import ConvertedSequence
 from dsecmod.dsec.h5 import blosc_zstd
+from dsecmod.events.representations import PolarityHistogram
 from dsecmod.labels.canonical import LabelsMeta, write_labels
 from dsecmod.review.inputs import load_review_inputs
 from dsecmod.review.record import save
@@ -66,6 +67,7 @@ def tile(source: ConvertedSequence, out: Path, n: int) -> ConvertedSequence:
 def per_frame_log(seq: ConvertedSequence, path: Path) -> None:
     """The baseline: one `rr.log` per entity and frame, images raw."""
     table, _ = seq.labels()
+    drawing = PolarityHistogram.drawing  # bench data: the default conversion
     rec = rr.RecordingStream("bench-baseline")
     rec.save(path)
     with seq.events() as f:
@@ -74,7 +76,7 @@ def per_frame_log(seq: ConvertedSequence, path: Path) -> None:
             rec.set_time("frame", sequence=frame)
             rec.log("rgb", rr.Image(seq.rgb(row)))
             for w in seq.window_names:
-                rec.log(f"events/{w}", rr.Image(window_image(f[w][row])))
+                rec.log(f"events/{w}", rr.Image(window_image(f[w][row], drawing)))
                 rec.log(f"scalars/events/{w}", rr.Scalars(float(seq.frames.window_events[w][row])))
             boxes = table[table["frame"] == frame]
             rec.log("boxes/gt", rr.Boxes2D(array=np.stack([boxes["x1"], boxes["y1"], boxes["x2"], boxes["y2"]], 1),
