@@ -13,6 +13,7 @@ import sys
 from collections.abc import Callable, Sequence
 
 from dsecmod import __version__
+from dsecmod.commands import labels as labels_command
 from dsecmod.errors import DsecmodError
 
 DESCRIPTION = """\
@@ -69,12 +70,6 @@ def _convert(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--labels", help="labels.csv to carry over instead of the sequence's own")
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
 
-
-
-def _labels(parser: argparse.ArgumentParser) -> None:
-    from dsecmod.labels.cli import configure
-
-    configure(parser)
 
 
 def _eval(parser: argparse.ArgumentParser) -> None:
@@ -167,15 +162,7 @@ COMMANDS: dict[str, tuple[str, str, Callable[[argparse.ArgumentParser], None], s
         _convert,
         "dsecmod.convert",
     ),
-    "labels": (
-        "import, export, check and count labels",
-        "Moving-object labels in the canonical format (docs/label-format.md): import them from the DSEC-MOD\n"
-        "release, DSEC-Detection, COCO, CVAT or MOT, export them back, check them by rules (events included)\n"
-        "and count them per split, sequence and class.\n\n"
-        "example: dsecmod labels import --from renet-pkl DSEC-GT.pkl --out labels && dsecmod labels stats labels",
-        _labels,
-        "dsecmod.labels.cli",
-    ),
+    "labels": (labels_command.SUMMARY, labels_command.DESCRIPTION, labels_command.configure, "dsecmod.commands.labels"),
     "eval": (
         "score predictions: frame mAP and video mAP as the DSEC-MOD paper (ACT protocol)",
         "Score per-frame detections (CSV), K-frame tubelets (CSV) or a MOC/RENet inference folder against labels:\n"

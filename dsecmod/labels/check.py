@@ -1,32 +1,15 @@
 """Rule-based checks of label sets, with events where a raw sequence or a converted folder is given.
 
-`check(sets, config, sequences, converted)` returns `Finding`s; every rule has a stable code (also in `RULES`):
-
-| code | severity | finding |
-|---|---|---|
-| `unknown-class` | error | class not in the label set's taxonomy |
-| `box-outside` | error | a corner more than `box_outside_tolerance_px` outside the image |
-| `box-degenerate` | error | narrower than `min_box_w_px`, lower than `min_box_h_px`, or not finite |
-| `frame-outside` | error | frame not in the sequence (needs its frames: a raw sequence, a converted folder or `n_frames`) |
-| `duplicate-track` | error | one track id twice in one frame |
-| `track-gap` | warning | more than `max_track_gap_frames` frames missing inside a track |
-| `track-short` | warning | a moving track (any box moving) with fewer than `min_track_frames` frames |
-| `track-jump` | warning | IoU of consecutive boxes of a track below `jump_min_iou` |
-| `track-resize` | warning | box area of consecutive boxes of a track changes by more than `jump_max_size_ratio` |
-| `near-duplicate` | warning | boxes of two tracks in one frame with IoU above `duplicate_iou` |
-| `few-moving-classes` | warning | fewer than `min_moving_classes` classes move (skipped for taxonomies with fewer classes) |
-| `split-overlap` | error | the sequence is in more than one part of the split (`split`) |
-| `box-no-events` | warning | a moving box of which at most `empty_box_max_active_fraction` of the pixels saw an event |
-| `missed-cluster` | warning | a dense cluster of events above the background that touches no box |
+`check(sets, config, sequences, converted)` returns `Finding`s. Every rule is one function registered in `RULES`
+by `@rule(code, severity, text, needs)`: its stable code, its severity, the one line docs/labels.md shows (the table
+there is generated from `RULES` by tools/make_rules_table.py; a test fails when it is stale) and what it needs
+besides the table (the sequence's frames, the split, the events). The function's docstring says the details.
+A rule reads its sequence through a `Subject`, which computes what several rules share once.
 
 Track rules skip boxes of a duplicated (frame, track) (which one continues the track is unknown); jump, resize and
 near-duplicate also skip degenerate boxes. Event rules count the events of `event_window` (a window of the dsec-mod
-preset; a raw sequence's events are rectified when the labels are) in every frame of the sequence.
-`missed-cluster` compares each cell of a grid with the same cell in nearby frames where no box touches it
-(`missed_*` keys: ego motion makes facades as dense as vehicles, so density alone cannot tell); clusters touching
-a box of frame f or f-1 (whose object leaves events in f's window) are not reported: an object labelled in
-neighbouring frames but not in f is a `track-gap`. These two rules are heuristics, hence warnings.
-Thresholds are data: annotations/checks.yaml, overlaid by `load_check_config(path)`.
+preset; a raw sequence's events are rectified when the labels are) in every frame of the sequence. They are
+heuristics, hence warnings. Thresholds are data: annotations/checks.yaml, overlaid by `load_check_config(path)`.
 """
 
 from __future__ import annotations
@@ -35,9 +18,10 @@ import csv
 import io
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, fields
+from functools import cached_property
 from importlib import resources
 from pathlib import Path
-from typing import Literal
+from typing import Literal, TypeVar
 
 import cv2
 import numpy as np
@@ -46,31 +30,17 @@ import yaml
 from dsecmod.dsec.h5 import open_h5, reading
 from dsecmod.dsec.sequence import EVENT_HEIGHT, EVENT_WIDTH, Sequence
 from dsecmod.errors import DsecmodError
+from dsecmod.events.representations import representation_class
 from dsecmod.events.windows import load_window_preset, windows_from_config
 from dsecmod.files import read_input_bytes
 from dsecmod.geometry.align import EventRectifier, Target
 from dsecmod.labels.collection import LabelSet
 from dsecmod.labels.split import Split, load_split
-from dsecmod.labels.taxonomy import load_taxonomy
+from dsecmod.labels.taxonomy import Taxonomy, load_taxonomy
 
 Severity = Literal["error", "warning"]
+T = TypeVar("T")
 
-RULES: dict[str, tuple[Severity, str]] = {
-    "unknown-class": ("error", "class not in the label set's taxonomy"),
-    "box-outside": ("error", "a corner more than box_outside_tolerance_px outside the image"),
-    "box-degenerate": ("error", "narrower than min_box_w_px, lower than min_box_h_px, or not finite"),
-    "frame-outside": ("error", "frame not in the sequence (needs the sequence's frames)"),
-    "duplicate-track": ("error", "one track id twice in one frame"),
-    "track-gap": ("warning", "more than max_track_gap_frames frames missing inside a track"),
-    "track-short": ("warning", "a moving track with fewer than min_track_frames frames"),
-    "track-jump": ("warning", "IoU of consecutive boxes of a track below jump_min_iou"),
-    "track-resize": ("warning", "box area of consecutive boxes of a track changes by more than jump_max_size_ratio"),
-    "near-duplicate": ("warning", "boxes of two tracks in one frame with IoU above duplicate_iou"),
-    "few-moving-classes": ("warning", "fewer than min_moving_classes classes among the moving boxes"),
-    "split-overlap": ("error", "the sequence is in more than one part of the split"),
-    "box-no-events": ("warning", "a moving box with (almost) no events in its frame's window"),
-    "missed-cluster": ("warning", "a dense cluster of events above the background that touches no box"),
-}
 # labels.yaml frame_space -> the event frame the events must be brought into
 FRAME_SPACES: dict[str, Target] = {"rectified-event-640x480": "rectified", "distorted-event-640x480": "distorted"}
 CHECKS_FIX = "use the keys of annotations/checks.yaml with values of the same type"
@@ -89,11 +59,50 @@ class Finding:
     box: tuple[float, float, float, float] | None = None  # the region concerned where no labelled box names it
 
 
-def finding(code: str, sequence: str, frame: int | np.integer | None, track_id: int | np.integer | None,
-            message: str, box: tuple[float, float, float, float] | None = None) -> Finding:
-    """A `Finding` with the severity of `RULES[code]`; numpy integers become ints."""
-    return Finding(code, RULES[code][0], sequence, None if frame is None else int(frame),
-                   None if track_id is None else int(track_id), message, box)
+@dataclass(frozen=True)
+class Hit:
+    """What a rule reports, before the registry adds its code, severity and sequence."""
+
+    frame: int | np.integer | None
+    track_id: int | np.integer | None
+    message: str
+    box: tuple[float, float, float, float] | None = None
+
+
+Needs = Literal["table", "frames", "split", "events"]
+RuleFunction = Callable[["Subject"], Iterator[Hit]]
+
+
+@dataclass(frozen=True)
+class Rule:
+    """A registered rule: code, severity, the docs' one line, what it needs besides the table, and its function."""
+
+    code: str
+    severity: Severity
+    text: str
+    needs: Needs
+    run: RuleFunction
+
+    def findings(self, subject: Subject) -> list[Finding]:
+        """The rule's findings on one sequence; numpy integers become ints."""
+        return [Finding(self.code, self.severity, subject.name, None if h.frame is None else int(h.frame),
+                        None if h.track_id is None else int(h.track_id), h.message, h.box)
+                for h in self.run(subject)]
+
+
+RULES: dict[str, Rule] = {}
+"""Every rule by code, in the order of the docs table and of a report's `by_code`."""
+
+
+def rule(code: str, severity: Severity, text: str, needs: Needs = "table") -> Callable[[RuleFunction], RuleFunction]:
+    """Register the decorated function as the rule `code`; a code registered twice is a programming error."""
+    def register(run: RuleFunction) -> RuleFunction:
+        if code in RULES:
+            raise ValueError(f"rule {code!r} is registered twice")
+        RULES[code] = Rule(code, severity, text, needs, run)
+        return run
+
+    return register
 
 
 @dataclass(frozen=True)
@@ -181,13 +190,13 @@ def raw_event_source(seq: Sequence, frame_space: str, window: str) -> EventSourc
 
 
 def converted_event_source(folder: Path, frame_space: str, window: str) -> EventSource:
-    """A converted sequence folder (docs/convert.md): polarity histograms of `window` in events.h5, rows as in
-    frames.csv, already in the frame of its labels."""
+    """A converted sequence folder (docs/convert.md): the event counts of `window` in events.h5 (a representation
+    that declares `counts`), rows as in frames.csv, already in the frame of its labels."""
     meta = yaml.safe_load(read_input_bytes(folder / "meta.yaml", "convert the sequence again"))
-    fix = "convert with the polarity_histogram representation and the dsec-mod windows"
-    if meta.get("representation") != "polarity_histogram":
-        raise DsecmodError(f"events are {meta.get('representation')}, event rules count polarity histograms",
-                           folder / "meta.yaml", fix)
+    try:
+        representation_class(str(meta.get("representation"))).require_counts("the event rules")
+    except DsecmodError as exc:
+        raise DsecmodError(exc.problem, folder / "meta.yaml", exc.fix) from None
     if FRAME_SPACES.get(frame_space) != meta.get("target"):
         raise DsecmodError(f"labels are in frame space '{frame_space}' but the events in the {meta.get('target')} "
                            f"frame", folder / "meta.yaml", "check labels converted with the same --target")
@@ -198,7 +207,7 @@ def converted_event_source(folder: Path, frame_space: str, window: str) -> Event
     def counts(wanted: np.ndarray) -> Iterator[np.ndarray]:
         with open_h5(path, "converted events file") as file, reading(path, "converted events file"):
             if window not in file:
-                raise DsecmodError(f"no dataset '{window}'", path, fix)
+                raise DsecmodError(f"no dataset '{window}'", path, "convert with the dsec-mod windows")
             dataset = file[window]
             for f in wanted:
                 yield dataset[row_of[int(f)]].sum(axis=0, dtype=np.int32)
@@ -239,12 +248,34 @@ def check(sets: dict[str, LabelSet], config: CheckConfig, sequences: dict[str, S
         frames = source.frames if source else None
         if frames is None and label_set.n_frames is not None:
             frames = np.arange(label_set.n_frames)
-        findings += table_findings(name, label_set, config, frames)
-        findings += split_findings(name, split)
-        if source is not None:
-            findings += event_findings(name, label_set.table, config, source)
+        subject = Subject(name, label_set, config, frames, split, source)
+        for r in RULES.values():
+            if subject.has(r.needs):
+                findings += r.findings(subject)
     return sorted(findings, key=lambda f: (f.sequence, -1 if f.frame is None else f.frame,
                                            -1 if f.track_id is None else f.track_id, f.code))
+
+
+def converted_folders(path: Path) -> dict[str, Path]:
+    """A converted sequence folder (holding frames.csv) or a root of them, keyed by sequence name."""
+    if (path / "frames.csv").is_file():
+        return {path.name: path}
+    found = {p.parent.name: p.parent for p in sorted(path.glob("*/frames.csv"))}
+    if not found:
+        raise DsecmodError("no converted sequence found", path,
+                           "give a folder written by `dsecmod convert` (OUT/<seq>/ with frames.csv) or its OUT")
+    return found
+
+
+def pair(sets: dict[str, LabelSet], sources: dict[str, T], where: str | Path) -> dict[str, T]:
+    """Sources keyed by the label set they belong to: by name, or the only source to the only set."""
+    if len(sets) == 1 and len(sources) == 1:
+        return {next(iter(sets)): next(iter(sources.values()))}
+    matched = {name: sources[name] for name in sets if name in sources}
+    if not matched:
+        raise DsecmodError(f"none of the sequences {', '.join(sorted(sources))} has labels here "
+                           f"({', '.join(sorted(sets))})", where, "give the sequences the labels belong to")
+    return matched
 
 
 def _boxes(table: np.ndarray) -> np.ndarray:
@@ -275,129 +306,256 @@ def _pairs_within(groups: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return i, j
 
 
-def table_findings(name: str, label_set: LabelSet, config: CheckConfig, frames: np.ndarray | None) -> list[Finding]:
-    """The rules on the table alone; `frames` (the sequence's frame indices) enables `frame-outside`."""
-    t = label_set.table
-    meta = label_set.meta
-    taxonomy = load_taxonomy(meta.taxonomy)
-    out: list[Finding] = []
-    frame, track = t["frame"].astype(np.int64), t["track_id"].astype(np.int64)
-    boxes = _boxes(t)
-    w, h = boxes[:, 2] - boxes[:, 0], boxes[:, 3] - boxes[:, 1]
+@dataclass(frozen=True)
+class TrackKeys:
+    """The table's (track, frame) keys: `order` sorts rows by track, then frame; `starts` and `sizes` are the runs
+    of one key in that order; `frame` and `track` each run's key, sorted."""
 
-    known = np.isin(t["class"], taxonomy.classes)
-    for i in np.flatnonzero(~known):
-        out.append(finding("unknown-class", name, frame[i], track[i],
-                           f"class '{t['class'][i]}' is not in taxonomy {taxonomy.name}"))
-    finite = np.isfinite(boxes).all(axis=1)
-    # at the format's two decimals: a 2.00 px wide box is not 1.9999847 px wide for float32 corners
-    degenerate = ~finite | ~(np.round(w, 2) >= config.min_box_w_px) | ~(np.round(h, 2) >= config.min_box_h_px)
-    for i in np.flatnonzero(degenerate):
-        out.append(finding("box-degenerate", name, frame[i], track[i],
-                           f"box {_fmt(boxes[i])} is {w[i]:.2f} x {h[i]:.2f} px, below {config.min_box_w_px:g} x "
-                           f"{config.min_box_h_px:g}"))
-    tol = config.box_outside_tolerance_px
+    order: np.ndarray
+    starts: np.ndarray
+    sizes: np.ndarray
+    frame: np.ndarray
+    track: np.ndarray
+
+
+@dataclass(frozen=True)
+class Subject:
+    """What the rules see of one sequence: its labels and thresholds, and where known its frame indices, the split
+    and its events. What several rules share is computed once, on first use."""
+
+    name: str
+    label_set: LabelSet
+    config: CheckConfig
+    frames: np.ndarray | None = None
+    split: Split | None = None
+    source: EventSource | None = None
+
+    def has(self, needs: Needs) -> bool:
+        """Whether a rule needing `needs` can run."""
+        return {"table": True, "frames": self.frames is not None, "split": self.split is not None,
+                "events": self.source is not None}[needs]
+
+    @property
+    def table(self) -> np.ndarray:
+        return self.label_set.table
+
+    @cached_property
+    def frame(self) -> np.ndarray:
+        return self.table["frame"].astype(np.int64)
+
+    @cached_property
+    def track(self) -> np.ndarray:
+        return self.table["track_id"].astype(np.int64)
+
+    @cached_property
+    def boxes(self) -> np.ndarray:
+        return _boxes(self.table)
+
+    @cached_property
+    def taxonomy(self) -> Taxonomy:
+        return load_taxonomy(self.label_set.meta.taxonomy)
+
+    @cached_property
+    def known(self) -> np.ndarray:
+        """Rows whose class is in the set's taxonomy."""
+        return np.isin(self.table["class"], self.taxonomy.classes)
+
+    @cached_property
+    def finite(self) -> np.ndarray:
+        return np.isfinite(self.boxes).all(axis=1)
+
+    @cached_property
+    def size(self) -> tuple[np.ndarray, np.ndarray]:
+        """Each box's width and height."""
+        return self.boxes[:, 2] - self.boxes[:, 0], self.boxes[:, 3] - self.boxes[:, 1]
+
+    @cached_property
+    def degenerate(self) -> np.ndarray:
+        """Boxes not finite, or narrower or lower than the minimum at the format's two decimals (a 2.00 px wide box
+        is not 1.9999847 px wide for float32 corners)."""
+        w, h = self.size
+        c = self.config
+        return ~self.finite | ~(np.round(w, 2) >= c.min_box_w_px) | ~(np.round(h, 2) >= c.min_box_h_px)
+
+    @cached_property
+    def keys(self) -> TrackKeys:
+        order = np.lexsort((self.frame, self.track))
+        ft, tt = self.frame[order], self.track[order]
+        new_key = np.r_[True, (tt[1:] != tt[:-1]) | (ft[1:] != ft[:-1])] if len(order) else np.zeros(0, bool)
+        starts = np.flatnonzero(new_key)
+        return TrackKeys(order, starts, np.diff(np.r_[starts, len(order)]), ft[starts], tt[starts])
+
+    @cached_property
+    def consecutive(self) -> tuple[np.ndarray, np.ndarray]:
+        """Row pairs (a, b): consecutive boxes of a track, neither degenerate nor of a duplicated (frame, track)."""
+        keys = self.keys
+        sound = ~self.degenerate & ~np.repeat(keys.sizes > 1, keys.sizes)[np.argsort(keys.order)]
+        idx = keys.order[sound[keys.order]]
+        same = self.track[idx][1:] == self.track[idx][:-1]
+        return idx[:-1][same], idx[1:][same]
+
+    @cached_property
+    def events(self) -> EventScan:
+        return _scan_events(self)
+
+
+@rule("unknown-class", "error", "class not in the label set's taxonomy")
+def _unknown_class(s: Subject) -> Iterator[Hit]:
+    for i in np.flatnonzero(~s.known):
+        yield Hit(s.frame[i], s.track[i], f"class '{s.table['class'][i]}' is not in taxonomy {s.taxonomy.name}")
+
+
+@rule("box-outside", "error", "a corner more than box_outside_tolerance_px outside the image")
+def _box_outside(s: Subject) -> Iterator[Hit]:
+    """Finite boxes only (the others are `box-degenerate`)."""
+    meta, tol = s.label_set.meta, s.config.box_outside_tolerance_px
     lo, hi = np.array([-tol, -tol]), np.array([meta.image_width + tol, meta.image_height + tol])
-    outside = finite & ((boxes[:, :2] < lo).any(axis=1) | (boxes[:, 2:] > hi).any(axis=1))
+    outside = s.finite & ((s.boxes[:, :2] < lo).any(axis=1) | (s.boxes[:, 2:] > hi).any(axis=1))
     for i in np.flatnonzero(outside):
-        out.append(finding("box-outside", name, frame[i], track[i], f"box {_fmt(boxes[i])} reaches more than "
-                           f"{tol:g} px outside the {meta.image_width}x{meta.image_height} image"))
-    if frames is not None:
-        for i in np.flatnonzero(~np.isin(frame, frames)):
-            span = f"{frames[0]}..{frames[-1]}" if len(frames) else "none"
-            out.append(finding("frame-outside", name, frame[i], track[i],
-                               f"frame {frame[i]} is not one of the sequence's {len(frames)} frames ({span})"))
+        yield Hit(s.frame[i], s.track[i], f"box {_fmt(s.boxes[i])} reaches more than {tol:g} px outside the "
+                  f"{meta.image_width}x{meta.image_height} image")
 
-    # tracks: rows sorted by track, then frame; a duplicated (track, frame) is reported once, then left out
-    order = np.lexsort((frame, track))
-    ft, tt = frame[order], track[order]
-    new_key = np.r_[True, (tt[1:] != tt[:-1]) | (ft[1:] != ft[:-1])] if len(t) else np.zeros(0, bool)
-    starts = np.flatnonzero(new_key)
-    sizes = np.diff(np.r_[starts, len(t)])
-    for s, n in zip(starts[sizes > 1], sizes[sizes > 1]):
-        out.append(finding("duplicate-track", name, ft[s], tt[s], f"track {tt[s]} has {n} boxes in frame {ft[s]}"))
-    uf, ut = ft[starts], tt[starts]  # unique (track, frame), sorted
+
+@rule("box-degenerate", "error", "narrower than min_box_w_px, lower than min_box_h_px, or not finite")
+def _box_degenerate(s: Subject) -> Iterator[Hit]:
+    w, h = s.size
+    for i in np.flatnonzero(s.degenerate):
+        yield Hit(s.frame[i], s.track[i], f"box {_fmt(s.boxes[i])} is {w[i]:.2f} x {h[i]:.2f} px, below "
+                  f"{s.config.min_box_w_px:g} x {s.config.min_box_h_px:g}")
+
+
+@rule("frame-outside", "error", "frame not in the sequence (needs the sequence's frames)", "frames")
+def _frame_outside(s: Subject) -> Iterator[Hit]:
+    """The frames come from a raw sequence, a converted folder or the label set's `n_frames`."""
+    frames = s.frames if s.frames is not None else np.zeros(0, np.int64)
+    span = f"{frames[0]}..{frames[-1]}" if len(frames) else "none"
+    for i in np.flatnonzero(~np.isin(s.frame, frames)):
+        yield Hit(s.frame[i], s.track[i], f"frame {s.frame[i]} is not one of the sequence's {len(frames)} frames "
+                  f"({span})")
+
+
+@rule("duplicate-track", "error", "one track id twice in one frame")
+def _duplicate_track(s: Subject) -> Iterator[Hit]:
+    """Reported once per (frame, track), at its first row; the track rules then leave those boxes out."""
+    k = s.keys
+    ft, tt = s.frame[k.order], s.track[k.order]
+    for start, n in zip(k.starts[k.sizes > 1], k.sizes[k.sizes > 1]):
+        yield Hit(ft[start], tt[start], f"track {tt[start]} has {n} boxes in frame {ft[start]}")
+
+
+@rule("track-gap", "warning", "more than max_track_gap_frames frames missing inside a track")
+def _track_gap(s: Subject) -> Iterator[Hit]:
+    uf, ut = s.keys.frame, s.keys.track
     same = ut[1:] == ut[:-1]
     missing = uf[1:] - uf[:-1] - 1
-    for k in np.flatnonzero(same & (missing > config.max_track_gap_frames)):
+    for k in np.flatnonzero(same & (missing > s.config.max_track_gap_frames)):
         span = f"frame {uf[k] + 1}" if missing[k] == 1 else f"frames {uf[k] + 1}..{uf[k + 1] - 1} ({missing[k]})"
-        out.append(finding("track-gap", name, uf[k] + 1, ut[k],
-                           f"{span} missing between boxes at frames {uf[k]} and {uf[k + 1]}"))
+        yield Hit(uf[k] + 1, ut[k], f"{span} missing between boxes at frames {uf[k]} and {uf[k + 1]}")
+
+
+@rule("track-short", "warning", "a moving track with fewer than min_track_frames frames")
+def _track_short(s: Subject) -> Iterator[Hit]:
+    """A track is moving when any of its boxes is."""
+    uf, ut = s.keys.frame, s.keys.track
     tracks, first, length = np.unique(ut, return_index=True, return_counts=True)
-    moving_tracks = np.isin(tracks, track[t["moving"] == 1])
-    for k in np.flatnonzero(moving_tracks & (length < config.min_track_frames)):
-        out.append(finding("track-short", name, uf[first[k]], tracks[k], f"moving track has {length[k]} frame"
-                           f"{'' if length[k] == 1 else 's'}, fewer than {config.min_track_frames}"))
+    moving_tracks = np.isin(tracks, s.track[s.table["moving"] == 1])
+    for k in np.flatnonzero(moving_tracks & (length < s.config.min_track_frames)):
+        yield Hit(uf[first[k]], tracks[k], f"moving track has {length[k]} frame{'' if length[k] == 1 else 's'}, "
+                  f"fewer than {s.config.min_track_frames}")
 
-    sound = ~degenerate & ~np.repeat(sizes > 1, sizes)[np.argsort(order)]
-    idx = order[sound[order]]
-    same = track[idx][1:] == track[idx][:-1]
-    a, b = idx[:-1][same], idx[1:][same]
-    overlap = iou(boxes[a], boxes[b])
-    smaller = np.minimum(_area(boxes[a]), _area(boxes[b]))
-    ratio = np.divide(np.maximum(_area(boxes[a]), _area(boxes[b])), smaller, out=np.full(len(a), np.inf),
-                      where=smaller > 0)
-    for k in np.flatnonzero(overlap < config.jump_min_iou):
-        out.append(finding("track-jump", name, frame[b[k]], track[b[k]],
-                           f"IoU {overlap[k]:.2f} with its box at frame {frame[a[k]]} (below {config.jump_min_iou:g})"))
-    for k in np.flatnonzero(ratio > config.jump_max_size_ratio):
-        out.append(finding("track-resize", name, frame[b[k]], track[b[k]], f"area {_area(boxes[b[k:k + 1]])[0]:.0f} "
-                           f"px² against {_area(boxes[a[k:k + 1]])[0]:.0f} px² at frame {frame[a[k]]} "
-                           f"(x{ratio[k]:.1f}, above {config.jump_max_size_ratio:g})"))
 
-    rows = np.flatnonzero(~degenerate)
+@rule("track-jump", "warning", "IoU of consecutive boxes of a track below jump_min_iou")
+def _track_jump(s: Subject) -> Iterator[Hit]:
+    a, b = s.consecutive
+    overlap = iou(s.boxes[a], s.boxes[b])
+    for k in np.flatnonzero(overlap < s.config.jump_min_iou):
+        yield Hit(s.frame[b[k]], s.track[b[k]], f"IoU {overlap[k]:.2f} with its box at frame {s.frame[a[k]]} "
+                  f"(below {s.config.jump_min_iou:g})")
+
+
+@rule("track-resize", "warning", "box area of consecutive boxes of a track changes by more than jump_max_size_ratio")
+def _track_resize(s: Subject) -> Iterator[Hit]:
+    a, b = s.consecutive
+    area_a, area_b = _area(s.boxes[a]), _area(s.boxes[b])
+    smaller = np.minimum(area_a, area_b)
+    ratio = np.divide(np.maximum(area_a, area_b), smaller, out=np.full(len(a), np.inf), where=smaller > 0)
+    for k in np.flatnonzero(ratio > s.config.jump_max_size_ratio):
+        yield Hit(s.frame[b[k]], s.track[b[k]], f"area {area_b[k]:.0f} px² against {area_a[k]:.0f} px² at frame "
+                  f"{s.frame[a[k]]} (x{ratio[k]:.1f}, above {s.config.jump_max_size_ratio:g})")
+
+
+@rule("near-duplicate", "warning", "boxes of two tracks in one frame with IoU above duplicate_iou")
+def _near_duplicate(s: Subject) -> Iterator[Hit]:
+    """Degenerate boxes left out; reported at the box of the larger track id."""
+    frame, track = s.frame, s.track
+    rows = np.flatnonzero(~s.degenerate)
     rows = rows[np.lexsort((track[rows], frame[rows]))]
     i, j = _pairs_within(frame[rows])
     i, j = rows[i], rows[j]
     other = track[i] != track[j]
     i, j = i[other], j[other]
-    overlap = iou(boxes[i], boxes[j])
-    for k in np.flatnonzero(overlap > config.duplicate_iou):
-        out.append(finding("near-duplicate", name, frame[j[k]], track[j[k]],
-                           f"IoU {overlap[k]:.2f} with track {track[i[k]]} (above {config.duplicate_iou:g})"))
-
-    moving_classes = sorted(set(t["class"][(t["moving"] == 1) & known].tolist()))
-    if len(taxonomy.classes) >= config.min_moving_classes > len(moving_classes):
-        out.append(finding("few-moving-classes", name, None, None,
-                           f"{len(moving_classes)} moving classes ({', '.join(moving_classes) or 'none'}), "
-                           f"fewer than {config.min_moving_classes}"))
-    return out
+    overlap = iou(s.boxes[i], s.boxes[j])
+    for k in np.flatnonzero(overlap > s.config.duplicate_iou):
+        yield Hit(frame[j[k]], track[j[k]], f"IoU {overlap[k]:.2f} with track {track[i[k]]} (above "
+                  f"{s.config.duplicate_iou:g})")
 
 
-def split_findings(name: str, split: Split) -> list[Finding]:
-    parts = [part for part, names in split.sequences.items() if name in names]
-    if len(parts) < 2:
-        return []
-    return [finding("split-overlap", name, None, None, f"in {' and '.join(parts)} of split {split.name}")]
+@rule("few-moving-classes", "warning", "fewer than min_moving_classes classes among the moving boxes")
+def _few_moving_classes(s: Subject) -> Iterator[Hit]:
+    """Skipped for taxonomies with fewer classes than `min_moving_classes`."""
+    t, wanted = s.table, s.config.min_moving_classes
+    moving_classes = sorted(set(t["class"][(t["moving"] == 1) & s.known].tolist()))
+    if len(s.taxonomy.classes) >= wanted > len(moving_classes):
+        yield Hit(None, None, f"{len(moving_classes)} moving classes ({', '.join(moving_classes) or 'none'}), "
+                  f"fewer than {wanted}")
 
 
-def event_findings(name: str, table: np.ndarray, config: CheckConfig, source: EventSource) -> list[Finding]:
-    """`box-no-events` and `missed-cluster` over every frame of the source."""
-    frames = source.frames
-    if not len(frames):
-        return []
-    boxes = _boxes(table)
-    finite = np.isfinite(boxes).all(axis=1)
-    rows = np.flatnonzero(finite & np.isin(table["frame"], frames))
+@rule("split-overlap", "error", "the sequence is in more than one part of the split", "split")
+def _split_overlap(s: Subject) -> Iterator[Hit]:
+    """The split is the config's `split` unless `check` is given one."""
+    assert s.split is not None  # needs="split"
+    parts = [part for part, names in s.split.sequences.items() if s.name in names]
+    if len(parts) > 1:
+        yield Hit(None, None, f"in {' and '.join(parts)} of split {s.split.name}")
+
+
+@dataclass(frozen=True)
+class EventScan:
+    """One pass over a sequence's event counts: each moving box's active fraction, the per-frame cell grids and the
+    cells the boxes cover."""
+
+    active: np.ndarray  # per table row, NaN for rows not measured
+    grids: np.ndarray  # (frames, gh, gw) events per pixel of each cell
+    covered: np.ndarray  # (frames, gh, gw) cells a box of that frame touches
+
+
+def _scan_events(s: Subject) -> EventScan:
+    assert s.source is not None  # needs="events"
+    table, frames, cell = s.table, s.source.frames, s.config.missed_cell_px
+    rows = np.flatnonzero(s.finite & np.isin(table["frame"], frames))
     rows = rows[np.argsort(table["frame"][rows], kind="stable")]
+    active = np.full(len(table), np.nan)
+    if not len(frames):
+        return EventScan(active, np.zeros((0, 0, 0), np.float32), np.zeros((0, 0, 0), bool))
     bounds = np.searchsorted(table["frame"][rows], np.r_[frames, frames[-1] + 1])
     moving = table["moving"] == 1
-    active = np.full(len(table), np.nan)
-    cell = config.missed_cell_px
     grids = []
-    for k, counts in enumerate(source.counts(frames)):
+    for k, counts in enumerate(s.source.counts(frames)):
         here = rows[bounds[k]:bounds[k + 1]]
         here = here[moving[here]]
-        active[here] = _active_fraction(counts > 0, boxes[here])
+        active[here] = _active_fraction(counts > 0, s.boxes[here])
         grids.append(_cell_means(counts, cell))
-    out = []
-    for i in np.flatnonzero(active <= config.empty_box_max_active_fraction):
-        out.append(finding("box-no-events", name, table["frame"][i], table["track_id"][i],
-                           f"{100 * active[i]:.1f}% of the moving box's pixels saw an event in window "
-                           f"{config.event_window} (at most {100 * config.empty_box_max_active_fraction:g}%)"))
-    covered = _cell_masks(table[rows], boxes[rows], frames, grids[0].shape, cell)
-    out += _missed_clusters(name, np.stack(grids), covered, frames, config)
-    return out
+    covered = _cell_masks(table[rows], s.boxes[rows], frames, grids[0].shape, cell)
+    return EventScan(active, np.stack(grids), covered)
+
+
+@rule("box-no-events", "warning", "a moving box with (almost) no events in its frame's window", "events")
+def _box_no_events(s: Subject) -> Iterator[Hit]:
+    """At most `empty_box_max_active_fraction` of the moving box's pixels saw an event of `event_window`."""
+    active, c = s.events.active, s.config
+    for i in np.flatnonzero(active <= c.empty_box_max_active_fraction):
+        yield Hit(s.table["frame"][i], s.table["track_id"][i], f"{100 * active[i]:.1f}% of the moving box's pixels "
+                  f"saw an event in window {c.event_window} (at most {100 * c.empty_box_max_active_fraction:g}%)")
 
 
 def _active_fraction(active: np.ndarray, boxes: np.ndarray) -> np.ndarray:
@@ -443,9 +601,14 @@ def _cell_masks(table: np.ndarray, boxes: np.ndarray, frames: np.ndarray, shape:
     return diff.cumsum(axis=1).cumsum(axis=2)[:, :gh, :gw] > 0
 
 
-def _missed_clusters(name: str, grids: np.ndarray, covered: np.ndarray, frames: np.ndarray, config: CheckConfig
-                     ) -> list[Finding]:
-    """Cells denser than their background, joined into clusters; clusters touching no box of f or f-1 reported."""
+@rule("missed-cluster", "warning", "a dense cluster of events above the background that touches no box", "events")
+def _missed_cluster(s: Subject) -> Iterator[Hit]:
+    """Each cell of a grid is compared with the same cell in nearby frames where no box touches it (`missed_*`
+    keys: ego motion makes facades as dense as vehicles, so density alone cannot tell); denser cells are joined
+    into clusters. Clusters touching a box of frame f or f-1 (whose object leaves events in f's window) are not
+    reported: an object labelled in neighbouring frames but not in f is a `track-gap`."""
+    assert s.source is not None  # needs="events"
+    grids, covered, frames, config = s.events.grids, s.events.covered, s.source.frames, s.config
     n = len(grids)
     near = covered.copy()
     near[1:] |= covered[:-1]
@@ -456,7 +619,6 @@ def _missed_clusters(name: str, grids: np.ndarray, covered: np.ndarray, frames: 
     own = covered.copy()
     own[1:] |= covered[:-1]
     cell_area = config.missed_cell_px ** 2
-    out = []
     for k in range(n):
         lo, hi = max(0, k - config.missed_background_frames), min(n, k + config.missed_background_frames + 1)
         background = _nan_percentile(np.concatenate([free[lo:k], free[k + 1:hi]]), config.missed_background_percentile)
@@ -470,10 +632,8 @@ def _missed_clusters(name: str, grids: np.ndarray, covered: np.ndarray, frames: 
             if touches[c] or excess[c] < config.missed_cluster_min_events or area[c] < config.missed_cluster_min_area_px:
                 continue
             x, y, w, h = (int(v) * config.missed_cell_px for v in stats[c, :4])
-            out.append(finding("missed-cluster", name, frames[k], None,
-                               f"{excess[c]:.0f} events above the background in {area[c]} px at x {x}..{x + w}, "
-                               f"y {y}..{y + h} touch no box", box=(x, y, x + w, y + h)))
-    return out
+            yield Hit(frames[k], None, f"{excess[c]:.0f} events above the background in {area[c]} px at x "
+                      f"{x}..{x + w}, y {y}..{y + h} touch no box", box=(x, y, x + w, y + h))
 
 
 def _nan_percentile(stack: np.ndarray, q: float) -> np.ndarray:

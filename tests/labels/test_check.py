@@ -20,6 +20,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from dsecmod.commands.labels import check_main as main
+from dsecmod.commands.labels import configure_check as configure
 from dsecmod.convert import ConvertConfig, convert
 from dsecmod.dsec.sequence import Sequence
 from dsecmod.errors import DsecmodError
@@ -34,7 +36,6 @@ from dsecmod.labels.check import (
     load_check_config,
     raw_event_source,
 )
-from dsecmod.labels.check_cli import configure, main
 from dsecmod.labels.collection import LabelSet, load_label_sets
 from dsecmod.labels.split import Split
 
@@ -163,7 +164,7 @@ def test_each_table_fault_fires_exactly_its_rule(truth: LabelSet, code: str,
     findings = run(truth, fault(truth.table.copy()))
     new = keys(findings) - CLEAN
     assert new == {(code, frame, track) for frame, track in where}
-    assert all(f.severity == RULES[code][0] and f.sequence == NAME for f in findings if f.code == code)
+    assert all(f.severity == RULES[code].severity and f.sequence == NAME for f in findings if f.code == code)
 
 
 def test_frame_outside_needs_the_frame_count(truth: LabelSet) -> None:

@@ -1,0 +1,217 @@
+"""`dsecmod labels import | export | stats | check`: labels between formats, their figures and their checks.
+
+The formats come from the registry `dsecmod.labels.formats` (no branch per format here: what a format can do is
+its declared capabilities); the rules from `dsecmod.labels.check.RULES`. This module parses the arguments, prints
+the summaries and maps the check's verdict to the exit status (1 when an error is found); the work is the
+libraries'. Heavy modules (numpy, h5py, cv2) are imported inside `main`, so `dsecmod --help` stays fast.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from collections import Counter
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from dsecmod.labels.formats import LABEL_FORMATS, label_format, readable, writable
+
+SUMMARY = "import, export, check and count labels"
+DESCRIPTION = """\
+Moving-object labels in the canonical format (docs/label-format.md): import them from the DSEC-MOD
+release, DSEC-Detection, COCO, CVAT or MOT, export them back, check them by rules (events included)
+and count them per split, sequence and class.
+
+example: dsecmod labels import --from renet-pkl DSEC-GT.pkl --out labels && dsecmod labels stats labels"""
+if TYPE_CHECKING:
+    from dsecmod.labels.check import Finding
+
+SPLIT_FILE = "split.yaml"  # beside DIR/<seq>/ when the source named its train/test lists (renet-pkl)
+RAW = argparse.RawDescriptionHelpFormatter
+
+
+def _formats(names: tuple[str, ...]) -> str:
+    return "\n".join(f"  {name:<10} {LABEL_FORMATS[name].description}" for name in names)
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    """The four actions and their arguments."""
+    sub = parser.add_subparsers(dest="labels_command", metavar="ACTION", required=True)
+    imp = sub.add_parser("import", help="bring labels into the canonical format: DIR/<seq>/labels.csv",
+                         description="Import labels into DIR/<seq>/labels.csv + labels.yaml. What a format holds\n"
+                         f"that the canonical one cannot is named in a warning.\n\nformats:\n{_formats(readable())}"
+                         "\n\nexample: dsecmod labels import --from renet-pkl DSEC-GT.pkl --out labels/",
+                         formatter_class=RAW)
+    imp.add_argument("--from", dest="fmt", required=True, choices=readable())
+    imp.add_argument("src", metavar="SRC", help="the file to import")
+    imp.add_argument("--out", required=True, help="folder for <seq>/labels.csv")
+    needs = ", ".join(n for n in readable() if LABEL_FORMATS[n].needs_sequence)
+    stamps = " and ".join(n for n in readable() if LABEL_FORMATS[n].takes_timestamps)
+    imp.add_argument("--sequence", help=f"the raw sequence: {needs} needs its timestamps and calibration; {stamps} "
+                     "take its image timestamps for t_us; every format takes its name")
+    exp = sub.add_parser("export", help="write canonical labels in another format",
+                         description="Export LABELS (a labels.csv, a folder holding one, or DIR/<seq>/labels.csv).\n\n"
+                         f"formats:\n{_formats(writable())}\n\n"
+                         "example: dsecmod labels export --to coco converted/synth_day --out synth_day.json",
+                         formatter_class=RAW)
+    exp.add_argument("--to", dest="fmt", required=True, choices=writable())
+    exp.add_argument("labels", metavar="LABELS")
+    exp.add_argument("--out", required=True, help="the file (a folder for MOT with several sequences)")
+    splits = ", ".join(n for n in writable() if LABEL_FORMATS[n].holds_splits)
+    exp.add_argument("--split", metavar="NAME|FILE",
+                     help=f"{splits}: the split whose train/test parts fill train_videos/test_videos (a name of "
+                     "annotations/splits/ or a YAML; default: LABELS/split.yaml where an import left one, else "
+                     "dsec-mod); a sequence in neither part is an error")
+    st = sub.add_parser("stats", help="frames, tracks, boxes, lengths, sizes per split, sequence and class",
+                        description="Figures of LABELS per split (annotations/splits), sequence and class.\n\n"
+                        "example: dsecmod labels stats labels/", formatter_class=RAW)
+    st.add_argument("labels", metavar="LABELS")
+    st.add_argument("--split", default="dsec-mod", help="split of annotations/splits (default: %(default)s)")
+    st.add_argument("--json", help="also write the figures as JSON")
+    check = sub.add_parser("check", help="rule-based checks of labels, with events where given",
+                           description="Check LABELS with rules of stable codes (see docs/labels.md); exit 1 when an "
+                           "error is found.\n\nexample: dsecmod labels check labels/ --converted converted/",
+                           formatter_class=RAW)
+    configure_check(check)
+
+
+def configure_check(parser: argparse.ArgumentParser) -> None:
+    """`labels check LABELS [--sequence SEQ_DIR | --converted DIR] [--config FILE] [--json REPORT]`."""
+    parser.add_argument("labels", metavar="LABELS", help="a labels.csv, a folder holding one, or DIR/<seq>/labels.csv")
+    events = parser.add_mutually_exclusive_group()
+    events.add_argument("--sequence", metavar="SEQ_DIR",
+                        help="the raw DSEC sequence: its frame count and events (for the event rules)")
+    events.add_argument("--converted", metavar="DIR",
+                        help="a converted sequence folder (frames.csv, events.h5) or a root of them: frames and events")
+    parser.add_argument("--config", metavar="FILE", help="YAML overlaying the thresholds of annotations/checks.yaml")
+    parser.add_argument("--json", metavar="REPORT", help="also write findings, summary and config as JSON")
+
+
+def main(args: argparse.Namespace) -> int:
+    """Run the chosen action; its exit status."""
+    action = {"import": _import, "export": _export, "stats": _stats, "check": check_main}[args.labels_command]
+    return action(args)
+
+
+def _print_warnings(warnings: list[str]) -> None:
+    for w in warnings:
+        print(f"warning: {w}")
+
+
+def _import(args: argparse.Namespace) -> int:
+    import yaml
+
+    from dsecmod.files import write_bytes_atomic
+    from dsecmod.labels.collection import write_label_sets
+
+    src = Path(args.src)
+    result = label_format(args.fmt).read(src, args.sequence)
+    paths = write_label_sets(args.out, result.sets)
+    if result.splits:
+        write_bytes_atomic(Path(args.out) / SPLIT_FILE, yaml.safe_dump(result.splits, sort_keys=False).encode())
+    _print_warnings(result.warnings)
+    boxes = sum(len(s.table) for s in result.sets.values())
+    tracks = sum(len(set(s.table["track_id"].tolist())) for s in result.sets.values())
+    print(f"imported {boxes:,} boxes of {tracks:,} tracks in {len(paths)} sequences from {src} into {args.out}")
+    return 0
+
+
+def _export(args: argparse.Namespace) -> int:
+    from dsecmod.labels.collection import load_label_sets
+    from dsecmod.labels.split import load_split
+
+    sets = load_label_sets(args.labels)
+    fmt = label_format(args.fmt)
+    out = Path(args.out)
+    split_file = Path(args.labels) / SPLIT_FILE
+    default = (str(split_file) if split_file.is_file() else "dsec-mod") if fmt.holds_splits else None
+    split = args.split or default
+    warnings = fmt.write(sets, out, None if split is None else load_split(split))
+    _print_warnings(warnings)
+    print(f"exported {sum(len(s.table) for s in sets.values()):,} boxes of {len(sets)} sequences to {out}")
+    return 0
+
+
+def _stats(args: argparse.Namespace) -> int:
+    from dsecmod.files import write_bytes_atomic
+    from dsecmod.labels.collection import load_label_sets
+    from dsecmod.labels.split import load_split
+    from dsecmod.labels.stats import format_stats, label_stats
+
+    report = label_stats(load_label_sets(args.labels), load_split(args.split))
+    print(format_stats(report))
+    if args.json:
+        write_bytes_atomic(args.json, json.dumps(report, indent=2).encode())
+    return 0
+
+
+def check_main(args: argparse.Namespace) -> int:
+    """`labels check`: the findings per sequence and a count per code; 1 when any finding is an error."""
+    from dataclasses import asdict
+
+    from dsecmod.dsec.sequence import Sequence
+    from dsecmod.files import write_bytes_atomic
+    from dsecmod.labels.check import check, converted_folders, load_check_config, pair
+    from dsecmod.labels.collection import load_label_sets
+
+    config = load_check_config(Path(args.config) if args.config else None)
+    sets = load_label_sets(args.labels)
+    sequences = converted = None
+    if args.sequence:
+        seq = Sequence(args.sequence)
+        sequences = pair(sets, {seq.name: seq}, args.sequence)
+    elif args.converted:
+        converted = pair(sets, converted_folders(Path(args.converted)), args.converted)
+    findings = check(sets, config, sequences, converted)
+    print(format_findings(findings, sorted(sets)))
+    if not (args.sequence or args.converted):
+        print("note: no --sequence or --converted: box-no-events and missed-cluster skipped, frame-outside "
+              "checked only where the labels know the frame count")
+    if args.json:
+        report = {"findings": [asdict(f) for f in findings], "summary": asdict(summary(findings, sorted(sets))),
+                  "config": asdict(config)}
+        write_bytes_atomic(args.json, (json.dumps(report, indent=2) + "\n").encode())
+    return 1 if any(f.severity == "error" for f in findings) else 0
+
+
+@dataclass(frozen=True)
+class Summary:
+    """The count of a check: the JSON report's `summary`."""
+
+    sequences: list[str]
+    errors: int
+    warnings: int
+    by_code: dict[str, int]  # in the order of RULES, codes that fired only
+
+
+def summary(findings: list[Finding], sequences: list[str]) -> Summary:
+    from dsecmod.labels.check import RULES
+
+    by_code = Counter(f.code for f in findings)
+    return Summary(sequences=sequences, errors=sum(1 for f in findings if f.severity == "error"),
+                   warnings=sum(1 for f in findings if f.severity == "warning"),
+                   by_code={code: by_code[code] for code in RULES if by_code[code]})
+
+
+def format_findings(findings: list[Finding], sequences: list[str]) -> str:
+    """Findings grouped per sequence (code, severity, frame, track, message), then the count per code."""
+    from dsecmod.labels.check import RULES
+
+    lines = []
+    for name in sequences:
+        mine = [f for f in findings if f.sequence == name]
+        lines.append(f"{name}: {_count(len(mine), 'finding')}")
+        for f in mine:
+            frame = "-" if f.frame is None else str(f.frame)
+            track = "-" if f.track_id is None else str(f.track_id)
+            lines.append(f"  {f.code:<18} {f.severity:<7} frame {frame:>5} track {track:>5}  {f.message}")
+    s = summary(findings, sequences)
+    lines.append(f"summary: {_count(s.errors, 'error')}, {_count(s.warnings, 'warning')} in "
+                 f"{_count(len(sequences), 'sequence')}")
+    lines += [f"  {code:<18} {RULES[code].severity:<7} {n}" for code, n in s.by_code.items()]
+    return "\n".join(lines)
+
+
+def _count(n: int, noun: str) -> str:
+    return f"{n} {noun}{'' if n == 1 else 's'}"
