@@ -15,7 +15,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from dsecmod.errors import DsecmodError
 from dsecmod.labels.formats import LABEL_FORMATS, label_format, readable, writable
+
+if TYPE_CHECKING:
+    from dsecmod.labels.check import Finding
 
 SUMMARY = "import, export, check and count labels"
 DESCRIPTION = """\
@@ -24,9 +28,6 @@ release, DSEC-Detection, COCO, CVAT or MOT, export them back, check them by rule
 and count them per split, sequence and class.
 
 example: dsecmod labels import --from renet-pkl DSEC-GT.pkl --out labels && dsecmod labels stats labels"""
-if TYPE_CHECKING:
-    from dsecmod.labels.check import Finding
-
 SPLIT_FILE = "split.yaml"  # beside DIR/<seq>/ when the source named its train/test lists (renet-pkl)
 RAW = argparse.RawDescriptionHelpFormatter
 
@@ -123,6 +124,10 @@ def _export(args: argparse.Namespace) -> int:
 
     sets = load_label_sets(args.labels)
     fmt = label_format(args.fmt)
+    if args.split and not fmt.holds_splits:
+        holders = " or ".join(n for n in writable() if LABEL_FORMATS[n].holds_splits)
+        raise DsecmodError(f"--split is for --to {holders}; {fmt.name} holds no splits", args.labels,
+                           "leave --split out")
     out = Path(args.out)
     split_file = Path(args.labels) / SPLIT_FILE
     default = (str(split_file) if split_file.is_file() else "dsec-mod") if fmt.holds_splits else None

@@ -355,11 +355,13 @@ class Representation:
         """The parameters, as a configuration's `representation_params` names them."""
         return asdict(self)
 
-    def require_counts(self, use: str) -> None:
-        """DsecmodError unless the tensors are event counts: `use` (e.g. "training") cannot take another kind."""
-        if not self.counts:
+    @classmethod
+    def require_counts(cls, use: str) -> None:
+        """DsecmodError unless the tensors are event counts: `use` (e.g. "the event rules", plural) cannot
+        take another kind."""
+        if not cls.counts:
             known = ", ".join(n for n, r in REPRESENTATIONS.items() if r.counts)
-            raise DsecmodError(f"{use} needs event counts, and {self.name} tensors are not", fix=f"convert with "
+            raise DsecmodError(f"{use} take event counts, and {cls.name} tensors are not", fix=f"convert with "
                                f"representation: {known} (the default)")
 
 

@@ -362,7 +362,8 @@ class Subject:
 
     @cached_property
     def finite(self) -> np.ndarray:
-        return np.isfinite(self.boxes).all(axis=1)
+        finite: np.ndarray = np.isfinite(self.boxes).all(axis=1)
+        return finite
 
     @cached_property
     def size(self) -> tuple[np.ndarray, np.ndarray]:

@@ -41,7 +41,7 @@ class ReviewInputs:
     @property
     def drawing(self) -> Drawing:
         """How the event windows are drawn: as the conversion's representation declares."""
-        return representation_class(str(self.seq.meta.get("representation", "polarity_histogram"))).drawing
+        return representation_class(str(self.seq.meta.get("representation"))).drawing
 
     @property
     def frames(self) -> np.ndarray:

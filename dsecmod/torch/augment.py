@@ -252,7 +252,7 @@ def geometric(clip: Clip, view: View, out_hw: tuple[int, int], flip: bool = Fals
     """The clip seen through `view` at `out_hw`, mirrored when `flip`, its events as uint8 event levels; tracks
     leaving the output dropped. The events must be counts (their representation declares `counts`): a resampling
     that keeps their sum is what makes levels of them."""
-    representation_class(str(clip.meta.get("representation"))).require_counts("resampling a clip for the models")
+    representation_class(str(clip.meta.get("representation"))).require_counts("the models' inputs")
     rgb = resample_rgb(clip.rgb, view, out_hw, flip)
     events = {name: resample_events(e, view, out_hw, flip) for name, e in clip.events.items()}
     boxes, keep = clip_boxes(transform_boxes(clip.boxes, view, out_hw, flip), out_hw)

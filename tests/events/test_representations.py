@@ -288,7 +288,7 @@ def test_represent_builds_each_by_name(name: str) -> None:
     out = represent(name, *CASES["random"], T0, T0 + SPAN, H, W, **PARAMS[name])
     assert out.shape == (rep.channels, H, W)
     assert out.dtype == rep.dtype
-    assert rep.params() == PARAMS[name]
+    assert representation(name, **rep.params()) == rep
     assert out.any()
 
 
@@ -322,9 +322,9 @@ def test_representation_refuses_parameters_that_do_not_fit(name: str, params: di
 
 def test_only_event_counts_serve_training() -> None:
     assert [n for n, r in REPRESENTATIONS.items() if r.counts] == ["polarity_histogram"]
-    representation("polarity_histogram").require_counts("training")
-    with pytest.raises(DsecmodError, match="training needs event counts, and voxel_grid"):
-        representation("voxel_grid", bins=3).require_counts("training")
+    representation("polarity_histogram").require_counts("the models")
+    with pytest.raises(DsecmodError, match="the models take event counts, and voxel_grid"):
+        representation("voxel_grid", bins=3).require_counts("the models")
 
 
 def test_mapped_histogram_equals_rectifying_first() -> None:

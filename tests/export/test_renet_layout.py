@@ -14,7 +14,7 @@ from dsecmod.cli import main
 from dsecmod.converted import ConvertedSequence
 from dsecmod.dsec.images import read_rgb
 from dsecmod.errors import DsecmodError
-from dsecmod.events.representations import renet_image_from_counts
+from dsecmod.events.representations import RenetImage, renet_image_from_counts
 from dsecmod.export.renet_layout import EVENT_DIRS, PICKLE, RGB_DIR, event_image, export_renet, window_order
 from dsecmod.labels.collection import load_label_sets
 from dsecmod.labels.formats.renet_pkl import load_pickle
@@ -55,7 +55,7 @@ def test_event_images_from_shortest_to_longest(layout: Path, converted_root: Pat
 
 def test_renet_image_conversions_are_copied() -> None:
     tensor = np.random.default_rng(0).integers(0, 256, (3, 480, 640), dtype=np.uint8)
-    np.testing.assert_array_equal(event_image(tensor, "renet_image"), tensor.transpose(1, 2, 0))
+    np.testing.assert_array_equal(event_image(tensor, RenetImage), tensor.transpose(1, 2, 0))
 
 
 def test_pickle_round_trips_through_labels_import(layout: Path, converted_root: Path, tmp_path: Path) -> None:

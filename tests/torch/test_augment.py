@@ -8,6 +8,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from dsecmod.errors import DsecmodError
 from dsecmod.model.inputs import EVENT_LEVEL_STEPS, EVENT_LEVELS, quantise_events
 from dsecmod.torch.augment import (
     AugmentConfig,
@@ -97,6 +98,14 @@ def test_a_track_leaving_the_view_goes_from_every_frame() -> None:
     assert 9 in inside.track_ids and 5 not in inside.track_ids  # track 5 reaches y 260..270 > 255 in no frame inside
     left = geometric(drawn_clip(), View(0.0, 0.0, 400.0, 300.0), OUT)
     assert 5 in left.track_ids and 9 not in left.track_ids
+
+
+def test_clips_of_other_than_counts_are_refused_before_resampling() -> None:
+    clip = drawn_clip()
+    voxels = replace(clip, events={w: e.astype(np.float32) for w, e in clip.events.items()},
+                     meta={**clip.meta, "representation": "voxel_grid"})
+    with pytest.raises(DsecmodError, match="voxel_grid tensors are not"):
+        resize(voxels, (240, 320))
 
 
 def test_jitter_changes_rgb_only() -> None:

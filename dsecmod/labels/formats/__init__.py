@@ -31,6 +31,8 @@ from typing import TYPE_CHECKING
 from dsecmod.errors import DsecmodError
 
 if TYPE_CHECKING:
+    import numpy as np
+
     from dsecmod.labels.collection import ImportResult, LabelSet
     from dsecmod.labels.split import Split
 
@@ -57,16 +59,14 @@ class LabelFormat:
         if not self.reads:
             raise DsecmodError(f"{self.name} labels cannot be read", src, f"read one of {', '.join(readable())}")
         module, src = self._load(), Path(src)
+        result: ImportResult
         if self.needs_sequence:
-            return module.read(src, None if sequence_dir is None else str(sequence_dir))
+            result = module.read(src, None if sequence_dir is None else str(sequence_dir))
+            return result
         name = None if sequence_dir is None else Path(sequence_dir).name
-        if self.takes_timestamps and sequence_dir is not None:
-            from dsecmod.dsec.sequence import Sequence
-
-            seq = Sequence(sequence_dir)
-            if seq.find("timestamps"):
-                return module.read(src, name, timestamps={name: seq.frame_timing.timestamps_us})
-        return module.read(src, name)
+        stamps = _image_timestamps(sequence_dir) if self.takes_timestamps and sequence_dir is not None else None
+        result = module.read(src, name) if stamps is None else module.read(src, name, timestamps={name: stamps})
+        return result
 
     def write(self, sets: dict[str, LabelSet], out: str | Path, split: Split | None = None) -> list[str]:
         """`sets` written to `out`; the warnings. `split` places the sequences of a format that holds splits
@@ -83,6 +83,14 @@ class LabelFormat:
             raise DsecmodError(f"the label sets mix taxonomies {sorted(taxonomies)}", out,
                                "export sequences of one taxonomy at a time")
         return list(module.write(sets, out, taxonomies.pop()))
+
+
+def _image_timestamps(sequence_dir: str | Path) -> np.ndarray | None:
+    """The image timestamps of a raw sequence, None where it has none (a format without time then gets t_us = 0)."""
+    from dsecmod.dsec.sequence import Sequence
+
+    seq = Sequence(sequence_dir)
+    return seq.frame_timing.timestamps_us if seq.find("timestamps") else None
 
 
 LABEL_FORMATS: dict[str, LabelFormat] = {}
