@@ -104,6 +104,8 @@ def test_target_rule_and_classes(clips: list) -> None:
         class_indices(("tram",), "dsec-mod")
     with pytest.raises(DsecmodError, match="K = 5"):
         ModelInputs(load_model_config("small", K=5))(clip)
+    with pytest.raises(DsecmodError, match="polarity_histogram windows of \\[2\\] channels.*event_channels = 3"):
+        ModelInputs(replace(CONFIG, event_channels=3))(clip)
 
 
 def test_a_batch_trains(shards: Path) -> None:
