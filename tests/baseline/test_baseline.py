@@ -49,7 +49,7 @@ def test_list_names_every_model(capsys: pytest.CaptureFixture[str]) -> None:
 def test_train_resume_predict_eval(shards: Path, config: Path, converted_root: Path, tmp_path: Path,
                                    capsys: pytest.CaptureFixture[str]) -> None:
     run = tmp_path / "run"
-    train = ["baseline", "train", "--shards", str(shards), "--model", "renet", "--config", str(config),
+    train = ["baseline", "train", "--shards", str(shards), "--model", "renet", "--train-config", str(config),
              "--out", str(run), "--workers", "0", "--quiet"]
     assert main([*train, "--max-steps", "3"]) == 0
     first = losses(run)
@@ -87,7 +87,7 @@ def test_train_resume_predict_eval(shards: Path, config: Path, converted_root: P
 def test_train_with_workers_runs_every_epoch(shards: Path, config: Path, tmp_path: Path) -> None:
     """One loader for the run, its persistent workers: the schedule's two epochs are two full passes."""
     run = tmp_path / "run"
-    assert main(["baseline", "train", "--shards", str(shards), "--model", "rgb-only", "--config", str(config),
+    assert main(["baseline", "train", "--shards", str(shards), "--model", "rgb-only", "--train-config", str(config),
                  "--out", str(run), "--workers", "2", "--quiet"]) == 0
     rows = losses(run)
     per_epoch = -(-load_manifest(shards).splits["train"].samples // 2)  # batch 2
@@ -103,7 +103,7 @@ def test_the_same_seed_gives_the_same_weights(shards: Path, config: Path, tmp_pa
 
     def run(name: str, seed: int) -> dict:
         out = tmp_path / name
-        assert main(["baseline", "train", "--shards", str(shards), "--model", "renet", "--config", str(config),
+        assert main(["baseline", "train", "--shards", str(shards), "--model", "renet", "--train-config", str(config),
                      "--out", str(out), "--workers", "1", "--seed", str(seed), "--max-steps", "4", "--quiet"]) == 0
         assert "peak memory" in capsys.readouterr().out
         return {"weights": load_checkpoint(out / "checkpoint.pt").model.state_dict(),
@@ -119,7 +119,7 @@ def test_bad_inputs(tmp_path: Path, config: Path, capsys: pytest.CaptureFixture[
     assert main(["baseline", "train", "--shards", str(tmp_path / "none"), "--model", "renet", "--out",
                  str(tmp_path / "run")]) == 1
     assert "shards folder not found" in capsys.readouterr().err
-    assert main(["baseline", "train", "--shards", str(tmp_path), "--model", "nonet", "--config", str(config),
+    assert main(["baseline", "train", "--shards", str(tmp_path), "--model", "nonet", "--train-config", str(config),
                  "--out", str(tmp_path / "run")]) == 1
     assert "unknown model 'nonet'" in capsys.readouterr().err
     assert main(["baseline", "predict", str(tmp_path / "missing"), "--data", str(tmp_path), "--out",

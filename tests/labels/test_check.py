@@ -20,6 +20,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from dsecmod.commands.labels import check_main as main
+from dsecmod.commands.labels import configure_check as configure
 from dsecmod.convert import ConvertConfig, convert
 from dsecmod.dsec.sequence import Sequence
 from dsecmod.errors import DsecmodError
@@ -34,7 +36,6 @@ from dsecmod.labels.check import (
     load_check_config,
     raw_event_source,
 )
-from dsecmod.labels.check_cli import configure, main
 from dsecmod.labels.collection import LabelSet, load_label_sets
 from dsecmod.labels.split import Split
 
@@ -164,7 +165,7 @@ def test_each_table_fault_fires_exactly_its_rule(truth: LabelSet, code: str,
     findings = run(truth, fault(truth.table.copy()))
     new = keys(findings) - CLEAN
     assert new == {(code, frame, track) for frame, track in where}
-    assert all(f.severity == RULES[code][0] and f.sequence == NAME for f in findings if f.code == code)
+    assert all(f.severity == RULES[code].severity and f.sequence == NAME for f in findings if f.code == code)
 
 
 def test_frame_outside_needs_the_frame_count(truth: LabelSet) -> None:
@@ -234,7 +235,7 @@ def test_cli_report_and_exit_status(truth: LabelSet, synth_day: Path, converted:
     """Converted labels of frames 0..7 pass (only cars and a bus move there); the 23-frame labels do not fit."""
     (tmp_path / "checks.yaml").write_text("min_track_frames: 1\n")
     report = tmp_path / "report.json"
-    config = ["--config", str(tmp_path / "checks.yaml"), "--json", str(report)]
+    config = ["--thresholds", str(tmp_path / "checks.yaml"), "--json", str(report)]
     assert main(parse([str(converted), "--converted", str(converted.parent), *config])) == 0
     data = json.loads(report.read_text())
     assert set(data) == {"findings", "summary", "config"}
