@@ -4,16 +4,17 @@ sequences, a synthetic sequence's own synth.yaml otherwise."""
 from __future__ import annotations
 
 from functools import cache
-from importlib import resources
 from pathlib import Path
-
-import yaml
 
 ILLUMINATIONS = ("day", "twilight", "night")
 
 
 @cache
 def known_illumination() -> dict[str, str]:
+    from importlib import resources
+
+    import yaml  # here, not at the top: the command line imports ILLUMINATIONS and should start fast
+
     path = resources.files("dsecmod.annotations") / "illumination.yaml"
     return dict(yaml.safe_load(path.read_text()).get("sequences") or {})
 
@@ -23,6 +24,8 @@ def sequence_illumination(name: str, folder: str | Path | None = None) -> str | 
     if name in known_illumination():
         return known_illumination()[name]
     if folder is not None and (Path(folder) / "synth.yaml").is_file():
+        import yaml
+
         value = yaml.safe_load((Path(folder) / "synth.yaml").read_text()).get("illumination")
         return str(value) if value in ILLUMINATIONS else None
     return None
