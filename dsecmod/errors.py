@@ -17,7 +17,8 @@ class DsecmodError(Exception):
         self.fix = fix
         super().__init__(str(self))
 
-    def __reduce__(self) -> tuple:  # rebuilt from its parts when it crosses a process boundary (pools, Ray)
+    def __reduce__(self) -> tuple[type[DsecmodError], tuple[str, Path | None, str | None]]:
+        """Rebuilt from its parts when it crosses a process boundary (pools, Ray)."""
         return (DsecmodError, (self.problem, self.path, self.fix))
 
     def __str__(self) -> str:

@@ -32,7 +32,7 @@ RAY_RETRIES = 3
 # (every module that draws bars imports this one first)
 tqdm.monitor_interval = 0
 
-T = TypeVar("T", bound=tuple)
+T = TypeVar("T", bound=tuple[Any, ...])
 R = TypeVar("R")
 
 
@@ -58,7 +58,7 @@ def _run_pool(fn: Callable[..., R], tasks: list[T], workers: int) -> Iterator[tu
     # that touches it (seen when synth ran in the same process before convert). One OpenCV thread here stops it.
     cv2.setNumThreads(1)
     with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("fork")) as pool:
-        futures: dict[Future, T] = {}
+        futures: dict[Future[R], T] = {}
         queue = list(reversed(tasks))
         while queue or futures:
             while queue and len(futures) < 2 * workers:

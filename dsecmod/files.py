@@ -10,6 +10,7 @@ import os
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
+from typing import Any
 
 from dsecmod.errors import DsecmodError
 
@@ -52,7 +53,7 @@ def read_input_bytes(path: str | Path, fix: str) -> bytes:
         raise DsecmodError(f"cannot read file ({exc.strerror or exc})", path, fix) from None
 
 
-def load_annotation(kind: str, name: str, what: str) -> dict:
+def load_annotation(kind: str, name: str, what: str) -> dict[str, Any]:
     """annotations/<kind>/<name>.yaml (installed as the `dsecmod.annotations` package); an unknown name is a
     `DsecmodError` naming `what` it is and listing the known ones."""
     from importlib import resources
