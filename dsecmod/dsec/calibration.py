@@ -14,6 +14,7 @@ from typing import Any, Literal, NoReturn
 
 import numpy as np
 import yaml
+from numpy.typing import NDArray
 
 from dsecmod.errors import DsecmodError
 from dsecmod.files import read_input_bytes, write_bytes_atomic
@@ -297,8 +298,8 @@ def _load_yaml(path: Path, fix: str) -> Any:
         raise DsecmodError(f"not valid YAML ({' '.join(str(exc).split())})", path, fix) from None
 
 
-def _checked(a: Any, shape: tuple[int, ...], name: str) -> np.ndarray:
-    a = np.asarray(a, dtype=np.float64)
+def _checked(value: Any, shape: tuple[int, ...], name: str) -> NDArray[np.float64]:
+    a = np.asarray(value, dtype=np.float64)
     if a.shape != shape:
         raise ValueError(f"{name} has shape {a.shape}, expected {shape}")
     return a

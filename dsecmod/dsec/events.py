@@ -11,6 +11,7 @@ import os
 from collections.abc import Iterator
 from pathlib import Path
 from types import TracebackType
+from typing import TypedDict, Unpack
 
 import h5py
 import numba
@@ -174,7 +175,8 @@ class EventStream:
     def read_points_t(self, indices: np.ndarray) -> np.ndarray:
         """Relative t at sorted, unique event indices, in one point read (for spot checks)."""
         with reading(self.path, "events file"):
-            return self._datasets["t"][np.asarray(indices, np.int64)].astype(np.int64)
+            t: np.ndarray = self._datasets["t"][np.asarray(indices, np.int64)].astype(np.int64)
+        return t
 
     def iter_windows(
         self, duration_us: int, t_start_us: int | None = None, t_end_us: int | None = None
@@ -339,7 +341,15 @@ class EventWriter:
             self.abort()
 
 
-def write_events(path: str | Path, events: Events, t_offset: int, **writer_options: object) -> None:
+class WriterOptions(TypedDict, total=False):
+    """`EventWriter`'s optional keywords, which `write_events` passes through."""
+
+    chunk_events: int
+    clevel: int
+    t_offset_shape: tuple[int, ...]
+
+
+def write_events(path: str | Path, events: Events, t_offset: int, **writer_options: Unpack[WriterOptions]) -> None:
     """Write a whole `Events` record as a DSEC events.h5 (see `EventWriter` for the options)."""
-    with EventWriter(path, t_offset, **writer_options) as writer:  # type: ignore[arg-type]
+    with EventWriter(path, t_offset, **writer_options) as writer:
         writer.append(events)

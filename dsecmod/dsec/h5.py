@@ -10,6 +10,7 @@ from __future__ import annotations
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
+from typing import Any
 
 import h5py
 
@@ -27,7 +28,7 @@ DEFAULT_CHUNK_CACHE_BYTES = 64 * 1024**2
 INSTALL_PLUGIN_FIX = "install the HDF5 filter plugins with `pip install hdf5plugin` (dsecmod imports it itself)"
 
 
-def blosc_zstd(clevel: int = 1, bitshuffle: bool = True) -> dict:
+def blosc_zstd(clevel: int = 1, bitshuffle: bool = True) -> dict[str, Any]:
     """h5py dataset keywords for DSEC's compression: Blosc with ZSTD, bit shuffle by default (the DSEC writers'
     choice for events). uint8 tensors compress as well without it and decode twice as fast."""
     if HDF5PLUGIN_ERROR is not None:
