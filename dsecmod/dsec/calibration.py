@@ -44,10 +44,10 @@ class Camera:
     camera_type: CameraType
     location: CameraLocation
     is_rectified: bool
-    K: np.ndarray
+    K: NDArray[np.float64]
     resolution: tuple[int, int]
-    distortion: np.ndarray | None = None
-    T_cn_cnm1: np.ndarray | None = None
+    distortion: NDArray[np.float64] | None = None
+    T_cn_cnm1: NDArray[np.float64] | None = None
 
     def __post_init__(self) -> None:
         if self.camera_type not in ("event", "frame"):
@@ -92,12 +92,12 @@ class Calibration:
     """
 
     cameras: dict[str, Camera]
-    T_10: np.ndarray
-    T_21: np.ndarray
-    T_32: np.ndarray
-    R_rect: dict[str, np.ndarray]
-    Q_03: np.ndarray
-    Q_12: np.ndarray
+    T_10: NDArray[np.float64]
+    T_21: NDArray[np.float64]
+    T_32: NDArray[np.float64]
+    R_rect: dict[str, NDArray[np.float64]]
+    Q_03: NDArray[np.float64]
+    Q_12: NDArray[np.float64]
 
     def __post_init__(self) -> None:
         if set(self.cameras) != set(CAMERA_NAMES):
@@ -130,15 +130,15 @@ class Calibration:
         return self.cameras["camRect1"]
 
     @property
-    def R_rect0(self) -> np.ndarray:
+    def R_rect0(self) -> NDArray[np.float64]:
         return self.R_rect["R_rect0"]
 
     @property
-    def R_rect1(self) -> np.ndarray:
+    def R_rect1(self) -> NDArray[np.float64]:
         return self.R_rect["R_rect1"]
 
     @property
-    def R_10(self) -> np.ndarray:
+    def R_10(self) -> NDArray[np.float64]:
         """Rotation part of T_10, which maps points from cam0 (left event) into cam1 (left RGB)."""
         return self.T_10[:3, :3]
 
@@ -182,7 +182,7 @@ def write_calibration(calib: Calibration, path: str | Path) -> None:
     write_bytes_atomic(Path(path), yaml.safe_dump(calibration_to_dict(calib), sort_keys=False).encode("utf-8"))
 
 
-def read_cam_to_lidar(path: str | Path) -> np.ndarray:
+def read_cam_to_lidar(path: str | Path) -> NDArray[np.float64]:
     """T_lidar_camRect1 (4x4) from a DSEC `cam_to_lidar.yaml`: maps a point from camRect1 into the lidar frame."""
     path = Path(path)
     d = _load_yaml(path, CAM_TO_LIDAR_FIX)
@@ -267,7 +267,7 @@ class _Source:
             node = node[key]
         return node
 
-    def floats(self, d: Any, *keys: str, shape: tuple[int, ...]) -> np.ndarray:
+    def floats(self, d: Any, *keys: str, shape: tuple[int, ...]) -> NDArray[np.float64]:
         value = self.get(d, *keys)
         where = ".".join(keys)
         want = f"a list of {shape[0]} numbers" if len(shape) == 1 else f"a {shape[0]}x{shape[1]} matrix of numbers"
