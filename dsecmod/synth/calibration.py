@@ -3,14 +3,17 @@ DSEC-like intrinsics, distortion and extrinsics, rectified pairwise with OpenCV 
 
 from __future__ import annotations
 
+from typing import Any
+
 import cv2
 import numpy as np
+from numpy.typing import NDArray
 
 from dsecmod.dsec.calibration import Calibration, calibration_from_dict
 
 
-def _rotation(rx_deg: float, ry_deg: float, rz_deg: float) -> np.ndarray:
-    return cv2.Rodrigues(np.deg2rad(np.array([rx_deg, ry_deg, rz_deg])))[0]
+def _rotation(rx_deg: float, ry_deg: float, rz_deg: float) -> NDArray[np.float64]:
+    return np.asarray(cv2.Rodrigues(np.deg2rad(np.array([rx_deg, ry_deg, rz_deg])))[0], np.float64)
 
 
 def _transform(rotation: np.ndarray, translation: list[float]) -> np.ndarray:
@@ -20,7 +23,9 @@ def _transform(rotation: np.ndarray, translation: list[float]) -> np.ndarray:
     return T
 
 
-def _rectify_pair(K_a, D_a, K_b, D_b, size, T_ba):  # type: ignore[no-untyped-def]
+def _rectify_pair(K_a: np.ndarray, D_a: np.ndarray, K_b: np.ndarray, D_b: np.ndarray, size: tuple[int, int],
+                  T_ba: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """R_a, R_b, P_a and Q of OpenCV's rectification of the pair (a, b), zero disparity at infinity."""
     R_a, R_b, P_a, P_b, Q, _, _ = cv2.stereoRectify(
         K_a, D_a, K_b, D_b, size, np.ascontiguousarray(T_ba[:3, :3]), T_ba[:3, 3].reshape(3, 1).copy(), flags=cv2.CALIB_ZERO_DISPARITY, alpha=0
     )
@@ -49,15 +54,16 @@ def synthetic_calibration() -> Calibration:
     R0, R3, P0, Q03 = _rectify_pair(K0, D0, K3, D3, event_size, T_30)
     R1, R2, P1, Q12 = _rectify_pair(K1, D1, K2, D2, rgb_size, T_21)
 
-    def raw(kind: str, location: str, K: np.ndarray, D: np.ndarray, size: tuple[int, int], T: np.ndarray | None) -> dict:
-        d: dict = {"camera_type": kind, "camera_location": location, "is_rectified": False}
+    def raw(kind: str, location: str, K: np.ndarray, D: np.ndarray, size: tuple[int, int], T: np.ndarray | None
+            ) -> dict[str, Any]:
+        d: dict[str, Any] = {"camera_type": kind, "camera_location": location, "is_rectified": False}
         if T is not None:
             d["T_cn_cnm1"] = T.tolist()
         d.update(camera_model="pinhole", distortion_coeffs=D.tolist(), distortion_model="radtan",
                  resolution=list(size), camera_matrix=_matrix(K))
         return d
 
-    def rect(kind: str, location: str, P: np.ndarray, size: tuple[int, int]) -> dict:
+    def rect(kind: str, location: str, P: np.ndarray, size: tuple[int, int]) -> dict[str, Any]:
         return {"camera_type": kind, "camera_location": location, "is_rectified": True, "camera_model": "pinhole",
                 "camera_matrix": _matrix(P), "resolution": list(size)}
 

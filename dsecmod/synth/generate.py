@@ -12,6 +12,7 @@ import os
 import shutil
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
+from typing import Never
 
 import cv2
 import numpy as np
@@ -39,6 +40,8 @@ AE_TARGET = 0.45  # auto-exposure aims at exposure_ms * mean radiance = AE_TARGE
 SIGNAL_PER_MS = 1 / 0.9  # normalised sensor signal per unit radiance per ms (mean signal 0.5 on target)
 FULL_WELL_E = 4000.0
 READ_NOISE_E = 8.0
+# one label: frame, t (us), track id, class, x1, y1, x2, y2 (event pixels), moving (0/1)
+LabelRow = tuple[int, int, int, str, float, float, float, float, int]
 MIN_VISIBLE_PX = 12
 MIN_VISIBLE_FRACTION = 0.15
 
@@ -196,7 +199,7 @@ def _log_intensity(image: np.ndarray, epsilon: float) -> np.ndarray:
 
 def _simulate_events(path: Path, config: SynthConfig, light: Illumination, rng: np.random.Generator,
                      gray: StreetRenderer, cameras: _Cameras, ego: EgoTrajectory, t_offset: int, n_steps: int,
-                     bar: tqdm) -> int:
+                     bar: tqdm[Never]) -> int:
     """Run the pixel model over the whole sequence and stream its events, with noise, into events.h5."""
     width, height = cameras.event_size
     n_pixels = width * height
@@ -210,7 +213,8 @@ def _simulate_events(path: Path, config: SynthConfig, light: Illumination, rng: 
     n_hot = max(1, int(round(config.hot_pixel_fraction * n_pixels)))
     hot = rng.choice(n_pixels, n_hot, replace=False)
     hot_polarity = rng.integers(0, 2, n_hot).astype(np.uint8)
-    hot_rate = np.exp(rng.uniform(*np.log(config.hot_pixel_rate_hz), n_hot))
+    log_rate = np.log(config.hot_pixel_rate_hz)
+    hot_rate = np.exp(rng.uniform(float(log_rate[0]), float(log_rate[1]), n_hot))
     capacity = 4 * n_pixels  # room for every pixel to cross four thresholds in one step, plus noise
     out_pixel = np.empty(capacity, np.int64)
     out_t = np.empty(capacity, np.float64)
@@ -273,7 +277,7 @@ def _mean_radiance(rgb: StreetRenderer, cameras: _Cameras, ego: EgoTrajectory, t
 
 def _render_frames(folder: Path, config: SynthConfig, light: Illumination, rng: np.random.Generator,
                    rgb: StreetRenderer, gray: StreetRenderer, cameras: _Cameras, ego: EgoTrajectory, t_offset: int,
-                   timing: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray], bar: tqdm) -> np.ndarray:
+                   timing: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray], bar: tqdm[Never]) -> np.ndarray:
     """Expose, blur and write every RGB frame; collect the labels at each image time."""
     mid, start, end, gain = timing
     image_dir = folder / "images/left/rectified"
@@ -282,9 +286,9 @@ def _render_frames(folder: Path, config: SynthConfig, light: Illumination, rng: 
     pad = 32
     pool = np.empty((h + pad, w + pad, 3), np.float32)
     cv2.setRNGSeed(int(config.seed))
-    cv2.randn(pool, 0.0, 1.0)
+    cv2.randn(pool, 0.0, 1.0)  # type: ignore[call-overload]  # OpenCV's stubs lack its scalar mean/stddev
     ids = np.zeros(cameras.event_size[::-1], np.int32)
-    rows = []
+    rows: list[LabelRow] = []
     for i in range(len(mid)):
         exposure_ms = (end[i] - start[i]) / 1000.0
         radiance = _exposed_radiance(rgb, cameras, ego, int(start[i]), int(end[i]))
@@ -321,7 +325,7 @@ def _exposed_radiance(rgb: StreetRenderer, cameras: _Cameras, ego: EgoTrajectory
 
 
 def _frame_labels(gray: StreetRenderer, cameras: _Cameras, ego: EgoTrajectory, frame: int, mid_us: int,
-                  t_offset: int, ids: np.ndarray) -> list[tuple]:
+                  t_offset: int, ids: np.ndarray) -> list[LabelRow]:
     """Boxes of the road users visible in the rectified event frame at the image time (occlusion-aware)."""
     t_s = mid_us / 1e6
     view = cameras.event_view(ego, t_s, with_margin=False)

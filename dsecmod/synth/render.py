@@ -14,6 +14,7 @@ from functools import cache
 
 import cv2
 import numpy as np
+from numpy.typing import NDArray
 
 from dsecmod.synth.textures import LUMA, Texture, mip_levels
 from dsecmod.synth.world import STREET_HALF_WIDTH_M, EgoTrajectory, RoadUser
@@ -27,14 +28,14 @@ SKY_DISTANCE_M = 2000.0
 class View:
     """A pinhole camera at one instant: X_cam = R X_world + t, pixels = K X_cam."""
 
-    K: np.ndarray
+    K: NDArray[np.float64]
     width: int
     height: int
-    R: np.ndarray
-    t: np.ndarray
+    R: NDArray[np.float64]
+    t: NDArray[np.float64]
 
     @property
-    def centre(self) -> np.ndarray:
+    def centre(self) -> NDArray[np.float64]:
         return -self.R.T @ self.t
 
     def project(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -45,7 +46,8 @@ class View:
         return pix[:, :2] / pix[:, 2:3], depth
 
 
-def plane_homography(view: View, corner: np.ndarray, col_step: np.ndarray, row_step: np.ndarray) -> np.ndarray:
+def plane_homography(view: View, corner: NDArray[np.float64], col_step: NDArray[np.float64],
+                     row_step: NDArray[np.float64]) -> NDArray[np.float64]:
     """Homography from texel (col, row) to pixels, texel centres at corner + (col+.5) col_step + (row+.5) row_step."""
     origin = corner + 0.5 * (col_step + row_step)
     return view.K @ np.column_stack([view.R @ col_step, view.R @ row_step, view.R @ origin + view.t])

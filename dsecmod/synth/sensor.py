@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numba
 import numpy as np
+from numpy.typing import NDArray
 
 GAMMA = 1 / 2.2
 LUT_SIZE = 4096
@@ -39,7 +40,8 @@ def expose(radiance: np.ndarray, signal_scale: float, full_well: float, read_noi
 
 
 def expose_reference(radiance: np.ndarray, signal_scale: float, full_well: float, read_noise: float, gain: float,
-                     shot: np.ndarray, read: np.ndarray, lut: np.ndarray) -> np.ndarray:
+                     shot: NDArray[np.float32], read: NDArray[np.float32], lut: NDArray[np.uint8]
+                     ) -> NDArray[np.uint8]:
     e = np.minimum(radiance.astype(np.float64) * signal_scale, 1.0) * full_well
     v = np.clip((e + np.sqrt(e) * shot + read_noise * read) * (gain / full_well), 0.0, 1.0)
     return lut[(v * (len(lut) - 1) + 0.5).astype(np.int64)]

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
+from numpy.typing import NDArray
 
 LUMA = np.array([0.299, 0.587, 0.114], np.float32)
 
@@ -19,12 +20,12 @@ LUMA = np.array([0.299, 0.587, 0.114], np.float32)
 class Texture:
     """A planar texture: albedo RGB (H, W, 3), emissive RGB (same) and alpha (H, W) for silhouettes."""
 
-    albedo: np.ndarray
-    emissive: np.ndarray
-    alpha: np.ndarray
+    albedo: NDArray[np.float32]
+    emissive: NDArray[np.float32]
+    alpha: NDArray[np.float32]
     texel_m: float  # metres per texel
 
-    def baked(self, illumination: float) -> np.ndarray:
+    def baked(self, illumination: float) -> NDArray[np.float32]:
         """Linear radiance RGB under the given ambient illumination, lights included."""
         return (self.albedo * np.float32(illumination) + self.emissive).astype(np.float32)
 

@@ -7,8 +7,10 @@ vehicle drives along +Z in the right lane; the rectified left event camera (camR
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 CAMERA_HEIGHT_M = 1.35
 EGO_LANE_X = 1.75
@@ -96,13 +98,13 @@ class EgoTrajectory:
         """Camera centre of camRect0 in the world."""
         return np.array([self._at(self.x, t), -CAMERA_HEIGHT_M, self._at(self.z, t)])
 
-    def rotation(self, t: float) -> np.ndarray:
+    def rotation(self, t: float) -> NDArray[np.float64]:
         """World -> camRect0 rotation at time t (yaw about Y, then pitch about X, then roll about Z)."""
         yaw, pitch, roll = self._at(self.yaw, t), self._at(self.pitch, t), self._at(self.roll, t)
         cy, sy, cp, sp, cr, sr = np.cos(yaw), np.sin(yaw), np.cos(pitch), np.sin(pitch), np.cos(roll), np.sin(roll)
-        ry = np.array([[cy, 0, -sy], [0, 1, 0], [sy, 0, cy]])
-        rx = np.array([[1, 0, 0], [0, cp, -sp], [0, sp, cp]])
-        rz = np.array([[cr, -sr, 0], [sr, cr, 0], [0, 0, 1]])
+        ry = np.array([[cy, 0, -sy], [0, 1, 0], [sy, 0, cy]], np.float64)
+        rx = np.array([[1, 0, 0], [0, cp, -sp], [0, sp, cp]], np.float64)
+        rz = np.array([[cr, -sr, 0], [sr, cr, 0], [0, 0, 1]], np.float64)
         return rz @ rx @ ry
 
     def pose(self, t: float) -> tuple[np.ndarray, np.ndarray]:
@@ -127,8 +129,8 @@ def plan_road_users(rng: np.random.Generator, seconds: float, ego: EgoTrajectory
             return str(first.pop())
         return str(rng.choice(classes, p=[0.36, 0.08, 0.07, 0.03, 0.2, 0.13, 0.07, 0.06]))
 
-    def add(**kw: object) -> None:
-        users.append(RoadUser(track_id=len(users) + 1, **kw))  # type: ignore[arg-type]
+    def add(**fields: Any) -> None:  # RoadUser's fields but track_id, which numbers them in order of arrival
+        users.append(RoadUser(track_id=len(users) + 1, **fields))
 
     add(cls="car", facing="back", width_m=1.8, height_m=1.5, x0=EGO_LANE_X, z0=0.0, vx=0.0, vz=0.0,
         t_start=0.0, t_end=seconds + 1.0, moving=True, follows_ego=float(rng.uniform(14, 25)))
