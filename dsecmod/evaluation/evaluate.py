@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -57,7 +58,7 @@ class Scores:
     video_map: dict[str, float | None]
     per_class: dict[str, ClassScores]
 
-    def to_json(self, frame_iou: float) -> dict:
+    def to_json(self, frame_iou: float) -> dict[str, Any]:
         return {
             f"frame_map@{frame_iou:g}": self.frame_map,
             **{f"video_map@{k}": v for k, v in self.video_map.items()},
@@ -91,7 +92,7 @@ class EvalResult:
     def per_class(self) -> dict[str, ClassScores]:
         return self.overall.per_class
 
-    def to_json(self) -> dict:
+    def to_json(self) -> dict[str, Any]:
         return {**self.overall.to_json(self.frame_iou),
                 "per_illumination": {k: s.to_json(self.frame_iou) for k, s in self.per_illumination.items()},
                 "settings": self.settings, "warnings": list(self.warnings)}

@@ -70,7 +70,8 @@ def _match_kernel(det: np.ndarray, det_start: np.ndarray, gt: np.ndarray, gt_lo:
 
 
 def _frame_key(rows: CodedBoxes, n_classes: int, n_frames: int) -> np.ndarray:
-    return (rows.sequence * n_classes + rows.cls) * n_frames + rows.frame
+    key: np.ndarray = (rows.sequence * n_classes + rows.cls) * n_frames + rows.frame
+    return key
 
 
 def _ranges(keys: np.ndarray, sorted_keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

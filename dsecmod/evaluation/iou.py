@@ -37,7 +37,8 @@ def box_iou_one(a: np.ndarray, b: np.ndarray) -> float:
     if w <= 0.0 or h <= 0.0:
         return 0.0
     inter = w * h
-    return inter / ((a[2] - a[0] + 1.0) * (a[3] - a[1] + 1.0) + (b[2] - b[0] + 1.0) * (b[3] - b[1] + 1.0) - inter)
+    iou: float = inter / ((a[2] - a[0] + 1.0) * (a[3] - a[1] + 1.0) + (b[2] - b[0] + 1.0) * (b[3] - b[1] + 1.0) - inter)
+    return iou
 
 
 @numba.njit(cache=True, nogil=True)

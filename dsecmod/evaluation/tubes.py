@@ -65,7 +65,8 @@ def ragged_rows(offset: np.ndarray, length: np.ndarray) -> np.ndarray:
     """Row indices offset[i] .. offset[i] + length[i] - 1 of every i, concatenated."""
     total = int(length.sum())
     firsts = np.repeat(offset - np.concatenate([[0], np.cumsum(length)[:-1]]), length) if len(length) else offset
-    return (np.arange(total) + firsts).astype(np.int64)
+    rows: np.ndarray = (np.arange(total) + firsts).astype(np.int64)
+    return rows
 
 
 def ground_truth_tubes(boxes: CodedBoxes) -> Tubes:
