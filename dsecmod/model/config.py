@@ -8,7 +8,7 @@ schedule. The shipped files: `small` (the reference model: ResNet-18 for both st
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, fields, replace
-from typing import Any
+from typing import Any, TypeVar
 
 from dsecmod.errors import DsecmodError
 from dsecmod.files import load_annotation
@@ -112,18 +112,21 @@ class TrainConfig:
         return model if self.crop_size is None else replace(model, input_size=self.crop_size)
 
 
-def check_choice(field: str, value: Any, choices: tuple) -> None:
+Config = TypeVar("Config", ModelConfig, TrainConfig)
+
+
+def check_choice(field: str, value: Any, choices: tuple[object, ...]) -> None:
     if value not in choices:
         raise DsecmodError(f"model {field} '{value}' is unknown", fix=f"use one of: {', '.join(map(str, choices))}")
 
 
-def config_from_dict(cls: type, data: dict[str, Any], where: str) -> Any:
+def config_from_dict(cls: type[Config], data: dict[str, Any], where: str) -> Config:
     """A frozen config from a plain dict (YAML or a checkpoint); unknown keys are an error naming `where`."""
     known = {f.name for f in fields(cls)}
     unknown = sorted(set(data) - known)
     if unknown:
         raise DsecmodError(f"unknown {cls.__name__} keys {unknown}", where, fix=f"use only: {', '.join(sorted(known))}")
-    values = {k: tuple(v) if isinstance(v, list) else v for k, v in data.items()}
+    values: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v for k, v in data.items()}
     try:
         return cls(**values)
     except DsecmodError as exc:  # a bad value: name the file it came from

@@ -35,7 +35,8 @@ class ETMA(nn.Module):
         finest = (h // 4, wd // 4)
         scales = [F.interpolate(pool(projected[:, i]), size=finest, mode="nearest") for i, pool in
                   enumerate(self.pools)]
-        return self.merge(torch.cat(scales, dim=1))
+        merged: torch.Tensor = self.merge(torch.cat(scales, dim=1))
+        return merged
 
 
 class InputAccumulation(nn.Module):
@@ -46,4 +47,5 @@ class InputAccumulation(nn.Module):
         self.stem = resnet_stem(channels, width)
 
     def forward(self, events: torch.Tensor) -> torch.Tensor:
-        return self.stem(events.sum(dim=1))
+        stem: torch.Tensor = self.stem(events.sum(dim=1))
+        return stem

@@ -88,7 +88,8 @@ class BDCFusion(nn.Module):
                 of_rgb, of_event = attention
                 r, e = r + r * of_event(e), e + e * of_rgb(r)
         r, e = self.rgb_out(r), self.event_out(e)
-        return self.merge(torch.cat([r * e, torch.maximum(r, e)], dim=1))
+        merged: torch.Tensor = self.merge(torch.cat([r * e, torch.maximum(r, e)], dim=1))
+        return merged
 
 
 class ConcatFusion(nn.Module):
@@ -99,7 +100,8 @@ class ConcatFusion(nn.Module):
         self.merge = conv_bn_relu(2 * channels, channels)
 
     def forward(self, rgb: torch.Tensor, event: torch.Tensor) -> torch.Tensor:
-        return self.merge(torch.cat([rgb, event], dim=1))
+        merged: torch.Tensor = self.merge(torch.cat([rgb, event], dim=1))
+        return merged
 
 
 class AttentionOnConcat(nn.Module):
@@ -117,7 +119,8 @@ class AttentionOnConcat(nn.Module):
         x = x * self.channel(x)
         if self.spatial is not None:
             x = x * self.spatial(x)
-        return self.merge(x)
+        merged: torch.Tensor = self.merge(x)
+        return merged
 
 
 class ChannelCrossAttention(nn.Module):
@@ -139,10 +142,12 @@ class ChannelCrossAttention(nn.Module):
         k, v = (t.reshape(n, self.heads, c // self.heads, h * w) for t in self.key_value[i](other).chunk(2, dim=1))
         q, k = nn.functional.normalize(q, dim=-1), nn.functional.normalize(k, dim=-1)
         attention = torch.softmax(q @ k.transpose(-2, -1) * self.temperature[i], dim=-1)
-        return x + self.project[i]((attention @ v).reshape(n, c, h, w))
+        attended: torch.Tensor = x + self.project[i]((attention @ v).reshape(n, c, h, w))
+        return attended
 
     def forward(self, rgb: torch.Tensor, event: torch.Tensor) -> torch.Tensor:
-        return self.merge(torch.cat([self.attend(0, rgb, event), self.attend(1, event, rgb)], dim=1))
+        merged: torch.Tensor = self.merge(torch.cat([self.attend(0, rgb, event), self.attend(1, event, rgb)], dim=1))
+        return merged
 
 
 def make_fusion(kind: str, channels: int, channel_attention: bool = True, spatial_attention: bool = True) -> nn.Module:

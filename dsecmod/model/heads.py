@@ -24,7 +24,7 @@ class MocHeads(nn.Module):
         self.hm = head(K * channels, hidden, num_classes)
         self.mov = head(K * channels, hidden, 2 * K)
         self.wh = head(channels, hidden, 2)
-        nn.init.constant_(self.hm[-1].bias, HEATMAP_PRIOR_BIAS)
+        nn.init.constant_(self.hm[-1].get_parameter("bias"), HEATMAP_PRIOR_BIAS)
 
     def forward(self, features: torch.Tensor) -> dict[str, torch.Tensor]:
         b, k, c, h, w = features.shape

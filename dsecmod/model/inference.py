@@ -18,8 +18,9 @@ def fold_batchnorm(module: nn.Module) -> None:
     for child in module.modules():
         if isinstance(child, nn.Sequential):
             for i in range(len(child) - 1):
-                if isinstance(child[i], nn.Conv2d) and isinstance(child[i + 1], nn.BatchNorm2d):
-                    child[i] = fuse_conv_bn_eval(child[i], child[i + 1])
+                conv, norm = child[i], child[i + 1]
+                if isinstance(conv, nn.Conv2d) and isinstance(norm, nn.BatchNorm2d):
+                    child[i] = fuse_conv_bn_eval(conv, norm)
                     child[i + 1] = nn.Identity()
 
 
@@ -27,4 +28,5 @@ def prepare_for_inference(model: MocNet) -> MocNet:
     """A copy of `model` in eval mode with BatchNorm folded and channels-last weights; `model` is untouched."""
     fast = copy.deepcopy(model).eval()
     fold_batchnorm(fast)
-    return fast.to(memory_format=torch.channels_last)
+    fast.to(memory_format=torch.channels_last)  # type: ignore[call-overload]  # in place; the stubs omit memory_format
+    return fast

@@ -62,6 +62,9 @@ class InputNormalisation(nn.Module):
     `normalise_events`), on the model's device; float tensors are taken as already normalised and pass unchanged.
     The constants are non-persistent buffers: they follow `.to(device)` and are not in the state dict."""
 
+    rgb_shift: torch.Tensor
+    rgb_scale: torch.Tensor
+
     def __init__(self) -> None:
         super().__init__()
         self.register_buffer("rgb_shift", torch.tensor([255 * m for m in RGB_MEAN]).reshape(3, 1, 1), persistent=False)
@@ -93,10 +96,12 @@ class InputTransform:
 
     def to_input(self, boxes: np.ndarray) -> np.ndarray:
         """(..., 4) x1, y1, x2, y2 in the original frame -> network input pixels."""
-        return boxes * self.scales() + self.offsets()
+        scaled: np.ndarray = boxes * self.scales() + self.offsets()
+        return scaled
 
     def to_original(self, boxes: np.ndarray) -> np.ndarray:
-        return (boxes - self.offsets()) / self.scales()
+        original: np.ndarray = (boxes - self.offsets()) / self.scales()
+        return original
 
     def scales(self) -> np.ndarray:
         return np.array([self.scale_x, self.scale_y, self.scale_x, self.scale_y], np.float64)

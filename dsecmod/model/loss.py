@@ -3,6 +3,9 @@ weighted 1 / 1 / 0.1."""
 
 from __future__ import annotations
 
+import functools
+import operator
+
 import torch
 import torch.nn.functional as F
 
@@ -40,5 +43,5 @@ def moc_loss(outputs: dict[str, torch.Tensor], batch: dict[str, torch.Tensor]) -
         "mov": masked_l1(outputs["mov"], batch["index"], batch["mask"], batch["mov"]),
         "wh": masked_l1(outputs["wh"], batch["index"], batch["mask"], batch["wh"]),
     }
-    parts["loss"] = sum(LOSS_WEIGHTS[k] * v for k, v in parts.items())
+    parts["loss"] = functools.reduce(operator.add, (LOSS_WEIGHTS[k] * v for k, v in parts.items()))
     return parts

@@ -54,7 +54,10 @@ class MocNet(nn.Module):
         self.normalise = InputNormalisation()
         w, fusion = config.width, config.fusion
         event_inputs = config.windows * config.event_channels
-        self.rgb = self.event = self.rgb_decoder = self.event_decoder = None
+        self.rgb: ResNet | None = None
+        self.event: ResNet | None = None
+        self.rgb_decoder: Decoder | None = None
+        self.event_decoder: Decoder | None = None
         if config.uses_rgb:
             self.rgb = ResNet(config.rgb_depth, resnet_stem(3 + (event_inputs if fusion == "early" else 0), w), w)
             self.rgb_decoder = Decoder(self.rgb.channels[-1], w)
@@ -66,8 +69,11 @@ class MocNet(nn.Module):
             self.event_projection = nn.ModuleList(
                 nn.Identity() if a == b else nn.Conv2d(a, b, 1) for a, b in zip(self.event.channels, target))
             self.event_decoder = Decoder(target[-1], w)
-        self.fusions = self.aggregation = self.late_fusion = None
+        self.fusions: nn.ModuleList | None = None
+        self.aggregation: nn.ModuleList | None = None
+        self.late_fusion: ConcatFusion | None = None
         if fusion in MIDDLE_FUSIONS:
+            assert self.rgb is not None  # a middle fusion reads both streams (ModelConfig.uses_rgb)
             channels = [*self.rgb.channels, w]  # stem, layer1..4, upsampled output
             self.fusions = nn.ModuleList(make_fusion(fusion, c, config.channel_attention, config.spatial_attention)
                                          for c in channels)
@@ -90,22 +96,36 @@ class MocNet(nn.Module):
         event_stages = None
         if self.event is not None:
             event_stages = [p(x) for p, x in zip(self.event_projection, self.event.stages(events))]
+        features: torch.Tensor
         if rgb_stages is None:
-            return self.event_decoder(event_stages[-1])
+            assert self.event_decoder is not None and event_stages is not None  # an events-only variant
+            features = self.event_decoder(event_stages[-1])
+            return features
+        assert self.rgb_decoder is not None  # built with self.rgb
         if event_stages is None:
-            return self.rgb_decoder(rgb_stages[-1])
+            features = self.rgb_decoder(rgb_stages[-1])
+            return features
+        assert self.event_decoder is not None  # built with self.event
         rgb_up, event_up = self.rgb_decoder(rgb_stages[-1]), self.event_decoder(event_stages[-1])
         if self.late_fusion is not None:
-            return self.late_fusion(rgb_up, event_up)
+            features = self.late_fusion(rgb_up, event_up)
+            return features
+        assert self.fusions is not None and self.aggregation is not None  # neither one stream nor late: middle
         fused = [f(r, e) for f, r, e in zip(self.fusions, [*rgb_stages, rgb_up], [*event_stages, event_up])]
-        aggregated = fused[0]
+        features = fused[0]
         for aggregate, current in zip(self.aggregation, fused[1:]):
-            aggregated = aggregate(torch.cat([current, resize(aggregated, current.shape[-2:])], dim=1))
-        return aggregated
+            features = aggregate(torch.cat([current, resize(features, current.shape[-2:])], dim=1))
+        return features
 
     def forward(self, rgb: torch.Tensor | None, events: torch.Tensor | None) -> dict[str, torch.Tensor]:
-        """The stream a variant does not read may be None."""
-        b, k = (rgb if self.config.uses_rgb else events).shape[:2]
-        features = self.frame_features(rgb.flatten(0, 1) if self.config.uses_rgb else None,
-                                       events.flatten(0, 1) if self.config.uses_events else None)
-        return self.heads(features.reshape(b, k, *features.shape[1:]))
+        """The stream a variant does not read may be None (and is ignored if given)."""
+        rgb = rgb if self.config.uses_rgb else None
+        events = events if self.config.uses_events else None
+        first = rgb if rgb is not None else events
+        if first is None:
+            raise ValueError(f"the {self.config.fusion} variant needs its input stream(s), got None")
+        b, k = first.shape[:2]
+        features = self.frame_features(None if rgb is None else rgb.flatten(0, 1),
+                                       None if events is None else events.flatten(0, 1))
+        outputs: dict[str, torch.Tensor] = self.heads(features.reshape(b, k, *features.shape[1:]))
+        return outputs
