@@ -217,7 +217,7 @@ class _LossLog:
 
     def __init__(self, path: Path, keep_until: int) -> None:
         self.path = path
-        self.rows: list[dict] = []
+        self.rows: list[dict[str, float]] = []  # step and epoch are ints
         if path.is_file() and keep_until:
             with path.open(newline="") as f:
                 self.rows = [{k: int(v) if k in ("step", "epoch") else float(v) for k, v in r.items()}
