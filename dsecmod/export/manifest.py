@@ -8,6 +8,7 @@ import hashlib
 import json
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from dsecmod.errors import DsecmodError
 from dsecmod.files import read_input_bytes, write_bytes_atomic
@@ -30,11 +31,11 @@ class ShardEntry:
     sha256: str
 
 
-def write_manifest(out: Path, manifest: dict) -> None:
+def write_manifest(out: Path, manifest: dict[str, Any]) -> None:
     write_bytes_atomic(out / MANIFEST, (json.dumps(manifest, indent=1, sort_keys=True) + "\n").encode())
 
 
-def load_manifest(out: str | Path) -> dict:
+def load_manifest(out: str | Path) -> dict[str, Any]:
     """The manifest of export folder `out`, checked for its keys and format version."""
     path = Path(out) / MANIFEST
     try:
@@ -50,7 +51,7 @@ def load_manifest(out: str | Path) -> dict:
     return manifest
 
 
-def shard_entries(out: str | Path, manifest: dict) -> list[ShardEntry]:
+def shard_entries(out: str | Path, manifest: dict[str, Any]) -> list[ShardEntry]:
     """Every shard the manifest lists, in split and shard order."""
     try:
         return [ShardEntry(split, Path(out) / str(s["name"]), int(s["samples"]), int(s["bytes"]), str(s["sha256"]))
@@ -80,7 +81,7 @@ def check_shard(entry: ShardEntry, full: bool = True) -> None:
         raise DsecmodError("shard's sha256 differs from index.json's (damaged or replaced)", entry.path, EXPORT_FIX)
 
 
-def verify_shards(out: str | Path, full: bool = True) -> dict:
+def verify_shards(out: str | Path, full: bool = True) -> dict[str, Any]:
     """Load the manifest and check every shard it lists; returns the manifest."""
     manifest = load_manifest(out)
     for entry in shard_entries(out, manifest):

@@ -70,11 +70,12 @@ def window_order(seq: ConvertedSequence, chosen: tuple[str, ...] = ()) -> tuple[
         raise DsecmodError(f"the RENet layout needs 3 windows, the conversion has {', '.join(seq.window_names)}"
                            + (f" and --windows gave {', '.join(chosen)}" if chosen else ""), seq.folder / "meta.yaml",
                            "give --windows SHORT,MIDDLE,LONG among the converted windows")
-    if chosen:
-        return chosen  # type: ignore[return-value]
-    fr = seq.frames
-    length = {w: float(np.mean(fr.window_t1_us[w] - fr.window_t0_us[w])) for w in names}
-    return tuple(sorted(names, key=lambda w: length[w]))  # type: ignore[return-value]
+    if not chosen:
+        fr = seq.frames
+        length = {w: float(np.mean(fr.window_t1_us[w] - fr.window_t0_us[w])) for w in names}
+        names = tuple(sorted(names, key=lambda w: length[w]))
+    short, middle, long = names
+    return short, middle, long
 
 
 def event_image(tensor: np.ndarray, representation: str) -> np.ndarray:
