@@ -40,7 +40,8 @@ class ReviewInputs:
     @property
     def frames(self) -> np.ndarray:
         """Original frame indices of the rows shown."""
-        return self.seq.frames.frame[self.rows]
+        frames: np.ndarray = self.seq.frames.frame[self.rows]
+        return frames
 
     def label_boxes(self, frame: int) -> list[DrawnBox]:
         return drawn_labels(self.labels[self.labels["frame"] == frame], self.taxonomy)
@@ -64,7 +65,9 @@ class ReviewInputs:
                 if len(hit):
                     box = (float(hit["x1"][0]), float(hit["y1"][0]), float(hit["x2"][0]), float(hit["y2"][0]))
             if box is not None:
-                out.append(DrawnBox(*(float(v) for v in box), SEVERITY_RGB[f.severity], f.code, thickness=2))
+                x1, y1, x2, y2 = box
+                out.append(DrawnBox(float(x1), float(y1), float(x2), float(y2), SEVERITY_RGB[f.severity], f.code,
+                                    thickness=2))
         return out
 
     def boxes_at(self, frame: int) -> list[DrawnBox]:
@@ -75,10 +78,10 @@ def drawn_labels(rows: np.ndarray, taxonomy: Taxonomy) -> list[DrawnBox]:
     """Label rows (LABEL_DTYPE) as boxes to draw: moving solid in the class colour, static dashed and dimmed."""
     out = []
     for r in rows:
-        color = taxonomy.colors[taxonomy.class_id(str(r["class"]))]
+        red, green, blue = taxonomy.colors[taxonomy.class_id(str(r["class"]))]
         moving = bool(r["moving"])
         out.append(DrawnBox(float(r["x1"]), float(r["y1"]), float(r["x2"]), float(r["y2"]),
-                            color if moving else tuple(c // 2 for c in color),  # type: ignore[arg-type]
+                            (red, green, blue) if moving else (red // 2, green // 2, blue // 2),
                             f"{r['class']} #{r['track_id']}" + ("" if moving else " static"), dashed=not moving))
     return out
 
