@@ -243,8 +243,7 @@ def _simulate_events(path: Path, config: SynthConfig, light: Illumination, rng: 
             writer.append(Events(x=x, y=y, p=p, t=t))
             log_prev = log_cur
             bar.update()
-        n_written = writer.n_written
-    return n_written
+    return writer.n_written
 
 
 def _frame_timing(rng: np.random.Generator, config: SynthConfig, light: Illumination, cameras: _Cameras,

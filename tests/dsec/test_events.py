@@ -168,18 +168,16 @@ def test_writer_streams_in_pieces_identically(tmp_path: Path, make_events) -> No
 
 def test_killed_write_leaves_no_finished_file(tmp_path: Path, make_events) -> None:  # type: ignore[no-untyped-def]
     path = tmp_path / "events.h5"
-    with pytest.raises(RuntimeError):
-        with EventWriter(path, T_OFFSET) as writer:
-            writer.append(make_events(1000, t0=T_OFFSET))
-            raise RuntimeError("killed")
+    with pytest.raises(RuntimeError), EventWriter(path, T_OFFSET) as writer:
+        writer.append(make_events(1000, t0=T_OFFSET))
+        raise RuntimeError("killed")
     assert not path.exists() and not (tmp_path / "events.h5.tmp").exists()
 
 
 def test_writer_rejects_unsorted(tmp_path: Path, make_events) -> None:  # type: ignore[no-untyped-def]
     events = make_events(100, t0=T_OFFSET)
-    with pytest.raises(ValueError):
-        with EventWriter(tmp_path / "e.h5", T_OFFSET) as writer:
-            writer.append(events[::-1])
+    with pytest.raises(ValueError), EventWriter(tmp_path / "e.h5", T_OFFSET) as writer:
+        writer.append(events[::-1])
 
 
 # --- bad input: one clear error naming the file ----------------------------------------------------------------
@@ -195,9 +193,8 @@ def test_truncated_file(tmp_path: Path, event_file: tuple[Path, Events]) -> None
     data = event_file[0].read_bytes()
     path = tmp_path / "events.h5"
     path.write_bytes(data[: len(data) // 3])
-    with pytest.raises(DsecmodError, match="truncated or corrupt") as info:
-        with EventStream(path) as stream:
-            stream.window(stream.t_offset, stream.t_offset + 10**9)
+    with pytest.raises(DsecmodError, match="truncated or corrupt") as info, EventStream(path) as stream:
+        stream.window(stream.t_offset, stream.t_offset + 10**9)
     assert str(path) in str(info.value)
 
 

@@ -54,7 +54,7 @@ def test_pr_to_ap_integrates_trapezoids_from_precision_one() -> None:
 
 
 def test_ground_truth_as_predictions_scores_one() -> None:
-    rows = track(range(0, 30)) + track(range(5, 40), 2, "pedestrian", x=300) + track(range(0, 20), 3, x=10, moving=0)
+    rows = track(range(30)) + track(range(5, 40), 2, "pedestrian", x=300) + track(range(20), 3, x=10, moving=0)
     gt = labels(rows)
     result = evaluate(detections(as_detections([r for r in rows if r[7] == 1])), gt)
     assert result.frame_map == 1.0
@@ -91,7 +91,7 @@ def test_shifted_missing_duplicated_and_low_scored_by_hand() -> None:
 
 def test_order_of_predictions_does_not_matter() -> None:
     rng = np.random.default_rng(0)
-    rows = track(range(0, 40)) + track(range(0, 40), 2, "pedestrian", x=200)
+    rows = track(range(40)) + track(range(40), 2, "pedestrian", x=200)
     gt = labels(rows)
     det = detections(as_detections(rows))
     det["score"] = rng.choice([0.3, 0.6, 0.9], len(det))  # many ties
@@ -114,26 +114,26 @@ def test_static_objects_are_false_positives_or_left_out() -> None:
 
 
 def test_degenerate_inputs_have_defined_results() -> None:
-    gt = labels(track(range(0, 20)))
+    gt = labels(track(range(20)))
     nothing = evaluate(empty_detections(), gt)
     assert nothing.frame_map == 0.0 and nothing.video_map["0.5"] == 0.0
     assert any("no predictions" in w for w in nothing.warnings)
-    static_only = labels(track(range(0, 20), moving=0))
-    result = evaluate(detections(as_detections(track(range(0, 20)))), static_only)
+    static_only = labels(track(range(20), moving=0))
+    result = evaluate(detections(as_detections(track(range(20)))), static_only)
     assert result.frame_map is None and result.video_map["0.2"] is None and result.to_json()["frame_map@0.5"] is None
-    elsewhere = detections(as_detections(track(range(0, 20))), name="elsewhere")
+    elsewhere = detections(as_detections(track(range(20))), name="elsewhere")
     with pytest.raises(DsecmodError, match="no prediction is for a ground-truth sequence.*elsewhere.*has seq"):
         evaluate(elsewhere, gt)
     other = evaluate(elsewhere, gt, allow_unmatched=True)
     assert other.frame_map == 0.0 and any("without ground truth are left out: elsewhere" in w for w in other.warnings)
     with pytest.raises(DsecmodError, match="not in the ground truth's taxonomy"):
         evaluate(detections([(0, "Moving", 0.9, 0, 0, 9, 9)]), gt)
-    one_box = detections([(0, "Moving", 0.9, *track(range(0, 1))[0][3:7])])
+    one_box = detections([(0, "Moving", 0.9, *track(range(1))[0][3:7])])
     assert evaluate(one_box, gt, class_agnostic=True).frame_map == pytest.approx(1 / 20)  # precision 1 to recall 1/20
 
 
 def test_tubelet_frames_go_through_nms_and_link_into_one_tube() -> None:
-    rows = track(range(0, 30))
+    rows = track(range(30))
     gt = labels(rows)
     k = 3
     tubelets = empty_tubelets(k, 28)
@@ -150,7 +150,7 @@ def test_tubelet_frames_go_through_nms_and_link_into_one_tube() -> None:
 
 
 def test_tubes_end_after_k_frames_without_extension_and_short_ones_drop() -> None:
-    rows = track(range(0, 40))
+    rows = track(range(40))
     gt = labels(rows)
     frames = [f for f in range(40) if f not in (25, 26)]  # two frames missed
     one_frame = evaluate(detections(as_detections([rows[f] for f in frames])), gt)
@@ -182,7 +182,7 @@ def test_tube_iou_is_temporal_iou_times_mean_spatial_iou() -> None:
 
 
 def test_video_ap_three_d_nms_and_temporal_overlap() -> None:
-    rows = track(range(0, 40))
+    rows = track(range(40))
     gt = labels(rows)
     # a second tube 12 px aside over 30 frames: per frame IoU 0.54 (kept by NMS 0.6, not linked into the first),
     # ST-IoU 30/40 x 0.54 > 0.3 with the first: 3D NMS removes it, so it is no false positive
