@@ -1,9 +1,11 @@
-"""The package's import structure: no cycles (between modules, or between packages), no library module imports a
-command, and the command line is built without the heavy libraries (docs/architecture.md)."""
+"""The package's import structure as docs/architecture.md draws it: every import goes down its layer table, no
+cycles (between modules, or between packages), no library module imports a command, and the command line is built
+without the heavy libraries."""
 
 from __future__ import annotations
 
 import ast
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -81,6 +83,28 @@ def cycles(graph: dict[str, set[str]]) -> list[list[str]]:
 def layer(module: str) -> str:
     """A module's unit in the layer picture: its subpackage (dsecmod.labels.formats -> dsecmod.labels), or itself."""
     return ".".join(module.split(".")[:2])
+
+
+def documented_layers() -> dict[str, int]:
+    """Unit -> layer, from the table under the `layers` marker of docs/architecture.md."""
+    text = (ROOT / "docs" / "architecture.md").read_text()
+    table = text[text.index("<!-- layers:"):].split("\n\n")[0]
+    layers = {}
+    for number, units in re.findall(r"^\| (\d+) \| ([^|]+) \|", table, re.M):
+        for unit in re.findall(r"`([^`]+)`", units):
+            layers[f"dsecmod.{unit}"] = int(number)
+    return layers
+
+
+def test_every_import_goes_down_the_documented_layers() -> None:
+    layers = documented_layers()
+    graph = import_graph()
+    units = {layer(m) for m in graph} - {"dsecmod"}
+    assert units == set(layers), "docs/architecture.md's layer table lists every unit, and only those"
+    upward = sorted(f"{m} -> {t}" for m, targets in graph.items() for t in targets
+                    if layer(m) != "dsecmod" and layer(t) not in (layer(m), "dsecmod")
+                    and layers[layer(t)] >= layers[layer(m)])
+    assert upward == []
 
 
 def test_no_module_imports_another_that_imports_it_back() -> None:
