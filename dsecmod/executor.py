@@ -15,14 +15,15 @@ process and machine boundaries cheaply.
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Iterator
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass
-from multiprocessing import get_context
-from typing import Any, TypeVar
+from typing import TYPE_CHECKING, Any, TypeVar
 
 from tqdm import tqdm
 
 from dsecmod.errors import DsecmodError
+
+if TYPE_CHECKING:
+    from concurrent.futures import Future
 
 EXECUTORS = ("local", "ray")
 RAY_RETRIES = 3
@@ -55,6 +56,9 @@ def _run_pool(fn: Callable[..., R], tasks: list[T], workers: int) -> Iterator[tu
     # fork: no HDF5 file may be open in this process while the pool starts (callers open none across run_tasks),
     # and no OpenCV thread pool may be alive: a forked copy of one deadlocks the child at its first OpenCV call
     # that touches it (seen when synth ran in the same process before convert). One OpenCV thread here stops it.
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from multiprocessing import get_context
+
     import cv2
 
     cv2.setNumThreads(1)
