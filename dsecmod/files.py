@@ -53,6 +53,24 @@ def read_input_bytes(path: str | Path, fix: str) -> bytes:
         raise DsecmodError(f"cannot read file ({exc.strerror or exc})", path, fix) from None
 
 
+def read_yaml_mapping(path: str | Path, what: str, fix: str) -> dict[str, Any]:
+    """The YAML mapping in the user's file `path` (an empty file is an empty mapping). Every config, split, threshold
+    and metadata file is read here, so a missing or unreadable file, invalid YAML or a YAML that is not a mapping is
+    one `DsecmodError` wording naming the file, `what` it is and `fix`; each caller then checks its own keys."""
+    import yaml
+
+    data = read_input_bytes(path, fix)
+    try:
+        value = yaml.safe_load(data)
+    except yaml.YAMLError as exc:
+        raise DsecmodError(f"{what} is not valid YAML ({str(exc).splitlines()[0]})", path, fix) from None
+    if value is None:
+        return {}
+    if not isinstance(value, dict):
+        raise DsecmodError(f"{what} must be a mapping of keys to values, not a {type(value).__name__}", path, fix)
+    return value
+
+
 def load_annotation(kind: str, name: str, what: str) -> dict[str, Any]:
     """annotations/<kind>/<name>.yaml (installed as the `dsecmod.annotations` package); an unknown name is a
     `DsecmodError` naming `what` it is and listing the known ones."""

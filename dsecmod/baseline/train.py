@@ -23,7 +23,7 @@ import yaml
 from tqdm import tqdm
 
 from dsecmod.errors import DsecmodError
-from dsecmod.files import load_annotation, write_bytes_atomic
+from dsecmod.files import load_annotation, read_yaml_mapping, write_bytes_atomic
 from dsecmod.model.checkpoint import load_checkpoint, save_checkpoint
 from dsecmod.model.config import (
     ModelConfig,
@@ -51,10 +51,7 @@ def run_configs(spec: str) -> tuple[ModelConfig, TrainConfig]:
         data = load_annotation("model", spec, "config")
         model = load_model_config(spec) if "model" in data else load_model_config()
         return model, (load_train_config(spec) if "train" in data else load_train_config())
-    try:
-        data = yaml.safe_load(path.read_text()) or {}
-    except yaml.YAMLError as exc:
-        raise DsecmodError(f"not valid YAML ({exc.__class__.__name__})", path, "fix the config file") from None
+    data = read_yaml_mapping(path, "run config", "give a YAML file with `model:` and `train:` sections")
     model = config_from_dict(ModelConfig, {**config_to_dict(load_model_config()), **(data.get("model") or {})},
                              str(path))
     train = config_from_dict(TrainConfig, {**config_to_dict(load_train_config()), "name": path.stem,

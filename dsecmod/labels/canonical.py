@@ -18,7 +18,7 @@ import numpy as np
 import yaml
 
 from dsecmod.errors import DsecmodError
-from dsecmod.files import write_bytes_atomic
+from dsecmod.files import read_yaml_mapping, write_bytes_atomic
 from dsecmod.labels.taxonomy import load_taxonomy
 
 FORMAT_VERSION = 1
@@ -28,6 +28,7 @@ LABEL_DTYPE = np.dtype(
      ("x1", np.float32), ("y1", np.float32), ("x2", np.float32), ("y2", np.float32), ("moving", np.uint8)]
 )
 RECTIFIED_EVENT_FRAME = "rectified-event-640x480"
+LABELS_META_FIX = "rewrite it with the keys of docs/label-format.md"
 
 
 @dataclass(frozen=True)
@@ -116,9 +117,9 @@ def read_labels_or_empty(folder: str | Path) -> tuple[np.ndarray, LabelsMeta | N
 def _read_meta(path: Path) -> LabelsMeta | None:
     if not path.is_file():
         return None
+    data = read_yaml_mapping(path, "labels metadata", LABELS_META_FIX)
     try:
-        data = yaml.safe_load(path.read_text())
         return LabelsMeta(**data)
-    except (yaml.YAMLError, TypeError) as exc:
+    except TypeError as exc:
         raise DsecmodError(f"labels metadata is malformed ({str(exc).splitlines()[0]})", path,
-                           "rewrite it with the keys of docs/label-format.md") from None
+                           LABELS_META_FIX) from None

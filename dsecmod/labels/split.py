@@ -7,11 +7,10 @@ from dataclasses import dataclass
 from fnmatch import fnmatchcase
 from functools import cache
 from pathlib import Path
-
-import yaml
+from typing import Any
 
 from dsecmod.errors import DsecmodError
-from dsecmod.files import load_annotation, read_input_bytes
+from dsecmod.files import load_annotation, read_yaml_mapping
 
 SPLIT_FIX = "a split YAML holds `name`, parts such as `train:`/`test:` (lists of names or {name: {frames, tubes}}) " \
             "and optionally `patterns: [{match: GLOB, split: PART}]` (see annotations/splits/)"
@@ -40,7 +39,7 @@ class Split:
             raise DsecmodError(f"sequences {loose} are in no part of split '{self.name}'", None,
                                "give --split NAME (annotations/splits/) or --split FILE naming them, e.g. "
                                "annotations/splits/synthetic.yaml (name patterns)")
-        return parts  # type: ignore[return-value]
+        return {name: part for name, part in parts.items() if part is not None}  # none is None after the check
 
 
 @cache
@@ -48,17 +47,11 @@ def load_split(name: str = "dsec-mod") -> Split:
     """A split of annotations/splits/ by name, or a split YAML file by path."""
     if name.endswith((".yaml", ".yml")) or "/" in name:
         fix = f"give a split YAML file or the name of one in annotations/splits/. {SPLIT_FIX}"
-        try:
-            data = yaml.safe_load(read_input_bytes(name, fix))
-        except yaml.YAMLError as exc:
-            raise DsecmodError(f"split file is not valid YAML ({str(exc).splitlines()[0]})", name, fix) from None
-        return _split(data, Path(name))
+        return _split(read_yaml_mapping(name, "split file", fix), Path(name))
     return _split(load_annotation("splits", name, "split"), None)
 
 
-def _split(data: object, path: Path | None) -> Split:
-    if not isinstance(data, dict):
-        raise DsecmodError("split must be a mapping", path, SPLIT_FIX)
+def _split(data: dict[str, Any], path: Path | None) -> Split:
     try:
         parts = {k: v for k, v in data.items() if k not in ("name", "patterns")}
         entries = {k: dict(v) if isinstance(v, dict) else {str(s): {} for s in v} for k, v in parts.items()}

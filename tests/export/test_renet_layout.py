@@ -105,7 +105,7 @@ def test_bad_windows_and_splits(converted_root: Path, tmp_path: Path) -> None:
     report = export_renet(converted_root / "synth_night", tmp_path / "mine", str(split), progress=False)
     assert report.sequences == {"synth_night": "train"} and cv2.imread(
         str(tmp_path / "mine" / EVENT_DIRS[0] / "synth_night" / "000001.png")) is not None
-    for text, problem in (("- a\n- b\n", "split must be a mapping"), ("train: 5\n", "split is malformed"),
+    for text, problem in (("- a\n- b\n", "split file must be a mapping"), ("train: 5\n", "split is malformed"),
                           ("train: [a\n", "split file is not valid YAML"), ("patterns: [{match: x}]\n", "split is malformed")):
         split.write_text(text)
         load_split.cache_clear()

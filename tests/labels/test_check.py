@@ -263,7 +263,7 @@ def test_cli_without_events_on_a_faulty_file(truth: LabelSet, tmp_path: Path,
 @pytest.mark.parametrize(("text", "problem"), [("bogus: 1\n", "unknown check setting 'bogus'"),
                                                ("min_track_frames: 1.5\n", "expected an integer"),
                                                ("event_window: 15ms\n", "not a dsec-mod window"),
-                                               ("- 1\n", "expected a mapping")])
+                                               ("- 1\n", "must be a mapping")])
 def test_config_errors(tmp_path: Path, text: str, problem: str) -> None:
     (tmp_path / "c.yaml").write_text(text)
     with pytest.raises(DsecmodError, match=problem):
