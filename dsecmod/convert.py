@@ -19,11 +19,11 @@ import time
 from dataclasses import asdict, dataclass, field
 from functools import cache
 from pathlib import Path
+from typing import Any, Literal, NoReturn
 
 import cv2
 import h5py
 import numpy as np
-import yaml
 from tqdm import tqdm
 
 from dsecmod import __version__
@@ -31,19 +31,20 @@ from dsecmod.converted import EVENTS_FILE, FRAMES_FILE, META_FILE, RGB_DIR, Conv
 from dsecmod.dsec.h5 import blosc_zstd, open_h5
 from dsecmod.dsec.images import read_bgr, write_bgr_png
 from dsecmod.dsec.sequence import EVENT_HEIGHT, EVENT_WIDTH, Sequence
-from dsecmod.errors import DsecmodError
+from dsecmod.errors import DsecmodError, one_of
 from dsecmod.events.representations import Representation, representation, representation_class
 from dsecmod.events.windows import WindowSpec, windows_from_config
 from dsecmod.executor import run_tasks
-from dsecmod.files import atomic_path, write_bytes_atomic
-from dsecmod.geometry.align import INTERPOLATIONS, EventRectifier, RgbAligner
+from dsecmod.files import atomic_path, read_yaml_mapping, write_bytes_atomic
+from dsecmod.geometry.align import EventRectifier, RgbAligner
 from dsecmod.geometry.boxes import rectified_to_distorted_boxes
 from dsecmod.geometry.homography import rgb_to_event_homography
-from dsecmod.geometry.targets import TARGETS
+from dsecmod.geometry.targets import INTERPOLATION_NAMES, TARGETS, Interpolation, Target
 from dsecmod.labels.canonical import RECTIFIED_EVENT_FRAME, LabelsMeta, read_labels, write_labels
 from dsecmod.labels.illumination import sequence_illumination
 
 DEFAULT_SEGMENT_FRAMES = 8
+INTERPOLATION_CHOICES: tuple[Interpolation | Literal["auto"], ...] = ("auto", *INTERPOLATION_NAMES)
 CONFIG_FIX = ("see docs/convert.md for the config keys (windows, representation, representation_params, target, "
               "interpolation, segment_frames)")
 
@@ -54,16 +55,14 @@ class ConvertConfig:
 
     windows: tuple[WindowSpec, ...]
     representation: str = "polarity_histogram"
-    representation_params: dict = field(default_factory=dict)
-    target: str = "rectified"
-    interpolation: str = "auto"  # RGB warp: linear into the rectified frame, cubic into the distorted one
+    representation_params: dict[str, Any] = field(default_factory=dict)
+    target: Target = "rectified"
+    interpolation: Interpolation | Literal["auto"] = "auto"  # RGB warp: linear into the rectified frame, cubic into the distorted one
     segment_frames: int = DEFAULT_SEGMENT_FRAMES
 
     def __post_init__(self) -> None:
-        if self.target not in TARGETS:
-            raise DsecmodError(f"unknown target '{self.target}'", fix="use rectified or distorted")
-        if self.interpolation not in ("auto", *INTERPOLATIONS):
-            raise DsecmodError(f"unknown interpolation '{self.interpolation}'", fix="use auto, linear or cubic")
+        one_of(self.target, TARGETS, "target")  # a caller without a type checker may pass any string
+        one_of(self.interpolation, INTERPOLATION_CHOICES, "interpolation")
         representation_class(self.representation)  # an unknown name lists the known ones
         try:  # the parameters fit it (e.g. voxel_grid needs bins)
             self.event_representation
@@ -75,17 +74,10 @@ class ConvertConfig:
     @classmethod
     def load(cls, path: str | Path | None, target: str | None = None) -> "ConvertConfig":
         """Defaults (the dsec-mod windows, polarity histograms, rectified) overridden by a YAML file and --target."""
-        data: dict = {}
+        data: dict[str, Any] = {}
         if path is not None:
             path = Path(path)
-            if not path.is_file():
-                raise DsecmodError("config file not found", path, CONFIG_FIX)
-            try:
-                data = yaml.safe_load(path.read_text()) or {}
-            except yaml.YAMLError as exc:
-                raise DsecmodError(f"config is not valid YAML ({str(exc).splitlines()[0]})", path, CONFIG_FIX) from None
-            if not isinstance(data, dict):
-                raise DsecmodError("config must be a mapping", path, CONFIG_FIX)
+            data = read_yaml_mapping(path, "convert config", CONFIG_FIX)
             unknown = set(data) - {"windows", "representation", "representation_params", "target", "interpolation",
                                    "segment_frames"}
             if unknown:
@@ -95,8 +87,8 @@ class ConvertConfig:
                 windows=windows_from_config(data.get("windows", "dsec-mod")),
                 representation=str(data.get("representation", "polarity_histogram")),
                 representation_params=dict(data.get("representation_params") or {}),
-                target=target or str(data.get("target", "rectified")),
-                interpolation=str(data.get("interpolation", "auto")),
+                target=one_of(target or str(data.get("target", "rectified")), TARGETS, "target"),
+                interpolation=one_of(str(data.get("interpolation", "auto")), INTERPOLATION_CHOICES, "interpolation"),
                 segment_frames=int(data.get("segment_frames", DEFAULT_SEGMENT_FRAMES)),
             )
         except DsecmodError as exc:
@@ -108,7 +100,7 @@ class ConvertConfig:
         """The representation with its parameters (`events.representations`)."""
         return representation(self.representation, **self.representation_params)
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
         d["windows"] = [asdict(w) for w in self.windows]
         return d
@@ -163,7 +155,10 @@ def plan_sequence(source: str | Path, out_root: Path, config: ConvertConfig, fra
     chosen = np.arange(timing.n_frames)[frames or slice(None)]
     if not len(chosen):
         raise DsecmodError(f"--frames selects no frame of {timing.n_frames}", seq.path, "give --frames A:B inside it")
-    bounds = {w.name: tuple(b[chosen] for b in w.bounds(timing)) for w in config.windows}
+    bounds: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    for window in config.windows:
+        t0, t1 = window.bounds(timing)
+        bounds[window.name] = (t0[chosen], t1[chosen])
     with seq.events() as stream:
         first, last = stream.t_first_us, stream.t_last_us
         events_path = stream.path
@@ -190,11 +185,12 @@ def source_fingerprint(seq: Sequence, labels: Path | None) -> str:
 
 
 @cache
-def _aligner(source: str, target: str, interpolation: str) -> tuple[Sequence, RgbAligner, EventRectifier]:
+def _aligner(source: str, target: Target, interpolation: Interpolation | Literal["auto"]
+             ) -> tuple[Sequence, RgbAligner, EventRectifier]:
     """Per process: the sequence, its RGB aligner and event rectifier (lookup tables are built once)."""
     seq = Sequence(source)
-    return (seq, RgbAligner.create(seq.calibration, target, seq.rectify_map, interpolation),  # type: ignore[arg-type]
-            EventRectifier.create(seq.rectify_map, target))  # type: ignore[arg-type]
+    return (seq, RgbAligner.create(seq.calibration, target, seq.rectify_map, interpolation),
+            EventRectifier.create(seq.rectify_map, target))
 
 
 def convert_segment(plan: Plan, start: int, stop: int) -> SegmentResult:
@@ -213,8 +209,8 @@ def convert_segment(plan: Plan, start: int, stop: int) -> SegmentResult:
         events = stream.window(span0, span1)  # every event of the segment, decoded once
     # a representation with a one-pass form counts through the rectifier's table; the others get rectified events
     rep = plan.config.event_representation
-    fused = rep.maps_in_one_pass and rectifier.lut is not None
-    rectified = events if fused else rectifier.rectify(events)[0]
+    lut = rectifier.lut if rep.maps_in_one_pass else None
+    rectified = events if lut is not None else rectifier.rectify(events)[0]
     path = plan.partial / "segments" / f"{start:06d}.h5"
     with atomic_path(path) as tmp, h5py.File(tmp, "w") as out:
         counts = np.zeros((len(frames), len(plan.config.windows)), np.int64)
@@ -222,8 +218,8 @@ def convert_segment(plan: Plan, start: int, stop: int) -> SegmentResult:
             t0s, t1s = (b[start:stop] for b in plan.bounds[window.name])
             raw_lo, raw_hi = np.searchsorted(events.t, t0s), np.searchsorted(events.t, t1s)
             counts[:, w_index] = raw_hi - raw_lo
-            if fused:
-                tensors = [rep.through_map(events.x[a:b], events.y[a:b], events.p[a:b], rectifier.lut,
+            if lut is not None:
+                tensors = [rep.through_map(events.x[a:b], events.y[a:b], events.p[a:b], lut,
                                            rectifier.width, EVENT_HEIGHT, EVENT_WIDTH)
                            for a, b in zip(raw_lo, raw_hi)]
             else:
@@ -382,7 +378,7 @@ def convert(sources: list[Path], out_root: Path, config: ConvertConfig, workers:
         raise DsecmodError(f"two sequences share a name: {names}", fix="convert them into different --out folders")
     reports: list[SequenceReport] = []
     pending: list[tuple[Plan, int, int]] = []
-    bars: dict[str, tqdm] = {}
+    bars: dict[str, tqdm[NoReturn]] = {}
     for plan in plans:
         state = _state(plan)
         if state == "done":

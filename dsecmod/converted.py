@@ -27,7 +27,8 @@ import yaml
 from dsecmod.dsec.h5 import open_h5
 from dsecmod.dsec.images import read_rgb
 from dsecmod.errors import DsecmodError
-from dsecmod.files import read_input_bytes
+from dsecmod.files import read_input_bytes, read_yaml_mapping
+from dsecmod.geometry.targets import Target
 from dsecmod.records import RecordError, record_from_data
 
 META_FILE = "meta.yaml"
@@ -103,7 +104,7 @@ class ConvertedMeta:
     run_key: str  # config, source files and frame range: convert redoes a sequence whose run key changed
     source_fingerprint: str
     config: dict[str, Any]  # ConvertConfig.to_dict()
-    target: str  # rectified or distorted
+    target: Target
     homography_rgb_rect_to_event_rect: list[list[float]]
     calibration: dict[str, list[list[float]]]  # camRect0_K, camRect1_K, T_10
     source_sizes: dict[str, list[int]]  # rgb, events: [width, height]
@@ -125,10 +126,9 @@ class ConvertedMeta:
         """meta.yaml of the converted sequence in `folder`; a missing key or a value of the wrong type is an error
         naming the file."""
         path = folder / META_FILE
+        data = read_yaml_mapping(path, "meta.yaml", CONVERT_FIX)
         try:
-            return record_from_data(cls, yaml.safe_load(read_input_bytes(path, CONVERT_FIX)))
-        except yaml.YAMLError as exc:
-            raise DsecmodError(f"meta.yaml is not valid YAML ({exc.__class__.__name__})", path, AGAIN_FIX) from None
+            return record_from_data(cls, data)
         except RecordError as exc:
             raise DsecmodError(f"meta.yaml is malformed: {exc}", path, AGAIN_FIX) from None
 
@@ -160,7 +160,7 @@ class ConvertedSequence:
         return self.meta.windows
 
     @property
-    def target(self) -> str:
+    def target(self) -> Target:
         return self.meta.target
 
     @property

@@ -6,6 +6,9 @@ The CLI catches it once and prints a single line without a traceback; anything e
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TypeVar
+
+Name = TypeVar("Name", bound=str)
 
 
 class DsecmodError(Exception):
@@ -25,3 +28,12 @@ class DsecmodError(Exception):
         where = f"{self.path}: " if self.path is not None else ""
         fix = f" Fix: {self.fix}" if self.fix else ""
         return f"{where}{self.problem}.{fix}"
+
+
+def one_of(name: str, known: tuple[Name, ...], what: str) -> Name:
+    """`name` as the one of `known` it equals (a Literal name narrowed for the type checker); another name is a
+    `DsecmodError` listing the known ones."""
+    for option in known:
+        if name == option:
+            return option
+    raise DsecmodError(f"unknown {what} '{name}'", fix=f"use one of: {', '.join(known)}")

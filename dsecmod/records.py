@@ -1,7 +1,7 @@
 """Typed records from what a JSON or YAML file held: `record_from_data(cls, data)` builds a frozen dataclass and
 checks every value against its field's type, so a schema is its dataclass alone (no second list of keys).
 
-Types understood: dataclasses, `dict[K, V]`, `list[X]`, `tuple[X, ...]` (from a list), `X | None`, `Any`, and
+Types understood: dataclasses, `Literal[...]`, `dict[K, V]`, `list[X]`, `tuple[X, ...]` (from a list), `X | None`, `Any`, and
 plain classes (`int` takes no bool, `float` also takes an int).
 """
 
@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import types
-from typing import Any, TypeVar, get_args, get_origin, get_type_hints
+from typing import Any, Literal, TypeVar, get_args, get_origin, get_type_hints
 
 T = TypeVar("T")
 
@@ -44,6 +44,10 @@ def _build(hint: Any, value: object, where: str) -> Any:
             except RecordError:
                 continue
         raise RecordError(f"{where} is {value!r:.60}, expected {hint}")
+    if origin is Literal:
+        if value in args:
+            return value
+        raise RecordError(f"{where} is {value!r:.60}, expected one of {', '.join(map(str, args))}")
     if origin is dict and isinstance(value, dict):
         return {_build(args[0], k, where): _build(args[1], v, f"{where}.{k}") for k, v in value.items()}
     if origin in (list, tuple) and isinstance(value, list | tuple):

@@ -23,6 +23,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 from tqdm import tqdm
 
+from dsecmod.dsec.events import EventStream
 from dsecmod.dsec.sequence import Sequence
 from dsecmod.errors import DsecmodError
 from dsecmod.events.representations import Drawing
@@ -212,18 +213,18 @@ def _send_scalars(inputs: ReviewInputs, shown: FrameBoxes, rec: rr.RecordingStre
                          columns=rr.Scalars.columns(scalars=np.array(counts, np.float64)))
 
 
-def _raw_events(inputs: ReviewInputs):  # type: ignore[no-untyped-def]
+def _raw_events(inputs: ReviewInputs) -> tuple[EventStream, EventRectifier]:
     """The raw sequence the conversion read (meta.yaml `source`) and its event rectifier into the target frame."""
     source = Path(inputs.seq.meta.source)
     if not (source / "events").exists() and not any(source.glob("*events*")):
         raise DsecmodError("--points needs the raw sequence this was converted from, which is not there", source,
                            "run review where the raw sequence is, or leave out --points")
     raw = Sequence(source)
-    return raw.events(), EventRectifier.create(raw.rectify_map, inputs.seq.target)  # type: ignore[arg-type]
+    return raw.events(), EventRectifier.create(raw.rectify_map, inputs.seq.target)
 
 
-def _send_points(inputs: ReviewInputs, rec: rr.RecordingStream, rows: np.ndarray, stream, rectifier: EventRectifier,
-                 index: list[rr.TimeColumn]) -> None:  # type: ignore[no-untyped-def]
+def _send_points(inputs: ReviewInputs, rec: rr.RecordingStream, rows: np.ndarray, stream: EventStream,
+                 rectifier: EventRectifier, index: list[rr.TimeColumn]) -> None:
     """The raw events of the longest window at each frame, rectified, at most MAX_POINTS_PER_FRAME (evenly)."""
     w = inputs.seq.window_names[-1]
     positions, colors, lengths = [], [], []
