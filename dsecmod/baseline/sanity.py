@@ -17,6 +17,7 @@ import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
@@ -30,7 +31,7 @@ from dsecmod.evaluation.scoring import evaluate
 from dsecmod.executor import run_tasks
 from dsecmod.export.shards import ShardOptions, export_shards
 from dsecmod.files import write_bytes_atomic
-from dsecmod.labels.canonical import read_labels_or_empty
+from dsecmod.labels.canonical import LabelsMeta, read_labels_or_empty
 from dsecmod.labels.collection import LabelSet
 from dsecmod.model.checkpoint import save_checkpoint
 from dsecmod.model.registry import build_model, variant_config
@@ -91,15 +92,18 @@ def untrained_run(out: Path, model: str, config: str) -> Path:
     return run
 
 
-def score(run: Path, shards: Path, converted: Path) -> dict:
+def score(run: Path, shards: Path, converted: Path) -> dict[str, Any]:
     """The run's F-mAP@0.5 and V-mAP@0.2/0.5 on the test part, overall and per illumination (fractions)."""
     report = predict(run, shards, run / "pred_test.csv", progress=False)
     return score_tubelets(read_predictions(report.tubelets_path), converted)
 
 
-def score_tubelets(tubelets: np.ndarray, converted: Path) -> dict:
+def score_tubelets(tubelets: np.ndarray, converted: Path) -> dict[str, Any]:
     sequences = [s for s in find_converted(converted) if s.name.endswith("_test")]
-    sets = {s.name: LabelSet(s.name, *read_labels_or_empty(s.folder)) for s in sequences}
+    sets = {}
+    for s in sequences:
+        table, meta = read_labels_or_empty(s.folder)
+        sets[s.name] = LabelSet(s.name, table, meta or LabelsMeta(sequence=s.name, source=str(s.folder)))
     return evaluate(tubelets, sets, class_agnostic=True,
                     illumination={s.name: s.illumination for s in sequences}).to_json()
 
@@ -108,11 +112,11 @@ def run_folder(out: Path, seed: int, model: str) -> Path:
     return out / "runs" / f"seed-{seed}" / model
 
 
-def run_sanity(out: Path, config: SanityConfig, log: Callable[[str], None] = print) -> dict:
+def run_sanity(out: Path, config: SanityConfig, log: Callable[[str], None] = print) -> dict[str, Any]:
     """Every stage (see the module's docstring); `log` receives one line per step done."""
     started = time.perf_counter()
     shards = prepare_data(out, config, log)
-    runs: dict[str, dict] = {}
+    runs: dict[str, dict[str, Any]] = {}
     for seed in config.seeds:
         for model in config.models:
             log(f"training {model} ({config.config}), seed {seed}")
@@ -144,13 +148,13 @@ COLUMNS = (("F-mAP@0.5", None, "frame_map@0.5"), ("V-mAP@0.2", None, "video_map@
            ("F-mAP@0.5 night", "night", "frame_map@0.5"))
 
 
-def _figure(scores: dict, illumination: str | None, key: str) -> float | None:
+def _figure(scores: dict[str, Any], illumination: str | None, key: str) -> float | None:
     source = scores if illumination is None else scores.get("per_illumination", {}).get(illumination, {})
     value = source.get(key)
     return None if value is None else 100 * value
 
 
-def seed_means(runs: dict[str, dict]) -> dict[str, dict[str, list[float]]]:
+def seed_means(runs: dict[str, dict[str, Any]]) -> dict[str, dict[str, list[float]]]:
     """Per model and column: [mean, sample standard deviation, min, max] over the seeds (percent)."""
     out: dict[str, dict[str, list[float]]] = {}
     for model in dict.fromkeys(r["model"] for r in runs.values()):
@@ -165,7 +169,7 @@ def seed_means(runs: dict[str, dict]) -> dict[str, dict[str, list[float]]]:
     return out
 
 
-def sanity_table(runs: dict[str, dict], references: dict[str, dict], models: tuple[str, ...]) -> str:
+def sanity_table(runs: dict[str, dict[str, Any]], references: dict[str, dict[str, Any]], models: tuple[str, ...]) -> str:
     """Markdown: per model the mean +- standard deviation over the seeds of the paper's three numbers and
     F-mAP@0.5 by illumination (percent), the references, then every seed's run."""
     def pct(value: float | None) -> str:

@@ -41,5 +41,6 @@ class _DeprecatedAlias(argparse.Action):
 
 def deprecated_alias(parser: argparse.ArgumentParser, old: str, new: argparse.Action) -> None:
     """Accept `old` (hidden from --help) as a deprecated spelling of the option `new` for one release."""
-    parser.add_argument(old, dest=new.dest, action=_DeprecatedAlias, new=new.option_strings[0], type=new.type,
+    converts: dict[str, Any] = {} if new.type is None else {"type": new.type}  # typeshed takes no type=None
+    parser.add_argument(old, dest=new.dest, action=_DeprecatedAlias, new=new.option_strings[0], **converts,
                         metavar=new.metavar, choices=new.choices, help=argparse.SUPPRESS)

@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import NoReturn
 
 import numpy as np
+from numpy.typing import NDArray
 
 from dsecmod.errors import DsecmodError
 from dsecmod.files import read_input_bytes, write_bytes_atomic
@@ -43,9 +44,9 @@ class FrameTiming:
     camera's exposure. eq=False: ndarray fields have no truth value.
     """
 
-    timestamps_us: np.ndarray
-    exposure_start_us: np.ndarray
-    exposure_end_us: np.ndarray
+    timestamps_us: NDArray[np.int64]
+    exposure_start_us: NDArray[np.int64]
+    exposure_end_us: NDArray[np.int64]
 
     def __post_init__(self) -> None:
         for name in ("timestamps_us", "exposure_start_us", "exposure_end_us"):
@@ -63,7 +64,7 @@ class FrameTiming:
         return len(self.timestamps_us)
 
     @property
-    def exposure_us(self) -> np.ndarray:
+    def exposure_us(self) -> NDArray[np.int64]:
         """Exposure duration of each frame (0.8 to 2.6 ms by day, near 15 ms at night)."""
         return self.exposure_end_us - self.exposure_start_us
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 from functools import cache
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -85,7 +85,7 @@ def frame_intervals(timing: FrameTimes) -> np.ndarray:
     return np.concatenate([[ts[1] - ts[0]], np.diff(ts)])
 
 
-def windows_from_config(value: str | list[dict]) -> tuple[WindowSpec, ...]:
+def windows_from_config(value: str | list[dict[str, Any]]) -> tuple[WindowSpec, ...]:
     """A preset name (annotations/windows/<name>.yaml) or an explicit list of {name, anchor, duration}."""
     entries = load_window_preset(value) if isinstance(value, str) else value
     try:
@@ -100,5 +100,5 @@ def windows_from_config(value: str | list[dict]) -> tuple[WindowSpec, ...]:
 
 
 @cache
-def load_window_preset(name: str) -> list[dict]:
+def load_window_preset(name: str) -> list[dict[str, Any]]:
     return list(load_annotation("windows", name, "window preset")["windows"])

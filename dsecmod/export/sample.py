@@ -70,7 +70,8 @@ def sample_layout(clip: int, image_format: str, windows: dict[str, dict[str, Any
 def key_rows(frames: np.ndarray, clip: int, stride: int) -> np.ndarray:
     """Rows starting a clip of `clip` consecutive frames, every `stride`-th row."""
     starts = np.arange(0, len(frames) - clip + 1, stride)
-    return starts[frames[starts + clip - 1] - frames[starts] == clip - 1]
+    rows: np.ndarray = starts[frames[starts + clip - 1] - frames[starts] == clip - 1]
+    return rows
 
 
 def sample_key(sequence: str, frame: int) -> str:

@@ -20,6 +20,7 @@ from dataclasses import asdict, dataclass
 from functools import cached_property
 from itertools import groupby
 from pathlib import Path
+from typing import Any
 
 import cv2
 import h5py
@@ -142,7 +143,7 @@ class ShardPlan:
     unlabelled: tuple[str, ...]
     tasks: tuple[ShardTask, ...]
     taxonomy: str
-    windows: dict[str, dict]  # name -> dtype, shape of one sample's array
+    windows: dict[str, dict[str, Any]]  # name -> dtype, shape of one sample's array
 
     @cached_property
     def run_key(self) -> str:
@@ -159,7 +160,7 @@ def plan_shards(root: str | Path, out: str | Path, options: ShardOptions) -> Sha
     labelled, parts = found.sequences, found.parts
     windows = options.windows or labelled[0].window_names
     sources: list[Source] = []
-    shapes: dict[str, dict] = {}
+    shapes: dict[str, dict[str, Any]] = {}
     for seq in labelled:
         missing = [w for w in windows if w not in seq.window_names]
         if missing:
@@ -183,7 +184,7 @@ def plan_shards(root: str | Path, out: str | Path, options: ShardOptions) -> Sha
     return ShardPlan(out, options, tuple(sources), tuple(found.unlabelled), tasks, taxonomies.pop(), shapes)
 
 
-def _sample_bytes(seq: ConvertedSequence, rows: np.ndarray, shapes: dict[str, dict], options: ShardOptions
+def _sample_bytes(seq: ConvertedSequence, rows: np.ndarray, shapes: dict[str, dict[str, Any]], options: ShardOptions
                   ) -> np.ndarray:
     """Estimated tar bytes per sample: exact .npy sizes (events, and RGB as npy), the converted PNGs' sizes (an
     upper bound for jpg)."""
@@ -194,7 +195,8 @@ def _sample_bytes(seq: ConvertedSequence, rows: np.ndarray, shapes: dict[str, di
     window_sum = np.concatenate([[0], np.cumsum(rgb)])
     events = sum(npy_size(s["shape"], s["dtype"]) for s in shapes.values())
     members = options.clip + len(shapes) + 2
-    return window_sum[rows + options.clip] - window_sum[rows] + events + JSON_ESTIMATE + members * MEMBER_OVERHEAD
+    sizes: np.ndarray = window_sum[rows + options.clip] - window_sum[rows] + events + JSON_ESTIMATE + members * MEMBER_OVERHEAD
+    return sizes
 
 
 def _cut(out: Path, sources: list[Source], options: ShardOptions) -> tuple[ShardTask, ...]:
@@ -281,6 +283,7 @@ def write_shard(task: ShardTask) -> ShardRecord:
     clip = task.options.clip
     with atomic_path(task.path) as tmp, tmp.open("wb") as raw:
         out = _HashingWriter(raw)
+        # typeshed's tarfile asks every fileobj for read/seek/close too; mode "w" only writes and tells
         with tarfile.open(fileobj=out, mode="w", format=tarfile.USTAR_FORMAT) as tar:  # type: ignore[call-overload]
             for folder, refs in groupby(task.samples, key=lambda r: r.folder):
                 seq = ConvertedSequence.open(folder)

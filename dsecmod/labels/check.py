@@ -31,8 +31,9 @@ from dsecmod.dsec.sequence import EVENT_HEIGHT, EVENT_WIDTH, Sequence
 from dsecmod.errors import DsecmodError
 from dsecmod.events.representations import representation_class
 from dsecmod.events.windows import load_window_preset, windows_from_config
-from dsecmod.files import read_input_bytes
-from dsecmod.geometry.align import EventRectifier, Target
+from dsecmod.files import read_yaml_mapping
+from dsecmod.geometry.align import EventRectifier
+from dsecmod.geometry.targets import Target
 from dsecmod.labels.collection import LabelSet
 from dsecmod.labels.split import Split, load_split
 from dsecmod.labels.taxonomy import Taxonomy, load_taxonomy
@@ -133,13 +134,7 @@ def load_check_config(path: Path | None = None) -> CheckConfig:
     """annotations/checks.yaml overlaid by the YAML mapping at `path`: unknown keys or wrong types -> DsecmodError."""
     values = yaml.safe_load((resources.files("dsecmod.annotations") / "checks.yaml").read_text())
     if path is not None:
-        try:
-            user = yaml.safe_load(read_input_bytes(path, "give a YAML file of check thresholds"))
-        except yaml.YAMLError as exc:
-            raise DsecmodError(f"invalid YAML ({str(exc).splitlines()[0]})", path, CHECKS_FIX) from None
-        if not isinstance(user, dict | None):
-            raise DsecmodError("expected a mapping of threshold names to values", path, CHECKS_FIX)
-        for key, value in (user or {}).items():
+        for key, value in read_yaml_mapping(path, "check thresholds", CHECKS_FIX).items():
             if key not in values:
                 raise DsecmodError(f"unknown check setting '{key}'", path, f"use one of {', '.join(values)}")
             values[key] = _typed(key, value, values[key], path)
@@ -272,7 +267,8 @@ def _boxes(table: np.ndarray) -> np.ndarray:
 
 
 def _area(b: np.ndarray) -> np.ndarray:
-    return (b[:, 2] - b[:, 0]) * (b[:, 3] - b[:, 1])
+    area: np.ndarray = (b[:, 2] - b[:, 0]) * (b[:, 3] - b[:, 1])
+    return area
 
 
 def iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -281,7 +277,8 @@ def iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     ih = np.clip(np.minimum(a[:, 3], b[:, 3]) - np.maximum(a[:, 1], b[:, 1]), 0, None)
     inter = iw * ih
     union = _area(a) + _area(b) - inter
-    return np.divide(inter, union, out=np.zeros_like(inter), where=union > 0)
+    ratio: np.ndarray = np.divide(inter, union, out=np.zeros_like(inter), where=union > 0)
+    return ratio
 
 
 def _pairs_within(groups: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -527,7 +524,7 @@ def _scan_events(s: Subject) -> EventScan:
     active = np.full(len(table), np.nan)
     if not len(frames):
         return EventScan(active, np.zeros((0, 0, 0), np.float32), np.zeros((0, 0, 0), bool))
-    bounds = np.searchsorted(table["frame"][rows], np.r_[frames, frames[-1] + 1])
+    bounds = np.searchsorted(table["frame"][rows], np.asarray(np.r_[frames, frames[-1] + 1]))
     moving = table["moving"] == 1
     grids = []
     for k, counts in enumerate(s.source.counts(frames)):
@@ -556,7 +553,8 @@ def _active_fraction(active: np.ndarray, boxes: np.ndarray) -> np.ndarray:
     c0, r0, c1, r1 = _pixel_span(boxes, w, h, 1)
     total = integral[r1, c1] - integral[r0, c1] - integral[r1, c0] + integral[r0, c0]
     area = (c1 - c0) * (r1 - r0)
-    return np.divide(total, area, out=np.full(len(boxes), np.nan), where=area > 0)
+    fraction: np.ndarray = np.divide(total, area, out=np.full(len(boxes), np.nan), where=area > 0)
+    return fraction
 
 
 def _pixel_span(boxes: np.ndarray, w: int, h: int, cell: int) -> tuple[np.ndarray, ...]:
@@ -574,7 +572,8 @@ def _cell_means(counts: np.ndarray, cell: int) -> np.ndarray:
     gh, gw = -(-h // cell), -(-w // cell)
     padded = np.zeros((gh * cell, gw * cell), np.float32)
     padded[:h, :w] = counts
-    return padded.reshape(gh, cell, gw, cell).sum(axis=(1, 3)) / np.float32(cell * cell)
+    means: np.ndarray = padded.reshape(gh, cell, gw, cell).sum(axis=(1, 3)) / np.float32(cell * cell)
+    return means
 
 
 def _cell_masks(table: np.ndarray, boxes: np.ndarray, frames: np.ndarray, shape: tuple[int, int], cell: int

@@ -4,9 +4,11 @@ objects per frame, from any label set (on the real DSEC-GT.pkl it reproduces the
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from typing import Any
 
 import numpy as np
 
+from dsecmod.labels.canonical import LABEL_DTYPE
 from dsecmod.labels.collection import LabelSet
 from dsecmod.labels.split import Split
 
@@ -34,11 +36,11 @@ def stats_of(sets: list[LabelSet], cls: str | None = None) -> Stats:
     tables = [s.table if cls is None else s.table[s.table["class"] == cls] for s in sets]
     lengths = np.concatenate([np.unique(t["track_id"], return_counts=True)[1] for t in tables] + [np.zeros(0, int)])
     per_frame = np.concatenate([np.unique(t["frame"], return_counts=True)[1] for t in tables] + [np.zeros(0, int)])
-    boxes = np.concatenate(tables) if tables else np.zeros(0)
+    boxes = np.concatenate(tables) if tables else np.zeros(0, LABEL_DTYPE)
     w = boxes["x2"] - boxes["x1"] if len(boxes) else np.zeros(0)
     h = boxes["y2"] - boxes["y1"] if len(boxes) else np.zeros(0)
 
-    def spread(a: np.ndarray) -> tuple:
+    def spread(a: np.ndarray) -> tuple[float, float, float]:
         return (float(a.min()), float(np.median(a)), float(a.max())) if len(a) else (0.0, 0.0, 0.0)
 
     lo, med, hi = spread(lengths)
@@ -49,7 +51,7 @@ def stats_of(sets: list[LabelSet], cls: str | None = None) -> Stats:
     )
 
 
-def label_stats(sets: dict[str, LabelSet], split: Split | None) -> dict:
+def label_stats(sets: dict[str, LabelSet], split: Split | None) -> dict[str, Any]:
     """Nested figures: overall, per split (when the sequences are in `split`), per sequence, per class."""
     groups: dict[str, list[str]] = {}
     if split is not None:
@@ -67,12 +69,12 @@ def label_stats(sets: dict[str, LabelSet], split: Split | None) -> dict:
     }
 
 
-def format_stats(report: dict) -> str:
+def format_stats(report: dict[str, Any]) -> str:
     header = f"{'':28} {'seqs':>5} {'frames':>8} {'tracks':>7} {'boxes':>8} {'track len min/med/max':>22} " \
              f"{'box w med':>9} {'box h med':>9} {'obj/frame mean/max':>19}"
     lines = [header]
 
-    def row(name: str, s: dict) -> str:
+    def row(name: str, s: dict[str, Any]) -> str:
         lo, med, hi = s["track_length"]
         mean, top = s["objects_per_frame"]
         return (f"{name:28} {s['sequences']:5d} {s['frames']:8,d} {s['tracks']:7,d} {s['boxes']:8,d} "

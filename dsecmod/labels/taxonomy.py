@@ -33,7 +33,7 @@ def load_taxonomy(name: str = "dsec-mod") -> Taxonomy:
     return Taxonomy(
         name=data["name"],
         classes=tuple(c["name"] for c in entries),
-        colors=tuple(tuple(c["color"]) for c in entries),  # type: ignore[misc]
+        colors=tuple(tuple(c["color"]) for c in entries),
         maps_to=data.get("maps_to"),
         mapping=tuple((c["name"], c["maps_to"]) for c in entries if "maps_to" in c),
     )

@@ -63,7 +63,7 @@ def video(inputs: ReviewInputs, path: Path, progress: bool = True) -> int:
     fps = float(1e6 / np.median(intervals)) if len(intervals) else 20.0
     longest = seq.window_names[-1]
     partial = path.with_name(path.stem + ".partial.mp4")  # OpenCV picks the container from the extension
-    writer = cv2.VideoWriter(str(partial), cv2.VideoWriter_fourcc(*"mp4v"), fps, (2 * 640, 480))
+    writer = cv2.VideoWriter(str(partial), cv2.VideoWriter.fourcc(*"mp4v"), fps, (2 * 640, 480))
     if not writer.isOpened():
         raise DsecmodError("OpenCV cannot write MP4 here", path, "install opencv-python-headless with FFmpeg, or "
                            "use --no-video")

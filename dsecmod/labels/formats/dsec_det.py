@@ -26,7 +26,7 @@ NPY_FIX = "give DSEC-Detection's object_detections/left/tracks.npy and the match
 
 def load_tracks(path: Path) -> np.ndarray:
     try:
-        tracks = np.load(path, allow_pickle=False)
+        tracks: np.ndarray = np.load(path, allow_pickle=False)
     except FileNotFoundError:
         raise DsecmodError("file not found", path, NPY_FIX) from None
     except (ValueError, OSError, EOFError) as exc:

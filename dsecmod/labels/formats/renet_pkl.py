@@ -11,9 +11,11 @@ refuses everything else with a clear error.
 
 from __future__ import annotations
 
+import importlib
 import io
 import pickle
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -24,12 +26,14 @@ from dsecmod.labels.collection import ImportResult, LabelSet
 from dsecmod.labels.split import Split, load_split
 from dsecmod.labels.taxonomy import load_taxonomy
 
+# what numpy's pickles name; numpy's stubs leave out these private functions, hence the module looked up by name
+_MULTIARRAY = importlib.import_module("numpy._core.multiarray")
 PICKLE_FIX = "give the DSEC-GT.pkl of the DSEC-MOD release (protocol 3, numpy arrays only)"
 _ALLOWED = {
-    ("numpy.core.multiarray", "_reconstruct"): np._core.multiarray._reconstruct,
-    ("numpy._core.multiarray", "_reconstruct"): np._core.multiarray._reconstruct,
-    ("numpy.core.multiarray", "scalar"): np._core.multiarray.scalar,
-    ("numpy._core.multiarray", "scalar"): np._core.multiarray.scalar,
+    ("numpy.core.multiarray", "_reconstruct"): _MULTIARRAY._reconstruct,
+    ("numpy._core.multiarray", "_reconstruct"): _MULTIARRAY._reconstruct,
+    ("numpy.core.multiarray", "scalar"): _MULTIARRAY.scalar,
+    ("numpy._core.multiarray", "scalar"): _MULTIARRAY.scalar,
     ("numpy", "ndarray"): np.ndarray,
     ("numpy", "dtype"): np.dtype,
 }
@@ -64,7 +68,7 @@ def restricted_load(path: str | Path, fix: str) -> object:
         raise DsecmodError(f"not a readable pickle ({type(exc).__name__}: {str(exc)[:200]})", path, fix) from None
 
 
-def load_pickle(path: str | Path) -> dict:
+def load_pickle(path: str | Path) -> dict[str, Any]:
     content = restricted_load(path, PICKLE_FIX)
     if not isinstance(content, dict) or any(k not in content for k in REQUIRED_KEYS):
         keys = sorted(content) if isinstance(content, dict) else type(content).__name__
@@ -82,7 +86,7 @@ def read(src: Path, sequence: str | None = None, taxonomy: str = "moving") -> Im
                            src, PICKLE_FIX) from None
 
 
-def _label_sets(d: dict, src: Path, sequence: str | None, taxonomy: str) -> ImportResult:
+def _label_sets(d: dict[str, Any], src: Path, sequence: str | None, taxonomy: str) -> ImportResult:
     labels = [str(x) for x in d["labels"]]
     warnings = ["DSEC-GT.pkl holds no timestamps: t_us is 0 (labels.csv frames index images/timestamps.txt)"]
     sets: dict[str, LabelSet] = {}
@@ -155,9 +159,9 @@ def write(sets: dict[str, LabelSet], out: Path, split: Split | None = None) -> l
         nframes[seq] = int(s.meta.n_frames if s.meta.n_frames is not None else table["frame"].max() + 1)
         resolution[seq] = (int(s.meta.image_height), int(s.meta.image_width))
     videos = {}  # the split's own order for the sequences it lists, then those its patterns place, sorted
-    for part in SPLIT_PARTS:
-        listed = [seq for seq in split.sequences.get(part, ()) if seq in sets]
-        videos[part] = listed + sorted(seq for seq in sets if parts[seq] == part and seq not in listed)
+    for split_part in SPLIT_PARTS:
+        listed = [seq for seq in split.sequences.get(split_part, ()) if seq in sets]
+        videos[split_part] = listed + sorted(seq for seq in sets if parts[seq] == split_part and seq not in listed)
     content = {"labels": labels, "gttubes": gttubes, "nframes": nframes, "train_videos": [videos["train"]],
                "test_videos": [videos["test"]], "resolution": resolution}
     write_bytes_atomic(out, pickle.dumps(content, protocol=3))
@@ -174,4 +178,4 @@ def train_or_test(sequences: list[str], split: Split, out: Path) -> dict[str, st
                            f"{' ...' if len(loose) > 6 else ''} (the release's loader needs every sequence in one)",
                            out, "give --split NAME|FILE whose train/test parts name them (e.g. --split synthetic "
                            "for synthetic sequences), or export only sequences of the split")
-    return parts  # type: ignore[return-value]
+    return {seq: part for seq, part in parts.items() if part is not None}  # none is None after the check
