@@ -6,6 +6,8 @@ from __future__ import annotations
 from functools import cache
 from pathlib import Path
 
+from dsecmod.files import read_yaml_mapping
+
 ILLUMINATIONS = ("day", "twilight", "night")
 
 
@@ -23,9 +25,8 @@ def sequence_illumination(name: str, folder: str | Path | None = None) -> str | 
     """The illumination of sequence `name` (its folder may hold a synth.yaml), or None when not known."""
     if name in known_illumination():
         return known_illumination()[name]
-    if folder is not None and (Path(folder) / "synth.yaml").is_file():
-        import yaml
-
-        value = yaml.safe_load((Path(folder) / "synth.yaml").read_text()).get("illumination")
+    synth = None if folder is None else Path(folder) / "synth.yaml"
+    if synth is not None and synth.is_file():
+        value = read_yaml_mapping(synth, "synth.yaml", "generate the synthetic sequence again").get("illumination")
         return str(value) if value in ILLUMINATIONS else None
     return None
