@@ -1,7 +1,9 @@
 # The small reference RENet: ResNet-18 for both streams, 288x288, K = 3, class-agnostic (the release's one class).
 model:
   name: renet
-  fusion: bdc
+  streams: both  # rgb, events or both
+  fusion_stage: every_stage  # none (one stream), input, output or every_stage
+  fusion_module: bdc  # none, concat, se, cbam, eca, cross_attention or bdc
   rgb_depth: 18
   event_depth: 18
   width: 64

@@ -1,7 +1,7 @@
 """Model and training configurations: frozen dataclasses, loaded from YAML in annotations/model/.
 
-`ModelConfig` fixes the network (fusion variant, encoder depths, K, input size, classes); `TrainConfig` the
-schedule. The shipped files: `small` (the reference model: ResNet-18 for both streams, 288x288, K = 3), `paper`
+`ModelConfig` fixes the network (streams and their fusion, encoder depths, K, input size, classes); `TrainConfig`
+the schedule. The shipped files: `small` (the reference model: ResNet-18 for both streams, 288x288, K = 3), `paper`
 (the paper's schedule) and `cpu-fast` (a schedule small enough for a CPU).
 """
 
@@ -14,12 +14,24 @@ from dsecmod.errors import DsecmodError
 from dsecmod.files import load_annotation
 from dsecmod.labels.taxonomy import load_taxonomy
 
-FUSIONS = ("rgb", "event", "early", "late", "concat", "se", "cbam", "eca", "cross_attention", "bdc")
-"""rgb / event: one stream; early: input concatenation; late: the two decoded streams fused once; the rest fuse
-at every stage (stem, layer1..4, upsampled output) with cross-stage aggregation."""
-
-MIDDLE_FUSIONS = ("concat", "se", "cbam", "eca", "cross_attention", "bdc")
+STREAMS = ("rgb", "events", "both")
+FUSION_STAGES = ("none", "input", "output", "every_stage")
+"""none: one stream; input: RGB and event channels concatenated into one ResNet; output: the two decoded streams
+fused once at stride 4; every_stage: fused at the stem, layer1..4 and the upsampled output, aggregated across
+stages."""
+FUSION_MODULES = ("none", "concat", "se", "cbam", "eca", "cross_attention", "bdc")
+"""The module that fuses two feature maps (model.fusion.make_fusion); none where no module fuses (one stream, or
+the input concatenation)."""
 RESNET_DEPTHS = (18, 34, 50, 101)
+
+LEGACY_FUSION: dict[str, tuple[str, str, str]] = {
+    "rgb": ("rgb", "none", "none"),
+    "event": ("events", "none", "none"),
+    "early": ("both", "input", "none"),
+    "late": ("both", "output", "concat"),
+    **{module: ("both", "every_stage", module) for module in FUSION_MODULES[1:]},
+}
+"""The one `fusion:` key of earlier configs and checkpoints -> (streams, fusion_stage, fusion_module)."""
 
 
 @dataclass(frozen=True)
@@ -27,7 +39,9 @@ class ModelConfig:
     """The two-stream MOC network. Sizes are in pixels of the network input (H, W)."""
 
     name: str = "renet"
-    fusion: str = "bdc"
+    streams: str = "both"
+    fusion_stage: str = "every_stage"
+    fusion_module: str = "bdc"
     rgb_depth: int = 18
     event_depth: int = 18
     width: int = 64  # the ResNet base width (64 in the standard ResNet); decoder and heads scale with it
@@ -44,7 +58,10 @@ class ModelConfig:
     down_ratio: int = 4  # output stride of the heads
 
     def __post_init__(self) -> None:
-        check_choice("fusion", self.fusion, FUSIONS)
+        check_choice("streams", self.streams, STREAMS)
+        check_choice("fusion_stage", self.fusion_stage, FUSION_STAGES)
+        check_choice("fusion_module", self.fusion_module, FUSION_MODULES)
+        check_fusion(self.streams, self.fusion_stage, self.fusion_module)
         check_choice("rgb_depth", self.rgb_depth, RESNET_DEPTHS)
         check_choice("event_depth", self.event_depth, RESNET_DEPTHS)
         load_taxonomy(self.taxonomy)  # an unknown taxonomy fails here, with the known ones listed
@@ -70,11 +87,11 @@ class ModelConfig:
 
     @property
     def uses_rgb(self) -> bool:
-        return self.fusion != "event"
+        return self.streams != "events"
 
     @property
     def uses_events(self) -> bool:
-        return self.fusion != "rgb"
+        return self.streams != "rgb"
 
 
 @dataclass(frozen=True)
@@ -120,8 +137,34 @@ def check_choice(field: str, value: Any, choices: tuple[object, ...]) -> None:
         raise DsecmodError(f"model {field} '{value}' is unknown", fix=f"use one of: {', '.join(map(str, choices))}")
 
 
+def check_fusion(streams: str, stage: str, module: str) -> None:
+    """One stream fuses nothing; two fuse at a stage, with a module unless the stage is the input."""
+    if (streams == "both") != (stage != "none"):
+        raise DsecmodError(f"model streams '{streams}' with fusion_stage '{stage}'",
+                           fix="fusion_stage none for one stream; input, output or every_stage for both")
+    if (stage in ("none", "input")) != (module == "none"):
+        raise DsecmodError(f"model fusion_stage '{stage}' with fusion_module '{module}'",
+                           fix="fusion_module none for fusion_stage none or input; a module for output or "
+                               "every_stage")
+
+
+def legacy_fusion(data: dict[str, Any], where: str) -> dict[str, Any]:
+    """`data` with an earlier config's `fusion: VALUE` replaced by the three keys of LEGACY_FUSION."""
+    if "fusion" not in data:
+        return data
+    value = data["fusion"]
+    if value not in LEGACY_FUSION or {"streams", "fusion_stage", "fusion_module"} & set(data):
+        raise DsecmodError(f"model fusion '{value}' cannot be read", where,
+                           fix="give streams, fusion_stage and fusion_module (docs/model.md) instead of fusion")
+    rest = {k: v for k, v in data.items() if k != "fusion"}
+    return {**rest, **dict(zip(("streams", "fusion_stage", "fusion_module"), LEGACY_FUSION[value]))}
+
+
 def config_from_dict(cls: type[Config], data: dict[str, Any], where: str) -> Config:
-    """A frozen config from a plain dict (YAML or a checkpoint); unknown keys are an error naming `where`."""
+    """A frozen config from a plain dict (YAML or a checkpoint); unknown keys are an error naming `where`. A model
+    config's earlier `fusion` key is read through LEGACY_FUSION."""
+    if cls is ModelConfig:
+        data = legacy_fusion(data, where)
     known = {f.name for f in fields(cls)}
     unknown = sorted(set(data) - known)
     if unknown:

@@ -151,7 +151,7 @@ class ChannelCrossAttention(nn.Module):
 
 
 def make_fusion(kind: str, channels: int, channel_attention: bool = True, spatial_attention: bool = True) -> nn.Module:
-    """The fusion module of `kind` (one of config.MIDDLE_FUSIONS) for `channels`-channel maps."""
+    """The fusion module of `kind` (one of config.FUSION_MODULES but none) for `channels`-channel maps."""
     if kind == "bdc":
         return BDCFusion(channels, channel_attention, spatial_attention)
     if kind == "concat":

@@ -1,4 +1,5 @@
-"""The two-stream MOC network of RENet and its fusion alternatives, one class configured by `ModelConfig.fusion`.
+"""The two-stream MOC network of RENet and its fusion alternatives, one class configured by `ModelConfig`
+(streams, fusion_stage, fusion_module).
 
 Per frame (the backbone is shared over the K frames): RGB ResNet and event ResNet (E-TMA stem), event features
 projected to the RGB channel count, each stream decoded by three upsampling stages to stride 4; middle fusions
@@ -12,9 +13,9 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from dsecmod.model.config import MIDDLE_FUSIONS, ModelConfig
+from dsecmod.model.config import ModelConfig
 from dsecmod.model.etma import ETMA, InputAccumulation
-from dsecmod.model.fusion import ConcatFusion, make_fusion
+from dsecmod.model.fusion import make_fusion
 from dsecmod.model.heads import MocHeads
 from dsecmod.model.inputs import InputNormalisation
 from dsecmod.model.resnet import ResNet, conv_bn_relu, init_weights, resnet_stem
@@ -52,16 +53,17 @@ class MocNet(nn.Module):
         super().__init__()
         self.config = config
         self.normalise = InputNormalisation()
-        w, fusion = config.width, config.fusion
+        w, stage = config.width, config.fusion_stage
+        attention_switches = config.channel_attention, config.spatial_attention  # BDC's
         event_inputs = config.windows * config.event_channels
         self.rgb: ResNet | None = None
         self.event: ResNet | None = None
         self.rgb_decoder: Decoder | None = None
         self.event_decoder: Decoder | None = None
         if config.uses_rgb:
-            self.rgb = ResNet(config.rgb_depth, resnet_stem(3 + (event_inputs if fusion == "early" else 0), w), w)
+            self.rgb = ResNet(config.rgb_depth, resnet_stem(3 + (event_inputs if stage == "input" else 0), w), w)
             self.rgb_decoder = Decoder(self.rgb.channels[-1], w)
-        if config.uses_events and fusion != "early":
+        if config.uses_events and stage != "input":
             stem = ETMA(config.windows, config.event_channels, w) if config.etma else \
                 InputAccumulation(config.event_channels, w)
             self.event = ResNet(config.event_depth, stem, w)
@@ -71,15 +73,15 @@ class MocNet(nn.Module):
             self.event_decoder = Decoder(target[-1], w)
         self.fusions: nn.ModuleList | None = None
         self.aggregation: nn.ModuleList | None = None
-        self.late_fusion: ConcatFusion | None = None
-        if fusion in MIDDLE_FUSIONS:
-            assert self.rgb is not None  # a middle fusion reads both streams (ModelConfig.uses_rgb)
+        self.late_fusion: nn.Module | None = None
+        if stage == "every_stage":
+            assert self.rgb is not None  # a fusion reads both streams (ModelConfig.uses_rgb)
             channels = [*self.rgb.channels, w]  # stem, layer1..4, upsampled output
-            self.fusions = nn.ModuleList(make_fusion(fusion, c, config.channel_attention, config.spatial_attention)
+            self.fusions = nn.ModuleList(make_fusion(config.fusion_module, c, *attention_switches)
                                          for c in channels)
             self.aggregation = nn.ModuleList(conv_bn_relu(c + prev, c) for prev, c in zip(channels, channels[1:]))
-        elif fusion == "late":
-            self.late_fusion = ConcatFusion(w)
+        elif stage == "output":
+            self.late_fusion = make_fusion(config.fusion_module, w, *attention_switches)
         self.heads = MocHeads(w, config.K, config.num_classes, config.head_channels)
         for part in (self.rgb_decoder, self.event_decoder, self.fusions, self.aggregation, self.late_fusion):
             if part is not None:
@@ -89,8 +91,7 @@ class MocNet(nn.Module):
         """Per-frame features (N, w, H/4, W/4) of N frames: rgb (N, 3, H, W), events (N, W_n, C, H, W), uint8 as
         the batch carries them (normalised here, on the model's device) or float32 already normalised."""
         rgb, events = self.normalise(rgb, events)
-        fusion = self.config.fusion
-        if fusion == "early":
+        if self.config.fusion_stage == "input":
             rgb = torch.cat([rgb, events.flatten(1, 2)], dim=1)
         rgb_stages = self.rgb.stages(rgb) if self.rgb is not None else None
         event_stages = None
@@ -110,7 +111,7 @@ class MocNet(nn.Module):
         if self.late_fusion is not None:
             features = self.late_fusion(rgb_up, event_up)
             return features
-        assert self.fusions is not None and self.aggregation is not None  # neither one stream nor late: middle
+        assert self.fusions is not None and self.aggregation is not None  # both streams, fused at every stage
         fused = [f(r, e) for f, r, e in zip(self.fusions, [*rgb_stages, rgb_up], [*event_stages, event_up])]
         features = fused[0]
         for aggregate, current in zip(self.aggregation, fused[1:]):
@@ -123,7 +124,7 @@ class MocNet(nn.Module):
         events = events if self.config.uses_events else None
         first = rgb if rgb is not None else events
         if first is None:
-            raise ValueError(f"the {self.config.fusion} variant needs its input stream(s), got None")
+            raise ValueError(f"the {self.config.name} variant needs its input stream(s), got None")
         b, k = first.shape[:2]
         features = self.frame_features(None if rgb is None else rgb.flatten(0, 1),
                                        None if events is None else events.flatten(0, 1))

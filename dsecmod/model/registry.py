@@ -15,7 +15,9 @@ class Variant:
     """What a named model sets in its `ModelConfig`; `paper` is its row in the paper (docs/model.md)."""
 
     summary: str
-    fusion: str
+    fusion_module: str  # config.FUSION_MODULES
+    fusion_stage: str = "every_stage"  # config.FUSION_STAGES
+    streams: str = "both"  # config.STREAMS
     etma: bool = True
     channel_attention: bool = True
     spatial_attention: bool = True
@@ -23,12 +25,12 @@ class Variant:
 
 
 MODELS: dict[str, Variant] = {
-    "rgb-only": Variant("RGB stream only", "rgb", paper="RGB only"),
-    "event-only": Variant("event stream only (E-TMA stem)", "event", paper="Event only"),
-    "early-fusion": Variant("RGB and the event windows concatenated at the input, one ResNet", "early",
-                            paper="Early fusion"),
-    "late-fusion": Variant("two streams decoded separately, concat-conv once at stride 4", "late",
-                           paper="Late fusion"),
+    "rgb-only": Variant("RGB stream only", "none", "none", "rgb", paper="RGB only"),
+    "event-only": Variant("event stream only (E-TMA stem)", "none", "none", "events", paper="Event only"),
+    "early-fusion": Variant("RGB and the event windows concatenated at the input, one ResNet", "none",
+                            "input", paper="Early fusion"),
+    "late-fusion": Variant("two streams decoded separately, concat-conv once at stride 4", "concat",
+                           "output", paper="Late fusion"),
     "fpn-fusion": Variant("concat-conv at every stage, cross-stage aggregation", "concat",
                           paper="FPN-Fusion (concat-conv)"),
     "senet": Variant("SE on the concatenation at every stage", "se", paper="SENet"),
@@ -53,7 +55,8 @@ def variant_config(name: str, config: ModelConfig | None = None) -> ModelConfig:
     if name not in MODELS:
         raise DsecmodError(f"unknown model '{name}'", fix=f"use one of: {', '.join(MODELS)}")
     v = MODELS[name]
-    return replace(config or ModelConfig(), name=name, fusion=v.fusion, etma=v.etma,
+    return replace(config or ModelConfig(), name=name, streams=v.streams, fusion_stage=v.fusion_stage,
+                   fusion_module=v.fusion_module, etma=v.etma,
                    channel_attention=v.channel_attention, spatial_attention=v.spatial_attention)
 
 

@@ -49,7 +49,7 @@ def test_bad_checkpoints_are_clear_errors(tmp_path: Path, tiny: ModelConfig) -> 
     mismatched = tmp_path / "mismatched.pt"
     save_checkpoint(mismatched, build_model("renet", tiny), 0)
     content = torch.load(mismatched, weights_only=True)
-    content["config"]["fusion"] = "concat"
+    content["config"]["fusion_module"] = "concat"
     torch.save(content, mismatched)
     with pytest.raises(DsecmodError, match="do not fit its config"):
         load_checkpoint(mismatched)

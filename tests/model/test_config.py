@@ -17,8 +17,22 @@ def test_shipped_configs() -> None:
     paper = load_train_config("paper")
     assert (paper.lr, paper.lr_steps, paper.lr_decay, paper.epochs, paper.batch_size) == (5e-4, (10, 15), 0.1, 30, 7)
     assert load_train_config("cpu-fast").epochs < paper.epochs
-    assert load_model_config("small", fusion="rgb").fusion == "rgb"
+    assert not load_model_config("small", streams="rgb", fusion_stage="none", fusion_module="none").uses_events
     assert paper.crop_size is None and paper.view_config(small) == small  # the paper trains on whole views
+
+
+def test_earlier_fusion_key_is_read() -> None:
+    """Configs and checkpoints written before the split: `fusion: VALUE` maps to the three keys."""
+    where = "old.yaml"
+    assert config_from_dict(ModelConfig, {"fusion": "bdc"}, where) == ModelConfig()
+    late = config_from_dict(ModelConfig, {"fusion": "late"}, where)
+    assert (late.streams, late.fusion_stage, late.fusion_module) == ("both", "output", "concat")
+    event = config_from_dict(ModelConfig, {"fusion": "event"}, where)
+    assert (event.streams, event.uses_rgb) == ("events", False)
+    with pytest.raises(DsecmodError, match="fusion 'sum' cannot be read"):
+        config_from_dict(ModelConfig, {"fusion": "sum"}, where)
+    with pytest.raises(DsecmodError, match="cannot be read"):
+        config_from_dict(ModelConfig, {"fusion": "bdc", "fusion_module": "se"}, where)
 
 
 def test_training_views_are_crops_of_the_prediction_scale() -> None:

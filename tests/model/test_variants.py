@@ -65,8 +65,12 @@ def test_deeper_rgb_encoder_and_eight_classes(tiny: ModelConfig, tiny_batch: dic
 def test_bad_names_are_clear_errors(tiny: ModelConfig) -> None:
     with pytest.raises(DsecmodError, match="unknown model 'resnet'.*renet"):
         build_model("resnet", tiny)
-    with pytest.raises(DsecmodError, match="fusion 'sum' is unknown"):
-        ModelConfig(fusion="sum")
+    with pytest.raises(DsecmodError, match="fusion_module 'sum' is unknown"):
+        ModelConfig(fusion_module="sum")
+    with pytest.raises(DsecmodError, match="streams 'rgb' with fusion_stage 'every_stage'"):
+        ModelConfig(streams="rgb")
+    with pytest.raises(DsecmodError, match="fusion_stage 'output' with fusion_module 'none'"):
+        ModelConfig(fusion_stage="output", fusion_module="none")
     with pytest.raises(DsecmodError, match="multiple of 32"):
         ModelConfig(input_size=(100, 100))
     with pytest.raises(DsecmodError, match="unknown taxonomy"):
