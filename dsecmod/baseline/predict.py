@@ -10,7 +10,7 @@ and frame-based tools; score the tubelets (PRED.csv through `dsecmod eval` would
 from __future__ import annotations
 
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -79,24 +79,40 @@ def target_outputs(batch: dict[str, torch.Tensor], config: ModelConfig) -> dict[
             "wh": wh.view(b, -1, h, w)}
 
 
-def predict_tubelets(model: MocNet | ModelConfig, clips: Iterator[Clip], device: str = "cpu", progress: bool = True,
+Outputs = Callable[[dict[str, torch.Tensor]], dict[str, torch.Tensor]]  # a collated batch -> head outputs
+
+
+def predict_tubelets(model: MocNet, clips: Iterator[Clip], device: str = "cpu", progress: bool = True,
                      top: int = TOP_PER_CLIP) -> tuple[np.ndarray, int]:
-    """The `top` tubelets of each of `clips` as one tubelet table (boxes in the clips' frame), and the number of
-    clips. Given a ModelConfig instead of a model: the oracle of `target_outputs`."""
-    config = model if isinstance(model, ModelConfig) else model.config
+    """The network's `top` tubelets of each of `clips` as one tubelet table (boxes in the clips' frame), and the
+    number of clips."""
+    config = model.config
+
+    def outputs(inputs: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        with torch.no_grad():
+            result: dict[str, torch.Tensor] = model(inputs["rgb"].to(device) if config.uses_rgb else None,
+                                                    inputs["events"].to(device) if config.uses_events else None)
+        return result
+
+    return decoded_tubelets(config, clips, outputs, progress, top)
+
+
+def oracle_tubelets(config: ModelConfig, clips: Iterator[Clip], progress: bool = True,
+                    top: int = TOP_PER_CLIP) -> tuple[np.ndarray, int]:
+    """As `predict_tubelets`, from the clips' own targets (`target_outputs`): what a perfect network of `config`
+    would predict, a reference that scores the decoder, the box mapping and the metrics."""
+    return decoded_tubelets(config, clips, lambda inputs: target_outputs(inputs, config), progress, top)
+
+
+def decoded_tubelets(config: ModelConfig, clips: Iterator[Clip], outputs: Outputs, progress: bool,
+                     top: int) -> tuple[np.ndarray, int]:
+    """The clips in batches of BATCH through `outputs`, decoded and mapped back to each clip's frame."""
     classes = load_taxonomy(config.taxonomy).classes
     tables, n, batch = [], 0, []
     bar = tqdm(desc="predict", unit="clip", disable=not progress, mininterval=1.0)
 
     def run(batch: list[Clip]) -> None:
-        inputs = collate_clips(batch, config)
-        if isinstance(model, ModelConfig):
-            outputs = target_outputs(inputs, config)
-        else:
-            with torch.no_grad():
-                outputs = model(inputs["rgb"].to(device) if config.uses_rgb else None,
-                                inputs["events"].to(device) if config.uses_events else None)
-        for clip, tubelets in zip(batch, decode(outputs, config.down_ratio, top=top)):
+        for clip, tubelets in zip(batch, decode(outputs(collate_clips(batch, config)), config.down_ratio, top=top)):
             original = tubelets_to_original(tubelets, InputTransform.resize(clip.size, config.input_size), clip.size)
             tables.append(tubelet_records(original, clip.meta["sequence"], int(clip.meta["frames"][0]), classes))
         bar.update(len(batch))

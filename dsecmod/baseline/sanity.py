@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from dsecmod.baseline.predict import predict, predict_tubelets
+from dsecmod.baseline.predict import oracle_tubelets, predict
 from dsecmod.baseline.train import RunSettings, run_configs, train
 from dsecmod.convert import ConvertConfig, convert
 from dsecmod.converted import find_converted
@@ -128,8 +128,8 @@ def run_sanity(out: Path, config: SanityConfig, log: Callable[[str], None] = pri
     untrained = untrained_run(out, config.models[0], config.config)
     references = {UNTRAINED: score(untrained, shards, out / "converted")}
     model_cfg, _ = run_configs(config.config)
-    references[ORACLE] = score_tubelets(predict_tubelets(model_cfg, ShardDataset(shards, "test").clips(),
-                                                         progress=False)[0], out / "converted")
+    references[ORACLE] = score_tubelets(oracle_tubelets(model_cfg, ShardDataset(shards, "test").clips(),
+                                                        progress=False)[0], out / "converted")
     table = sanity_table(runs, references, config.models)
     log(table)
     summary = {"config": asdict(config), "runs": runs, "references": references, "mean": seed_means(runs),

@@ -130,7 +130,7 @@ def test_bad_inputs(tmp_path: Path, config: Path, capsys: pytest.CaptureFixture[
 def test_the_oracle_scores_near_one(shards: Path, converted_root: Path) -> None:
     """The test clips' own targets, decoded through predict's path, find the moving objects: the decoder, the box
     mapping back to 640x480 and the metrics agree with each other."""
-    from dsecmod.baseline.predict import predict_tubelets
+    from dsecmod.baseline.predict import oracle_tubelets
     from dsecmod.baseline.train import run_configs
     from dsecmod.converted import ConvertedSequence
     from dsecmod.evaluation.scoring import evaluate
@@ -139,7 +139,7 @@ def test_the_oracle_scores_near_one(shards: Path, converted_root: Path) -> None:
     from dsecmod.torch.shards import ShardDataset
 
     config, _ = run_configs("cpu-fast")
-    tubelets, clips = predict_tubelets(config, ShardDataset(shards, "test").clips(), progress=False)
+    tubelets, clips = oracle_tubelets(config, ShardDataset(shards, "test").clips(), progress=False)
     assert clips == load_manifest(shards).splits["test"].samples
     night = ConvertedSequence.open(converted_root / "synth_night")
     sets = {"synth_night": LabelSet("synth_night", *read_labels_or_empty(night.folder))}
