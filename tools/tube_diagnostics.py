@@ -31,7 +31,7 @@ import numpy as np
 
 from dsecmod.evaluation import evaluate
 from dsecmod.evaluation.coded import Coding, code_labels, code_predictions
-from dsecmod.evaluation.iou import box_iou, tube_iou_matrix
+from dsecmod.evaluation.iou import box_iou_inclusive, tube_iou_matrix
 from dsecmod.evaluation.nms import nms
 from dsecmod.evaluation.predictions import empty_tubelets, read_predictions
 from dsecmod.evaluation.tubes import TubeRules, Tubes, build_tubes, ground_truth_tubes
@@ -78,7 +78,7 @@ def track_recall(mine: np.ndarray, by_frame: dict[int, np.ndarray], k: int) -> t
         if all(start + q in by_frame for q in range(k)):
             pairs += 1
             cand = mine["boxes"][mine["start_frame"] == start]
-            hit = len(cand) > 0 and box_iou(cand[:, 0], by_frame[start][None]).max() >= 0.5
+            hit = len(cand) > 0 and box_iou_inclusive(cand[:, 0], by_frame[start][None]).max() >= 0.5
             found += hit
         if hit:
             run += 1
@@ -110,17 +110,17 @@ def consistency_and_links(table: np.ndarray, sets: dict, k: int) -> tuple[np.nda
             cand = mine[mine["start_frame"] == start]
             if not len(cand):
                 continue
-            key_iou = box_iou(cand["boxes"][:, 0], by_frame[start][None])[:, 0]
+            key_iou = box_iou_inclusive(cand["boxes"][:, 0], by_frame[start][None])[:, 0]
             j = int(np.argmax(key_iou))
             if key_iou[j] < 0.5:
                 continue
             best[start] = cand["boxes"][j]
-            ious.append([box_iou(cand["boxes"][j, q][None], by_frame[start + q][None])[0, 0] for q in range(k)])
+            ious.append([box_iou_inclusive(cand["boxes"][j, q][None], by_frame[start + q][None])[0, 0] for q in range(k)])
         for start, boxes in best.items():
             if start + 1 in best:
                 nxt = best[start + 1]
-                shared = np.mean([box_iou(nxt[q][None], boxes[q + 1][None])[0, 0] for q in range(k - 1)]) \
-                    if k > 1 else box_iou(nxt[0][None], boxes[0][None])[0, 0]
+                shared = np.mean([box_iou_inclusive(nxt[q][None], boxes[q + 1][None])[0, 0] for q in range(k - 1)]) \
+                    if k > 1 else box_iou_inclusive(nxt[0][None], boxes[0][None])[0, 0]
                 links.append(shared >= 0.5)
     return (np.mean(ious, axis=0) if ious else np.zeros(k)), (float(np.mean(links)) if links else float("nan")), \
         len(links)

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from dsecmod.evaluation.predictions import is_tubelets, prediction_boxes
+from dsecmod.geometry.corners import table_corners
 from dsecmod.labels.collection import LabelSet
 
 
@@ -83,6 +84,6 @@ def code_labels(sets: dict[str, LabelSet], coding: Coding, moving: int, class_ag
     table = np.concatenate(tables)
     sequence = np.repeat(coding.codes(np.array(list(sets)), coding.sequences), [len(t) for t in tables])
     cls = np.zeros(len(table), np.int64) if class_agnostic else coding.codes(table["class"], coding.classes)
-    boxes = np.stack([table[c].astype(np.float64) for c in ("x1", "y1", "x2", "y2")], axis=1)[:, None, :]
+    boxes = table_corners(table)[:, None, :]
     return CodedBoxes(sequence, cls, table["frame"].astype(np.int64), boxes, np.ones(len(table)),
                       table["track_id"].astype(np.int64))

@@ -16,9 +16,10 @@ import numpy as np
 
 from dsecmod.evaluation.ap import Matched, by_score, greedy_outcomes
 from dsecmod.evaluation.coded import CodedBoxes, Coding, code_predictions
-from dsecmod.evaluation.iou import box_iou_one
+from dsecmod.evaluation.iou import box_iou_inclusive_one
 from dsecmod.evaluation.nms import group_starts, nms
 from dsecmod.evaluation.predictions import empty_detections
+from dsecmod.geometry.corners import CORNERS
 
 FRAME_NMS = 0.6
 
@@ -44,7 +45,7 @@ def frame_detection_table(tubelets: np.ndarray, nms_mode: str = "soft") -> np.nd
     out["sequence"] = np.array(coding.sequences, dtype=out.dtype["sequence"])[rows.sequence]
     out["class"] = np.array(coding.classes, dtype=out.dtype["class"])[rows.cls]
     out["frame"] = rows.frame
-    for k, corner in enumerate(("x1", "y1", "x2", "y2")):
+    for k, corner in enumerate(CORNERS):
         out[corner] = rows.boxes[:, 0, k]
     out["score"] = rows.score
     return out
@@ -62,9 +63,9 @@ def _match_kernel(det: np.ndarray, det_start: np.ndarray, gt: np.ndarray, gt_lo:
         ignore = np.empty((b - a, static_hi[g] - static_lo[g]))
         for i in range(a, b):
             for j in range(gt_lo[g], gt_hi[g]):
-                iou[i - a, j - gt_lo[g]] = box_iou_one(det[i], gt[j])
+                iou[i - a, j - gt_lo[g]] = box_iou_inclusive_one(det[i], gt[j])
             for j in range(static_lo[g], static_hi[g]):
-                ignore[i - a, j - static_lo[g]] = box_iou_one(det[i], static[j])
+                ignore[i - a, j - static_lo[g]] = box_iou_inclusive_one(det[i], static[j])
         out[a:b] = greedy_outcomes(iou, ignore, threshold)
     return out
 

@@ -1,8 +1,9 @@
 """Box and tube overlap as ACT computes it: boxes are inclusive pixel ranges, so a box's area is
 (x2 - x1 + 1) * (y2 - y1 + 1) and two boxes sharing one pixel column overlap by one.
 
-`box_iou` is the vectorised numpy form for whole sets; `box_iou_one` and `tube_iou` are the numba forms the
-matching and NMS kernels call. Tubes are ragged: tube i covers frames start[i] .. start[i] + length[i] - 1, its
+The names say the convention (`_inclusive`): continuous boxes, area (x2 - x1) * (y2 - y1), are a different IoU.
+`box_iou_inclusive` is the vectorised numpy form for whole sets; `box_iou_inclusive_one` and `tube_iou` (which
+averages it over frames) are the numba forms the matching and NMS kernels call. Tubes are ragged: tube i covers frames start[i] .. start[i] + length[i] - 1, its
 boxes are rows offset[i] .. offset[i] + length[i] - 1 of one (n, 4) array.
 """
 
@@ -12,25 +13,25 @@ import numba
 import numpy as np
 
 
-def box_area(boxes: np.ndarray) -> np.ndarray:
+def box_area_inclusive(boxes: np.ndarray) -> np.ndarray:
     """Inclusive-pixel areas of (..., 4) boxes x1, y1, x2, y2."""
     area: np.ndarray = (boxes[..., 2] - boxes[..., 0] + 1) * (boxes[..., 3] - boxes[..., 1] + 1)
     return area
 
 
-def box_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+def box_iou_inclusive(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """(n, m) IoU of every box of `a` (n, 4) with every box of `b` (m, 4)."""
     a = np.asarray(a, np.float64)[:, None, :]
     b = np.asarray(b, np.float64)[None, :, :]
     w = np.maximum(0.0, np.minimum(a[..., 2], b[..., 2]) - np.maximum(a[..., 0], b[..., 0]) + 1)
     h = np.maximum(0.0, np.minimum(a[..., 3], b[..., 3]) - np.maximum(a[..., 1], b[..., 1]) + 1)
     inter = w * h
-    iou: np.ndarray = inter / (box_area(a) + box_area(b) - inter)
+    iou: np.ndarray = inter / (box_area_inclusive(a) + box_area_inclusive(b) - inter)
     return iou
 
 
 @numba.njit(cache=True, nogil=True)
-def box_iou_one(a: np.ndarray, b: np.ndarray) -> float:
+def box_iou_inclusive_one(a: np.ndarray, b: np.ndarray) -> float:
     """IoU of two (4,) boxes, inclusive pixels."""
     w = min(a[2], b[2]) - max(a[0], b[0]) + 1.0
     h = min(a[3], b[3]) - max(a[1], b[1]) + 1.0
@@ -52,7 +53,7 @@ def tube_iou(start_a: int, length_a: int, boxes_a: np.ndarray, start_b: int, len
         return 0.0
     total = 0.0
     for f in range(first, last + 1):
-        total += box_iou_one(boxes_a[f - start_a], boxes_b[f - start_b])
+        total += box_iou_inclusive_one(boxes_a[f - start_a], boxes_b[f - start_b])
     overlap = last - first + 1
     union = max(start_a + length_a, start_b + length_b) - min(start_a, start_b)
     return (total / overlap) * (overlap / union)

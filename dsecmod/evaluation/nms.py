@@ -18,7 +18,7 @@ import numba
 import numpy as np
 
 from dsecmod.evaluation.coded import CodedBoxes
-from dsecmod.evaluation.iou import box_iou_one
+from dsecmod.evaluation.iou import box_iou_inclusive_one
 from dsecmod.evaluation.options import NMS_MODES
 
 
@@ -39,7 +39,7 @@ def _walk_kernel(boxes: np.ndarray, group_start: np.ndarray, threshold: float, s
                 if not suppressed[j - a]:
                     total = 0.0
                     for q in range(k):
-                        total += box_iou_one(boxes[i, q], boxes[j, q])
+                        total += box_iou_inclusive_one(boxes[i, q], boxes[j, q])
                     if total > threshold * k:
                         suppressed[j - a] = True
                         weight[j] = 1.0 - total if soft else 0.0

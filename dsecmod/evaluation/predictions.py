@@ -22,6 +22,7 @@ import numpy as np
 
 from dsecmod.errors import DsecmodError
 from dsecmod.files import write_bytes_atomic
+from dsecmod.geometry.corners import CORNERS, table_corners
 from dsecmod.labels.formats.renet_pkl import restricted_load
 
 NAME_CHARS = 32  # longest sequence name a table holds
@@ -31,7 +32,6 @@ DETECTION_DTYPE = np.dtype(
      ("x2", np.float32), ("y2", np.float32), ("score", np.float64), ("class", "U16")]
 )
 TUBELET_HEAD = ("sequence", "start_frame", "score", "class")
-CORNERS = ("x1", "y1", "x2", "y2")
 AGNOSTIC_CLASS = "Moving"  # the one class of class-agnostic evaluation (the release's label)
 PREDICTIONS_FIX = "write predictions as docs/evaluation.md describes (write_detections_csv / write_tubelets_csv)"
 PICKLE_FIX = "give a MOC/RENet inference folder: DIR/<video>/<start frame>.pkl, each {label: (N, 4K+1) array}"
@@ -64,7 +64,7 @@ def prediction_boxes(table: np.ndarray) -> np.ndarray:
     """(n, K, 4) float64 boxes of a tubelet table, (n, 1, 4) of a detection table."""
     if is_tubelets(table):
         return np.asarray(table["boxes"], np.float64)
-    return np.stack([table[c].astype(np.float64) for c in CORNERS], axis=1)[:, None, :]
+    return table_corners(table)[:, None, :]
 
 
 def check_predictions(table: np.ndarray, path: str | Path | None = None) -> None:

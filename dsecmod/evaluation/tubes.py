@@ -18,7 +18,7 @@ import numba
 import numpy as np
 
 from dsecmod.evaluation.coded import CodedBoxes
-from dsecmod.evaluation.iou import box_iou_one
+from dsecmod.evaluation.iou import box_iou_inclusive_one
 from dsecmod.evaluation.nms import group_starts, nms
 
 
@@ -120,10 +120,10 @@ def _link_kernel(start: np.ndarray, boxes: np.ndarray, score: np.ndarray, group_
                     if offset < k:
                         overlap = 0.0
                         for q in range(k - offset):
-                            overlap += box_iou_one(boxes[j, q], boxes[previous, q + offset])
+                            overlap += box_iou_inclusive_one(boxes[j, q], boxes[previous, q + offset])
                         overlap /= k - offset
                     else:
-                        overlap = box_iou_one(boxes[j, 0], boxes[previous, k - 1])
+                        overlap = box_iou_inclusive_one(boxes[j, 0], boxes[previous, k - 1])
                     if overlap >= link_iou and (best < 0 or score[j] > score[best]):
                         best = j
                 if best >= 0:

@@ -13,6 +13,7 @@ import cv2
 import numpy as np
 
 from dsecmod.dsec.calibration import Calibration
+from dsecmod.geometry.corners import stack_corners
 from dsecmod.geometry.radtan import project_rectified_to_raw
 
 PointMap = Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]
@@ -75,7 +76,7 @@ def _map_boxes(
     x, y = point_map(*box_outline(boxes, samples_per_side))
     w, h = resolution
     with np.errstate(invalid="ignore"):  # NaN boxes stay NaN and are flagged below
-        out = np.stack([x.min(axis=1), y.min(axis=1), x.max(axis=1), y.max(axis=1)], axis=1)
+        out = stack_corners(x.min(axis=1), y.min(axis=1), x.max(axis=1), y.max(axis=1))
         out = np.clip(out, 0.0, [w, h, w, h])
         valid = np.isfinite(out).all(axis=1) & (out[:, 2] > out[:, 0]) & (out[:, 3] > out[:, 1])
     return out, valid

@@ -8,7 +8,7 @@ import pytest
 from dsecmod.errors import DsecmodError
 from dsecmod.evaluation import evaluate
 from dsecmod.evaluation.ap import pr_to_ap
-from dsecmod.evaluation.iou import box_iou, tube_iou
+from dsecmod.evaluation.iou import box_iou_inclusive, tube_iou
 from dsecmod.evaluation.predictions import empty_detections, empty_tubelets
 from dsecmod.labels.canonical import LABEL_DTYPE, LabelsMeta
 from dsecmod.labels.collection import LabelSet
@@ -41,7 +41,7 @@ def as_detections(rows: list[tuple], score: float = 1.0) -> list[tuple]:
 
 def test_iou_counts_inclusive_pixels() -> None:
     # 10x10 boxes (pixels 0..9) shifted by 5: 50 shared pixels of 150
-    assert box_iou(np.array([[0, 0, 9, 9]]), np.array([[5, 0, 14, 9]]))[0, 0] == pytest.approx(1 / 3)
+    assert box_iou_inclusive(np.array([[0, 0, 9, 9]]), np.array([[5, 0, 14, 9]]))[0, 0] == pytest.approx(1 / 3)
     # exactly half: a true positive at 0.5 with ACT's areas (with x2 - x1 areas it would be 81/171 < 0.5)
     gt = labels([(0, 1, "car", 0, 0, 9, 9)])
     assert evaluate(detections([(0, "car", 0.9, 0, 0, 9, 19)]), gt).frame_map == 1.0

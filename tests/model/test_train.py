@@ -11,7 +11,8 @@ from dsecmod.model.registry import build_model
 from dsecmod.model.train import make_optimizer, make_scheduler, train_step
 
 
-def iou(a: np.ndarray, b: np.ndarray) -> float:
+def box_iou_continuous(a: np.ndarray, b: np.ndarray) -> float:
+    """IoU of two continuous boxes (area (x2 - x1) * (y2 - y1)), the decoder's convention."""
     w = max(0.0, min(a[2], b[2]) - max(a[0], b[0]))
     h = max(0.0, min(a[3], b[3]) - max(a[1], b[1]))
     inter = w * h
@@ -36,7 +37,7 @@ def test_overfit_tiny_batch(tiny: ModelConfig, tiny_batch: dict[str, torch.Tenso
             centre = np.array([cx + mov[key], cy + mov[key + 1]]) * tiny.down_ratio
             size = wh[key:key + 2] * tiny.down_ratio
             truth = np.concatenate([centre - size / 2, centre + size / 2])
-            best = max(iou(row[4 * tiny.key_frame:4 * tiny.key_frame + 4], truth) for row in found[:4])
+            best = max(box_iou_continuous(row[4 * tiny.key_frame:4 * tiny.key_frame + 4], truth) for row in found[:4])
             assert best > 0.5
 
 

@@ -21,7 +21,7 @@ from timing import best  # noqa: E402
 from dsecmod.evaluation import evaluate  # noqa: E402
 from dsecmod.evaluation.coded import Coding, code_labels, code_predictions  # noqa: E402
 from dsecmod.evaluation.frame_ap import match_frames  # noqa: E402
-from dsecmod.evaluation.iou import box_iou  # noqa: E402
+from dsecmod.evaluation.iou import box_iou_inclusive  # noqa: E402
 from dsecmod.evaluation.nms import NMS_MODES  # noqa: E402
 from dsecmod.evaluation.predictions import empty_detections, empty_tubelets  # noqa: E402
 from dsecmod.labels.canonical import LABEL_DTYPE, LabelsMeta  # noqa: E402
@@ -92,7 +92,7 @@ def loop_frame_ap(sets: dict[str, LabelSet], det: np.ndarray, threshold: float =
         box = np.array([[det[c][i] for c in CORNERS]], np.float64)
         positive = False
         if key in gt:
-            ious = box_iou(gt[key], box)[:, 0]
+            ious = box_iou_inclusive(gt[key], box)[:, 0]
             j = int(np.argmax(ious))
             if ious[j] >= threshold:
                 positive = True
