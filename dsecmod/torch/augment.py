@@ -21,8 +21,9 @@ import numba
 import numpy as np
 
 from dsecmod.events.representations import representation_class
+from dsecmod.geometry.corners import stack_corners
 from dsecmod.model.inputs import EVENT_LEVEL_STEPS, EVENT_LEVELS, RGB_MEAN, InputTransform
-from dsecmod.torch.clips import Clip
+from dsecmod.torch.clips import Clip, InputClip
 
 FILL_RGB = tuple(round(255 * m) for m in RGB_MEAN)  # the expanded border (MOC's expand fills with the mean)
 MIN_VISIBLE = 0.25  # a box keeping less of its area inside the output leaves the clip
@@ -124,7 +125,8 @@ LOWEST_BIT[[((1 << i) * DE_BRUIJN % 2**64) >> 58 for i in range(64)]] = np.arang
 
 
 @numba.njit(cache=True, nogil=True)
-def _accumulate(src, words, y_idx, y_frac, x_idx, x_frac, box, acc):  # pragma: no cover - compiled
+def _accumulate(src: np.ndarray, words: np.ndarray, y_idx: np.ndarray, y_frac: np.ndarray, x_idx: np.ndarray,
+                x_frac: np.ndarray, box: np.ndarray, acc: np.ndarray) -> None:  # pragma: no cover - compiled
     """acc[oy, ox] = sum of src[y, x] * its fractions in (oy, ox) over the rows box[0]:box[1] and words
     box[2]:box[3] of one plane (the view's part). Only non-zero pixels are visited: all-zero words (`words`: the
     plane's rows as uint64) are skipped, and in a word the non-zero bytes are found by bit arithmetic (no branch
@@ -160,16 +162,19 @@ def _accumulate(src, words, y_idx, y_frac, x_idx, x_frac, box, acc):  # pragma: 
 
 
 @numba.njit(cache=True, nogil=True)
-def _scatter_counts(src, words, y_idx, y_frac, x_idx, x_frac, box, out):  # pragma: no cover - compiled
+def _scatter_counts(src: np.ndarray, words: np.ndarray, y_idx: np.ndarray, y_frac: np.ndarray, x_idx: np.ndarray,
+                    x_frac: np.ndarray, box: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover - compiled
     for p in range(src.shape[0]):
         _accumulate(src[p], words[p], y_idx, y_frac, x_idx, x_frac, box, out[p])
 
 
 @numba.njit(cache=True, nogil=True)
-def _scatter_levels(src, words, y_idx, y_frac, x_idx, x_frac, box, levels, out):  # pragma: no cover - compiled
+def _scatter_levels(src: np.ndarray, words: np.ndarray, y_idx: np.ndarray, y_frac: np.ndarray, x_idx: np.ndarray,
+                    x_frac: np.ndarray, box: np.ndarray, levels: np.ndarray,
+                    out: np.ndarray) -> None:  # pragma: no cover - compiled
     """As _scatter_counts, each plane's counts then turned into event levels by the `levels` table (index =
     floor(count * EVENT_LEVEL_STEPS), clipped), straight into uint8."""
-    acc = np.empty(out.shape[1:], np.float32)
+    acc = np.empty((out.shape[1], out.shape[2]), np.float32)
     index = np.empty(out.shape[2], np.int32)
     last = np.int32(levels.shape[0] - 1)
     for p in range(src.shape[0]):
@@ -194,8 +199,11 @@ def _planes(counts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return planes, planes.view(np.uint64)
 
 
+Taps = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]  # y_idx, y_frac, x_idx, x_frac, box
+
+
 @lru_cache(maxsize=8)
-def _taps(shape: tuple[int, int], view: View, out_hw: tuple[int, int], flip: bool) -> tuple[np.ndarray, ...]:
+def _taps(shape: tuple[int, int], view: View, out_hw: tuple[int, int], flip: bool) -> Taps:
     """The per-row and per-column spread tables of the view (x mirrored when `flip`; x padded like _planes) and
     the source box they cover: rows and 8-pixel words (4,) int64. Cached: a clip's windows share them (read-only)."""
     t = view.transform(out_hw)
@@ -232,7 +240,7 @@ def transform_boxes(boxes: np.ndarray, view: View, out_hw: tuple[int, int], flip
     """(n, K, 4) boxes of the frame -> output pixels (NaN stays NaN), unclipped."""
     out = view.transform(out_hw).to_input(boxes.astype(np.float64))
     if flip:
-        out = np.stack([out_hw[1] - out[..., 2], out[..., 1], out_hw[1] - out[..., 0], out[..., 3]], axis=-1)
+        out = stack_corners(out_hw[1] - out[..., 2], out[..., 1], out_hw[1] - out[..., 0], out[..., 3])
     return out
 
 
@@ -244,24 +252,24 @@ def clip_boxes(boxes: np.ndarray, out_hw: tuple[int, int]) -> tuple[np.ndarray, 
     area = (boxes[..., 2] - boxes[..., 0]) * (boxes[..., 3] - boxes[..., 1])
     cw, ch = clipped[..., 2] - clipped[..., 0], clipped[..., 3] - clipped[..., 1]
     visible = (cw >= 1) & (ch >= 1) & (cw * ch >= MIN_VISIBLE * area)
-    keep = np.where(np.isnan(boxes[..., 0]), True, visible).all(axis=1)
+    keep: np.ndarray = np.all(np.where(np.isnan(boxes[..., 0]), True, visible), axis=1)
     return clipped, keep
 
 
-def geometric(clip: Clip, view: View, out_hw: tuple[int, int], flip: bool = False) -> Clip:
-    """The clip seen through `view` at `out_hw`, mirrored when `flip`, its events as uint8 event levels; tracks
+def geometric(clip: Clip, view: View, out_hw: tuple[int, int], flip: bool = False) -> InputClip:
+    """The clip seen through `view` at `out_hw`, mirrored when `flip`, its event counts as uint8 levels; tracks
     leaving the output dropped. The events must be counts (their representation declares `counts`): a resampling
     that keeps their sum is what makes levels of them."""
     representation_class(str(clip.meta.get("representation"))).require_counts("the models' inputs")
     rgb = resample_rgb(clip.rgb, view, out_hw, flip)
-    events = {name: resample_events(e, view, out_hw, flip) for name, e in clip.events.items()}
+    levels = {name: resample_events(e, view, out_hw, flip) for name, e in clip.event_counts.items()}
     boxes, keep = clip_boxes(transform_boxes(clip.boxes, view, out_hw, flip), out_hw)
-    return replace(clip, rgb=rgb, events=events, boxes=boxes[keep].astype(np.float32),
-                   classes=tuple(c for c, k in zip(clip.classes, keep) if k), track_ids=clip.track_ids[keep],
-                   moving=clip.moving[keep])
+    return InputClip(key=clip.key, rgb=rgb, boxes=boxes[keep].astype(np.float32),
+                     classes=tuple(c for c, k in zip(clip.classes, keep) if k), track_ids=clip.track_ids[keep],
+                     moving=clip.moving[keep], meta=clip.meta, event_levels=levels)
 
 
-def resize(clip: Clip, out_hw: tuple[int, int]) -> Clip:
+def resize(clip: Clip, out_hw: tuple[int, int]) -> InputClip:
     """The whole frame resized to the model input (evaluation: no augmentation)."""
     return geometric(clip, View.whole(clip.size), out_hw)
 
@@ -289,13 +297,13 @@ def jitter_rgb(rgb: np.ndarray, config: AugmentConfig, rng: np.random.Generator)
 
 
 @numba.njit(cache=True, nogil=True)
-def _shift_hue(hsv, table):  # pragma: no cover - compiled
+def _shift_hue(hsv: np.ndarray, table: np.ndarray) -> None:  # pragma: no cover - compiled
     """hsv[:, 0] = table[hsv[:, 0]] in place: the hue channel only (a 3-channel cv2.LUT costs 3x as much)."""
     for i in range(hsv.shape[0]):
         hsv[i, 0] = table[hsv[i, 0]]
 
 
-def augment(clip: Clip, out_hw: tuple[int, int], config: AugmentConfig, rng: np.random.Generator) -> Clip:
+def augment(clip: Clip, out_hw: tuple[int, int], config: AugmentConfig, rng: np.random.Generator) -> InputClip:
     """A random view and flip, resampled to `out_hw`, then RGB jitter: one draw for the whole clip."""
     view = random_view(clip.size, config.zoom, rng)
     flipped = geometric(clip, view, out_hw, flip=bool(rng.random() < config.flip))

@@ -1,5 +1,8 @@
-"""The `Clip` record both datasets yield: the K frames of one sample (RGB, event windows) and its objects as a
-track table (boxes per track and frame), built from the shard sample's labels.json / meta.json content."""
+"""The clip records: `Clip`, what both datasets yield (the K frames of one sample as read: RGB, event counts),
+and `InputClip`, what resampling to the model input makes of it (`augment.geometric`: RGB and event levels at
+the input size). Both carry the objects as a track table (boxes per track and frame), built from the shard
+sample's labels.json / meta.json content. Two records, so that a reader of `event_counts` or `event_levels`
+knows which it holds."""
 
 from __future__ import annotations
 
@@ -13,7 +16,7 @@ import numpy as np
 
 
 @dataclass(frozen=True)
-class Clip:
+class ClipBase:
     """K consecutive frames of one sequence, with its objects as tracks.
 
     `boxes[i, k]` is track i's x1, y1, x2, y2 in frame k (pixels of this clip's frame), NaN where track i has no
@@ -21,29 +24,44 @@ class Clip:
 
     key: str  # <sequence>/<key frame:06d>, the shard sample key
     rgb: np.ndarray  # (K, H, W, 3) uint8, RGB
-    events: dict[str, np.ndarray]  # window -> (K, C, H, W) counts: as converted when read, float32 once resampled
     boxes: np.ndarray  # (n, K, 4) float32, NaN where absent
     classes: tuple[str, ...]  # (n,) class names of the manifest's taxonomy
     track_ids: np.ndarray  # (n,) int64; -1 for a box without a track (then alone in its row)
     moving: np.ndarray  # (n, K) bool
-    meta: dict  # meta.json of the sample (sequence, frames, t_us, illumination, windows ...)
+    meta: dict[str, Any]  # meta.json of the sample (sequence, frames, t_us, illumination, windows ...)
 
     @property
     def K(self) -> int:
-        return self.rgb.shape[0]
+        return int(self.rgb.shape[0])
 
     @property
     def size(self) -> tuple[int, int]:
         """(H, W) of the frames."""
-        return self.rgb.shape[1], self.rgb.shape[2]
+        return int(self.rgb.shape[1]), int(self.rgb.shape[2])
 
     @property
     def present(self) -> np.ndarray:
         """(n, K) bool: track i has a box in frame k."""
-        return ~np.isnan(self.boxes[..., 0])
+        present: np.ndarray = ~np.isnan(self.boxes[..., 0])
+        return present
 
 
-def make_clip(key: str, rgb: list[np.ndarray], events: dict[str, np.ndarray], labels: dict, meta: dict) -> Clip:
+@dataclass(frozen=True)
+class Clip(ClipBase):
+    """A clip as read from shards or converted sequences."""
+
+    event_counts: dict[str, np.ndarray]  # window -> (K, C, H, W) as converted: uint8 counts (polarity_histogram)
+
+
+@dataclass(frozen=True)
+class InputClip(ClipBase):
+    """A clip resampled to the model input (`augment.geometric`), frames and boxes in input pixels."""
+
+    event_levels: dict[str, np.ndarray]  # window -> (K, C, h, w) uint8 event levels (model.inputs.EVENT_LEVELS)
+
+
+def make_clip(key: str, rgb: list[np.ndarray], event_counts: dict[str, np.ndarray], labels: dict[str, Any],
+              meta: dict[str, Any]) -> Clip:
     """A Clip from decoded frames and the content of a sample's labels.json and meta.json (docs/export.md)."""
     k = len(rgb)
     rows: dict[object, int] = {}
@@ -61,7 +79,8 @@ def make_clip(key: str, rgb: list[np.ndarray], events: dict[str, np.ndarray], la
     track_ids = np.zeros(n, np.int64)
     for row, frame, box, name, track, is_moving in entries:
         boxes[row, frame], moving[row, frame], classes[row], track_ids[row] = box, is_moving, name, track
-    return Clip(key, stack_frames(rgb), events, boxes, tuple(classes), track_ids, moving, meta)
+    return Clip(key=key, rgb=stack_frames(rgb), boxes=boxes, classes=tuple(classes), track_ids=track_ids,
+                moving=moving, meta=meta, event_counts=event_counts)
 
 
 def stack_frames(frames: list[np.ndarray]) -> np.ndarray:

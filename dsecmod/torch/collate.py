@@ -19,7 +19,7 @@ from dsecmod.labels.taxonomy import load_taxonomy
 from dsecmod.model.config import ModelConfig
 from dsecmod.model.targets import encode_targets
 from dsecmod.torch.augment import AugmentConfig, augment, resize
-from dsecmod.torch.clips import Clip
+from dsecmod.torch.clips import Clip, ClipBase
 
 DEFAULT_WINDOWS = ("exposure", "exposure2x", "interval")  # shortest to longest, the model's window order
 
@@ -36,9 +36,9 @@ def class_indices(classes: tuple[str, ...], taxonomy: str) -> np.ndarray:
     return np.array([known.index(c) for c in classes], np.int64)
 
 
-def target_tracks(clip: Clip, moving_only: bool = True) -> np.ndarray:
+def target_tracks(clip: ClipBase, moving_only: bool = True) -> np.ndarray:
     """(n,) bool: the tracks that are targets (in all K frames; moving in all of them when `moving_only`)."""
-    keep = clip.present.all(axis=1)
+    keep: np.ndarray = np.all(clip.present, axis=1)
     return keep & clip.moving.all(axis=1) if moving_only else keep
 
 
@@ -60,8 +60,8 @@ def event_tensor(events: dict[str, np.ndarray], windows: tuple[str, ...]) -> np.
 @dataclass(frozen=True)
 class ModelInputs:
     """A dataset transform: Clip (+ its generator) -> the numpy arrays of one batch row. With `augment`, a random
-    view/flip/jitter; without, the whole frame resized to the model input (always resampled, also at the input
-    size: that is where event counts become event levels)."""
+    view/flip/jitter; without, the whole frame resized to the model input (always resampled into an InputClip,
+    also at the input size: that is where event counts become event levels)."""
 
     config: ModelConfig
     augment: AugmentConfig | None = None
@@ -70,28 +70,27 @@ class ModelInputs:
 
     def __call__(self, clip: Clip, rng: np.random.Generator | None = None) -> dict[str, np.ndarray]:
         size = self.config.input_size
-        if self.augment is not None and rng is not None:
-            clip = augment(clip, size, self.augment, rng)
-        else:
-            clip = resize(clip, size)
-        if clip.K != self.config.K:
-            raise DsecmodError(f"clips of {clip.K} frames, the model takes K = {self.config.K}",
+        resampled = augment(clip, size, self.augment, rng) if self.augment is not None and rng is not None else \
+            resize(clip, size)
+        if resampled.K != self.config.K:
+            raise DsecmodError(f"clips of {resampled.K} frames, the model takes K = {self.config.K}",
                                fix="export shards with --clip equal to the model's K")
-        channels = {e.shape[1] for e in clip.events.values()}
+        channels = {e.shape[1] for e in resampled.event_levels.values()}
         if channels != {self.config.event_channels}:
             raise DsecmodError(f"{clip.meta.get('representation')} windows of {sorted(channels)} channels, the model "
                                f"takes event_channels = {self.config.event_channels}",
                                fix="set the model config's event_channels to the representation's channels")
-        keep = target_tracks(clip, self.moving_only)
-        classes = class_indices(tuple(c for c, k in zip(clip.classes, keep) if k), self.config.taxonomy)
-        return {"rgb": rgb_tensor(clip.rgb), "events": event_tensor(clip.events, self.windows),
-                **encode_targets(clip.boxes[keep].astype(np.float64), classes, self.config)}
+        keep = target_tracks(resampled, self.moving_only)
+        classes = class_indices(tuple(c for c, k in zip(resampled.classes, keep) if k), self.config.taxonomy)
+        return {"rgb": rgb_tensor(resampled.rgb), "events": event_tensor(resampled.event_levels, self.windows),
+                **encode_targets(resampled.boxes[keep].astype(np.float64), classes, self.config)}
 
 
 def collate(samples: list[dict[str, np.ndarray]]) -> dict[str, torch.Tensor]:
     """Stack ModelInputs rows into the batch dict (the DataLoader's collate_fn). PyTorch's default_collate: in a
     worker it stacks straight into shared memory, saving the copy a tensor gets when it is sent to the trainer."""
-    return default_collate(samples)
+    batch: dict[str, torch.Tensor] = default_collate(samples)
+    return batch
 
 
 def collate_clips(clips: list[Clip], config: ModelConfig, moving_only: bool = True) -> dict[str, torch.Tensor]:

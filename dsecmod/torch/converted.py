@@ -20,7 +20,7 @@ from dsecmod.labels.canonical import read_labels_or_empty
 from dsecmod.torch.clips import Clip, Transform, make_clip, sample_rng
 
 
-class ConvertedClips(Dataset):
+class ConvertedClips(Dataset[Any]):  # Clips, or what the transform makes of them
     """Every clip of K frames (key frames every `stride` rows) of the labelled sequences under `root` in part
     `part` of split `split` (None: every part). Item i is a Clip, or `transform(clip, rng)`."""
 

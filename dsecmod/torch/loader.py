@@ -5,9 +5,10 @@ from __future__ import annotations
 
 import ctypes
 import sys
+from typing import Any
 
 import cv2
-from torch.utils.data import DataLoader, Dataset, IterableDataset
+from torch.utils.data import DataLoader, Dataset
 
 from dsecmod.torch.collate import collate
 
@@ -32,9 +33,9 @@ def keep_freed_memory() -> bool:
         (M_MMAP_THRESHOLD, KEEP_BYTES), (M_TRIM_THRESHOLD, 2 * KEEP_BYTES)))
 
 
-def make_loader(dataset: Dataset | IterableDataset, batch_size: int, workers: int = 2, **kwargs: object
-                ) -> DataLoader:
+def make_loader(dataset: Dataset[Any], batch_size: int, workers: int = 2, **kwargs: Any
+                ) -> DataLoader[Any]:
     """A DataLoader of model batches over a dataset whose transform is `collate.ModelInputs`."""
     return DataLoader(dataset, batch_size=batch_size, num_workers=workers, collate_fn=collate,
                       worker_init_fn=worker_init if workers else None, persistent_workers=workers > 0,
-                      **kwargs)  # type: ignore[arg-type]
+                      **kwargs)

@@ -17,7 +17,7 @@ from dsecmod.export.sample import LABELS_MEMBER, META_MEMBER, clip_members, iter
 from dsecmod.torch.clips import Clip, Transform, make_clip, sample_rng
 
 
-def clip_from_sample(sample: dict) -> Clip:
+def clip_from_sample(sample: dict[str, Any]) -> Clip:
     """A Clip from one decoded shard sample (`iter_samples`' dict)."""
     rgb, events = clip_members(sample)
     return make_clip(sample["__key__"], rgb, events, sample[LABELS_MEMBER], sample[META_MEMBER])
@@ -30,7 +30,7 @@ def distributed_rank() -> tuple[int, int]:
     return 0, 1
 
 
-class ShardDataset(IterableDataset):
+class ShardDataset(IterableDataset[Any]):  # Clips, or what the transform makes of them
     """The samples of split `split` of the export in `folder` as Clips (or `transform(clip, rng)`).
 
     Reader c of n (n = world size x workers, c = rank x workers + worker id) reads the shards at positions

@@ -18,9 +18,11 @@ from dsecmod.torch.augment import (
     random_view,
     resample_counts,
     resample_events,
+    resample_rgb,
     resize,
+    transform_boxes,
 )
-from dsecmod.torch.clips import Clip, make_clip
+from dsecmod.torch.clips import Clip, InputClip, make_clip
 
 OUT = (288, 288)
 BOXES = [[100.0, 120.0, 220.0, 260.0], [110.0, 125.0, 230.0, 265.0], [120.0, 130.0, 240.0, 270.0]]
@@ -42,12 +44,12 @@ def drawn_clip() -> Clip:
     return make_clip("s/000000", list(rgb), events, labels, {"frames": [0, 1, 2], "representation": "polarity_histogram"})
 
 
-def assert_box_covers_drawing(clip: Clip, rgb: bool) -> None:
+def assert_box_covers_drawing(clip: InputClip, rgb: bool) -> None:
     """In every frame: the drawing lies inside the box (1 px of resampling blur) and fills its inside."""
     i = int(np.flatnonzero(clip.track_ids == 5)[0])
     for k in range(clip.K):
         x1, y1, x2, y2 = clip.boxes[i, k]
-        images = [(e[k, c], 0) for e in clip.events.values() for c in (0, 1)]
+        images = [(e[k, c], 0) for e in clip.event_levels.values() for c in (0, 1)]
         for image, threshold in images + ([(clip.rgb[k, ..., 0], 150)] if rgb else []):
             ys, xs = np.nonzero(image > threshold)
             assert xs.min() >= x1 - 1.01 and xs.max() + 1 <= x2 + 1.01 and ys.min() >= y1 - 1.01
@@ -58,7 +60,7 @@ def assert_box_covers_drawing(clip: Clip, rgb: bool) -> None:
 
 def test_resize_maps_boxes_with_the_pixels() -> None:
     clip = resize(drawn_clip(), OUT)
-    assert clip.rgb.shape == (3, *OUT, 3) and clip.events["exposure"].shape == (3, 2, *OUT)
+    assert clip.rgb.shape == (3, *OUT, 3) and clip.event_levels["exposure"].shape == (3, 2, *OUT)
     np.testing.assert_allclose(clip.boxes[0, 0], np.array(BOXES[0]) * ([288 / 640, 288 / 480] * 2), rtol=1e-6)
     assert_box_covers_drawing(clip, rgb=True)
 
@@ -67,14 +69,13 @@ def test_flip_is_a_mirror_and_twice_the_identity() -> None:
     once = geometric(drawn_clip(), View.whole((480, 640)), OUT, flip=True)
     plain = resize(drawn_clip(), OUT)
     np.testing.assert_array_equal(once.rgb, plain.rgb[:, :, ::-1])
-    for w in plain.events:
-        np.testing.assert_array_equal(once.events[w], plain.events[w][..., ::-1])
-    twice = geometric(once, View.whole(OUT), OUT, flip=True)  # RGB and boxes (the events are levels by now)
-    np.testing.assert_array_equal(twice.rgb, plain.rgb)
-    np.testing.assert_allclose(twice.boxes, plain.boxes, atol=1e-4)
+    for w in plain.event_levels:
+        np.testing.assert_array_equal(once.event_levels[w], plain.event_levels[w][..., ::-1])
+    np.testing.assert_array_equal(resample_rgb(once.rgb, View.whole(OUT), OUT, flip=True), plain.rgb)  # twice
+    np.testing.assert_allclose(transform_boxes(once.boxes, View.whole(OUT), OUT, flip=True), plain.boxes, atol=1e-4)
     assert not np.allclose(np.nan_to_num(once.boxes), np.nan_to_num(plain.boxes))
     assert_box_covers_drawing(once, rgb=True)
-    counts = drawn_clip().events["exposure"]
+    counts = drawn_clip().event_counts["exposure"]
     whole = View.whole((480, 640))
     mirrored = resample_counts(counts, whole, (480, 640), flip=True)
     np.testing.assert_array_equal(mirrored, counts[..., ::-1])
@@ -102,7 +103,7 @@ def test_a_track_leaving_the_view_goes_from_every_frame() -> None:
 
 def test_clips_of_other_than_counts_are_refused_before_resampling() -> None:
     clip = drawn_clip()
-    voxels = replace(clip, events={w: e.astype(np.float32) for w, e in clip.events.items()},
+    voxels = replace(clip, event_counts={w: e.astype(np.float32) for w, e in clip.event_counts.items()},
                      meta={**clip.meta, "representation": "voxel_grid"})
     with pytest.raises(DsecmodError, match="voxel_grid tensors are not"):
         resize(voxels, (240, 320))
@@ -113,8 +114,8 @@ def test_jitter_changes_rgb_only() -> None:
     for seed in range(4):
         jittered = augment(drawn_clip(), OUT, config, np.random.default_rng(seed))
         plain = augment(drawn_clip(), OUT, replace(config, jitter=0.0), np.random.default_rng(seed))
-        for w in plain.events:
-            np.testing.assert_array_equal(jittered.events[w], plain.events[w])
+        for w in plain.event_levels:
+            np.testing.assert_array_equal(jittered.event_levels[w], plain.event_levels[w])
         np.testing.assert_array_equal(jittered.boxes, plain.boxes)
         assert not np.array_equal(jittered.rgb, plain.rgb)
 

@@ -53,7 +53,7 @@ def test_inputs_are_the_resized_clip_as_uint8(clips: list) -> None:
     np.testing.assert_array_equal(row["rgb"], small.rgb.transpose(0, 3, 1, 2))
     whole = View.whole(clips[0].size)
     for i, window in enumerate(("exposure", "exposure2x", "interval")):
-        levels = quantise_events(resample_counts(clips[0].events[window], whole, CONFIG.input_size))
+        levels = quantise_events(resample_counts(clips[0].event_counts[window], whole, CONFIG.input_size))
         np.testing.assert_array_equal(row["events"][:, i], levels)
         assert row["events"][:, i].dtype == np.uint8 and levels.max() > 0
 

@@ -74,9 +74,9 @@ def test_converted_clips_equal_the_shards(shards: Path, converted_root: Path) ->
         b = from_shards[a.key]
         assert isinstance(a, Clip) and a.rgb.shape == (3, 480, 640, 3) and a.rgb.dtype == np.uint8
         np.testing.assert_array_equal(a.rgb, b.rgb)
-        assert sorted(a.events) == sorted(b.events)
-        for w in a.events:
-            np.testing.assert_array_equal(a.events[w], b.events[w])
+        assert sorted(a.event_counts) == sorted(b.event_counts)
+        for w in a.event_counts:
+            np.testing.assert_array_equal(a.event_counts[w], b.event_counts[w])
         np.testing.assert_array_equal(a.boxes, b.boxes)
         np.testing.assert_array_equal(a.track_ids, b.track_ids)
         np.testing.assert_array_equal(a.moving, b.moving)
@@ -127,7 +127,7 @@ def test_npy_shards_give_the_same_clips(shards: Path, converted_root: Path, tmp_
     assert len(npy) == len(png)
     for clip in npy:
         np.testing.assert_array_equal(clip.rgb, png[clip.key].rgb)
-        assert clip.events.keys() == png[clip.key].events.keys()
+        assert clip.event_counts.keys() == png[clip.key].event_counts.keys()
         assert not clip.rgb.flags.writeable and not clip.rgb.flags.c_contiguous  # a view of the mapped shard
 
 

@@ -44,7 +44,7 @@ def naive_sample(sample: dict, config: ModelConfig, rng: np.random.Generator) ->
     h, w = config.input_size
     rgb = torch.from_numpy(clip.rgb.astype(np.float32)).permute(0, 3, 1, 2)
     rgb = F.interpolate(rgb, size=(h, w), mode="bilinear", align_corners=False).numpy()
-    events = torch.from_numpy(np.stack([clip.events[n] for n in DEFAULT_WINDOWS], axis=1).astype(np.float32))
+    events = torch.from_numpy(np.stack([clip.event_counts[n] for n in DEFAULT_WINDOWS], axis=1).astype(np.float32))
     events = F.interpolate(events.reshape(-1, 1, 480, 640), size=(h, w), mode="area").reshape(3, 3, 2, h, w)
     boxes = InputTransform.resize((480, 640), (h, w)).to_input(clip.boxes.astype(np.float64))
     if rng.random() < 0.5:
@@ -87,7 +87,7 @@ def stages(paths: list[str], config: ModelConfig) -> tuple[dict[str, float], flo
     views = [random_view(c.size, aug.zoom, r) for c, r in zip(clips, rngs)]
     small = [geometric(c, v, size, True) for c, v in zip(clips, views)]
     inputs = ModelInputs(config)
-    rows = [inputs(c) for c in small]
+    rows = [inputs(c) for c in clips]
 
     def targets(clip: object) -> dict:
         keep = target_tracks(clip)
@@ -99,10 +99,10 @@ def stages(paths: list[str], config: ModelConfig) -> tuple[dict[str, float], flo
         "RGB: view, resize, flip (one warpAffine a frame)": lambda: [resample_rgb(c.rgb, v, size, True)
                                                                         for c, v in zip(clips, views)],
         "events: resample + quantise (one pass a plane)": lambda: [[resample_events(e, v, size, True)
-                                                                     for e in c.events.values()]
+                                                                     for e in c.event_counts.values()]
                                                                     for c, v in zip(clips, views)],
         "RGB jitter": lambda: [jitter_rgb(c.rgb, aug, r) for c, r in zip(small, rngs)],
-        "batch row (window stack, targets)": lambda: [(event_tensor(c.events, DEFAULT_WINDOWS), targets(c))
+        "batch row (window stack, targets)": lambda: [(event_tensor(c.event_levels, DEFAULT_WINDOWS), targets(c))
                                                        for c in small],
         "collate (batches of 8, uint8)": lambda: [collate(rows[i:i + 8]) for i in range(0, len(rows), 8)],
     }
