@@ -30,6 +30,7 @@ from dsecmod.model.config import (
     TrainConfig,
     config_from_dict,
     config_to_dict,
+    legacy_fusion,
     load_model_config,
     load_train_config,
 )
@@ -55,8 +56,8 @@ def run_configs(spec: str) -> tuple[ModelConfig, TrainConfig]:
         data = yaml.safe_load(path.read_text()) or {}
     except yaml.YAMLError as exc:
         raise DsecmodError(f"not valid YAML ({exc.__class__.__name__})", path, "fix the config file") from None
-    model = config_from_dict(ModelConfig, {**config_to_dict(load_model_config()), **(data.get("model") or {})},
-                             str(path))
+    model = config_from_dict(ModelConfig, {**config_to_dict(load_model_config()),
+                                           **legacy_fusion(data.get("model") or {}, str(path))}, str(path))
     train = config_from_dict(TrainConfig, {**config_to_dict(load_train_config()), "name": path.stem,
                                            **(data.get("train") or {})}, str(path))
     return model, train
