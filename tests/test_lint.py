@@ -21,9 +21,6 @@ def test_ruff_is_clean() -> None:
     assert result.returncode == 0, result.stdout + result.stderr
 
 
-@pytest.mark.xfail(reason="the command modules (cli.py, */cli.py, *_cli.py, convert, review record/preview, ...), "
-                          "events/, labels/, torch/ and export shards/sources are typed after the move to "
-                          "dsecmod/commands/", strict=False)
 def test_mypy_is_clean() -> None:
     if importlib.util.find_spec("mypy") is None:
         pytest.skip("mypy is not installed (it comes with the dev extra: pip install -e '.[dev]')")
