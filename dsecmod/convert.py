@@ -1,7 +1,8 @@
 """`dsecmod convert`: raw DSEC sequences into DSEC-MOD inputs (aligned RGB + event-window tensors + labels).
 
 Per sequence, `OUT/<seq>/` holds meta.yaml, frames.csv, rgb/%06d.png (640x480), events.h5 (one dataset per window,
-(frames, C, 480, 640), one frame a chunk, Blosc-ZSTD) and labels.csv/labels.yaml. Work is cut into segments of
+(frames, C, 480, 640), one frame a chunk, Blosc-ZSTD) and labels.csv/labels.yaml
+(the layout's one schema: `dsecmod.converted`). Work is cut into segments of
 consecutive frames; each segment reads its span of events once, and is written atomically into
 `OUT/.<seq>.partial/`, so a killed run resumes at the first unfinished segment and gives byte-identical output.
 When all segments are done they are merged chunk by chunk (no recompression) and the folder is renamed.
@@ -10,9 +11,7 @@ Segments run inline, on a local process pool (`--workers N`) or as Ray tasks (`-
 
 from __future__ import annotations
 
-import csv
 import hashlib
-import io
 import json
 import os
 import shutil
@@ -20,30 +19,32 @@ import time
 from dataclasses import asdict, dataclass, field
 from functools import cache
 from pathlib import Path
+from typing import Any, Literal, NoReturn
 
 import cv2
 import h5py
 import numpy as np
-import yaml
 from tqdm import tqdm
 
 from dsecmod import __version__
+from dsecmod.converted import EVENTS_FILE, FRAMES_FILE, META_FILE, RGB_DIR, ConvertedMeta, FrameRecord, rgb_name
 from dsecmod.dsec.h5 import blosc_zstd, open_h5
 from dsecmod.dsec.images import read_bgr, write_bgr_png
 from dsecmod.dsec.sequence import EVENT_HEIGHT, EVENT_WIDTH, Sequence
-from dsecmod.errors import DsecmodError
-from dsecmod.events.representations import REPRESENTATIONS, mapped_polarity_histogram, represent
+from dsecmod.errors import DsecmodError, one_of
+from dsecmod.events.representations import Representation, representation, representation_class
 from dsecmod.events.windows import WindowSpec, windows_from_config
 from dsecmod.executor import run_tasks
-from dsecmod.files import atomic_path, write_bytes_atomic
-from dsecmod.geometry.align import INTERPOLATIONS, EventRectifier, RgbAligner
+from dsecmod.files import atomic_path, read_yaml_mapping, write_bytes_atomic
+from dsecmod.geometry.align import EventRectifier, RgbAligner
 from dsecmod.geometry.boxes import rectified_to_distorted_boxes
 from dsecmod.geometry.homography import rgb_to_event_homography
+from dsecmod.geometry.targets import INTERPOLATION_NAMES, TARGETS, Interpolation, Target
 from dsecmod.labels.canonical import RECTIFIED_EVENT_FRAME, LabelsMeta, read_labels, write_labels
 from dsecmod.labels.illumination import sequence_illumination
 
-TARGETS = ("rectified", "distorted")
 DEFAULT_SEGMENT_FRAMES = 8
+INTERPOLATION_CHOICES: tuple[Interpolation | Literal["auto"], ...] = ("auto", *INTERPOLATION_NAMES)
 CONFIG_FIX = ("see docs/convert.md for the config keys (windows, representation, representation_params, target, "
               "interpolation, segment_frames)")
 
@@ -54,42 +55,29 @@ class ConvertConfig:
 
     windows: tuple[WindowSpec, ...]
     representation: str = "polarity_histogram"
-    representation_params: dict = field(default_factory=dict)
-    target: str = "rectified"
-    interpolation: str = "auto"  # RGB warp: linear into the rectified frame, cubic into the distorted one
+    representation_params: dict[str, Any] = field(default_factory=dict)
+    target: Target = "rectified"
+    interpolation: Interpolation | Literal["auto"] = "auto"  # RGB warp: linear into the rectified frame, cubic into the distorted one
     segment_frames: int = DEFAULT_SEGMENT_FRAMES
 
     def __post_init__(self) -> None:
-        if self.target not in TARGETS:
-            raise DsecmodError(f"unknown target '{self.target}'", fix="use rectified or distorted")
-        if self.interpolation not in ("auto", *INTERPOLATIONS):
-            raise DsecmodError(f"unknown interpolation '{self.interpolation}'", fix="use auto, linear or cubic")
-        if self.representation not in REPRESENTATIONS:
-            raise DsecmodError(f"unknown representation '{self.representation}'",
-                               fix=f"use one of {', '.join(REPRESENTATIONS)}")
-        try:  # the parameters fit the representation (e.g. voxel_grid needs bins): try it on no events
-            empty = np.zeros(0, np.uint16)
-            represent(self.representation, empty, empty, empty.astype(np.uint8), empty.astype(np.int64), 0, 1, 1, 1,
-                      **self.representation_params)
-        except (TypeError, ValueError) as exc:
-            raise DsecmodError(f"representation_params do not fit {self.representation} ({exc})", fix=CONFIG_FIX) from None
+        one_of(self.target, TARGETS, "target")  # a caller without a type checker may pass any string
+        one_of(self.interpolation, INTERPOLATION_CHOICES, "interpolation")
+        representation_class(self.representation)  # an unknown name lists the known ones
+        try:  # the parameters fit it (e.g. voxel_grid needs bins)
+            self.event_representation
+        except DsecmodError as exc:
+            raise DsecmodError(exc.problem, fix=CONFIG_FIX) from None
         if self.segment_frames < 1:
             raise DsecmodError("segment_frames must be at least 1", fix=CONFIG_FIX)
 
     @classmethod
     def load(cls, path: str | Path | None, target: str | None = None) -> "ConvertConfig":
         """Defaults (the dsec-mod windows, polarity histograms, rectified) overridden by a YAML file and --target."""
-        data: dict = {}
+        data: dict[str, Any] = {}
         if path is not None:
             path = Path(path)
-            if not path.is_file():
-                raise DsecmodError("config file not found", path, CONFIG_FIX)
-            try:
-                data = yaml.safe_load(path.read_text()) or {}
-            except yaml.YAMLError as exc:
-                raise DsecmodError(f"config is not valid YAML ({str(exc).splitlines()[0]})", path, CONFIG_FIX) from None
-            if not isinstance(data, dict):
-                raise DsecmodError("config must be a mapping", path, CONFIG_FIX)
+            data = read_yaml_mapping(path, "convert config", CONFIG_FIX)
             unknown = set(data) - {"windows", "representation", "representation_params", "target", "interpolation",
                                    "segment_frames"}
             if unknown:
@@ -99,15 +87,20 @@ class ConvertConfig:
                 windows=windows_from_config(data.get("windows", "dsec-mod")),
                 representation=str(data.get("representation", "polarity_histogram")),
                 representation_params=dict(data.get("representation_params") or {}),
-                target=target or str(data.get("target", "rectified")),
-                interpolation=str(data.get("interpolation", "auto")),
+                target=one_of(target or str(data.get("target", "rectified")), TARGETS, "target"),
+                interpolation=one_of(str(data.get("interpolation", "auto")), INTERPOLATION_CHOICES, "interpolation"),
                 segment_frames=int(data.get("segment_frames", DEFAULT_SEGMENT_FRAMES)),
             )
         except DsecmodError as exc:
             raise DsecmodError(exc.problem, path, exc.fix) from None
         return config
 
-    def to_dict(self) -> dict:
+    @property
+    def event_representation(self) -> Representation:
+        """The representation with its parameters (`events.representations`)."""
+        return representation(self.representation, **self.representation_params)
+
+    def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
         d["windows"] = [asdict(w) for w in self.windows]
         return d
@@ -162,7 +155,10 @@ def plan_sequence(source: str | Path, out_root: Path, config: ConvertConfig, fra
     chosen = np.arange(timing.n_frames)[frames or slice(None)]
     if not len(chosen):
         raise DsecmodError(f"--frames selects no frame of {timing.n_frames}", seq.path, "give --frames A:B inside it")
-    bounds = {w.name: tuple(b[chosen] for b in w.bounds(timing)) for w in config.windows}
+    bounds: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    for window in config.windows:
+        t0, t1 = window.bounds(timing)
+        bounds[window.name] = (t0[chosen], t1[chosen])
     with seq.events() as stream:
         first, last = stream.t_first_us, stream.t_last_us
         events_path = stream.path
@@ -189,11 +185,12 @@ def source_fingerprint(seq: Sequence, labels: Path | None) -> str:
 
 
 @cache
-def _aligner(source: str, target: str, interpolation: str) -> tuple[Sequence, RgbAligner, EventRectifier]:
+def _aligner(source: str, target: Target, interpolation: Interpolation | Literal["auto"]
+             ) -> tuple[Sequence, RgbAligner, EventRectifier]:
     """Per process: the sequence, its RGB aligner and event rectifier (lookup tables are built once)."""
     seq = Sequence(source)
-    return (seq, RgbAligner.create(seq.calibration, target, seq.rectify_map, interpolation),  # type: ignore[arg-type]
-            EventRectifier.create(seq.rectify_map, target))  # type: ignore[arg-type]
+    return (seq, RgbAligner.create(seq.calibration, target, seq.rectify_map, interpolation),
+            EventRectifier.create(seq.rectify_map, target))
 
 
 def convert_segment(plan: Plan, start: int, stop: int) -> SegmentResult:
@@ -201,19 +198,19 @@ def convert_segment(plan: Plan, start: int, stop: int) -> SegmentResult:
     began = time.perf_counter()
     cv2.setNumThreads(1)  # parallelism comes from the worker pool, one core per worker
     seq, aligner, rectifier = _aligner(str(plan.source), plan.config.target, plan.config.interpolation)
-    rgb_dir = plan.partial / "rgb"
+    rgb_dir = plan.partial / RGB_DIR
     frames = plan.frames[start:stop]
     for frame in frames:
         # the warp is the same in either channel order: stay in OpenCV's BGR from decode to encode
-        write_bgr_png(rgb_dir / f"{frame:06d}.png", aligner.warp(read_bgr(seq.image_paths[frame])))
+        write_bgr_png(rgb_dir / rgb_name(int(frame)), aligner.warp(read_bgr(seq.image_paths[frame])))
     span0 = min(int(t0[start:stop].min()) for t0, _ in plan.bounds.values())
     span1 = max(int(t1[start:stop].max()) for _, t1 in plan.bounds.values())
     with seq.events() as stream:
         events = stream.window(span0, span1)  # every event of the segment, decoded once
-    # the default representation counts through the rectifier's table in one pass; others get rectified events
-    fused = plan.config.representation == "polarity_histogram" and rectifier.lut is not None
-    rectified = events if fused else rectifier.rectify(events)[0]
-    params = plan.config.representation_params
+    # a representation with a one-pass form counts through the rectifier's table; the others get rectified events
+    rep = plan.config.event_representation
+    lut = rectifier.lut if rep.maps_in_one_pass else None
+    rectified = events if lut is not None else rectifier.rectify(events)[0]
     path = plan.partial / "segments" / f"{start:06d}.h5"
     with atomic_path(path) as tmp, h5py.File(tmp, "w") as out:
         counts = np.zeros((len(frames), len(plan.config.windows)), np.int64)
@@ -221,14 +218,13 @@ def convert_segment(plan: Plan, start: int, stop: int) -> SegmentResult:
             t0s, t1s = (b[start:stop] for b in plan.bounds[window.name])
             raw_lo, raw_hi = np.searchsorted(events.t, t0s), np.searchsorted(events.t, t1s)
             counts[:, w_index] = raw_hi - raw_lo
-            if fused:
-                tensors = [mapped_polarity_histogram(events.x[a:b], events.y[a:b], events.p[a:b], rectifier.lut,
-                                                     rectifier.width, EVENT_HEIGHT, EVENT_WIDTH)
+            if lut is not None:
+                tensors = [rep.through_map(events.x[a:b], events.y[a:b], events.p[a:b], lut,
+                                           rectifier.width, EVENT_HEIGHT, EVENT_WIDTH)
                            for a, b in zip(raw_lo, raw_hi)]
             else:
-                tensors = [represent(plan.config.representation, rectified.x, rectified.y, rectified.p, rectified.t,
-                                     int(t0), int(t1), EVENT_HEIGHT, EVENT_WIDTH, **params)
-                           for t0, t1 in zip(t0s, t1s)]
+                tensors = [rep.of_window(rectified.x, rectified.y, rectified.p, rectified.t, int(t0), int(t1),
+                                         EVENT_HEIGHT, EVENT_WIDTH) for t0, t1 in zip(t0s, t1s)]
             stack = np.stack(tensors)
             out.create_dataset(window.name, data=stack, chunks=(1, *stack.shape[1:]), track_times=False,
                               **blosc_zstd(bitshuffle=False))
@@ -244,8 +240,7 @@ def _finished_segments(plan: Plan) -> set[int]:
 
 def _state(plan: Plan) -> str:
     """'done' (finished with this config), 'resume' (partial with this config) or 'fresh'."""
-    meta = plan.out / "meta.yaml"
-    if meta.is_file() and yaml.safe_load(meta.read_text()).get("run_key") == plan.run_key:
+    if (plan.out / META_FILE).is_file() and _run_key(plan.out) == plan.run_key:
         return "done"
     progress = plan.partial / "run_key"
     if progress.is_file() and progress.read_text().strip() == plan.run_key:
@@ -253,19 +248,27 @@ def _state(plan: Plan) -> str:
     return "fresh"
 
 
+def _run_key(folder: Path) -> str | None:
+    """The run key of the conversion in `folder`; None where its meta.yaml is unreadable (it is then redone)."""
+    try:
+        return ConvertedMeta.read(folder).run_key
+    except DsecmodError:
+        return None
+
+
 def _start(plan: Plan) -> None:
     shutil.rmtree(plan.partial, ignore_errors=True)
-    (plan.partial / "rgb").mkdir(parents=True)
+    (plan.partial / RGB_DIR).mkdir(parents=True)
     (plan.partial / "segments").mkdir()
     write_bytes_atomic(plan.partial / "run_key", plan.run_key.encode())
 
 
-def _finish(plan: Plan) -> dict:
+def _finish(plan: Plan) -> None:
     """Merge the segments into events.h5 chunk by chunk, write frames.csv, meta.yaml and labels; rename."""
     segments = plan.segments()
     windows = [w.name for w in plan.config.windows]
     counts = []
-    with atomic_path(plan.partial / "events.h5") as tmp, h5py.File(tmp, "w") as out:
+    with atomic_path(plan.partial / EVENTS_FILE) as tmp, h5py.File(tmp, "w") as out:
         for name in windows:
             first = open_h5(plan.partial / "segments" / f"{segments[0][0]:06d}.h5", "segment")
             template = first[name]
@@ -285,28 +288,20 @@ def _finish(plan: Plan) -> dict:
     counts_all = np.concatenate(counts)
     seq = Sequence(plan.source)  # one reading of its timestamps and calibration for everything below
     timing = seq.frame_timing
-    rows = io.StringIO()
-    writer = csv.writer(rows, lineterminator="\n")
-    writer.writerow(["frame", "t_us", "exposure_start_us", "exposure_end_us"]
-                    + [f"{w}_{k}" for w in windows for k in ("t0_us", "t1_us", "events")])
-    for i, frame in enumerate(plan.frames):
-        row = [int(frame), int(timing.timestamps_us[frame]), int(timing.exposure_start_us[frame]),
-               int(timing.exposure_end_us[frame])]
-        for w_index, w in enumerate(windows):
-            t0, t1 = plan.bounds[w]
-            row += [int(t0[i]), int(t1[i]), int(counts_all[i, w_index])]
-        writer.writerow(row)
-    write_bytes_atomic(plan.partial / "frames.csv", rows.getvalue().encode())
+    record = FrameRecord(frame=plan.frames, t_us=timing.timestamps_us[plan.frames],
+                         exposure_start_us=timing.exposure_start_us[plan.frames],
+                         exposure_end_us=timing.exposure_end_us[plan.frames],
+                         window_t0_us={w: plan.bounds[w][0] for w in windows},
+                         window_t1_us={w: plan.bounds[w][1] for w in windows},
+                         window_events={w: counts_all[:, i] for i, w in enumerate(windows)})
+    write_bytes_atomic(plan.partial / FRAMES_FILE, record.csv_bytes())
     _carry_labels(plan, seq)
-    meta = {**sequence_meta(plan, seq), "frames": len(plan.frames), "events_in_windows": {
-        w: int(counts_all[:, i].sum()) for i, w in enumerate(windows)}}
-    write_bytes_atomic(plan.partial / "meta.yaml", yaml.safe_dump(meta, sort_keys=False).encode())
+    write_bytes_atomic(plan.partial / META_FILE, converted_meta(plan, seq, record).yaml_bytes())
     shutil.rmtree(plan.partial / "segments")
     (plan.partial / "run_key").unlink()
     if plan.out.exists():
         shutil.rmtree(plan.out)
     os.replace(plan.partial, plan.out)
-    return meta
 
 
 def _carry_labels(plan: Plan, seq: Sequence) -> None:
@@ -328,31 +323,34 @@ def _carry_labels(plan: Plan, seq: Sequence) -> None:
                                                  n_frames=n_frames))
 
 
-def sequence_meta(plan: Plan, seq: Sequence) -> dict:
+def converted_meta(plan: Plan, seq: Sequence, record: FrameRecord) -> ConvertedMeta:
+    """meta.yaml of the finished conversion whose frames.csv is `record`."""
     calib = seq.calibration
-    return {
-        "dsecmod": __version__,
-        "sequence": plan.name,
-        "source": str(plan.source),
-        "illumination": sequence_illumination(plan.name, plan.source),
-        "config_hash": plan.config.hash,
-        "run_key": plan.run_key,
-        "source_fingerprint": plan.source_fingerprint,
-        "config": plan.config.to_dict(),
-        "target": plan.config.target,
-        "homography_rgb_rect_to_event_rect": rgb_to_event_homography(calib).round(12).tolist(),
-        "calibration": {
+    return ConvertedMeta(
+        dsecmod=__version__,
+        sequence=plan.name,
+        source=str(plan.source),
+        illumination=sequence_illumination(plan.name, plan.source),
+        config_hash=plan.config.hash,
+        run_key=plan.run_key,
+        source_fingerprint=plan.source_fingerprint,
+        config=plan.config.to_dict(),
+        target=plan.config.target,
+        homography_rgb_rect_to_event_rect=rgb_to_event_homography(calib).round(12).tolist(),
+        calibration={
             "camRect0_K": calib.cameras["camRect0"].K.round(9).tolist(),
             "camRect1_K": calib.cameras["camRect1"].K.round(9).tolist(),
             "T_10": calib.T_10.round(12).tolist(),
         },
-        "source_sizes": {"rgb": [1440, 1080], "events": [EVENT_WIDTH, EVENT_HEIGHT]},
-        "output_size": [EVENT_WIDTH, EVENT_HEIGHT],
-        "first_frame": int(plan.frames[0]),
-        "last_frame": int(plan.frames[-1]),
-        "windows": [w.name for w in plan.config.windows],
-        "representation": plan.config.representation,
-    }
+        source_sizes={"rgb": [1440, 1080], "events": [EVENT_WIDTH, EVENT_HEIGHT]},
+        output_size=[EVENT_WIDTH, EVENT_HEIGHT],
+        first_frame=int(plan.frames[0]),
+        last_frame=int(plan.frames[-1]),
+        windows=tuple(w.name for w in plan.config.windows),
+        representation=plan.config.representation,
+        frames=len(plan.frames),
+        events_in_windows={w: int(n.sum()) for w, n in record.window_events.items()},
+    )
 
 
 @dataclass
@@ -380,7 +378,7 @@ def convert(sources: list[Path], out_root: Path, config: ConvertConfig, workers:
         raise DsecmodError(f"two sequences share a name: {names}", fix="convert them into different --out folders")
     reports: list[SequenceReport] = []
     pending: list[tuple[Plan, int, int]] = []
-    bars: dict[str, tqdm] = {}
+    bars: dict[str, tqdm[NoReturn]] = {}
     for plan in plans:
         state = _state(plan)
         if state == "done":
@@ -418,34 +416,3 @@ def convert(sources: list[Path], out_root: Path, config: ConvertConfig, workers:
         if report.status != "up to date":
             report.seconds = elapsed
     return reports
-
-
-def parse_frames(text: str | None) -> slice | None:
-    """'A:B' (either side may be empty) -> slice."""
-    if not text:
-        return None
-    try:
-        a, b = text.split(":")
-        return slice(int(a) if a else None, int(b) if b else None)
-    except ValueError:
-        raise DsecmodError(f"--frames '{text}' is not A:B", fix="e.g. --frames 0:100 or --frames 50:") from None
-
-
-def main(args) -> int:  # type: ignore[no-untyped-def]
-    config = ConvertConfig.load(args.config, args.target)
-    sources = [Path(s) for s in args.sequences]
-    reports = convert(sources, Path(args.out), config, workers=args.workers, frames=parse_frames(args.frames),
-                      labels=Path(args.labels) if args.labels else None, progress=not args.quiet,
-                      executor=args.executor)
-    print(f"{'sequence':24} {'status':11} {'frames':>7} {'events read':>12}")
-    for r in reports:
-        print(f"{r.name:24} {r.status:11} {r.frames:7d} {r.events_read:12,d}")
-    frames_done = sum(r.frames for r in reports if r.status != "up to date")
-    events_done = sum(r.events_read for r in reports)
-    seconds = max((r.seconds for r in reports), default=0.0)
-    if seconds:
-        print(f"converted {frames_done} frames and read {events_done / 1e6:.1f} M events in {seconds:.1f} s with "
-              f"{args.workers} worker(s): {frames_done / seconds:.1f} frames/s, {events_done / seconds / 1e6:.1f} M events/s")
-    print(f"output: {args.out}  (config {config.hash}, target {config.target}, windows "
-          f"{', '.join(w.name for w in config.windows)}, {config.representation})")
-    return 0

@@ -6,6 +6,9 @@ The CLI catches it once and prints a single line without a traceback; anything e
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TypeVar
+
+Name = TypeVar("Name", bound=str)
 
 
 class DsecmodError(Exception):
@@ -17,10 +20,20 @@ class DsecmodError(Exception):
         self.fix = fix
         super().__init__(str(self))
 
-    def __reduce__(self) -> tuple:  # rebuilt from its parts when it crosses a process boundary (pools, Ray)
+    def __reduce__(self) -> tuple[type[DsecmodError], tuple[str, Path | None, str | None]]:
+        """Rebuilt from its parts when it crosses a process boundary (pools, Ray)."""
         return (DsecmodError, (self.problem, self.path, self.fix))
 
     def __str__(self) -> str:
         where = f"{self.path}: " if self.path is not None else ""
         fix = f" Fix: {self.fix}" if self.fix else ""
         return f"{where}{self.problem}.{fix}"
+
+
+def one_of(name: str, known: tuple[Name, ...], what: str) -> Name:
+    """`name` as the one of `known` it equals (a Literal name narrowed for the type checker); another name is a
+    `DsecmodError` listing the known ones."""
+    for option in known:
+        if name == option:
+            return option
+    raise DsecmodError(f"unknown {what} '{name}'", fix=f"use one of: {', '.join(known)}")

@@ -14,21 +14,24 @@ from __future__ import annotations
 
 import json
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
 
-from dsecmod.baseline.predict import predict, predict_tubelets
+from dsecmod.baseline.predict import oracle_tubelets, predict
 from dsecmod.baseline.train import RunSettings, run_configs, train
-from dsecmod.cli import main as dsecmod
+from dsecmod.convert import ConvertConfig, convert
 from dsecmod.converted import find_converted
-from dsecmod.errors import DsecmodError
-from dsecmod.evaluation.evaluate import evaluate
 from dsecmod.evaluation.predictions import read_predictions
+from dsecmod.evaluation.scoring import evaluate
 from dsecmod.executor import run_tasks
+from dsecmod.export.shards import ShardOptions, export_shards
 from dsecmod.files import write_bytes_atomic
+from dsecmod.labels.canonical import LabelsMeta, read_labels_or_empty
 from dsecmod.labels.collection import LabelSet
 from dsecmod.model.checkpoint import save_checkpoint
 from dsecmod.model.registry import build_model, variant_config
@@ -58,23 +61,19 @@ class SanityConfig:
     workers: int = 2
 
 
-def _run(argv: list[str]) -> None:
-    print("$ dsecmod " + " ".join(argv), flush=True)
-    if dsecmod(argv) != 0:
-        raise DsecmodError(f"`dsecmod {' '.join(argv)}` failed", fix="see its message above")
-
-
-def prepare_data(out: Path, config: SanityConfig) -> Path:
+def prepare_data(out: Path, config: SanityConfig, log: Callable[[str], None] = print) -> Path:
     """Synthesise (the sequences in parallel), convert and export (each stage skipped or resumed when already
     done); the shards folder."""
     missing = [(out / "raw", name, SynthConfig(seconds=config.train_seconds if part == "train" else
                                                config.test_seconds, seed=seed, illumination=illumination))
                for name, illumination, seed, part in SEQUENCES if not (out / "raw" / name).is_dir()]
     for (_, name, _), _ in run_tasks(_synthesize, missing, workers=config.workers):
-        print(f"synthesised {out / 'raw' / name}", flush=True)
-    _run(["convert", *(str(out / "raw" / s[0]) for s in SEQUENCES), "--out", str(out / "converted"),
-          "--workers", str(config.workers), "--quiet"])
-    _run(["export", "shards", str(out / "converted"), "--out", str(out / "shards"), "--split", SPLIT, "--quiet"])
+        log(f"synthesised {out / 'raw' / name}")
+    reports = convert([out / "raw" / s[0] for s in SEQUENCES], out / "converted", ConvertConfig.load(None),
+                      workers=config.workers, progress=False)
+    log(f"converted {sum(r.frames for r in reports)} frames into {out / 'converted'}")
+    export = export_shards(out / "converted", out / "shards", ShardOptions(split=SPLIT), progress=False)
+    log(f"exported shards: {export.status}, {export.shards_written} written, {export.shards_kept} kept")
     return out / "shards"
 
 
@@ -93,15 +92,18 @@ def untrained_run(out: Path, model: str, config: str) -> Path:
     return run
 
 
-def score(run: Path, shards: Path, converted: Path) -> dict:
+def score(run: Path, shards: Path, converted: Path) -> dict[str, Any]:
     """The run's F-mAP@0.5 and V-mAP@0.2/0.5 on the test part, overall and per illumination (fractions)."""
     report = predict(run, shards, run / "pred_test.csv", progress=False)
     return score_tubelets(read_predictions(report.tubelets_path), converted)
 
 
-def score_tubelets(tubelets: np.ndarray, converted: Path) -> dict:
+def score_tubelets(tubelets: np.ndarray, converted: Path) -> dict[str, Any]:
     sequences = [s for s in find_converted(converted) if s.name.endswith("_test")]
-    sets = {s.name: LabelSet(s.name, *s.labels()) for s in sequences}
+    sets = {}
+    for s in sequences:
+        table, meta = read_labels_or_empty(s.folder)
+        sets[s.name] = LabelSet(s.name, table, meta or LabelsMeta(sequence=s.name, source=str(s.folder)))
     return evaluate(tubelets, sets, class_agnostic=True,
                     illumination={s.name: s.illumination for s in sequences}).to_json()
 
@@ -110,17 +112,18 @@ def run_folder(out: Path, seed: int, model: str) -> Path:
     return out / "runs" / f"seed-{seed}" / model
 
 
-def run_sanity(out: Path, config: SanityConfig) -> dict:
+def run_sanity(out: Path, config: SanityConfig, log: Callable[[str], None] = print) -> dict[str, Any]:
+    """Every stage (see the module's docstring); `log` receives one line per step done."""
     started = time.perf_counter()
-    shards = prepare_data(out, config)
-    runs: dict[str, dict] = {}
+    shards = prepare_data(out, config, log)
+    runs: dict[str, dict[str, Any]] = {}
     for seed in config.seeds:
         for model in config.models:
-            print(f"training {model} ({config.config}), seed {seed}", flush=True)
+            log(f"training {model} ({config.config}), seed {seed}")
             report = train(RunSettings(model, config.config, str(shards.resolve()), seed), run_folder(out, seed, model),
                            max_steps=config.max_steps, minutes=config.minutes, progress=False)
-            print(f"  {report.steps} steps in {report.seconds:.0f} s, loss {report.first_loss:.3f} -> "
-                  f"{report.last_loss:.3f}; {report.memory_summary()}", flush=True)
+            log(f"  {report.steps} steps in {report.seconds:.0f} s, loss {report.first_loss:.3f} -> "
+                f"{report.last_loss:.3f}; {report.memory_summary()}")
             runs[f"{model} seed {seed}"] = {"model": model, "seed": seed, "steps": report.steps,
                                             "train_seconds": round(report.seconds, 1),
                                             "peak_memory": report.peak_memory}
@@ -129,10 +132,10 @@ def run_sanity(out: Path, config: SanityConfig) -> dict:
     untrained = untrained_run(out, config.models[0], config.config)
     references = {UNTRAINED: score(untrained, shards, out / "converted")}
     model_cfg, _ = run_configs(config.config)
-    references[ORACLE] = score_tubelets(predict_tubelets(model_cfg, ShardDataset(shards, "test").clips(),
-                                                         progress=False)[0], out / "converted")
+    references[ORACLE] = score_tubelets(oracle_tubelets(model_cfg, ShardDataset(shards, "test").clips(),
+                                                        progress=False)[0], out / "converted")
     table = sanity_table(runs, references, config.models)
-    print(table)
+    log(table)
     summary = {"config": asdict(config), "runs": runs, "references": references, "mean": seed_means(runs),
                "seconds": round(time.perf_counter() - started, 1)}
     write_bytes_atomic(out / "sanity.json", (json.dumps(summary, indent=2) + "\n").encode())
@@ -145,13 +148,13 @@ COLUMNS = (("F-mAP@0.5", None, "frame_map@0.5"), ("V-mAP@0.2", None, "video_map@
            ("F-mAP@0.5 night", "night", "frame_map@0.5"))
 
 
-def _figure(scores: dict, illumination: str | None, key: str) -> float | None:
+def _figure(scores: dict[str, Any], illumination: str | None, key: str) -> float | None:
     source = scores if illumination is None else scores.get("per_illumination", {}).get(illumination, {})
     value = source.get(key)
     return None if value is None else 100 * value
 
 
-def seed_means(runs: dict[str, dict]) -> dict[str, dict[str, list[float]]]:
+def seed_means(runs: dict[str, dict[str, Any]]) -> dict[str, dict[str, list[float]]]:
     """Per model and column: [mean, sample standard deviation, min, max] over the seeds (percent)."""
     out: dict[str, dict[str, list[float]]] = {}
     for model in dict.fromkeys(r["model"] for r in runs.values()):
@@ -166,7 +169,7 @@ def seed_means(runs: dict[str, dict]) -> dict[str, dict[str, list[float]]]:
     return out
 
 
-def sanity_table(runs: dict[str, dict], references: dict[str, dict], models: tuple[str, ...]) -> str:
+def sanity_table(runs: dict[str, dict[str, Any]], references: dict[str, dict[str, Any]], models: tuple[str, ...]) -> str:
     """Markdown: per model the mean +- standard deviation over the seeds of the paper's three numbers and
     F-mAP@0.5 by illumination (percent), the references, then every seed's run."""
     def pct(value: float | None) -> str:

@@ -23,13 +23,14 @@ import yaml
 from tqdm import tqdm
 
 from dsecmod.errors import DsecmodError
-from dsecmod.files import load_annotation, write_bytes_atomic
+from dsecmod.files import load_annotation, read_yaml_mapping, write_bytes_atomic
 from dsecmod.model.checkpoint import load_checkpoint, save_checkpoint
 from dsecmod.model.config import (
     ModelConfig,
     TrainConfig,
     config_from_dict,
     config_to_dict,
+    legacy_fusion,
     load_model_config,
     load_train_config,
 )
@@ -51,12 +52,9 @@ def run_configs(spec: str) -> tuple[ModelConfig, TrainConfig]:
         data = load_annotation("model", spec, "config")
         model = load_model_config(spec) if "model" in data else load_model_config()
         return model, (load_train_config(spec) if "train" in data else load_train_config())
-    try:
-        data = yaml.safe_load(path.read_text()) or {}
-    except yaml.YAMLError as exc:
-        raise DsecmodError(f"not valid YAML ({exc.__class__.__name__})", path, "fix the config file") from None
-    model = config_from_dict(ModelConfig, {**config_to_dict(load_model_config()), **(data.get("model") or {})},
-                             str(path))
+    data = read_yaml_mapping(path, "run config", "give a YAML file with `model:` and `train:` sections")
+    model = config_from_dict(ModelConfig, {**config_to_dict(load_model_config()),
+                                           **legacy_fusion(data.get("model") or {}, str(path))}, str(path))
     train = config_from_dict(TrainConfig, {**config_to_dict(load_train_config()), "name": path.stem,
                                            **(data.get("train") or {})}, str(path))
     return model, train
@@ -217,7 +215,7 @@ class _LossLog:
 
     def __init__(self, path: Path, keep_until: int) -> None:
         self.path = path
-        self.rows: list[dict] = []
+        self.rows: list[dict[str, float]] = []  # step and epoch are ints
         if path.is_file() and keep_until:
             with path.open(newline="") as f:
                 self.rows = [{k: int(v) if k in ("step", "epoch") else float(v) for k, v in r.items()}

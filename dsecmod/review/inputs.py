@@ -13,10 +13,11 @@ from pathlib import Path
 
 import numpy as np
 
-from dsecmod.converted import ConvertedSequence
+from dsecmod.converted import FRAMES_FILE, ConvertedSequence
 from dsecmod.errors import DsecmodError
+from dsecmod.events.representations import Drawing, representation_class
 from dsecmod.files import read_input_bytes
-from dsecmod.labels.canonical import read_labels
+from dsecmod.labels.canonical import read_labels, read_labels_or_empty
 from dsecmod.labels.check import Finding
 from dsecmod.labels.taxonomy import Taxonomy, load_taxonomy
 from dsecmod.review.render import DrawnBox
@@ -38,9 +39,15 @@ class ReviewInputs:
     findings: tuple[Finding, ...]
 
     @property
+    def drawing(self) -> Drawing:
+        """How the event windows are drawn: as the conversion's representation declares."""
+        return representation_class(self.seq.meta.representation).drawing
+
+    @property
     def frames(self) -> np.ndarray:
         """Original frame indices of the rows shown."""
-        return self.seq.frames.frame[self.rows]
+        frames: np.ndarray = self.seq.frames.frame[self.rows]
+        return frames
 
     def label_boxes(self, frame: int) -> list[DrawnBox]:
         return drawn_labels(self.labels[self.labels["frame"] == frame], self.taxonomy)
@@ -64,7 +71,9 @@ class ReviewInputs:
                 if len(hit):
                     box = (float(hit["x1"][0]), float(hit["y1"][0]), float(hit["x2"][0]), float(hit["y2"][0]))
             if box is not None:
-                out.append(DrawnBox(*(float(v) for v in box), SEVERITY_RGB[f.severity], f.code, thickness=2))
+                x1, y1, x2, y2 = box
+                out.append(DrawnBox(float(x1), float(y1), float(x2), float(y2), SEVERITY_RGB[f.severity], f.code,
+                                    thickness=2))
         return out
 
     def boxes_at(self, frame: int) -> list[DrawnBox]:
@@ -75,10 +84,10 @@ def drawn_labels(rows: np.ndarray, taxonomy: Taxonomy) -> list[DrawnBox]:
     """Label rows (LABEL_DTYPE) as boxes to draw: moving solid in the class colour, static dashed and dimmed."""
     out = []
     for r in rows:
-        color = taxonomy.colors[taxonomy.class_id(str(r["class"]))]
+        red, green, blue = taxonomy.colors[taxonomy.class_id(str(r["class"]))]
         moving = bool(r["moving"])
         out.append(DrawnBox(float(r["x1"]), float(r["y1"]), float(r["x2"]), float(r["y2"]),
-                            color if moving else tuple(c // 2 for c in color),  # type: ignore[arg-type]
+                            (red, green, blue) if moving else (red // 2, green // 2, blue // 2),
                             f"{r['class']} #{r['track_id']}" + ("" if moving else " static"), dashed=not moving))
     return out
 
@@ -89,7 +98,7 @@ def load_review_inputs(folder: str | Path, labels: str | Path | None = None, pre
     """Open a converted sequence with its labels (or `labels`), predictions scoring at least `min_score` and the
     check report, for this sequence."""
     seq = ConvertedSequence.open(folder)
-    table, meta = read_labels(labels) if labels else seq.labels()
+    table, meta = read_labels(labels) if labels else read_labels_or_empty(seq.folder)
     rows = np.arange(seq.n_frames)
     if frames is not None:
         wanted = seq.frames.frame
@@ -97,7 +106,7 @@ def load_review_inputs(folder: str | Path, labels: str | Path | None = None, pre
         hi = wanted[-1] + 1 if frames.stop is None else frames.stop
         rows = rows[(wanted >= lo) & (wanted < hi)]
         if not len(rows):
-            raise DsecmodError(f"no converted frame in {lo}:{hi}", seq.folder / "frames.csv",
+            raise DsecmodError(f"no converted frame in {lo}:{hi}", seq.folder / FRAMES_FILE,
                                f"use frames in {wanted[0]}..{wanted[-1]}")
     detections = None
     if predictions:

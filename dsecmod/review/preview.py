@@ -13,7 +13,7 @@ from tqdm import tqdm
 
 from dsecmod.dsec.images import write_rgb_png
 from dsecmod.errors import DsecmodError
-from dsecmod.review.inputs import ReviewInputs, load_review_inputs
+from dsecmod.review.inputs import ReviewInputs
 from dsecmod.review.render import caption, draw_boxes, window_image
 
 ROWS_PER_SHEET = 6
@@ -37,7 +37,7 @@ def frame_row(inputs: ReviewInputs, row: int, tensors: dict[str, np.ndarray], sc
     rgb = draw_boxes(cv2.resize(seq.rgb(row), size, interpolation=cv2.INTER_AREA), boxes, scale)
     tiles = [caption(rgb, f"frame {frame}  t {seq.frames.t_us[row] * 1e-6:.3f} s  {seq.illumination or ''}")]
     for w, tensor in tensors.items():
-        image = cv2.resize(window_image(tensor), size, interpolation=cv2.INTER_AREA)
+        image = cv2.resize(window_image(tensor, inputs.drawing), size, interpolation=cv2.INTER_AREA)
         tiles.append(caption(draw_boxes(image, boxes, scale), f"{w}: {seq.frames.window_events[w][row]:,} events"))
     return np.concatenate(tiles, axis=1)
 
@@ -63,7 +63,7 @@ def video(inputs: ReviewInputs, path: Path, progress: bool = True) -> int:
     fps = float(1e6 / np.median(intervals)) if len(intervals) else 20.0
     longest = seq.window_names[-1]
     partial = path.with_name(path.stem + ".partial.mp4")  # OpenCV picks the container from the extension
-    writer = cv2.VideoWriter(str(partial), cv2.VideoWriter_fourcc(*"mp4v"), fps, (2 * 640, 480))
+    writer = cv2.VideoWriter(str(partial), cv2.VideoWriter.fourcc(*"mp4v"), fps, (2 * 640, 480))
     if not writer.isOpened():
         raise DsecmodError("OpenCV cannot write MP4 here", path, "install opencv-python-headless with FFmpeg, or "
                            "use --no-video")
@@ -90,14 +90,3 @@ def preview(inputs: ReviewInputs, out: str | Path, every: int = 10, with_video: 
     mp4 = out / f"{inputs.seq.name}.mp4" if with_video else None
     n = video(inputs, mp4, progress) if mp4 is not None else 0
     return PreviewSummary(sheets, mp4, n)
-
-
-def main(args) -> int:  # type: ignore[no-untyped-def]
-    from dsecmod.convert import parse_frames
-
-    inputs = load_review_inputs(args.sequence, args.labels, args.pred, args.report, parse_frames(args.frames),
-                                args.min_score)
-    summary = preview(inputs, args.out, args.every, not args.no_video, not args.quiet)
-    print(f"{inputs.seq.name}: {len(summary.sheets)} contact sheet(s) of every {args.every}th frame in {args.out}"
-          + (f"; {summary.frames_in_video} frames in {summary.video}" if summary.video else ""))
-    return 0

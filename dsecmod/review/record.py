@@ -23,12 +23,14 @@ import rerun as rr
 import rerun.blueprint as rrb
 from tqdm import tqdm
 
+from dsecmod.dsec.events import EventStream
 from dsecmod.dsec.sequence import Sequence
 from dsecmod.errors import DsecmodError
+from dsecmod.events.representations import Drawing
 from dsecmod.files import tmp_path
 from dsecmod.geometry.align import EventRectifier
-from dsecmod.review.inputs import SEVERITY_RGB, ReviewInputs, drawn_labels, load_review_inputs
-from dsecmod.review.render import LEVEL_RGB, DrawnBox, histogram_levels, is_histogram, level_name, window_image
+from dsecmod.review.inputs import SEVERITY_RGB, ReviewInputs, drawn_labels
+from dsecmod.review.render import LEVEL_RGB, DrawnBox, histogram_levels, level_name, window_image
 
 APPLICATION_ID = "dsecmod"
 BATCH_FRAMES = 64
@@ -114,7 +116,7 @@ def record(inputs: ReviewInputs, rec: rr.RecordingStream, points: bool = False, 
             for w in seq.window_names:
                 slab = f[w][rows[0]:rows[-1] + 1]
                 tensors = [slab[r - rows[0]] for r in rows]
-                rec.send_columns(f"events/{w}", indexes=index(select), columns=_window_columns(tensors))
+                rec.send_columns(f"events/{w}", indexes=index(select), columns=_window_columns(tensors, inputs.drawing))
             if stream is not None and rectifier is not None:
                 _send_points(inputs, rec, rows, stream, rectifier, index(select))
             bar.update(len(rows))
@@ -126,13 +128,13 @@ def record(inputs: ReviewInputs, rec: rr.RecordingStream, points: bool = False, 
     return RecordSummary(len(frames), n_boxes, n_predictions, n_findings, time.perf_counter() - started)
 
 
-def _window_columns(tensors: list[np.ndarray]) -> rr.ComponentColumnList:
-    """Polarity histograms as one-byte levels (a segmentation image coloured by the /events context), anything
-    else as RGB; raw either way (the recording's LZ4 chunk compression shrinks sparse event images ~6x)."""
-    if is_histogram(tensors[0]):
+def _window_columns(tensors: list[np.ndarray], drawing: Drawing) -> rr.ComponentColumnList:
+    """Event counts drawn as levels: one byte a pixel (a segmentation image coloured by the /events context);
+    anything else as RGB; raw either way (the recording's LZ4 chunk compression shrinks sparse event images ~6x)."""
+    if drawing == "levels":
         levels = np.stack([histogram_levels(t) for t in tensors]).reshape(len(tensors), -1)
         return rr.SegmentationImage.columns(buffer=levels, format=[LEVEL_FORMAT] * len(tensors))
-    images = np.stack([window_image(t) for t in tensors]).reshape(len(tensors), -1)
+    images = np.stack([window_image(t, drawing) for t in tensors]).reshape(len(tensors), -1)
     return rr.Image.columns(buffer=images, format=[RGB_FORMAT] * len(tensors))
 
 
@@ -211,18 +213,18 @@ def _send_scalars(inputs: ReviewInputs, shown: FrameBoxes, rec: rr.RecordingStre
                          columns=rr.Scalars.columns(scalars=np.array(counts, np.float64)))
 
 
-def _raw_events(inputs: ReviewInputs):  # type: ignore[no-untyped-def]
+def _raw_events(inputs: ReviewInputs) -> tuple[EventStream, EventRectifier]:
     """The raw sequence the conversion read (meta.yaml `source`) and its event rectifier into the target frame."""
-    source = Path(inputs.seq.meta.get("source", ""))
+    source = Path(inputs.seq.meta.source)
     if not (source / "events").exists() and not any(source.glob("*events*")):
         raise DsecmodError("--points needs the raw sequence this was converted from, which is not there", source,
                            "run review where the raw sequence is, or leave out --points")
     raw = Sequence(source)
-    return raw.events(), EventRectifier.create(raw.rectify_map, inputs.seq.target)  # type: ignore[arg-type]
+    return raw.events(), EventRectifier.create(raw.rectify_map, inputs.seq.target)
 
 
-def _send_points(inputs: ReviewInputs, rec: rr.RecordingStream, rows: np.ndarray, stream, rectifier: EventRectifier,
-                 index: list[rr.TimeColumn]) -> None:  # type: ignore[no-untyped-def]
+def _send_points(inputs: ReviewInputs, rec: rr.RecordingStream, rows: np.ndarray, stream: EventStream,
+                 rectifier: EventRectifier, index: list[rr.TimeColumn]) -> None:
     """The raw events of the longest window at each frame, rectified, at most MAX_POINTS_PER_FRAME (evenly)."""
     w = inputs.seq.window_names[-1]
     positions, colors, lengths = [], [], []
@@ -255,37 +257,26 @@ def save(inputs: ReviewInputs, out: str | Path, points: bool = False, progress: 
     return summary
 
 
-def main(args) -> int:  # type: ignore[no-untyped-def]
-    from dsecmod.convert import parse_frames
+def spawn(inputs: ReviewInputs, points: bool = False, progress: bool = True) -> RecordSummary:
+    """Start the rerun viewer and stream the review into it."""
+    rec = rr.RecordingStream(APPLICATION_ID, recording_id=inputs.seq.name)
+    try:
+        rec.spawn(default_blueprint=blueprint(inputs.seq.window_names, points))
+    except Exception as exc:  # the viewer binary could not start (no display, not installed)
+        raise DsecmodError(f"cannot start the rerun viewer ({exc})",
+                           fix="save a file instead: --save review.rrd, then open it where a display is") from None
+    summary = record(inputs, rec, points, progress)
+    rec.flush()
+    return summary
 
-    inputs = load_review_inputs(args.sequence, args.labels, args.pred, args.report, parse_frames(args.frames),
-                                args.min_score)
-    if args.save:
-        summary = save(inputs, args.save, args.points, not args.quiet)
-        where = f"saved {args.save} ({Path(args.save).stat().st_size / 1e6:.1f} MB); open it with: rerun {args.save}"
-    else:
-        rec = rr.RecordingStream(APPLICATION_ID, recording_id=inputs.seq.name)
-        bp = blueprint(inputs.seq.window_names, args.points)
-        if args.spawn:
-            try:
-                rec.spawn(default_blueprint=bp)
-            except Exception as exc:  # the viewer binary could not start (no display, not installed)
-                raise DsecmodError(f"cannot start the rerun viewer ({exc})",
-                                   fix="save a file instead: --save review.rrd, then open it where a display is") \
-                    from None
-            where = "sent to the rerun viewer"
-        else:
-            url = rec.serve_grpc(default_blueprint=bp, server_memory_limit="25%")
-            rr.serve_web_viewer(web_port=args.web_port, open_browser=False, connect_to=url)
-            where = f"serving: open http://localhost:{args.web_port}/?url={url} (or `rerun {url}`); Ctrl-C stops"
-        summary = record(inputs, rec, args.points, not args.quiet)
-        rec.flush()
-    print(f"{inputs.seq.name}: {summary.frames} frames, {summary.boxes} boxes, {summary.predictions} predictions, "
-          f"{summary.findings} findings logged in {summary.seconds:.1f} s; {where}", flush=True)
-    if args.serve:
-        try:
-            while True:
-                time.sleep(1)
-        except KeyboardInterrupt:
-            return 0
-    return 0
+
+def serve(inputs: ReviewInputs, web_port: int, points: bool = False, progress: bool = True
+          ) -> tuple[RecordSummary, str]:
+    """Serve the review to a web viewer on `web_port` (this process must stay alive while it is watched); the
+    summary and the URL to open."""
+    rec = rr.RecordingStream(APPLICATION_ID, recording_id=inputs.seq.name)
+    url = rec.serve_grpc(default_blueprint=blueprint(inputs.seq.window_names, points), server_memory_limit="25%")
+    rr.serve_web_viewer(web_port=web_port, open_browser=False, connect_to=url)
+    summary = record(inputs, rec, points, progress)
+    rec.flush()
+    return summary, f"http://localhost:{web_port}/?url={url}"

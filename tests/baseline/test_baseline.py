@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dsecmod.cli import main
+from dsecmod.commands import main
 from dsecmod.evaluation.predictions import is_tubelets, read_predictions
 from dsecmod.export.manifest import load_manifest
 from dsecmod.model.checkpoint import load_checkpoint
@@ -49,7 +49,7 @@ def test_list_names_every_model(capsys: pytest.CaptureFixture[str]) -> None:
 def test_train_resume_predict_eval(shards: Path, config: Path, converted_root: Path, tmp_path: Path,
                                    capsys: pytest.CaptureFixture[str]) -> None:
     run = tmp_path / "run"
-    train = ["baseline", "train", "--shards", str(shards), "--model", "renet", "--config", str(config),
+    train = ["baseline", "train", "--shards", str(shards), "--model", "renet", "--train-config", str(config),
              "--out", str(run), "--workers", "0", "--quiet"]
     assert main([*train, "--max-steps", "3"]) == 0
     first = losses(run)
@@ -71,7 +71,7 @@ def test_train_resume_predict_eval(shards: Path, config: Path, converted_root: P
     tubelets = read_predictions(tmp_path / "pred.tubelets.csv")
     detections = read_predictions(pred)
     assert is_tubelets(tubelets) and not is_tubelets(detections)
-    test_samples = load_manifest(shards)["splits"]["test"]["samples"]
+    test_samples = load_manifest(shards).splits["test"].samples
     starts = {(s, f) for s, f in zip(tubelets["sequence"], tubelets["start_frame"])}
     assert len(starts) == test_samples  # every test clip gave its tubelets
     assert set(tubelets["sequence"]) == {"synth_night"} and set(tubelets["class"]) == {"Moving"}
@@ -87,10 +87,10 @@ def test_train_resume_predict_eval(shards: Path, config: Path, converted_root: P
 def test_train_with_workers_runs_every_epoch(shards: Path, config: Path, tmp_path: Path) -> None:
     """One loader for the run, its persistent workers: the schedule's two epochs are two full passes."""
     run = tmp_path / "run"
-    assert main(["baseline", "train", "--shards", str(shards), "--model", "rgb-only", "--config", str(config),
+    assert main(["baseline", "train", "--shards", str(shards), "--model", "rgb-only", "--train-config", str(config),
                  "--out", str(run), "--workers", "2", "--quiet"]) == 0
     rows = losses(run)
-    per_epoch = -(-load_manifest(shards)["splits"]["train"]["samples"] // 2)  # batch 2
+    per_epoch = -(-load_manifest(shards).splits["train"].samples // 2)  # batch 2
     assert [int(r["step"]) for r in rows] == list(range(1, 2 * per_epoch + 1))
     assert [int(r["epoch"]) for r in rows] == [0] * per_epoch + [1] * per_epoch
 
@@ -103,7 +103,7 @@ def test_the_same_seed_gives_the_same_weights(shards: Path, config: Path, tmp_pa
 
     def run(name: str, seed: int) -> dict:
         out = tmp_path / name
-        assert main(["baseline", "train", "--shards", str(shards), "--model", "renet", "--config", str(config),
+        assert main(["baseline", "train", "--shards", str(shards), "--model", "renet", "--train-config", str(config),
                      "--out", str(out), "--workers", "1", "--seed", str(seed), "--max-steps", "4", "--quiet"]) == 0
         assert "peak memory" in capsys.readouterr().out
         return {"weights": load_checkpoint(out / "checkpoint.pt").model.state_dict(),
@@ -119,7 +119,7 @@ def test_bad_inputs(tmp_path: Path, config: Path, capsys: pytest.CaptureFixture[
     assert main(["baseline", "train", "--shards", str(tmp_path / "none"), "--model", "renet", "--out",
                  str(tmp_path / "run")]) == 1
     assert "shards folder not found" in capsys.readouterr().err
-    assert main(["baseline", "train", "--shards", str(tmp_path), "--model", "nonet", "--config", str(config),
+    assert main(["baseline", "train", "--shards", str(tmp_path), "--model", "nonet", "--train-config", str(config),
                  "--out", str(tmp_path / "run")]) == 1
     assert "unknown model 'nonet'" in capsys.readouterr().err
     assert main(["baseline", "predict", str(tmp_path / "missing"), "--data", str(tmp_path), "--out",
@@ -130,18 +130,20 @@ def test_bad_inputs(tmp_path: Path, config: Path, capsys: pytest.CaptureFixture[
 def test_the_oracle_scores_near_one(shards: Path, converted_root: Path) -> None:
     """The test clips' own targets, decoded through predict's path, find the moving objects: the decoder, the box
     mapping back to 640x480 and the metrics agree with each other."""
-    from dsecmod.baseline.predict import predict_tubelets
+    from dsecmod.baseline.predict import oracle_tubelets
     from dsecmod.baseline.train import run_configs
     from dsecmod.converted import ConvertedSequence
-    from dsecmod.evaluation.evaluate import evaluate
+    from dsecmod.evaluation.scoring import evaluate
+    from dsecmod.labels.canonical import read_labels_or_empty
     from dsecmod.labels.collection import LabelSet
     from dsecmod.torch.shards import ShardDataset
 
     config, _ = run_configs("cpu-fast")
-    tubelets, clips = predict_tubelets(config, ShardDataset(shards, "test").clips(), progress=False)
-    assert clips == load_manifest(shards)["splits"]["test"]["samples"]
+    tubelets, clips = oracle_tubelets(config, ShardDataset(shards, "test").clips(), progress=False)
+    assert clips == load_manifest(shards).splits["test"].samples
     night = ConvertedSequence.open(converted_root / "synth_night")
-    result = evaluate(tubelets, {"synth_night": LabelSet("synth_night", *night.labels())}, class_agnostic=True)
+    sets = {"synth_night": LabelSet("synth_night", *read_labels_or_empty(night.folder))}
+    result = evaluate(tubelets, sets, class_agnostic=True)
     assert result.to_json()["frame_map@0.5"] > 0.8  # stride-2 clips at 96x96 cover most moving boxes
 
 
@@ -152,10 +154,10 @@ def test_sanity_data_covers_both_illuminations_in_each_part(tmp_path: Path) -> N
 
     config = SanityConfig(train_seconds=0.3, test_seconds=0.3)
     shards = prepare_data(tmp_path, config)
-    sources = load_manifest(shards)["sources"]
+    sources = load_manifest(shards).sources
     assert sorted(sources) == sorted(name for name, *_ in SEQUENCES)
-    parts = {(s["split"], s["illumination"]) for s in sources.values()}
+    parts = {(s.split, s.illumination) for s in sources.values()}
     assert parts == {("train", "day"), ("train", "night"), ("test", "day"), ("test", "night")}
-    assert sum(s["split"] == "train" for s in sources.values()) == 6
+    assert sum(s.split == "train" for s in sources.values()) == 6
     stamp = (shards / "index.json").stat().st_mtime_ns
     assert prepare_data(tmp_path, config) == shards and (shards / "index.json").stat().st_mtime_ns == stamp

@@ -10,12 +10,13 @@ import numpy as np
 import pytest
 import yaml
 
-from dsecmod.cli import main
+from dsecmod.commands import main
 from dsecmod.converted import ConvertedSequence
 from dsecmod.dsec.images import read_rgb
 from dsecmod.errors import DsecmodError
-from dsecmod.events.representations import renet_image_from_counts
+from dsecmod.events.representations import RenetImage, renet_image_from_counts
 from dsecmod.export.renet_layout import EVENT_DIRS, PICKLE, RGB_DIR, event_image, export_renet, window_order
+from dsecmod.labels.canonical import read_labels_or_empty
 from dsecmod.labels.collection import load_label_sets
 from dsecmod.labels.formats.renet_pkl import load_pickle
 from dsecmod.labels.split import load_split
@@ -55,7 +56,7 @@ def test_event_images_from_shortest_to_longest(layout: Path, converted_root: Pat
 
 def test_renet_image_conversions_are_copied() -> None:
     tensor = np.random.default_rng(0).integers(0, 256, (3, 480, 640), dtype=np.uint8)
-    np.testing.assert_array_equal(event_image(tensor, "renet_image"), tensor.transpose(1, 2, 0))
+    np.testing.assert_array_equal(event_image(tensor, RenetImage), tensor.transpose(1, 2, 0))
 
 
 def test_pickle_round_trips_through_labels_import(layout: Path, converted_root: Path, tmp_path: Path) -> None:
@@ -67,10 +68,10 @@ def test_pickle_round_trips_through_labels_import(layout: Path, converted_root: 
     assert yaml.safe_load((tmp_path / "split.yaml").read_text()) == {"train": ["synth_day"], "test": ["synth_night"]}
     for name in ("synth_day", "synth_night"):
         seq = ConvertedSequence.open(converted_root / name)
-        table, _ = seq.labels()
+        table, _ = read_labels_or_empty(seq.folder)
         moving = table[table["moving"] == 1]
         back = imported[name].table
-        assert content["nframes"][name] == seq.n_frames and imported[name].known_frames == seq.n_frames
+        assert content["nframes"][name] == seq.n_frames and imported[name].meta.n_frames == seq.n_frames
         assert content["resolution"][name] == (480, 640) and set(back["class"]) == {"Moving"}
         key = ("frame", "x1", "y1", "x2", "y2")
         ours = np.sort(np.array([tuple(r[k] for k in key) for r in moving]), axis=0)
@@ -104,7 +105,7 @@ def test_bad_windows_and_splits(converted_root: Path, tmp_path: Path) -> None:
     report = export_renet(converted_root / "synth_night", tmp_path / "mine", str(split), progress=False)
     assert report.sequences == {"synth_night": "train"} and cv2.imread(
         str(tmp_path / "mine" / EVENT_DIRS[0] / "synth_night" / "000001.png")) is not None
-    for text, problem in (("- a\n- b\n", "split must be a mapping"), ("train: 5\n", "split is malformed"),
+    for text, problem in (("- a\n- b\n", "split file must be a mapping"), ("train: 5\n", "split is malformed"),
                           ("train: [a\n", "split file is not valid YAML"), ("patterns: [{match: x}]\n", "split is malformed")):
         split.write_text(text)
         load_split.cache_clear()

@@ -14,8 +14,9 @@ import pyarrow as pa
 import pytest
 from rerun.chunk import RrdReader
 
-from dsecmod.cli import main
+from dsecmod.commands import main
 from dsecmod.converted import ConvertedSequence
+from dsecmod.labels.canonical import read_labels
 from dsecmod.labels.taxonomy import load_taxonomy
 from dsecmod.review.record import MAX_POINTS_PER_FRAME
 from dsecmod.review.render import LEVEL_RGB, LEVELS, window_image
@@ -80,7 +81,7 @@ def test_images_are_the_sequence_s(recording: dict[str, list[dict]], night: Path
     assert recording["/rgb"][row]["EncodedImage:blob"].tobytes() == seq.rgb_path(row).read_bytes()
     # histograms go in as one-byte levels; the /events annotation context colours them as preview draws them
     levels = recording["/events/interval"][row]["SegmentationImage:buffer"].reshape(480, 640)
-    np.testing.assert_array_equal(LEVEL_RGB[levels], window_image(seq.windows(row)["interval"]))
+    np.testing.assert_array_equal(LEVEL_RGB[levels], window_image(seq.windows(row)["interval"], "levels"))
     (context,) = recording["/events"]
     infos = {e["class_id"]: e["class_description"]["info"] for e in context["AnnotationContext:context"][0]}
     assert len(infos) == len(LEVEL_RGB) and infos[LEVELS + 2]["label"] == "ON 1, OFF 2"
@@ -90,7 +91,7 @@ def test_images_are_the_sequence_s(recording: dict[str, list[dict]], night: Path
 
 
 def test_boxes_of_a_chosen_frame(recording: dict[str, list[dict]], night: Path) -> None:
-    table, _ = ConvertedSequence.open(night).labels()
+    table, _ = read_labels(night)
     taxonomy = load_taxonomy()
     frame = int(np.bincount(table["frame"]).argmax())  # the busiest frame
     for entity, moving in (("/boxes/gt/moving", 1), ("/boxes/gt/static", 0)):
@@ -145,7 +146,7 @@ def test_bad_inputs(night: Path, tmp_path: Path, capsys: pytest.CaptureFixture[s
 
 
 def test_serve_prints_the_url(night: Path) -> None:
-    proc = subprocess.Popen([sys.executable, "-m", "dsecmod.cli", "review", str(night), "--frames", "0:3", "--serve",
+    proc = subprocess.Popen([sys.executable, "-m", "dsecmod", "review", str(night), "--frames", "0:3", "--serve",
                              "--quiet", "--web-port", "9193"], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
                             text=True)
     try:
@@ -164,7 +165,7 @@ def test_serve_prints_the_url(night: Path) -> None:
 def test_predictions_beside_the_labels(night: Path, tmp_path: Path) -> None:
     from dsecmod.evaluation.predictions import empty_detections, write_detections_csv
 
-    table, _ = ConvertedSequence.open(night).labels()
+    table, _ = read_labels(night)
     moving = table[table["moving"] == 1]
     pred = empty_detections(len(moving))
     pred["sequence"], pred["frame"], pred["class"] = "synth_night", moving["frame"], moving["class"]

@@ -25,9 +25,9 @@ def keys_of(dataset: ShardDataset, workers: int) -> list[str]:
 
 def test_ranks_and_workers_cover_every_sample_once(shards: Path) -> None:
     manifest = load_manifest(shards)
-    assert len(manifest["splits"]["train"]["shards"]) >= 4
+    assert len(manifest.splits["train"].shards) >= 4
     seen = [k for rank in range(2) for k in keys_of(ShardDataset(shards, "train", rank=rank, world_size=2), 2)]
-    assert len(seen) == manifest["splits"]["train"]["samples"] == len(set(seen))
+    assert len(seen) == manifest.splits["train"].samples == len(set(seen))
     assert {k.partition("/")[0] for k in seen} == {"synth_day"}
     single = [c.key for c in ShardDataset(shards, "train")]
     assert sorted(seen) == sorted(single) and single == sorted(single)
@@ -74,9 +74,9 @@ def test_converted_clips_equal_the_shards(shards: Path, converted_root: Path) ->
         b = from_shards[a.key]
         assert isinstance(a, Clip) and a.rgb.shape == (3, 480, 640, 3) and a.rgb.dtype == np.uint8
         np.testing.assert_array_equal(a.rgb, b.rgb)
-        assert sorted(a.events) == sorted(b.events)
-        for w in a.events:
-            np.testing.assert_array_equal(a.events[w], b.events[w])
+        assert sorted(a.event_counts) == sorted(b.event_counts)
+        for w in a.event_counts:
+            np.testing.assert_array_equal(a.event_counts[w], b.event_counts[w])
         np.testing.assert_array_equal(a.boxes, b.boxes)
         np.testing.assert_array_equal(a.track_ids, b.track_ids)
         np.testing.assert_array_equal(a.moving, b.moving)
@@ -89,9 +89,10 @@ def test_clip_tracks_follow_labels(converted_root: Path) -> None:
     dataset = ConvertedClips(converted_root, "synthetic", part="train")
     clip = dataset[0]
     from dsecmod.converted import ConvertedSequence
+    from dsecmod.labels.canonical import read_labels_or_empty
 
     seq = ConvertedSequence.open(converted_root / "synth_day")
-    table, _ = seq.labels()
+    table, _ = read_labels_or_empty(seq.folder)
     for k, frame in enumerate(clip.meta["frames"]):
         rows = table[table["frame"] == frame]
         assert int(clip.present[:, k].sum()) == len(rows)
@@ -126,7 +127,7 @@ def test_npy_shards_give_the_same_clips(shards: Path, converted_root: Path, tmp_
     assert len(npy) == len(png)
     for clip in npy:
         np.testing.assert_array_equal(clip.rgb, png[clip.key].rgb)
-        assert clip.events.keys() == png[clip.key].events.keys()
+        assert clip.event_counts.keys() == png[clip.key].event_counts.keys()
         assert not clip.rgb.flags.writeable and not clip.rgb.flags.c_contiguous  # a view of the mapped shard
 
 

@@ -26,7 +26,7 @@ NPY_FIX = "give DSEC-Detection's object_detections/left/tracks.npy and the match
 
 def load_tracks(path: Path) -> np.ndarray:
     try:
-        tracks = np.load(path, allow_pickle=False)
+        tracks: np.ndarray = np.load(path, allow_pickle=False)
     except FileNotFoundError:
         raise DsecmodError("file not found", path, NPY_FIX) from None
     except (ValueError, OSError, EOFError) as exc:
@@ -75,4 +75,4 @@ def read(src: Path, sequence: str | None = None, taxonomy: str = "dsec-mod") -> 
     table["moving"] = 1
     meta = LabelsMeta(sequence=seq.name, source=f"dsec-det {Path(src).name}", taxonomy=taxonomy,
                       n_frames=len(timestamps))
-    return ImportResult({seq.name: LabelSet(seq.name, sort_labels(table), meta, len(timestamps))}, warnings)
+    return ImportResult({seq.name: LabelSet(seq.name, sort_labels(table), meta)}, warnings)

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -22,7 +23,7 @@ from dsecmod.errors import DsecmodError
 from dsecmod.evaluation.ap import Matched
 from dsecmod.evaluation.coded import CodedBoxes, Coding, code_labels, code_predictions
 from dsecmod.evaluation.frame_ap import frame_detections, match_frames
-from dsecmod.evaluation.nms import NMS_MODES
+from dsecmod.evaluation.options import NMS_MODES, STATIC_POLICIES
 from dsecmod.evaluation.predictions import AGNOSTIC_CLASS, PREDICTIONS_FIX, check_predictions, is_tubelets
 from dsecmod.evaluation.tubes import TubeRules, build_tubes, ground_truth_tubes
 from dsecmod.evaluation.video_ap import match_tubes, nms_tubes
@@ -33,7 +34,6 @@ from dsecmod.labels.taxonomy import load_taxonomy
 VIDEO_IOUS = (0.2, 0.5)
 VIDEO_RANGE = tuple(round(0.5 + 0.05 * i, 2) for i in range(10))  # 0.5:0.95, averaged as ACT's videoAP_all
 RANGE_KEY = "0.5:0.95"
-STATIC_POLICIES = ("false-positive", "ignore")
 
 
 @dataclass(frozen=True)
@@ -57,7 +57,7 @@ class Scores:
     video_map: dict[str, float | None]
     per_class: dict[str, ClassScores]
 
-    def to_json(self, frame_iou: float) -> dict:
+    def to_json(self, frame_iou: float) -> dict[str, Any]:
         return {
             f"frame_map@{frame_iou:g}": self.frame_map,
             **{f"video_map@{k}": v for k, v in self.video_map.items()},
@@ -91,7 +91,7 @@ class EvalResult:
     def per_class(self) -> dict[str, ClassScores]:
         return self.overall.per_class
 
-    def to_json(self) -> dict:
+    def to_json(self) -> dict[str, Any]:
         return {**self.overall.to_json(self.frame_iou),
                 "per_illumination": {k: s.to_json(self.frame_iou) for k, s in self.per_illumination.items()},
                 "settings": self.settings, "warnings": list(self.warnings)}
@@ -203,7 +203,7 @@ def _beyond_the_end(coded: CodedBoxes, coding: Coding, ground_truth: Mapping[str
     out = []
     last_covered = coded.frame + coded.k - 1
     for code, name in enumerate(coding.sequences):
-        n_frames = ground_truth[name].known_frames
+        n_frames = ground_truth[name].meta.n_frames
         mine = coded.sequence == code
         if n_frames is None or not mine.any():
             continue

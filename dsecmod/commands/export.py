@@ -1,28 +1,35 @@
-"""`dsecmod export shards | renet | verify`."""
+"""`dsecmod export shards | renet | verify`: training shards, the RENet layout, and checking shards."""
 
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
 
+from dsecmod.commands.arguments import deprecated_alias, name_list
 from dsecmod.executor import EXECUTORS
 
+SUMMARY = "write training shards (WebDataset) or the RENet layout"
+DESCRIPTION = """\
+From converted sequences write WebDataset tar shards per split (one sample per labelled key frame: the
+K-frame clip of RGB, event windows as .npy, labels and metadata as JSON; index.json last), or the layout
+RENet's training code reads (RGB-images/, Event-images*/, DSEC-GT.pkl). Deterministic and resumable;
+--executor ray fans out over a Ray cluster (docs/export.md).
+
+example: dsecmod export shards converted --out shards --split-file synthetic"""
+
 EXAMPLES = {
-    "shards": "dsecmod export shards converted --out shards --split synthetic --shard-size 64",
-    "renet": "dsecmod export renet converted --out renet --split synthetic",
+    "shards": "dsecmod export shards converted --out shards --split-file synthetic --shard-size 64",
+    "renet": "dsecmod export renet converted --out renet --split-file synthetic",
     "verify": "dsecmod export verify shards",
 }
-
-
-def _windows(text: str) -> tuple[str, ...]:
-    return tuple(w.strip() for w in text.split(",") if w.strip())
 
 
 def _run_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("root", metavar="CONVERTED_ROOT", help="a converted sequence or a folder of them")
     parser.add_argument("--out", required=True, help="output folder")
-    parser.add_argument("--split", default="dsec-mod",
-                        help="split name in annotations/splits/ or a split YAML file (default: %(default)s)")
+    split = parser.add_argument("--split-file", default="dsec-mod", metavar="NAME|FILE",
+                                help="split name in annotations/splits/ or a split YAML file (default: %(default)s)")
+    deprecated_alias(parser, "--split", split)
     parser.add_argument("--executor", choices=EXECUTORS, default="local",
                         help="local process pool (default) or Ray tasks on the cluster RAY_ADDRESS names")
     parser.add_argument("--workers", type=int, default=1, help="processes (default: 1); with ray, 2 x N tasks in flight (0: twice the cluster's CPUs)")
@@ -45,7 +52,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="png: the converted PNGs as they are (default); jpg: quality 95, smaller, decodes "
                              "~3x faster; npy: raw uint8 RGB, ~1.4x the png bytes, nothing to decode (the "
                              "fastest training loader)")
-    shards.add_argument("--windows", type=_windows, default=(), metavar="NAMES",
+    shards.add_argument("--windows", type=name_list, default=(), metavar="NAMES",
                         help="comma-separated event windows (default: all converted)")
     renet = sub.add_parser("renet", help="the RENet training layout and DSEC-GT.pkl",
                            description="Write RGB-images/, Event-images/ (shortest window), Event-images_30ms/, "
@@ -53,7 +60,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
                            f"format.\n\nexample: {EXAMPLES['renet']}",
                            formatter_class=argparse.RawDescriptionHelpFormatter)
     _run_options(renet)
-    renet.add_argument("--windows", type=_windows, default=(), metavar="SHORT,MIDDLE,LONG",
+    renet.add_argument("--windows", type=name_list, default=(), metavar="SHORT,MIDDLE,LONG",
                        help="the windows of Event-images, _30ms and _50ms (default: the three by duration)")
     verify = sub.add_parser("verify", help="check an export's shards against index.json",
                             description="Check that every shard index.json lists exists with its size and sha256.\n\n"
@@ -73,20 +80,21 @@ def _shards(args: argparse.Namespace) -> int:
     from dsecmod.export.shards import ShardOptions, export_shards
 
     options = ShardOptions(clip=args.clip, stride=args.stride, shard_bytes=int(args.shard_size * 1e6),
-                           image_format=args.image_format, windows=args.windows, split=args.split)
+                           image_format=args.image_format, windows=args.windows, split=args.split_file)
     report = export_shards(args.root, args.out, options, args.executor, args.workers, progress=not args.quiet)
-    for split, part in report.manifest["splits"].items():
-        print(f"{split:8} {part['samples']:7d} samples in {len(part['shards']):4d} shards  "
-              f"{Path(args.out) / part['pattern']}")
+    manifest = report.manifest
+    assert manifest is not None  # only a test's stop_after_shards interrupts
+    for split, part in manifest.splits.items():
+        print(f"{split:8} {part.samples:7d} samples in {len(part.shards):4d} shards  {Path(args.out) / part.pattern}")
     print(f"{report.status}: {report.shards_written} shards written, {report.shards_kept} kept "
-          f"(config {report.manifest['config_hash']}); manifest {Path(args.out) / 'index.json'}")
+          f"(config {manifest.config_hash}); manifest {Path(args.out) / 'index.json'}")
     return 0
 
 
 def _renet(args: argparse.Namespace) -> int:
     from dsecmod.export.renet_layout import export_renet
 
-    report = export_renet(args.root, args.out, args.split, args.windows, args.executor, args.workers,
+    report = export_renet(args.root, args.out, args.split_file, args.windows, args.executor, args.workers,
                           progress=not args.quiet)
     for warning in report.warnings:
         print(f"warning: {warning}")
@@ -102,5 +110,5 @@ def _verify(args: argparse.Namespace) -> int:
     manifest = verify_shards(args.out)
     entries = shard_entries(args.out, manifest)
     print(f"ok: {len(entries)} shards, {sum(e.samples for e in entries)} samples, "
-          f"{sum(e.bytes for e in entries) / 1e6:.1f} MB match index.json (config {manifest['config_hash']})")
+          f"{sum(e.bytes for e in entries) / 1e6:.1f} MB match index.json (config {manifest.config_hash})")
     return 0
