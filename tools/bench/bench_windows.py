@@ -50,6 +50,7 @@ def main() -> None:
             span = ours.t_last_us - ours.t_first_us
             width = int(args.window_ms * 1000)
             slots = ours.t_first_us + width * np.arange(span // width)  # disjoint windows: no cache reuse
+            spare, slots = int(slots[0]), slots[1:]  # the first window warms up, untimed
             starts = rng.permutation(slots)[: args.windows]
             ranges = [reference.index_range(int(s), int(s) + width) for s in starts]
         # HDF5 shares one chunk cache between handles of the same file in a process: each reader gets its own copy
@@ -61,7 +62,6 @@ def main() -> None:
         path.read_bytes(), copy.read_bytes()  # both in the OS page cache alike; chunk caches start cold
         # warm-up outside the timing: the first window read pays numba's start-up (and its cache load) once; it
         # reads a window that is not among the timed ones
-        spare = int(np.setdiff1d(slots, starts)[-1])
         stream.window(spare, spare + width)
         lo, hi = stream.index_range(spare, spare + width)
         _ = [d[lo:hi] for d in plain]
@@ -87,15 +87,15 @@ def main() -> None:
         t_peer = (time.perf_counter() - a) / peer_windows
         stream.close()
         plain_file.close()
-    per = total / args.windows
-    print(f"file: {n / 1e6:.0f} M events (Blosc-ZSTD, 64 k-event chunks); {args.windows} disjoint windows of "
+    per = total / len(starts)
+    print(f"file: {n / 1e6:.0f} M events (Blosc-ZSTD, 64 k-event chunks); {len(starts)} disjoint windows of "
           f"{args.window_ms:.0f} ms in random order, {per / 1e3:.0f} k events each")
     print(f"plain decode of the index range : {total / t_plain / 1e6:7.1f} M events/s  "
-          f"({t_plain / args.windows * 1e3:.2f} ms/window)")
+          f"({t_plain / len(starts) * 1e3:.2f} ms/window)")
     print(f"EventStream.window              : {total / t_ours / 1e6:7.1f} M events/s  "
-          f"({t_ours / args.windows * 1e3:.2f} ms/window)")
+          f"({t_ours / len(starts) * 1e3:.2f} ms/window)")
     print(f"read-all-t peer (evlib style)   : {per / t_peer / 1e6:7.1f} M events/s  ({t_peer * 1e3:.0f} ms/window)")
-    print(f"ratio ours / plain time: {t_ours / t_plain:.2f}x (target <= 1.5x); peer / ours: {t_peer / (t_ours / args.windows):.0f}x")
+    print(f"ratio ours / plain time: {t_ours / t_plain:.2f}x (target <= 1.5x); peer / ours: {t_peer / (t_ours / len(starts)):.0f}x")
 
 
 if __name__ == "__main__":
