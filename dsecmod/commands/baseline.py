@@ -121,9 +121,7 @@ def _evaluate(tubelets: Path, agnostic: bool, gt: str, part: str, split: str, js
     predictions = read_predictions(tubelets)
     result = evaluate(predictions, sets, illumination=illumination_by_sequence(list(sets), gt),
                       class_agnostic=agnostic)
-    print(f"{len(sets)} sequences; {len(predictions):,} tubelets from {tubelets}; scored "
-          f"{'class-agnostic' if agnostic else 'per class'}, static objects: {result.settings['static']}; {result.settings['nms']} NMS")
-    report(result, json_out)
+    report(result, len(sets), "tubelets", len(predictions), tubelets, json_out)
     return 0
 
 

@@ -70,20 +70,23 @@ def main(args: argparse.Namespace) -> int:
     agnostic = args.class_agnostic or (pickle_folder and classes is None)
     result = evaluate(predictions, sets, frame_iou=args.iou, illumination=illumination, static=args.static,
                       class_agnostic=agnostic, nms=args.nms, allow_unmatched=args.allow_unmatched)
-    kind = "tubelets" if is_tubelets(predictions) else "per-frame detections"
-    scored = "class-agnostic" if agnostic else "per class"
-    print(f"{len(sets)} sequences; {len(predictions):,} {kind} from {args.pred}; scored {scored}, static objects: "
-          f"{args.static}; {args.nms} NMS")
-    report(result, args.json)
+    report(result, len(sets), "tubelets" if is_tubelets(predictions) else "per-frame detections",
+           len(predictions), args.pred, args.json)
     return 0
 
 
-def report(result: EvalResult, json_out: str | None) -> None:
-    """Print the paper's table and the warnings; write the JSON when asked."""
+def report(result: EvalResult, sequences: int, kind: str, count: int, source: str | Path, json_out: str | None
+           ) -> None:
+    """Print what was scored and how (from the result's settings), the paper's table and the warnings; write the
+    JSON when asked. `dsecmod eval` and `baseline eval` both report through here."""
     import json
 
     from dsecmod.files import write_bytes_atomic
 
+    settings = result.settings
+    scored = "class-agnostic" if settings["class_agnostic"] else "per class"
+    print(f"{sequences} sequences; {count:,} {kind} from {source}; scored {scored}, static objects: "
+          f"{settings['static']}; {settings['nms']} NMS")
     print(format_table(result))
     for warning in result.warnings:
         print(f"warning: {warning}", file=sys.stderr)

@@ -56,7 +56,7 @@ def main(args: argparse.Namespace) -> int:
         where = f"saved {args.save} ({Path(args.save).stat().st_size / 1e6:.1f} MB); open it with: rerun {args.save}"
     else:
         summary, url = serve(inputs, args.web_port, args.points, not args.quiet)
-        where = f"serving: open {url} (or `rerun {url.split('?url=')[1]}`); Ctrl-C stops"
+        where = f"serving: open http://localhost:{args.web_port}/?url={url} (or `rerun {url}`); Ctrl-C stops"
     print(f"{inputs.seq.name}: {summary.frames} frames, {summary.boxes} boxes, {summary.predictions} predictions, "
           f"{summary.findings} findings logged in {summary.seconds:.1f} s; {where}", flush=True)
     if not (args.spawn or args.save):

@@ -273,10 +273,10 @@ def spawn(inputs: ReviewInputs, points: bool = False, progress: bool = True) -> 
 def serve(inputs: ReviewInputs, web_port: int, points: bool = False, progress: bool = True
           ) -> tuple[RecordSummary, str]:
     """Serve the review to a web viewer on `web_port` (this process must stay alive while it is watched); the
-    summary and the URL to open."""
+    summary and the recording's gRPC URL, which the viewer connects to."""
     rec = rr.RecordingStream(APPLICATION_ID, recording_id=inputs.seq.name)
     url = rec.serve_grpc(default_blueprint=blueprint(inputs.seq.window_names, points), server_memory_limit="25%")
     rr.serve_web_viewer(web_port=web_port, open_browser=False, connect_to=url)
     summary = record(inputs, rec, points, progress)
     rec.flush()
-    return summary, f"http://localhost:{web_port}/?url={url}"
+    return summary, url
