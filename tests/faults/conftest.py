@@ -1,0 +1,179 @@
+"""The fault-injection harness: run a command on damaged inputs and check what the user sees and what is left.
+
+Every case is a test marked `@pytest.mark.fault(damage, command)`: `damage` is one of `DAMAGE` (the classes of
+docs/reliability.md), `command` the dsecmod command it runs. A case runs the command in-process (`cli`, stderr
+captured at the file-descriptor level, so libpng/OpenCV lines are seen too) or in a subprocess (`cli_process`, for
+kills, crash points and concurrent runs), and asserts with `user_error` (exit status, one message line naming what
+is asked, no traceback), `tree_digest` (every input byte unchanged) and the case's own checks. At the end of a run
+the terminal summary prints the table damage x command: cases, held.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import subprocess
+import sys
+from collections import defaultdict
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+
+# damage class -> what it is (docs/reliability.md has the same table)
+DAMAGE = {
+    "data-loss": "an output replaces what it did not write",
+    "crash": "a kill at any point of a long write; the rerun must finish byte-identically",
+    "unsafe-name": "names read from input files used as paths",
+    "bad-value": "values and shapes of inputs unchecked",
+    "output-path": "an output path that is a file, read-only, under a file, or a corrupt earlier run",
+    "wrong-blame": "the error names another file than the one at fault",
+    "false-fix": "a fix that the message names does not fix",
+    "concurrency": "two runs into one output",
+    "silent": "a surprise with exit 0 and no word",
+    "lenient-check": "a checker that stops at the first problem",
+    "simulator": "the synthetic generator fails on a valid setting",
+    "memory": "memory that grows with the sequence length",
+}
+_results: dict[tuple[str, str], list[bool]] = defaultdict(list)
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    config.addinivalue_line("markers", "fault(damage, command): a fault-injection case of docs/reliability.md")
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    for item in items:
+        marker = item.get_closest_marker("fault")
+        if marker is not None and marker.args[0] not in DAMAGE:
+            raise pytest.UsageError(f"{item.nodeid}: unknown damage class {marker.args[0]!r}; known: {list(DAMAGE)}")
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item: pytest.Item, call: pytest.CallInfo[None]):  # type: ignore[no-untyped-def]
+    outcome = yield
+    report = outcome.get_result()
+    marker = item.get_closest_marker("fault")
+    if marker is not None and report.when == "call":
+        _results[(marker.args[0], marker.args[1])].append(report.passed)
+
+
+def pytest_terminal_summary(terminalreporter: pytest.TerminalReporter) -> None:
+    if not _results:
+        return
+    commands = sorted({command for _, command in _results})
+    write = terminalreporter.write_line
+    write("")
+    write("fault-injection cases, held/cases (damage x command):")
+    write(" | ".join(["damage".ljust(14), *(c.ljust(7) for c in commands)]))
+    for damage in DAMAGE:
+        cells = []
+        for command in commands:
+            runs = _results.get((damage, command), [])
+            cells.append((f"{sum(runs)}/{len(runs)}" if runs else "").ljust(7))
+        if any(c.strip() for c in cells):
+            write(" | ".join([damage.ljust(14), *cells]))
+    total = [r for runs in _results.values() for r in runs]
+    write(f"held {sum(total)} of {len(total)} cases")
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """What a user saw: exit status and the two streams."""
+
+    code: int
+    stdout: str
+    stderr: str
+
+    @property
+    def traceback(self) -> bool:
+        return "Traceback (most recent call last)" in self.stderr
+
+
+@pytest.fixture
+def cli(capfd: pytest.CaptureFixture[str]) -> Callable[..., Outcome]:
+    """Run `dsecmod ARGS...` in this process; an exception that escapes the command becomes a traceback outcome."""
+    from dsecmod.commands import main
+
+    def run(*argv: str | Path) -> Outcome:
+        capfd.readouterr()
+        try:
+            code = main([str(a) for a in argv])
+        except SystemExit as exc:  # argparse: usage errors
+            code = int(exc.code or 0)
+        except Exception as exc:  # a bug: what the user would see is a traceback
+            out, err = capfd.readouterr()
+            return Outcome(code=1, stdout=out, stderr=f"{err}Traceback (most recent call last)\n{exc!r}\n")
+        out, err = capfd.readouterr()
+        return Outcome(code=code, stdout=out, stderr=err)
+
+    return run
+
+
+@pytest.fixture
+def cli_process() -> Callable[..., Outcome]:
+    """Run `python -m dsecmod ARGS...` in a subprocess (`env` added to the environment, `timeout` in seconds)."""
+
+    def run(*argv: str | Path, env: dict[str, str] | None = None, timeout: float = 300) -> Outcome:
+        done = subprocess.run([sys.executable, "-m", "dsecmod", *map(str, argv)], capture_output=True, text=True,
+                              env={**os.environ, **(env or {})}, timeout=timeout)
+        return Outcome(code=done.returncode, stdout=done.stdout, stderr=done.stderr)
+
+    return run
+
+
+def _check_user_error(outcome: Outcome, *mentions: str | Path, code: int = 1) -> str:
+    """The one error line of a refused command, after checking exit status, no traceback and that it names
+    every one of `mentions` (a file, the fix)."""
+    assert not outcome.traceback, outcome.stderr
+    assert outcome.code == code, (outcome.code, outcome.stderr)
+    errors = [line for line in outcome.stderr.splitlines() if "error" in line.lower()]
+    assert len(errors) == 1, outcome.stderr
+    assert outcome.stderr.strip().splitlines()[-1] == errors[0], f"the error must be the last line:\n{outcome.stderr}"
+    for mention in mentions:
+        assert str(mention) in errors[0], (mention, errors[0])
+    return errors[0]
+
+
+@pytest.fixture
+def user_error() -> Callable[..., str]:
+    return _check_user_error
+
+
+def _tree_digest(*roots: Path) -> dict[str, str]:
+    """sha256 of every file under `roots` (a file root counts itself), and every folder, by path."""
+    digest: dict[str, str] = {}
+    for root in roots:
+        paths = [root] if root.is_file() else sorted(root.rglob("*"))
+        for path in paths:
+            digest[str(path)] = "dir" if path.is_dir() else hashlib.sha256(path.read_bytes()).hexdigest()
+    return digest
+
+
+@pytest.fixture
+def tree_digest() -> Callable[..., dict[str, str]]:
+    return _tree_digest
+
+
+@pytest.fixture(scope="session")
+def fault_sources(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Pristine inputs made once: SRC/raw/tiny (a 0.3 s synthetic day sequence with labels) and SRC/converted/tiny
+    (it converted); cases damage copies of them (`workspace`)."""
+    from dsecmod.convert import ConvertConfig, convert
+    from dsecmod.synth.generate import SynthConfig, synthesize
+
+    root = tmp_path_factory.mktemp("fault_sources")
+    synthesize(root / "raw", "tiny", SynthConfig(seconds=0.3, seed=7, illumination="day"), progress=False)
+    convert([root / "raw" / "tiny"], root / "converted", ConvertConfig.load(None), progress=False)
+    return root
+
+
+@pytest.fixture
+def workspace(fault_sources: Path, tmp_path: Path) -> Path:
+    """A private copy of `fault_sources` to damage: WS/raw/tiny, WS/converted/tiny."""
+    for part in ("raw", "converted"):
+        shutil.copytree(fault_sources / part, tmp_path / part, symlinks=True)
+    return tmp_path
+
