@@ -27,15 +27,32 @@ import numpy as np
 from tqdm import tqdm
 
 from dsecmod import __version__
-from dsecmod.converted import EVENTS_FILE, FRAMES_FILE, META_FILE, RGB_DIR, ConvertedMeta, FrameRecord, rgb_name
+from dsecmod.converted import (
+    AGAIN_FIX,
+    EVENTS_FILE,
+    FRAMES_FILE,
+    META_FILE,
+    RGB_DIR,
+    ConvertedMeta,
+    FrameRecord,
+    rgb_name,
+)
 from dsecmod.dsec.h5 import blosc_zstd, open_h5
 from dsecmod.dsec.images import read_bgr, write_bgr_png
-from dsecmod.dsec.sequence import EVENT_HEIGHT, EVENT_WIDTH, Sequence
+from dsecmod.dsec.sequence import EVENT_HEIGHT, EVENT_WIDTH, RGB_HEIGHT, RGB_WIDTH, Sequence, odd_image_sizes
 from dsecmod.errors import DsecmodError, one_of
 from dsecmod.events.representations import Representation, representation, representation_class
 from dsecmod.events.windows import WindowSpec, windows_from_config
 from dsecmod.executor import run_tasks
-from dsecmod.files import atomic_path, read_yaml_mapping, write_bytes_atomic
+from dsecmod.files import (
+    atomic_path,
+    crash_point,
+    output_folder,
+    output_lock,
+    read_yaml_mapping,
+    refuse_overlap,
+    write_bytes_atomic,
+)
 from dsecmod.geometry.align import EventRectifier, RgbAligner
 from dsecmod.geometry.boxes import rectified_to_distorted_boxes
 from dsecmod.geometry.homography import rgb_to_event_homography
@@ -44,6 +61,10 @@ from dsecmod.labels.canonical import RECTIFIED_EVENT_FRAME, LabelsMeta, read_lab
 from dsecmod.labels.illumination import sequence_illumination
 
 DEFAULT_SEGMENT_FRAMES = 8
+SEGMENTS_DIR = "segments"
+RUN_KEY_FILE = "run_key"
+FINAL_NAMES = frozenset({META_FILE, FRAMES_FILE, EVENTS_FILE, RGB_DIR, "labels.csv", "labels.yaml"})
+PARTIAL_NAMES = FINAL_NAMES | {SEGMENTS_DIR, RUN_KEY_FILE}
 INTERPOLATION_CHOICES: tuple[Interpolation | Literal["auto"], ...] = ("auto", *INTERPOLATION_NAMES)
 CONFIG_FIX = ("see docs/convert.md for the config keys (windows, representation, representation_params, target, "
               "interpolation, segment_frames)")
@@ -131,7 +152,13 @@ class Plan:
 
     @property
     def partial(self) -> Path:
+        """Where the conversion is built; renamed to `out` when finished."""
         return self.out.parent / f".{self.name}.partial"
+
+    @property
+    def replaced(self) -> Path:
+        """Where an older output of another run waits, during the rename, until the new one is in."""
+        return self.out.parent / f".{self.name}.replaced"
 
     def segments(self) -> list[tuple[int, int]]:
         n, k = len(self.frames), self.config.segment_frames
@@ -151,10 +178,16 @@ def plan_sequence(source: str | Path, out_root: Path, config: ConvertConfig, fra
     """Check the sequence and compute every window; errors name the file and the fix."""
     seq = Sequence(source)
     timing = seq.frame_timing
-    seq.image_paths  # noqa: B018  (checks that images and timestamps agree)
-    chosen = np.arange(timing.n_frames)[frames or slice(None)]
-    if not len(chosen):
-        raise DsecmodError(f"--frames selects no frame of {timing.n_frames}", seq.path, "give --frames A:B inside it")
+    if not timing.n_frames:
+        raise DsecmodError("the sequence has no frames (no image timestamps)", seq.require("timestamps"),
+                           "convert a sequence with images, or unzip its timestamps again")
+    chosen = np.arange(timing.n_frames)[_frame_slice(frames, timing.n_frames, seq.path)]
+    odd = odd_image_sizes([seq.image_paths[i] for i in chosen])  # also checks that images and timestamps agree
+    if odd:
+        path, (w, h) = odd[0]
+        raise DsecmodError(f"image is {w}x{h}, DSEC's rectified RGB is {RGB_WIDTH}x{RGB_HEIGHT} "
+                           f"({len(odd)} such images)", path, "unzip this sequence's image archive again")
+    seq.rectify_map  # noqa: B018  (its shape, before any work)
     bounds: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     for window in config.windows:
         t0, t1 = window.bounds(timing)
@@ -174,6 +207,20 @@ def plan_sequence(source: str | Path, out_root: Path, config: ConvertConfig, fra
     label_path = labels or seq.find("labels")
     return Plan(source=seq.path, name=seq.name, out=out_root / seq.name, config=config, frames=chosen,
                 bounds=bounds, labels=label_path, source_fingerprint=source_fingerprint(seq, label_path))
+
+
+def _frame_slice(frames: slice | None, n_frames: int, folder: Path) -> slice:
+    """--frames checked against the sequence's frames: a range that reaches past them is refused rather than
+    clipped without a word (the user would get fewer frames than asked for)."""
+    if frames is None:
+        return slice(None)
+    start, stop = frames.start, frames.stop
+    if (start is not None and start >= n_frames) or (stop is not None and stop > n_frames) \
+            or not len(range(n_frames)[frames]):
+        text = f"{'' if start is None else start}:{'' if stop is None else stop}"
+        raise DsecmodError(f"--frames {text} reaches outside the sequence's {n_frames} frames", folder,
+                           f"give --frames A:B with 0 <= A < B <= {n_frames}")
+    return frames
 
 
 def source_fingerprint(seq: Sequence, labels: Path | None) -> str:
@@ -211,7 +258,7 @@ def convert_segment(plan: Plan, start: int, stop: int) -> SegmentResult:
     rep = plan.config.event_representation
     lut = rectifier.lut if rep.maps_in_one_pass else None
     rectified = events if lut is not None else rectifier.rectify(events)[0]
-    path = plan.partial / "segments" / f"{start:06d}.h5"
+    path = plan.partial / SEGMENTS_DIR / f"{start:06d}.h5"
     with atomic_path(path) as tmp, h5py.File(tmp, "w") as out:
         counts = np.zeros((len(frames), len(plan.config.windows)), np.int64)
         for w_index, window in enumerate(plan.config.windows):
@@ -229,61 +276,170 @@ def convert_segment(plan: Plan, start: int, stop: int) -> SegmentResult:
             out.create_dataset(window.name, data=stack, chunks=(1, *stack.shape[1:]), track_times=False,
                               **blosc_zstd(bitshuffle=False))
         out.attrs["counts"] = counts  # events per (frame, window) before rectification
+    crash_point("convert.segment")
     return SegmentResult(start=start, frames=len(frames), events_read=len(events),
                          seconds=time.perf_counter() - began)
 
 
 def _finished_segments(plan: Plan) -> set[int]:
-    folder = plan.partial / "segments"
+    folder = plan.partial / SEGMENTS_DIR
     return {int(p.stem) for p in folder.glob("*.h5")} if folder.is_dir() else set()
 
 
+def _meta_run_key(folder: Path) -> str | None:
+    """The run key in `folder/meta.yaml` when it is a readable meta.yaml that dsecmod wrote (a mapping with its
+    `dsecmod` version and a `run_key`, of any version), else None."""
+    if not (folder / META_FILE).is_file():
+        return None
+    try:
+        data = read_yaml_mapping(folder / META_FILE, "meta.yaml", AGAIN_FIX)
+    except DsecmodError:
+        return None
+    key = data.get("run_key")
+    return key if "dsecmod" in data and isinstance(key, str) else None
+
+
+def _not_ours(folder: Path, names: frozenset[str], marked: bool) -> str | None:
+    """Why `folder` is not dsecmod's own to replace or remove, or None when it is (or is absent): ours is a folder
+    holding only what a conversion writes (an interrupted atomic write's `.tmp` included) and either its marker
+    (`marked`) or nothing at all."""
+    if not os.path.lexists(folder):
+        return None
+    if folder.is_symlink() or not folder.is_dir():
+        return "it is not a folder"
+    entries = sorted(p.name for p in folder.iterdir())
+    strangers = [e for e in entries if e.removesuffix(".tmp") not in names]
+    if strangers:
+        return f"it holds {strangers[0]}, which dsecmod does not write"
+    if entries and not marked:
+        return "it has no readable meta.yaml of dsecmod"
+    return None
+
+
+def _refuse_overlap(plan: Plan) -> None:
+    """OUT/<seq> (and its hidden partial and replaced folders) may not be, hold or lie inside the sequence or the
+    labels file: `dsecmod convert DIR/seq --out DIR` would replace the raw sequence."""
+    inputs = [plan.source, *([plan.labels] if plan.labels else [])]
+    for path in (plan.out, plan.partial, plan.replaced):
+        refuse_overlap(path, inputs, "converted sequence")
+
+
+def _check_place(plan: Plan) -> None:
+    """Refuse, before any work, to write over a folder that is not dsecmod's own: OUT/<seq> must be absent or a
+    finished conversion, OUT/.<seq>.partial absent or a conversion in progress, OUT/.<seq>.replaced absent or an
+    older conversion being replaced."""
+    key = plan.partial / RUN_KEY_FILE
+    partial_marked = key.is_file() or _meta_run_key(plan.partial) is not None or (
+        plan.partial.is_dir() and {p.name for p in plan.partial.iterdir()} <= {f"{RUN_KEY_FILE}.tmp"})
+    for folder, names, marked, what in (
+            (plan.out, FINAL_NAMES, _meta_run_key(plan.out) is not None, "a finished dsecmod conversion"),
+            (plan.partial, PARTIAL_NAMES, partial_marked, "a dsecmod conversion in progress"),
+            (plan.replaced, FINAL_NAMES, _meta_run_key(plan.replaced) is not None, "a replaced dsecmod conversion")):
+        reason = _not_ours(folder, names, marked)
+        if reason:
+            raise DsecmodError(f"is in the way and is not {what} ({reason}); dsecmod removes only its own folders",
+                               folder, "choose another --out, or move it away")
+
+
+def _remove(folder: Path, markers: tuple[str, ...]) -> None:
+    """Remove a folder of ours with its `markers` last, so that a kill midway leaves it recognisably ours (or
+    empty) and a rerun finishes the removal."""
+    for path in folder.iterdir():
+        if path.name not in markers:
+            if path.is_dir() and not path.is_symlink():
+                shutil.rmtree(path)
+            else:
+                path.unlink()
+    for name in markers:
+        (folder / name).unlink(missing_ok=True)
+    folder.rmdir()
+
+
+def _recover(plan: Plan) -> None:
+    """Finish an interrupted replacement: the old output moved aside goes back when the new one never came in
+    (its replacement is redone), and is removed when it did."""
+    if not plan.replaced.exists():
+        return
+    if os.path.lexists(plan.out):
+        _remove(plan.replaced, (META_FILE,))
+    else:
+        os.replace(plan.replaced, plan.out)
+
+
 def _state(plan: Plan) -> str:
-    """'done' (finished with this config), 'resume' (partial with this config) or 'fresh'."""
-    if (plan.out / META_FILE).is_file() and _run_key(plan.out) == plan.run_key:
+    """'done' (OUT/<seq> is this run's), 'merged' (this run's partial holds everything: only cleanup and the rename
+    are left), 'resume' (this run's partial, segments missing or unmerged) or 'fresh'."""
+    if _meta_run_key(plan.out) == plan.run_key:
         return "done"
-    progress = plan.partial / "run_key"
-    if progress.is_file() and progress.read_text().strip() == plan.run_key:
+    if _meta_run_key(plan.partial) == plan.run_key:
+        return "merged"
+    key = plan.partial / RUN_KEY_FILE
+    if key.is_file() and key.read_bytes().strip() == plan.run_key.encode():
         return "resume"
     return "fresh"
 
 
-def _run_key(folder: Path) -> str | None:
-    """The run key of the conversion in `folder`; None where its meta.yaml is unreadable (it is then redone)."""
-    try:
-        return ConvertedMeta.read(folder).run_key
-    except DsecmodError:
-        return None
-
-
 def _start(plan: Plan) -> None:
-    shutil.rmtree(plan.partial, ignore_errors=True)
-    (plan.partial / RGB_DIR).mkdir(parents=True)
-    (plan.partial / "segments").mkdir()
-    write_bytes_atomic(plan.partial / "run_key", plan.run_key.encode())
+    """A new partial folder (an old one of ours, of another run, removed): the run key first, which marks it ours."""
+    if plan.partial.exists():
+        _remove(plan.partial, (META_FILE, RUN_KEY_FILE))
+    plan.partial.mkdir()
+    write_bytes_atomic(plan.partial / RUN_KEY_FILE, plan.run_key.encode())
+    (plan.partial / RGB_DIR).mkdir()
+    (plan.partial / SEGMENTS_DIR).mkdir()
 
 
 def _finish(plan: Plan) -> None:
-    """Merge the segments into events.h5 chunk by chunk, write frames.csv, meta.yaml and labels; rename."""
+    """Merge (unless a killed run got that far), clean up, and rename the partial to OUT/<seq>."""
+    if _meta_run_key(plan.partial) != plan.run_key:
+        _merge(plan)
+    segments = plan.partial / SEGMENTS_DIR
+    if segments.is_dir():  # meta.yaml marks the partial merged from here on
+        for path in sorted(segments.iterdir()):
+            path.unlink()
+            crash_point("convert.cleanup")
+        segments.rmdir()
+    (plan.partial / RUN_KEY_FILE).unlink(missing_ok=True)
+    _install(plan)
+
+
+def _install(plan: Plan) -> None:
+    """Rename the finished partial to OUT/<seq>. An old output of ours is first renamed aside to OUT/.<seq>.replaced
+    and removed only once the new one is in: at every instant OUT/<seq> is absent, the old or the new output."""
+    if os.path.lexists(plan.out):
+        os.replace(plan.out, plan.replaced)
+    crash_point("convert.rename")
+    os.replace(plan.partial, plan.out)
+    crash_point("convert.renamed")
+    if plan.replaced.exists():
+        _remove(plan.replaced, (META_FILE,))
+
+
+def _merge(plan: Plan) -> None:
+    """Merge the segments into events.h5 chunk by chunk, write frames.csv, labels and meta.yaml (last: it marks
+    the partial merged). Every file is written atomically and from the segments alone, so a kill anywhere here is
+    redone by the rerun to the same bytes."""
     segments = plan.segments()
     windows = [w.name for w in plan.config.windows]
     counts = []
+    folder = plan.partial / SEGMENTS_DIR
     with atomic_path(plan.partial / EVENTS_FILE) as tmp, h5py.File(tmp, "w") as out:
         for name in windows:
-            first = open_h5(plan.partial / "segments" / f"{segments[0][0]:06d}.h5", "segment")
+            first = open_h5(folder / f"{segments[0][0]:06d}.h5", "segment")
             template = first[name]
             shape = (len(plan.frames), *template.shape[1:])
             ds = out.create_dataset(name, shape=shape, dtype=template.dtype, chunks=(1, *shape[1:]),
                                     track_times=False, **blosc_zstd(bitshuffle=False))
             first.close()
             for a, _ in segments:
-                with open_h5(plan.partial / "segments" / f"{a:06d}.h5", "segment") as seg:
+                with open_h5(folder / f"{a:06d}.h5", "segment") as seg:
                     src = seg[name]
                     for i in range(src.shape[0]):
                         filter_mask, chunk = src.id.read_direct_chunk((i, 0, 0, 0))
                         ds.id.write_direct_chunk((a + i, 0, 0, 0), chunk, filter_mask)
+                crash_point("convert.merge")
         for a, _ in segments:
-            with open_h5(plan.partial / "segments" / f"{a:06d}.h5", "segment") as seg:
+            with open_h5(folder / f"{a:06d}.h5", "segment") as seg:
                 counts.append(np.asarray(seg.attrs["counts"]))
     counts_all = np.concatenate(counts)
     seq = Sequence(plan.source)  # one reading of its timestamps and calibration for everything below
@@ -295,13 +451,10 @@ def _finish(plan: Plan) -> None:
                          window_t1_us={w: plan.bounds[w][1] for w in windows},
                          window_events={w: counts_all[:, i] for i, w in enumerate(windows)})
     write_bytes_atomic(plan.partial / FRAMES_FILE, record.csv_bytes())
+    crash_point("convert.frames")
     _carry_labels(plan, seq)
     write_bytes_atomic(plan.partial / META_FILE, converted_meta(plan, seq, record).yaml_bytes())
-    shutil.rmtree(plan.partial / "segments")
-    (plan.partial / "run_key").unlink()
-    if plan.out.exists():
-        shutil.rmtree(plan.out)
-    os.replace(plan.partial, plan.out)
+    crash_point("convert.meta")
 
 
 def _carry_labels(plan: Plan, seq: Sequence) -> None:
@@ -356,7 +509,7 @@ def converted_meta(plan: Plan, seq: Sequence, record: FrameRecord) -> ConvertedM
 @dataclass
 class SequenceReport:
     name: str
-    status: str  # converted, resumed, up to date
+    status: str  # converted, resumed, replaced (an older conversion of other inputs or config), up to date
     frames: int = 0
     events_read: int = 0
     seconds: float = 0.0
@@ -366,19 +519,32 @@ def convert(sources: list[Path], out_root: Path, config: ConvertConfig, workers:
             frames: slice | None = None, labels: Path | None = None, progress: bool = True,
             stop_after_segments: int | None = None, executor: str = "local") -> list[SequenceReport]:
     """Convert every sequence; segments of all sequences share one pool of `workers` processes (or Ray tasks).
+    The whole run holds OUT's lock: a second run into the same OUT fails at once.
 
     `stop_after_segments` ends the run early after that many new segments (for tests of resuming)."""
     if executor == "ray":  # tasks may run on other nodes, in other working directories
         sources, out_root = [Path(s).resolve() for s in sources], Path(out_root).resolve()
         labels = labels.resolve() if labels else None
-    out_root.mkdir(parents=True, exist_ok=True)
-    plans = [plan_sequence(s, out_root, config, frames, labels) for s in sources]
+    plans = [plan_sequence(s, Path(out_root), config, frames, labels) for s in sources]
     names = [p.name for p in plans]
     if len(set(names)) != len(names):
         raise DsecmodError(f"two sequences share a name: {names}", fix="convert them into different --out folders")
+    for plan in plans:  # before OUT is created: it may not lie inside an input
+        _refuse_overlap(plan)
+    with output_lock(output_folder(out_root, "--out folder")):
+        for plan in plans:
+            _check_place(plan)
+        for plan in plans:
+            _recover(plan)
+        return _convert_plans(plans, workers, progress, stop_after_segments, executor)
+
+
+def _convert_plans(plans: list[Plan], workers: int, progress: bool, stop_after_segments: int | None,
+                   executor: str) -> list[SequenceReport]:
     reports: list[SequenceReport] = []
     pending: list[tuple[Plan, int, int]] = []
     bars: dict[str, tqdm[NoReturn]] = {}
+    ready: list[Plan] = []  # nothing left to convert, only to finish
     for plan in plans:
         state = _state(plan)
         if state == "done":
@@ -386,11 +552,16 @@ def convert(sources: list[Path], out_root: Path, config: ConvertConfig, workers:
             continue
         if state == "fresh":
             _start(plan)
-        done = _finished_segments(plan)
-        reports.append(SequenceReport(plan.name, "resumed" if state == "resume" and done else "converted"))
+        done = {a for a, _ in plan.segments()} if state == "merged" else _finished_segments(plan)
+        status = ("replaced" if os.path.lexists(plan.out) else
+                  "resumed" if state != "fresh" and done else "converted")
+        reports.append(SequenceReport(plan.name, status))
         bars[plan.name] = tqdm(total=len(plan.frames), desc=plan.name, unit="frame", disable=not progress,
                                initial=sum(b - a for a, b in plan.segments() if a in done), mininterval=0.5)
-        pending += [(plan, a, b) for a, b in plan.segments() if a not in done]
+        todo = [(plan, a, b) for a, b in plan.segments() if a not in done]
+        pending += todo
+        if not todo:
+            ready.append(plan)
     by_name = {r.name: r for r in reports}
     remaining = {p.name: sum(1 for q, _, _ in pending if q.name == p.name) for p in plans}
     started = time.perf_counter()
@@ -403,6 +574,8 @@ def convert(sources: list[Path], out_root: Path, config: ConvertConfig, workers:
         bars[plan.name].update(result.frames)
         remaining[plan.name] -= 1
 
+    for plan in ready:
+        _finish(plan)
     tasks = pending if budget is None else pending[:budget]
     for (plan, _, _), result in run_tasks(convert_segment, tasks, executor, workers):
         finished(plan, result)

@@ -149,7 +149,7 @@ def test_interrupted_conversion_resumes_to_identical_bytes(tmp_path: Path, synth
     assert tree_digest(resumed / synth_day.name) == tree_digest(straight / synth_day.name)
     again = convert([synth_day], resumed, config, progress=False)
     assert again[0].status == "up to date"
-    assert convert([synth_day], resumed, config, progress=False, frames=slice(0, 4))[0].status == "converted"
+    assert convert([synth_day], resumed, config, progress=False, frames=slice(0, 4))[0].status == "replaced"
 
 
 def test_two_workers_give_the_same_output(tmp_path: Path, synth_day: Path, converted: Path) -> None:

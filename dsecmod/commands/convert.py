@@ -13,7 +13,9 @@ DESCRIPTION = """\
 For each sequence write OUT/<seq>/: meta.yaml, frames.csv, rgb/%06d.png (aligned 640x480 RGB),
 events.h5 (one dataset per window, frames x C x 480 x 640) and labels carried over. Windows default to
 DSEC-MOD's exposure, 2x exposure and frame interval, all ending at the exposure end. A rerun skips finished
-sequences with the same config and resumes an interrupted one where it stopped.
+sequences with the same config and resumes an interrupted (even killed) one where it stopped; a finished
+conversion of other inputs, config or frames is replaced. A folder in OUT that dsecmod did not write is never
+removed (the run is refused), and a second run into the same OUT fails at once (docs/convert.md).
 
 example: dsecmod convert data/synth_day data/synth_night --out converted --workers 2"""
 
@@ -45,6 +47,9 @@ def main(args: argparse.Namespace) -> int:
     print(f"{'sequence':24} {'status':11} {'frames':>7} {'events read':>12}")
     for r in reports:
         print(f"{r.name:24} {r.status:11} {r.frames:7d} {r.events_read:12,d}")
+    for r in reports:
+        if r.status == "replaced":
+            print(f"replaced the earlier conversion in {Path(args.out) / r.name} (other inputs, config or frames)")
     frames_done = sum(r.frames for r in reports if r.status != "up to date")
     events_done = sum(r.events_read for r in reports)
     seconds = max((r.seconds for r in reports), default=0.0)

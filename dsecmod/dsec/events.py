@@ -31,11 +31,15 @@ class EventStream:
     """Read-only view of one DSEC events.h5; nothing is read until a window or chunk asks for it.
 
     `window(t0_us, t1_us)` returns the events with absolute time in [t0, t1): `ms_to_idx` bounds the index range
-    conservatively, a binary search on `t` inside that range refines it, and only that range is decoded.
+    conservatively, a binary search on `t` inside that range refines it, and only that range is decoded. With a
+    `sensor` (width, height) every window is checked to lie on it (a damaged chunk decodes to any coordinates, which
+    would index lookup tables out of bounds): one vectorised max per window.
     """
 
-    def __init__(self, path: str | Path, cache_bytes: int = DEFAULT_CHUNK_CACHE_BYTES) -> None:
+    def __init__(self, path: str | Path, cache_bytes: int = DEFAULT_CHUNK_CACHE_BYTES,
+                 sensor: tuple[int, int] | None = None) -> None:
         self.path = Path(path)
+        self.sensor = sensor
         self._file = open_h5(self.path, "events file", cache_bytes)
         try:
             self._datasets = self._open_datasets()
@@ -161,7 +165,17 @@ class EventStream:
             x = self._datasets["x"][lo:hi]
             y = self._datasets["y"][lo:hi]
             p = self._datasets["p"][lo:hi]
+        if self.sensor is not None:
+            self._check_on_sensor(x, y, lo, hi, self.sensor)
         return Events(x=x, y=y, p=p, t=t)
+
+    def _check_on_sensor(self, x: np.ndarray, y: np.ndarray, lo: int, hi: int, sensor: tuple[int, int]) -> None:
+        width, height = sensor
+        x_max, y_max = int(x.max()), int(y.max())
+        if x_max >= width or y_max >= height:
+            raise DsecmodError(
+                f"events {lo}..{hi} lie outside the {width}x{height} sensor (x up to {x_max}, y up to {y_max})",
+                self.path, REDOWNLOAD_FIX)
 
     def read_range(self, lo: int, hi: int) -> Events:
         """Events by index range [lo, hi), clipped to the file."""

@@ -7,6 +7,7 @@ reading the events: `summary()` costs a few hundred small reads on any size of f
 from __future__ import annotations
 
 import struct
+from collections.abc import Iterable
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
@@ -103,8 +104,9 @@ class Sequence:
         return found
 
     def events(self) -> EventStream:
-        """The left event camera's stream; the caller closes it (or uses `with`)."""
-        return EventStream(self.require("events"))
+        """The left event camera's stream, its windows checked to lie on the sensor; the caller closes it (or uses
+        `with`)."""
+        return EventStream(self.require("events"), sensor=(EVENT_WIDTH, EVENT_HEIGHT))
 
     @cached_property
     def calibration(self) -> Calibration:
@@ -114,7 +116,15 @@ class Sequence:
     def rectify_map(self) -> RectifyMap:
         """From rectify_map.h5 when present, else rebuilt from the calibration."""
         found = self.find("rectify_map")
-        return RectifyMap.from_h5(found) if found else RectifyMap.from_calibration(self.calibration)
+        if found is None:
+            return RectifyMap.from_calibration(self.calibration)
+        rectify_map = RectifyMap.from_h5(found)
+        if rectify_map.xy.shape != (EVENT_HEIGHT, EVENT_WIDTH, 2):
+            raise DsecmodError(f"rectify_map has shape {rectify_map.xy.shape}, the sensor needs "
+                               f"({EVENT_HEIGHT}, {EVENT_WIDTH}, 2)", found,
+                               "download this sequence's rectify_map.h5 again (or delete it: it is rebuilt from the "
+                               "calibration)")
+        return rectify_map
 
     @cached_property
     def frame_timing(self) -> FrameTiming:
@@ -180,10 +190,8 @@ class Sequence:
             n_images = len(pngs)
             if n_frames is not None and n_images != n_frames:
                 problems.append(f"{images}: {n_images} images but {n_frames} timestamps")
-            if pngs:
-                size = png_size(pngs[0])
-                if size != (RGB_WIDTH, RGB_HEIGHT):
-                    problems.append(f"{pngs[0]}: size {size[0]}x{size[1]}, DSEC's rectified RGB is 1440x1080")
+            problems += [f"{png}: size {w}x{h}, DSEC's rectified RGB is {RGB_WIDTH}x{RGB_HEIGHT}"
+                         for png, (w, h) in odd_image_sizes(pngs)]
 
         try:
             self.calibration
@@ -191,6 +199,11 @@ class Sequence:
             problems.append(str(exc))
         if self.find("rectify_map") is None:
             problems.append(f"{self.path}: no rectify_map.h5 (it will be rebuilt from the calibration)")
+        else:
+            try:
+                self.rectify_map
+            except DsecmodError as exc:
+                problems.append(str(exc))
 
         labels = self.find("labels")
         n_boxes = sum(1 for _ in labels.open()) - 1 if labels else None
@@ -237,6 +250,13 @@ def check_event_index(stream: EventStream, samples: int = 128) -> list[str]:
     if np.any(np.diff(t) < 0):
         return [f"{stream.path}: event timestamps are not non-decreasing (sampled)"]
     return []
+
+
+def odd_image_sizes(paths: Iterable[Path]) -> list[tuple[Path, tuple[int, int]]]:
+    """The images of `paths` that are not DSEC's 1440x1080, with their sizes, from the PNG headers (24 bytes an
+    image): an odd frame would otherwise be warped into a wrong alignment without a word."""
+    sizes = ((path, png_size(path)) for path in paths)
+    return [(path, size) for path, size in sizes if size != (RGB_WIDTH, RGB_HEIGHT)]
 
 
 def png_size(path: Path) -> tuple[int, int]:
