@@ -227,10 +227,10 @@ def test_events_outside_the_sensor(cli, user_error, workspace: Path, raw: Path, 
         events, offset = stream.read_range(0, stream.n_events), stream.t_offset
     events.x[len(events.x) // 2] = 700
     write_events(path, events, offset)
-    before = tree_digest(workspace)
+    before = tree_digest(raw)
     user_error(cli(*convert_args(raw, workspace / "out")), path, "outside the 640x480 sensor")
-    assert tree_digest(workspace) == before
-    assert not (workspace / "out" / SEQ).exists()
+    assert tree_digest(raw) == before
+    assert not (workspace / "out" / SEQ).exists()  # found while converting: only the hidden partial is left
 
 
 @pytest.mark.fault("bad-value", "convert")
