@@ -123,26 +123,30 @@ def test_a_finished_conversion_of_another_run_is_replaced_and_said(cli, workspac
 
 # --- crash: a kill at any point of the last phase; the rerun finishes byte-identically ----------------------------
 
-# (crash point, whether OUT/tiny holds the new output after the kill)
-POINTS = [("convert.segment@2", False), ("convert.merge@2", False), ("convert.frames", False),
-          ("convert.meta", False), ("convert.cleanup@2", False), ("convert.rename", False), ("convert.renamed", True)]
+# (crash point, what OUT/tiny holds after the kill: the old output, none (the old one moved aside) or the new one)
+POINTS = [("convert.segment@2", "old"), ("convert.merge@2", "old"), ("convert.frames", "old"),
+          ("convert.meta", "old"), ("convert.cleanup@2", "old"), ("convert.rename", "none"), ("convert.renamed", "new")]
 
 
 @pytest.mark.fault("crash", "convert")
 @pytest.mark.parametrize("point, new_in", POINTS, ids=[p for p, _ in POINTS])
 def test_a_kill_replacing_an_older_output_resumes_byte_identically(cli, cli_process, workspace: Path, raw: Path,
                                                                      config: Path, tree_digest, point: str,
-                                                                     new_in: bool) -> None:
+                                                                     left: str) -> None:
     """OUT/tiny holds a conversion of the default config; a run with another config is killed at `point`: until the
-    new output is renamed in, OUT/tiny is the old one, byte for byte; the rerun gives an uninterrupted run's bytes."""
+    new output is renamed in, OUT/tiny is the old one byte for byte (or, between the two renames, absent with the old
+    one whole in OUT/.tiny.replaced); the rerun gives an uninterrupted run's bytes."""
     straight = workspace / "straight"
     assert cli(*convert_args(raw, straight, "--convert-config", config)).code == 0
     out = workspace / "converted"
     old = relative_digest(tree_digest, out / SEQ)
     killed = cli_process(*convert_args(raw, out, "--convert-config", config), env={CRASH_ENV: point})
     assert killed.code == -9, killed.stderr  # the crash point was reached
-    after_kill = relative_digest(tree_digest, out / SEQ)
-    assert after_kill == (relative_digest(tree_digest, straight / SEQ) if new_in else old)
+    if left == "none":
+        assert not (out / SEQ).exists() and relative_digest(tree_digest, out / f".{SEQ}.replaced") == old
+    else:
+        expected = relative_digest(tree_digest, straight / SEQ) if left == "new" else old
+        assert relative_digest(tree_digest, out / SEQ) == expected
     rerun = cli(*convert_args(raw, out, "--convert-config", config))
     assert rerun.code == 0, rerun.stderr
     assert relative_digest(tree_digest, out / SEQ) == relative_digest(tree_digest, straight / SEQ)
