@@ -129,7 +129,7 @@ POINTS = [("convert.segment@2", "old"), ("convert.merge@2", "old"), ("convert.fr
 
 
 @pytest.mark.fault("crash", "convert")
-@pytest.mark.parametrize("point, new_in", POINTS, ids=[p for p, _ in POINTS])
+@pytest.mark.parametrize("point, left", POINTS, ids=[p for p, _ in POINTS])
 def test_a_kill_replacing_an_older_output_resumes_byte_identically(cli, cli_process, workspace: Path, raw: Path,
                                                                      config: Path, tree_digest, point: str,
                                                                      left: str) -> None:
