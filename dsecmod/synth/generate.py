@@ -32,8 +32,8 @@ from dsecmod.synth.calibration import synthetic_calibration
 from dsecmod.synth.dvs import PixelState, assemble_step, dvs_step
 from dsecmod.synth.render import StreetRenderer, View
 from dsecmod.synth.sensor import GAMMA_LUT, expose
-from dsecmod.synth.textures import facade_texture, ground_texture, road_user_texture, sky_texture
-from dsecmod.synth.world import EgoTrajectory, plan_road_users
+from dsecmod.synth.textures import Texture, facade_texture, ground_texture, road_user_texture, sky_texture
+from dsecmod.synth.world import EgoTrajectory, RoadUser, plan_road_users
 
 FRAME_START_US = 60_000  # first image 60 ms after the first event: its frame-interval window is covered
 AE_TARGET = 0.45  # auto-exposure aims at exposure_ms * mean radiance = AE_TARGET
@@ -118,18 +118,30 @@ def synthesize(out_root: str | Path, name: str, config: SynthConfig, calibration
     return replace(result, path=final)
 
 
-def _generate(folder: Path, name: str, config: SynthConfig, calib: Calibration, progress: bool) -> SynthResult:
+def plan_street(rng: np.random.Generator, config: SynthConfig, coarseness: float = 1.0
+                ) -> tuple[EgoTrajectory, Texture, tuple[Texture, Texture], Texture, list[tuple[RoadUser, Texture]]]:
+    """The street of a sequence before any rendering: ego drive, road users and every texture, drawn from `rng`
+    in a fixed order. `coarseness` multiplies every texel size: the generator uses 1, the seed sweep of the tests a
+    coarse one (cheap, and it makes the street's-end edge cases more frequent)."""
     light = ILLUMINATIONS[config.illumination]
     night = config.illumination != "day"
-    rng = np.random.default_rng(config.seed)
-    t_offset = 50_000_000_000 + 1_000_000 * (config.seed % 100_000)
     ego = EgoTrajectory(rng, config.seconds, light.speed_range_m_s)
     users = plan_road_users(rng, config.seconds, ego)
     length = ego.max_z + 250.0
-    ground = ground_texture(rng, length, 12.0, 0.05, night)
-    facades = (facade_texture(rng, length, 22.0, 0.05, night), facade_texture(rng, length, 22.0, 0.05, night))
-    sky = sky_texture(rng, 6000.0, 1600.0, 2.0, horizon_m=200.0)
-    user_textures = [(u, road_user_texture(rng, u.cls, u.width_m, u.height_m, u.facing, night)) for u in users]
+    texel = 0.05 * coarseness
+    ground = ground_texture(rng, length, 12.0, texel, night)
+    facades = (facade_texture(rng, length, 22.0, texel, night), facade_texture(rng, length, 22.0, texel, night))
+    sky = sky_texture(rng, 6000.0, 1600.0, 2.0 * coarseness, horizon_m=200.0)
+    user_textures = [(u, road_user_texture(rng, u.cls, u.width_m, u.height_m, u.facing, night, 0.04 * coarseness))
+                     for u in users]
+    return ego, ground, facades, sky, user_textures
+
+
+def _generate(folder: Path, name: str, config: SynthConfig, calib: Calibration, progress: bool) -> SynthResult:
+    light = ILLUMINATIONS[config.illumination]
+    rng = np.random.default_rng(config.seed)
+    t_offset = 50_000_000_000 + 1_000_000 * (config.seed % 100_000)
+    ego, ground, facades, sky, user_textures = plan_street(rng, config)
     gray = StreetRenderer("gray", light.ambient, ground, facades, sky, user_textures, ego)
     rgb = StreetRenderer("rgb", light.ambient, ground, facades, sky, user_textures, ego)
 

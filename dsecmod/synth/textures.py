@@ -89,6 +89,8 @@ def facade_texture(rng: np.random.Generator, length_m: float, height_m: float, t
             albedo[r0:r1] = 0.04
             z += width * 0.5
             continue
+        if r1 == r0:  # the street ends within this texel: no room for another building
+            break
         colour = rng.uniform(0.25, 0.7, 3).astype(np.float32) * rng.uniform(0.7, 1.0)
         block = np.broadcast_to(colour, (r1 - r0, cols, 3)).copy()
         block *= (1 + 0.03 * noise(rng, (r1 - r0, cols), (1.5, 5.0), (0.5, 0.5)))[..., None]
