@@ -119,6 +119,7 @@ def record(inputs: ReviewInputs, rec: rr.RecordingStream, points: bool = False, 
                 rec.send_columns(f"events/{w}", indexes=index(select), columns=_window_columns(tensors, inputs.drawing))
             if stream is not None and rectifier is not None:
                 _send_points(inputs, rec, rows, stream, rectifier, index(select))
+            rec.flush()  # hand the batch to the sink now: memory stays flat whatever the sequence length
             bar.update(len(rows))
     bar.close()
     if stream is not None:
