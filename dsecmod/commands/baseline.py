@@ -5,7 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from dsecmod.commands.arguments import deprecated_alias, name_list
+from dsecmod.commands.arguments import deprecated_alias, name_list, output_file
+from dsecmod.files import output_folder
 from dsecmod.errors import DsecmodError
 
 SUMMARY = "train, predict and score the bundled RENet and its fusion alternatives"
@@ -99,7 +100,10 @@ def main(args: argparse.Namespace) -> int:
         return _sanity(args)
     from dsecmod.baseline.predict import predict
 
-    out = Path(args.out) if args.action == "predict" else _run_folder(args.run) / f"pred_{args.part}.csv"
+    if args.action == "eval" and args.json:
+        output_file(args.json, "--json output")
+    out = output_file(args.out, "--out predictions") if args.action == "predict" else \
+        _run_folder(args.run) / f"pred_{args.part}.csv"
     report = predict(args.run, args.data, out, args.split_file, args.part, args.device, not args.quiet, args.top)
     print(f"{report.clips} clips -> {report.tubelets:,} tubelets ({report.tubelets_path}) and {report.detections:,} "
           f"per-frame detections ({report.detections_path}) in {report.seconds:.1f} s")
@@ -168,6 +172,7 @@ def _train(args: argparse.Namespace) -> int:
 
     if not Path(args.shards).is_dir():
         raise DsecmodError("shards folder not found", args.shards, "export them first: dsecmod export shards ...")
+    output_folder(args.out, "run folder")
     report = train(RunSettings(args.model, args.train_config, str(Path(args.shards).resolve()), args.seed), args.out,
                    max_steps=args.max_steps, minutes=args.minutes, device=args.device, workers=args.loader_workers,
                    progress=not args.quiet)

@@ -69,6 +69,7 @@ def main(args: argparse.Namespace) -> int:
 
     out = str(args.out).rstrip("/") or "."
     plan = steps(out, args.quick)
+    _refuse_foreign(Path(out), plan)
     started = time.perf_counter()
     for i, argv in enumerate(plan, 1):
         if argv[0] == "synth" and (Path(argv[1]) / argv[3] / "synth.yaml").is_file():
@@ -81,6 +82,21 @@ def main(args: argparse.Namespace) -> int:
             return status
     print(_summary(Path(out), time.perf_counter() - started))
     return 0
+
+
+def _refuse_foreign(out: Path, plan: list[list[str]]) -> None:
+    """OUT must be a folder (created) holding only what the demo writes (a rerun resumes), so that no step
+    replaces a user's files: anything else in it is one `DsecmodError` naming it."""
+    from dsecmod.errors import DsecmodError
+    from dsecmod.files import output_folder
+
+    output_folder(out, "demo folder")
+    ours = {Path(arg).relative_to(out).parts[0] for argv in plan for arg in argv if Path(arg).is_relative_to(out)
+            and Path(arg) != out}
+    foreign = sorted(p.name for p in out.iterdir() if p.name not in ours and not p.name.startswith("."))
+    if foreign:
+        raise DsecmodError(f"the demo folder holds files the demo does not write ({', '.join(foreign[:3])})", out,
+                           "choose a new or empty folder for the demo")
 
 
 def _summary(out: Path, seconds: float) -> str:

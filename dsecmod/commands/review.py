@@ -6,7 +6,7 @@ import argparse
 import time
 from pathlib import Path
 
-from dsecmod.commands.arguments import frame_range
+from dsecmod.commands.arguments import frame_range, output_file
 
 SUMMARY = "review a converted sequence in rerun: RGB, windows, labels, predictions, findings"
 DESCRIPTION = """\
@@ -46,6 +46,8 @@ def main(args: argparse.Namespace) -> int:
     from dsecmod.review.inputs import load_review_inputs
     from dsecmod.review.record import save, serve, spawn
 
+    if args.save:
+        output_file(args.save, "--save recording")
     inputs = load_review_inputs(args.sequence, args.labels, args.pred, args.report, frame_range(args.frames),
                                 args.min_score)
     if args.spawn:

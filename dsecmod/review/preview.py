@@ -13,6 +13,7 @@ from tqdm import tqdm
 
 from dsecmod.dsec.images import write_rgb_png
 from dsecmod.errors import DsecmodError
+from dsecmod.files import output_folder
 from dsecmod.review.inputs import ReviewInputs
 from dsecmod.review.render import caption, draw_boxes, window_image
 
@@ -84,8 +85,7 @@ def preview(inputs: ReviewInputs, out: str | Path, every: int = 10, with_video: 
             progress: bool = True) -> PreviewSummary:
     if every < 1:
         raise DsecmodError(f"--every {every} must be at least 1", fix="e.g. --every 10")
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = output_folder(out, "preview folder")
     sheets = contact_sheets(inputs, out, every, progress)
     mp4 = out / f"{inputs.seq.name}.mp4" if with_video else None
     n = video(inputs, mp4, progress) if mp4 is not None else 0

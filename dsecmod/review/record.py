@@ -27,7 +27,7 @@ from dsecmod.dsec.events import EventStream
 from dsecmod.dsec.sequence import Sequence
 from dsecmod.errors import DsecmodError
 from dsecmod.events.representations import Drawing
-from dsecmod.files import tmp_path
+from dsecmod.files import output_folder, tmp_path
 from dsecmod.geometry.align import EventRectifier
 from dsecmod.review.inputs import SEVERITY_RGB, ReviewInputs, drawn_labels
 from dsecmod.review.render import LEVEL_RGB, DrawnBox, histogram_levels, level_name, window_image
@@ -244,7 +244,7 @@ def _send_points(inputs: ReviewInputs, rec: rr.RecordingStream, rows: np.ndarray
 def save(inputs: ReviewInputs, out: str | Path, points: bool = False, progress: bool = True) -> RecordSummary:
     """Write the review as an .rrd file (no viewer needed), atomically."""
     out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
+    output_folder(out.parent, "folder of the recording")
     tmp = tmp_path(out)
     rec = rr.RecordingStream(APPLICATION_ID, recording_id=f"{inputs.seq.name}")
     try:

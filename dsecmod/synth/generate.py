@@ -26,6 +26,7 @@ from dsecmod.dsec.frames import write_exposure_timestamps, write_timestamps
 from dsecmod.dsec.images import write_dsec_png
 from dsecmod.dsec.rectify import RectifyMap
 from dsecmod.errors import DsecmodError
+from dsecmod.files import output_folder
 from dsecmod.events.record import Events
 from dsecmod.labels.canonical import LabelsMeta, empty_labels, write_labels
 from dsecmod.synth.calibration import synthetic_calibration
@@ -44,6 +45,7 @@ READ_NOISE_E = 8.0
 LabelRow = tuple[int, int, int, str, float, float, float, float, int]
 MIN_VISIBLE_PX = 12
 MIN_VISIBLE_FRACTION = 0.15
+MARKER = "synth.yaml"  # the config a sequence was made with: what marks a folder as synth's own
 
 
 @dataclass(frozen=True)
@@ -100,10 +102,13 @@ def synthesize(out_root: str | Path, name: str, config: SynthConfig, calibration
                overwrite: bool = False, progress: bool = True) -> SynthResult:
     """Write `out_root/name/` in the DSEC layout plus labels.csv/labels.yaml; atomic: the sequence appears only
     when complete (it is built in `out_root/.name.partial/`)."""
-    out_root = Path(out_root)
+    out_root = output_folder(out_root)
     final = out_root / name
     if final.exists() and not overwrite:
         raise DsecmodError("sequence folder already exists", final, "choose another --name or pass --overwrite")
+    if final.exists() and not (final / MARKER).is_file():  # --overwrite replaces only what synth wrote
+        raise DsecmodError(f"not a synthetic sequence (no {MARKER}); --overwrite replaces only those", final,
+                           "choose another --name, or move the folder away")
     partial = out_root / f".{name}.partial"
     shutil.rmtree(partial, ignore_errors=True)
     partial.mkdir(parents=True)
@@ -165,7 +170,7 @@ def _generate(folder: Path, name: str, config: SynthConfig, calib: Calibration, 
     write_exposure_timestamps(folder / "images/left/exposure_timestamps.txt", start, end)
     source = f"dsecmod {__version__} synth seed={config.seed} illumination={config.illumination}"
     write_labels(folder, table, LabelsMeta(sequence=name, source=source, n_frames=len(ts)))
-    (folder / "synth.yaml").write_text(yaml.safe_dump({"dsecmod": __version__, **asdict(config)}, sort_keys=False))
+    (folder / MARKER).write_text(yaml.safe_dump({"dsecmod": __version__, **asdict(config)}, sort_keys=False))
     return SynthResult(folder, n_events, len(ts), len(table), len(np.unique(table["track_id"])))
 
 
