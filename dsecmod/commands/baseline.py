@@ -6,8 +6,8 @@ import argparse
 from pathlib import Path
 
 from dsecmod.commands.arguments import deprecated_alias, name_list, output_file
-from dsecmod.files import output_folder
 from dsecmod.errors import DsecmodError
+from dsecmod.files import output_folder
 
 SUMMARY = "train, predict and score the bundled RENet and its fusion alternatives"
 DESCRIPTION = """\

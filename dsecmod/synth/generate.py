@@ -26,8 +26,8 @@ from dsecmod.dsec.frames import write_exposure_timestamps, write_timestamps
 from dsecmod.dsec.images import write_dsec_png
 from dsecmod.dsec.rectify import RectifyMap
 from dsecmod.errors import DsecmodError
-from dsecmod.files import output_folder
 from dsecmod.events.record import Events
+from dsecmod.files import output_folder
 from dsecmod.labels.canonical import LabelsMeta, empty_labels, write_labels
 from dsecmod.synth.calibration import synthetic_calibration
 from dsecmod.synth.dvs import PixelState, assemble_step, dvs_step
