@@ -39,6 +39,8 @@ FRAME_COLUMNS = ("frame", "t_us", "exposure_start_us", "exposure_end_us")
 WINDOW_COLUMNS = ("t0_us", "t1_us", "events")  # per window w: w_t0_us, w_t1_us, w_events
 CONVERT_FIX = "convert the raw sequence first: dsecmod convert SEQ_DIR --out OUT"
 AGAIN_FIX = "convert the sequence again"
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+PNG_END = b"\x00\x00\x00\x00IEND\xaeB`\x82"  # the IEND chunk, the last 12 bytes of every whole PNG
 
 
 def rgb_name(frame: int) -> str:
@@ -74,12 +76,13 @@ class FrameRecord:
     @classmethod
     def read(cls, path: Path, windows: tuple[str, ...]) -> "FrameRecord":
         """frames.csv at `path`, with the columns of `windows`."""
-        reader = csv.reader(io.StringIO(read_input_bytes(path, AGAIN_FIX).decode()))
-        header = next(reader, [])
         try:
+            reader = csv.reader(io.StringIO(read_input_bytes(path, AGAIN_FIX).decode()))
+            header = next(reader, [])
             rows = np.array([[int(v) for v in row] for row in reader], dtype=np.int64).reshape(-1, len(header))
-        except ValueError:
-            raise DsecmodError("frames.csv holds a non-integer value or a short row", path, AGAIN_FIX) from None
+        except (ValueError, csv.Error):  # UnicodeDecodeError is a ValueError
+            raise DsecmodError("frames.csv holds a non-integer value, a short row or bytes that are not text", path,
+                               AGAIN_FIX) from None
         col = {name: rows[:, i] for i, name in enumerate(header)}
         try:
             return cls(frame=col["frame"], t_us=col["t_us"], exposure_start_us=col["exposure_start_us"],
@@ -126,7 +129,7 @@ class ConvertedMeta:
         """meta.yaml of the converted sequence in `folder`; a missing key or a value of the wrong type is an error
         naming the file."""
         path = folder / META_FILE
-        data = read_yaml_mapping(path, "meta.yaml", CONVERT_FIX)
+        data = read_yaml_mapping(path, "meta.yaml", AGAIN_FIX)
         try:
             return record_from_data(cls, data)
         except RecordError as exc:
@@ -200,21 +203,65 @@ class ConvertedSequence:
         with open_h5(self.events_path, "converted events") as f:
             yield f
 
+    def check_whole(self) -> np.ndarray:
+        """Check what an export reads besides meta.yaml: frames.csv holds rows, as many as meta.yaml says and as
+        every events.h5 window holds, and every RGB PNG is whole (`png_size`); returns each row's PNG size. A
+        damaged sequence would otherwise give fewer samples, or shards holding cut PNGs hashed as good."""
+        rows, frames_path = self.n_frames, self.folder / FRAMES_FILE
+        if rows == 0:
+            raise DsecmodError("frames.csv holds no frame", frames_path, AGAIN_FIX)
+        if rows != self.meta.frames:
+            raise DsecmodError(f"frames.csv holds {rows} rows, meta.yaml says {self.meta.frames}", frames_path,
+                               AGAIN_FIX)
+        with self.events() as f:
+            for w in self.window_names:
+                held = len(f[w]) if w in f else None
+                if held != rows:
+                    what = f"holds {held} rows of window '{w}'" if held is not None else f"lacks window '{w}'"
+                    raise DsecmodError(f"events.h5 {what}, frames.csv {rows} rows", self.events_path, AGAIN_FIX)
+        return np.array([png_size(self.rgb_path(r)) for r in range(rows)], np.int64)
+
     def windows(self, row: int, names: tuple[str, ...] | None = None) -> dict[str, np.ndarray]:
         """The window tensors of one row (opens events.h5 for this read only; use `events()` for many)."""
         with self.events() as f:
             return {w: f[w][row] for w in (names or self.window_names)}
 
 
+def png_size(path: Path) -> int:
+    """The size of the whole PNG at `path`, checked cheaply (two short reads, no decode): it starts with the PNG
+    signature and ends with the IEND chunk. Missing, cut short or not a PNG is an error naming it."""
+    try:
+        with path.open("rb") as f:
+            head = f.read(len(PNG_SIGNATURE))
+            size = f.seek(0, io.SEEK_END)
+            f.seek(max(0, size - len(PNG_END)))
+            tail = f.read()
+    except FileNotFoundError:
+        raise DsecmodError("RGB image not found", path, AGAIN_FIX) from None
+    except OSError as exc:
+        raise DsecmodError(f"cannot read file ({exc.strerror or exc})", path, AGAIN_FIX) from None
+    if head != PNG_SIGNATURE or tail != PNG_END:
+        raise DsecmodError("RGB image is not a whole PNG (cut short or damaged)", path, AGAIN_FIX)
+    return size
+
+
+def _lacks_meta(folder: Path) -> bool:
+    """A folder holding converted files but no meta.yaml (which a finished conversion always writes)."""
+    return not (folder / META_FILE).exists() and any((folder / n).exists() for n in (FRAMES_FILE, EVENTS_FILE))
+
+
 def find_converted(root: str | Path) -> list[ConvertedSequence]:
     """`root` itself when it is a converted sequence, else every converted sequence directly under it, by name.
-    Unfinished conversions (`.name.partial`) are skipped."""
+    Unfinished conversions (`.name.partial`) are skipped; a sequence folder without its meta.yaml is an error."""
     root = Path(root)
     if (root / META_FILE).is_file():
         return [ConvertedSequence.open(root)]
     if root.is_dir():
-        found = [ConvertedSequence.open(p.parent) for p in sorted(root.glob(f"*/{META_FILE}"))
-                 if not p.parent.name.startswith(".")]
+        folders = [p for p in sorted(root.iterdir()) if p.is_dir() and not p.name.startswith(".")]
+        for folder in [root, *folders]:
+            if _lacks_meta(folder):
+                raise DsecmodError("converted sequence lacks meta.yaml", folder / META_FILE, AGAIN_FIX)
+        found = [ConvertedSequence.open(p) for p in folders if (p / META_FILE).is_file()]
         if found:
             return found
     raise DsecmodError("no converted sequences found", root, CONVERT_FIX)

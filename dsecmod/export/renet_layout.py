@@ -8,7 +8,8 @@ from the split) through the one release-pickle writer (labels/formats/renet_pkl.
 Event PNGs are 8-bit RGB in the style of the release (representations.renet_image_from_counts) drawn from the
 converted polarity histograms, or copied when the conversion's representation is already renet_image. Windows go
 by duration: the conversion's three windows sorted by mean length (or --windows SHORT,MIDDLE,LONG). Work is cut
-into chunks of frames, one task each; every PNG is written atomically. A rerun with the same run key
+into chunks of frames, one task each; every PNG is written atomically, DSEC-GT.pkl last (removed first), under
+OUT's lock. A rerun with the same run key
 (`OUT/.renet_run_key`) keeps the PNGs that exist; another key first removes what was there for these sequences.
 """
 
@@ -34,7 +35,7 @@ from dsecmod.events.representations import (
 )
 from dsecmod.executor import run_tasks
 from dsecmod.export.sources import labelled_sequences
-from dsecmod.files import read_input_bytes, write_bytes_atomic
+from dsecmod.files import crash_point, output_folder, output_lock, read_input_bytes, write_bytes_atomic
 from dsecmod.labels.canonical import LabelsMeta, read_labels_or_empty
 from dsecmod.labels.collection import LabelSet
 from dsecmod.labels.formats import renet_pkl
@@ -116,6 +117,7 @@ def write_chunk(task: RenetTask) -> int:
             for folder, window in zip(folders[1:], task.windows):
                 if not (folder / name).is_file():
                     write_rgb_png(folder / name, event_image(f[window][row], rep))
+            crash_point("export.renet")
     return task.stop - task.start
 
 
@@ -142,8 +144,15 @@ def _clear(out: Path, sources: list[ConvertedSequence]) -> None:
 
 def export_renet(root: str | Path, out: str | Path, split_name: str = "dsec-mod", windows: tuple[str, ...] = (),
                  executor: str = "local", workers: int = 1, progress: bool = True) -> RenetReport:
-    """Write the RENet layout of every labelled converted sequence in the split, then DSEC-GT.pkl."""
-    out = Path(out).resolve()
+    """Write the RENet layout of every labelled converted sequence in the split, then DSEC-GT.pkl, holding OUT's
+    lock (`files.output_lock`)."""
+    out = output_folder(Path(out).resolve(), "export folder")
+    with output_lock(out):
+        return _export(root, out, split_name, windows, executor, workers, progress)
+
+
+def _export(root: str | Path, out: Path, split_name: str, windows: tuple[str, ...], executor: str, workers: int,
+            progress: bool) -> RenetReport:
     found = labelled_sequences(root, split_name)
     sources, parts = found.sequences, found.parts
     renet_pkl.train_or_test([s.name for s in sources], load_split(split_name), out / PICKLE)  # before any file
@@ -156,16 +165,17 @@ def export_renet(root: str | Path, out: str | Path, split_name: str = "dsec-mod"
                                f"{seq.meta.representation}", seq.folder / META_FILE,
                                "convert with representation: polarity_histogram (the default)")
         orders[seq.name] = window_order(seq, windows)
+        seq.check_whole()  # the PNGs are copied as they are: a cut one would pass for a frame
         if int(seq.frames.frame[0]) != 0:
             warnings.append(f"{seq.name}: converted from frame {seq.frames.frame[0]}, so files 1..{seq.frames.frame[0]}"
                             f" are absent")
     run_key = hashlib.sha256("|".join(f"{s.name}:{s.meta.run_key}:{orders[s.name]}" for s in sources)
                              .encode()).hexdigest()[:16]
-    out.mkdir(parents=True, exist_ok=True)
     progress_file = out / PROGRESS_FILE
     if not (progress_file.is_file() and progress_file.read_text().strip() == run_key):
         _clear(out, sources)
         write_bytes_atomic(progress_file, run_key.encode())
+    (out / PICKLE).unlink(missing_ok=True)  # written last: its presence means the layout is whole
     tasks = [(RenetTask(str(s.folder), a, min(a + CHUNK_FRAMES, s.n_frames), out, orders[s.name]),)
              for s in sources for a in range(0, s.n_frames, CHUNK_FRAMES)]
     total = sum(s.n_frames for s in sources)

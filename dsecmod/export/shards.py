@@ -6,7 +6,8 @@ The whole sample list is planned first and cut into shards by a size estimate co
 the shards do not depend on the executor or the worker count. Each shard is one task writing `name.tar.tmp` and
 renaming it; members carry fixed metadata (mtime 0, uid/gid 0, no user names) in sorted order, so the same input
 gives byte-identical shards and a rerun of a killed export skips finished shards and rewrites the rest. index.json
-(manifest.py) is written last: its presence means the export finished.
+(manifest.py) is written last: its presence means the export finished. The export holds OUT's lock, and removes
+only files it wrote (docs/export.md).
 """
 
 from __future__ import annotations
@@ -64,13 +65,22 @@ from dsecmod.export.sample import (
     sample_meta,
 )
 from dsecmod.export.sources import labelled_sequences
-from dsecmod.files import atomic_path, read_input_bytes, write_bytes_atomic
+from dsecmod.files import (
+    LOCK_FILE,
+    atomic_path,
+    crash_point,
+    output_folder,
+    output_lock,
+    read_input_bytes,
+    write_bytes_atomic,
+)
 from dsecmod.labels.canonical import read_labels_or_empty, sort_labels
 from dsecmod.labels.taxonomy import load_taxonomy
 
 DEFAULT_SHARD_MB = 256.0
 JPEG_QUALITY = 95
 PROGRESS_FILE = ".export_run_key"  # the run key of an unfinished export in OUT: its finished shards are kept
+OUR_FILES = {MANIFEST, f"{MANIFEST}.tmp", PROGRESS_FILE, f"{PROGRESS_FILE}.tmp", LOCK_FILE}
 SHARD_NAME = re.compile(r"^[A-Za-z0-9_-]+-\d{6}\.tar(\.tmp)?$")
 MEMBER_OVERHEAD = 1024  # a tar header block and the padding of the last block, at most
 JSON_ESTIMATE = 4096  # labels.json + meta.json of one sample, for the size estimate only
@@ -166,6 +176,7 @@ def plan_shards(root: str | Path, out: str | Path, options: ShardOptions) -> Sha
         if missing:
             raise DsecmodError(f"windows {missing} are not in this conversion ({', '.join(seq.window_names)})",
                                seq.folder / META_FILE, "choose --windows among the converted ones")
+        rgb_sizes = seq.check_whole()
         with seq.events() as f:
             here = {w: {"dtype": str(f[w].dtype), "shape": [options.clip, *f[w].shape[1:]]} for w in windows}
         if shapes and here != shapes:
@@ -173,7 +184,12 @@ def plan_shards(root: str | Path, out: str | Path, options: ShardOptions) -> Sha
                                "export sequences converted with the same config together")
         shapes = here
         rows = key_rows(seq.frames.frame, options.clip, options.stride)
-        sources.append(Source(seq, parts[seq.name], rows, _sample_bytes(seq, rows, here, options)))
+        sources.append(Source(seq, parts[seq.name], rows, _sample_bytes(rgb_sizes, rows, here, options)))
+    if not any(len(s.rows) for s in sources):
+        longest = max(sources, key=lambda s: s.seq.n_frames).seq
+        raise DsecmodError(f"--clip {options.clip} is longer than every sequence (the longest, {longest.name}, has "
+                           f"{longest.n_frames} frames): nothing to export", root,
+                           f"use --clip {longest.n_frames} or less")
     metas = (read_labels_or_empty(s.seq.folder)[1] for s in sources)
     taxonomies = {m.taxonomy for m in metas if m is not None} or {"dsec-mod"}
     if len(taxonomies) > 1:
@@ -184,14 +200,13 @@ def plan_shards(root: str | Path, out: str | Path, options: ShardOptions) -> Sha
     return ShardPlan(out, options, tuple(sources), tuple(found.unlabelled), tasks, taxonomies.pop(), shapes)
 
 
-def _sample_bytes(seq: ConvertedSequence, rows: np.ndarray, shapes: dict[str, dict[str, Any]], options: ShardOptions
+def _sample_bytes(rgb_sizes: np.ndarray, rows: np.ndarray, shapes: dict[str, dict[str, Any]], options: ShardOptions
                   ) -> np.ndarray:
-    """Estimated tar bytes per sample: exact .npy sizes (events, and RGB as npy), the converted PNGs' sizes (an
-    upper bound for jpg)."""
+    """Estimated tar bytes per sample: exact .npy sizes (events, and RGB as npy), the converted PNGs' sizes
+    `rgb_sizes` (an upper bound for jpg)."""
+    rgb = rgb_sizes
     if options.image_format == "npy":
-        rgb = np.full(seq.n_frames, npy_size((EVENT_HEIGHT, EVENT_WIDTH, 3), np.uint8), np.int64)
-    else:
-        rgb = np.array([seq.rgb_path(r).stat().st_size for r in range(seq.n_frames)], np.int64)
+        rgb = np.full(len(rgb_sizes), npy_size((EVENT_HEIGHT, EVENT_WIDTH, 3), np.uint8), np.int64)
     window_sum = np.concatenate([[0], np.cumsum(rgb)])
     events = sum(npy_size(s["shape"], s["dtype"]) for s in shapes.values())
     members = options.clip + len(shapes) + 2
@@ -319,15 +334,22 @@ class ExportReport:
 def export_shards(root: str | Path, out: str | Path, options: ShardOptions, executor: str = "local",
                   workers: int = 1, progress: bool = True, stop_after_shards: int | None = None) -> ExportReport:
     """Plan, write the missing shards (all of them unless a killed run with the same run key left some), then
-    index.json. `stop_after_shards` ends early after that many new shards (for tests of resuming)."""
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    index.json, holding OUT's lock (`files.output_lock`). `stop_after_shards` ends early after that many new shards
+    (for tests of resuming)."""
+    out = output_folder(out, "export folder")
+    with output_lock(out):
+        return _export(root, out, options, executor, workers, progress, stop_after_shards)
+
+
+def _export(root: str | Path, out: Path, options: ShardOptions, executor: str, workers: int, progress: bool,
+            stop_after_shards: int | None) -> ExportReport:
     plan = plan_shards(root, out, options)
     progress_file = out / PROGRESS_FILE
-    if (out / MANIFEST).is_file() and load_manifest(out).run_key == plan.run_key:
-        manifest = load_manifest(out)
-        if not _remove_damaged(out, manifest):
-            return ExportReport("up to date", 0, len(plan.tasks), _samples(plan), manifest)
+    finished = _finished_manifest(out)
+    if finished is not None and finished.run_key == plan.run_key:
+        if not _remove_damaged(out, finished):
+            progress_file.unlink(missing_ok=True)  # left by a run killed right after writing index.json
+            return ExportReport("up to date", 0, len(plan.tasks), _samples(plan), finished)
         write_bytes_atomic(progress_file, plan.run_key.encode())  # finished once: keep the whole shards
     resuming = progress_file.is_file() and progress_file.read_text().strip() == plan.run_key
     if not resuming:
@@ -343,21 +365,47 @@ def export_shards(root: str | Path, out: str | Path, options: ShardOptions, exec
         for (task,), result in run_tasks(write_shard, todo, executor, workers):
             results[task.path.name] = result
             bar.update(1)
+            crash_point("export.shard")
     if len(results) < len(plan.tasks):
         return ExportReport("interrupted", len(results) - len(kept), len(kept), _samples(plan), None)
     manifest = build_manifest(plan, results)
+    crash_point("export.index")  # before index.json: the rerun keeps every shard and writes it
     write_manifest(out, manifest)
+    crash_point("export.index")  # after: finished; the rerun is up to date and removes the run key
     progress_file.unlink()
     return ExportReport("resumed" if resuming and kept else "exported", len(results) - len(kept), len(kept),
                         _samples(plan), manifest)
 
 
+def _finished_manifest(out: Path) -> Manifest | None:
+    """The manifest of the export finished in `out`, None where there is none. A corrupt index.json is taken for an
+    unfinished export of ours (and redone) only where `out` holds nothing but what an export writes; in a folder
+    with other files it may be another tool's, so it is an error and nothing is touched."""
+    if not (out / MANIFEST).is_file():
+        return None
+    try:
+        return load_manifest(out)
+    except DsecmodError as exc:
+        foreign = sorted(p.name for p in out.iterdir() if not _ours(p.name))
+        if foreign:
+            raise DsecmodError(f"{exc.problem}; the folder also holds files no export wrote ({', '.join(foreign[:3])})",
+                               exc.path, "choose another --out, or remove index.json if this folder is an export "
+                               "(it is then written again)") from None
+        return None
+
+
+def _ours(name: str) -> bool:
+    """Whether a file of this name in OUT is one an export writes."""
+    return name in OUR_FILES or bool(SHARD_NAME.match(name))
+
+
 def _remove_damaged(out: Path, manifest: Manifest) -> int:
-    """Remove the shards of a finished export that are missing or not of the manifest's size; how many."""
+    """Remove the shards of a finished export that are missing or differ from the manifest (size and sha256: what
+    `export verify` checks, so that exporting again repairs what it finds); how many."""
     damaged = 0
     for entry in shard_entries(out, manifest):
         try:
-            check_shard(entry, full=False)
+            check_shard(entry)
         except DsecmodError:
             entry.path.unlink(missing_ok=True)
             damaged += 1
@@ -365,10 +413,14 @@ def _remove_damaged(out: Path, manifest: Manifest) -> int:
 
 
 def _clear(out: Path) -> None:
-    """Remove another run's shards (only files named like ours) and its manifest."""
-    for path in out.iterdir():
-        if path.is_file() and SHARD_NAME.match(path.name):
-            path.unlink()
+    """Remove another run's shards and manifest. Files named like shards are another run's only where it left its
+    index.json or run key; without them they are someone else's: an error, nothing removed."""
+    shards = sorted(p for p in out.iterdir() if p.is_file() and SHARD_NAME.match(p.name))
+    if shards and not ((out / MANIFEST).is_file() or (out / PROGRESS_FILE).is_file()):
+        raise DsecmodError(f"the export folder holds {len(shards)} files named like shards that no export wrote "
+                           f"(there is no {MANIFEST})", shards[0], "choose an empty --out, or move those files away")
+    for path in shards:
+        path.unlink()
     (out / MANIFEST).unlink(missing_ok=True)
 
 

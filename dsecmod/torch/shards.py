@@ -12,7 +12,7 @@ import torch.distributed as dist
 from torch.utils.data import IterableDataset, get_worker_info
 
 from dsecmod.errors import DsecmodError
-from dsecmod.export.manifest import MANIFEST, ShardEntry, load_manifest, shard_entries
+from dsecmod.export.manifest import MANIFEST, ShardEntry, check_shard, load_manifest, shard_entries
 from dsecmod.export.sample import LABELS_MEMBER, META_MEMBER, clip_members, iter_samples
 from dsecmod.torch.clips import Clip, Transform, make_clip, sample_rng
 
@@ -49,6 +49,8 @@ class ShardDataset(IterableDataset[Any]):  # Clips, or what the transform makes 
             raise DsecmodError(f"split '{split}' is not in this export (it has {', '.join(manifest.splits)})",
                                self.folder / MANIFEST, "choose one of its splits, or export with that split")
         self.shards: list[ShardEntry] = [e for e in shard_entries(self.folder, manifest) if e.split == split]
+        for entry in self.shards:  # sizes only (a stat each): a cut shard is named here, not in a loader worker
+            check_shard(entry, full=False)
         self.transform, self.shuffle, self.buffer, self.seed = transform, shuffle, buffer, seed
         self.rank, self.world_size = rank, world_size
         self.epoch = 0
