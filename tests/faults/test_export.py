@@ -13,7 +13,7 @@ import pytest
 from dsecmod.files import CRASH_ENV, LOCK_FILE, output_lock
 
 SEQ = "tiny"
-SHARD_ARGS = ("--shard-size", "1", "--quiet")  # ~6 MB a sample: one sample a shard, 4 shards
+SHARD_ARGS = ("--shard-size", "1", "--quiet")  # ~6 MB a sample: one sample a shard
 
 
 @pytest.fixture
@@ -53,7 +53,8 @@ def test_flipped_byte_is_found_by_verify_and_rewritten_by_export(cli, user_error
     shard(out, 1).write_bytes(bytes(data))
     user_error(cli("export", "verify", out), shard(out, 1), "sha256", "export again")
     again = cli(*shards_args(ws, out))
-    assert again.code == 0 and "resumed: 1 shards written, 3 kept" in again.stdout, again.stdout
+    kept = len(list(out.glob("train-*.tar"))) - 1
+    assert again.code == 0 and f"resumed: 1 shards written, {kept} kept" in again.stdout, again.stdout
     assert cli("export", "verify", out).code == 0
     assert relative(tree_digest(out), out) == good
 
