@@ -14,12 +14,12 @@ from types import TracebackType
 from typing import TypedDict, Unpack
 
 import h5py
-import numba
 import numpy as np
 
 from dsecmod.dsec.h5 import DEFAULT_CHUNK_CACHE_BYTES, blosc_zstd, open_h5, reading
 from dsecmod.errors import DsecmodError
 from dsecmod.events.record import Events
+from dsecmod.jit import njit
 
 EVENT_FIELDS = ("x", "y", "p", "t")
 EVENT_DTYPES = {"x": np.uint16, "y": np.uint16, "p": np.uint8, "t": np.uint32}
@@ -229,7 +229,7 @@ class EventStream:
         return f"EventStream({str(self.path)!r}, n_events={self.n_events}, t_offset={self.t_offset})"
 
 
-@numba.njit(cache=True, nogil=True)
+@njit()
 def _absolute_times(t_rel: np.ndarray, offset: int, out: np.ndarray) -> int:  # pragma: no cover - compiled
     """out = t_rel + offset as int64 and the order check in one pass (a window's t is read once and touched once):
     the index of the first decrease, or -1."""

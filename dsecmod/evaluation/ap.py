@@ -11,13 +11,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numba
 import numpy as np
+
+from dsecmod.jit import njit
 
 TRUE_POSITIVE, FALSE_POSITIVE, IGNORED = 1, 0, -1
 
 
-@numba.njit(cache=True, nogil=True)
+@njit()
 def greedy_outcomes(iou: np.ndarray, ignore_iou: np.ndarray, threshold: float) -> np.ndarray:
     """Outcome of each prediction (rows of `iou`, in score order) against ground truth (columns) and static
     objects (columns of `ignore_iou`, none when it has no columns). Ties in IoU go to the first column."""

@@ -11,7 +11,6 @@ ACT's one global loop.
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 
 from dsecmod.evaluation.ap import Matched, by_score, greedy_outcomes
@@ -20,6 +19,7 @@ from dsecmod.evaluation.iou import box_iou_inclusive_one
 from dsecmod.evaluation.nms import group_starts, nms
 from dsecmod.evaluation.predictions import empty_detections
 from dsecmod.geometry.corners import CORNERS
+from dsecmod.jit import njit
 
 FRAME_NMS = 0.6
 
@@ -51,7 +51,7 @@ def frame_detection_table(tubelets: np.ndarray, nms_mode: str = "soft") -> np.nd
     return out
 
 
-@numba.njit(cache=True, nogil=True)
+@njit()
 def _match_kernel(det: np.ndarray, det_start: np.ndarray, gt: np.ndarray, gt_lo: np.ndarray, gt_hi: np.ndarray,
                   static: np.ndarray, static_lo: np.ndarray, static_hi: np.ndarray, threshold: float) -> np.ndarray:
     """Outcomes of (n, 4) detections sorted by group then score; group g's ground truth is gt[gt_lo[g]:gt_hi[g]],

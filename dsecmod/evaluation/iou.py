@@ -9,8 +9,9 @@ boxes are rows offset[i] .. offset[i] + length[i] - 1 of one (n, 4) array.
 
 from __future__ import annotations
 
-import numba
 import numpy as np
+
+from dsecmod.jit import njit
 
 
 def box_area_inclusive(boxes: np.ndarray) -> np.ndarray:
@@ -30,7 +31,7 @@ def box_iou_inclusive(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return iou
 
 
-@numba.njit(cache=True, nogil=True)
+@njit()
 def box_iou_inclusive_one(a: np.ndarray, b: np.ndarray) -> float:
     """IoU of two (4,) boxes, inclusive pixels."""
     w = min(a[2], b[2]) - max(a[0], b[0]) + 1.0
@@ -42,7 +43,7 @@ def box_iou_inclusive_one(a: np.ndarray, b: np.ndarray) -> float:
     return iou
 
 
-@numba.njit(cache=True, nogil=True)
+@njit()
 def tube_iou(start_a: int, length_a: int, boxes_a: np.ndarray, start_b: int, length_b: int,
              boxes_b: np.ndarray) -> float:
     """Spatio-temporal IoU (ACT's iou3dt): temporal IoU x mean box IoU over the frames both tubes cover.
@@ -59,7 +60,7 @@ def tube_iou(start_a: int, length_a: int, boxes_a: np.ndarray, start_b: int, len
     return (total / overlap) * (overlap / union)
 
 
-@numba.njit(cache=True, nogil=True)
+@njit()
 def tube_iou_matrix(start_a: np.ndarray, length_a: np.ndarray, offset_a: np.ndarray, boxes_a: np.ndarray,
                     start_b: np.ndarray, length_b: np.ndarray, offset_b: np.ndarray,
                     boxes_b: np.ndarray) -> np.ndarray:

@@ -14,15 +14,15 @@ sort here is stable, so of two rows with equal (new) scores the one earlier in t
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 
 from dsecmod.evaluation.coded import CodedBoxes
 from dsecmod.evaluation.iou import box_iou_inclusive_one
 from dsecmod.evaluation.options import NMS_MODES
+from dsecmod.jit import njit
 
 
-@numba.njit(cache=True, nogil=True)
+@njit()
 def _walk_kernel(boxes: np.ndarray, group_start: np.ndarray, threshold: float, soft: bool) -> np.ndarray:
     """Score weights of (n, K, 4) rows sorted by group, then score descending (group g: rows group_start[g] ..
     group_start[g+1]-1): 1 for a row that was never suppressed; 1 - summed IoU (soft) or 0 (hard, meaning dropped)

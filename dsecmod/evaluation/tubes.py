@@ -14,12 +14,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 
 from dsecmod.evaluation.coded import CodedBoxes
 from dsecmod.evaluation.iou import box_iou_inclusive_one
 from dsecmod.evaluation.nms import group_starts, nms
+from dsecmod.jit import njit
 
 
 @dataclass(frozen=True)
@@ -79,7 +79,7 @@ def ground_truth_tubes(boxes: CodedBoxes) -> Tubes:
                  np.diff(starts), boxes.boxes[:, 0])
 
 
-@numba.njit(cache=True, nogil=True)
+@njit()
 def _link_kernel(start: np.ndarray, boxes: np.ndarray, score: np.ndarray, group_start: np.ndarray,
                  link_iou: float) -> np.ndarray:
     """The tube (id) of each tubelet; rows sorted by group (sequence, class), start frame, then score descending."""

@@ -4,18 +4,18 @@ spatio-temporal IoU (temporal IoU x mean box IoU over the shared frames)."""
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 
 from dsecmod.evaluation.ap import Matched, by_score, greedy_outcomes
 from dsecmod.evaluation.iou import tube_iou, tube_iou_matrix
 from dsecmod.evaluation.nms import group_starts
 from dsecmod.evaluation.tubes import Tubes
+from dsecmod.jit import njit
 
 TUBE_NMS = 0.3
 
 
-@numba.njit(cache=True, nogil=True)
+@njit()
 def _tube_nms_kernel(start: np.ndarray, length: np.ndarray, offset: np.ndarray, boxes: np.ndarray,
                      group_start: np.ndarray, threshold: float) -> np.ndarray:
     """Keep flags of tubes sorted by group then score descending: suppressed when the spatio-temporal IoU with a

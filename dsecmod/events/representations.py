@@ -16,10 +16,10 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, fields
 from typing import Any, ClassVar, Literal
 
-import numba
 import numpy as np
 
 from dsecmod.errors import DsecmodError
+from dsecmod.jit import njit
 
 NO_EVENT = np.iinfo(np.int64).min
 """Last-event time of a pixel that has none (time surface)."""
@@ -40,7 +40,7 @@ def _check_frame(x: np.ndarray, y: np.ndarray, height: int, width: int) -> None:
 # --- polarity histogram -------------------------------------------------------------------------------------------
 
 
-@numba.njit(cache=True, nogil=True)
+@njit()
 def _polarity_histogram_kernel(x: np.ndarray, y: np.ndarray, p: np.ndarray, height: int, width: int) -> np.ndarray:
     """Flat (2*H*W) uint8 saturating counts; one pass, a branch instead of a wider counter and a final clip."""
     plane = height * width
@@ -65,7 +65,7 @@ def polarity_histogram(x: np.ndarray, y: np.ndarray, p: np.ndarray, height: int 
     return _polarity_histogram_kernel(x, y, p, height, width).reshape(2, height, width)
 
 
-@numba.njit(cache=True, nogil=True)
+@njit()
 def _mapped_polarity_histogram_kernel(x: np.ndarray, y: np.ndarray, p: np.ndarray, pixel_map: np.ndarray,
                                       sensor_width: int, plane: int) -> np.ndarray:
     out = np.zeros(2 * plane, np.uint8)
@@ -113,7 +113,7 @@ def _check_window(t0_us: int, t1_us: int, bins: int) -> None:
         raise ValueError(f"bins must be at least 1, not {bins}")
 
 
-@numba.njit(cache=True, nogil=True)
+@njit()
 def _voxel_grid_kernel(
     x: np.ndarray, y: np.ndarray, p: np.ndarray, t: np.ndarray, t0: int, t1: int, bins: int, height: int, width: int
 ) -> np.ndarray:
@@ -195,7 +195,7 @@ def voxel_grid_reference(
 # --- time surface -------------------------------------------------------------------------------------------------
 
 
-@numba.njit(cache=True, nogil=True)
+@njit()
 def _last_event_kernel(
     x: np.ndarray, y: np.ndarray, p: np.ndarray, t: np.ndarray, t_ref: int, height: int, width: int
 ) -> np.ndarray:

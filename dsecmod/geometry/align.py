@@ -12,7 +12,6 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 import cv2
-import numba
 import numpy as np
 
 from dsecmod.dsec.calibration import Calibration
@@ -20,6 +19,7 @@ from dsecmod.dsec.rectify import RectifyMap
 from dsecmod.events.record import Events
 from dsecmod.geometry.homography import apply_homography, rgb_to_event_homography
 from dsecmod.geometry.targets import AUTO_INTERPOLATION, TARGETS, Interpolation, Target
+from dsecmod.jit import njit
 
 INTERPOLATIONS: dict[Interpolation, int] = {"linear": cv2.INTER_LINEAR, "cubic": cv2.INTER_CUBIC}
 
@@ -144,7 +144,7 @@ class EventRectifier:
         return Events(x=x[:n], y=y[:n], p=p[:n], t=t[:n]), len(events) - n
 
 
-@numba.njit(cache=True, nogil=True)
+@njit()
 def _rectify_kernel(x: np.ndarray, y: np.ndarray, p: np.ndarray, t: np.ndarray, lut: np.ndarray, width: int
                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]:
     n = x.shape[0]

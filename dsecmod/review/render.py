@@ -9,10 +9,10 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 
 import cv2
-import numba
 import numpy as np
 
 from dsecmod.events.representations import Drawing
+from dsecmod.jit import njit
 
 ON_RGB = np.array([255, 64, 32], np.float32)
 OFF_RGB = np.array([32, 128, 255], np.float32)
@@ -41,7 +41,7 @@ def level_name(level: int) -> str:
     return ", ".join(f"{name} {n}{'+' if n == COUNT_FULL_SCALE else ''}" for name, n in (("ON", on), ("OFF", off)))
 
 
-@numba.njit(cache=True, nogil=True)
+@njit()
 def _levels_kernel(tensor: np.ndarray, full: int) -> np.ndarray:
     h, w = tensor.shape[1], tensor.shape[2]
     out = np.empty((h, w), np.uint8)

@@ -13,8 +13,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numba
 import numpy as np
+
+from dsecmod.jit import njit
 
 
 @dataclass
@@ -42,7 +43,7 @@ class PixelState:
         )
 
 
-@numba.njit(cache=True, nogil=True)
+@njit()
 def dvs_step(
     log0: np.ndarray,
     log1: np.ndarray,
@@ -151,7 +152,7 @@ def dvs_step_reference(
     return pix[order], np.concatenate(times)[order], np.concatenate(polarities)[order]
 
 
-@numba.njit(cache=True, nogil=True)
+@njit()
 def assemble_step(
     pixel: np.ndarray, t: np.ndarray, p: np.ndarray, n: int, t0: float, width: int
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

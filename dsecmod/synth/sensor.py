@@ -6,16 +6,17 @@ plain numpy, for the test that they agree.
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 from numpy.typing import NDArray
+
+from dsecmod.jit import njit
 
 GAMMA = 1 / 2.2
 LUT_SIZE = 4096
 GAMMA_LUT = np.round(np.linspace(0.0, 1.0, LUT_SIZE) ** GAMMA * 255.0).astype(np.uint8)
 
 
-@numba.njit(cache=True, nogil=True, fastmath=True)
+@njit(fastmath=True)
 def expose(radiance: np.ndarray, signal_scale: float, full_well: float, read_noise: float, gain: float,
            shot: np.ndarray, read: np.ndarray, lut: np.ndarray) -> np.ndarray:
     """8-bit image from linear radiance: electrons = min(radiance * signal_scale, 1) * full_well, plus

@@ -17,11 +17,11 @@ from dataclasses import dataclass, replace
 from functools import lru_cache
 
 import cv2
-import numba
 import numpy as np
 
 from dsecmod.events.representations import representation_class
 from dsecmod.geometry.corners import stack_corners
+from dsecmod.jit import njit
 from dsecmod.model.inputs import EVENT_LEVEL_STEPS, EVENT_LEVELS, RGB_MEAN, InputTransform
 from dsecmod.torch.clips import Clip, InputClip
 
@@ -97,7 +97,7 @@ def resample_rgb(rgb: np.ndarray, view: View, out_hw: tuple[int, int], flip: boo
     return out
 
 
-@numba.njit(cache=True, nogil=True)
+@njit()
 def _spread(n_in: int, start: float, scale: float, n_out: int) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover
     """Per source pixel i (covering output [(i - start) * scale, (i + 1 - start) * scale)): the output pixels it
     overlaps and the fraction of it in each, (n_in, taps) each (fraction 0 for an unused tap or one outside).
@@ -124,7 +124,7 @@ LOWEST_BIT = np.zeros(64, np.int64)
 LOWEST_BIT[[((1 << i) * DE_BRUIJN % 2**64) >> 58 for i in range(64)]] = np.arange(64)
 
 
-@numba.njit(cache=True, nogil=True)
+@njit()
 def _accumulate(src: np.ndarray, words: np.ndarray, y_idx: np.ndarray, y_frac: np.ndarray, x_idx: np.ndarray,
                 x_frac: np.ndarray, box: np.ndarray, acc: np.ndarray) -> None:  # pragma: no cover - compiled
     """acc[oy, ox] = sum of src[y, x] * its fractions in (oy, ox) over the rows box[0]:box[1] and words
@@ -161,14 +161,14 @@ def _accumulate(src: np.ndarray, words: np.ndarray, y_idx: np.ndarray, y_frac: n
                         row[x_idx[x, tx]] += fy * (v * x_frac[x, tx])
 
 
-@numba.njit(cache=True, nogil=True)
+@njit()
 def _scatter_counts(src: np.ndarray, words: np.ndarray, y_idx: np.ndarray, y_frac: np.ndarray, x_idx: np.ndarray,
                     x_frac: np.ndarray, box: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover - compiled
     for p in range(src.shape[0]):
         _accumulate(src[p], words[p], y_idx, y_frac, x_idx, x_frac, box, out[p])
 
 
-@numba.njit(cache=True, nogil=True)
+@njit()
 def _scatter_levels(src: np.ndarray, words: np.ndarray, y_idx: np.ndarray, y_frac: np.ndarray, x_idx: np.ndarray,
                     x_frac: np.ndarray, box: np.ndarray, levels: np.ndarray,
                     out: np.ndarray) -> None:  # pragma: no cover - compiled
@@ -296,7 +296,7 @@ def jitter_rgb(rgb: np.ndarray, config: AugmentConfig, rng: np.random.Generator)
     return frames.reshape(k, h, w, 3)
 
 
-@numba.njit(cache=True, nogil=True)
+@njit()
 def _shift_hue(hsv: np.ndarray, table: np.ndarray) -> None:  # pragma: no cover - compiled
     """hsv[:, 0] = table[hsv[:, 0]] in place: the hue channel only (a 3-channel cv2.LUT costs 3x as much)."""
     for i in range(hsv.shape[0]):
