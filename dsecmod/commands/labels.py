@@ -29,7 +29,6 @@ release, DSEC-Detection, COCO, CVAT or MOT, export them back, check them by rule
 and count them per split, sequence and class.
 
 example: dsecmod labels import --from renet-pkl DSEC-GT.pkl --out labels && dsecmod labels stats labels"""
-SPLIT_FILE = "split.yaml"  # beside DIR/<seq>/ when the source named its train/test lists (renet-pkl)
 RAW = argparse.RawDescriptionHelpFormatter
 
 
@@ -48,6 +47,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
     imp.add_argument("--from", dest="fmt", required=True, choices=readable())
     imp.add_argument("src", metavar="SRC", help="the file to import")
     imp.add_argument("--out", required=True, help="folder for <seq>/labels.csv")
+    imp.add_argument("--overwrite", action="store_true",
+                     help="replace labels.csv / labels.yaml / split.yaml already in --out (refused otherwise)")
     needs = ", ".join(n for n in readable() if LABEL_FORMATS[n].needs_sequence)
     stamps = " and ".join(n for n in readable() if LABEL_FORMATS[n].takes_timestamps)
     imp.add_argument("--sequence", help=f"the raw sequence: {needs} needs its timestamps and calibration; {stamps} "
@@ -60,6 +61,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     exp.add_argument("--to", dest="fmt", required=True, choices=writable())
     exp.add_argument("labels", metavar="LABELS")
     exp.add_argument("--out", required=True, help="the file (a folder for MOT with several sequences)")
+    exp.add_argument("--overwrite", action="store_true", help="replace output files already there (refused otherwise)")
     splits = ", ".join(n for n in writable() if LABEL_FORMATS[n].holds_splits)
     export_split = exp.add_argument("--split-file", metavar="NAME|FILE",
                      help=f"{splits}: the split whose train/test parts fill train_videos/test_videos (a name of "
@@ -107,16 +109,12 @@ def _print_warnings(warnings: list[str]) -> None:
 
 
 def _import(args: argparse.Namespace) -> int:
-    import yaml
-
-    from dsecmod.files import write_bytes_atomic
-    from dsecmod.labels.collection import write_label_sets
+    from dsecmod.labels.collection import write_import
 
     src = Path(args.src)
     result = label_format(args.fmt).read(src, args.sequence)
-    paths = write_label_sets(args.out, result.sets)
-    if result.splits:
-        write_bytes_atomic(Path(args.out) / SPLIT_FILE, yaml.safe_dump(result.splits, sort_keys=False).encode())
+    stamp = json.dumps({"from": args.fmt, "src": str(src.resolve()), "sequence": args.sequence}) + "\n"
+    paths = write_import(args.out, result, stamp, args.overwrite)
     _print_warnings(result.warnings)
     boxes = sum(len(s.table) for s in result.sets.values())
     tracks = sum(len(set(s.table["track_id"].tolist())) for s in result.sets.values())
@@ -125,7 +123,7 @@ def _import(args: argparse.Namespace) -> int:
 
 
 def _export(args: argparse.Namespace) -> int:
-    from dsecmod.labels.collection import load_label_sets
+    from dsecmod.labels.collection import SPLIT_FILE, load_label_sets
     from dsecmod.labels.split import load_split
 
     sets = load_label_sets(args.labels)
@@ -138,7 +136,7 @@ def _export(args: argparse.Namespace) -> int:
     split_file = Path(args.labels) / SPLIT_FILE
     default = (str(split_file) if split_file.is_file() else "dsec-mod") if fmt.holds_splits else None
     split = args.split_file or default
-    warnings = fmt.write(sets, out, None if split is None else load_split(split))
+    warnings = fmt.write(sets, out, None if split is None else load_split(split), args.overwrite)
     _print_warnings(warnings)
     print(f"exported {sum(len(s.table) for s in sets.values()):,} boxes of {len(sets)} sequences to {out}")
     return 0
@@ -167,7 +165,7 @@ def check_main(args: argparse.Namespace) -> int:
     from dsecmod.labels.collection import load_label_sets
 
     config = load_check_config(Path(args.thresholds) if args.thresholds else None)
-    sets = load_label_sets(args.labels)
+    sets = load_label_sets(args.labels, lenient=True)
     sequences = converted = None
     if args.sequence:
         seq = Sequence(args.sequence)

@@ -386,6 +386,13 @@ class Subject:
         return _scan_events(self)
 
 
+@rule("row-malformed", "error", "a labels.csv row that cannot be read (fields, numbers, ranges, moving flag)")
+def _row_malformed(s: Subject) -> Iterator[Hit]:
+    """The rows a lenient read left out of the table (`LabelSet.problems`), by line number."""
+    for problem in s.label_set.problems:
+        yield Hit(None, None, f"labels.csv line {problem.line}: {problem.message}")
+
+
 @rule("unknown-class", "error", "class not in the label set's taxonomy")
 def _unknown_class(s: Subject) -> Iterator[Hit]:
     for i in np.flatnonzero(~s.known):

@@ -27,6 +27,20 @@ class Taxonomy:
 
 
 @cache
+def taxonomy_names() -> tuple[str, ...]:
+    """The names of annotations/taxonomies/*.yaml, sorted."""
+    from importlib import resources
+
+    folder = resources.files("dsecmod.annotations") / "taxonomies"
+    return tuple(sorted(p.name.removesuffix(".yaml") for p in folder.iterdir() if p.name.endswith(".yaml")))
+
+
+def taxonomy_of(classes: list[str]) -> Taxonomy | None:
+    """The taxonomy whose classes are exactly `classes` (in order), None when no known one is."""
+    return next((t for t in map(load_taxonomy, taxonomy_names()) if list(t.classes) == classes), None)
+
+
+@cache
 def load_taxonomy(name: str = "dsec-mod") -> Taxonomy:
     data = load_annotation("taxonomies", name, "taxonomy")
     entries = sorted(data["classes"], key=lambda c: c["id"])

@@ -11,9 +11,10 @@ The contract of a format module (what `LabelFormat.read` / `write` call; the reg
   (never silent). `sequence` names the one sequence to read or how to name it; a format that `needs_sequence` gets
   the raw sequence folder instead. A format that `takes_timestamps` takes `timestamps={sequence: t_us per frame}`
   for t_us, which it does not hold itself. A format that `holds_splits` returns its train/test lists in `splits`.
-- `write(sets, out, taxonomy) -> list[str]`, or `write(sets, out, split)` for a format that `holds_splits`: every
-  set written atomically to `out` (a file or a folder, as the module docstring says), returning the warnings:
-  what the format cannot hold. A class outside the taxonomy, a sequence the split does not place, or an unwritable
+- `write(sets, out, taxonomy, overwrite=False) -> list[str]`, or `write(sets, out, split, overwrite=False)` for a
+  format that `holds_splits`: every set written atomically to `out` (a file or a folder, as the module docstring
+  says; folders made by `files.output_folder`), returning the warnings: what the format cannot hold. A file already
+  there is refused (`common.refuse_existing`) unless `overwrite`. A class outside the taxonomy, a sequence the split does not place, or an unwritable
   `out` is a DsecmodError naming the file and the fix.
 
 This module is imported by `dsecmod --help`: it imports no numpy, h5py or cv2; a format's module is imported when
@@ -68,21 +69,23 @@ class LabelFormat:
         result = module.read(src, name) if stamps is None else module.read(src, name, timestamps={name: stamps})
         return result
 
-    def write(self, sets: dict[str, LabelSet], out: str | Path, split: Split | None = None) -> list[str]:
+    def write(self, sets: dict[str, LabelSet], out: str | Path, split: Split | None = None,
+              overwrite: bool = False) -> list[str]:
         """`sets` written to `out`; the warnings. `split` places the sequences of a format that holds splits
-        (default: dsec-mod); the others take the sets' one taxonomy and refuse a split."""
+        (default: dsec-mod); the others take the sets' one taxonomy and refuse a split. A file already there is
+        replaced only when `overwrite`."""
         if not self.writes:
             raise DsecmodError(f"{self.name} labels cannot be written", out, f"write one of {', '.join(writable())}")
         module, out = self._load(), Path(out)
         if self.holds_splits:
-            return list(module.write(sets, out, split))
+            return list(module.write(sets, out, split, overwrite))
         if split is not None:
             raise DsecmodError(f"{self.name} holds no splits", out, "leave the split out")
         taxonomies = {s.meta.taxonomy for s in sets.values()}
         if len(taxonomies) != 1:
             raise DsecmodError(f"the label sets mix taxonomies {sorted(taxonomies)}", out,
                                "export sequences of one taxonomy at a time")
-        return list(module.write(sets, out, taxonomies.pop()))
+        return list(module.write(sets, out, taxonomies.pop(), overwrite))
 
 
 def _image_timestamps(sequence_dir: str | Path) -> np.ndarray | None:

@@ -32,10 +32,10 @@ from typing import Any
 import numpy as np
 
 from dsecmod.errors import DsecmodError
-from dsecmod.files import read_input_bytes, write_bytes_atomic
-from dsecmod.labels.canonical import RECTIFIED_EVENT_FRAME, LabelsMeta, empty_labels, sort_labels
+from dsecmod.files import output_folder, read_input_bytes, write_bytes_atomic
+from dsecmod.labels.canonical import RECTIFIED_EVENT_FRAME, LabelsMeta, empty_labels, safe_sequence_name, sort_labels
 from dsecmod.labels.collection import ImportResult, LabelSet
-from dsecmod.labels.formats.common import class_ids, finite_boxes, folder_name
+from dsecmod.labels.formats.common import class_ids, finite_boxes, refuse_existing
 from dsecmod.labels.taxonomy import Taxonomy, load_taxonomy
 
 FIX = "give a COCO detection JSON file (images, annotations, categories)"
@@ -71,11 +71,13 @@ def read(src: str | Path, sequence: str | None = None, taxonomy: str = "dsec-mod
     return result
 
 
-def write(sets: dict[str, LabelSet], out: str | Path, taxonomy: str = "dsec-mod") -> list[str]:
+def write(sets: dict[str, LabelSet], out: str | Path, taxonomy: str = "dsec-mod", overwrite: bool = False) -> list[str]:
     """The COCO file `out` holding every sequence; returns what COCO could not hold."""
     out = Path(out)
     if out.is_dir():
         raise DsecmodError("is a folder", out, "give the JSON file to write, e.g. coco.json")
+    output_folder(out.parent)
+    refuse_existing([out], overwrite)
     tax = load_taxonomy(taxonomy)
     images: list[dict[str, Any]] = []
     annotations: list[dict[str, Any]] = []
@@ -112,11 +114,6 @@ def write(sets: dict[str, LabelSet], out: str | Path, taxonomy: str = "dsec-mod"
         "annotations": annotations,
         "categories": [{"id": i + 1, "name": c, "supercategory": SUPERCATEGORY} for i, c in enumerate(tax.classes)],
     }
-    try:
-        out.parent.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise DsecmodError(f"cannot create the folder ({exc.strerror or exc})", out.parent,
-                           "give a writable folder") from None
     write_bytes_atomic(out, (json.dumps(doc, separators=(",", ":")) + "\n").encode())
     return warnings
 
@@ -190,9 +187,7 @@ def _images(doc: dict[str, Any], default_sequence: str, src: Path) -> _Images:
             raise DsecmodError(f"{where}: image id {image_id} is there twice", src, "give each image its own id")
         index[image_id] = i
         name = img.get("sequence", default_sequence)
-        if not isinstance(name, str):
-            raise DsecmodError(f"{where}: 'sequence' must be a string", src, "fix that image")
-        folder_name(name, f"{where}: sequence", src)
+        safe_sequence_name(name, f"{where}: sequence", src)
         size = (_field(img, "width", int, where, src), _field(img, "height", int, where, src))
         if min(size) <= 0:
             raise DsecmodError(f"{where}: image size {size[0]}x{size[1]} must be > 0", src, "fix that image")

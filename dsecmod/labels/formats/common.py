@@ -1,5 +1,6 @@
-"""What the label-format modules share: class ids, frame counts, finite boxes, sequence names from paths, one file
-per sequence written, the missing-timestamps warning."""
+"""What the label-format modules share: class ids, frame counts, finite boxes, one file per sequence written (never
+over a file unless asked), the missing-timestamps warning. Sequence names are checked by
+`dsecmod.labels.canonical.safe_sequence_name`."""
 
 from __future__ import annotations
 
@@ -9,17 +10,9 @@ from pathlib import Path
 import numpy as np
 
 from dsecmod.errors import DsecmodError
-from dsecmod.files import write_bytes_atomic
+from dsecmod.files import output_folder, write_bytes_atomic
 from dsecmod.labels.collection import LabelSet
 from dsecmod.labels.taxonomy import Taxonomy
-
-
-def folder_name(name: str, what: str, src: Path) -> str:
-    """`name` if it can name a sequence folder (DIR/<seq>/labels.csv), else a DsecmodError."""
-    if not name.strip() or name in (".", "..") or "/" in name or "\\" in name:
-        raise DsecmodError(f"{what} '{name:.40}' cannot name a sequence folder", src,
-                           "give a name without slashes (or pass --sequence)")
-    return name
 
 
 def class_ids(table: np.ndarray, label_set: LabelSet, tax: Taxonomy, path: Path) -> np.ndarray:
@@ -57,18 +50,25 @@ def output_targets(sets: dict[str, LabelSet], out: Path, suffix: str, holds: str
         folder, targets = out.parent, {name: out for name in sets}
     else:
         folder, targets = out, {name: out / f"{name}{suffix}" for name in sets}
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise DsecmodError(f"cannot create the folder ({exc.strerror or exc})", folder,
-                           "give a writable folder that is not a file") from None
+    output_folder(folder)
     return targets
 
 
+def refuse_existing(paths: list[Path], overwrite: bool) -> None:
+    """Unless `overwrite`, an output file already there is one DsecmodError: an export never replaces a file
+    it was not asked to (checked before any file is written)."""
+    existing = [p for p in paths if p.exists()]
+    if existing and not overwrite:
+        more = f" (and {len(existing) - 1} more)" if len(existing) > 1 else ""
+        raise DsecmodError(f"the output is already there{more}", existing[0],
+                           "pass --overwrite to replace it, or choose another --out")
+
+
 def write_each(sets: dict[str, LabelSet], out: Path, suffix: str, holds: str,
-               encode: Callable[[LabelSet, Path], bytes]) -> None:
-    """Every set encoded into its `output_targets` file, atomically."""
+               encode: Callable[[LabelSet, Path], bytes], overwrite: bool = False) -> None:
+    """Every set encoded into its `output_targets` file, atomically; files there already need `overwrite`."""
     targets = output_targets(sets, out, suffix, holds)
+    refuse_existing(list(targets.values()), overwrite)
     for name, label_set in sets.items():
         write_bytes_atomic(targets[name], encode(label_set, targets[name]))
 

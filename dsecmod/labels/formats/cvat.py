@@ -38,12 +38,11 @@ import numpy as np
 
 from dsecmod.errors import DsecmodError
 from dsecmod.files import read_input_bytes
-from dsecmod.labels.canonical import RECTIFIED_EVENT_FRAME, LabelsMeta, empty_labels, sort_labels
+from dsecmod.labels.canonical import RECTIFIED_EVENT_FRAME, LabelsMeta, empty_labels, safe_sequence_name, sort_labels
 from dsecmod.labels.collection import ImportResult, LabelSet
 from dsecmod.labels.formats.common import (
     class_ids,
     finite_boxes,
-    folder_name,
     stamp_times,
     unstamped_warnings,
     write_each,
@@ -74,7 +73,8 @@ def read(src: str | Path, sequence: str | None = None, taxonomy: str = "dsec-mod
     unstamped: list[str] = []
     for path in paths:
         task = _parse(path, tax)
-        name = sequence or (folder_name(task.name, "the task name", path) if task.name else path.stem)
+        name = safe_sequence_name(sequence or task.name or path.stem, "the sequence (--sequence, the task name or the "
+                                  "file name)", path)
         if name in result.sets:
             raise DsecmodError(f"sequence '{name}' is in two files", path, "give each task its own name")
         result.warnings += task.warnings
@@ -90,11 +90,11 @@ def read(src: str | Path, sequence: str | None = None, taxonomy: str = "dsec-mod
     return result
 
 
-def write(sets: dict[str, LabelSet], out: str | Path, taxonomy: str = "dsec-mod") -> list[str]:
+def write(sets: dict[str, LabelSet], out: str | Path, taxonomy: str = "dsec-mod", overwrite: bool = False) -> list[str]:
     """`out/<seq>.xml` per sequence, or the one file `out` (*.xml); returns what CVAT could not hold."""
     tax = load_taxonomy(taxonomy)
     write_each(sets, Path(out), ".xml", "CVAT file holds one task (one sequence)",
-               lambda label_set, target: _encode(label_set, tax, target))
+               lambda label_set, target: _encode(label_set, tax, target), overwrite)
     warnings = ["CVAT has no timestamps: t_us is not written (read it back with timestamps, e.g. frames.csv t_us)"]
     uncounted = sorted(n for n, s in sets.items() if s.meta.n_frames is None)
     if uncounted:

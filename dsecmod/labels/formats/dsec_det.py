@@ -16,7 +16,7 @@ import numpy as np
 from dsecmod.dsec.sequence import Sequence
 from dsecmod.errors import DsecmodError
 from dsecmod.geometry.boxes import distorted_to_rectified_boxes
-from dsecmod.labels.canonical import LABEL_DTYPE, LabelsMeta, sort_labels
+from dsecmod.labels.canonical import LABEL_DTYPE, LabelsMeta, safe_sequence_name, sort_labels
 from dsecmod.labels.collection import ImportResult, LabelSet
 from dsecmod.labels.taxonomy import load_taxonomy
 
@@ -42,6 +42,7 @@ def read(src: Path, sequence: str | None = None, taxonomy: str = "dsec-mod") -> 
     if sequence is None:
         raise DsecmodError("dsec-det labels need their sequence", src, "pass --sequence SEQ_DIR (timestamps, calibration)")
     seq = Sequence(sequence)
+    safe_sequence_name(seq.name, "the sequence folder's name", seq.path)
     tracks = load_tracks(Path(src))
     timestamps = seq.frame_timing.timestamps_us
     frame = np.searchsorted(timestamps, tracks["t"].astype(np.int64))
@@ -53,6 +54,14 @@ def read(src: Path, sequence: str | None = None, taxonomy: str = "dsec-mod") -> 
     det = load_taxonomy("dsec-det")
     if int(tracks["class_id"].max(initial=0)) >= len(det.classes):
         raise DsecmodError(f"class_id {int(tracks['class_id'].max())} is not a DSEC-Detection class", src, NPY_FIX)
+    with np.errstate(invalid="ignore"):
+        bad = ~np.isfinite(np.stack([tracks[k] for k in ("x", "y", "w", "h")], 1)).all(axis=1) | ~(tracks["w"] > 0) \
+            | ~(tracks["h"] > 0)
+    if bad.any():
+        first = tracks[int(np.argmax(bad))]
+        raise DsecmodError(f"{int(bad.sum())} boxes need finite x, y and w, h > 0 (first: track {int(first['track_id'])}"
+                           f" at t={int(first['t'])}: x={first['x']:g} y={first['y']:g} w={first['w']:g} "
+                           f"h={first['h']:g})", src, NPY_FIX)
     corners = np.stack([tracks["x"], tracks["y"], tracks["x"] + tracks["w"], tracks["y"] + tracks["h"]], 1)
     rectified, valid = distorted_to_rectified_boxes(corners.astype(np.float64), seq.calibration)
     warnings = [

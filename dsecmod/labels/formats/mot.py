@@ -29,7 +29,7 @@ import numpy as np
 
 from dsecmod.errors import DsecmodError
 from dsecmod.files import read_input_bytes
-from dsecmod.labels.canonical import RECTIFIED_EVENT_FRAME, LabelsMeta, empty_labels, sort_labels
+from dsecmod.labels.canonical import RECTIFIED_EVENT_FRAME, LabelsMeta, empty_labels, safe_sequence_name, sort_labels
 from dsecmod.labels.collection import ImportResult, LabelSet
 from dsecmod.labels.formats.common import class_ids, finite_boxes, stamp_times, unstamped_warnings, write_each
 from dsecmod.labels.taxonomy import Taxonomy, load_taxonomy
@@ -45,6 +45,7 @@ def read(src: str | Path, sequence: str | None = None, taxonomy: str = "dsec-mod
     result = ImportResult(sets={})
     unstamped: list[str] = []
     for name, path in _sources(Path(src), sequence).items():
+        safe_sequence_name(name, "the sequence (--sequence or the file's name)", path)
         table, warnings = _parse(path, tax)
         result.warnings += warnings
         stamps = None if timestamps is None else timestamps.get(name)
@@ -59,11 +60,11 @@ def read(src: str | Path, sequence: str | None = None, taxonomy: str = "dsec-mod
     return result
 
 
-def write(sets: dict[str, LabelSet], out: str | Path, taxonomy: str = "dsec-mod") -> list[str]:
+def write(sets: dict[str, LabelSet], out: str | Path, taxonomy: str = "dsec-mod", overwrite: bool = False) -> list[str]:
     """`out/<seq>.txt` per sequence, or the one file `out` (*.txt); returns what MOT could not hold."""
     tax = load_taxonomy(taxonomy)
     write_each(sets, Path(out), ".txt", "MOT file holds one sequence",
-               lambda label_set, target: _encode(label_set, tax, target))
+               lambda label_set, target: _encode(label_set, tax, target), overwrite)
     mapping = ", ".join(f"{i + 1}={c}" for i, c in enumerate(tax.classes))
     warnings = [f"MOT has no class names: class = {tax.name} index + 1 ({mapping})",
                 "MOT has no timestamps: t_us is not written (read it back with timestamps, e.g. frames.csv t_us)",

@@ -20,11 +20,12 @@ from typing import Any
 import numpy as np
 
 from dsecmod.errors import DsecmodError
-from dsecmod.files import read_input_bytes, write_bytes_atomic
-from dsecmod.labels.canonical import LABEL_DTYPE, LabelsMeta, sort_labels
+from dsecmod.files import output_folder, read_input_bytes, write_bytes_atomic
+from dsecmod.labels.canonical import INT32_MAX, LABEL_DTYPE, LabelsMeta, safe_sequence_name, sort_labels
 from dsecmod.labels.collection import ImportResult, LabelSet
+from dsecmod.labels.formats.common import refuse_existing
 from dsecmod.labels.split import Split, load_split
-from dsecmod.labels.taxonomy import load_taxonomy
+from dsecmod.labels.taxonomy import load_taxonomy, taxonomy_names, taxonomy_of
 
 # what numpy's pickles name; numpy's stubs leave out these private functions, hence the module looked up by name
 _MULTIARRAY = importlib.import_module("numpy._core.multiarray")
@@ -76,8 +77,10 @@ def load_pickle(path: str | Path) -> dict[str, Any]:
     return content
 
 
-def read(src: Path, sequence: str | None = None, taxonomy: str = "moving") -> ImportResult:
-    """Every sequence of the pickle as a label set (t_us is 0: the pickle has no timestamps)."""
+def read(src: Path, sequence: str | None = None, taxonomy: str | None = None) -> ImportResult:
+    """Every sequence of the pickle as a label set (t_us is 0: the pickle has no timestamps). The taxonomy is the
+    one whose classes are the pickle's `labels` (the release's: moving), so a round trip of dsec-mod labels reads
+    back as dsec-mod."""
     d = load_pickle(src)
     try:
         return _label_sets(d, src, sequence, taxonomy)
@@ -86,14 +89,22 @@ def read(src: Path, sequence: str | None = None, taxonomy: str = "moving") -> Im
                            src, PICKLE_FIX) from None
 
 
-def _label_sets(d: dict[str, Any], src: Path, sequence: str | None, taxonomy: str) -> ImportResult:
+def _label_sets(d: dict[str, Any], src: Path, sequence: str | None, taxonomy: str | None) -> ImportResult:
     labels = [str(x) for x in d["labels"]]
+    if taxonomy is None:
+        known = taxonomy_of(labels)
+        if known is None:
+            raise DsecmodError(f"the pickle's labels {labels!s:.80} are the classes of no known taxonomy", src,
+                               f"give labels of one of the taxonomies {', '.join(taxonomy_names())} "
+                               "(annotations/taxonomies)")
+        taxonomy = known.name
     warnings = ["DSEC-GT.pkl holds no timestamps: t_us is 0 (labels.csv frames index images/timestamps.txt)"]
     sets: dict[str, LabelSet] = {}
     names = [sequence] if sequence else sorted(d["gttubes"])
     for seq in names:
         if seq not in d["gttubes"]:
             raise DsecmodError(f"sequence '{seq}' is not in the pickle", src, f"use one of {sorted(d['gttubes'])}")
+        safe_sequence_name(seq, "the gttubes key", src, "give the sequences their DSEC names (or pass --sequence)")
         rows: list[np.ndarray] = []
         track = 0
         for label_index in sorted(d["gttubes"][seq]):
@@ -101,6 +112,7 @@ def _label_sets(d: dict[str, Any], src: Path, sequence: str | None, taxonomy: st
                 tube = np.asarray(tube)
                 if tube.ndim != 2 or tube.shape[1] != 5:
                     raise DsecmodError(f"{seq}: a tube has shape {tube.shape}, expected (n, 5)", src, PICKLE_FIX)
+                _check_tube(tube.astype(np.float64), seq, labels[label_index], src)
                 track += 1
                 part = np.zeros(len(tube), LABEL_DTYPE)
                 part["frame"] = tube[:, 0].astype(np.int64) - 1
@@ -122,12 +134,31 @@ def _label_sets(d: dict[str, Any], src: Path, sequence: str | None, taxonomy: st
     return ImportResult(sets, warnings, splits)
 
 
-def write(sets: dict[str, LabelSet], out: Path, split: Split | None = None) -> list[str]:
+def _check_tube(tube: np.ndarray, seq: str, label: str, src: Path) -> None:
+    """A tube's rows `[frame, x1, y1, x2, y2]`: frames whole numbers 1.. (the release counts from 1), corners finite
+    (in float32) with x2 > x1 and y2 > y1; else a DsecmodError naming the sequence and the frame."""
+    frame, corners = tube[:, 0], tube[:, 1:].astype(np.float32)
+    with np.errstate(invalid="ignore"):
+        bad_frame = ~np.isfinite(frame) | (frame < 1) | (frame > INT32_MAX) | (frame % 1 != 0)
+        bad_box = ~np.isfinite(corners).all(axis=1) | ~(corners[:, 2] > corners[:, 0]) | ~(corners[:, 3] > corners[:, 1])
+    for bad, problem in ((bad_frame, "the frame must be a whole number >= 1 (the release counts frames from 1)"),
+                         (bad_box, f"the {label} box {tube[int(np.argmax(bad_box)), 1:].tolist()} needs finite "
+                          "corners with x2 > x1 and y2 > y1")):
+        if bad.any():
+            raise DsecmodError(f"sequence {seq}, frame {frame[np.argmax(bad)]:g}: {problem}", src,
+                               "fix that tube, or re-export the pickle")
+
+
+def write(sets: dict[str, LabelSet], out: Path, split: Split | None = None, overwrite: bool = False) -> list[str]:
     """The release pickle (protocol 3) of the label sets; only moving boxes (the release holds no others).
     `labels` is the sets' taxonomy (the release's own is `moving`: ['Moving']). Every sequence goes into
     `train_videos` or `test_videos` by `split` (default: dsec-mod); one in neither is an error, as the paper's
     loader asserts that the two lists hold every sequence."""
     split = split or load_split("dsec-mod")
+    if out.is_dir():
+        raise DsecmodError("is a folder", out, "give the pickle to write, e.g. DSEC-GT.pkl")
+    output_folder(out.parent)
+    refuse_existing([out], overwrite)
     parts = train_or_test(list(sets), split, out)
     warnings: list[str] = []
     taxonomies = {s.meta.taxonomy for s in sets.values()}
