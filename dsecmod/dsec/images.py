@@ -3,7 +3,10 @@ order in memory."""
 
 from __future__ import annotations
 
+import os
 import struct
+import sys
+import tempfile
 from pathlib import Path
 
 import cv2
@@ -11,15 +14,34 @@ import numpy as np
 from isal import isal_zlib
 
 from dsecmod.errors import DsecmodError
-from dsecmod.files import write_bytes_atomic
+from dsecmod.files import read_input_bytes, write_bytes_atomic
+
+IMAGE_FIX = "check the file, or unzip the images again"
 
 
 def read_bgr(path: str | Path) -> np.ndarray:
     """A BGR uint8 (H, W, 3) image (OpenCV's order) from a PNG or JPEG file; for pipelines that never show it."""
-    bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
-    if bgr is None:
-        raise DsecmodError("image is missing or cannot be decoded", path, "check the file, or unzip the images again")
-    return bgr
+    return decode_image(read_input_bytes(path, IMAGE_FIX), path)
+
+
+def decode_image(data: bytes, path: str | Path, flags: int = cv2.IMREAD_COLOR) -> np.ndarray:
+    """Decode the PNG/JPEG bytes of the file `path` with OpenCV. libpng and libjpeg print their complaint about a
+    damaged image on the process's stderr, before dsecmod could say which file it is: it is caught here and becomes
+    part of the one `DsecmodError` naming the file."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile() as complaint:
+        os.dup2(complaint.fileno(), 2)
+        try:
+            image = cv2.imdecode(np.frombuffer(data, np.uint8), flags)
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+        if image is None:
+            complaint.seek(0)
+            said = "; ".join(line.strip() for line in complaint.read().decode(errors="replace").splitlines() if line)
+            raise DsecmodError(f"image cannot be decoded{f' ({said})' if said else ''}", path, IMAGE_FIX)
+    return image
 
 
 def read_rgb(path: str | Path) -> np.ndarray:

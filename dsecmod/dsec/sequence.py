@@ -12,12 +12,12 @@ from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
 
-import cv2
 import numpy as np
 
 from dsecmod.dsec.calibration import Calibration, read_calibration
 from dsecmod.dsec.events import EventStream
 from dsecmod.dsec.frames import FrameTiming, read_frame_timing
+from dsecmod.dsec.images import read_rgb
 from dsecmod.dsec.rectify import RectifyMap
 from dsecmod.errors import DsecmodError
 
@@ -146,11 +146,7 @@ class Sequence:
 
     def image(self, index: int) -> np.ndarray:
         """Frame `index` as an RGB uint8 array (1080, 1440, 3)."""
-        path = self.image_paths[index]
-        bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
-        if bgr is None:
-            raise DsecmodError("image could not be decoded", path, "unzip the image archive again")
-        return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+        return read_rgb(self.image_paths[index])
 
     def summary(self) -> SequenceSummary:
         """Sizes, rates and problems; reads metadata and a few hundred sampled events only."""

@@ -33,3 +33,42 @@ def test_no_writable_numba_cache_still_imports_every_kernel(tmp_path: Path) -> N
     run = subprocess.run([sys.executable, "-c", code, *modules], capture_output=True, text=True, env=env)
     assert run.returncode == 0, run.stderr
     assert run.stdout.strip() == "[[1.]]"
+
+
+@pytest.mark.fault("silent", "convert")
+def test_a_truncated_png_is_one_line_with_libpngs_complaint(cli, user_error, workspace: Path, tree_digest) -> None:
+    """libpng prints its own lines on stderr while OpenCV decodes a damaged PNG: they are caught and become part of
+    dsecmod's one message instead of coming before it."""
+    png = sorted((workspace / "raw" / "tiny" / "images" / "left" / "rectified").glob("*.png"))[1]
+    png.write_bytes(png.read_bytes()[: png.stat().st_size // 2])
+    before = tree_digest(workspace / "raw")
+    outcome = cli("convert", workspace / "raw" / "tiny", "--out", workspace / "out", "--quiet")
+    line = user_error(outcome, png, "cannot be decoded", "unzip the images again")
+    assert "libpng" in line and outcome.stderr.strip() == line
+    assert tree_digest(workspace / "raw") == before and not (workspace / "out" / "tiny").exists()
+
+
+# the deprecated spellings of options reach the same checks as the new ones: a warning line, then the one error
+DEPRECATED = [
+    ("convert", ["convert", "{raw}", "--out", "{ws}/out", "--config", "{ws}/missing.yaml"]),
+    ("export", ["export", "shards", "{ws}/converted", "--out", "{ws}/shards", "--split", "{ws}/missing.yaml"]),
+    ("eval", ["eval", "--pred", "{ws}/p.csv", "--gt", "{ws}/converted", "--split", "{ws}/missing.yaml"]),
+    ("labels", ["labels", "stats", "{ws}/converted", "--split", "{ws}/missing.yaml"]),
+    ("labels", ["labels", "check", "{ws}/converted/tiny", "--config", "{ws}/missing.yaml"]),
+    ("baseline", ["baseline", "train", "--shards", "{ws}/converted", "--model", "renet", "--out", "{ws}/run",
+                  "--config", "{ws}/missing.yaml"]),
+]
+
+
+@pytest.mark.fault("bad-value", "aliases")
+@pytest.mark.parametrize(("command", "argv"), DEPRECATED, ids=[" ".join(a[:2]) for _, a in DEPRECATED])
+def test_deprecated_spelling_gives_the_same_error(cli, user_error, workspace: Path, tree_digest, command: str,
+                                                  argv: list[str]) -> None:
+    (workspace / "p.csv").write_text("")
+    inputs = (workspace / "raw", workspace / "converted", workspace / "p.csv")
+    before = tree_digest(*inputs)
+    args = [a.format(raw=workspace / "raw" / "tiny", ws=workspace) for a in argv]
+    outcome = cli(*args)
+    user_error(outcome, workspace / "missing.yaml")
+    assert "deprecated" in outcome.stderr.splitlines()[0]
+    assert tree_digest(*inputs) == before
