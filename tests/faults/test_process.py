@@ -72,3 +72,13 @@ def test_deprecated_spelling_gives_the_same_error(cli, user_error, workspace: Pa
     user_error(outcome, workspace / "missing.yaml")
     assert "deprecated" in outcome.stderr.splitlines()[0]
     assert tree_digest(*inputs) == before
+
+
+def test_every_crash_point_is_killed_by_a_test() -> None:
+    """A crash point that no fault case kills at proves nothing: each name in the package appears in tests/faults."""
+    import re
+
+    names = {m for p in PACKAGE.rglob("*.py") for m in re.findall(r'crash_point\("([a-z.]+)"\)', p.read_text())}
+    assert len(names) >= 8
+    cases = "".join(p.read_text() for p in Path(__file__).parent.glob("test_*.py") if p != Path(__file__))
+    assert not sorted(n for n in names if f'"{n}' not in cases), "crash points no fault case kills at"
