@@ -46,7 +46,7 @@ def steps(out: str, quick: bool = False) -> list[list[str]]:
         *(["labels", "check", f"{conv}/{name}", "--converted", f"{conv}/{name}", "--json", f"{out}/check_{name}.json"]
           for name, *_ in SEQUENCES),
         ["labels", "stats", conv],
-        ["labels", "export", "--to", "coco", f"{conv}/synth_day", "--out", f"{out}/synth_day_coco.json"],
+        ["labels", "export", "--to", "coco", f"{conv}/synth_day", "--out", f"{out}/synth_day_coco.json", "--overwrite"],
         ["review", f"{conv}/synth_night", "--report", f"{out}/check_synth_night.json", "--save",
          f"{out}/synth_night.rrd"],
         ["preview", f"{conv}/synth_night", "--report", f"{out}/check_synth_night.json", "--out",

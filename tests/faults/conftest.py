@@ -67,12 +67,13 @@ def pytest_terminal_summary(terminalreporter: pytest.TerminalReporter) -> None:
     write = terminalreporter.write_line
     write("")
     write("fault-injection cases, held/cases (damage x command):")
-    write(" | ".join(["damage".ljust(14), *(c.ljust(7) for c in commands)]))
+    widths = [max(len(c), 5) for c in commands]
+    write(" | ".join(["damage".ljust(14), *(c.ljust(w) for c, w in zip(commands, widths))]))
     for damage in DAMAGE:
         cells = []
-        for command in commands:
+        for command, width in zip(commands, widths):
             runs = _results.get((damage, command), [])
-            cells.append((f"{sum(runs)}/{len(runs)}" if runs else "").ljust(7))
+            cells.append((f"{sum(runs)}/{len(runs)}" if runs else "").ljust(width))
         if any(c.strip() for c in cells):
             write(" | ".join([damage.ljust(14), *cells]))
     total = [r for runs in _results.values() for r in runs]
