@@ -25,7 +25,7 @@ import numpy as np
 import yaml
 
 from dsecmod.dsec.h5 import open_h5
-from dsecmod.dsec.images import read_rgb
+from dsecmod.dsec.images import read_rgb, whole_png_size
 from dsecmod.errors import DsecmodError
 from dsecmod.files import read_input_bytes, read_yaml_mapping
 from dsecmod.geometry.targets import Target
@@ -39,8 +39,6 @@ FRAME_COLUMNS = ("frame", "t_us", "exposure_start_us", "exposure_end_us")
 WINDOW_COLUMNS = ("t0_us", "t1_us", "events")  # per window w: w_t0_us, w_t1_us, w_events
 CONVERT_FIX = "convert the raw sequence first: dsecmod convert SEQ_DIR --out OUT"
 AGAIN_FIX = "convert the sequence again"
-PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
-PNG_END = b"\x00\x00\x00\x00IEND\xaeB`\x82"  # the IEND chunk, the last 12 bytes of every whole PNG
 
 
 def rgb_name(frame: int) -> str:
@@ -205,7 +203,7 @@ class ConvertedSequence:
 
     def check_whole(self) -> np.ndarray:
         """Check what an export reads besides meta.yaml: frames.csv holds rows, as many as meta.yaml says and as
-        every events.h5 window holds, and every RGB PNG is whole (`png_size`); returns each row's PNG size. A
+        every events.h5 window holds, and every RGB PNG is whole (`whole_png_size`); returns each row's PNG size. A
         damaged sequence would otherwise give fewer samples, or shards holding cut PNGs hashed as good."""
         rows, frames_path = self.n_frames, self.folder / FRAMES_FILE
         if rows == 0:
@@ -219,30 +217,12 @@ class ConvertedSequence:
                 if held != rows:
                     what = f"holds {held} rows of window '{w}'" if held is not None else f"lacks window '{w}'"
                     raise DsecmodError(f"events.h5 {what}, frames.csv {rows} rows", self.events_path, AGAIN_FIX)
-        return np.array([png_size(self.rgb_path(r)) for r in range(rows)], np.int64)
+        return np.array([whole_png_size(self.rgb_path(r), AGAIN_FIX) for r in range(rows)], np.int64)
 
     def windows(self, row: int, names: tuple[str, ...] | None = None) -> dict[str, np.ndarray]:
         """The window tensors of one row (opens events.h5 for this read only; use `events()` for many)."""
         with self.events() as f:
             return {w: f[w][row] for w in (names or self.window_names)}
-
-
-def png_size(path: Path) -> int:
-    """The size of the whole PNG at `path`, checked cheaply (two short reads, no decode): it starts with the PNG
-    signature and ends with the IEND chunk. Missing, cut short or not a PNG is an error naming it."""
-    try:
-        with path.open("rb") as f:
-            head = f.read(len(PNG_SIGNATURE))
-            size = f.seek(0, io.SEEK_END)
-            f.seek(max(0, size - len(PNG_END)))
-            tail = f.read()
-    except FileNotFoundError:
-        raise DsecmodError("RGB image not found", path, AGAIN_FIX) from None
-    except OSError as exc:
-        raise DsecmodError(f"cannot read file ({exc.strerror or exc})", path, AGAIN_FIX) from None
-    if head != PNG_SIGNATURE or tail != PNG_END:
-        raise DsecmodError("RGB image is not a whole PNG (cut short or damaged)", path, AGAIN_FIX)
-    return size
 
 
 def _lacks_meta(folder: Path) -> bool:

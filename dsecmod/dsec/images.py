@@ -100,3 +100,34 @@ def encode_png(rgb: np.ndarray) -> bytes:
 
 def _chunk(kind: bytes, data: bytes) -> bytes:
     return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", isal_zlib.crc32(data, isal_zlib.crc32(kind)))
+
+
+PNG_END = _chunk(b"IEND", b"")  # the last 12 bytes of every whole PNG
+
+
+def png_dimensions(path: Path, fix: str) -> tuple[int, int]:
+    """(width, height) from a PNG's IHDR chunk, without decoding the image; not a PNG is an error with `fix`."""
+    with path.open("rb") as f:
+        header = f.read(24)
+    if len(header) < 24 or header[:8] != PNG_SIGNATURE:
+        raise DsecmodError("not a PNG file", path, fix)
+    width, height = struct.unpack(">II", header[16:24])
+    return width, height
+
+
+def whole_png_size(path: Path, fix: str) -> int:
+    """The size of the whole PNG at `path`, checked cheaply (two short reads, no decode): it starts with the PNG
+    signature and ends with the IEND chunk. Missing, cut short or not a PNG is an error naming it, with `fix`."""
+    try:
+        with path.open("rb") as f:
+            head = f.read(len(PNG_SIGNATURE))
+            size = f.seek(0, os.SEEK_END)
+            f.seek(max(0, size - len(PNG_END)))
+            tail = f.read()
+    except FileNotFoundError:
+        raise DsecmodError("RGB image not found", path, fix) from None
+    except OSError as exc:
+        raise DsecmodError(f"cannot read file ({exc.strerror or exc})", path, fix) from None
+    if head != PNG_SIGNATURE or tail != PNG_END:
+        raise DsecmodError("RGB image is not a whole PNG (cut short or damaged)", path, fix)
+    return size

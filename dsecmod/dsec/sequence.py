@@ -6,7 +6,6 @@ reading the events: `summary()` costs a few hundred small reads on any size of f
 
 from __future__ import annotations
 
-import struct
 from collections.abc import Iterable
 from dataclasses import dataclass
 from functools import cached_property
@@ -17,7 +16,7 @@ import numpy as np
 from dsecmod.dsec.calibration import Calibration, read_calibration
 from dsecmod.dsec.events import EventStream
 from dsecmod.dsec.frames import FrameTiming, read_frame_timing
-from dsecmod.dsec.images import read_rgb
+from dsecmod.dsec.images import png_dimensions, read_rgb
 from dsecmod.dsec.rectify import RectifyMap
 from dsecmod.errors import DsecmodError
 
@@ -251,14 +250,5 @@ def check_event_index(stream: EventStream, samples: int = 128) -> list[str]:
 def odd_image_sizes(paths: Iterable[Path]) -> list[tuple[Path, tuple[int, int]]]:
     """The images of `paths` that are not DSEC's 1440x1080, with their sizes, from the PNG headers (24 bytes an
     image): an odd frame would otherwise be warped into a wrong alignment without a word."""
-    sizes = ((path, png_size(path)) for path in paths)
+    sizes = ((path, png_dimensions(path, "unzip the image archive again")) for path in paths)
     return [(path, size) for path, size in sizes if size != (RGB_WIDTH, RGB_HEIGHT)]
-
-
-def png_size(path: Path) -> tuple[int, int]:
-    """(width, height) from a PNG's IHDR chunk, without decoding the image."""
-    with path.open("rb") as f:
-        header = f.read(24)
-    if len(header) < 24 or header[:8] != b"\x89PNG\r\n\x1a\n":
-        raise DsecmodError("not a PNG file", path, "unzip the image archive again")
-    return struct.unpack(">II", header[16:24])

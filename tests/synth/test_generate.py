@@ -13,8 +13,9 @@ import pytest
 from dsecmod.commands import main
 from dsecmod.dsec.calibration import read_calibration
 from dsecmod.dsec.events import EventStream
+from dsecmod.dsec.images import png_dimensions
 from dsecmod.dsec.rectify import RectifyMap
-from dsecmod.dsec.sequence import Sequence, png_size
+from dsecmod.dsec.sequence import Sequence
 from dsecmod.errors import DsecmodError
 from dsecmod.events.prophesee import read_evt2
 from dsecmod.events.statistics import event_statistics
@@ -39,7 +40,7 @@ def test_exact_layout(synth_day: Path) -> None:
     for rel in LAYOUT:
         assert (synth_day / rel).is_file(), rel
     assert not list(synth_day.parent.glob(".*partial*"))
-    assert png_size(synth_day / "images/left/rectified/000000.png") == (1440, 1080)
+    assert png_dimensions(synth_day / "images/left/rectified/000000.png", "") == (1440, 1080)
     with h5py.File(synth_day / "events/left/events.h5", "r") as f:
         assert sorted(f) == ["events", "ms_to_idx", "t_offset"]
         assert "32001" in f["events/t"]._filters
