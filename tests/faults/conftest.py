@@ -158,6 +158,17 @@ def tree_digest() -> Callable[..., dict[str, str]]:
     return _tree_digest
 
 
+def _relative_digest(root: Path, skip: tuple[str, ...] = ()) -> dict[str, str]:
+    """`tree_digest(root)` keyed by path under `root` (to compare two outputs made in different places), leaving
+    out files named in `skip` (e.g. a lock file, which holds the pid of the last run)."""
+    return {str(Path(k).relative_to(root)): v for k, v in _tree_digest(root).items() if Path(k).name not in skip}
+
+
+@pytest.fixture
+def relative_digest() -> Callable[..., dict[str, str]]:
+    return _relative_digest
+
+
 @pytest.fixture(scope="session")
 def fault_sources(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """Pristine inputs made once: SRC/raw/tiny (a 0.3 s synthetic day sequence with labels) and SRC/converted/tiny

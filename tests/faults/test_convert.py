@@ -32,10 +32,6 @@ def config(workspace: Path) -> Path:
     return path
 
 
-def relative_digest(tree_digest, root: Path) -> dict[str, str]:  # type: ignore[no-untyped-def]
-    return {k.removeprefix(str(root)): v for k, v in tree_digest(root).items()}
-
-
 def convert_args(raw: Path, out: Path, *extra: str | Path) -> list[str | Path]:
     return ["convert", raw, "--out", out, "--quiet", *extra]
 
@@ -131,7 +127,7 @@ POINTS = [("convert.segment@2", "old"), ("convert.merge@2", "old"), ("convert.fr
 @pytest.mark.fault("crash", "convert")
 @pytest.mark.parametrize("point, left", POINTS, ids=[p for p, _ in POINTS])
 def test_a_kill_replacing_an_older_output_resumes_byte_identically(cli, cli_process, workspace: Path, raw: Path,
-                                                                     config: Path, tree_digest, point: str,
+                                                                     config: Path, relative_digest, point: str,
                                                                      left: str) -> None:
     """OUT/tiny holds a conversion of the default config; a run with another config is killed at `point`: until the
     new output is renamed in, OUT/tiny is the old one byte for byte (or, between the two renames, absent with the old
@@ -139,24 +135,24 @@ def test_a_kill_replacing_an_older_output_resumes_byte_identically(cli, cli_proc
     straight = workspace / "straight"
     assert cli(*convert_args(raw, straight, "--convert-config", config)).code == 0
     out = workspace / "converted"
-    old = relative_digest(tree_digest, out / SEQ)
+    old = relative_digest(out / SEQ)
     killed = cli_process(*convert_args(raw, out, "--convert-config", config), env={CRASH_ENV: point})
     assert killed.code == -9, killed.stderr  # the crash point was reached
     if left == "none":
-        assert not (out / SEQ).exists() and relative_digest(tree_digest, out / f".{SEQ}.replaced") == old
+        assert not (out / SEQ).exists() and relative_digest(out / f".{SEQ}.replaced") == old
     else:
-        expected = relative_digest(tree_digest, straight / SEQ) if left == "new" else old
-        assert relative_digest(tree_digest, out / SEQ) == expected
+        expected = relative_digest(straight / SEQ) if left == "new" else old
+        assert relative_digest(out / SEQ) == expected
     rerun = cli(*convert_args(raw, out, "--convert-config", config))
     assert rerun.code == 0, rerun.stderr
-    assert relative_digest(tree_digest, out / SEQ) == relative_digest(tree_digest, straight / SEQ)
+    assert relative_digest(out / SEQ) == relative_digest(straight / SEQ)
     assert sorted(os.listdir(out)) == [LOCK_FILE, SEQ]  # no partial or replaced folder left
 
 
 @pytest.mark.fault("crash", "convert")
 @pytest.mark.parametrize("point", ["convert.segment", "convert.meta", "convert.cleanup"])
 def test_a_kill_into_an_empty_out_leaves_nothing_finished(cli, cli_process, workspace: Path, raw: Path,
-                                                          config: Path, tree_digest, point: str) -> None:
+                                                          config: Path, relative_digest, point: str) -> None:
     straight, out = workspace / "straight", workspace / "out"
     assert cli(*convert_args(raw, straight, "--convert-config", config)).code == 0
     killed = cli_process(*convert_args(raw, out, "--convert-config", config), env={CRASH_ENV: point})
@@ -164,7 +160,7 @@ def test_a_kill_into_an_empty_out_leaves_nothing_finished(cli, cli_process, work
     assert not (out / SEQ).exists()  # nothing looks finished
     rerun = cli(*convert_args(raw, out, "--convert-config", config))
     assert rerun.code == 0 and "resumed" in rerun.stdout, rerun.stdout
-    assert relative_digest(tree_digest, out / SEQ) == relative_digest(tree_digest, straight / SEQ)
+    assert relative_digest(out / SEQ) == relative_digest(straight / SEQ)
     assert sorted(os.listdir(out)) == [LOCK_FILE, SEQ]
 
 

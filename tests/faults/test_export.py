@@ -31,11 +31,6 @@ def renet_args(ws: Path, out: Path) -> list[str | Path]:
     return ["export", "renet", ws / "converted", "--out", out, "--split-file", ws / "split.yaml", "--quiet"]
 
 
-def relative(digest: dict[str, str], root: Path) -> dict[str, str]:
-    """A tree digest keyed by path under `root`, without the lock file (it holds the pid of the last run)."""
-    return {str(Path(k).relative_to(root)): v for k, v in digest.items() if Path(k).name != LOCK_FILE}
-
-
 def shard(out: Path, i: int) -> Path:
     return out / f"train-{i:06d}.tar"
 
@@ -44,10 +39,10 @@ def shard(out: Path, i: int) -> Path:
 
 
 @pytest.mark.fault("false-fix", "export")
-def test_flipped_byte_is_found_by_verify_and_rewritten_by_export(cli, user_error, ws: Path, tree_digest) -> None:
+def test_flipped_byte_is_found_by_verify_and_rewritten_by_export(cli, user_error, ws: Path, relative_digest) -> None:
     out = ws / "shards"
     assert cli(*shards_args(ws, out)).code == 0
-    good = relative(tree_digest(out), out)
+    good = relative_digest(out, skip=(LOCK_FILE,))
     data = bytearray(shard(out, 1).read_bytes())
     data[len(data) // 2] ^= 1
     shard(out, 1).write_bytes(bytes(data))
@@ -56,7 +51,7 @@ def test_flipped_byte_is_found_by_verify_and_rewritten_by_export(cli, user_error
     kept = len(list(out.glob("train-*.tar"))) - 1
     assert again.code == 0 and f"resumed: 1 shards written, {kept} kept" in again.stdout, again.stdout
     assert cli("export", "verify", out).code == 0
-    assert relative(tree_digest(out), out) == good
+    assert relative_digest(out, skip=(LOCK_FILE,)) == good
 
 
 @pytest.mark.fault("bad-value", "baseline")
@@ -170,37 +165,37 @@ def test_out_that_is_or_lies_under_a_file(cli, user_error, ws: Path, where: str)
 
 
 @pytest.mark.fault("output-path", "export")
-def test_corrupt_index_of_an_export_is_written_again(cli, user_error, ws: Path, tree_digest) -> None:
+def test_corrupt_index_of_an_export_is_written_again(cli, user_error, ws: Path, relative_digest) -> None:
     out = ws / "shards"
     assert cli(*shards_args(ws, out)).code == 0
-    good = relative(tree_digest(out), out)
+    good = relative_digest(out, skip=(LOCK_FILE,))
     (out / "index.json").write_text('{"format": "dsecmod-shards", "trunc')
     user_error(cli("export", "verify", out), out / "index.json", "export again")
     assert cli(*shards_args(ws, out)).code == 0  # the named fix works
-    assert relative(tree_digest(out), out) == good
+    assert relative_digest(out, skip=(LOCK_FILE,)) == good
 
 
 @pytest.mark.fault("output-path", "export")
-def test_corrupt_index_beside_other_files_is_left_alone(cli, user_error, ws: Path, tree_digest) -> None:
+def test_corrupt_index_beside_other_files_is_left_alone(cli, user_error, ws: Path, relative_digest) -> None:
     out = ws / "theirs"
     out.mkdir()
     (out / "index.json").write_text("[1, 2]")
     (out / "train-000000.tar").write_bytes(b"their tar")
     (out / "notes.txt").write_text("their notes")
-    before = tree_digest(out)
+    before = relative_digest(out, skip=(LOCK_FILE,))
     user_error(cli(*shards_args(ws, out)), out / "index.json", "notes.txt", "choose another --out")
-    assert relative(tree_digest(out), out) == relative(before, out)
+    assert relative_digest(out, skip=(LOCK_FILE,)) == before
 
 
 @pytest.mark.fault("output-path", "export")
-def test_files_no_export_wrote_are_never_removed(cli, user_error, ws: Path, tree_digest) -> None:
+def test_files_no_export_wrote_are_never_removed(cli, user_error, ws: Path, relative_digest) -> None:
     out = ws / "mixed"
     out.mkdir()
     (out / "notes.txt").write_text("keep me")
     (out / "train-000000.tar").write_bytes(b"a tar of the user's")
-    before = tree_digest(out)
+    before = relative_digest(out, skip=(LOCK_FILE,))
     user_error(cli(*shards_args(ws, out)), out / "train-000000.tar", "move those files away")
-    assert relative(tree_digest(out), out) == relative(before, out)
+    assert relative_digest(out, skip=(LOCK_FILE,)) == before
     (out / "train-000000.tar").unlink()
     assert cli(*shards_args(ws, out)).code == 0
     assert cli(*shards_args(ws, out, "--clip", "2")).code == 0  # another config replaces the shards, not the notes
@@ -226,9 +221,9 @@ def test_second_export_into_a_locked_folder(cli, user_error, ws: Path, layout: s
 
 @pytest.mark.fault("crash", "export")
 @pytest.mark.parametrize("point", ["export.shard@2", "export.index@1", "export.index@2"])
-def test_killed_shard_export_reruns_byte_identically(cli, cli_process, ws: Path, tree_digest, point: str) -> None:
+def test_killed_shard_export_reruns_byte_identically(cli, cli_process, ws: Path, relative_digest, point: str) -> None:
     assert cli(*shards_args(ws, ws / "whole")).code == 0
-    whole = relative(tree_digest(ws / "whole"), ws / "whole")
+    whole = relative_digest(ws / "whole", skip=(LOCK_FILE,))
     out = ws / "shards"
     killed = cli_process(*shards_args(ws, out), env={CRASH_ENV: point})
     assert killed.code == -9, killed.stderr
@@ -237,19 +232,19 @@ def test_killed_shard_export_reruns_byte_identically(cli, cli_process, ws: Path,
     else:
         assert not (out / "index.json").exists() and (out / ".export_run_key").exists()
     assert cli(*shards_args(ws, out)).code == 0
-    assert relative(tree_digest(out), out) == whole
+    assert relative_digest(out, skip=(LOCK_FILE,)) == whole
 
 
 @pytest.mark.fault("crash", "export")
-def test_killed_renet_export_reruns_byte_identically(cli, cli_process, ws: Path, tree_digest) -> None:
+def test_killed_renet_export_reruns_byte_identically(cli, cli_process, ws: Path, relative_digest) -> None:
     assert cli(*renet_args(ws, ws / "whole")).code == 0
-    whole = relative(tree_digest(ws / "whole"), ws / "whole")
+    whole = relative_digest(ws / "whole", skip=(LOCK_FILE,))
     out = ws / "renet"
     killed = cli_process(*renet_args(ws, out), env={CRASH_ENV: "export.renet@3"})
     assert killed.code == -9, killed.stderr
     assert not (out / "DSEC-GT.pkl").exists() and len(list((out / "RGB-images" / SEQ).iterdir())) == 3
     assert cli(*renet_args(ws, out)).code == 0
-    assert relative(tree_digest(out), out) == whole
+    assert relative_digest(out, skip=(LOCK_FILE,)) == whole
 
 
 @pytest.mark.fault("crash", "export")
