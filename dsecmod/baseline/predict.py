@@ -59,7 +59,7 @@ def clips_of(data: str | Path, split: str, part: str, clip: int) -> Iterator[Cli
     dataset = ConvertedClips(data, split=split, part=part, clip=clip)
     if not len(dataset):
         raise DsecmodError(f"no labelled converted sequence in part '{part}' of split '{split}'", data,
-                           "pass the split the sequences belong to (--split) or another --part")
+                           "pass the split the sequences belong to (--split-file) or another --part")
     for i in range(len(dataset)):
         yield dataset.clip_at(i)
 

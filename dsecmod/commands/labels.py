@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING
 from dsecmod.commands.arguments import deprecated_alias
 from dsecmod.errors import DsecmodError
 from dsecmod.labels.formats import LABEL_FORMATS, label_format, readable, writable
+from dsecmod.labels.taxonomy import taxonomy_names
 
 if TYPE_CHECKING:
     from dsecmod.labels.check import Finding
@@ -53,6 +54,10 @@ def configure(parser: argparse.ArgumentParser) -> None:
     stamps = " and ".join(n for n in readable() if LABEL_FORMATS[n].takes_timestamps)
     imp.add_argument("--sequence", help=f"the raw sequence: {needs} needs its timestamps and calibration; {stamps} "
                      "take its image timestamps for t_us; every format takes its name")
+    pickers = ", ".join(n for n in readable() if LABEL_FORMATS[n].picks_taxonomy)
+    imp.add_argument("--taxonomy", choices=taxonomy_names(),
+                     help=f"{pickers}: the taxonomy (annotations/taxonomies/) the file's class names belong to "
+                     "(default: dsec-mod)")
     exp = sub.add_parser("export", help="write canonical labels in another format",
                          description="Export LABELS (a labels.csv, a folder holding one, or DIR/<seq>/labels.csv).\n\n"
                          f"formats:\n{_formats(writable())}\n\n"
@@ -112,8 +117,9 @@ def _import(args: argparse.Namespace) -> int:
     from dsecmod.labels.collection import write_import
 
     src = Path(args.src)
-    result = label_format(args.fmt).read(src, args.sequence)
-    stamp = json.dumps({"from": args.fmt, "src": str(src.resolve()), "sequence": args.sequence}) + "\n"
+    result = label_format(args.fmt).read(src, args.sequence, args.taxonomy)
+    stamp = json.dumps({"from": args.fmt, "src": str(src.resolve()), "sequence": args.sequence,
+                        "taxonomy": args.taxonomy}) + "\n"
     paths = write_import(args.out, result, stamp, args.overwrite)
     _print_warnings(result.warnings)
     boxes = sum(len(s.table) for s in result.sets.values())

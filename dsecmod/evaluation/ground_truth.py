@@ -18,11 +18,11 @@ def split_part(sets: dict[str, LabelSet], part: str, split_file: str, gt: str | 
     split = load_split(split_file)
     if part not in split.sequences:
         raise DsecmodError(f"split {split.name} has no part '{part}'", gt,
-                           f"use --split all or one of {', '.join(split.sequences)}")
+                           f"use --part all or one of {', '.join(split.sequences)}")
     chosen = {name: s for name, s in sets.items() if split.part_of(name) == part}
     if not chosen:
         raise DsecmodError(f"none of the {len(sets)} sequences ({', '.join(list(sets)[:4])}) is in {split.name}'s "
-                           f"{part} part", gt, "use --split all (the default), or a --split-file naming them")
+                           f"{part} part", gt, "use --part all (the default), or a --split-file naming them")
     return chosen
 
 

@@ -37,7 +37,7 @@ class Split:
         loose = [name for name, part in parts.items() if part is None]
         if loose:
             raise DsecmodError(f"sequences {loose} are in no part of split '{self.name}'", None,
-                               "give --split NAME (annotations/splits/) or --split FILE naming them, e.g. "
+                               "give --split-file NAME (annotations/splits/) or --split-file FILE naming them, e.g. "
                                "annotations/splits/synthetic.yaml (name patterns)")
         return {name: part for name, part in parts.items() if part is not None}  # none is None after the check
 

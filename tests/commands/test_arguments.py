@@ -46,3 +46,40 @@ def test_old_spellings_still_work_and_say_the_new_one(argv: list[str], dest: str
     new_argv = [new if a in ("--split", "--config", "--workers") else a for a in argv]
     assert getattr(parser.parse_args(new_argv), dest) == value
     assert capsys.readouterr().err == ""
+
+
+def _current_options() -> set[str]:
+    """Every --option a user can see in some command's --help (deprecated spellings are hidden)."""
+    import argparse
+
+    known: set[str] = set()
+
+    def walk(parser: argparse.ArgumentParser) -> None:
+        for action in parser._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                for sub in action.choices.values():
+                    walk(sub)
+            elif action.help is not argparse.SUPPRESS:
+                known.update(o for o in action.option_strings if o.startswith("--"))
+
+    walk(build_parser())
+    return known
+
+
+def test_every_option_a_message_names_exists() -> None:
+    """A fix that names an option must name one the user can type: no removed, renamed or deprecated spelling in
+    any message, help text or docstring of the package (deprecated aliases are declared, not named)."""
+    import re
+    from pathlib import Path
+
+    import dsecmod
+
+    known = _current_options()
+    stale = []
+    for path in sorted(Path(dsecmod.__file__).parent.rglob("*.py")):
+        for number, line in enumerate(path.read_text().splitlines(), 1):
+            if "deprecated_alias(" in line:
+                continue
+            stale += [f"{path.name}:{number}: {m}" for m in re.findall(r"(?<![\w-])--[a-z][a-z0-9-]*", line)
+                      if m not in known]
+    assert stale == []

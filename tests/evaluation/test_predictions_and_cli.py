@@ -153,7 +153,7 @@ def test_eval_command_split_file_and_errors(tmp_path: Path, capsys: pytest.Captu
     assert json.loads(out.read_text())["sequences"] == ["seq_night"]
     capsys.readouterr()
     assert cli(["eval", "--pred", str(pred), "--gt", str(root), "--split", "test"]) == 1  # not DSEC-MOD names
-    assert "use --split all" in capsys.readouterr().err
+    assert "use --part all" in capsys.readouterr().err
     assert cli(["eval", "--pred", str(tmp_path / "missing.csv"), "--gt", str(root)]) == 1
     assert "predictions file not found" in capsys.readouterr().err
     for name in ("seq_day", "seq_night"):

@@ -423,3 +423,25 @@ def test_corrupted_files_fail_or_lose_no_box(tmp_path: Path, valid_files: dict[s
         assert boxes_of(result.sets) == len(json.loads(bytes(data))["annotations"])
     else:
         assert boxes_of(result.sets) == len([line for line in bytes(data).decode().split("\n") if line.strip()])
+
+
+def test_labels_import_takes_the_taxonomy_the_file_names_its_classes_in(tmp_path: Path,
+                                                                       capsys: pytest.CaptureFixture[str]) -> None:
+    """`--taxonomy moving` reads a COCO file of the release's one class; without it the class is refused, naming the
+    option; a format that brings its own classes refuses the option."""
+    from dsecmod.commands import main
+
+    path = tmp_path / "seq_m.json"
+    path.write_text(json.dumps({
+        "images": [{"id": 1, "file_name": "rgb/000000.png", "width": 640, "height": 480}],
+        "categories": [{"id": 1, "name": "Moving"}],
+        "annotations": [{"id": 4, "image_id": 1, "category_id": 1, "bbox": [10, 20, 30, 40]}]}))
+    assert main(["labels", "import", "--from", "coco", str(path), "--out", str(tmp_path / "plain")]) == 1
+    assert "labels import --taxonomy" in capsys.readouterr().err
+    assert main(["labels", "import", "--from", "coco", str(path), "--out", str(tmp_path / "l"),
+                 "--taxonomy", "moving"]) == 0
+    s = load_label_sets(tmp_path / "l")["seq_m"]
+    assert s.meta.taxonomy == "moving" and s.table["class"].tolist() == ["Moving"]
+    assert main(["labels", "import", "--from", "renet-pkl", str(path), "--out", str(tmp_path / "r"),
+                 "--taxonomy", "moving"]) == 1
+    assert "leave --taxonomy out" in capsys.readouterr().err

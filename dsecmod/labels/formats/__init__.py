@@ -50,23 +50,32 @@ class LabelFormat:
     needs_sequence: bool = False  # read needs the raw sequence folder (its timestamps, calibration)
     takes_timestamps: bool = False  # read takes the image timestamps for t_us (the format holds no time)
     holds_splits: bool = False  # read returns train/test lists; write places every sequence by a split
+    picks_taxonomy: bool = False  # the file names its classes; read checks them against a taxonomy the user picks
 
     def _load(self) -> ModuleType:
         return importlib.import_module(self.module)
 
-    def read(self, src: str | Path, sequence_dir: str | Path | None = None) -> ImportResult:
+    def read(self, src: str | Path, sequence_dir: str | Path | None = None, taxonomy: str | None = None
+             ) -> ImportResult:
         """Every sequence of `src`. `sequence_dir` is the raw sequence the labels belong to: the folder itself for a
-        format that needs it, its name otherwise, and its image timestamps for a format that takes them."""
+        format that needs it, its name otherwise, and its image timestamps for a format that takes them. `taxonomy`
+        (a format that picks one; default dsec-mod) is the one the file's class names must belong to."""
         if not self.reads:
             raise DsecmodError(f"{self.name} labels cannot be read", src, f"read one of {', '.join(readable())}")
+        if taxonomy is not None and not self.picks_taxonomy:
+            pickers = ", ".join(n for n in readable() if LABEL_FORMATS[n].picks_taxonomy)
+            raise DsecmodError(f"{self.name} labels bring their own classes; a taxonomy is for {pickers}", src,
+                               "leave --taxonomy out")
         module, src = self._load(), Path(src)
         result: ImportResult
         if self.needs_sequence:
             result = module.read(src, None if sequence_dir is None else str(sequence_dir))
             return result
         name = None if sequence_dir is None else Path(sequence_dir).name
+        chosen = {} if taxonomy is None else {"taxonomy": taxonomy}
         stamps = _image_timestamps(sequence_dir) if self.takes_timestamps and sequence_dir is not None else None
-        result = module.read(src, name) if stamps is None else module.read(src, name, timestamps={name: stamps})
+        result = module.read(src, name, **chosen) if stamps is None else \
+            module.read(src, name, **chosen, timestamps={name: stamps})
         return result
 
     def write(self, sets: dict[str, LabelSet], out: str | Path, split: Split | None = None,
@@ -131,9 +140,10 @@ register(LabelFormat("dsec-det", "dsecmod.labels.formats.dsec_det",
                      "DSEC-Detection's tracks.npy: timestamped boxes in the distorted frame, all taken as moving",
                      writes=False, needs_sequence=True))
 register(LabelFormat("coco", "dsecmod.labels.formats.coco",
-                     "COCO detection JSON, with extra keys that keep tracks, motion and timestamps"))
+                     "COCO detection JSON, with extra keys that keep tracks, motion and timestamps",
+                     picks_taxonomy=True))
 register(LabelFormat("cvat", "dsecmod.labels.formats.cvat", "CVAT for video 1.1 XML: one task a sequence",
-                     takes_timestamps=True))
+                     takes_timestamps=True, picks_taxonomy=True))
 register(LabelFormat("mot", "dsecmod.labels.formats.mot",
                      "MOT Challenge ground-truth txt: one file a sequence, motion in the conf column",
-                     takes_timestamps=True))
+                     takes_timestamps=True, picks_taxonomy=True))

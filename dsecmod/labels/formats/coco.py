@@ -231,7 +231,7 @@ def _annotations(doc: dict[str, Any], index: dict[int, int], categories: dict[in
                                "categories", src, "refer to an image and a category of the file")
         if categories[category] not in tax.classes:
             raise DsecmodError(f"{where}: category '{categories[category]:.40}' is not in taxonomy {tax.name}", src,
-                               f"give its taxonomy (--taxonomy) or rename it to one of {', '.join(tax.classes)}")
+                               f"give its taxonomy (labels import --taxonomy) or rename it to one of {', '.join(tax.classes)}")
         rows[i], classes[i], boxes[i] = index[image_id], tax.class_id(categories[category]), _bbox(ann, where, src)
         attributes = _object(ann.get("attributes", {}), f"{where}.attributes", src)
         if "track_id" in attributes:

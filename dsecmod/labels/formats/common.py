@@ -21,7 +21,8 @@ def class_ids(table: np.ndarray, label_set: LabelSet, tax: Taxonomy, path: Path)
     unknown = [str(n) for n in names if n not in tax.classes]
     if unknown:
         raise DsecmodError(f"sequence {label_set.sequence} has classes {', '.join(unknown)}, not in taxonomy "
-                           f"{tax.name}", path, f"export with its own taxonomy (--taxonomy {label_set.meta.taxonomy})")
+                           f"{tax.name}", path, f"use only classes of taxonomy {tax.name} in its labels.csv, or name the taxonomy its classes belong to in "
+                           "its labels.yaml")
     return np.array([tax.class_id(str(n)) for n in names], np.int64)[inverse]
 
 

@@ -164,7 +164,7 @@ def _track(track: ET.Element, tax: Taxonomy, size: int | None, path: Path, skipp
     label = track.get("label")
     if label not in tax.classes:
         raise DsecmodError(f"{where}: label '{label!s:.40}' is not in taxonomy {tax.name}", path,
-                           f"give its taxonomy (--taxonomy) or rename the label to one of {', '.join(tax.classes)}")
+                           f"give its taxonomy (labels import --taxonomy) or rename the label to one of {', '.join(tax.classes)}")
     for shape in track:
         if shape.tag != "box":
             skipped[f"<{shape.tag:.40}> shapes"] += 1

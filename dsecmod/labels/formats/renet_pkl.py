@@ -207,6 +207,6 @@ def train_or_test(sequences: list[str], split: Split, out: Path) -> dict[str, st
         shown = ", ".join(f"{seq} ({parts[seq] or 'in no part'})" for seq in loose[:6])
         raise DsecmodError(f"{len(loose)} sequences are in neither train nor test of split '{split.name}': {shown}"
                            f"{' ...' if len(loose) > 6 else ''} (the release's loader needs every sequence in one)",
-                           out, "give --split NAME|FILE whose train/test parts name them (e.g. --split synthetic "
+                           out, "give --split-file NAME|FILE whose train/test parts name them (e.g. --split-file synthetic "
                            "for synthetic sequences), or export only sequences of the split")
     return {seq: part for seq, part in parts.items() if part is not None}  # none is None after the check
