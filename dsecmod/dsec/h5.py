@@ -24,7 +24,7 @@ except ImportError as exc:  # reported when a file that needs the filter is read
     HDF5PLUGIN_ERROR = str(exc)
 
 BLOSC_FILTER_ID = 32001
-DEFAULT_CHUNK_CACHE_BYTES = 64 * 1024**2
+DEFAULT_CHUNK_CACHE_BYTES = 8 * 1024**2  # per dataset: a 2 M-event window's chunks of t; bounded, so memory stays flat
 INSTALL_PLUGIN_FIX = "install the HDF5 filter plugins with `pip install hdf5plugin` (dsecmod imports it itself)"
 
 

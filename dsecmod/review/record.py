@@ -33,7 +33,7 @@ from dsecmod.review.inputs import SEVERITY_RGB, ReviewInputs, drawn_labels
 from dsecmod.review.render import LEVEL_RGB, DrawnBox, histogram_levels, level_name, window_image
 
 APPLICATION_ID = "dsecmod"
-BATCH_FRAMES = 64
+BATCH_FRAMES = 8
 MAX_POINTS_PER_FRAME = 30_000
 RGB_FORMAT = rr.components.ImageFormat(width=640, height=480, color_model="RGB", channel_datatype="U8")
 LEVEL_FORMAT = rr.components.ImageFormat(width=640, height=480, channel_datatype="U8")
