@@ -129,6 +129,33 @@ def write_bytes_atomic(path: str | Path, data: bytes) -> None:
         tmp.write_bytes(data)
 
 
+def replaceable_report(path: str | Path, kind: str) -> Path:
+    """`path` for a JSON report of `kind` (e.g. 'dsecmod eval'): a file already there is replaced only when it is a
+    report of that kind (its `report` key, which `write_json_report` writes), never a file dsecmod did not write."""
+    import json
+
+    path = Path(path)
+    if path.is_dir():
+        raise DsecmodError("the report path is an existing folder", path, "name a file to write, e.g. one inside it")
+    if path.exists():
+        try:
+            found = json.loads(path.read_bytes()).get("report")
+        except (OSError, ValueError, AttributeError):
+            found = None
+        if found != kind:
+            raise DsecmodError(f"a file that is not a report of {kind} is in the way, and is not replaced", path,
+                               "give another path for the report, or move that file away")
+    return path
+
+
+def write_json_report(path: str | Path, kind: str, document: dict[str, Any]) -> None:
+    """`document` as the JSON report `path` (atomic), marked with its kind so a rerun may replace it."""
+    import json
+
+    write_bytes_atomic(replaceable_report(path, kind), (json.dumps({"report": kind, **document}, indent=2)
+                                                        + "\n").encode())
+
+
 def read_input_bytes(path: str | Path, fix: str) -> bytes:
     """The bytes of an input file; missing or unreadable -> `DsecmodError` with `fix`."""
     path = Path(path)

@@ -6,8 +6,9 @@ import argparse
 from pathlib import Path
 
 from dsecmod.commands.arguments import deprecated_alias, name_list, output_file
+from dsecmod.commands.evaluate import EVAL_REPORT
 from dsecmod.errors import DsecmodError
-from dsecmod.files import output_folder
+from dsecmod.files import output_folder, replaceable_report
 
 SUMMARY = "train, predict and score the bundled RENet and its fusion alternatives"
 DESCRIPTION = """\
@@ -101,7 +102,7 @@ def main(args: argparse.Namespace) -> int:
     from dsecmod.baseline.predict import predict
 
     if args.action == "eval" and args.json:
-        output_file(args.json, "--json output")
+        replaceable_report(output_file(args.json, "--json output"), EVAL_REPORT)
     out = output_file(args.out, "--out predictions") if args.action == "predict" else \
         _run_folder(args.run) / f"pred_{args.part}.csv"
     report = predict(args.run, args.data, out, args.split_file, args.part, args.device, not args.quiet, args.top)

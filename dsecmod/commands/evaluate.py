@@ -9,10 +9,12 @@ from typing import TYPE_CHECKING
 
 from dsecmod.commands.arguments import deprecated_alias, output_file
 from dsecmod.evaluation.options import NMS_MODES, STATIC_POLICIES
+from dsecmod.files import replaceable_report
 
 if TYPE_CHECKING:
     from dsecmod.evaluation.scoring import EvalResult
 
+EVAL_REPORT = "dsecmod eval"  # the kind of its --json report, which a rerun may replace
 SUMMARY = "score predictions: frame mAP and video mAP as the DSEC-MOD paper (ACT protocol)"
 DESCRIPTION = """\
 Score per-frame detections (CSV), K-frame tubelets (CSV) or a MOC/RENet inference folder against labels:
@@ -63,7 +65,7 @@ def main(args: argparse.Namespace) -> int:
     from dsecmod.labels.taxonomy import load_taxonomy
 
     if args.json:
-        output_file(args.json, "--json output")
+        replaceable_report(output_file(args.json, "--json output"), EVAL_REPORT)
     sets = split_part(load_label_sets(args.gt), args.part, args.split_file, args.gt)
     pickle_folder = Path(args.pred).is_dir()
     classes = load_taxonomy(args.pickle_taxonomy).classes if args.pickle_taxonomy else None
@@ -81,9 +83,7 @@ def report(result: EvalResult, sequences: int, kind: str, count: int, source: st
            ) -> None:
     """Print what was scored and how (from the result's settings), the paper's table and the warnings; write the
     JSON when asked. `dsecmod eval` and `baseline eval` both report through here."""
-    import json
-
-    from dsecmod.files import write_bytes_atomic
+    from dsecmod.files import write_json_report
 
     settings = result.settings
     scored = "class-agnostic" if settings["class_agnostic"] else "per class"
@@ -93,7 +93,7 @@ def report(result: EvalResult, sequences: int, kind: str, count: int, source: st
     for warning in result.warnings:
         print(f"warning: {warning}", file=sys.stderr)
     if json_out:
-        write_bytes_atomic(json_out, (json.dumps(result.to_json(), indent=2) + "\n").encode())
+        write_json_report(json_out, EVAL_REPORT, result.to_json())
         print(f"wrote {json_out}")
 
 

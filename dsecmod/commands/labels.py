@@ -23,6 +23,8 @@ from dsecmod.labels.taxonomy import taxonomy_names
 if TYPE_CHECKING:
     from dsecmod.labels.check import Finding
 
+CHECK_REPORT = "dsecmod labels check"  # kinds of the --json reports, which a rerun may replace
+STATS_REPORT = "dsecmod labels stats"
 SUMMARY = "import, export, check and count labels"
 DESCRIPTION = """\
 Moving-object labels in the canonical format (docs/label-format.md): import them from the DSEC-MOD
@@ -149,15 +151,17 @@ def _export(args: argparse.Namespace) -> int:
 
 
 def _stats(args: argparse.Namespace) -> int:
-    from dsecmod.files import write_bytes_atomic
+    from dsecmod.files import replaceable_report, write_json_report
     from dsecmod.labels.collection import load_label_sets
     from dsecmod.labels.split import load_split
     from dsecmod.labels.stats import format_stats, label_stats
 
+    if args.json:
+        replaceable_report(args.json, STATS_REPORT)
     report = label_stats(load_label_sets(args.labels), load_split(args.split_file))
     print(format_stats(report))
     if args.json:
-        write_bytes_atomic(args.json, json.dumps(report, indent=2).encode())
+        write_json_report(args.json, STATS_REPORT, report)
     return 0
 
 
@@ -166,10 +170,12 @@ def check_main(args: argparse.Namespace) -> int:
     from dataclasses import asdict
 
     from dsecmod.dsec.sequence import Sequence
-    from dsecmod.files import write_bytes_atomic
+    from dsecmod.files import replaceable_report, write_json_report
     from dsecmod.labels.check import check, converted_folders, load_check_config, pair
     from dsecmod.labels.collection import load_label_sets
 
+    if args.json:
+        replaceable_report(args.json, CHECK_REPORT)
     config = load_check_config(Path(args.thresholds) if args.thresholds else None)
     sets = load_label_sets(args.labels, lenient=True)
     sequences = converted = None
@@ -184,9 +190,9 @@ def check_main(args: argparse.Namespace) -> int:
         print("note: no --sequence or --converted: box-no-events and missed-cluster skipped, frame-outside "
               "checked only where the labels know the frame count")
     if args.json:
-        report = {"findings": [asdict(f) for f in findings], "summary": asdict(summary(findings, sorted(sets))),
-                  "config": asdict(config)}
-        write_bytes_atomic(args.json, (json.dumps(report, indent=2) + "\n").encode())
+        write_json_report(args.json, CHECK_REPORT, {"findings": [asdict(f) for f in findings],
+                                                    "summary": asdict(summary(findings, sorted(sets))),
+                                                    "config": asdict(config)})
     return 1 if any(f.severity == "error" for f in findings) else 0
 
 

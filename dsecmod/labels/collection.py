@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from dsecmod.errors import DsecmodError
-from dsecmod.files import crash_point, output_folder, write_bytes_atomic
+from dsecmod.files import crash_point, output_folder, output_lock, write_bytes_atomic
 from dsecmod.labels.canonical import LabelsMeta, RowProblem, read_labels_lenient, safe_sequence_name, write_labels
 
 IMPORT_MARKER = ".dsecmod-import"
@@ -70,23 +70,25 @@ def write_import(out: str | Path, result: ImportResult, stamp: str, overwrite: b
     """An import's sets as `out/<seq>/labels.csv` + labels.yaml (and `out/split.yaml` where it has splits); returns
     the csv paths. A file it would replace is refused unless `overwrite`, or unless `out/.dsecmod-import` holds
     `stamp` (what is imported: the same import was killed, and its files are its own). The marker is written first
-    and removed last, so a killed import is recognised and rerun into the same bytes."""
+    and removed last, so a killed import is recognised and rerun into the same bytes. The folder is locked
+    (`files.output_lock`) while it writes."""
     import yaml
 
     out = output_folder(out, "--out folder")
-    marker = out / IMPORT_MARKER
-    targets = [out / safe_sequence_name(name, "sequence", out) / f for name in sorted(result.sets)
-               for f in ("labels.csv", "labels.yaml")] + ([out / SPLIT_FILE] if result.splits else [])
-    existing = [p for p in targets if p.exists()]
-    if existing and not overwrite and not (marker.is_file() and marker.read_text(errors="replace") == stamp):
-        more = f" (and {len(existing) - 1} more)" if len(existing) > 1 else ""
-        raise DsecmodError(f"the import would replace {existing[0].name}{more}, which it did not write", existing[0],
-                           "pass --overwrite to replace them, or import into another --out")
-    write_bytes_atomic(marker, stamp.encode())
-    paths = write_label_sets(out, result.sets)
-    if result.splits:
-        write_bytes_atomic(out / SPLIT_FILE, yaml.safe_dump(result.splits, sort_keys=False).encode())
-    marker.unlink()
+    with output_lock(out):  # a second import into the same --out fails at once, naming this one's pid
+        marker = out / IMPORT_MARKER
+        targets = [out / safe_sequence_name(name, "sequence", out) / f for name in sorted(result.sets)
+                   for f in ("labels.csv", "labels.yaml")] + ([out / SPLIT_FILE] if result.splits else [])
+        existing = [p for p in targets if p.exists()]
+        if existing and not overwrite and not (marker.is_file() and marker.read_text(errors="replace") == stamp):
+            more = f" (and {len(existing) - 1} more)" if len(existing) > 1 else ""
+            raise DsecmodError(f"the import would replace {existing[0].name}{more}, which it did not write",
+                               existing[0], "pass --overwrite to replace them, or import into another --out")
+        write_bytes_atomic(marker, stamp.encode())
+        paths = write_label_sets(out, result.sets)
+        if result.splits:
+            write_bytes_atomic(out / SPLIT_FILE, yaml.safe_dump(result.splits, sort_keys=False).encode())
+        marker.unlink()
     return paths
 
 

@@ -3,15 +3,15 @@ without --overwrite, output paths in the way, a checker that stops early, and a 
 
 from __future__ import annotations
 
-import hashlib
 import json
+import os
 import pickle
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from dsecmod.files import CRASH_ENV
+from dsecmod.files import CRASH_ENV, LOCK_FILE, output_lock
 from dsecmod.labels.canonical import LABEL_DTYPE, LabelsMeta, write_labels
 from dsecmod.labels.collection import IMPORT_MARKER
 
@@ -45,12 +45,6 @@ def _labels(folder: Path, rows: list[str] | None = None, **meta: object) -> Path
             text = "\n".join(f"{key}: {value}" if line.startswith(f"{key}:") else line for line in text.splitlines())
         (folder / "labels.yaml").write_text(text + "\n")
     return folder
-
-
-def _files(root: Path) -> dict[str, str]:
-    """sha256 of every file under `root`, by relative path."""
-    return {str(p.relative_to(root)): hashlib.sha256(p.read_bytes()).hexdigest()
-            for p in sorted(root.rglob("*")) if p.is_file()}
 
 
 # --- unsafe-name -------------------------------------------------------------------------------------------------
@@ -263,7 +257,8 @@ def test_check_without_sequence_uses_labels_yaml_frame_count(cli, tmp_path: Path
 # --- crash -------------------------------------------------------------------------------------------------------
 
 @pytest.mark.fault("crash", "labels import")
-def test_killed_import_reruns_into_the_same_bytes(cli, cli_process, user_error, tmp_path: Path) -> None:
+def test_killed_import_reruns_into_the_same_bytes(cli, cli_process, user_error, relative_digest,
+                                                  tmp_path: Path) -> None:
     src = _pickle(tmp_path / "gt.pkl", {f"seq_{c}": {0: [_tube(), _tube(3, box=(5, 5, 25, 35))]} for c in "abc"})
     args = ("labels", "import", "--from", "renet-pkl", src)
     assert cli(*args, "--out", tmp_path / "clean").code == 0
@@ -272,4 +267,14 @@ def test_killed_import_reruns_into_the_same_bytes(cli, cli_process, user_error, 
     assert (tmp_path / "out" / IMPORT_MARKER).is_file() and not (tmp_path / "out" / "seq_c").exists()
     user_error(cli("labels", "stats", tmp_path / "out"), IMPORT_MARKER, "run the same import again")
     assert cli(*args, "--out", tmp_path / "out").code == 0
-    assert _files(tmp_path / "out") == _files(tmp_path / "clean")
+    assert relative_digest(tmp_path / "out", (LOCK_FILE,)) == relative_digest(tmp_path / "clean", (LOCK_FILE,))
+
+
+@pytest.mark.fault("concurrency", "labels import")
+def test_second_import_into_a_locked_folder(cli, user_error, tmp_path: Path) -> None:
+    src = _pickle(tmp_path / "gt.pkl", {"seq_a": {0: [_tube()]}})
+    out = tmp_path / "out"
+    with output_lock(out):
+        user_error(cli("labels", "import", "--from", "renet-pkl", src, "--out", out), out, f"pid {os.getpid()}")
+    assert sorted(p.name for p in out.iterdir()) == [LOCK_FILE]
+    assert cli("labels", "import", "--from", "renet-pkl", src, "--out", out).code == 0

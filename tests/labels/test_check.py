@@ -238,7 +238,7 @@ def test_cli_report_and_exit_status(truth: LabelSet, synth_day: Path, converted:
     config = ["--thresholds", str(tmp_path / "checks.yaml"), "--json", str(report)]
     assert main(parse([str(converted), "--converted", str(converted.parent), *config])) == 0
     data = json.loads(report.read_text())
-    assert set(data) == {"findings", "summary", "config"}
+    assert set(data) == {"report", "findings", "summary", "config"} and data["report"] == "dsecmod labels check"
     assert data["config"]["min_track_frames"] == 1
     assert [(f["code"], f["severity"]) for f in data["findings"]] == [("few-moving-classes", "warning")]
     assert set(data["findings"][0]) == {"code", "severity", "sequence", "frame", "track_id", "message", "box"}
