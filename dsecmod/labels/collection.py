@@ -75,15 +75,20 @@ def write_import(out: str | Path, result: ImportResult, stamp: str, overwrite: b
     import yaml
 
     out = output_folder(out, "--out folder")
-    with output_lock(out):  # a second import into the same --out fails at once, naming this one's pid
-        marker = out / IMPORT_MARKER
-        targets = [out / safe_sequence_name(name, "sequence", out) / f for name in sorted(result.sets)
-                   for f in ("labels.csv", "labels.yaml")] + ([out / SPLIT_FILE] if result.splits else [])
+    marker = out / IMPORT_MARKER
+    targets = [out / safe_sequence_name(name, "sequence", out) / f for name in sorted(result.sets)
+               for f in ("labels.csv", "labels.yaml")] + ([out / SPLIT_FILE] if result.splits else [])
+
+    def refuse_foreign() -> None:
         existing = [p for p in targets if p.exists()]
         if existing and not overwrite and not (marker.is_file() and marker.read_text(errors="replace") == stamp):
             more = f" (and {len(existing) - 1} more)" if len(existing) > 1 else ""
             raise DsecmodError(f"the import would replace {existing[0].name}{more}, which it did not write",
                                existing[0], "pass --overwrite to replace them, or import into another --out")
+
+    refuse_foreign()  # before the lock: a refused import leaves nothing in --out, not even the lock file
+    with output_lock(out):  # a second import into the same --out fails at once, naming this one's pid
+        refuse_foreign()  # again under the lock: another import may have written meanwhile
         write_bytes_atomic(marker, stamp.encode())
         paths = write_label_sets(out, result.sets)
         if result.splits:
