@@ -14,6 +14,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import re
 import shutil
 import time
 from dataclasses import asdict, dataclass, field
@@ -65,6 +66,7 @@ SEGMENTS_DIR = "segments"
 RUN_KEY_FILE = "run_key"
 FINAL_NAMES = frozenset({META_FILE, FRAMES_FILE, EVENTS_FILE, RGB_DIR, "labels.csv", "labels.yaml"})
 PARTIAL_NAMES = FINAL_NAMES | {SEGMENTS_DIR, RUN_KEY_FILE}
+SUBFOLDER_FILES = {RGB_DIR: re.compile(r"\d{6}\.png(\.tmp)?"), SEGMENTS_DIR: re.compile(r"\d{6}\.h5(\.tmp)?")}
 INTERPOLATION_CHOICES: tuple[Interpolation | Literal["auto"], ...] = ("auto", *INTERPOLATION_NAMES)
 CONFIG_FIX = ("see docs/convert.md for the config keys (windows, representation, representation_params, target, "
               "interpolation, segment_frames)")
@@ -309,6 +311,11 @@ def _not_ours(folder: Path, names: frozenset[str], marked: bool) -> str | None:
         return "it is not a folder"
     entries = sorted(p.name for p in folder.iterdir())
     strangers = [e for e in entries if e.removesuffix(".tmp") not in names]
+    for sub, pattern in SUBFOLDER_FILES.items():  # one level down: rgb/ holds frames only, segments/ segments only
+        if sub in entries:
+            inside = folder / sub
+            strangers += [f"{sub}/{p.name}" for p in (sorted(inside.iterdir()) if inside.is_dir() else [])
+                          if not (p.is_file() and not p.is_symlink() and pattern.fullmatch(p.name))]
     if strangers:
         return f"it holds {strangers[0]}, which dsecmod does not write"
     if entries and not marked:

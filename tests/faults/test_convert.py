@@ -64,10 +64,11 @@ def test_labels_inside_the_output_are_refused(cli, user_error, workspace: Path, 
 
 
 @pytest.mark.fault("data-loss", "convert")
-@pytest.mark.parametrize("damage", ["user folder", "extra file", "file"])
+@pytest.mark.parametrize("damage", ["user folder", "extra file", "file", "file in rgb", "folder in rgb"])
 def test_a_folder_dsecmod_did_not_write_is_never_removed(cli, user_error, workspace: Path, raw: Path, tree_digest,
                                                          damage: str) -> None:
-    """OUT/tiny as a user's folder, a finished conversion holding a user's file, or a plain file: refused."""
+    """OUT/tiny as a user's folder, a finished conversion holding a user's file (at its top or in rgb/), or a plain
+    file: refused."""
     out = workspace / "converted"
     if damage == "user folder":
         shutil.rmtree(out / SEQ)
@@ -75,6 +76,10 @@ def test_a_folder_dsecmod_did_not_write_is_never_removed(cli, user_error, worksp
         (out / SEQ / "notes.txt").write_text("mine\n")
     elif damage == "extra file":
         (out / SEQ / "predictions.csv").write_text("mine\n")
+    elif damage == "file in rgb":
+        (out / SEQ / "rgb" / "000000_marked.png").write_text("mine\n")
+    elif damage == "folder in rgb":
+        (out / SEQ / "rgb" / "picked").mkdir()
     else:
         shutil.rmtree(out / SEQ)
         (out / SEQ).write_text("mine\n")
