@@ -14,7 +14,7 @@ import os
 import signal
 from collections import Counter
 from collections.abc import Iterable, Iterator
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from pathlib import Path
 from typing import Any
 
@@ -63,13 +63,20 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
         yield tmp
         os.replace(tmp, path)
     except OSError as exc:
-        tmp.unlink(missing_ok=True)
+        _discard(tmp)
         if _is_output_error(exc, path, tmp):
             raise DsecmodError(f"cannot write file ({exc.strerror or exc})", path, WRITE_FIX) from None
         raise
     except BaseException:
-        tmp.unlink(missing_ok=True)
+        _discard(tmp)
         raise
+
+
+def _discard(tmp: Path) -> None:
+    """Remove a temporary file if there is one; where none could be made (a read-only folder), there is nothing to
+    remove and the error that brought us here is the one to report."""
+    with suppress(OSError):
+        tmp.unlink(missing_ok=True)
 
 
 def output_folder(path: str | Path, what: str = "output folder") -> Path:
@@ -137,6 +144,7 @@ def replaceable_report(path: str | Path, kind: str) -> Path:
     path = Path(path)
     if path.is_dir():
         raise DsecmodError("the report path is an existing folder", path, "name a file to write, e.g. one inside it")
+    output_folder(path.parent, "folder of the report")
     if path.exists():
         try:
             found = json.loads(path.read_bytes()).get("report")

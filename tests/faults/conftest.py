@@ -115,11 +115,13 @@ def cli(capfd: pytest.CaptureFixture[str]) -> Callable[..., Outcome]:
 
 @pytest.fixture
 def cli_process() -> Callable[..., Outcome]:
-    """Run `python -m dsecmod ARGS...` in a subprocess (`env` added to the environment, `timeout` in seconds)."""
+    """Run `python -m dsecmod ARGS...` in a subprocess (`env` added to the environment, `timeout` in seconds,
+    `prefix` a command that runs it, e.g. in a private mount namespace)."""
 
-    def run(*argv: str | Path, env: dict[str, str] | None = None, timeout: float = 300) -> Outcome:
-        done = subprocess.run([sys.executable, "-m", "dsecmod", *map(str, argv)], capture_output=True, text=True,
-                              env={**os.environ, **(env or {})}, timeout=timeout)
+    def run(*argv: str | Path, env: dict[str, str] | None = None, timeout: float = 300,
+            prefix: tuple[str, ...] = ()) -> Outcome:
+        done = subprocess.run([*prefix, sys.executable, "-m", "dsecmod", *map(str, argv)], capture_output=True,
+                              text=True, env={**os.environ, **(env or {})}, timeout=timeout)
         return Outcome(code=done.returncode, stdout=done.stdout, stderr=done.stderr)
 
     return run

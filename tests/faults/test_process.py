@@ -82,3 +82,48 @@ def test_every_crash_point_is_killed_by_a_test() -> None:
     assert len(names) >= 8
     cases = "".join(p.read_text() for p in Path(__file__).parent.glob("test_*.py") if p != Path(__file__))
     assert not sorted(n for n in names if f'"{n}' not in cases), "crash points no fault case kills at"
+
+
+# --- output-path: a read-only folder (a read-only bind mount, which root cannot write either) --------------------
+
+READ_ONLY = [  # command -> argv writing into {ro}, a read-only folder
+    ("convert", ["convert", "{ws}/raw/tiny", "--out", "{ro}/out", "--quiet"]),
+    ("export", ["export", "shards", "{ws}/converted", "--out", "{ro}/shards", "--split-file", "synthetic", "--quiet"]),
+    ("export", ["export", "renet", "{ws}/converted", "--out", "{ro}/renet", "--split-file", "synthetic", "--quiet"]),
+    ("labels import", ["labels", "import", "--from", "coco", "{ws}/coco.json", "--out", "{ro}/labels"]),
+    ("labels export", ["labels", "export", "--to", "coco", "{ws}/converted/tiny", "--out", "{ro}/tiny.json"]),
+    ("labels check", ["labels", "check", "{ws}/converted/tiny", "--json", "{ro}/check.json"]),
+    ("synth", ["synth", "{ro}", "--name", "s", "--seconds", "0.2", "--quiet"]),
+    ("review", ["review", "{ws}/converted/tiny", "--save", "{ro}/r.rrd", "--quiet"]),
+    ("preview", ["preview", "{ws}/converted/tiny", "--out", "{ro}/preview", "--quiet"]),
+]
+
+
+def _read_only_mount(folder: Path) -> tuple[str, ...]:
+    """A command prefix that runs the rest with `folder` made read-only (a bind mount in a private mount namespace,
+    which root cannot write either)."""
+    return ("unshare", "-m", "sh", "-c", f"mount --bind '{folder}' '{folder}' && mount -o remount,bind,ro '{folder}'"
+            ' && exec "$0" "$@"')
+
+
+@pytest.fixture
+def read_only(tmp_path: Path) -> Path:
+    """A folder that nobody can write; skips where the machine allows no mount namespace."""
+    folder = tmp_path / "ro"
+    folder.mkdir()
+    probe = subprocess.run([*_read_only_mount(folder), "sh", "-c", f"! touch '{folder}/x'"], capture_output=True)
+    if probe.returncode:
+        pytest.skip(f"no read-only bind mount here (unshare -m: {probe.stderr.decode().strip()[:120]})")
+    return folder
+
+
+@pytest.mark.parametrize(("command", "argv"), [pytest.param(c, a, marks=pytest.mark.fault("output-path", c))
+                                               for c, a in READ_ONLY])
+def test_a_read_only_output_folder_is_one_clear_error(workspace: Path, read_only: Path, cli, cli_process, user_error,
+                                                      tree_digest, command: str, argv: list[str]) -> None:
+    assert cli("labels", "export", "--to", "coco", workspace / "converted" / "tiny", "--out",
+               workspace / "coco.json").code == 0
+    before = tree_digest(workspace)
+    outcome = cli_process(*(a.format(ws=workspace, ro=read_only) for a in argv), prefix=_read_only_mount(read_only))
+    user_error(outcome, read_only)
+    assert tree_digest(workspace) == before and list(read_only.iterdir()) == []
