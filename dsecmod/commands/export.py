@@ -10,8 +10,9 @@ from dsecmod.executor import EXECUTORS
 
 SUMMARY = "write training shards (WebDataset) or the RENet layout"
 DESCRIPTION = """\
-From converted sequences write WebDataset tar shards per split (one sample per labelled key frame: the
-K-frame clip of RGB, event windows as .npy, labels and metadata as JSON; index.json last), or the layout
+From converted sequences write WebDataset tar shards per split (each frame once, as one sample: RGB and
+event windows compressed with Blosc2, labels and metadata as JSON; a clip for each labelled key frame,
+assembled when read; index.json last), or the layout
 RENet's training code reads (RGB-images/, Event-images*/, DSEC-GT.pkl). Deterministic and resumable;
 --executor ray fans out over a Ray cluster (docs/export.md).
 
@@ -38,20 +39,22 @@ def _run_options(parser: argparse.ArgumentParser) -> None:
 
 def configure(parser: argparse.ArgumentParser) -> None:
     sub = parser.add_subparsers(dest="export_command", metavar="ACTION", required=True)
-    shards = sub.add_parser("shards", help="WebDataset tar shards per split, one sample per labelled key frame",
-                            description="Write WebDataset tar shards per split: one sample per labelled key frame "
-                            "(the K-frame clip starting there: RGB, event windows as .npy, labels and metadata as "
-                            "JSON) and index.json. Deterministic; a rerun of a killed export resumes (docs/export.md)."
+    shards = sub.add_parser("shards", help="WebDataset tar shards per split, each frame once, a clip per key frame",
+                            description="Write WebDataset tar shards per split: each frame once as one sample (RGB, "
+                            "event windows, labels and metadata), and a K-frame clip for each labelled key frame, "
+                            "assembled from the frames when read (ShardDataset); index.json last. About a tenth of "
+                            "the raw bytes; deterministic; a rerun of a killed export resumes (docs/export.md)."
                             f"\n\nexample: {EXAMPLES['shards']}", formatter_class=argparse.RawDescriptionHelpFormatter)
     _run_options(shards)
-    shards.add_argument("--clip", type=int, default=3, help="frames per sample, K (default: %(default)s, as RENet)")
-    shards.add_argument("--stride", type=int, default=1, help="a sample every S-th frame (default: %(default)s)")
+    shards.add_argument("--clip", type=int, default=3, help="frames per clip, K (default: %(default)s, as RENet)")
+    shards.add_argument("--stride", type=int, default=1, help="a clip every S-th frame (default: %(default)s)")
     shards.add_argument("--shard-size", type=float, default=256.0, metavar="MB",
                         help="shard size bound in MB (estimated; default: %(default)s)")
-    shards.add_argument("--image-format", choices=("png", "jpg", "npy"), default="png",
-                        help="png: the converted PNGs as they are (default); jpg: quality 95, smaller, decodes "
-                             "~3x faster; npy: raw uint8 RGB, ~1.4x the png bytes, nothing to decode (the "
-                             "fastest training loader)")
+    shards.add_argument("--image-format", choices=("blosc2", "png", "jpg", "npy"), default="blosc2",
+                        help="blosc2 (default): lossless Blosc2 LZ4HC, ~1.1-1.2x the PNG bytes, decodes ~10x "
+                             "faster than PNG; png: the converted PNGs as they are, smallest lossless, slow to "
+                             "decode; jpg: quality 95, lossy, ~0.2x the PNG bytes; npy: raw uint8 RGB "
+                             "(docs/export.md)")
     shards.add_argument("--windows", type=name_list, default=(), metavar="NAMES",
                         help="comma-separated event windows (default: all converted)")
     renet = sub.add_parser("renet", help="the RENet training layout and DSEC-GT.pkl",

@@ -16,7 +16,7 @@ from dsecmod.records import RecordError, record_from_data
 
 MANIFEST = "index.json"
 FORMAT = "dsecmod-shards"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # 2: each frame stored once, clips assembled when read
 EXPORT_FIX = "export again: dsecmod export shards CONVERTED_ROOT --out DIR (a finished export writes index.json last)"
 
 
@@ -25,7 +25,8 @@ class ShardRecord:
     """One shard as the manifest lists it (and as writing it reported)."""
 
     name: str
-    samples: int
+    samples: int  # clips (what a dataset yields)
+    frames: int  # frame samples (what the tar holds)
     bytes: int
     sha256: str
 

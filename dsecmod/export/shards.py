@@ -1,8 +1,10 @@
-"""`dsecmod export shards`: converted sequences into WebDataset tar shards, one sample per labelled key frame.
+"""`dsecmod export shards`: converted sequences into WebDataset tar shards, each frame stored once, a clip for each
+labelled key frame.
 
-The sample (its rows, key, members and their content) is defined in `dsecmod.export.sample`, with its reader.
+The sample (a frame: its key, members and their content) and how clips are assembled from frames are defined in
+`dsecmod.export.sample`, with its reader.
 
-The whole sample list is planned first and cut into shards by a size estimate computed from the inputs alone, so
+The whole clip list is planned first and cut into shards by a size estimate computed from the inputs alone, so
 the shards do not depend on the executor or the worker count. Each shard is one task writing `name.tar.tmp` and
 renaming it; members carry fixed metadata (mtime 0, uid/gid 0, no user names) in sorted order, so the same input
 gives byte-identical shards and a rerun of a killed export skips finished shards and rewrites the rest. index.json
@@ -24,14 +26,12 @@ from pathlib import Path
 from typing import Any
 
 import cv2
-import h5py
 import numpy as np
 from tqdm import tqdm
 
 from dsecmod import __version__
 from dsecmod.converted import META_FILE, ConvertedSequence
 from dsecmod.dsec.images import read_bgr, read_rgb
-from dsecmod.dsec.sequence import EVENT_HEIGHT, EVENT_WIDTH
 from dsecmod.errors import DsecmodError
 from dsecmod.executor import run_tasks
 from dsecmod.export.manifest import (
@@ -53,16 +53,19 @@ from dsecmod.export.sample import (
     IMAGE_FORMATS,
     LABELS_MEMBER,
     META_MEMBER,
-    clip_labels,
+    RGB_SHAPE,
+    events_bytes,
     events_member,
+    frame_labels,
+    frame_meta,
     json_bytes,
     key_rows,
     npy_bytes,
     npy_size,
+    rgb_blosc2_bytes,
     rgb_member,
     sample_key,
     sample_layout,
-    sample_meta,
 )
 from dsecmod.export.sources import labelled_sequences
 from dsecmod.files import (
@@ -83,7 +86,11 @@ PROGRESS_FILE = ".export_run_key"  # the run key of an unfinished export in OUT:
 OUR_FILES = {MANIFEST, f"{MANIFEST}.tmp", PROGRESS_FILE, f"{PROGRESS_FILE}.tmp", LOCK_FILE}
 SHARD_NAME = re.compile(r"^[A-Za-z0-9_-]+-\d{6}\.tar(\.tmp)?$")
 MEMBER_OVERHEAD = 1024  # a tar header block and the padding of the last block, at most
-JSON_ESTIMATE = 4096  # labels.json + meta.json of one sample, for the size estimate only
+JSON_ESTIMATE = 2048  # labels.json + meta.json of one frame, for the size estimate only
+# Size estimate of compressed members from the inputs alone (measured on synthetic day and night frames, with
+# margin): Blosc2 RGB against the converted PNG's size, a Blosc2 window against its event count.
+BLOSC2_RGB_PER_PNG_BYTE = 1.35
+BLOSC2_WINDOW_BYTES = (4096, 1.0)  # fixed + per event
 TAR_END = 2 * tarfile.RECORDSIZE  # end-of-archive blocks and the padding to a whole record, at most
 
 
@@ -94,7 +101,7 @@ class ShardOptions:
     clip: int = DEFAULT_CLIP
     stride: int = 1
     shard_bytes: int = int(DEFAULT_SHARD_MB * 1e6)
-    image_format: str = "png"
+    image_format: str = "blosc2"
     windows: tuple[str, ...] = ()  # () = every window of the converted sequences
     split: str = "dsec-mod"
 
@@ -105,7 +112,7 @@ class ShardOptions:
         if self.shard_bytes < 1:
             raise DsecmodError("--shard-size must be positive", fix="e.g. --shard-size 256 (MB)")
         if self.image_format not in IMAGE_FORMATS:
-            raise DsecmodError(f"unknown image format '{self.image_format}'", fix="use png, jpg or npy")
+            raise DsecmodError(f"unknown image format '{self.image_format}'", fix=f"use {', '.join(IMAGE_FORMATS)}")
 
     @property
     def config_hash(self) -> str:
@@ -115,7 +122,7 @@ class ShardOptions:
 
 @dataclass(frozen=True)
 class SampleRef:
-    """One sample: the clip of `clip` rows of the converted sequence in `folder` starting at `row`."""
+    """One clip: the `clip` rows of the converted sequence in `folder` starting at `row`."""
 
     folder: str
     row: int
@@ -123,7 +130,7 @@ class SampleRef:
 
 @dataclass(frozen=True)
 class ShardTask:
-    """One shard: its file and the samples it holds, in order."""
+    """One shard: its file and the clips it holds, in order (their frames are its samples)."""
 
     path: Path
     split: str
@@ -137,8 +144,8 @@ class Source:
 
     seq: ConvertedSequence
     split: str
-    rows: np.ndarray  # the rows that start a sample
-    sample_bytes: np.ndarray  # estimated bytes of each sample
+    rows: np.ndarray  # the rows that start a clip
+    frame_bytes: np.ndarray  # estimated bytes of each row's frame sample
 
     @cached_property
     def labels_sha256(self) -> str:
@@ -178,13 +185,13 @@ def plan_shards(root: str | Path, out: str | Path, options: ShardOptions) -> Sha
                                seq.folder / META_FILE, "choose --windows among the converted ones")
         rgb_sizes = seq.check_whole()
         with seq.events() as f:
-            here = {w: {"dtype": str(f[w].dtype), "shape": [options.clip, *f[w].shape[1:]]} for w in windows}
+            here = {w: {"dtype": str(f[w].dtype), "shape": list(f[w].shape[1:])} for w in windows}
         if shapes and here != shapes:
             raise DsecmodError(f"window tensors {here} differ from the other sequences' {shapes}", seq.folder,
                                "export sequences converted with the same config together")
         shapes = here
         rows = key_rows(seq.frames.frame, options.clip, options.stride)
-        sources.append(Source(seq, parts[seq.name], rows, _sample_bytes(rgb_sizes, rows, here, options)))
+        sources.append(Source(seq, parts[seq.name], rows, _frame_bytes(seq, rgb_sizes, here, windows, options)))
     if not any(len(s.rows) for s in sources):
         longest = max(sources, key=lambda s: s.seq.n_frames).seq
         raise DsecmodError(f"--clip {options.clip} is longer than every sequence (the longest, {longest.name}, has "
@@ -200,34 +207,37 @@ def plan_shards(root: str | Path, out: str | Path, options: ShardOptions) -> Sha
     return ShardPlan(out, options, tuple(sources), tuple(found.unlabelled), tasks, taxonomies.pop(), shapes)
 
 
-def _sample_bytes(rgb_sizes: np.ndarray, rows: np.ndarray, shapes: dict[str, dict[str, Any]], options: ShardOptions
-                  ) -> np.ndarray:
-    """Estimated tar bytes per sample: exact .npy sizes (events, and RGB as npy), the converted PNGs' sizes
-    `rgb_sizes` (an upper bound for jpg)."""
-    rgb = rgb_sizes
-    if options.image_format == "npy":
-        rgb = np.full(len(rgb_sizes), npy_size((EVENT_HEIGHT, EVENT_WIDTH, 3), np.uint8), np.int64)
-    window_sum = np.concatenate([[0], np.cumsum(rgb)])
-    events = sum(npy_size(s["shape"], s["dtype"]) for s in shapes.values())
-    members = options.clip + len(shapes) + 2
-    sizes: np.ndarray = window_sum[rows + options.clip] - window_sum[rows] + events + JSON_ESTIMATE + members * MEMBER_OVERHEAD
+def _frame_bytes(seq: ConvertedSequence, rgb_sizes: np.ndarray, shapes: dict[str, dict[str, Any]],
+                 windows: tuple[str, ...], options: ShardOptions) -> np.ndarray:
+    """Estimated tar bytes of each row's frame sample: RGB from the converted PNG's size (exact for png and npy,
+    an upper bound for jpg), each window from its event count (at most its raw size), JSON and tar headers."""
+    rgb = {"png": rgb_sizes, "jpg": rgb_sizes, "npy": np.full(len(rgb_sizes), npy_size(RGB_SHAPE, np.uint8)),
+           "blosc2": np.ceil(rgb_sizes * BLOSC2_RGB_PER_PNG_BYTE)}[options.image_format].astype(np.int64)
+    fixed, per_event = BLOSC2_WINDOW_BYTES
+    events = sum(np.minimum(fixed + per_event * seq.frames.window_events[w],
+                            npy_size(shapes[w]["shape"], shapes[w]["dtype"])) for w in windows)
+    sizes: np.ndarray = rgb + np.asarray(events, np.int64) + JSON_ESTIMATE + (len(windows) + 3) * MEMBER_OVERHEAD
     return sizes
 
 
 def _cut(out: Path, sources: list[Source], options: ShardOptions) -> tuple[ShardTask, ...]:
-    """Per split, samples in sequence order cut into shards by the size estimate."""
+    """Per split, clips in sequence order cut into shards by the size estimate of the frames they add."""
     tasks: list[ShardTask] = []
     for part in sorted({s.split for s in sources}):
         current: list[SampleRef] = []
         size = TAR_END
         shards: list[tuple[SampleRef, ...]] = []
         for source in (s for s in sources if s.split == part):
-            for row, nbytes in zip(source.rows.tolist(), source.sample_bytes.tolist()):
-                if current and size + nbytes > options.shard_bytes:
+            stored = 0  # rows below this are in the current shard already
+            for row in source.rows.tolist():
+                added = int(source.frame_bytes[max(row, stored):row + options.clip].sum())
+                if current and size + added > options.shard_bytes:
                     shards.append(tuple(current))
-                    current, size = [], TAR_END
+                    current, size, stored = [], TAR_END, 0
+                    added = int(source.frame_bytes[row:row + options.clip].sum())
                 current.append(SampleRef(str(source.seq.folder), int(row)))
-                size += nbytes
+                size += added
+                stored = row + options.clip
         if current:
             shards.append(tuple(current))
         tasks += [ShardTask(out / f"{part}-{i:06d}.tar", part, refs, options) for i, refs in enumerate(shards)]
@@ -260,33 +270,14 @@ def _add(tar: tarfile.TarFile, name: str, data: bytes) -> None:
     tar.addfile(info, io.BytesIO(data))
 
 
-class _ClipReader:
-    """Rows of one sequence for consecutive clips: each row's window tensors and encoded RGB are read once and
-    serve every clip that holds the row."""
-
-    def __init__(self, seq: ConvertedSequence, f: h5py.File, windows: tuple[str, ...], image_format: str) -> None:
-        self.seq, self.f, self.windows, self.image_format = seq, f, windows, image_format
-        self.cache: dict[int, tuple[bytes, dict[str, np.ndarray]]] = {}
-
-    def members(self, start: int, length: int) -> dict[str, bytes]:
-        """The clip's `rgb_<k>.<format>` and `events_<window>.npy` members."""
-        for row in [r for r in self.cache if r < start]:
-            del self.cache[row]
-        for row in range(start, start + length):
-            if row not in self.cache:
-                self.cache[row] = (_rgb_bytes(self.seq, row, self.image_format),
-                                   {w: self.f[w][row] for w in self.windows})
-        clip = [self.cache[r] for r in range(start, start + length)]
-        members = {rgb_member(k, self.image_format): rgb for k, (rgb, _) in enumerate(clip)}
-        return members | {events_member(w): npy_bytes(np.stack([t[w] for _, t in clip])) for w in self.windows}
-
-
 def _rgb_bytes(seq: ConvertedSequence, row: int, image_format: str) -> bytes:
     path = seq.rgb_path(row)
     if image_format == "png":  # the converted PNG as it is: no decode, no encode
         return read_input_bytes(path, "convert the sequence again")
     if image_format == "npy":
         return npy_bytes(read_rgb(path))
+    if image_format == "blosc2":
+        return rgb_blosc2_bytes(read_rgb(path))
     ok, data = cv2.imencode(".jpg", read_bgr(path), [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY])
     if not ok:
         raise DsecmodError("image could not be encoded as JPEG", path, "check the converted PNG")
@@ -294,7 +285,8 @@ def _rgb_bytes(seq: ConvertedSequence, row: int, image_format: str) -> bytes:
 
 
 def write_shard(task: ShardTask) -> ShardRecord:
-    """Write one shard atomically; returns its sample count, size and sha256."""
+    """Write one shard atomically: the frames of its clips, each once, in sequence and frame order; returns its
+    clip count, size and sha256."""
     clip = task.options.clip
     with atomic_path(task.path) as tmp, tmp.open("wb") as raw:
         out = _HashingWriter(raw)
@@ -303,20 +295,33 @@ def write_shard(task: ShardTask) -> ShardRecord:
             for folder, refs in groupby(task.samples, key=lambda r: r.folder):
                 seq = ConvertedSequence.open(folder)
                 table, meta = read_labels_or_empty(seq.folder)
-                table = sort_labels(table)  # by frame: each clip frame's boxes are one slice
-                taxonomy = meta.taxonomy if meta else "dsec-mod"
+                table = sort_labels(table)  # by frame: each frame's boxes are one slice
+                classes = load_taxonomy(meta.taxonomy if meta else "dsec-mod").classes
+                starts = {ref.row for ref in refs}
+                rows = _stored_rows(starts, clip)
+                windows = task.options.windows or seq.window_names
                 with seq.events() as f:
-                    windows = task.options.windows or seq.window_names
-                    reader = _ClipReader(seq, f, windows, task.options.image_format)
-                    for ref in refs:
-                        rows = np.arange(ref.row, ref.row + clip)
-                        key = sample_key(seq.name, int(seq.frames.frame[ref.row]))
-                        members = reader.members(ref.row, clip)
-                        members[LABELS_MEMBER] = json_bytes(clip_labels(table, seq.frames.frame[rows], taxonomy))
-                        members[META_MEMBER] = json_bytes(sample_meta(seq, task.split, rows, windows))
+                    for row in rows:
+                        frame = int(seq.frames.frame[row])
+                        members = {rgb_member(task.options.image_format): _rgb_bytes(seq, row,
+                                                                                    task.options.image_format),
+                                   LABELS_MEMBER: json_bytes(frame_labels(table, frame, classes)),
+                                   META_MEMBER: json_bytes(frame_meta(seq, task.split, row, windows, row in starts))}
+                        members |= {events_member(w): events_bytes(f[w][row]) for w in windows}
+                        key = sample_key(seq.name, frame)
                         for name in sorted(members):
                             _add(tar, f"{key}.{name}", members[name])
-    return ShardRecord(task.path.name, len(task.samples), out.count, out.sha.hexdigest())
+    return ShardRecord(task.path.name, len(task.samples), _frame_count(task), out.count, out.sha.hexdigest())
+
+
+def _stored_rows(starts: set[int], clip: int) -> list[int]:
+    """The rows a shard stores for clips starting at `starts`: each clip's frames, each once."""
+    return sorted({r for start in starts for r in range(start, start + clip)})
+
+
+def _frame_count(task: ShardTask) -> int:
+    return sum(len(_stored_rows({r.row for r in refs}, task.options.clip))
+               for _, refs in groupby(task.samples, key=lambda r: r.folder))
 
 
 # --- the export ---------------------------------------------------------------------------------------------------
@@ -426,7 +431,8 @@ def _clear(out: Path) -> None:
 
 def _result_of(task: ShardTask) -> ShardRecord:
     """A finished shard of an interrupted run (complete: it was renamed into place), hashed again."""
-    return ShardRecord(task.path.name, len(task.samples), task.path.stat().st_size, file_sha256(task.path))
+    return ShardRecord(task.path.name, len(task.samples), _frame_count(task), task.path.stat().st_size,
+                       file_sha256(task.path))
 
 
 def _samples(plan: ShardPlan) -> dict[str, int]:

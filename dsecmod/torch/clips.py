@@ -6,7 +6,6 @@ knows which it holds."""
 
 from __future__ import annotations
 
-import mmap
 import zlib
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -60,9 +59,10 @@ class InputClip(ClipBase):
     event_levels: dict[str, np.ndarray]  # window -> (K, C, h, w) uint8 event levels (model.inputs.EVENT_LEVELS)
 
 
-def make_clip(key: str, rgb: list[np.ndarray], event_counts: dict[str, np.ndarray], labels: dict[str, Any],
-              meta: dict[str, Any]) -> Clip:
-    """A Clip from decoded frames and the content of a sample's labels.json and meta.json (docs/export.md)."""
+def make_clip(key: str, rgb: np.ndarray | list[np.ndarray], event_counts: dict[str, np.ndarray],
+              labels: dict[str, Any], meta: dict[str, Any]) -> Clip:
+    """A Clip from its (K, H, W, 3) RGB (or its K frames), window tensors and the labels and meta of
+    `export.sample.clip_labels` / `clip_meta`."""
     k = len(rgb)
     rows: dict[object, int] = {}
     entries: list[tuple[int, int, list[float], str, int, bool]] = []  # row, frame, box, class, track, moving
@@ -79,32 +79,8 @@ def make_clip(key: str, rgb: list[np.ndarray], event_counts: dict[str, np.ndarra
     track_ids = np.zeros(n, np.int64)
     for row, frame, box, name, track, is_moving in entries:
         boxes[row, frame], moving[row, frame], classes[row], track_ids[row] = box, is_moving, name, track
-    return Clip(key=key, rgb=stack_frames(rgb), boxes=boxes, classes=tuple(classes), track_ids=track_ids,
+    return Clip(key=key, rgb=rgb if isinstance(rgb, np.ndarray) else np.stack(rgb), boxes=boxes, classes=tuple(classes), track_ids=track_ids,
                 moving=moving, meta=meta, event_counts=event_counts)
-
-
-def stack_frames(frames: list[np.ndarray]) -> np.ndarray:
-    """The frames as one (K, H, W, 3) array. Frames read from one memory-mapped shard (`iter_samples`: npy
-    members, consecutive and equally spaced in the file) become a strided read-only view of the mapping, without
-    the copy (2.8 MB a clip); any others are stacked."""
-    first, buffer = frames[0], mapped_buffer(frames[0])
-    step = frames[1].ctypes.data - first.ctypes.data if len(frames) > 1 else 0
-    if buffer is None or step <= 0 or not first.flags.c_contiguous or not all(
-            f.shape == first.shape and f.dtype == first.dtype and f.flags.c_contiguous
-            and mapped_buffer(f) is buffer and f.ctypes.data == first.ctypes.data + k * step
-            for k, f in enumerate(frames[1:], 1)):
-        return np.stack(frames)
-    return np.lib.stride_tricks.as_strided(first, (len(frames), *first.shape), (step, *first.strides),
-                                           writeable=False)
-
-
-def mapped_buffer(array: np.ndarray) -> object | None:
-    """The mmap an array is a view of (through numpy views and a memoryview), else None."""
-    base = array
-    while isinstance(base, np.ndarray) and base.base is not None:
-        base = base.base
-    root = base.obj if isinstance(base, memoryview) else None
-    return root if isinstance(root, mmap.mmap) else None
 
 
 def sample_rng(seed: int, epoch: int, key: str) -> np.random.Generator:

@@ -59,7 +59,7 @@ class ConvertedClips(Dataset[Any]):  # Clips, or what the transform makes of the
         f = self._events_file(i)
         events = {w: f[w][row:row + self.clip] for w in sorted(seq.window_names)}
         frames = seq.frames.frame[rows]
-        return make_clip(sample_key(seq.name, int(frames[0])), [seq.rgb(int(r)) for r in rows], events,
+        return make_clip(sample_key(seq.name, int(frames[0])), np.stack([seq.rgb(int(r)) for r in rows]), events,
                          clip_labels(table, frames, taxonomy), sample_meta(seq, self.parts[seq.name], rows,
                                                                        seq.window_names))
 

@@ -13,14 +13,13 @@ from torch.utils.data import IterableDataset, get_worker_info
 
 from dsecmod.errors import DsecmodError
 from dsecmod.export.manifest import MANIFEST, ShardEntry, check_shard, load_manifest, shard_entries
-from dsecmod.export.sample import LABELS_MEMBER, META_MEMBER, clip_members, iter_samples
+from dsecmod.export.sample import ClipArrays, iter_clips
 from dsecmod.torch.clips import Clip, Transform, make_clip, sample_rng
 
 
-def clip_from_sample(sample: dict[str, Any]) -> Clip:
-    """A Clip from one decoded shard sample (`iter_samples`' dict)."""
-    rgb, events = clip_members(sample)
-    return make_clip(sample["__key__"], rgb, events, sample[LABELS_MEMBER], sample[META_MEMBER])
+def clip_from_arrays(arrays: ClipArrays) -> Clip:
+    """A Clip from one clip of a shard (`iter_clips`)."""
+    return make_clip(arrays.key, arrays.rgb, arrays.events, arrays.labels, arrays.meta)
 
 
 def distributed_rank() -> tuple[int, int]:
@@ -48,6 +47,7 @@ class ShardDataset(IterableDataset[Any]):  # Clips, or what the transform makes 
         if split not in manifest.splits:
             raise DsecmodError(f"split '{split}' is not in this export (it has {', '.join(manifest.splits)})",
                                self.folder / MANIFEST, "choose one of its splits, or export with that split")
+        self.layout = manifest.sample
         self.shards: list[ShardEntry] = [e for e in shard_entries(self.folder, manifest) if e.split == split]
         for entry in self.shards:  # sizes only (a stat each): a cut shard is named here, not in a loader worker
             check_shard(entry, full=False)
@@ -79,8 +79,8 @@ class ShardDataset(IterableDataset[Any]):  # Clips, or what the transform makes 
     def clips(self, epoch: int | None = None) -> Iterator[Clip]:
         """This reader's clips in the shard order of `epoch` (default: the next iteration's), untransformed."""
         for entry in self.my_shards(epoch):
-            for sample in iter_samples(entry.path):
-                yield clip_from_sample(sample)
+            for arrays in iter_clips(entry.path, self.layout):
+                yield clip_from_arrays(arrays)
 
     def __iter__(self) -> Iterator[Any]:
         epoch, self.epoch = self.epoch, self.epoch + 1

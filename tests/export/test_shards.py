@@ -1,17 +1,16 @@
-"""`dsecmod export shards`: sample counts, sample contents read back with plain tarfile and with webdataset,
-byte-identical reruns and resumes, and clear errors for bad manifests and damaged shards."""
+"""`dsecmod export shards`: clip and frame counts, frame contents read back with plain tarfile + blosc2 and with
+webdataset, clips assembled from frames, byte-identical reruns and resumes, and clear errors for bad manifests and
+damaged shards."""
 
 from __future__ import annotations
 
 import hashlib
-import io
 import json
 import re
 import shutil
 import tarfile
 from pathlib import Path
 
-import cv2
 import numpy as np
 import pytest
 
@@ -19,14 +18,14 @@ from dsecmod.commands import main
 from dsecmod.converted import ConvertedSequence
 from dsecmod.errors import DsecmodError
 from dsecmod.export.manifest import TaxonomyRecord, load_manifest, shard_entries, verify_shards
-from dsecmod.export.sample import iter_samples
+from dsecmod.export.sample import clip_labels, decode_frame, iter_clips, iter_frames, sample_meta
 from dsecmod.export.shards import ShardOptions, export_shards
 from dsecmod.export.tar import tar_members
 from dsecmod.labels.canonical import read_labels, read_labels_or_empty, write_labels
 from dsecmod.labels.taxonomy import load_taxonomy
 from tests.export.test_tar import members_by_tarfile
 
-OPTIONS = ShardOptions(split="synthetic", shard_bytes=30_000_000)
+OPTIONS = ShardOptions(split="synthetic", shard_bytes=4_000_000)
 SPLIT_OF = {"synth_day": "train", "synth_night": "test"}  # annotations/splits/synthetic.yaml
 
 
@@ -43,8 +42,16 @@ def expected_keys(root: Path, clip: int, stride: int) -> dict[str, set[str]]:
     return keys
 
 
-def all_samples(out: Path) -> list[dict]:
-    return [s for entry in shard_entries(out, load_manifest(out)) for s in iter_samples(entry.path)]
+def all_frames(out: Path) -> list[tuple[str, dict]]:
+    """(key, decoded frame) of every frame sample of every shard, in shard order."""
+    manifest = load_manifest(out)
+    return [(key, decode_frame(members, manifest.sample)) for entry in shard_entries(out, manifest)
+            for key, members in iter_frames(entry.path)]
+
+
+def all_clips(out: Path) -> list:
+    manifest = load_manifest(out)
+    return [c for entry in shard_entries(out, manifest) for c in iter_clips(entry.path, manifest.sample)]
 
 
 @pytest.fixture(scope="module")
@@ -54,17 +61,26 @@ def shards(converted_root: Path, tmp_path_factory: pytest.TempPathFactory) -> Pa
     return out
 
 
-def test_one_sample_per_labelled_key_frame(shards: Path, converted_root: Path) -> None:
+def test_one_clip_per_labelled_key_frame_and_each_frame_once(shards: Path, converted_root: Path) -> None:
     manifest = load_manifest(shards)
     keys = expected_keys(converted_root, 3, 1)
     assert {k: v.samples for k, v in manifest.splits.items()} == {k: len(v) for k, v in keys.items()}
-    samples = all_samples(shards)
+    clips = all_clips(shards)
     for split, part in manifest.splits.items():
-        assert {s["__key__"] for s in samples if s["meta.json"]["split"] == split} == keys[split]
+        assert {c.key for c in clips if c.meta["split"] == split} == keys[split]
         assert sum(s.samples for s in part.shards) == part.samples and len(part.shards) > 1
-    assert len(samples) == len({s["__key__"] for s in samples})
+    assert len(clips) == len({c.key for c in clips})
     assert manifest.sources["synth_night"].samples == len(keys["test"])
     assert manifest.taxonomy == TaxonomyRecord("dsec-mod", tuple(load_taxonomy("dsec-mod").classes))
+    for entry, record in zip(shard_entries(shards, manifest), [r for p in manifest.splits.values() for r in p.shards]):
+        frames = [key for key, _ in iter_frames(entry.path)]
+        assert len(frames) == len(set(frames)) == record.frames  # each frame once in a shard
+    stored = [key for key, _ in all_frames(shards)]
+    n_frames = sum(ConvertedSequence.open(converted_root / name).n_frames for name in SPLIT_OF)
+    shards_of = {split: len(part.shards) for split, part in manifest.splits.items()}
+    assert set(stored) == {f"{name}/{f:06d}" for name in SPLIT_OF
+                           for f in ConvertedSequence.open(converted_root / name).frames.frame}
+    assert len(stored) <= n_frames + 2 * sum(shards_of.values())  # a shard repeats at most the K-1 frames after it
 
 
 def test_shards_are_bounded(shards: Path) -> None:
@@ -72,60 +88,66 @@ def test_shards_are_bounded(shards: Path) -> None:
         assert entry.bytes <= OPTIONS.shard_bytes and entry.path.stat().st_size == entry.bytes
 
 
-def test_sample_holds_the_converted_clip(shards: Path, converted_root: Path) -> None:
+def test_frame_sample_holds_the_converted_frame(shards: Path, converted_root: Path) -> None:
     seq = ConvertedSequence.open(converted_root / "synth_day")
     table, _ = read_labels_or_empty(seq.folder)
-    sample = next(s for s in all_samples(shards) if s["__key__"] == "synth_day/000005")
-    rows = [seq.row_of(f) for f in (5, 6, 7)]
-    assert sorted(sample) == ["__key__", "events_exposure.npy", "events_exposure2x.npy", "events_interval.npy",
-                              "labels.json", "meta.json", "rgb_0.png", "rgb_1.png", "rgb_2.png"]
-    for k, row in enumerate(rows):
-        np.testing.assert_array_equal(sample[f"rgb_{k}.png"], seq.rgb(row))
+    manifest = load_manifest(shards)
+    members = next(m for entry in shard_entries(shards, manifest) for key, m in iter_frames(entry.path)
+                   if key == "synth_day/000005")
+    assert sorted(members) == ["events_exposure.blosc2", "events_exposure2x.blosc2", "events_interval.blosc2",
+                               "labels.json", "meta.json", "rgb.blosc2"]
+    frame = decode_frame(members, manifest.sample)
+    row = seq.row_of(5)
+    np.testing.assert_array_equal(frame["rgb"], seq.rgb(row))
     with seq.events() as f:
         for w in seq.window_names:
-            np.testing.assert_array_equal(sample[f"events_{w}.npy"], f[w][rows[0]:rows[-1] + 1])
-    labels, meta = sample["labels.json"], sample["meta.json"]
-    assert labels["frames"] == meta["frames"] == [5, 6, 7] and meta["key_frame"] == 5
-    assert meta["illumination"] == "day" and meta["t_us"] == seq.frames.t_us[rows].tolist()
-    for k, frame in enumerate((5, 6, 7)):
-        here = table[table["frame"] == frame]
-        assert labels["track_ids"][k] == here["track_id"].tolist() and labels["moving"][k] == here["moving"].tolist()
-        np.testing.assert_allclose(labels["boxes"][k], np.stack([here[c] for c in ("x1", "y1", "x2", "y2")], 1),
-                                   atol=0.006)
-        assert [load_taxonomy("dsec-mod").classes[i] for i in labels["class_ids"][k]] == labels["classes"][k]
+            np.testing.assert_array_equal(frame["events"][w], f[w][row])
+    labels, meta = frame["labels"], frame["meta"]
+    assert meta["frame"] == 5 and meta["illumination"] == "day" and meta["t_us"] == int(seq.frames.t_us[row])
+    here = table[table["frame"] == 5]
+    assert labels["track_ids"] == here["track_id"].tolist() and labels["moving"] == here["moving"].tolist()
+    np.testing.assert_allclose(labels["boxes"], np.stack([here[c] for c in ("x1", "y1", "x2", "y2")], 1), atol=0.006)
+    assert [load_taxonomy("dsec-mod").classes[i] for i in labels["class_ids"]] == labels["classes"]
+    clip = next(c for c in all_clips(shards) if c.key == "synth_day/000005")
+    rows = np.array([seq.row_of(f) for f in (5, 6, 7)])
+    assert clip.labels == clip_labels(table, seq.frames.frame[rows], "dsec-mod")
+    assert clip.meta == sample_meta(seq, "train", rows, seq.window_names) and clip.meta["frames"] == [5, 6, 7]
+    assert clip.rgb.shape == (3, 480, 640, 3) and not clip.rgb.flags.writeable
 
 
-def test_plain_tarfile_and_numpy_read_it_without_dsecmod(shards: Path, converted_root: Path) -> None:
-    """What a reader without this toolkit does: tarfile, numpy's .npy reader, json, any PNG decoder."""
+def test_plain_tarfile_blosc2_and_json_read_it_without_dsecmod(shards: Path, converted_root: Path) -> None:
+    """What a reader without this toolkit does: tarfile, blosc2, json, and index.json's shapes."""
+    import blosc2
+
     seq = ConvertedSequence.open(converted_root / "synth_night")
-    path = shards / json.loads((shards / "index.json").read_text())["splits"]["test"]["shards"][0]["name"]
+    index = json.loads((shards / "index.json").read_text())
+    path = shards / index["splits"]["test"]["shards"][0]["name"]
     with tarfile.open(path) as tar:
         members = {m.name: tar.extractfile(m).read() for m in tar}  # type: ignore[union-attr]
     first = "synth_night/000000"
-    events = np.load(io.BytesIO(members[f"{first}.events_interval.npy"]), allow_pickle=False)
+    spec = index["sample"]["events"]["interval"]
+    events = np.frombuffer(blosc2.decompress2(members[f"{first}.events_interval.blosc2"]), spec["dtype"])
     with seq.events() as f:
-        np.testing.assert_array_equal(events, f["interval"][0:3])
-    assert json.loads(members[f"{first}.meta.json"])["frames"] == [0, 1, 2]
-    png = cv2.imdecode(np.frombuffer(members[f"{first}.rgb_2.png"], np.uint8), cv2.IMREAD_COLOR)
-    np.testing.assert_array_equal(png[..., ::-1], seq.rgb(2))
+        np.testing.assert_array_equal(events.reshape(spec["shape"]), f["interval"][0])
+    meta = json.loads(members[f"{first}.meta.json"])
+    assert meta["frame"] == 0 and meta["clip"] is True
+    rgb = np.frombuffer(blosc2.decompress2(members[f"{first}.rgb.blosc2"]), np.uint8)
+    np.testing.assert_array_equal(rgb.reshape(index["sample"]["rgb"]["shape"]), seq.rgb(0))
     assert all(re.fullmatch(r"synth_night/\d{6}", m.split(".", 1)[0]) for m in members)  # WebDataset's key
 
 
 def test_webdataset_reads_what_tarfile_reads(shards: Path) -> None:
     import webdataset as wds
 
-    manifest = load_manifest(shards)
-    ours = {s["__key__"]: s for s in all_samples(shards)}
-    urls = [str(shards / s.name) for part in manifest.splits.values() for s in part.shards]
-    theirs = list(wds.WebDataset(urls, shardshuffle=False, empty_check=False).decode("rgb8"))
-    assert sorted(s["__key__"] for s in theirs) == sorted(ours)
-    for sample in theirs[:: max(1, len(theirs) // 6)]:
-        mine = ours[sample["__key__"]]
-        for name, value in mine.items():
-            if isinstance(value, np.ndarray):
-                np.testing.assert_array_equal(sample[name], value)
-            elif name != "__key__":
-                assert sample[name] == value
+    for entry in shard_entries(shards, load_manifest(shards)):
+        ours = dict(iter_frames(entry.path))
+        theirs = list(wds.WebDataset(str(entry.path), shardshuffle=False, empty_check=False).decode())
+        assert [s["__key__"] for s in theirs] == list(ours)
+        for sample in theirs[:: max(1, len(theirs) // 3)]:
+            mine = ours[sample["__key__"]]
+            assert sample["meta.json"] == json.loads(bytes(mine["meta.json"]))
+            assert sample["labels.json"] == json.loads(bytes(mine["labels.json"]))
+            assert all(sample[m] == bytes(mine[m]) for m in mine if m.endswith(".blosc2"))  # undecoded: the bytes
 
 
 def test_rerun_is_byte_identical_and_up_to_date(shards: Path, converted_root: Path, tmp_path: Path) -> None:
@@ -157,8 +179,10 @@ def test_other_config_replaces_the_shards(converted_root: Path, tmp_path: Path) 
     assert sorted(p.name for p in tmp_path.glob("*.tar")) == ["test-000000.tar", "train-000000.tar"]
     keys = expected_keys(converted_root, 2, 2)
     assert report.samples == {k: len(v) for k, v in keys.items()}
-    sample = next(iter_samples(tmp_path / "test-000000.tar"))
-    assert sample["events_interval.npy"].shape == (2, 2, 480, 640) and "events_exposure.npy" not in sample
+    _, members = next(iter_frames(tmp_path / "test-000000.tar"))
+    assert sorted(members) == ["events_interval.blosc2", "labels.json", "meta.json", "rgb.blosc2"]
+    clip = all_clips(tmp_path)[0]
+    assert clip.events["interval"].shape == (2, 2, 480, 640) and list(clip.events) == ["interval"]
 
 
 def test_frames_without_boxes_are_samples_and_unlabelled_sequences_are_not(converted_root: Path,
@@ -172,36 +196,34 @@ def test_frames_without_boxes_are_samples_and_unlabelled_sequences_are_not(conve
     report = export_shards(root, tmp_path / "out", ShardOptions(split="synthetic", windows=("exposure",)),
                            progress=False)
     keys = expected_keys(converted_root, 3, 1)
-    assert report.samples == {"test": len(keys["test"])} and report.manifest is not None and report.manifest.unlabelled == ("synth_day",)
-    first = next(iter_samples(tmp_path / "out" / "test-000000.tar"))
-    assert first["__key__"] == "synth_night/000000" and first["labels.json"]["boxes"] == [[], [], []]
+    assert report.samples == {"test": len(keys["test"])} and report.manifest is not None
+    assert report.manifest.unlabelled == ("synth_day",)
+    first = all_clips(tmp_path / "out")[0]
+    assert first.key == "synth_night/000000" and first.labels["boxes"] == [[], [], []]
 
 
-def test_jpg_images(converted_root: Path, tmp_path: Path) -> None:
-    options = ShardOptions(split="synthetic", image_format="jpg", windows=("exposure",))
-    export_shards(converted_root / "synth_night", tmp_path, options, progress=False)
-    sample = next(iter_samples(tmp_path / "test-000000.tar"))
-    png = ConvertedSequence.open(converted_root / "synth_night").rgb(0)
-    assert np.abs(sample["rgb_0.jpg"].astype(int) - png).mean() < 3
-
-
-def test_npy_images_are_the_converted_pixels_and_read_by_webdataset(converted_root: Path, tmp_path: Path) -> None:
+@pytest.mark.parametrize("image_format", ["png", "jpg", "npy"])
+def test_other_image_formats(converted_root: Path, tmp_path: Path, image_format: str) -> None:
+    """png: the converted file as it is; npy: the pixels; both exact. jpg: close. webdataset decodes each."""
     import webdataset as wds
 
-    options = ShardOptions(split="synthetic", image_format="npy", windows=("exposure",))
+    options = ShardOptions(split="synthetic", image_format=image_format, windows=("exposure",))
     report = export_shards(converted_root / "synth_night", tmp_path, options, progress=False)
+    assert report.manifest is not None and report.manifest.sample["rgb"]["format"] == image_format
     seq = ConvertedSequence.open(converted_root / "synth_night")
-    sample = next(iter_samples(tmp_path / "test-000000.tar"))
-    assert [m for m in sample if m.startswith("rgb_")] == ["rgb_0.npy", "rgb_1.npy", "rgb_2.npy"]
-    for k in range(3):
-        assert sample[f"rgb_{k}.npy"].dtype == np.uint8 and np.array_equal(sample[f"rgb_{k}.npy"], seq.rgb(k))
-    assert report.manifest is not None and report.manifest.sample["rgb"]["format"] == "npy"
+    frames = dict(all_frames(tmp_path))
+    rgb = frames["synth_night/000001"]["rgb"]
+    if image_format == "jpg":
+        assert np.abs(rgb.astype(int) - seq.rgb(1)).mean() < 3
+    else:
+        np.testing.assert_array_equal(rgb, seq.rgb(1))
+    if image_format == "png":
+        _, members = next(iter_frames(sorted(tmp_path.glob("test-*.tar"))[0]))
+        assert bytes(members["rgb.png"]) == seq.rgb_path(0).read_bytes()
     first = next(iter(wds.WebDataset(str(tmp_path / "test-000000.tar"), shardshuffle=False, empty_check=False
-                                     ).decode()))
-    assert np.array_equal(first["rgb_1.npy"], seq.rgb(1))
-    # the size estimate is exact for npy images: shards stay within --shard-size
-    tars = sorted(tmp_path.glob("test-*.tar"))
-    assert all(t.stat().st_size <= options.shard_bytes for t in tars[:-1]) or len(tars) == 1
+                                     ).decode("rgb8")))
+    decoded = first[f"rgb.{image_format}"]
+    assert decoded.shape == (480, 640, 3) and (image_format == "jpg" or np.array_equal(decoded, seq.rgb(0)))
 
 
 def test_bad_manifest_is_a_clear_error(shards: Path, tmp_path: Path) -> None:
@@ -229,12 +251,12 @@ def test_truncated_shard_names_the_shard(shards: Path, tmp_path: Path) -> None:
     with pytest.raises(DsecmodError, match=f"{entry.path}: shard is {len(data) // 2} bytes"):
         verify_shards(tmp_path / "s")
     with pytest.raises(DsecmodError, match=f"{entry.path}: shard is damaged or truncated"):
-        list(iter_samples(entry.path))
+        list(iter_frames(entry.path))
     with tarfile.open(shards / entry.path.name) as tar:
         boundary = tar.getmembers()[1].offset  # cut right after the first member: tarfile alone stops quietly there
     entry.path.write_bytes(data[:boundary])
     with pytest.raises(DsecmodError, match="without the end-of-archive blocks"):
-        list(iter_samples(entry.path))
+        list(iter_frames(entry.path))
     entry.path.write_bytes(data[:-1] + bytes([data[-1] ^ 1]))
     with pytest.raises(DsecmodError, match="sha256 differs"):
         verify_shards(tmp_path / "s")

@@ -10,10 +10,10 @@ from pathlib import Path
 import pytest
 
 from dsecmod.errors import DsecmodError
-from dsecmod.export.sample import iter_samples
+from dsecmod.export.sample import iter_frames
 from dsecmod.export.tar import BLOCK, tar_members
 
-LONG = "sequence_with_a_rather_long_name_" * 4 + "/000001.rgb_0.png"  # 150 characters: past ustar's 100
+LONG = "sequence_with_a_rather_long_name_" * 4 + "/000001.rgb.png"  # 150 characters: past ustar's 100
 
 
 def archive(fmt: int, members: list[tuple[str, bytes | None]]) -> bytes:
@@ -70,7 +70,7 @@ def test_cut_and_damaged_archives(tmp_path: Path) -> None:
     path = tmp_path / "damaged.tar"
     path.write_bytes(bytes(damaged))
     with pytest.raises(DsecmodError, match="damaged.tar: shard is damaged or truncated .*bad header checksum"):
-        list(iter_samples(path))
+        list(iter_frames(path))
     path.write_bytes(b"")
     with pytest.raises(DsecmodError, match="shard is damaged or truncated"):
-        list(iter_samples(path))
+        list(iter_frames(path))

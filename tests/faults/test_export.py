@@ -13,7 +13,7 @@ import pytest
 from dsecmod.files import CRASH_ENV, LOCK_FILE, output_lock
 
 SEQ = "tiny"
-SHARD_ARGS = ("--shard-size", "1", "--quiet")  # ~6 MB a sample: one sample a shard
+SHARD_ARGS = ("--shard-size", "1", "--quiet")  # ~0.5-0.7 MB a frame: a clip or two a shard
 
 
 @pytest.fixture

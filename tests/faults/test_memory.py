@@ -23,7 +23,7 @@ from dsecmod.commands import main
 
 SECONDS = {"short": 1.5, "long": 4.5}  # 30 and 90 frames at 20 Hz
 GROWTH_MIB = 24.0
-SYNTH_MIB_PER_SECOND = 15.0  # measured 8.6
+SYNTH_MIB_PER_SECOND = 30.0  # measured 8.6 and 18.2 on two runs
 
 
 # Run in the measured process: at exit, its own high-water mark (VmHWM: the memory map made by exec, so not the

@@ -9,7 +9,7 @@ import pytest
 
 from dsecmod.export.shards import ShardOptions, export_shards
 
-OPTIONS = ShardOptions(split="synthetic", shard_bytes=20_000_000)
+OPTIONS = ShardOptions(split="synthetic", shard_bytes=3_000_000)
 
 
 @pytest.fixture(scope="package")

@@ -4,7 +4,6 @@ converted dataset equals the shards, bad input is a DsecmodError."""
 from __future__ import annotations
 
 import json
-import mmap
 from pathlib import Path
 
 import numpy as np
@@ -13,7 +12,8 @@ from torch.utils.data import DataLoader
 
 from dsecmod.errors import DsecmodError
 from dsecmod.export.manifest import load_manifest
-from dsecmod.torch.clips import Clip, stack_frames
+from dsecmod.export.sample import iter_clips
+from dsecmod.torch.clips import Clip
 from dsecmod.torch.converted import ConvertedClips
 from dsecmod.torch.shards import ShardDataset
 
@@ -117,32 +117,14 @@ def test_converted_clips_in_workers(converted_root: Path) -> None:
     assert [int(k[-6:]) for k in loader][:3] == [0, 2, 4]
 
 
-def test_npy_shards_give_the_same_clips(shards: Path, converted_root: Path, tmp_path: Path) -> None:
+def test_clips_of_a_block_are_views_of_one_decoded_array(converted_root: Path, tmp_path: Path) -> None:
+    """Each frame is decoded once: consecutive clips of a shard share their frames' memory, read-only."""
     from dsecmod.export.shards import ShardOptions, export_shards
 
-    export_shards(converted_root / "synth_night", tmp_path, ShardOptions(split="synthetic", image_format="npy"),
-                  progress=False)
-    png = {c.key: c for c in ShardDataset(shards, "test")}
-    npy = list(ShardDataset(tmp_path, "test"))
-    assert len(npy) == len(png)
-    for clip in npy:
-        np.testing.assert_array_equal(clip.rgb, png[clip.key].rgb)
-        assert clip.event_counts.keys() == png[clip.key].event_counts.keys()
-        assert not clip.rgb.flags.writeable and not clip.rgb.flags.c_contiguous  # a view of the mapped shard
-
-
-def test_frames_are_a_view_only_when_equally_spaced_in_one_mapping(tmp_path: Path) -> None:
-    frames = [np.full((4, 6, 3), k, np.uint8) for k in range(3)]
-    path = tmp_path / "frames.bin"
-    path.write_bytes(b"".join(f.tobytes() + bytes(10) for f in frames))  # each frame followed by 10 other bytes
-    with open(path, "rb") as file:
-        data = memoryview(mmap.mmap(file.fileno(), 0, access=mmap.ACCESS_READ))
-    step = frames[0].nbytes + 10
-    mapped = [np.frombuffer(data[k * step:k * step + 72], np.uint8).reshape(4, 6, 3) for k in range(3)]
-    view = stack_frames(mapped)
-    np.testing.assert_array_equal(view, np.stack(frames))
-    assert view.strides[0] == step and np.shares_memory(view, mapped[2])
-    for others in (frames, mapped[::-1], [mapped[0], mapped[2], mapped[1]], mapped[:1] + frames[1:]):
-        stacked = stack_frames(others)
-        assert stacked.flags.c_contiguous and not np.shares_memory(stacked, mapped[0])
-        np.testing.assert_array_equal(stacked, np.stack(others))
+    export_shards(converted_root / "synth_night", tmp_path, ShardOptions(split="synthetic"), progress=False)
+    dataset = ShardDataset(tmp_path, "test")
+    first, second = list(iter_clips(dataset.shards[0].path, dataset.layout))[:2]
+    assert int(second.key[-6:]) == int(first.key[-6:]) + 1
+    assert np.shares_memory(first.rgb[1], second.rgb[0]) and not first.rgb.flags.writeable
+    for w in first.events:
+        assert np.shares_memory(first.events[w][1], second.events[w][0])
