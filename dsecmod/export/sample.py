@@ -16,6 +16,7 @@ event windows bit-shuffled): the codecs that decoded fastest at a tenth of the r
 
 from __future__ import annotations
 
+import hashlib
 import io
 import json
 import math
@@ -185,15 +186,18 @@ def mapped(file: BinaryIO) -> memoryview:
     return memoryview(mmap.mmap(file.fileno(), 0, access=mmap.ACCESS_READ))
 
 
-def iter_frames(path: str | Path) -> Iterator[tuple[str, dict[str, memoryview]]]:
+def iter_frames(path: str | Path, sha256: str | None = None) -> Iterator[tuple[str, dict[str, memoryview]]]:
     """(key, {member: its bytes}) of each frame sample of one shard, the bytes slices of the memory-mapped file.
-    A damaged shard is a DsecmodError naming it."""
+    With `sha256` (index.json's), the shard is checked against it first: Blosc2 chunks carry no checksum, so a
+    flipped byte would otherwise decode to wrong values unnoticed. A damaged shard is a DsecmodError naming it."""
     path = Path(path)
     sample: dict[str, memoryview] = {}
     key = ""
     try:
         with open(path, "rb") as file:
             data = mapped(file)
+        if sha256 is not None and hashlib.sha256(data).hexdigest() != sha256:
+            raise DsecmodError("shard differs from index.json (sha256): it changed after the export", path, SHARD_FIX)
         for name, start, size in tar_members(data):
             here, _, member = name.partition(".")
             if sample and here != key:
@@ -222,14 +226,15 @@ class ClipArrays:
 DECODE_BLOCK = 16  # clips decoded together: their frames go into one array, and each clip is a view of it
 
 
-def iter_clips(path: str | Path, layout: dict[str, Any]) -> Iterator[ClipArrays]:
-    """The clips of one shard (index.json's `layout`), in shard order. Each frame is decoded once, into an array
-    that holds a block of clips' frames; a clip's arrays are views of it (read-only)."""
+def iter_clips(path: str | Path, layout: dict[str, Any], sha256: str | None = None) -> Iterator[ClipArrays]:
+    """The clips of one shard (index.json's `layout`), in shard order, the shard checked against `sha256` where
+    given. Each frame is decoded once, into an array that holds a block of clips' frames; a clip's arrays are views
+    of it (read-only)."""
     path = Path(path)
     clip = int(layout["clip"])
     image_format = layout["rgb"]["format"]
     windows = {w: (tuple(spec["shape"]), np.dtype(spec["dtype"])) for w, spec in sorted(layout["events"].items())}
-    frames = list(iter_frames(path))
+    frames = list(iter_frames(path, sha256))
     try:
         metas = [json.loads(bytes(members[META_MEMBER])) for _, members in frames]
         starts = [i for i, meta in enumerate(metas) if meta["clip"]]

@@ -66,6 +66,24 @@ def test_truncated_shard_stops_training_with_one_line(cli, user_error, ws: Path)
     assert not (run / "checkpoint.pt").exists()
 
 
+@pytest.mark.fault("bad-value", "baseline")
+@pytest.mark.parametrize("workers", ["0", "1"])
+def test_flipped_bytes_in_a_shard_stop_training_with_one_line(cli, user_error, ws: Path, workers: str) -> None:
+    """Same size, tar headers intact, a window's compressed bytes changed: Blosc2 has no checksum, so the shard's
+    sha256 is checked as it is read; in a DataLoader worker too, the error is the worker's one line."""
+    out = ws / "shards"
+    assert cli(*shards_args(ws, out)).code == 0
+    data = bytearray(shard(out, 0).read_bytes())
+    for i in range(len(data) // 2, len(data) // 2 + 64):
+        data[i] ^= 0xFF
+    shard(out, 0).write_bytes(bytes(data))
+    run = ws / "run"
+    user_error(cli("baseline", "train", "--shards", out, "--model", "renet", "--train-config", "cpu-fast",
+                   "--out", run, "--max-steps", "1", "--loader-workers", workers, "--quiet"),
+               shard(out, 0), "sha256", "export again")
+    assert not (run / "checkpoint.pt").exists()
+
+
 # --- bad-value: a damaged converted sequence is one line naming its file and `convert the sequence again` --------
 
 

@@ -1,13 +1,14 @@
 """Training-loader throughput in clips/s (K = 3, 288x288, the `small` model config): a naive baseline (webdataset
-`.decode("rgb8")`, float conversion of the full 640x480 frames, torch bilinear/area interpolation, flip, then
-float32 normalisation and targets) against `dsecmod.torch` (ShardDataset + ModelInputs with the full augmentation:
+frames decoded with `.decode("rgb8")` and blosc2, clips of K consecutive frames gathered in Python, float
+conversion of the full 640x480 frames, torch bilinear/area interpolation, flip, then float32 normalisation and
+targets) against `dsecmod.torch` (ShardDataset + ModelInputs with the full augmentation:
 view, flip, jitter; one uint8 warp per RGB frame, one resample + quantise pass per event plane, a uint8 batch) with
 0 and 2 DataLoader workers. Every path ends in a batch the model takes (the naive one float32, ours uint8, which
 the network normalises on its device: its CPU cost is printed apart). The data: a synthetic day sequence converted
 and exported (page cache warm). Rates are overall (four epochs of ~240 clips, each ending in the pipeline's drain
 and refill) and within the epochs (first batch to last: the steady rate a long training epoch sees).
 
-    python tools/bench/bench_loader.py [--seconds 12] [--image-format jpg|png|npy] [--epochs 4] [--batch 8]
+    python tools/bench/bench_loader.py [--seconds 12] [--image-format blosc2|jpg|png|npy] [--epochs 4] [--batch 8]
 """
 
 from __future__ import annotations
@@ -15,8 +16,10 @@ from __future__ import annotations
 import argparse
 import tempfile
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
+import blosc2
 import cv2
 import numpy as np
 import torch
@@ -26,21 +29,41 @@ from torch.utils.data import DataLoader
 
 from dsecmod.convert import ConvertConfig, convert
 from dsecmod.export.manifest import load_manifest, shard_entries
-from dsecmod.export.sample import iter_samples
+from dsecmod.export.sample import iter_clips
 from dsecmod.export.shards import ShardOptions, export_shards
 from dsecmod.model.config import ModelConfig, load_model_config
 from dsecmod.model.inputs import InputNormalisation, InputTransform, normalise_events, normalise_rgb
 from dsecmod.model.targets import encode_targets
 from dsecmod.synth.generate import SynthConfig, synthesize
 from dsecmod.torch.augment import AugmentConfig, geometric, jitter_rgb, random_view, resample_events, resample_rgb
+from dsecmod.torch.clips import Clip, make_clip
 from dsecmod.torch.collate import DEFAULT_WINDOWS, ModelInputs, class_indices, collate, event_tensor, target_tracks
 from dsecmod.torch.loader import make_loader
-from dsecmod.torch.shards import ShardDataset, clip_from_sample
+from dsecmod.torch.shards import ShardDataset, clip_from_arrays
 
 
-def naive_sample(sample: dict, config: ModelConfig, rng: np.random.Generator) -> dict[str, torch.Tensor]:
+def naive_clips(paths: list[str], layout: dict) -> Iterator[Clip]:
+    """Clips the straightforward way: webdataset frames, blosc2 members decoded with numpy, the last K frames kept
+    in a list and a clip made when the oldest starts one."""
+    import webdataset as wds
+
+    k, recent = layout["clip"], []
+    for sample in wds.WebDataset(paths, shardshuffle=False, empty_check=False).decode("rgb8"):
+        rgb = sample.get("rgb.png", sample.get("rgb.jpg", sample.get("rgb.npy")))
+        if rgb is None:
+            rgb = np.frombuffer(blosc2.decompress2(sample["rgb.blosc2"]), np.uint8).reshape(480, 640, 3)
+        events = {w: np.frombuffer(blosc2.decompress2(sample[f"events_{w}.blosc2"]), spec["dtype"]
+                                   ).reshape(spec["shape"]) for w, spec in layout["events"].items()}
+        recent = (recent + [(sample["__key__"], rgb, events, sample["labels.json"], sample["meta.json"])])[-k:]
+        if len(recent) == k and recent[0][4]["clip"]:
+            labels = {"frames": [m["frame"] for *_, m in recent],
+                      **{n: [f[3][n] for f in recent] for n in ("boxes", "classes", "class_ids", "track_ids", "moving")}}
+            yield make_clip(recent[0][0], [f[1] for f in recent], {w: np.stack([f[2][w] for f in recent])
+                                                                   for w in events}, labels, recent[0][4])
+
+
+def naive_sample(clip: Clip, config: ModelConfig, rng: np.random.Generator) -> dict[str, torch.Tensor]:
     """One clip the straightforward way: float first, then torch resizing of the full frames."""
-    clip = clip_from_sample({k: v for k, v in sample.items() if k != "__url__"})
     h, w = config.input_size
     rgb = torch.from_numpy(clip.rgb.astype(np.float32)).permute(0, 3, 1, 2)
     rgb = F.interpolate(rgb, size=(h, w), mode="bilinear", align_corners=False).numpy()
@@ -56,6 +79,14 @@ def naive_sample(sample: dict, config: ModelConfig, rng: np.random.Generator) ->
     arrays = {"rgb": normalise_rgb(rgb), "events": normalise_events(events.numpy() * (640 * 480 / h / w)),
               **targets}
     return {k: torch.from_numpy(np.ascontiguousarray(v)) for k, v in arrays.items()}
+
+
+class NaiveDataset(torch.utils.data.IterableDataset):
+    def __init__(self, paths: list[str], layout: dict, config: ModelConfig, rng: np.random.Generator) -> None:
+        self.paths, self.layout, self.config, self.rng = paths, layout, config, rng
+
+    def __iter__(self) -> Iterator[dict[str, torch.Tensor]]:
+        return (naive_sample(c, self.config, self.rng) for c in naive_clips(self.paths, self.layout))
 
 
 def rate(loader: DataLoader, epochs: int, dataset: object) -> tuple[float, float]:
@@ -77,11 +108,11 @@ def rate(loader: DataLoader, epochs: int, dataset: object) -> tuple[float, float
     return overall, within
 
 
-def stages(paths: list[str], config: ModelConfig) -> tuple[dict[str, float], float]:
+def stages(paths: list[str], layout: dict, config: ModelConfig) -> tuple[dict[str, float], float]:
     """Milliseconds a clip per step of ours, in one process (where a worker's time goes), and of the network's
     input normalisation of a uint8 batch of 8 on this CPU (on a GPU it runs there)."""
-    samples = [s for p in paths[:6] for s in iter_samples(p)]
-    clips = [clip_from_sample(s) for s in samples]
+    samples = [s for p in paths[:6] for s in iter_clips(p, layout)]
+    clips = [clip_from_arrays(s) for s in samples]
     size, aug = config.input_size, AugmentConfig()
     rngs = [np.random.default_rng(i) for i in range(len(clips))]
     views = [random_view(c.size, aug.zoom, r) for c, r in zip(clips, rngs)]
@@ -94,8 +125,8 @@ def stages(paths: list[str], config: ModelConfig) -> tuple[dict[str, float], flo
         return encode_targets(clip.boxes[keep].astype(np.float64), np.zeros(int(keep.sum()), np.int64), config)
 
     steps = {
-        "read + decode (tar, npy, 3 images)": lambda: [list(iter_samples(p)) for p in paths[:6]],
-        "Clip records": lambda: [clip_from_sample(s) for s in samples],
+        "read + decode (tar, each frame once)": lambda: [list(iter_clips(p, layout)) for p in paths[:6]],
+        "Clip records": lambda: [clip_from_arrays(s) for s in samples],
         "RGB: view, resize, flip (one warpAffine a frame)": lambda: [resample_rgb(c.rgb, v, size, True)
                                                                         for c, v in zip(clips, views)],
         "events: resample + quantise (one pass a plane)": lambda: [[resample_events(e, v, size, True)
@@ -117,7 +148,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--seconds", type=float, default=12.0)  # ~230 clips: an epoch long enough that the workers'
     # restart at each epoch (~0.2 s until the first batch) weighs little, as in training
-    parser.add_argument("--image-format", choices=("png", "jpg", "npy"), default="jpg")
+    parser.add_argument("--image-format", choices=("blosc2", "png", "jpg", "npy"), default="blosc2")
     parser.add_argument("--epochs", type=int, default=4)
     parser.add_argument("--batch", type=int, default=8)
     args = parser.parse_args()
@@ -131,15 +162,13 @@ def main() -> None:
         export_shards(Path(tmp) / "converted", out, ShardOptions(split="synthetic", image_format=args.image_format,
                                                                  shard_bytes=24_000_000), progress=False)
         paths = [str(e.path) for e in shard_entries(out, load_manifest(out)) if e.split == "train"]
-        samples = load_manifest(out).splits["train"].samples
-        import webdataset as wds
-
-        breakdown, network = stages(paths, config)
+        manifest = load_manifest(out)
+        samples = manifest.splits["train"].samples
+        breakdown, network = stages(paths, manifest.sample, config)
 
         rng = np.random.default_rng(0)
-        naive = wds.WebDataset(paths, shardshuffle=False, empty_check=False).decode("rgb8").map(
-            lambda s: naive_sample(s, config, rng))
-        results = {"naive (webdataset rgb8 + float + torch interpolate), 0 workers":
+        naive = NaiveDataset(paths, manifest.sample, config, rng)
+        results = {"naive (webdataset + float + torch interpolate), 0 workers":
                    rate(DataLoader(naive, batch_size=args.batch, num_workers=0), args.epochs, naive)}
         for workers in (0, 2):
             dataset = ShardDataset(out, "train", ModelInputs(config, AugmentConfig()), shuffle=True, buffer=4)
