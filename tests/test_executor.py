@@ -93,7 +93,7 @@ def test_convert_and_export_on_ray_match_local(local_ray: None, synth_night: Pat
         convert([synth_night], tmp_path / f"convert_{executor}", config, frames=slice(0, 6), progress=False,
                 executor=executor, workers=2 if executor == "ray" else 1)
     assert tree_digest(tmp_path / "convert_local") == tree_digest(tmp_path / "convert_ray")
-    options = ShardOptions(split="synthetic", shard_bytes=20_000_000, windows=("exposure",))
+    options = ShardOptions(split="synthetic", shard_bytes=2_000_000, windows=("exposure",))
     for executor in ("local", "ray"):
         export_shards(converted_root, tmp_path / f"shards_{executor}", options, executor, workers=2, progress=False)
         export_renet(converted_root / "synth_night", tmp_path / f"renet_{executor}", "synthetic", executor=executor,

@@ -35,9 +35,9 @@ class ShardDataset(IterableDataset[Any]):  # Clips, or what the transform makes 
     Reader c of n (n = world size x workers, c = rank x workers + worker id) reads the shards at positions
     c, c + n, c + 2n ... of the epoch's shard order: every sample once per epoch over all readers. With `shuffle`, the
     shard order is permuted by (seed, epoch) and samples pass a shuffle buffer of `buffer` clips. Each sample's
-    augmentation generator depends on (seed, epoch, key) only. With `verify` (default) each shard is checked against
-    index.json's sha256 as it is read, so a shard damaged after the export is an error naming it, not training on
-    wrong values. Every iteration advances the epoch by one, in the
+    augmentation generator depends on (seed, epoch, key) only. With `verify` (default) each reader checks a shard
+    against index.json's sha256 the first time it reads it, so a shard damaged after the export is an error naming
+    it, not training on wrong values. Every iteration advances the epoch by one, in the
     process that iterates: persistent DataLoader workers (`make_loader`'s), which a `set_epoch` in the main process
     cannot reach, move on to a new order and new augmentations each epoch all the same."""
 
@@ -56,7 +56,8 @@ class ShardDataset(IterableDataset[Any]):  # Clips, or what the transform makes 
             check_shard(entry, full=False)
         self.transform, self.shuffle, self.buffer, self.seed = transform, shuffle, buffer, seed
         self.rank, self.world_size = rank, world_size
-        self.verify = verify  # each shard's sha256 checked as it is read (~0.4 ms a frame at 1.3 GB/s)
+        self.verify = verify  # each shard's sha256 checked when a reader first reads it (~0.4 ms a frame)
+        self._verified: set[Path] = set()  # per reader (each DataLoader worker has its copy): checked shards
         self.epoch = 0
 
     def set_epoch(self, epoch: int) -> None:
@@ -83,7 +84,9 @@ class ShardDataset(IterableDataset[Any]):  # Clips, or what the transform makes 
     def clips(self, epoch: int | None = None) -> Iterator[Clip]:
         """This reader's clips in the shard order of `epoch` (default: the next iteration's), untransformed."""
         for entry in self.my_shards(epoch):
-            for arrays in iter_clips(entry.path, self.layout, entry.sha256 if self.verify else None):
+            check = self.verify and entry.path not in self._verified
+            for arrays in iter_clips(entry.path, self.layout, entry.sha256 if check else None):
+                self._verified.add(entry.path)  # the hash is checked before the first clip
                 yield clip_from_arrays(arrays)
 
     def __iter__(self) -> Iterator[Any]:
