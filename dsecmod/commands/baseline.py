@@ -102,7 +102,7 @@ def main(args: argparse.Namespace) -> int:
     from dsecmod.baseline.predict import predict
 
     if args.action == "eval" and args.json:
-        replaceable_report(output_file(args.json, "--json output"), EVAL_REPORT)
+        replaceable_report(args.json, EVAL_REPORT)
     out = output_file(args.out, "--out predictions") if args.action == "predict" else \
         _run_folder(args.run) / f"pred_{args.part}.csv"
     report = predict(args.run, args.data, out, args.split_file, args.part, args.device, not args.quiet, args.top)

@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from dsecmod.commands.arguments import deprecated_alias, output_file
+from dsecmod.commands.arguments import deprecated_alias
 from dsecmod.evaluation.options import NMS_MODES, STATIC_POLICIES
 from dsecmod.files import replaceable_report
 
@@ -65,7 +65,7 @@ def main(args: argparse.Namespace) -> int:
     from dsecmod.labels.taxonomy import load_taxonomy
 
     if args.json:
-        replaceable_report(output_file(args.json, "--json output"), EVAL_REPORT)
+        replaceable_report(args.json, EVAL_REPORT)
     sets = split_part(load_label_sets(args.gt), args.part, args.split_file, args.gt)
     pickle_folder = Path(args.pred).is_dir()
     classes = load_taxonomy(args.pickle_taxonomy).classes if args.pickle_taxonomy else None

@@ -233,7 +233,7 @@ def iter_clips(path: str | Path, layout: dict[str, Any], sha256: str | None = No
     path = Path(path)
     clip = int(layout["clip"])
     image_format = layout["rgb"]["format"]
-    windows = {w: (tuple(spec["shape"]), np.dtype(spec["dtype"])) for w, spec in sorted(layout["events"].items())}
+    windows = _window_specs(layout)
     frames = list(iter_frames(path, sha256))
     try:
         metas = [json.loads(bytes(members[META_MEMBER])) for _, members in frames]
@@ -284,15 +284,20 @@ def _decode(frames: list[tuple[str, dict[str, memoryview]]], image_format: str,
 def decode_frame(members: dict[str, memoryview], layout: dict[str, Any]) -> dict[str, Any]:
     """One frame sample (`iter_frames`) decoded by index.json's `layout`: {"rgb": (480, 640, 3) uint8 RGB, "events":
     {window: tensor}, "labels": dict, "meta": dict}."""
-    windows = {w: (tuple(spec["shape"]), np.dtype(spec["dtype"])) for w, spec in sorted(layout["events"].items())}
-    rgb, events, labels = _decode([("", members)], layout["rgb"]["format"], windows)
+    rgb, events, labels = _decode([("", members)], layout["rgb"]["format"], _window_specs(layout))
     return {"rgb": rgb[0], "events": {w: t[0] for w, t in events.items()}, "labels": labels[0],
             "meta": json.loads(bytes(members[META_MEMBER]))}
 
 
+def _window_specs(layout: dict[str, Any]) -> dict[str, tuple[tuple[int, ...], np.dtype]]:
+    """Each window's per-frame (shape, dtype) from index.json's `layout`, by window name (sorted)."""
+    return {w: (tuple(spec["shape"]), np.dtype(spec["dtype"])) for w, spec in sorted(layout["events"].items())}
+
+
 def _decode_blosc2(data: memoryview, out: np.ndarray) -> None:
-    if blosc2.get_cbuffer_sizes(data)[0] != out.nbytes:
-        raise ValueError(f"a Blosc2 member of {blosc2.get_cbuffer_sizes(data)[0]} bytes, not {out.nbytes}")
+    size = blosc2.get_cbuffer_sizes(data)[0]
+    if size != out.nbytes:
+        raise ValueError(f"a Blosc2 member of {size} bytes, not {out.nbytes}")
     blosc2.decompress2(data, dst=out)
 
 

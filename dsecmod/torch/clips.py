@@ -59,10 +59,10 @@ class InputClip(ClipBase):
     event_levels: dict[str, np.ndarray]  # window -> (K, C, h, w) uint8 event levels (model.inputs.EVENT_LEVELS)
 
 
-def make_clip(key: str, rgb: np.ndarray | list[np.ndarray], event_counts: dict[str, np.ndarray],
-              labels: dict[str, Any], meta: dict[str, Any]) -> Clip:
-    """A Clip from its (K, H, W, 3) RGB (or its K frames), window tensors and the labels and meta of
-    `export.sample.clip_labels` / `clip_meta`."""
+def make_clip(key: str, rgb: np.ndarray, event_counts: dict[str, np.ndarray], labels: dict[str, Any],
+              meta: dict[str, Any]) -> Clip:
+    """A Clip from its (K, H, W, 3) RGB, window tensors and the labels and meta of `export.sample.clip_labels` /
+    `clip_meta`."""
     k = len(rgb)
     rows: dict[object, int] = {}
     entries: list[tuple[int, int, list[float], str, int, bool]] = []  # row, frame, box, class, track, moving
@@ -79,7 +79,7 @@ def make_clip(key: str, rgb: np.ndarray | list[np.ndarray], event_counts: dict[s
     track_ids = np.zeros(n, np.int64)
     for row, frame, box, name, track, is_moving in entries:
         boxes[row, frame], moving[row, frame], classes[row], track_ids[row] = box, is_moving, name, track
-    return Clip(key=key, rgb=rgb if isinstance(rgb, np.ndarray) else np.stack(rgb), boxes=boxes, classes=tuple(classes), track_ids=track_ids,
+    return Clip(key=key, rgb=rgb, boxes=boxes, classes=tuple(classes), track_ids=track_ids,
                 moving=moving, meta=meta, event_counts=event_counts)
 
 

@@ -171,6 +171,26 @@ def relative_digest() -> Callable[..., dict[str, str]]:
     return _relative_digest
 
 
+def labels_as_detections(sequence_folder: Path, out: Path, score: float = 0.9) -> Path:
+    """The labels of a (converted) sequence written as its detections, `evaluation.predictions`' CSV: eval then
+    has work to do."""
+    from dsecmod.evaluation.predictions import empty_detections, write_detections_csv
+    from dsecmod.labels.canonical import read_labels
+
+    table, _ = read_labels(sequence_folder)
+    detections = empty_detections(len(table))
+    detections["sequence"] = sequence_folder.name
+    for name in ("frame", "x1", "y1", "x2", "y2", "class"):
+        detections[name] = table[name]
+    detections["score"] = score
+    return write_detections_csv(out, detections)
+
+
+@pytest.fixture
+def detections_of() -> Callable[..., Path]:
+    return labels_as_detections
+
+
 @pytest.fixture(scope="session")
 def fault_sources(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """Pristine inputs made once: SRC/raw/tiny (a 0.3 s synthetic day sequence with labels) and SRC/converted/tiny

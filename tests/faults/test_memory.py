@@ -11,7 +11,6 @@ are as long as the drive): its rate per simulated second is bounded instead, as 
 
 from __future__ import annotations
 
-import csv
 import subprocess
 import sys
 from collections.abc import Callable
@@ -20,6 +19,7 @@ from pathlib import Path
 import pytest
 
 from dsecmod.commands import main
+from tests.faults.conftest import labels_as_detections
 
 SECONDS = {"short": 1.5, "long": 4.5}  # 30 and 90 frames at 20 Hz
 GROWTH_MIB = 24.0
@@ -62,12 +62,7 @@ def lengths(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
                                        seconds, "--seed", 3, "--illumination", "night", "--quiet")
         assert main(["convert", str(root / "raw" / name), "--out", str(root / "converted"), "--quiet"]) == 0
         (root / "split.yaml").write_text(f"name: memory\ntrain: [{name}]\ntest: []\n")
-        with open(root / "converted" / name / "labels.csv", newline="") as f:
-            boxes = list(csv.DictReader(f))
-        with open(root / "pred.csv", "w", newline="") as f:  # the labels as detections: eval has work to do
-            writer = csv.writer(f)
-            writer.writerow(["sequence", "frame", "x1", "y1", "x2", "y2", "score", "class"])
-            writer.writerows([name, b["frame"], b["x1"], b["y1"], b["x2"], b["y2"], 0.9, b["class"]] for b in boxes)
+        labels_as_detections(root / "converted" / name, root / "pred.csv")
         folders[length] = root
     return folders
 

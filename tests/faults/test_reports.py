@@ -3,7 +3,6 @@ way that dsecmod did not write is never replaced; an earlier report of the same 
 
 from __future__ import annotations
 
-import csv
 import json
 from collections.abc import Callable
 from pathlib import Path
@@ -22,13 +21,10 @@ REPORTS = {  # command -> argv writing its report to {json}
                                      for c in REPORTS])
 @pytest.mark.parametrize("in_the_way", ["user text", "other report"])
 def test_a_report_replaces_only_its_own_kind(workspace: Path, cli: Callable[..., object],
-                                             user_error: Callable[..., str], command: str, in_the_way: str) -> None:
+                                             user_error: Callable[..., str], detections_of: Callable[..., Path],
+                                             command: str, in_the_way: str) -> None:
     report = workspace / "report.json"
-    with open(workspace / "converted" / "tiny" / "labels.csv", newline="") as f:  # the labels as detections
-        rows = [["tiny", b["frame"], b["x1"], b["y1"], b["x2"], b["y2"], "0.9", b["class"]] for b in csv.DictReader(f)]
-    (workspace / "pred.csv").write_text("\n".join(",".join(r) for r in
-                                                  [["sequence", "frame", "x1", "y1", "x2", "y2", "score", "class"],
-                                                   *rows]) + "\n")
+    detections_of(workspace / "converted" / "tiny", workspace / "pred.csv")
     other = next(c for c in REPORTS if c != command)
     mine = "my notes\n" if in_the_way == "user text" else json.dumps({"report": f"dsecmod {other}"})
     report.write_text(mine)

@@ -41,7 +41,7 @@ def drawn_clip() -> Clip:
     labels["boxes"][0].append([500.0, 50.0, 560.0, 90.0])
     for name, value in (("classes", "pedestrian"), ("track_ids", 9), ("moving", 0)):
         labels[name][0] = labels[name][0] + [value]
-    return make_clip("s/000000", list(rgb), events, labels, {"frames": [0, 1, 2], "representation": "polarity_histogram"})
+    return make_clip("s/000000", rgb, events, labels, {"frames": [0, 1, 2], "representation": "polarity_histogram"})
 
 
 def assert_box_covers_drawing(clip: InputClip, rgb: bool) -> None:

@@ -58,7 +58,7 @@ def naive_clips(paths: list[str], layout: dict) -> Iterator[Clip]:
         if len(recent) == k and recent[0][4]["clip"]:
             labels = {"frames": [m["frame"] for *_, m in recent],
                       **{n: [f[3][n] for f in recent] for n in ("boxes", "classes", "class_ids", "track_ids", "moving")}}
-            yield make_clip(recent[0][0], [f[1] for f in recent], {w: np.stack([f[2][w] for f in recent])
+            yield make_clip(recent[0][0], np.stack([f[1] for f in recent]), {w: np.stack([f[2][w] for f in recent])
                                                                    for w in events}, labels, recent[0][4])
 
 
