@@ -136,15 +136,22 @@ def write_bytes_atomic(path: str | Path, data: bytes) -> None:
         tmp.write_bytes(data)
 
 
+def output_file(path: str | Path, what: str) -> Path:
+    """An output file's path, checked before any work is done: not an existing folder, and its folder created
+    through `output_folder` (a file in the way, or a folder that cannot be written, is one `DsecmodError`)."""
+    out = Path(path)
+    if out.is_dir():
+        raise DsecmodError(f"the {what} is an existing folder", out, "name a file to write, e.g. one inside it")
+    output_folder(out.parent, f"folder of the {what}")
+    return out
+
+
 def replaceable_report(path: str | Path, kind: str) -> Path:
     """`path` for a JSON report of `kind` (e.g. 'dsecmod eval'): a file already there is replaced only when it is a
     report of that kind (its `report` key, which `write_json_report` writes), never a file dsecmod did not write."""
     import json
 
-    path = Path(path)
-    if path.is_dir():
-        raise DsecmodError("the report path is an existing folder", path, "name a file to write, e.g. one inside it")
-    output_folder(path.parent, "folder of the report")
+    path = output_file(path, "report")
     if path.exists():
         try:
             found = json.loads(path.read_bytes()).get("report")

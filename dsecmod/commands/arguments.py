@@ -4,11 +4,9 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 from typing import Any
 
 from dsecmod.errors import DsecmodError
-from dsecmod.files import output_folder
 
 
 def frame_range(text: str | None) -> slice | None:
@@ -20,16 +18,6 @@ def frame_range(text: str | None) -> slice | None:
         return slice(int(a) if a else None, int(b) if b else None)
     except ValueError:
         raise DsecmodError(f"--frames '{text}' is not A:B", fix="e.g. --frames 0:100 or --frames 50:") from None
-
-
-def output_file(path: str, what: str) -> Path:
-    """An output file's path, checked before any work is done: not an existing folder, and its folder created
-    through `output_folder` (a file in the way, or a folder that cannot be written, is one `DsecmodError`)."""
-    out = Path(path)
-    if out.is_dir():
-        raise DsecmodError(f"the {what} is an existing folder", out, "name a file to write, e.g. one inside it")
-    output_folder(out.parent, f"folder of the {what}")
-    return out
 
 
 def name_list(text: str) -> tuple[str, ...]:

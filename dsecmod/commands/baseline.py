@@ -5,10 +5,10 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from dsecmod.commands.arguments import deprecated_alias, name_list, output_file
+from dsecmod.commands.arguments import deprecated_alias, name_list
 from dsecmod.commands.evaluate import EVAL_REPORT
 from dsecmod.errors import DsecmodError
-from dsecmod.files import output_folder, replaceable_report
+from dsecmod.files import output_file, output_folder, replaceable_report
 
 SUMMARY = "train, predict and score the bundled RENet and its fusion alternatives"
 DESCRIPTION = """\

@@ -6,7 +6,8 @@ import argparse
 import time
 from pathlib import Path
 
-from dsecmod.commands.arguments import frame_range, output_file
+from dsecmod.commands.arguments import frame_range
+from dsecmod.files import output_file
 
 SUMMARY = "review a converted sequence in rerun: RGB, windows, labels, predictions, findings"
 DESCRIPTION = """\
