@@ -206,9 +206,21 @@ def plan_sequence(source: str | Path, out_root: Path, config: ConvertConfig, fra
             f"the event windows of {len(bad)} frames (first {bad[0]}) reach outside the events ({first}..{last} us): "
             f"the image timestamps in {seq.require('timestamps')} do not cover the events",
             events_path, "convert only covered frames with --frames A:B, or check that the files belong together")
-    label_path = labels or seq.find("labels")
+    label_path = sequence_labels(labels, seq.name) if labels else seq.find("labels")
     return Plan(source=seq.path, name=seq.name, out=out_root / seq.name, config=config, frames=chosen,
                 bounds=bounds, labels=label_path, source_fingerprint=source_fingerprint(seq, label_path))
+
+
+def sequence_labels(labels: Path, sequence: str) -> Path:
+    """--labels for one sequence: a labels.csv as given, or from a folder of `<seq>/labels.csv` (what `labels
+    import` writes) the sequence's own."""
+    if not labels.is_dir():
+        return labels
+    path = labels / sequence / "labels.csv"
+    if not path.is_file():
+        raise DsecmodError(f"the labels folder has no labels for {sequence} ({sequence}/labels.csv)", labels,
+                           "give the folder `dsecmod labels import` wrote for these sequences, or a labels.csv")
+    return path
 
 
 def _frame_slice(frames: slice | None, n_frames: int, folder: Path) -> slice:

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from hypothesis import settings
 
+from dsecmod.download.mirror import pack_sequence
 from dsecmod.events.record import Events
 from dsecmod.synth.generate import SynthConfig, synthesize
 
@@ -72,3 +73,11 @@ def make_events():
         )
 
     return make
+
+
+@pytest.fixture(scope="session")
+def mirror(synth_day: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A local DSEC mirror, MIRROR/train/synth_day/synth_day_<file>: the 1.2 s synthetic day sequence's five files (read-only use)."""
+    root = tmp_path_factory.mktemp("mirror")
+    pack_sequence(synth_day, root, "train")
+    return root

@@ -24,7 +24,7 @@ from dsecmod.errors import DsecmodError
 
 # command name -> module in this package, in the order `dsecmod --help` lists them
 COMMANDS = {
-    "synth": "synth", "info": "info", "align": "align", "convert": "convert", "labels": "labels",
+    "download": "download", "mirror": "mirror", "synth": "synth", "info": "info", "align": "align", "convert": "convert", "labels": "labels",
     "eval": "evaluate", "export": "export", "review": "review", "preview": "preview", "baseline": "baseline",
     "demo": "demo",
 }
@@ -33,6 +33,7 @@ DESCRIPTION = """\
 dsecmod builds DSEC-MOD moving-object detection data from raw DSEC sequences.
 
 typical session:
+  dsecmod download zurich_city_13_a --out dsec                          # a DSEC sequence, resumable
   dsecmod synth data --name synth_day --seconds 10 --illumination day   # a synthetic DSEC sequence
   dsecmod info data/synth_day                                           # what is in a sequence
   dsecmod convert data/synth_day --out converted                        # aligned RGB + event windows

@@ -31,7 +31,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--executor", choices=EXECUTORS, default="local",
                         help="local process pool (default) or Ray tasks on the cluster RAY_ADDRESS names (docs/export.md)")
     parser.add_argument("--frames", metavar="A:B", help="convert only frames A..B-1 (0-based, as DSEC)")
-    parser.add_argument("--labels", help="labels.csv to carry over instead of the sequence's own")
+    parser.add_argument("--labels", help="labels to carry over instead of each sequence's own: a labels.csv, or a "
+                                         "folder of <seq>/labels.csv such as `dsecmod labels import` writes")
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
 
 

@@ -1,7 +1,8 @@
 """`dsecmod demo OUT`: the main job end to end on synthetic data, each step announced as the command it runs.
 
 The steps are exactly the commands of docs/quickstart.md (a test holds the two together): synthesise a day and a
-night sequence, summarise them, convert both, check their labels against their events, count and export the labels,
+night sequence, pack them as a local DSEC mirror (served by the demo while it runs) and download them from it as
+from the DSEC server, summarise them, convert both with their synthetic labels, check their labels against their events, count and export the labels,
 review the night sequence (a rerun recording and contact sheets), export WebDataset shards and the RENet layout,
 train the bundled RENet for a few steps, score it, and review its predictions beside the labels. A rerun resumes:
 existing synthetic sequences are kept (same seed, same files), conversion and export skip what is done.
@@ -17,7 +18,8 @@ from pathlib import Path
 
 SUMMARY = "the main job end to end on synthetic data: synthesise, convert, check, review, export, train, score"
 DESCRIPTION = """\
-Run every stage once on two synthetic sequences (a 10 s day and a 5 s night street) into OUT, announcing each
+Run every stage once on two synthetic sequences (a 10 s day and a 5 s night street) into OUT, fetched with
+`dsecmod download` from a local mirror that the demo serves, announcing each
 step as the `dsecmod ...` command it is (docs/quickstart.md lists them to run by hand), and end with a summary of
 what was made and where to look: the rerun recordings, the contact sheets, the shards, the scores.
 --quick makes the sequences 2 s and the training 5 steps (a smoke test).
@@ -27,6 +29,8 @@ example: dsecmod demo demo && rerun demo/synth_night.rrd"""
 SEQUENCES = (("synth_day", "day", 0, 10.0), ("synth_night", "night", 1, 5.0))  # name, illumination, seed, seconds
 TRAIN_STEPS = 30
 QUICK_SECONDS, QUICK_STEPS = 2.0, 5
+MIRROR_URL = "http://127.0.0.1:8000"  # docs/quickstart.md's (`dsecmod mirror serve demo/mirror`); the demo serves
+# its mirror on a free port itself
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -34,15 +38,17 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quick", action="store_true", help="2 s sequences and 5 training steps: a smoke test")
 
 
-def steps(out: str, quick: bool = False) -> list[list[str]]:
-    """The demo as `dsecmod` argument lists, in order."""
-    conv = f"{out}/converted"
+def steps(out: str, quick: bool = False, mirror_url: str = MIRROR_URL) -> list[list[str]]:
+    """The demo as `dsecmod` argument lists, in order; `mirror_url` is where its mirror is served."""
+    conv, dsec = f"{out}/converted", f"{out}/dsec"
     synth = [["synth", out, "--name", name, "--seconds", f"{QUICK_SECONDS if quick else seconds:g}",
               "--illumination", light, "--seed", str(seed)] for name, light, seed, seconds in SEQUENCES]
     return [
         *synth,
-        *(["info", f"{out}/{name}"] for name, *_ in SEQUENCES),
-        ["convert", *(f"{out}/{name}" for name, *_ in SEQUENCES), "--out", conv, "--workers", "2"],
+        ["mirror", "pack", *(f"{out}/{name}" for name, *_ in SEQUENCES), "--out", f"{out}/mirror"],
+        ["download", *(f"train/{name}" for name, *_ in SEQUENCES), "--out", dsec, "--base-url", mirror_url],
+        *(["info", f"{dsec}/{name}"] for name, *_ in SEQUENCES),
+        ["convert", *(f"{dsec}/{name}" for name, *_ in SEQUENCES), "--out", conv, "--labels", out, "--workers", "2"],
         *(["labels", "check", f"{conv}/{name}", "--converted", f"{conv}/{name}", "--json", f"{out}/check_{name}.json"]
           for name, *_ in SEQUENCES),
         ["labels", "stats", conv],
@@ -66,20 +72,27 @@ def steps(out: str, quick: bool = False) -> list[list[str]]:
 
 def main(args: argparse.Namespace) -> int:
     from dsecmod.commands import main as dsecmod
+    from dsecmod.download.mirror import serving
+    from dsecmod.files import output_folder
 
     out = str(args.out).rstrip("/") or "."
-    plan = steps(out, args.quick)
-    _refuse_foreign(Path(out), plan)
+    _refuse_foreign(Path(out), steps(out, args.quick))
+    output_folder(f"{out}/mirror", "mirror folder")
     started = time.perf_counter()
-    for i, argv in enumerate(plan, 1):
-        if argv[0] == "synth" and (Path(argv[1]) / argv[3] / "synth.yaml").is_file():
-            print(f"\n[{i}/{len(plan)}] {out}/{argv[3]} exists: kept (the same seed writes the same files)", flush=True)
-            continue
-        print(f"\n[{i}/{len(plan)}] $ dsecmod {shlex.join(argv)}", flush=True)
-        status = dsecmod(argv)
-        if status != 0:
-            print(f"\ndsecmod demo: step {i} failed (exit {status}): dsecmod {shlex.join(argv)}")
-            return status
+    with serving(f"{out}/mirror") as server:  # the local mirror that the download step reads
+        plan = steps(out, args.quick, server.url)
+        print(f"dsecmod demo: serving {out}/mirror at {server.url} for the download step (as `dsecmod mirror serve "
+              f"{out}/mirror` would; the quick start uses port 8000)", flush=True)
+        for i, argv in enumerate(plan, 1):
+            if argv[0] == "synth" and (Path(argv[1]) / argv[3] / "synth.yaml").is_file():
+                print(f"\n[{i}/{len(plan)}] {out}/{argv[3]} exists: kept (the same seed writes the same files)",
+                      flush=True)
+                continue
+            print(f"\n[{i}/{len(plan)}] $ dsecmod {shlex.join(argv)}", flush=True)
+            status = dsecmod(argv)
+            if status != 0:
+                print(f"\ndsecmod demo: step {i} failed (exit {status}): dsecmod {shlex.join(argv)}")
+                return status
     print(_summary(Path(out), time.perf_counter() - started))
     return 0
 
@@ -106,7 +119,9 @@ def _summary(out: Path, seconds: float) -> str:
                         for key, value in scores.items() if key.startswith(("frame_map@", "video_map@")))
     return "\n".join([
         f"\ndsecmod demo: done in {seconds / 60:.1f} min; everything is in {out}/",
-        f"  raw DSEC sequences  {out}/synth_day, {out}/synth_night  (dsecmod info reads them)",
+        f"  raw DSEC sequences  {out}/synth_day, {out}/synth_night  (synthesised, with their labels.csv)",
+        f"  local DSEC mirror   {out}/mirror/train/<seq>/<seq>_<file>  (dsecmod mirror serve {out}/mirror)",
+        f"  downloaded          {out}/dsec/<seq>/  (dsecmod info reads them; download.json says what was fetched)",
         f"  converted           {out}/converted/<seq>/  (meta.yaml, frames.csv, rgb/, events.h5, labels)",
         f"  label checks        {out}/check_synth_day.json, {out}/check_synth_night.json",
         f"  review in rerun     rerun {out}/synth_night.rrd  (labels and the checks' findings)",

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from dsecmod.download.manifest import download_problem
 from dsecmod.dsec.calibration import Calibration, read_calibration
 from dsecmod.dsec.events import EventStream
 from dsecmod.dsec.frames import FrameTiming, read_frame_timing
@@ -200,6 +201,9 @@ class Sequence:
             except DsecmodError as exc:
                 problems.append(str(exc))
 
+        partial = download_problem(self.path)
+        if partial:
+            problems.append(partial)
         labels = self.find("labels")
         n_boxes = sum(1 for _ in labels.open()) - 1 if labels else None
         return SequenceSummary(

@@ -298,7 +298,8 @@ def _decode_blosc2(data: memoryview, out: np.ndarray) -> None:
     size = blosc2.get_cbuffer_sizes(data)[0]
     if size != out.nbytes:
         raise ValueError(f"a Blosc2 member of {size} bytes, not {out.nbytes}")
-    blosc2.decompress2(data, dst=out)
+    blosc2.decompress2(data, dst=out, nthreads=1)  # one thread: a loader's workers are the parallelism (Blosc2's
+    # default, a thread per core in every worker, oversubscribes the cores: ~15 % of bench_loader's 2-worker rate)
 
 
 def _decode_rgb(data: memoryview, image_format: str, out: np.ndarray) -> None:
