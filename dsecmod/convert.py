@@ -491,8 +491,9 @@ def _carry_labels(plan: Plan, seq: Sequence) -> None:
         frame_space = "distorted-event-640x480"
     source = meta.source if meta else str(plan.labels)
     n_frames = seq.frame_timing.n_frames
-    write_labels(plan.partial, table, LabelsMeta(sequence=plan.name, source=source, frame_space=frame_space,
-                                                 n_frames=n_frames))
+    taxonomy = meta.taxonomy if meta else LabelsMeta.taxonomy  # the labels' own: the release's is `moving`
+    write_labels(plan.partial, table, LabelsMeta(sequence=plan.name, source=source, taxonomy=taxonomy,
+                                                 frame_space=frame_space, n_frames=n_frames))
 
 
 def converted_meta(plan: Plan, seq: Sequence, record: FrameRecord) -> ConvertedMeta:

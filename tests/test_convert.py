@@ -170,6 +170,24 @@ def test_distorted_target(tmp_path: Path, synth_day: Path) -> None:
         assert f["interval"].shape[0] == 4
 
 
+def test_labels_folder_per_sequence_keeps_their_taxonomy(tmp_path: Path, synth_day: Path) -> None:
+    """--labels DIR takes each sequence's DIR/<seq>/labels.csv (what labels import writes), its taxonomy kept."""
+    from dsecmod.labels.canonical import LabelsMeta, write_labels
+
+    table, _ = read_labels(synth_day)
+    table["class"] = "Moving"
+    write_labels(tmp_path / "labels" / synth_day.name, table[table["frame"] < 4],
+                 LabelsMeta(sequence=synth_day.name, source="test", taxonomy="moving"))
+    assert main(["convert", str(synth_day), "--out", str(tmp_path / "out"), "--frames", "0:4", "--labels",
+                 str(tmp_path / "labels"), "--quiet"]) == 0
+    converted, meta = read_labels(tmp_path / "out" / synth_day.name)
+    assert meta.taxonomy == "moving" and len(converted) == (table["frame"] < 4).sum()
+    (tmp_path / "labels" / synth_day.name / "labels.csv").rename(tmp_path / "labels" / "elsewhere.csv")
+    with pytest.raises(DsecmodError, match=f"no labels for {synth_day.name}"):
+        convert([synth_day], tmp_path / "out2", ConvertConfig.load(None), frames=slice(0, 4),
+                labels=tmp_path / "labels", progress=False)
+
+
 @pytest.mark.parametrize("text, message", [
     ("windows: nope\n", "unknown window preset"),
     ("colour: blue\n", "unknown config keys"),

@@ -24,9 +24,9 @@ import requests
 from tqdm import tqdm
 
 from dsecmod.download.catalog import FILES, SequenceFile, SequenceRequest
-from dsecmod.download.manifest import COMPLETE, MANIFEST, PLACING, FetchedFile, SequenceManifest, load_manifest
 from dsecmod.download.remote import RangeReader, RangeUnsupported, RemoteFile, fetch, head, make_session, resume_point
 from dsecmod.download.unpack import unpack, unpacked_size
+from dsecmod.dsec.download_record import COMPLETE, MANIFEST, PLACING, FetchedFile, SequenceManifest, load_manifest
 from dsecmod.errors import DsecmodError
 from dsecmod.files import output_folder, output_lock
 
@@ -146,11 +146,11 @@ def human(size: float) -> str:
 
 def listing(jobs: list[Job], out: Path) -> str:
     """The dry run's table: every file with its size and state, and the totals."""
-    width = max(len(j.request.name) for j in jobs)
-    lines = [f"{'sequence':{width}}  {'file':36} {'size':>10}  state"]
+    width = max(len(j.request.part) + 1 + len(j.request.name) for j in jobs)
+    lines = [f"{'server folder':{width}}  {'file':36} {'size':>10}  state"]
     for j in jobs:
         state = "done" if j.done else f"partial, {human(j.have)} here" if j.have else "to fetch"
-        lines.append(f"{j.request.name:{width}}  {j.file.suffix:36} {human(j.size):>10}  {state}")
+        lines.append(f"{j.request.part + '/' + j.request.name:{width}}  {j.file.suffix:36} {human(j.size):>10}  {state}")
     need, exact = space_needed(jobs)
     pending = [j for j in jobs if j.done is None]
     lines.append(f"total: {len(jobs)} files of {len({j.request.name for j in jobs})} sequences, "
@@ -174,8 +174,8 @@ def download(requests_: list[SequenceRequest], out: str | Path, options: Downloa
             results[job.request.name].size += job.size
             results[job.request.name].files += job.done is not None
         pending = [j for j in jobs if j.done is None]
-        manifests = {r.name: load_manifest(out / r.name) or SequenceManifest(r.name, r.part, options.base_url)
-                     for r in requests_}
+        manifests = {r.name: load_manifest(out / r.name) or SequenceManifest(
+            r.name, r.part, options.base_url, tuple(f"{r.name}_{f.suffix}" for f in FILES)) for r in requests_}
         for name, manifest in manifests.items():  # first: a folder the download writes into is marked its own
             if not (out / name / MANIFEST).is_file():
                 manifest.save(output_folder(out / name, "sequence folder"))

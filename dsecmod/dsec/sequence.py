@@ -13,8 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-from dsecmod.download.manifest import download_problem
 from dsecmod.dsec.calibration import Calibration, read_calibration
+from dsecmod.dsec.download_record import download_problem
 from dsecmod.dsec.events import EventStream
 from dsecmod.dsec.frames import FrameTiming, read_frame_timing
 from dsecmod.dsec.images import png_dimensions, read_rgb

@@ -37,8 +37,9 @@ def test_dry_run_lists_every_file_with_its_size_and_fetches_nothing(
         served = sum(server.served.values())
     out = capsys.readouterr().out
     assert status == 0 and served == 0  # HEAD requests only
-    rows = [line for line in out.splitlines() if re.match(r"zurich_city_\d\d_[a-f] ", line)]
+    rows = [line for line in out.splitlines() if re.match(r"(train|test)/zurich_city_\d\d_[a-f] ", line)]
     assert len(rows) == 80 and all("to fetch" in r for r in rows)
+    assert sum(r.startswith("train/zurich_city_09_b ") for r in rows) == 5  # DSEC's folder, not DSEC-MOD's split
     total = sum(p.stat().st_size for p in root.rglob("*") if p.is_file())
     assert f"total: 80 files of 16 sequences, {total / 1e9:.2f} GB" in out or f"{total / 1e6:.2f} MB" in out
     assert not any((tmp_path / "dsec").iterdir())

@@ -1,6 +1,7 @@
-"""`<seq>/download.json`: what `dsecmod download` fetched into a sequence folder, file by file (URL, size, sha256,
-Last-Modified, where it was placed), so that a rerun skips what is done and `dsecmod info` tells a complete download
-from a partial one. Written atomically after each file; a folder holding one is the download's own to finish."""
+"""`<seq>/download.json`: what `dsecmod download` fetched into a DSEC sequence folder, file by file (URL, size,
+sha256, Last-Modified, where it was placed) and which files it wants, so that a rerun skips what is done and
+`dsecmod info` (`Sequence.summary`) tells a complete download from a partial one. Written atomically after each
+file; a folder holding one is the download's own to finish."""
 
 from __future__ import annotations
 
@@ -8,7 +9,6 @@ import json
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-from dsecmod.download.catalog import FILES
 from dsecmod.errors import DsecmodError
 from dsecmod.files import write_bytes_atomic
 
@@ -32,11 +32,8 @@ class SequenceManifest:
     sequence: str
     part: str
     base_url: str
-    files: dict[str, FetchedFile] = field(default_factory=dict)  # by server file name, <seq>_<suffix>
-
-    @property
-    def wanted(self) -> list[str]:
-        return [f"{self.sequence}_{f.suffix}" for f in FILES]
+    wanted: tuple[str, ...]  # the server files the download fetches, <seq>_<suffix>
+    files: dict[str, FetchedFile] = field(default_factory=dict)  # the fetched ones, by server file name
 
     @property
     def missing(self) -> list[str]:
@@ -63,7 +60,8 @@ def load_manifest(folder: Path) -> SequenceManifest | None:
             raise ValueError("not a dsecmod download manifest")
         files = {name: FetchedFile(**{**entry, "outputs": tuple(entry["outputs"])})
                  for name, entry in data["files"].items()}
-        return SequenceManifest(str(data["sequence"]), str(data["part"]), str(data["base_url"]), files)
+        return SequenceManifest(str(data["sequence"]), str(data["part"]), str(data["base_url"]),
+                                tuple(str(w) for w in data["wanted"]), files)
     except (OSError, ValueError, TypeError, KeyError, AttributeError) as exc:
         raise DsecmodError(f"the download manifest is damaged ({exc})", path,
                            "remove it and rerun dsecmod download (finished files are then checked again)") from None
