@@ -77,7 +77,14 @@ def make_events():
 
 @pytest.fixture(scope="session")
 def mirror(synth_day: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A local DSEC mirror, MIRROR/train/synth_day/synth_day_<file>: the 1.2 s synthetic day sequence's five files (read-only use)."""
+    """A local DSEC mirror, MIRROR/train/synth_day/synth_day_<file>: the five files of the 1.2 s synthetic day
+    sequence (read-only use)."""
     root = tmp_path_factory.mktemp("mirror")
     pack_sequence(synth_day, root, "train")
     return root
+
+
+@pytest.fixture(scope="session")
+def mirror_bytes(mirror: Path) -> int:
+    """The bytes of the mirror's five files."""
+    return sum(p.stat().st_size for p in (mirror / "train" / "synth_day").iterdir())

@@ -159,7 +159,7 @@ def fetch(session: requests.Session, remote: RemoteFile, target: Path, progress:
                         digest.update(chunk)
                         have += len(chunk)
                         progress(len(chunk))
-                        crash_point("download-fetch")
+                        crash_point("download.fetch")
                         if have > remote.size:
                             raise DsecmodError(f"the server sent more than the {remote.size} bytes it announced "
                                                f"for {remote.url}", part, "rerun; if it happens again, the "

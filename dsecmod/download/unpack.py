@@ -76,7 +76,7 @@ def unpack(zip_path: Path, sequence: Path, before_placing: Callable[[list[str]],
                 out.parent.mkdir(parents=True, exist_ok=True)
                 with archive.open(info) as source, out.open("wb") as sink:
                     shutil.copyfileobj(source, sink, 1 << 20)  # the CRC is checked when the member ends
-                crash_point("download-unpack")
+                crash_point("download.unpack")
     except (zipfile.BadZipFile, zlib.error, EOFError, NotImplementedError, ValueError) as exc:
         shutil.rmtree(staging, ignore_errors=True)
         zip_path.unlink(missing_ok=True)
@@ -90,6 +90,6 @@ def unpack(zip_path: Path, sequence: Path, before_placing: Callable[[list[str]],
         if destination.is_dir():  # the images folder of a run killed while placing: ours (the manifest says so)
             shutil.rmtree(destination)
         os.replace(staging / output, destination)
-        crash_point("download-place")
+        crash_point("download.place")
     shutil.rmtree(staging, ignore_errors=True)
     return outputs

@@ -38,6 +38,7 @@ DAMAGE = {
     "memory": "memory that grows with the sequence length",
 }
 _results: dict[tuple[str, str], list[bool]] = defaultdict(list)
+SERVED: list[tuple[str, int, int]] = []  # download cases: (case, bytes of the files, bytes the server sent)
 
 
 def pytest_configure(config: pytest.Config) -> None:
@@ -78,6 +79,12 @@ def pytest_terminal_summary(terminalreporter: pytest.TerminalReporter) -> None:
             write(" | ".join([damage.ljust(14), *cells]))
     total = [r for runs in _results.values() for r in runs]
     write(f"held {sum(total)} of {len(total)} cases")
+    if SERVED:
+        write("")
+        write("download fault cases: bytes served against the files' bytes")
+        write(f"  {'case':62} {'files':>12} {'served':>12} {'ratio':>7}")
+        for case, files, served in SERVED:
+            write(f"  {case:62} {files:12,d} {served:12,d} {served / files:7.3f}")
 
 
 @dataclass(frozen=True)

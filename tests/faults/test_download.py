@@ -1,6 +1,7 @@
-"""`dsecmod download` against real HTTP servers started here (never the internet): a clean download that `info`
-reads, resumes after cut connections and a killed process, retries after 503, a server that ignores Range, a
-damaged zip, a full disk; each case logs the bytes served against the files' bytes."""
+"""Fault cases of `dsecmod download`, against real HTTP servers started here (never the internet): a clean download
+that `info` reads, resumes after cut connections and a killed process, retries after 503, a server that ignores
+Range, a damaged zip, a full disk. Each transfer case logs the bytes served against the files' bytes
+(`conftest.SERVED`, printed at the end of the run)."""
 
 from __future__ import annotations
 
@@ -17,17 +18,61 @@ import pytest
 from dsecmod.commands import main as dsecmod
 from dsecmod.download import remote
 from dsecmod.download.catalog import SequenceRequest
-from dsecmod.download.mirror import serving
+from dsecmod.download.mirror import MirrorHandler, serving
 from dsecmod.download.run import DownloadOptions, download
 from dsecmod.dsec.sequence import Sequence
 from dsecmod.errors import DsecmodError
 
-from .conftest import SEQ, ServedLog, faulty
+from .conftest import SERVED
 
+SEQ = "synth_day"  # the `mirror` fixture's sequence
 REQUEST = [SequenceRequest(SEQ, "train")]
 DIRECTORIES = 16_384  # bytes of the zips' central directories, read before the transfers for the disk check
 LAYOUT = ["calibration/cam_to_cam.yaml", "events/left/events.h5", "events/left/rectify_map.h5",
           "images/left/exposure_timestamps.txt", "images/timestamps.txt", "synth.yaml"]
+
+
+@pytest.fixture(autouse=True)
+def quick_backoff(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Retries wait milliseconds, not seconds."""
+    monkeypatch.setattr(remote, "BACKOFF_S", 0.01)
+
+
+def faulty(cut_at: float | None = None, cuts: int = 1, fail_first: int = 0, status: int = 503,
+           ranges: bool = True) -> type[MirrorHandler]:
+    """A mirror handler with faults: the first `cuts` bodies of each file cut after `cut_at` of the file (the
+    connection dropped mid-file), the first `fail_first` requests of each file answered `status`, Range
+    requests ignored (`ranges=False`: the whole file, status 200)."""
+    seen: dict[str, int] = {}
+    cut: dict[str, int] = {}
+
+    class Faulty(MirrorHandler):
+        def _respond(self, body: bool) -> None:
+            path = self.path
+            seen[path] = seen.get(path, 0) + 1
+            if seen[path] <= fail_first:
+                self.send_response(status)
+                self.send_header("Retry-After", "0")
+                self.send_header("Content-Length", "0")
+                self.end_headers()
+                return
+            super()._respond(body)
+
+        def send_body(self, file, length, path):  # type: ignore[no-untyped-def]
+            transfer = not self.headers.get("Range", "").partition("-")[2]  # not a central-directory read
+            if cut_at is not None and transfer and cut.get(self.path, 0) < cuts:
+                cut[self.path] = cut.get(self.path, 0) + 1
+                size = path.stat().st_size
+                keep = max(0, min(length, int(size * cut_at) - (size - length)))  # up to cut_at of the file
+                super().send_body(file, keep, path)
+                self.wfile.flush()
+                self.close_connection = True
+                self.connection.shutdown(1)  # the server ends the connection mid-file
+                return
+            super().send_body(file, length, path)
+
+    Faulty.ranges = ranges
+    return Faulty
 
 
 def run(url: str, out: Path, **options: object) -> tuple[dict, list]:
@@ -49,11 +94,11 @@ def assert_complete(out: Path, source: Path) -> None:
 
 
 def log(case: str, served: int, files: int) -> None:
-    ServedLog.rows.append((case, files, served))
+    SERVED.append((case, files, served))
 
 
-def test_clean_download_then_rerun_fetches_nothing(mirror: Path, mirror_bytes: int, synth_day: Path, tmp_path: Path,
-                                                    served_log: type[ServedLog]) -> None:
+@pytest.mark.fault("silent", "download")
+def test_clean_download_then_rerun_fetches_nothing(mirror: Path, mirror_bytes: int, synth_day: Path, tmp_path: Path) -> None:
     with serving(mirror) as server:
         results, failures = run(server.url, tmp_path)
         assert not failures and results[SEQ].files == 5 and results[SEQ].fetched == mirror_bytes
@@ -66,9 +111,10 @@ def test_clean_download_then_rerun_fetches_nothing(mirror: Path, mirror_bytes: i
     assert mirror_bytes < first <= mirror_bytes + DIRECTORIES
 
 
+@pytest.mark.fault("crash", "download")
 @pytest.mark.parametrize("cut_at,cuts", [(0.4, 1), (0.3, 3)])
 def test_cut_connections_resume_from_the_last_byte(mirror: Path, mirror_bytes: int, synth_day: Path, tmp_path: Path,
-                                                   served_log: type[ServedLog], cut_at: float, cuts: int) -> None:
+                                                   cut_at: float, cuts: int) -> None:
     with serving(mirror, faulty(cut_at=cut_at, cuts=cuts)) as server:
         results, failures = run(server.url, tmp_path)
         served = sum(server.served.values())
@@ -79,8 +125,8 @@ def test_cut_connections_resume_from_the_last_byte(mirror: Path, mirror_bytes: i
     assert served <= mirror_bytes + DIRECTORIES + 5 * cuts * remote.CHUNK
 
 
-def test_503_then_success(mirror: Path, mirror_bytes: int, synth_day: Path, tmp_path: Path,
-                          served_log: type[ServedLog]) -> None:
+@pytest.mark.fault("crash", "download")
+def test_503_then_success(mirror: Path, mirror_bytes: int, synth_day: Path, tmp_path: Path) -> None:
     with serving(mirror, faulty(fail_first=2, status=503)) as server:
         _, failures = run(server.url, tmp_path)
         served = sum(server.served.values())
@@ -89,6 +135,7 @@ def test_503_then_success(mirror: Path, mirror_bytes: int, synth_day: Path, tmp_
     log("HTTP 503 twice per file, then success", served, mirror_bytes)
 
 
+@pytest.mark.fault("wrong-blame", "download")
 def test_server_that_keeps_failing_names_the_url(mirror: Path, tmp_path: Path) -> None:
     with serving(mirror, faulty(fail_first=100, status=503)) as server, pytest.raises(DsecmodError) as info:
         run(server.url, tmp_path)
@@ -96,8 +143,8 @@ def test_server_that_keeps_failing_names_the_url(mirror: Path, tmp_path: Path) -
     assert "rerun" in str(info.value.fix)
 
 
-def test_killed_process_resumes_on_rerun(mirror: Path, mirror_bytes: int, synth_day: Path, tmp_path: Path,
-                                         served_log: type[ServedLog]) -> None:
+@pytest.mark.fault("crash", "download")
+def test_killed_process_resumes_on_rerun(mirror: Path, mirror_bytes: int, synth_day: Path, tmp_path: Path) -> None:
     """kill -9 in the middle of the transfers (the 300th 64 kB chunk written, ~19 MB): nothing looks finished; the rerun asks for
     exactly the bytes that are not on disk. What the killed process had received but not written (socket buffers,
     a few MB a connection whatever the file's size) is sent twice: most of the excess on these 68 MB, under 1 % on
@@ -106,7 +153,7 @@ def test_killed_process_resumes_on_rerun(mirror: Path, mirror_bytes: int, synth_
     with serving(mirror) as server:
         argv = [sys.executable, "-m", "dsecmod", "download", f"train/{SEQ}", "--out", str(out), "--base-url",
                 server.url, "--quiet", "--workers", "2"]
-        killed = subprocess.run(argv, env={**os.environ, "DSECMOD_CRASH_AT": "download-fetch@300"}, capture_output=True)
+        killed = subprocess.run(argv, env={**os.environ, "DSECMOD_CRASH_AT": "download.fetch@300"}, capture_output=True)
         assert killed.returncode == -9
         assert not json.loads((out / SEQ / "download.json").read_text())["complete"]
         parts = list((out / SEQ / "download").glob("*.part"))
@@ -124,7 +171,8 @@ def test_killed_process_resumes_on_rerun(mirror: Path, mirror_bytes: int, synth_
     assert served - mirror_bytes <= 2 * 12_000_000  # in flight when killed: at most the socket buffers
 
 
-@pytest.mark.parametrize("point", ["download-unpack@3", "download-place@1"])
+@pytest.mark.fault("crash", "download")
+@pytest.mark.parametrize("point", ["download.unpack@3", "download.place@1"])
 def test_killed_unpack_leaves_nothing_that_looks_finished(mirror: Path, mirror_bytes: int, synth_day: Path,
                                                           tmp_path: Path, point: str) -> None:
     out = tmp_path / "dsec"
@@ -142,8 +190,8 @@ def test_killed_unpack_leaves_nothing_that_looks_finished(mirror: Path, mirror_b
     assert served <= mirror_bytes + 2 * DIRECTORIES  # the whole zip was kept: unpacking again fetched nothing
 
 
-def test_server_ignoring_range_needs_consent(mirror: Path, mirror_bytes: int, synth_day: Path, tmp_path: Path,
-                                             served_log: type[ServedLog]) -> None:
+@pytest.mark.fault("data-loss", "download")
+def test_server_ignoring_range_needs_consent(mirror: Path, mirror_bytes: int, synth_day: Path, tmp_path: Path) -> None:
     with serving(mirror, faulty(cut_at=0.5, ranges=False)) as server:
         _, failures = run(server.url, tmp_path)
         assert failures and "does not resume" in failures[0].problem and "--allow-restart" in failures[0].fix
@@ -155,6 +203,7 @@ def test_server_ignoring_range_needs_consent(mirror: Path, mirror_bytes: int, sy
     log("server ignores Range, cut at 50%: refused, then --allow-restart", served, mirror_bytes)
 
 
+@pytest.mark.fault("bad-value", "download")
 def test_damaged_zip_is_named_and_nothing_of_it_unpacked(mirror: Path, tmp_path: Path) -> None:
     damaged = tmp_path / "mirror"
     shutil.copytree(mirror, damaged)
@@ -175,6 +224,7 @@ def test_damaged_zip_is_named_and_nothing_of_it_unpacked(mirror: Path, tmp_path:
     assert "events_left.zip" in Sequence(folder).summary().problems[-1]
 
 
+@pytest.mark.fault("wrong-blame", "download")
 def test_missing_file_is_a_404_naming_the_url(mirror: Path, tmp_path: Path) -> None:
     with serving(mirror) as server:
         _, failures = run(server.url, tmp_path / "a")
@@ -184,6 +234,7 @@ def test_missing_file_is_a_404_naming_the_url(mirror: Path, tmp_path: Path) -> N
     assert status == 1
 
 
+@pytest.mark.fault("wrong-blame", "download")
 def test_no_network_is_one_clear_error(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     status = dsecmod(["download", f"train/{SEQ}", "--out", str(tmp_path), "--base-url", "http://127.0.0.1:9",
                       "--quiet"])
@@ -191,6 +242,7 @@ def test_no_network_is_one_clear_error(tmp_path: Path, capsys: pytest.CaptureFix
     assert status == 1 and "cannot reach 127.0.0.1:9" in err and "Traceback" not in err and len(err.splitlines()) == 1
 
 
+@pytest.mark.fault("output-path", "download")
 def test_short_disk_is_refused_before_any_byte(mirror: Path, tmp_path: Path) -> None:
     """A real 1 MB tmpfs (a private mount namespace) for OUT: refused, naming the need, with nothing fetched."""
     probe = subprocess.run(["unshare", "-m", "true"], capture_output=True)
