@@ -9,9 +9,8 @@ window's converted tensor, (C, 480, 640)), `labels.json` (`frame_labels`: the fr
 the K frames starting at a frame whose `clip` is true: converted rows r, ..., r+K-1 of one sequence (frames
 consecutive, `key_rows`), all in the same shard (a shard repeats the K-1 frames after its last clip start), keyed
 by its first frame. `clip_labels` and `clip_meta` build a clip's labels and meta from its frames' for the shards
-and for `ConvertedClips` alike, so both give the same clip. Compressed members are Blosc2 chunks (LZ4HC; the
-event windows bit-shuffled): the codecs that decoded fastest at a tenth of the raw bytes
-(tools/bench/bench_codecs.py).
+and for `ConvertedClips` alike, so both give the same clip. Compressed members are Blosc2 chunks (LZ4HC level 9,
+no filter): the codec that decoded fastest at a tenth of the raw bytes (tools/bench/bench_codecs.py).
 """
 
 from __future__ import annotations
@@ -45,8 +44,9 @@ BLOSC2 = "blosc2"
 LABELS_MEMBER = "labels.json"
 META_MEMBER = "meta.json"
 SHARD_FIX = "export again (dsecmod export shards), or fetch the shard again and check it with dsecmod export verify"
-# Blosc2 parameters: LZ4HC decodes ~1 ms a frame; the windows' bytes bit-shuffled (uint8 counts are mostly 0-3)
-_EVENTS_CODEC = {"codec": blosc2.Codec.LZ4HC, "clevel": 5, "filters": [blosc2.Filter.BITSHUFFLE], "typesize": 1}
+# Blosc2 parameters: LZ4HC-9 decodes the three windows of a frame in 0.3-0.4 ms. Bit shuffle (session 8's choice)
+# saves 0-10 % of the windows' bytes but doubles their decode time, the loader's cost (bench_codecs.py)
+_EVENTS_CODEC = {"codec": blosc2.Codec.LZ4HC, "clevel": 9, "filters": [blosc2.Filter.NOFILTER], "typesize": 1}
 _RGB_CODEC = {"codec": blosc2.Codec.LZ4HC, "clevel": 9, "filters": [blosc2.Filter.NOFILTER], "typesize": 1}
 
 

@@ -77,6 +77,9 @@ EVENT_CODECS: dict[str, Codec] = {
     "blosc2 zstd-1 bitshuffle": _blosc(blosc2.Codec.ZSTD, 1, [blosc2.Filter.BITSHUFFLE]),
     "blosc2 zstd-3 bitshuffle": _blosc(blosc2.Codec.ZSTD, 3, [blosc2.Filter.BITSHUFFLE]),
     "sparse + zstd-3": _sparse(3),
+    "blosc2 lz4hc-5 bitshuffle": _blosc(blosc2.Codec.LZ4HC, 5, [blosc2.Filter.BITSHUFFLE]),
+    "blosc2 lz4hc-5": _blosc(blosc2.Codec.LZ4HC, 5, [blosc2.Filter.NOFILTER]),
+    "blosc2 lz4hc-9": _blosc(blosc2.Codec.LZ4HC, 9, [blosc2.Filter.NOFILTER]),
 }
 
 
