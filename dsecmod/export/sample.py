@@ -10,7 +10,8 @@ the K frames starting at a frame whose `clip` is true: converted rows r, ..., r+
 consecutive, `key_rows`), all in the same shard (a shard repeats the K-1 frames after its last clip start), keyed
 by its first frame. `clip_labels` and `clip_meta` build a clip's labels and meta from its frames' for the shards
 and for `ConvertedClips` alike, so both give the same clip. Compressed members are Blosc2 chunks (LZ4HC level 9,
-no filter): the codec that decoded fastest at a tenth of the raw bytes (tools/bench/bench_codecs.py).
+no filter; the windows level 7): the codec that decoded fastest at a tenth of the raw bytes
+(tools/bench/bench_codecs.py).
 """
 
 from __future__ import annotations
@@ -44,9 +45,10 @@ BLOSC2 = "blosc2"
 LABELS_MEMBER = "labels.json"
 META_MEMBER = "meta.json"
 SHARD_FIX = "export again (dsecmod export shards), or fetch the shard again and check it with dsecmod export verify"
-# Blosc2 parameters: LZ4HC-9 decodes the three windows of a frame in 0.3-0.4 ms. Bit shuffle (session 8's choice)
-# saves 0-10 % of the windows' bytes but doubles their decode time, the loader's cost (bench_codecs.py)
-_EVENTS_CODEC = {"codec": blosc2.Codec.LZ4HC, "clevel": 9, "filters": [blosc2.Filter.NOFILTER], "typesize": 1}
+# Blosc2 parameters (bench_codecs.py): LZ4HC-7 decodes the three windows of a frame in 0.3-0.45 ms. Bit shuffle
+# (session 8's choice) saved 0-16 % of their bytes but doubled their decode time, the loader's cost; level 9 saves
+# another 4-8 % but encodes 3x slower (110 ms a frame)
+_EVENTS_CODEC = {"codec": blosc2.Codec.LZ4HC, "clevel": 7, "filters": [blosc2.Filter.NOFILTER], "typesize": 1}
 _RGB_CODEC = {"codec": blosc2.Codec.LZ4HC, "clevel": 9, "filters": [blosc2.Filter.NOFILTER], "typesize": 1}
 
 

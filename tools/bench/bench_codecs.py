@@ -79,6 +79,7 @@ EVENT_CODECS: dict[str, Codec] = {
     "sparse + zstd-3": _sparse(3),
     "blosc2 lz4hc-5 bitshuffle": _blosc(blosc2.Codec.LZ4HC, 5, [blosc2.Filter.BITSHUFFLE]),
     "blosc2 lz4hc-5": _blosc(blosc2.Codec.LZ4HC, 5, [blosc2.Filter.NOFILTER]),
+    "blosc2 lz4hc-7": _blosc(blosc2.Codec.LZ4HC, 7, [blosc2.Filter.NOFILTER]),
     "blosc2 lz4hc-9": _blosc(blosc2.Codec.LZ4HC, 9, [blosc2.Filter.NOFILTER]),
 }
 
