@@ -67,6 +67,20 @@ def load_manifest(folder: Path) -> SequenceManifest | None:
                            "remove it and rerun dsecmod download (finished files are then checked again)") from None
 
 
+def download_state(folder: Path) -> str | None:
+    """For `dsecmod info`: how a download left the folder ('complete: 5 files from URL', 'partial: ...'), or None
+    when it holds no download record."""
+    try:
+        manifest = load_manifest(folder)
+    except DsecmodError:
+        return "damaged record (see problems)"
+    if manifest is None:
+        return None
+    done = len(manifest.wanted) - len(manifest.missing)
+    state = "complete" if manifest.complete else "partial"
+    return f"{state}: {done} of {len(manifest.wanted)} files from {manifest.base_url} ({MANIFEST})"
+
+
 def download_problem(folder: Path) -> str | None:
     """For `dsecmod info`: what a partial download lacks, or None (complete, or not a download)."""
     try:

@@ -25,6 +25,8 @@ def format_summary(s: SequenceSummary) -> str:
         lines.append(f"exposure    min {lo:.2f} ms / median {med:.2f} ms / max {hi:.2f} ms")
     if s.n_boxes is not None:
         lines.append(f"labels      {s.n_boxes:,} boxes in labels.csv")
+    if s.download is not None:
+        lines.append(f"download    {s.download}")
     if s.problems:
         lines.append(f"problems    {len(s.problems)}")
         lines += [f"  - {p}" for p in s.problems]

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from dsecmod.dsec.calibration import Calibration, read_calibration
-from dsecmod.dsec.download_record import download_problem
+from dsecmod.dsec.download_record import download_problem, download_state
 from dsecmod.dsec.events import EventStream
 from dsecmod.dsec.frames import FrameTiming, read_frame_timing
 from dsecmod.dsec.images import png_dimensions, read_rgb
@@ -66,6 +66,7 @@ class SequenceSummary:
     n_images: int
     n_boxes: int | None
     problems: tuple[str, ...]
+    download: str | None = None  # what `dsecmod download` left: complete or partial (None: not a download)
 
     @property
     def duration_s(self) -> float | None:
@@ -219,6 +220,7 @@ class Sequence:
             n_images=n_images,
             n_boxes=n_boxes,
             problems=tuple(problems),
+            download=download_state(self.path),
         )
 
 

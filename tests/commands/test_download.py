@@ -70,8 +70,10 @@ def test_serve_and_download_through_the_cli(mirror: Path, synth_day: Path, tmp_p
     assert result.returncode == 0, result.stderr
     assert "synth_day" in result.stdout and "5/5 files" in result.stdout and "complete" in result.stdout
     assert len(list((tmp_path / "synth_day" / "download").glob("*.zip"))) == 3  # --keep-zips
-    info = subprocess.run([sys.executable, "-m", "dsecmod", "info", str(tmp_path / "synth_day")], capture_output=True)
+    info = subprocess.run([sys.executable, "-m", "dsecmod", "info", str(tmp_path / "synth_day")], capture_output=True,
+                          text=True)
     assert info.returncode == 0, info.stdout
+    assert f"download    complete: 5 of 5 files from {url[0]}" in info.stdout
 
 
 def test_pack_writes_the_server_layout(synth_day: Path, tmp_path: Path) -> None:

@@ -183,7 +183,8 @@ def test_killed_unpack_leaves_nothing_that_looks_finished(mirror: Path, mirror_b
         assert killed.returncode == -9
         manifest = out / SEQ / "download.json"
         assert not manifest.exists() or not json.loads(manifest.read_text())["complete"]
-        assert Sequence(out / SEQ).summary().problems  # info says it is not complete
+        summary = Sequence(out / SEQ).summary()
+        assert summary.problems and str(summary.download).startswith("partial: ")  # info says it is not complete
         assert subprocess.run(argv, capture_output=True).returncode == 0
         served = sum(server.served.values())
     assert_complete(out, synth_day)
