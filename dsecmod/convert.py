@@ -533,6 +533,7 @@ class SequenceReport:
     frames: int = 0
     events_read: int = 0
     seconds: float = 0.0
+    boxes_past_end: int = 0  # label rows on frames the sequence does not have (not carried)
 
 
 def convert(sources: list[Path], out_root: Path, config: ConvertConfig, workers: int = 1,
@@ -556,7 +557,20 @@ def convert(sources: list[Path], out_root: Path, config: ConvertConfig, workers:
             _check_place(plan)
         for plan in plans:
             _recover(plan)
-        return _convert_plans(plans, workers, progress, stop_after_segments, executor)
+        reports = _convert_plans(plans, workers, progress, stop_after_segments, executor)
+    by_name = {plan.name: plan for plan in plans}
+    for report in reports:
+        report.boxes_past_end = _boxes_past_end(by_name[report.name])
+    return reports
+
+
+def _boxes_past_end(plan: Plan) -> int:
+    """Label rows whose frame lies past the sequence's last frame: `_carry_labels` leaves them out, and the user
+    hears of it (labels of a longer recording, or of another sequence)."""
+    if plan.labels is None:
+        return 0
+    table, _ = read_labels(plan.labels)
+    return int(np.count_nonzero(table["frame"] >= Sequence(plan.source).frame_timing.n_frames))
 
 
 def _convert_plans(plans: list[Plan], workers: int, progress: bool, stop_after_segments: int | None,

@@ -182,6 +182,12 @@ def test_labels_folder_per_sequence_keeps_their_taxonomy(tmp_path: Path, synth_d
                  str(tmp_path / "labels"), "--quiet"]) == 0
     converted, meta = read_labels(tmp_path / "out" / synth_day.name)
     assert meta.taxonomy == "moving" and len(converted) == (table["frame"] < 4).sum()
+    table["frame"][0] = 100_000  # a box past the sequence's end: not carried, and counted for the warning
+    write_labels(tmp_path / "labels" / synth_day.name, table, LabelsMeta(sequence=synth_day.name, source="test",
+                                                                        taxonomy="moving"))
+    report, = convert([synth_day], tmp_path / "out3", ConvertConfig.load(None), frames=slice(0, 4),
+                      labels=tmp_path / "labels", progress=False)
+    assert report.boxes_past_end == 1
     (tmp_path / "labels" / synth_day.name / "labels.csv").rename(tmp_path / "labels" / "elsewhere.csv")
     with pytest.raises(DsecmodError, match=f"no labels for {synth_day.name}"):
         convert([synth_day], tmp_path / "out2", ConvertConfig.load(None), frames=slice(0, 4),

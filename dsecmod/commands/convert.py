@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 
 from dsecmod.commands.arguments import deprecated_alias, frame_range
 from dsecmod.executor import EXECUTORS
@@ -48,6 +49,10 @@ def main(args: argparse.Namespace) -> int:
     print(f"{'sequence':24} {'status':11} {'frames':>7} {'events read':>12}")
     for r in reports:
         print(f"{r.name:24} {r.status:11} {r.frames:7d} {r.events_read:12,d}")
+    for r in reports:
+        if r.boxes_past_end:
+            print(f"warning: {r.name}: {r.boxes_past_end:,} label boxes lie on frames past the sequence's last frame "
+                  "and were not carried (labels of a longer recording?)", file=sys.stderr)
     for r in reports:
         if r.status == "replaced":
             print(f"replaced the earlier conversion in {Path(args.out) / r.name} (other inputs, config or frames)")
