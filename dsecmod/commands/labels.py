@@ -1,4 +1,4 @@
-"""`dsecmod labels import | export | stats | check`: labels between formats, their figures and their checks.
+"""`dsecmod labels import | export | stats | check | motion`: labels between formats, their figures and their checks.
 
 The formats come from the registry `dsecmod.labels.formats` (no branch per format here: what a format can do is
 its declared capabilities); the rules from `dsecmod.labels.check.RULES`. This module parses the arguments, prints
@@ -23,6 +23,7 @@ from dsecmod.labels.taxonomy import taxonomy_names
 if TYPE_CHECKING:
     from dsecmod.labels.check import Finding
 
+MOTION_REPORT = "dsecmod labels motion"
 CHECK_REPORT = "dsecmod labels check"  # kinds of the --json reports, which a rerun may replace
 STATS_REPORT = "dsecmod labels stats"
 SUMMARY = "import, export, check and count labels"
@@ -88,6 +89,23 @@ def configure(parser: argparse.ArgumentParser) -> None:
                            "error is found.\n\nexample: dsecmod labels check labels/ --converted converted/",
                            formatter_class=RAW)
     configure_check(check)
+    motion = sub.add_parser("motion", help="decide from the events which boxes move: the moving column per box",
+                            description="Decide from the events of SEQ_DIR whether each track of LABELS moves in "
+                            "the world (ego-motion\nfrom the background events, then each box's event flow and "
+                            "growth against what a static\nobject at its ground-contact depth would show; see "
+                            "docs/labels.md) and write DIR/<seq>/labels.csv\nwith the moving column set per box "
+                            "(a track may start or stop moving), and a per-track report.\n\nexample: dsecmod "
+                            "labels import --from dsec-det tracks.npy --sequence raw/zurich_city_09_a --out det\n"
+                            "         dsecmod labels motion det --sequence raw/zurich_city_09_a --out mod --json "
+                            "motion.json", formatter_class=RAW)
+    motion.add_argument("labels", metavar="LABELS", help="a labels.csv, a folder holding one, or DIR/<seq>/labels.csv")
+    motion.add_argument("--sequence", metavar="SEQ_DIR", required=True, help="the raw DSEC sequence of the labels")
+    motion.add_argument("--out", required=True, metavar="DIR", help="folder for <seq>/labels.csv + labels.yaml")
+    motion.add_argument("--json", metavar="REPORT", help="also write the per-track decisions as JSON")
+    motion.add_argument("--drop-static", action="store_true",
+                        help="keep only boxes decided moving: DSEC-MOD-style moving-only labels")
+    motion.add_argument("--overwrite", action="store_true", help="replace labels already in --out (refused otherwise)")
+    motion.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
 def configure_check(parser: argparse.ArgumentParser) -> None:
@@ -106,7 +124,8 @@ def configure_check(parser: argparse.ArgumentParser) -> None:
 
 def main(args: argparse.Namespace) -> int:
     """Run the chosen action; its exit status."""
-    action = {"import": _import, "export": _export, "stats": _stats, "check": check_main}[args.labels_command]
+    action = {"import": _import, "export": _export, "stats": _stats, "check": check_main,
+              "motion": _motion}[args.labels_command]
     return action(args)
 
 
@@ -162,6 +181,53 @@ def _stats(args: argparse.Namespace) -> int:
     print(format_stats(report))
     if args.json:
         write_json_report(args.json, STATS_REPORT, report)
+    return 0
+
+
+def _motion(args: argparse.Namespace) -> int:
+    """`labels motion`: the moving flag per box from the events, the labels written, a table per track."""
+    import time
+    from dataclasses import asdict, replace
+
+    from dsecmod.dsec.sequence import Sequence
+    from dsecmod.files import replaceable_report, write_json_report
+    from dsecmod.labels.check import pair
+    from dsecmod.labels.collection import ImportResult, LabelSet, load_label_sets, write_import
+    from dsecmod.labels.motion import MotionConfig, estimate_motion
+
+    if args.json:
+        replaceable_report(args.json, MOTION_REPORT)
+    sets = load_label_sets(args.labels)
+    seq = Sequence(args.sequence)
+    name = next(iter(pair(sets, {seq.name: seq}, args.sequence)))
+    label_set = sets[name]
+    given = Path(args.labels).resolve()
+    if (Path(args.out) / name / "labels.csv").resolve() in (given, given / "labels.csv", given / name / "labels.csv"):
+        raise DsecmodError("--out holds the LABELS given: labels motion never replaces its input", args.out,
+                           "give another --out folder")
+    config = MotionConfig()
+    start = time.perf_counter()
+    result = estimate_motion(seq, label_set.table, config, progress=not args.quiet)
+    elapsed = time.perf_counter() - start
+    table = result.table[result.table["moving"] == 1] if args.drop_static else result.table
+    meta = replace(label_set.meta, source=f"{label_set.meta.source}; moving decided by dsecmod labels motion")
+    stamp = json.dumps({"motion": str(Path(args.labels).resolve()), "sequence": str(seq.path.resolve()),
+                        "drop_static": args.drop_static}) + "\n"
+    write_import(args.out, ImportResult({name: LabelSet(name, table, meta)}), stamp, args.overwrite)
+    counts = Counter(t.decision for t in result.tracks)
+    print(f"{name}: {len(result.tracks)} tracks in {elapsed:.1f} s: " + ", ".join(
+        f"{counts[d]} {d}" for d in ("moving", "static", "uncertain")))
+    print(f"  {'track':>5}  {'class':<13} {'decision':<9} {'score':>6} {'conf':>5} {'frames':>6}  why")
+    for t in result.tracks:
+        print(f"  {t.track_id:>5}  {t.cls:<13} {t.decision:<9} {t.score:>6.2f} {t.confidence:>5.2f} "
+              f"{t.frames:>6}  {t.why}")
+    moving = int(result.table["moving"].sum())
+    print(f"wrote {Path(args.out) / name / 'labels.csv'}: {len(table):,} boxes ({moving:,} of {len(result.table):,} "
+          f"moving{', static ones dropped' if args.drop_static else ''})")
+    if args.json:
+        write_json_report(args.json, MOTION_REPORT, {"sequence": name, "seconds": round(elapsed, 2),
+                                                     "config": asdict(config),
+                                                     "tracks": [asdict(t) for t in result.tracks]})
     return 0
 
 

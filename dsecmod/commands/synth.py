@@ -23,6 +23,10 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0, help="random seed; same seed, same files (default: %(default)s)")
     parser.add_argument("--illumination", choices=ILLUMINATIONS, default="day",
                         help="light level: exposure, noise, lights (default: %(default)s)")
+    parser.add_argument("--ego", choices=("auto", "straight", "stop", "curve", "stop+curve"), default="auto",
+                        help="the ego's drive: a stop (the world goes still) and an S-bend (the image rotates) "
+                             "test moving/static decisions; auto: seed mod 4 picks stop+curve, curve, stop, straight, "
+                             "each where the duration allows (stop >= 8 s, curve >= 5 s) (default: %(default)s)")
     parser.add_argument("--calib", help="a real cam_to_cam.yaml to render through instead of the synthetic rig")
     parser.add_argument("--sim-rate", type=float, default=500.0,
                         help="event-camera samples per second; higher is finer and slower (default: %(default)s)")
@@ -35,7 +39,7 @@ def main(args: argparse.Namespace) -> int:
     from dsecmod.synth.generate import SynthConfig, synthesize
 
     config = SynthConfig(seconds=args.seconds, seed=args.seed, illumination=args.illumination,
-                         sim_rate_hz=args.sim_rate)
+                         sim_rate_hz=args.sim_rate, ego=args.ego)
     calibration = read_calibration(args.calib) if args.calib else None
     start = time.perf_counter()
     result = synthesize(args.out, args.name, config, calibration, overwrite=args.overwrite, progress=not args.quiet)
@@ -43,5 +47,5 @@ def main(args: argparse.Namespace) -> int:
     print(f"wrote {result.path}")
     print(f"  {result.n_events:,} events ({result.n_events / config.seconds / 1e6:.2f} M/s), "
           f"{result.n_frames} frames, {result.n_boxes} boxes of {result.n_tracks} tracks, "
-          f"{config.illumination}, seed {config.seed}, in {elapsed:.1f} s")
+          f"{config.illumination}, seed {config.seed}, drive {config.manoeuvres}, in {elapsed:.1f} s")
     return 0

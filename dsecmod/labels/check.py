@@ -35,6 +35,7 @@ from dsecmod.files import read_yaml_mapping
 from dsecmod.geometry.align import EventRectifier
 from dsecmod.geometry.targets import Target
 from dsecmod.labels.collection import LabelSet
+from dsecmod.labels.motion import MotionConfig, TrackMotion, estimate_motion
 from dsecmod.labels.split import Split, load_split
 from dsecmod.labels.taxonomy import Taxonomy, load_taxonomy
 
@@ -69,7 +70,7 @@ class Hit:
     box: tuple[float, float, float, float] | None = None
 
 
-Needs = Literal["table", "frames", "split", "events"]
+Needs = Literal["table", "frames", "split", "events", "motion"]
 RuleFunction = Callable[["Subject"], Iterator[Hit]]
 
 
@@ -209,6 +210,13 @@ def converted_event_source(folder: Path, frame_space: str, window: str) -> Event
     return EventSource(frames, counts)
 
 
+def _raw_source_of(folder: Path) -> Sequence | None:
+    """The raw sequence a converted folder was made from (meta.yaml's `source`), where it is still there: the
+    motion rules need its event stream, which the converted windows do not keep."""
+    source = Path(ConvertedSequence.open(folder).meta.source)
+    return Sequence(source) if (source / "events").is_dir() else None
+
+
 def _target(frame_space: str, where: Path) -> Target:
     if frame_space not in FRAME_SPACES:
         raise DsecmodError(f"labels are in frame space '{frame_space}'; event rules need one of "
@@ -224,15 +232,19 @@ def check(sets: dict[str, LabelSet], config: CheckConfig, sequences: dict[str, S
     split = split or load_split(config.split)
     findings: list[Finding] = []
     for name, label_set in sorted(sets.items()):
-        source = None
+        source, raw = None, None
         if converted and name in converted:
             source = converted_event_source(Path(converted[name]), label_set.meta.frame_space, config.event_window)
+            raw = _raw_source_of(Path(converted[name]))
         elif sequences and name in sequences:
             source = raw_event_source(sequences[name], label_set.meta.frame_space, config.event_window)
+            raw = sequences[name]
+        if label_set.meta.frame_space != "rectified-event-640x480":
+            raw = None  # the motion estimator works in the rectified event frame
         frames = source.frames if source else None
         if frames is None and label_set.meta.n_frames is not None:
             frames = np.arange(label_set.meta.n_frames)
-        subject = Subject(name, label_set, config, frames, split, source)
+        subject = Subject(name, label_set, config, frames, split, source, raw)
         for r in RULES.values():
             if subject.has(r.needs):
                 findings += r.findings(subject)
@@ -315,11 +327,12 @@ class Subject:
     frames: np.ndarray | None = None
     split: Split | None = None
     source: EventSource | None = None
+    raw: Sequence | None = None  # the raw sequence whose event stream the motion rules read
 
     def has(self, needs: Needs) -> bool:
         """Whether a rule needing `needs` can run."""
         return {"table": True, "frames": self.frames is not None, "split": self.split is not None,
-                "events": self.source is not None}[needs]
+                "events": self.source is not None, "motion": self.raw is not None}[needs]
 
     @property
     def table(self) -> np.ndarray:
@@ -384,6 +397,20 @@ class Subject:
     @cached_property
     def events(self) -> EventScan:
         return _scan_events(self)
+
+    @cached_property
+    def motion(self) -> list[tuple[TrackMotion, float]]:
+        """`labels.motion`'s decision on every track of sound boxes, with the fraction of its boxes labelled moving."""
+        assert self.raw is not None
+        sound = self.finite & ~self.degenerate & self.known & (self.frame >= 0)
+        if self.frames is not None:
+            sound &= self.frame < len(self.frames)
+        table = self.table[sound]
+        if not len(table):
+            return []
+        tracks = estimate_motion(self.raw, table).tracks
+        labelled = {t.track_id: float(table["moving"][table["track_id"] == t.track_id].mean()) for t in tracks}
+        return [(t, labelled[t.track_id]) for t in tracks]
 
 
 @rule("row-malformed", "error", "a labels.csv row that cannot be read (fields, numbers, ranges, moving flag)")
@@ -645,3 +672,23 @@ def _nan_percentile(stack: np.ndarray, q: float) -> np.ndarray:
 
 def _fmt(box: np.ndarray) -> str:
     return "(" + ", ".join(f"{v:.2f}" for v in box) + ")"
+
+
+@rule("moving-looks-static", "warning", "a track labelled moving whose events say it stands still (labels motion)",
+      "motion")
+def _moving_looks_static(s: Subject) -> Iterator[Hit]:
+    """Tracks with most boxes labelled moving that `dsecmod.labels.motion` decides static (not uncertain ones)."""
+    for track, labelled in s.motion:
+        if labelled >= 0.5 and track.decision == "static":
+            yield Hit(None, track.track_id, f"{track.cls} labelled moving, events say static (score "
+                      f"{track.score:.2f} below {MotionConfig().threshold:g}): {track.why}")
+
+
+@rule("static-looks-moving", "warning", "a track labelled static whose events say it moves (labels motion)",
+      "motion")
+def _static_looks_moving(s: Subject) -> Iterator[Hit]:
+    """Tracks with most boxes labelled static that `dsecmod.labels.motion` decides moving."""
+    for track, labelled in s.motion:
+        if labelled < 0.5 and track.decision == "moving":
+            yield Hit(None, track.track_id, f"{track.cls} labelled static, events say moving (score "
+                      f"{track.score:.2f} above {MotionConfig().threshold:g}): {track.why}")

@@ -34,7 +34,8 @@ from dsecmod.synth.dvs import PixelState, assemble_step, dvs_step
 from dsecmod.synth.render import StreetRenderer, View
 from dsecmod.synth.sensor import GAMMA_LUT, expose
 from dsecmod.synth.textures import Texture, facade_texture, ground_texture, road_user_texture, sky_texture
-from dsecmod.synth.world import EgoTrajectory, RoadUser, plan_road_users
+from dsecmod.synth.world import (MANOEUVRES, MOVING_MIN_SPEED_M_S, EgoTrajectory, RoadUser, auto_manoeuvres,
+                                 plan_road_users)
 
 FRAME_START_US = 60_000  # first image 60 ms after the first event: its frame-interval window is covered
 AE_TARGET = 0.45  # auto-exposure aims at exposure_ms * mean radiance = AE_TARGET
@@ -81,12 +82,20 @@ class SynthConfig:
     log_epsilon: float = 0.003  # dark signal added before the log: low light loses contrast
     hot_pixel_fraction: float = 3e-5
     hot_pixel_rate_hz: tuple[float, float] = (1_000.0, 30_000.0)  # log-uniform per hot pixel, as in real Gen3
+    ego: str = "auto"  # the drive: straight, stop, curve, stop+curve, or auto (by seed, see auto_manoeuvres)
 
     def __post_init__(self) -> None:
         if self.illumination not in ILLUMINATIONS:
             raise DsecmodError(f"unknown illumination '{self.illumination}'", fix="use day, twilight or night")
         if not 0.2 <= self.seconds <= 3600:
             raise DsecmodError(f"seconds must be between 0.2 and 3600, got {self.seconds}", fix="pass --seconds S")
+        if self.ego != "auto" and self.ego not in MANOEUVRES:
+            raise DsecmodError(f"unknown ego drive '{self.ego}'", fix=f"use auto, {', '.join(MANOEUVRES)}")
+
+    @property
+    def manoeuvres(self) -> str:
+        """The ego's drive this config gives: `ego`, or for auto what the seed picks (where it fits)."""
+        return auto_manoeuvres(self.seed, self.seconds) if self.ego == "auto" else self.ego
 
 
 @dataclass(frozen=True)
@@ -130,7 +139,7 @@ def plan_street(rng: np.random.Generator, config: SynthConfig, coarseness: float
     coarse one (cheap, and it makes the street's-end edge cases more frequent)."""
     light = ILLUMINATIONS[config.illumination]
     night = config.illumination != "day"
-    ego = EgoTrajectory(rng, config.seconds, light.speed_range_m_s)
+    ego = EgoTrajectory(rng, config.seconds, light.speed_range_m_s, config.manoeuvres)
     users = plan_road_users(rng, config.seconds, ego)
     length = ego.max_z + 250.0
     texel = 0.05 * coarseness
@@ -359,5 +368,6 @@ def _frame_labels(gray: StreetRenderer, cameras: _Cameras, ego: EgoTrajectory, f
         x2, y2 = np.clip(pix.max(axis=0), 0, [view.width, view.height])
         if x2 - x1 < 2 or y2 - y1 < 3:
             continue
-        rows.append((frame, mid_us + t_offset, user.track_id, user.cls, x1, y1, x2, y2, int(user.moving)))
+        moving = int(user.speed(t_s, ego) >= MOVING_MIN_SPEED_M_S)
+        rows.append((frame, mid_us + t_offset, user.track_id, user.cls, x1, y1, x2, y2, moving))
     return rows

@@ -15,6 +15,7 @@ from numpy.typing import NDArray
 CAMERA_HEIGHT_M = 1.35
 EGO_LANE_X = 1.75
 STREET_HALF_WIDTH_M = 12.0  # facades stand at X = +-12 m
+MOVING_MIN_SPEED_M_S = 0.5  # a box is labelled moving when its road user moves at least this fast
 
 # class -> (width seen from front/back, length seen from the side, height, speed range m/s)
 CLASS_GEOMETRY: dict[str, tuple[float, float, float, tuple[float, float]]] = {
@@ -56,10 +57,20 @@ class RoadUser:
 
     def position(self, t: float, ego: "EgoTrajectory") -> tuple[float, float]:
         if self.follows_ego is not None:
-            gap = self.follows_ego + 4.0 * np.sin(0.35 * t + self.track_id)
-            return self.x0, float(ego.position(t)[2]) + gap
+            z_ego = float(ego.position(t)[2])
+            gap = self.follows_ego + 4.0 * np.sin(0.035 * z_ego + self.track_id)  # it stops when the ego stops
+            return self.x0, z_ego + gap
         dt = t - self.t_start
         return self.x0 + self.vx * dt, self.z0 + self.vz * dt
+
+    def speed(self, t: float, ego: "EgoTrajectory") -> float:
+        """Speed over the ground (m/s) at time t: what decides whether a box of it is labelled moving."""
+        if not self.moving:
+            return 0.0
+        if self.follows_ego is not None:
+            dt = 1e-3
+            return abs(self.position(t + dt, ego)[1] - self.position(t - dt, ego)[1]) / (2 * dt)
+        return float(np.hypot(self.vx, self.vz))
 
     def corners(self, t: float, ego: "EgoTrajectory") -> np.ndarray:
         """World corners of the billboard (4, 3): top-left, top-right, bottom-right, bottom-left."""
@@ -68,10 +79,37 @@ class RoadUser:
         return np.array([[x - w, -h, z], [x + w, -h, z], [x + w, 0.0, z], [x - w, 0.0, z]])
 
 
-class EgoTrajectory:
-    """Smooth ego motion sampled every millisecond: speed changes, lane keeping, suspension pitch and roll."""
+MANOEUVRES = ("straight", "stop", "curve", "stop+curve")
+STOP_RAMP_S = 2.5  # braking and pulling away each take this long (cosine ramps: at most ~6 m/s2 at 10 m/s)
+STOP_HOLD_S = 1.5  # standing still in between: the static world gives no events
+STOP_MIN_SECONDS = 8.0
+CURVE_SECONDS = 4.5  # the S-bend at the mean speed: the heading sweeps +-CURVE_YAW_DEG and back
+CURVE_YAW_DEG = 8.0
+CURVE_MIN_SECONDS = 5.0
 
-    def __init__(self, rng: np.random.Generator, seconds: float, speed_range: tuple[float, float]) -> None:
+
+def auto_manoeuvres(seed: int, seconds: float) -> str:
+    """The default drive of a seed: seed mod 4 picks stop+curve, curve, stop or straight, each where it fits."""
+    wanted = MANOEUVRES[(3, 2, 1, 0)[seed % 4]]
+    stop = "stop" in wanted and seconds >= STOP_MIN_SECONDS
+    curve = "curve" in wanted and seconds >= CURVE_MIN_SECONDS
+    return {(False, False): "straight", (True, False): "stop", (False, True): "curve", (True, True): "stop+curve"}[
+        (stop, curve)]
+
+
+class EgoTrajectory:
+    """Smooth ego motion sampled every millisecond: speed changes, lane keeping, suspension pitch and roll, and
+    the manoeuvres that make ego-motion hard: a stop (the world goes still) and an S-bend (the image rotates).
+
+    Sway, yaw wobble and road bumps are functions of the distance driven, so that they freeze when the ego stands.
+    The street itself is straight: the S-bend is the heading sweeping out and back (a lane shift of about 1.5 m),
+    which gives the events the rotational flow of a curve.
+    """
+
+    def __init__(self, rng: np.random.Generator, seconds: float, speed_range: tuple[float, float],
+                 manoeuvres: str = "straight") -> None:
+        if manoeuvres not in MANOEUVRES:
+            raise ValueError(f"unknown manoeuvres {manoeuvres!r}")
         dt = 1e-3
         n = int(np.ceil((seconds + 1.0) / dt)) + 1
         self.t = np.arange(n) * dt
@@ -81,15 +119,42 @@ class EgoTrajectory:
         speed = np.convolve(speed, np.ones(500) / 500, mode="same")
         speed[:250] = speed[250]
         speed[-250:] = speed[-251]
+        mean_speed = 0.5 * (lo + hi)
+        self.stop_s: tuple[float, float] | None = None
+        if "stop" in manoeuvres:  # brake from 20 % of the drive, stand, pull away
+            t0 = 0.2 * seconds
+            self.stop_s = (t0 + STOP_RAMP_S, t0 + STOP_RAMP_S + STOP_HOLD_S)
+            speed = speed * _stop_factor(self.t, t0)
         self.speed = speed
         z = np.concatenate([[0.0], np.cumsum(speed[1:] * dt)]) + 5.0
-        sway = 0.25 * np.sin(2 * np.pi * self.t / rng.uniform(6, 10) + rng.uniform(0, 6.3))
-        self.x = EGO_LANE_X + sway
+        travelled = z - 5.0
+        sway_wavelength = rng.uniform(6, 10) * mean_speed
+        sway_phase = rng.uniform(0, 6.3)
+        sway = 0.25 * np.sin(2 * np.pi * travelled / sway_wavelength + sway_phase)
+        sway_slope = 0.25 * 2 * np.pi / sway_wavelength * np.cos(2 * np.pi * travelled / sway_wavelength + sway_phase)
+        self.curve_z: tuple[float, float] | None = None
+        bend = np.zeros_like(z)
+        bend_slope = np.zeros_like(z)
+        if "curve" in manoeuvres:  # an S: out to the left by `peak` metres and back over `length` metres
+            length = CURVE_SECONDS * mean_speed
+            start = float(np.interp(0.1 * seconds, self.t, travelled))
+            self.curve_z = (start + 5.0, start + 5.0 + length)
+            peak = np.tan(np.deg2rad(CURVE_YAW_DEG)) * length / np.pi
+            phase = np.clip((travelled - start) / length, 0.0, 1.0) * 2 * np.pi
+            bend = -0.5 * peak * (1 - np.cos(phase))
+            bend_slope = np.where((phase > 0) & (phase < 2 * np.pi), -0.5 * peak * 2 * np.pi / length * np.sin(phase),
+                                  0.0)
+        self.x = EGO_LANE_X + sway + bend
         self.z = z
-        self.yaw = np.gradient(self.x, z) + np.deg2rad(0.6) * np.sin(2 * np.pi * self.t / rng.uniform(4, 7))
-        bumps = sum(a * np.sin(2 * np.pi * self.t * f + rng.uniform(0, 6.3)) for a, f in ((0.25, 1.3), (0.1, 3.1)))
+        wobble = np.deg2rad(0.6) * np.sin(2 * np.pi * travelled / (rng.uniform(4, 7) * mean_speed))
+        self.yaw = np.arctan(sway_slope + bend_slope) + wobble
+        bumps = sum(a * np.sin(2 * np.pi * travelled / mean_speed * f + rng.uniform(0, 6.3))
+                    for a, f in ((0.25, 1.3), (0.1, 3.1)))
         self.pitch = np.deg2rad(bumps)
-        self.roll = np.deg2rad(0.15 * np.sin(2 * np.pi * self.t * 0.9 + rng.uniform(0, 6.3)))
+        self.roll = np.deg2rad(0.15 * np.sin(2 * np.pi * travelled / mean_speed * 0.9 + rng.uniform(0, 6.3)))
+
+    def speed_at(self, t: float) -> float:
+        return self._at(self.speed, t)
 
     def _at(self, values: np.ndarray, t: float) -> float:
         return float(np.interp(t, self.t, values))
@@ -182,3 +247,10 @@ def plan_road_users(rng: np.random.Generator, seconds: float, ego: EgoTrajectory
                 x0=float(rng.choice([-1.0, 1.0]) * rng.uniform(6.5, 10)), z0=z + 3, vx=0.0, vz=0.0,
                 t_start=0.0, t_end=seconds + 1.0, moving=False)
     return users
+
+
+def _stop_factor(t: np.ndarray, start_s: float) -> np.ndarray:
+    """1 before `start_s`, a cosine ramp down to 0 over STOP_RAMP_S, 0 for STOP_HOLD_S, a ramp back up to 1."""
+    down = np.clip((t - start_s) / STOP_RAMP_S, 0.0, 1.0)
+    up = np.clip((t - start_s - STOP_RAMP_S - STOP_HOLD_S) / STOP_RAMP_S, 0.0, 1.0)
+    return 0.5 * (1 + np.cos(np.pi * down)) + 0.5 * (1 - np.cos(np.pi * up))
