@@ -102,7 +102,7 @@ def main() -> int:
             checker["kept"] += 1
             checker["false alarms"] += int(verdict != "uncertain" and not correct)
         print(f"{folder.name} ({light}): {len(result.tracks)} tracks, box accuracy {right.mean():.3f}", flush=True)
-    print(f"\n| group | tracks | moving | static | TPR | TNR | balanced | uncertain | box accuracy |")
+    print("\n| group | tracks | moving | static | TPR | TNR | balanced | uncertain | box accuracy |")
     print("|---|---|---|---|---|---|---|---|---|")
     for key, items in groups.items():
         truth = np.array([t for t, _ in items])

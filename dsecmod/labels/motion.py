@@ -26,7 +26,6 @@ score of the frames with evidence, `uncertain` near the threshold or with too li
 
 from __future__ import annotations
 
-from collections.abc import Iterator
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -186,7 +185,7 @@ def rotational_basis(px: np.ndarray, py: np.ndarray, focal: float, cx: float, cy
 
 
 def fit_ego_motion(cell_xy: np.ndarray, flow: np.ndarray, weight: np.ndarray, focal: float, cx: float, cy: float,
-                   prior_foe: np.ndarray, iterations: int = 12) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                   prior_foe: np.ndarray, iterations: int = 30) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(omega, foe, rho per cell) explaining the cells' flows as one rigid motion of a static world, by
     alternating least squares with Huber weights; a prior holds the foe near `prior_foe` when the ego barely
     translates (the foe is then undetermined)."""
@@ -461,10 +460,8 @@ def _decide(table: np.ndarray, boxes: np.ndarray, frame: np.ndarray, flow: np.nd
         fallback = {"moving": 1, "static": 0}.get(track.decision)
         known = np.isfinite(smoothed[rows])
         flags = np.where(known, smoothed[rows] > config.threshold, 0).astype(np.uint8)
-        if fallback is None:  # uncertain: the input's flag stands
-            flags = np.where(known, flags, table["moving"][rows])
-        else:
-            flags = np.where(known, flags, fallback)
+        unknown = table["moving"][rows] if fallback is None else fallback  # uncertain: the input's flag stands
+        flags = np.where(known, flags, unknown)
         out["moving"][rows] = flags
     return MotionResult(out, score, smoothed, tracks, ego, horizon, k, flow, predicted)
 

@@ -34,8 +34,14 @@ from dsecmod.synth.dvs import PixelState, assemble_step, dvs_step
 from dsecmod.synth.render import StreetRenderer, View
 from dsecmod.synth.sensor import GAMMA_LUT, expose
 from dsecmod.synth.textures import Texture, facade_texture, ground_texture, road_user_texture, sky_texture
-from dsecmod.synth.world import (MANOEUVRES, MOVING_MIN_SPEED_M_S, EgoTrajectory, RoadUser, auto_manoeuvres,
-                                 plan_road_users)
+from dsecmod.synth.world import (
+    MANOEUVRES,
+    MOVING_MIN_SPEED_M_S,
+    EgoTrajectory,
+    RoadUser,
+    auto_manoeuvres,
+    plan_road_users,
+)
 
 FRAME_START_US = 60_000  # first image 60 ms after the first event: its frame-interval window is covered
 AE_TARGET = 0.45  # auto-exposure aims at exposure_ms * mean radiance = AE_TARGET
