@@ -110,9 +110,13 @@ def main() -> int:
         tpr = np.mean(verdict[truth] == "moving") if truth.any() else float("nan")
         tnr = np.mean(verdict[~truth] == "static") if (~truth).any() else float("nan")
         balanced = np.nanmean([tpr, tnr])
+        decided = verdict != "uncertain"
+        d_tpr = np.mean(verdict[truth & decided] == "moving") if (truth & decided).any() else float("nan")
+        d_tnr = np.mean(verdict[~truth & decided] == "static") if (~truth & decided).any() else float("nan")
+        d_balanced = np.nanmean([d_tpr, d_tnr]) if decided.any() else float("nan")
         boxes = f"{np.mean(box_groups[key]):.3f}" if key in box_groups else ""
         print(f"| {key} | {len(items)} | {truth.sum()} | {(~truth).sum()} | {tpr:.2f} | {tnr:.2f} | {balanced:.2f} | "
-              f"{np.sum(verdict == 'uncertain')} | {boxes} |")
+              f"{np.sum(verdict == 'uncertain')} | {d_balanced:.2f} | {boxes} |")
     print(f"\nchecker: {checker['flagged']} of {checker['flipped']} flipped tracks flagged "
           f"({checker['flagged'] / checker['flipped']:.0%}), {checker['false alarms']} false alarms on "
           f"{checker['kept']} unflipped ({checker['false alarms'] / checker['kept']:.0%})")

@@ -1,4 +1,4 @@
-"""`dsecmod labels import | export | stats | check | motion`: labels between formats, their figures and their checks.
+"""`dsecmod labels import | export | stats | check | motion | compare`: labels between formats, their figures and their checks.
 
 The formats come from the registry `dsecmod.labels.formats` (no branch per format here: what a format can do is
 its declared capabilities); the rules from `dsecmod.labels.check.RULES`. This module parses the arguments, prints
@@ -24,6 +24,7 @@ if TYPE_CHECKING:
     from dsecmod.labels.check import Finding
 
 MOTION_REPORT = "dsecmod labels motion"
+COMPARE_REPORT = "dsecmod labels compare"
 CHECK_REPORT = "dsecmod labels check"  # kinds of the --json reports, which a rerun may replace
 STATS_REPORT = "dsecmod labels stats"
 SUMMARY = "import, export, check and count labels"
@@ -70,6 +71,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
     exp.add_argument("labels", metavar="LABELS")
     exp.add_argument("--out", required=True, help="the file (a folder for MOT with several sequences)")
     exp.add_argument("--overwrite", action="store_true", help="replace output files already there (refused otherwise)")
+    exp.add_argument("--sequence", metavar="SEQ_DIR", help=f"the raw sequence: {needs} writes in the distorted frame "
+                     "and needs its calibration and timestamps")
     splits = ", ".join(n for n in writable() if LABEL_FORMATS[n].holds_splits)
     export_split = exp.add_argument("--split-file", metavar="NAME|FILE",
                      help=f"{splits}: the split whose train/test parts fill train_videos/test_videos (a name of "
@@ -106,6 +109,19 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="keep only boxes decided moving: DSEC-MOD-style moving-only labels")
     motion.add_argument("--overwrite", action="store_true", help="replace labels already in --out (refused otherwise)")
     motion.add_argument("--quiet", action="store_true", help="no progress bar")
+    cmp = sub.add_parser("compare", help="match the tracks of two label sets: matched, missing, moving and class "
+                         "agreement", description="Match the tracks of A and B (label sets of the same sequences) by "
+                         "spatio-temporal IoU and report\nmatched / only-in-A / only-in-B tracks and boxes and the "
+                         "agreement of the moving flag and the\nclass: how proposals compare with the release's "
+                         "labels.\n\nexample: dsecmod labels compare mod/ release/ --json compare.json",
+                         formatter_class=RAW)
+    cmp.add_argument("a", metavar="A", help="labels: a labels.csv, a folder holding one, or DIR/<seq>/labels.csv")
+    cmp.add_argument("b", metavar="B", help="labels of the same sequences")
+    cmp.add_argument("--min-st-iou", type=float, default=0.3,
+                     help="spatio-temporal IoU from which two tracks match (default: %(default)s)")
+    cmp.add_argument("--min-box-iou", type=float, default=0.5,
+                     help="IoU from which two boxes of matched tracks match (default: %(default)s)")
+    cmp.add_argument("--json", metavar="REPORT", help="also write every matched pair and unmatched track as JSON")
 
 
 def configure_check(parser: argparse.ArgumentParser) -> None:
@@ -125,7 +141,7 @@ def configure_check(parser: argparse.ArgumentParser) -> None:
 def main(args: argparse.Namespace) -> int:
     """Run the chosen action; its exit status."""
     action = {"import": _import, "export": _export, "stats": _stats, "check": check_main,
-              "motion": _motion}[args.labels_command]
+              "motion": _motion, "compare": _compare}[args.labels_command]
     return action(args)
 
 
@@ -163,7 +179,9 @@ def _export(args: argparse.Namespace) -> int:
     split_file = Path(args.labels) / SPLIT_FILE
     default = (str(split_file) if split_file.is_file() else "dsec-mod") if fmt.holds_splits else None
     split = args.split_file or default
-    warnings = fmt.write(sets, out, None if split is None else load_split(split), args.overwrite)
+    if args.sequence and not fmt.needs_sequence:
+        raise DsecmodError(f"{fmt.name} needs no --sequence", args.sequence, "leave --sequence out")
+    warnings = fmt.write(sets, out, None if split is None else load_split(split), args.overwrite, args.sequence)
     _print_warnings(warnings)
     print(f"exported {sum(len(s.table) for s in sets.values()):,} boxes of {len(sets)} sequences to {out}")
     return 0
@@ -229,6 +247,53 @@ def _motion(args: argparse.Namespace) -> int:
                                                      "config": asdict(config),
                                                      "tracks": [asdict(t) for t in result.tracks]})
     return 0
+
+
+def _compare(args: argparse.Namespace) -> int:
+    """`labels compare`: a line per sequence, the totals, the tracks whose moving flag or class disagree."""
+    from dataclasses import asdict
+
+    from dsecmod.files import replaceable_report, write_json_report
+    from dsecmod.labels.collection import load_label_sets
+    from dsecmod.labels.compare import compare
+
+    if args.json:
+        replaceable_report(args.json, COMPARE_REPORT)
+    if not (0 < args.min_st_iou <= 1 and 0 < args.min_box_iou <= 1):
+        raise DsecmodError("--min-st-iou and --min-box-iou must be in (0, 1]", args.a, "pass values such as 0.3")
+    result = compare(load_label_sets(args.a), load_label_sets(args.b), args.min_st_iou, args.min_box_iou)
+    if not result.sequences:
+        raise DsecmodError("A and B share no sequence", args.b, "compare label sets of the same sequences")
+    print(f"{'sequence':<24} {'tracks A':>8} {'tracks B':>8} {'matched':>7} {'only A':>6} {'only B':>6} "
+          f"{'boxes matched':>13} {'moving agree':>12} {'class agree':>11}")
+    for s in result.sequences:
+        print(f"{s.sequence:<24} {s.tracks_a:>8} {s.tracks_b:>8} {len(s.matched):>7} {len(s.only_a):>6} "
+              f"{len(s.only_b):>6} {s.boxes_matched:>13,} {_share(s.boxes_moving_agree, s.boxes_matched):>12} "
+              f"{_share(s.tracks_class_agree, len(s.matched)):>11}")
+    total = result.total
+    print(f"total: {total('matched')} matched tracks of {total('tracks_a')} in A and {total('tracks_b')} in B "
+          f"({total('only_a')} only in A, {total('only_b')} only in B); {total('boxes_matched'):,} matched boxes of "
+          f"{total('boxes_a'):,} and {total('boxes_b'):,}; moving flag agrees on "
+          f"{_share(total('boxes_moving_agree'), total('boxes_matched'))} of the matched boxes and "
+          f"{_share(total('tracks_moving_agree'), total('matched'))} of the matched tracks, class on "
+          f"{_share(total('tracks_class_agree'), total('matched'))}")
+    for s in result.sequences:
+        for p in s.matched:
+            if p.moving_a != p.moving_b or p.class_a != p.class_b:
+                print(f"  {s.sequence} track {p.track_a} (A: {p.class_a}, {'moving' if p.moving_a else 'static'}) ~ "
+                      f"track {p.track_b} (B: {p.class_b}, {'moving' if p.moving_b else 'static'}), "
+                      f"ST-IoU {p.st_iou:.2f}")
+    for which, names in (("A", result.only_in_a), ("B", result.only_in_b)):
+        if names:
+            print(f"note: only in {which}, not compared: {', '.join(names)}")
+    if args.json:
+        write_json_report(args.json, COMPARE_REPORT, {"min_st_iou": args.min_st_iou, "min_box_iou": args.min_box_iou,
+                                                      **asdict(result)})
+    return 0
+
+
+def _share(part: int, whole: int) -> str:
+    return f"{part / whole:.1%}" if whole else "-"
 
 
 def check_main(args: argparse.Namespace) -> int:

@@ -28,6 +28,10 @@ def review_inputs(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--min-score", type=float, default=0.2,
                         help="show predictions scoring at least this (default: %(default)s)")
     parser.add_argument("--report", metavar="CHECK_REPORT.json", help="findings of `dsecmod labels check --json`")
+    parser.add_argument("--motion", metavar="MOTION_REPORT.json",
+                        help="decisions of `dsecmod labels motion --json`: boxes in the colour of their track's "
+                             "decision (moving green, static grey, uncertain violet), score and evidence in the "
+                             "selection panel")
     parser.add_argument("--frames", metavar="A:B", help="only frames A..B-1 (original 0-based indices)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
@@ -50,7 +54,7 @@ def main(args: argparse.Namespace) -> int:
     if args.save:
         output_file(args.save, "--save recording")
     inputs = load_review_inputs(args.sequence, args.labels, args.pred, args.report, frame_range(args.frames),
-                                args.min_score)
+                                args.min_score, args.motion)
     if args.spawn:
         summary = spawn(inputs, args.points, not args.quiet)
         where = "sent to the rerun viewer"

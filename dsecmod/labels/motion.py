@@ -48,7 +48,8 @@ class MotionConfig:
     cell_px: int = 64  # background flow is measured on a grid of cells this size
     max_cell_events: int = 800  # events per cell and per box, evenly subsampled above this
     max_box_events: int = 2500
-    min_events: int = 120  # fewer: no flow measured in that cell or box
+    min_events: int = 120  # fewer: no flow measured in that cell or box; nor with fewer than min_density events
+    min_density: float = 0.06  # per pixel (twice what background noise gives at night)
     hot_pixel_events: int = 25  # a pixel with more events than this in one window is hot: its events are dropped
     max_flow_px_s: float = 1200.0
     flow_floor_px_s: float = 12.0  # flow uncertainty: this, plus flow_size_px2_s over the box size (few events in a
@@ -58,20 +59,21 @@ class MotionConfig:
     relative_error: float = 0.15  # of the static prediction (flat-ground depth, billboard objects)
     growth_frames: int = 10  # box growth is fitted over this many frames on either side
     smooth_frames: int = 4  # per-box scores are median-smoothed over this many frames on either side
-    threshold: float = 1.0  # score above which a box moves
-    uncertain_band: float = 0.25  # a track whose median score is this close (log ratio) to the threshold ...
+    threshold: float = 0.9  # score above which a box moves
+    uncertain_band: float = 0.05  # a track whose median score is this close (log ratio) to the threshold ...
     min_evidence_frames: int = 3  # ... or that has fewer frames with evidence is uncertain
 
 
 @dataclass(frozen=True)
 class EgoMotion:
-    """One frame's camera motion: rotation (rad/s, the camera's axes), focus of expansion (pixels), the inverse
-    depths of the background cells it was fitted to, and how many cells that was."""
+    """One frame's camera motion: rotation (rad/s, the camera's axes), focus of expansion (pixels), the background
+    cells it was fitted to (centres, inverse times to contact, weights), and how many cells that was."""
 
     omega: NDArray[np.float64]
     foe: NDArray[np.float64]
     cell_xy: NDArray[np.float64]
     cell_rho: NDArray[np.float64]
+    cell_weight: NDArray[np.float64]  # 1 - coherence: how fully a cell's events pin its flow down
     n_cells: int
 
 
@@ -138,24 +140,22 @@ def _sharpness(x: np.ndarray, y: np.ndarray, t: np.ndarray, ux: float, uy: float
 @njit(fastmath=True)
 def _best_flow(x: np.ndarray, y: np.ndarray, t: np.ndarray, x0: float, y0: float, width: float, height: float,
                centre_x: float, centre_y: float, half_range: float, span_s: float
-               ) -> tuple[float, float, float]:  # pragma: no cover - compiled
+               ) -> tuple[float, float, float, float, float]:  # pragma: no cover - compiled
     """Contrast maximisation over flows within `half_range` of the centre flow, coarse to fine (grids of 8, 4, 2,
-    1 px): (ux, uy, sharpness at the best flow over sharpness at zero flow)."""
+    1 px): (ux, uy, coherence, nx, ny). Coherence (0-1) of the sharp image's structure tensor says how much of
+    the flow is an edge's normal flow only (the aperture problem: 1 for one straight edge), (nx, ny) that normal."""
     margin = half_range * span_s / 2 + abs(centre_x) * span_s / 2 + abs(centre_y) * span_s / 2 + 16
     ox = x0 - margin
     oy = y0 - margin
     best_x = centre_x
     best_y = centre_y
     half = half_range
-    zero = 0.0
-    top = 0.0
+    image = np.zeros((1, 1))
     for level in range(5):  # grids of 8, 4, 2, 1 px with a step of one grid cell at the window's ends, then half
         scale = max(8.0 / 2**level, 1.0)
         step = scale / span_s * (0.5 if level == 4 else 1.0)
         n = int(np.ceil(half / step - 1e-9))
         image = np.zeros((int((height + 2 * margin) / scale) + 2, int((width + 2 * margin) / scale) + 2))
-        if level == 3:
-            zero = _sharpness(x, y, t, 0.0, 0.0, ox, oy, scale, image)
         top = -1.0
         cx = best_x
         cy = best_y
@@ -169,7 +169,25 @@ def _best_flow(x: np.ndarray, y: np.ndarray, t: np.ndarray, x0: float, y0: float
                     best_x = ux
                     best_y = uy
         half = step
-    return best_x, best_y, top / zero if zero > 0 else 1.0
+    _sharpness(x, y, t, best_x, best_y, ox, oy, 1.0, image)
+    jxx = jyy = jxy = 0.0
+    h, w = image.shape
+    for r in range(2, h - 2):  # gradients of the 3x3 box-blurred image
+        for c in range(2, w - 2):
+            gx = 0.0
+            gy = 0.0
+            for d in range(-1, 2):
+                gx += image[r + d, c + 2] + image[r + d, c + 1] - image[r + d, c - 1] - image[r + d, c - 2]
+                gy += image[r + 2, c + d] + image[r + 1, c + d] - image[r - 1, c + d] - image[r - 2, c + d]
+            jxx += gx * gx
+            jyy += gy * gy
+            jxy += gx * gy
+    trace = jxx + jyy
+    if trace <= 0:
+        return best_x, best_y, 0.0, 1.0, 0.0
+    gap = np.sqrt((jxx - jyy) ** 2 + 4 * jxy * jxy)
+    angle = 0.5 * np.arctan2(2 * jxy, jxx - jyy)  # the dominant gradient direction: the edge's normal
+    return best_x, best_y, gap / trace, np.cos(angle), np.sin(angle)
 
 
 # ------------------------------------------------------------------------------------------------- geometry
@@ -222,15 +240,14 @@ class _FrameMeasure:
 
     ego: EgoMotion | None
     box_flow: np.ndarray  # (n, 2), NaN where the box had too few events
+    box_normal: np.ndarray  # (n, 3): coherence and the edge normal of the box's sharp image
     box_events: np.ndarray  # (n,) events inside each (shrunk) box
 
 
-def _structured(x: np.ndarray, y: np.ndarray, min_events: int) -> bool:
-    """Enough events, and repeated on pixels (edges fire several events per pixel; noise scatters one each)."""
-    if len(x) < min_events:
-        return False
-    active = len(np.unique(y.astype(np.int64) * EVENT_WIDTH + x))
-    return len(x) >= 1.5 * active
+def _enough(n: int, area: float, config: MotionConfig) -> bool:
+    """Enough events to measure a flow, and denser than background noise could make them (at night about 0.03
+    events per pixel in 50 ms)."""
+    return n >= config.min_events and n >= config.min_density * area
 
 
 def _subsample(index: np.ndarray, limit: int) -> np.ndarray:
@@ -242,7 +259,9 @@ def _measure_frame(x: np.ndarray, y: np.ndarray, t: np.ndarray, boxes: np.ndarra
                    ) -> _FrameMeasure:
     focal, cx, cy = intrinsics
     span = config.window_ms / 1e3
-    xf, yf = x.astype(np.float64), y.astype(np.float64)
+    # rectified events sit on whole pixels: undithered, the zero flow keeps every vote on one grid point and wins
+    dither = np.random.default_rng(len(x)).uniform(-0.5, 0.5, (2, len(x)))
+    xf, yf = x + dither[0], y + dither[1]
     covered = np.zeros((EVENT_HEIGHT, EVENT_WIDTH), bool)
     for x1, y1, x2, y2 in boxes:
         covered[max(int(y1) - 4, 0):int(y2) + 5, max(int(x1) - 4, 0):int(x2) + 5] = True
@@ -256,7 +275,7 @@ def _measure_frame(x: np.ndarray, y: np.ndarray, t: np.ndarray, boxes: np.ndarra
     centres, flows, weights = [], [], []
     for c in range(len(starts) - 1):
         idx = _subsample(order[starts[c]:starts[c + 1]], config.max_cell_events)
-        if not _structured(x[idx], y[idx], config.min_events):
+        if not _enough(starts[c + 1] - starts[c], float(cell * cell), config):
             continue
         centre = np.array([xf[idx].mean(), yf[idx].mean()])
         guess, half = np.zeros(2), config.max_flow_px_s
@@ -265,28 +284,30 @@ def _measure_frame(x: np.ndarray, y: np.ndarray, t: np.ndarray, boxes: np.ndarra
                      + _nearest_rho(previous, centre) * (centre - previous.foe))
             half = 300.0
         x0, y0 = float(c % cols * cell), float(c // cols * cell)
-        ux, uy, _ = _best_flow(xf[idx], yf[idx], t[idx], x0, y0, float(cell), float(cell), float(guess[0]),
-                               float(guess[1]), half, span)
+        ux, uy, coherence, _, _ = _best_flow(xf[idx], yf[idx], t[idx], x0, y0, float(cell), float(cell),
+                                             float(guess[0]), float(guess[1]), half, span)
         centres.append(centre)
         flows.append((ux, uy))
-        weights.append(1.0)
+        weights.append(1.0 - coherence)  # an edge's cell pins down its normal flow only
     ego = None
     if len(centres) >= 4:
         xy = np.array(centres)
         omega, foe, rho = fit_ego_motion(xy, np.array(flows), np.array(weights), focal, cx, cy, prior_foe)
-        ego = EgoMotion(omega, foe, xy, rho, len(centres))
+        ego = EgoMotion(omega, foe, xy, rho, np.array(weights), len(centres))
     box_flow = np.full((len(boxes), 2), np.nan)
+    box_normal = np.full((len(boxes), 3), np.nan)  # coherence, nx, ny
     box_events = np.zeros(len(boxes), np.int64)
     for i, (x1, y1, x2, y2) in enumerate(boxes):
         dx, dy = 0.15 * (x2 - x1), 0.15 * (y2 - y1)
         inside = np.flatnonzero((xf >= x1 + dx) & (xf < x2 - dx) & (yf >= y1 + dy) & (yf < y2 - dy))
         box_events[i] = len(inside)
         idx = _subsample(inside, config.max_box_events)
-        if _structured(x[idx], y[idx], config.min_events):
-            ux, uy, _ = _best_flow(xf[idx], yf[idx], t[idx], float(x1), float(y1), float(x2 - x1), float(y2 - y1),
-                                   0.0, 0.0, config.max_flow_px_s, span)
+        if _enough(len(inside), float((x2 - x1 - 2 * dx) * (y2 - y1 - 2 * dy)), config):
+            ux, uy, coherence, nx, ny = _best_flow(xf[idx], yf[idx], t[idx], float(x1), float(y1),
+                                                   float(x2 - x1), float(y2 - y1), 0.0, 0.0, config.max_flow_px_s, span)
             box_flow[i] = ux, uy
-    return _FrameMeasure(ego, box_flow, box_events)
+            box_normal[i] = coherence, nx, ny
+    return _FrameMeasure(ego, box_flow, box_normal, box_events)
 
 
 def _nearest_rho(ego: EgoMotion, point: np.ndarray) -> float:
@@ -299,10 +320,11 @@ def _corners(table: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class MotionMeasurement:
-    """What the events say, before any threshold: per box its event flow (NaN where too few events) and event
-    count, per frame the ego-motion (None where the world is still or unseen), the intrinsics and frame times."""
+    """What the events say, before any threshold: per box its event flow (NaN where too few events), how much of
+    it is an edge's normal flow, its event count, per frame the ego-motion (None where the world is still or unseen), the intrinsics and frame times."""
 
     flow: np.ndarray
+    normal: np.ndarray  # per box: coherence and edge normal of its flow (NaN where no flow)
     events: np.ndarray
     ego: list[EgoMotion | None]
     intrinsics: tuple[float, float, float]
@@ -323,6 +345,7 @@ def measure_motion(seq: Sequence, table: np.ndarray, config: MotionConfig, progr
         raise DsecmodError(f"{int(bad.sum())} boxes name frames outside the sequence's {timing.n_frames}", seq.path,
                            "give the labels of this sequence")
     flow = np.full((len(table), 2), np.nan)
+    normal = np.full((len(table), 3), np.nan)
     events_in = np.zeros(len(table), np.int64)
     ego: list[EgoMotion | None] = [None] * timing.n_frames
     wanted = np.unique(frame)
@@ -341,9 +364,9 @@ def measure_motion(seq: Sequence, table: np.ndarray, config: MotionConfig, progr
             t = (events.t[calm] - t_f) / 1e6
             rows = np.flatnonzero(frame == f)
             measure = _measure_frame(x, y, t, boxes[rows], previous, prior_foe, intrinsics, config)
-            flow[rows], events_in[rows] = measure.box_flow, measure.box_events
+            flow[rows], normal[rows], events_in[rows] = measure.box_flow, measure.box_normal, measure.box_events
             ego[f] = previous = measure.ego
-    return MotionMeasurement(flow, events_in, ego, intrinsics, timing.timestamps_us.copy())
+    return MotionMeasurement(flow, normal, events_in, ego, intrinsics, timing.timestamps_us.copy())
 
 
 def estimate_motion(seq: Sequence, table: np.ndarray, config: MotionConfig | None = None,
@@ -360,8 +383,8 @@ def decide_motion(measurement: MotionMeasurement, table: np.ndarray, config: Mot
     frame = table["frame"].astype(np.int64)
     ego = measurement.ego
     k = _speed_per_height(ego, horizon, focal, np.unique(frame), len(ego))
-    return _decide(table, _corners(table), frame, measurement.flow, ego, horizon, k, measurement.intrinsics,
-                   measurement.timestamps_us, config)
+    return _decide(table, _corners(table), frame, measurement.flow, measurement.normal, ego, horizon, k,
+                   measurement.intrinsics, measurement.timestamps_us, config)
 
 
 def _speed_per_height(ego: list[EgoMotion | None], horizon: float, focal: float, wanted: np.ndarray,
@@ -377,7 +400,7 @@ def _speed_per_height(ego: list[EgoMotion | None], horizon: float, focal: float,
         if e is None:
             continue
         below = e.cell_xy[:, 1] - horizon
-        ground = below > 40
+        ground = (below > 40) & (e.cell_weight >= 0.5)  # a lane marking's cell sees its normal flow only
         ratios[int(f)] = e.cell_rho[ground] * focal / below[ground]
     for j, f in enumerate(wanted):
         if ego[f] is None:
@@ -388,7 +411,7 @@ def _speed_per_height(ego: list[EgoMotion | None], horizon: float, focal: float,
         if len(pooled) >= 5:
             pooled = pooled[pooled > 0.3 * np.median(pooled[pooled > 0]) if (pooled > 0).any() else pooled > 0]
             if len(pooled):
-                k[f] = float(np.median(pooled))
+                k[f] = float(np.quantile(pooled, 0.65))
     known = np.flatnonzero(np.isfinite(k))
     if len(known):
         k = np.interp(np.arange(n_frames), known, k[known])
@@ -420,7 +443,18 @@ def _box_growth(table: np.ndarray, boxes: np.ndarray, times_s: np.ndarray, confi
     return growth, span
 
 
-def _decide(table: np.ndarray, boxes: np.ndarray, frame: np.ndarray, flow: np.ndarray, ego: list[EgoMotion | None],
+def _aperture_residual(residual: np.ndarray, normal: np.ndarray) -> np.ndarray:
+    """The length of a flow residual, its component along an edge counted by 1 - coherence only: along a straight
+    edge the events do not say the flow."""
+    coherence, n = normal[:, 0], normal[:, 1:]
+    along_normal = np.sum(residual * n, axis=1)
+    along_edge = residual[:, 0] * -n[:, 1] + residual[:, 1] * n[:, 0]
+    length: np.ndarray = np.sqrt(along_normal**2 + ((1 - coherence) * along_edge) ** 2)
+    return length
+
+
+def _decide(table: np.ndarray, boxes: np.ndarray, frame: np.ndarray, flow: np.ndarray, normal: np.ndarray,
+            ego: list[EgoMotion | None],
             horizon: float, k: np.ndarray, intrinsics: tuple[float, float, float], timestamps_us: np.ndarray,
             config: MotionConfig) -> MotionResult:
     focal, cx, cy = intrinsics
@@ -435,7 +469,7 @@ def _decide(table: np.ndarray, boxes: np.ndarray, frame: np.ndarray, flow: np.nd
     size = np.sqrt(np.clip((boxes[:, 2] - boxes[:, 0]) * (boxes[:, 3] - boxes[:, 1]), 1.0, None))
     flow_error = (config.flow_floor_px_s + config.flow_size_px2_s / size
                   + config.relative_error * np.linalg.norm(translation, axis=1))
-    z_flow = np.linalg.norm(flow - predicted, axis=1) / flow_error
+    z_flow = _aperture_residual(flow - predicted, normal) / flow_error
     growth, span = _box_growth(table, boxes, timestamps_us[frame] / 1e6, config)
     growth_error = (config.growth_floor_s + config.label_noise_px / (size * np.maximum(span, 1e-3))
                     + config.relative_error * rho)

@@ -1,8 +1,12 @@
 """What a review shows of one converted sequence: its frames, labels, predictions and the checker's findings.
 
 `review` (rerun) and `preview` (PNG sheets, MP4) read the same inputs the same way; both draw boxes per frame with
-`boxes_at`, so a box looks the same in both: moving objects solid in their class colour with `class #track`,
-static ones dashed and dimmed, predictions thin with their score, findings thick in red (errors) or amber.
+`boxes_at`, so a box looks the same in both: moving objects solid in their class colour with a short
+`class #track`, static ones dashed, dim and without text (a night street of a dozen parked cars stays legible),
+predictions thin with their score, findings thick in red (errors) or amber. With a `labels motion` report, label
+boxes take the colour of the track's decision (moving green, static grey, uncertain violet). The full text of a
+box (track, flag, the motion decision with its score and evidence, the findings on it) is its `info`, which rerun
+shows in the selection panel, not on the image.
 """
 
 from __future__ import annotations
@@ -25,6 +29,8 @@ from dsecmod.review.render import DrawnBox
 SEVERITY_RGB = {"error": (255, 0, 0), "warning": (255, 176, 0), "info": (160, 160, 160)}
 PREDICTION_RGB = (255, 255, 255)
 REPORT_FIX = "give the JSON written by `dsecmod labels check ... --json REPORT`"
+MOTION_FIX = "give the JSON written by `dsecmod labels motion ... --json REPORT`"
+DECISION_RGB = {"moving": (40, 220, 90), "static": (150, 150, 150), "uncertain": (190, 90, 255)}
 
 
 @dataclass(frozen=True)
@@ -37,6 +43,7 @@ class ReviewInputs:
     taxonomy: Taxonomy
     predictions: np.ndarray | None  # per-frame detections of dsecmod.evaluation for this sequence, or none given
     findings: tuple[Finding, ...]
+    motion: dict[int, dict[str, object]] | None = None  # track id -> its `labels motion` decision, where given
 
     @property
     def drawing(self) -> Drawing:
@@ -50,7 +57,8 @@ class ReviewInputs:
         return frames
 
     def label_boxes(self, frame: int) -> list[DrawnBox]:
-        return drawn_labels(self.labels[self.labels["frame"] == frame], self.taxonomy)
+        found = [f for f in self.findings if f.frame in (frame, None) and f.track_id is not None]
+        return drawn_labels(self.labels[self.labels["frame"] == frame], self.taxonomy, self.motion, found)
 
     def prediction_boxes(self, frame: int) -> list[DrawnBox]:
         if self.predictions is None:
@@ -80,23 +88,34 @@ class ReviewInputs:
         return self.label_boxes(frame) + self.prediction_boxes(frame) + self.finding_boxes(frame)
 
 
-def drawn_labels(rows: np.ndarray, taxonomy: Taxonomy) -> list[DrawnBox]:
-    """Label rows (LABEL_DTYPE) as boxes to draw: moving solid in the class colour, static dashed and dimmed."""
+def drawn_labels(rows: np.ndarray, taxonomy: Taxonomy, motion: dict[int, dict[str, object]] | None = None,
+                 findings: list[Finding] | None = None) -> list[DrawnBox]:
+    """Label rows (LABEL_DTYPE) as boxes to draw: moving solid in the class colour (or the motion decision's) with
+    `class #track`, static dashed, dim and unlabelled; the full text in `info`."""
     out = []
     for r in rows:
-        red, green, blue = taxonomy.colors[taxonomy.class_id(str(r["class"]))]
+        track = int(r["track_id"])
         moving = bool(r["moving"])
+        color = taxonomy.colors[taxonomy.class_id(str(r["class"]))]
+        info = f"{r['class']} #{track}, labelled {'moving' if moving else 'static'}"
+        decision = (motion or {}).get(track)
+        if decision is not None:
+            color = DECISION_RGB.get(str(decision["decision"]), color)
+            info += (f"; motion: {decision['decision']}, score {float(str(decision['score'])):.2f}, confidence "
+                     f"{float(str(decision['confidence'])):.2f}: {decision['why']}")
+        info += "".join(f"; {f.code}: {f.message}" for f in findings or () if f.track_id == track)
+        red, green, blue = color
         out.append(DrawnBox(float(r["x1"]), float(r["y1"]), float(r["x2"]), float(r["y2"]),
-                            (red, green, blue) if moving else (red // 2, green // 2, blue // 2),
-                            f"{r['class']} #{r['track_id']}" + ("" if moving else " static"), dashed=not moving))
+                            (red, green, blue) if moving else (red * 2 // 5, green * 2 // 5, blue * 2 // 5),
+                            f"{r['class']} #{track}" if moving else "", dashed=not moving, info=info))
     return out
 
 
 def load_review_inputs(folder: str | Path, labels: str | Path | None = None, predictions: str | Path | None = None,
-                       report: str | Path | None = None, frames: slice | None = None, min_score: float = 0.0
-                       ) -> ReviewInputs:
-    """Open a converted sequence with its labels (or `labels`), predictions scoring at least `min_score` and the
-    check report, for this sequence."""
+                       report: str | Path | None = None, frames: slice | None = None, min_score: float = 0.0,
+                       motion: str | Path | None = None) -> ReviewInputs:
+    """Open a converted sequence with its labels (or `labels`), predictions scoring at least `min_score`, the
+    check report and the `labels motion` report, for this sequence."""
     seq = ConvertedSequence.open(folder)
     table, meta = read_labels(labels) if labels else read_labels_or_empty(seq.folder)
     rows = np.arange(seq.n_frames)
@@ -118,7 +137,24 @@ def load_review_inputs(folder: str | Path, labels: str | Path | None = None, pre
                                "give the per-frame detections CSV (`baseline predict` writes it beside the tubelets)")
         detections = detections[(detections["sequence"] == seq.name) & (detections["score"] >= min_score)]
     return ReviewInputs(seq, rows, table, load_taxonomy(meta.taxonomy if meta else "dsec-mod"), detections,
-                        read_findings(report, seq.name) if report else ())
+                        read_findings(report, seq.name) if report else (),
+                        read_motion(motion, seq.name) if motion else None)
+
+
+def read_motion(path: str | Path, sequence: str) -> dict[int, dict[str, object]]:
+    """Track id -> decision of a `labels motion --json` report, which must be this sequence's."""
+    try:
+        report = json.loads(read_input_bytes(path, MOTION_FIX))
+        if report.get("report") != "dsecmod labels motion":
+            raise KeyError("report")
+        tracks = {int(t["track_id"]): {k: t[k] for k in ("decision", "score", "confidence", "why")}
+                  for t in report["tracks"]}
+    except (json.JSONDecodeError, UnicodeDecodeError, KeyError, TypeError, AttributeError) as exc:
+        raise DsecmodError(f"not a labels motion report ({exc.__class__.__name__}: {exc})", path, MOTION_FIX) from None
+    if report.get("sequence") != sequence:
+        raise DsecmodError(f"the motion report is of sequence {report.get('sequence')}, not {sequence}", path,
+                           "give the report of this sequence")
+    return tracks
 
 
 def read_findings(path: str | Path, sequence: str) -> tuple[Finding, ...]:

@@ -145,6 +145,7 @@ class FrameBoxes:
 
     boxes: dict[str, list[list[DrawnBox]]]
     class_ids: dict[str, list[int]]
+    decision_coloured: bool = False  # label boxes take the colour of their track's motion decision
 
 
 def frame_boxes(inputs: ReviewInputs) -> FrameBoxes:
@@ -154,12 +155,13 @@ def frame_boxes(inputs: ReviewInputs) -> FrameBoxes:
     for frame in inputs.frames:
         rows = inputs.labels[inputs.labels["frame"] == frame]
         moving = rows["moving"].astype(bool)
+        found = [f for f in inputs.findings if f.frame in (frame, None) and f.track_id is not None]
         for entity, chosen in (("boxes/gt/moving", moving), ("boxes/gt/static", ~moving)):
-            boxes[entity].append(drawn_labels(rows[chosen], inputs.taxonomy))
+            boxes[entity].append(drawn_labels(rows[chosen], inputs.taxonomy, inputs.motion, found))
             class_ids[entity] += [inputs.taxonomy.class_id(str(c)) for c in rows["class"][chosen]]
         boxes["boxes/pred"].append(inputs.prediction_boxes(int(frame)))
         boxes["boxes/findings"].append(inputs.finding_boxes(int(frame)))
-    return FrameBoxes(boxes, class_ids)
+    return FrameBoxes(boxes, class_ids, inputs.motion is not None)
 
 
 def _send_boxes(shown: FrameBoxes, rec: rr.RecordingStream, index: list[rr.TimeColumn]) -> None:
@@ -169,13 +171,17 @@ def _send_boxes(shown: FrameBoxes, rec: rr.RecordingStream, index: list[rr.TimeC
         flat = [b for frame_boxes in lists for b in frame_boxes]
         corners = np.array([(b.x1, b.y1, b.x2, b.y2) for b in flat], np.float32).reshape(-1, 4)
         class_ids = shown.class_ids[entity]
+        class_coloured = entity == "boxes/gt/moving" and not shown.decision_coloured
         columns = rr.Boxes2D.columns(
             centers=(corners[:, :2] + corners[:, 2:]) / 2, half_sizes=(corners[:, 2:] - corners[:, :2]) / 2,
             labels=[b.label for b in flat], radii=np.full(len(flat), radii.get(entity, 1.0), np.float32),
-            colors=None if entity == "boxes/gt/moving" else np.array([b.color for b in flat], np.uint8).reshape(-1, 3),
+            colors=None if class_coloured else np.array([b.color for b in flat], np.uint8).reshape(-1, 3),
             class_ids=class_ids if class_ids else None,
         )
-        rec.send_columns(entity, indexes=index, columns=columns.partition([len(x) for x in lists]))
+        sizes = [len(x) for x in lists]
+        info = rr.AnyValues.columns(info=[b.info for b in flat]) if any(b.info for b in flat) else []
+        rec.send_columns(entity, indexes=index, columns=[*columns.partition(sizes),
+                                                          *(c.partition(sizes) for c in info)])
 
 
 def _send_findings(inputs: ReviewInputs, rec: rr.RecordingStream) -> int:

@@ -77,7 +77,8 @@ def window_image(tensor: np.ndarray, drawing: Drawing) -> np.ndarray:
 
 @dataclass(frozen=True)
 class DrawnBox:
-    """A box to draw: pixel corners, an RGB colour, a label, and whether it is drawn solid or dashed."""
+    """A box to draw: pixel corners, an RGB colour, a short label drawn on the image (may be empty), the full text
+    for rerun's selection panel, and whether it is drawn solid or dashed."""
 
     x1: float
     y1: float
@@ -87,6 +88,7 @@ class DrawnBox:
     label: str = ""
     dashed: bool = False
     thickness: int = 1
+    info: str = ""
 
 
 def draw_boxes(image: np.ndarray, boxes: Iterable[DrawnBox], scale: float = 1.0) -> np.ndarray:

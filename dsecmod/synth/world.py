@@ -57,9 +57,8 @@ class RoadUser:
 
     def position(self, t: float, ego: "EgoTrajectory") -> tuple[float, float]:
         if self.follows_ego is not None:
-            z_ego = float(ego.position(t)[2])
-            gap = self.follows_ego + 4.0 * np.sin(0.035 * z_ego + self.track_id)  # it stops when the ego stops
-            return self.x0, z_ego + gap
+            gap = self.follows_ego + 4.0 * np.sin(0.35 * ego.moving_time_at(t) + self.track_id)  # stops with the ego
+            return self.x0, float(ego.position(t)[2]) + gap
         dt = t - self.t_start
         return self.x0 + self.vx * dt, self.z0 + self.vz * dt
 
@@ -101,7 +100,7 @@ class EgoTrajectory:
     """Smooth ego motion sampled every millisecond: speed changes, lane keeping, suspension pitch and roll, and
     the manoeuvres that make ego-motion hard: a stop (the world goes still) and an S-bend (the image rotates).
 
-    Sway, yaw wobble and road bumps are functions of the distance driven, so that they freeze when the ego stands.
+    Sway, yaw wobble and road bumps run on the ego's moving time, so that they freeze while it stands.
     The street itself is straight: the S-bend is the heading sweeping out and back (a lane shift of about 1.5 m),
     which gives the events the rotational flow of a curve.
     """
@@ -121,37 +120,39 @@ class EgoTrajectory:
         speed[-250:] = speed[-251]
         mean_speed = 0.5 * (lo + hi)
         self.stop_s: tuple[float, float] | None = None
+        factor = np.ones_like(self.t)
         if "stop" in manoeuvres:  # brake from 20 % of the drive, stand, pull away
             t0 = 0.2 * seconds
             self.stop_s = (t0 + STOP_RAMP_S, t0 + STOP_RAMP_S + STOP_HOLD_S)
-            speed = speed * _stop_factor(self.t, t0)
-        self.speed = speed
-        z = np.concatenate([[0.0], np.cumsum(speed[1:] * dt)]) + 5.0
-        travelled = z - 5.0
-        sway_wavelength = rng.uniform(6, 10) * mean_speed
-        sway_phase = rng.uniform(0, 6.3)
-        sway = 0.25 * np.sin(2 * np.pi * travelled / sway_wavelength + sway_phase)
-        sway_slope = 0.25 * 2 * np.pi / sway_wavelength * np.cos(2 * np.pi * travelled / sway_wavelength + sway_phase)
+            factor = _stop_factor(self.t, t0)
+        self.speed = speed * factor
+        # the clock of everything that moves with the car (sway, wobble, bumps, the lead car's gap): it stands
+        # still while the ego stands, and is the time itself on a drive without a stop
+        self.moving_time = self.t if self.stop_s is None else np.concatenate([[0.0], np.cumsum(factor[1:] * dt)])
+        tau = self.moving_time
+        z = np.concatenate([[0.0], np.cumsum(self.speed[1:] * dt)]) + 5.0
+        sway = 0.25 * np.sin(2 * np.pi * tau / rng.uniform(6, 10) + rng.uniform(0, 6.3))
         self.curve_z: tuple[float, float] | None = None
         bend = np.zeros_like(z)
-        bend_slope = np.zeros_like(z)
         if "curve" in manoeuvres:  # an S: out to the left by `peak` metres and back over `length` metres
             length = CURVE_SECONDS * mean_speed
-            start = float(np.interp(0.1 * seconds, self.t, travelled))
-            self.curve_z = (start + 5.0, start + 5.0 + length)
+            start = float(np.interp(0.1 * seconds, self.t, z))
+            self.curve_z = (start, start + length)
             peak = np.tan(np.deg2rad(CURVE_YAW_DEG)) * length / np.pi
-            phase = np.clip((travelled - start) / length, 0.0, 1.0) * 2 * np.pi
-            bend = -0.5 * peak * (1 - np.cos(phase))
-            bend_slope = np.where((phase > 0) & (phase < 2 * np.pi), -0.5 * peak * 2 * np.pi / length * np.sin(phase),
-                                  0.0)
+            bend = -0.5 * peak * (1 - np.cos(np.clip((z - start) / length, 0.0, 1.0) * 2 * np.pi))
         self.x = EGO_LANE_X + sway + bend
         self.z = z
-        wobble = np.deg2rad(0.6) * np.sin(2 * np.pi * travelled / (rng.uniform(4, 7) * mean_speed))
-        self.yaw = np.arctan(sway_slope + bend_slope) + wobble
-        bumps = sum(a * np.sin(2 * np.pi * travelled / mean_speed * f + rng.uniform(0, 6.3))
-                    for a, f in ((0.25, 1.3), (0.1, 3.1)))
+        driving = self.speed > 1e-6
+        index = np.arange(n)
+        slope = np.gradient(self.x[driving], z[driving])  # the heading follows the path; standing, it is kept
+        slope = slope if driving.all() else np.interp(index, index[driving], slope)
+        self.yaw = slope + np.deg2rad(0.6) * np.sin(2 * np.pi * tau / rng.uniform(4, 7))
+        bumps = sum(a * np.sin(2 * np.pi * tau * f + rng.uniform(0, 6.3)) for a, f in ((0.25, 1.3), (0.1, 3.1)))
         self.pitch = np.deg2rad(bumps)
-        self.roll = np.deg2rad(0.15 * np.sin(2 * np.pi * travelled / mean_speed * 0.9 + rng.uniform(0, 6.3)))
+        self.roll = np.deg2rad(0.15 * np.sin(2 * np.pi * tau * 0.9 + rng.uniform(0, 6.3)))
+
+    def moving_time_at(self, t: float) -> float:
+        return self._at(self.moving_time, t)
 
     def speed_at(self, t: float) -> float:
         return self._at(self.speed, t)

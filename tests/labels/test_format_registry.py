@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 from dsecmod.errors import DsecmodError
-from dsecmod.labels.formats import LABEL_FORMATS, label_format, readable, writable
+from dsecmod.labels.formats import LABEL_FORMATS, LabelFormat, label_format, readable, writable
 
 
 def test_each_format_module_has_what_its_capabilities_say() -> None:
@@ -28,7 +28,7 @@ def test_each_format_module_has_what_its_capabilities_say() -> None:
 
 def test_the_cli_names() -> None:
     assert readable() == ("renet-pkl", "dsec-det", "coco", "cvat", "mot")
-    assert writable() == ("renet-pkl", "coco", "cvat", "mot")
+    assert writable() == ("renet-pkl", "dsec-det", "coco", "cvat", "mot")
 
 
 def test_unknown_format_lists_the_known_ones() -> None:
@@ -37,8 +37,9 @@ def test_unknown_format_lists_the_known_ones() -> None:
 
 
 def test_a_format_refuses_what_it_cannot_do(tmp_path) -> None:
-    with pytest.raises(DsecmodError, match="dsec-det labels cannot be written"):
-        label_format("dsec-det").write({}, tmp_path / "x")
+    read_only = LabelFormat("read-only", "dsecmod.labels.formats.mot", "a format that only reads", writes=False)
+    with pytest.raises(DsecmodError, match="read-only labels cannot be written"):
+        read_only.write({}, tmp_path / "x")
 
 
 def test_registry_and_command_import_nothing_heavy() -> None:

@@ -445,3 +445,38 @@ def test_labels_import_takes_the_taxonomy_the_file_names_its_classes_in(tmp_path
     assert main(["labels", "import", "--from", "renet-pkl", str(path), "--out", str(tmp_path / "r"),
                  "--taxonomy", "moving"]) == 1
     assert "leave --taxonomy out" in capsys.readouterr().err
+
+
+def test_dsec_det_export_round_trips_through_the_importer(synth_day: Path, tmp_path: Path) -> None:
+    """Written in the distorted frame with DSEC-Detection's dtype, read back by the importer: the same boxes
+    (to the outline mapping's fraction of a pixel, a few pixels where the image border clips), classes mapped,
+    `others` left out and named."""
+    import subprocess
+    import sys
+
+    from dsecmod.labels.canonical import read_labels
+    from dsecmod.labels.formats.dsec_det import TRACKS_DTYPE
+
+    run = [sys.executable, "-m", "dsecmod", "labels"]
+    out = tmp_path / "tracks.npy"
+    done = subprocess.run([*run, "export", "--to", "dsec-det", str(synth_day), "--out", str(out), "--sequence",
+                           str(synth_day)], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert np.load(out).dtype == TRACKS_DTYPE
+    back = subprocess.run([*run, "import", "--from", "dsec-det", str(out), "--sequence", str(synth_day), "--out",
+                           str(tmp_path / "back")], capture_output=True, text=True)
+    assert back.returncode == 0, back.stderr
+    original, _ = read_labels(synth_day)
+    again, _ = read_labels(tmp_path / "back" / "synth_day")
+    kept = original[original["class"] != "others"]
+    assert len(again) == len(kept)
+    by_key = {(int(r["frame"]), int(r["track_id"])): r for r in kept}
+    diffs = np.array([max(abs(float(by_key[(int(r["frame"]), int(r["track_id"]))][c]) - float(r[c]))
+                          for c in ("x1", "y1", "x2", "y2")) for r in again])
+    assert np.median(diffs) < 0.3 and diffs.max() < 8
+    assert all(by_key[(int(r["frame"]), int(r["track_id"]))]["class"] == r["class"] for r in again)
+    if (original["class"] == "others").any():
+        assert "others" in done.stdout
+    refused = subprocess.run([*run, "export", "--to", "dsec-det", str(synth_day), "--out", str(out)],
+                             capture_output=True, text=True)
+    assert refused.returncode == 1 and "--sequence" in refused.stderr and "Traceback" not in refused.stderr

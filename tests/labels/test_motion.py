@@ -32,10 +32,10 @@ def moving_texture(flow: tuple[float, float], seed: int = 0) -> tuple[np.ndarray
 @pytest.mark.parametrize("flow", [(0.0, 0.0), (50.0, -20.0), (300.0, 100.0), (700.0, 400.0), (-900.0, 50.0)])
 def test_contrast_maximisation_finds_the_flow(flow: tuple[float, float]) -> None:
     x, y, t = moving_texture(flow)
-    ux, uy, gain = _best_flow(x, y, t, 0.0, 0.0, 64.0, 64.0, 0.0, 0.0, 1200.0, 0.05)
+    ux, uy, coherence, nx, ny = _best_flow(x, y, t, 0.0, 0.0, 64.0, 64.0, 0.0, 0.0, 1200.0, 0.05)
     # pixel-rounded events over 50 ms resolve about 20 px/s (one pixel over the window)
     assert abs(ux - flow[0]) <= 25 and abs(uy - flow[1]) <= 25
-    assert gain >= 1.0
+    assert 0.0 <= coherence <= 1.0 and abs(np.hypot(nx, ny) - 1) < 1e-6
 
 
 def test_ego_motion_fit_recovers_rotation_and_focus_of_expansion() -> None:

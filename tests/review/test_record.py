@@ -103,8 +103,12 @@ def test_boxes_of_a_chosen_frame(recording: dict[str, list[dict]], night: Path) 
         expected = np.stack([truth["x1"], truth["y1"], truth["x2"], truth["y2"]], axis=1)
         np.testing.assert_allclose(boxes, expected, atol=1e-3)
         assert (row["Boxes2D:class_ids"] or []) == [taxonomy.class_id(c) for c in truth["class"]]
+        # short labels on the image for moving objects only; the full text goes to the selection panel
         assert (row["Boxes2D:labels"] or []) == [
-            f"{c} #{t}" + ("" if moving else " static") for c, t in zip(truth["class"], truth["track_id"])]
+            f"{c} #{t}" if moving else "" for c, t in zip(truth["class"], truth["track_id"])]
+        info = row["info"] or []  # the text, then the findings on the track
+        assert len(info) == len(truth) and all(text.startswith(f"{c} #{t}, labelled {'moving' if moving else 'static'}")
+                                               for text, c, t in zip(info, truth["class"], truth["track_id"]))
 
 
 def test_findings_at_their_frames(recording: dict[str, list[dict]], report: Path) -> None:
@@ -115,7 +119,7 @@ def test_findings_at_their_frames(recording: dict[str, list[dict]], report: Path
     assert sorted(r["frame"] for r in logged) == sorted(f["frame"] if f["frame"] is not None else 0 for f in findings)
     assert all(any(f["code"] in text for text in r["TextLog:text"]) for r, f in zip(
         sorted(logged, key=lambda r: (r["frame"], r["TextLog:text"][0])),
-        sorted(findings, key=lambda f: (f["frame"], f["code"]))))
+        sorted(findings, key=lambda f: (0 if f["frame"] is None else f["frame"], f["code"]))))
     with_box = [f for f in findings if f["track_id"] is not None]
     per_frame = {r["frame"]: len(r["Boxes2D:labels"] or []) for r in recording["/boxes/findings"]}
     assert sum(per_frame.values()) >= 1 and sum(per_frame.values()) <= len(with_box)
@@ -185,3 +189,37 @@ def test_predictions_beside_the_labels(night: Path, tmp_path: Path) -> None:
     np.testing.assert_allclose(centers[:, 0], (expected["x1"] + expected["x2"]) / 2, atol=1e-3)
     # predictions below --min-score (default 0.2) are not shown
     assert sum(r["Scalars:scalars"][0] for r in rows["/scalars/labels/predictions"]) == (pred["score"] >= 0.2).sum()
+
+
+def test_motion_decisions_colour_the_boxes(night: Path, tmp_path: Path) -> None:
+    """With a `labels motion` report each label box takes its track's decision colour, and the selection panel's
+    text holds the decision, its score and its evidence."""
+    from dsecmod.review.inputs import DECISION_RGB
+
+    table, _ = read_labels(night)
+    tracks = sorted(set(table["track_id"].tolist()))
+    decisions = ["moving", "static", "uncertain"]
+    report = {"report": "dsecmod labels motion", "sequence": "synth_night", "tracks": [
+        {"track_id": t, "decision": decisions[i % 3], "score": 0.5 + i, "confidence": 0.7, "why": f"evidence {t}"}
+        for i, t in enumerate(tracks)]}
+    (tmp_path / "motion.json").write_text(json.dumps(report))
+    out = tmp_path / "night.rrd"
+    assert main(["review", str(night), "--motion", str(tmp_path / "motion.json"), "--save", str(out), "--quiet"]) == 0
+    rows = read_rrd(out)
+    decided = {t["track_id"]: t for t in report["tracks"]}
+    seen = 0
+    for entity, moving in (("/boxes/gt/moving", True), ("/boxes/gt/static", False)):
+        for row in rows[entity]:
+            truth = table[(table["frame"] == row["frame"]) & (table["moving"] == int(moving))]
+            for k, t in enumerate(truth["track_id"].tolist()):
+                d = decided[t]
+                rgb = np.array(DECISION_RGB[d["decision"]]) * (1 if moving else 2) // (1 if moving else 5)
+                packed = int(row["Boxes2D:colors"][k])
+                assert [(packed >> s) & 255 for s in (24, 16, 8)] == rgb.tolist()
+                assert f"motion: {d['decision']}, score {d['score']:.2f}" in row["info"][k]
+                assert f"evidence {t}" in row["info"][k]
+                seen += 1
+    assert seen == len(table)
+    wrong = tmp_path / "other.json"
+    wrong.write_text(json.dumps({**report, "sequence": "elsewhere"}))
+    assert main(["review", str(night), "--motion", str(wrong), "--save", str(tmp_path / "x.rrd"), "--quiet"]) == 1

@@ -47,7 +47,7 @@ class LabelFormat:
     description: str
     reads: bool = True
     writes: bool = True
-    needs_sequence: bool = False  # read needs the raw sequence folder (its timestamps, calibration)
+    needs_sequence: bool = False  # read and write need the raw sequence folder (its timestamps, calibration)
     takes_timestamps: bool = False  # read takes the image timestamps for t_us (the format holds no time)
     holds_splits: bool = False  # read returns train/test lists; write places every sequence by a split
     picks_taxonomy: bool = False  # the file names its classes; read checks them against a taxonomy the user picks
@@ -79,9 +79,10 @@ class LabelFormat:
         return result
 
     def write(self, sets: dict[str, LabelSet], out: str | Path, split: Split | None = None,
-              overwrite: bool = False) -> list[str]:
+              overwrite: bool = False, sequence_dir: str | Path | None = None) -> list[str]:
         """`sets` written to `out`; the warnings. `split` places the sequences of a format that holds splits
-        (default: dsec-mod); the others take the sets' one taxonomy and refuse a split. A file already there is
+        (default: dsec-mod); the others take the sets' one taxonomy and refuse a split. A format that
+        `needs_sequence` gets the raw sequence folder (its calibration, timestamps). A file already there is
         replaced only when `overwrite`."""
         if not self.writes:
             raise DsecmodError(f"{self.name} labels cannot be written", out, f"write one of {', '.join(writable())}")
@@ -94,6 +95,9 @@ class LabelFormat:
         if len(taxonomies) != 1:
             raise DsecmodError(f"the label sets mix taxonomies {sorted(taxonomies)}", out,
                                "export sequences of one taxonomy at a time")
+        if self.needs_sequence:
+            return list(module.write(sets, out, taxonomies.pop(), overwrite,
+                                     None if sequence_dir is None else str(sequence_dir)))
         return list(module.write(sets, out, taxonomies.pop(), overwrite))
 
 
@@ -138,7 +142,7 @@ register(LabelFormat("renet-pkl", "dsecmod.labels.formats.renet_pkl",
                      holds_splits=True))
 register(LabelFormat("dsec-det", "dsecmod.labels.formats.dsec_det",
                      "DSEC-Detection's tracks.npy: timestamped boxes in the distorted frame, all taken as moving",
-                     writes=False, needs_sequence=True))
+                     needs_sequence=True))
 register(LabelFormat("coco", "dsecmod.labels.formats.coco",
                      "COCO detection JSON, with extra keys that keep tracks, motion and timestamps",
                      picks_taxonomy=True))

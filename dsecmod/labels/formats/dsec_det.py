@@ -5,6 +5,12 @@ DISTORTED 640x480 event frame, may exceed the image), `class_id u1`, `class_conf
 Timestamps become frame indices through the sequence's images/timestamps.txt (a timestamp that is no image's is
 an error); boxes become corners, move into the rectified frame through the calibration (outline mapped, bounding
 box taken, clipped); classes map onto dsec-mod through annotations/taxonomies/dsec-det.yaml.
+
+`write` goes back: rectified boxes into the distorted frame through the calibration (outline mapped, bounding box
+taken), frames into image timestamps, dsec-mod classes onto DSEC-Detection's ids (the first id mapping onto each,
+so cyclist -> rider); a class that maps onto none (others) is left out and named in a warning. It writes one
+sequence's `tracks.npy` (the file `out`, or `out/<seq>/object_detections/left/tracks.npy` for a folder), with
+class_confidence 1 and the dtype DSEC-Detection's loader reads.
 """
 
 from __future__ import annotations
@@ -15,12 +21,15 @@ import numpy as np
 
 from dsecmod.dsec.sequence import Sequence
 from dsecmod.errors import DsecmodError
-from dsecmod.geometry.boxes import distorted_to_rectified_boxes
-from dsecmod.labels.canonical import LABEL_DTYPE, LabelsMeta, safe_sequence_name, sort_labels
+from dsecmod.files import output_folder, write_bytes_atomic
+from dsecmod.geometry.boxes import distorted_to_rectified_boxes, rectified_to_distorted_boxes
+from dsecmod.labels.canonical import LABEL_DTYPE, RECTIFIED_EVENT_FRAME, LabelsMeta, safe_sequence_name, sort_labels
 from dsecmod.labels.collection import ImportResult, LabelSet
 from dsecmod.labels.taxonomy import load_taxonomy
 
 FIELDS = ("t", "x", "y", "w", "h", "class_id", "track_id")
+TRACKS_DTYPE = np.dtype([("t", "<u8"), ("x", "<f4"), ("y", "<f4"), ("w", "<f4"), ("h", "<f4"), ("class_id", "u1"),
+                         ("class_confidence", "<f4"), ("track_id", "<u4")])
 NPY_FIX = "give DSEC-Detection's object_detections/left/tracks.npy and the matching sequence with --sequence"
 
 
@@ -85,3 +94,62 @@ def read(src: Path, sequence: str | None = None, taxonomy: str = "dsec-mod") -> 
     meta = LabelsMeta(sequence=seq.name, source=f"dsec-det {Path(src).name}", taxonomy=taxonomy,
                       n_frames=len(timestamps))
     return ImportResult({seq.name: LabelSet(seq.name, sort_labels(table), meta)}, warnings)
+
+
+def write(sets: dict[str, LabelSet], out: str | Path, taxonomy: str = "dsec-mod", overwrite: bool = False,
+          sequence: str | None = None) -> list[str]:
+    """One sequence's labels as DSEC-Detection's tracks.npy; needs the raw sequence (calibration, timestamps)."""
+    from dsecmod.labels.formats.common import refuse_existing
+
+    out = Path(out)
+    if sequence is None:
+        raise DsecmodError("dsec-det labels are written in the distorted frame: they need their sequence", out,
+                           "pass --sequence SEQ_DIR (calibration, timestamps)")
+    if len(sets) != 1:
+        raise DsecmodError(f"tracks.npy holds one sequence, here are {len(sets)}", out,
+                           "export one sequence at a time with its --sequence")
+    (name, label_set), = sets.items()
+    if label_set.meta.frame_space != RECTIFIED_EVENT_FRAME:
+        raise DsecmodError(f"labels are in frame space {label_set.meta.frame_space}, not {RECTIFIED_EVENT_FRAME}",
+                           out, "export labels of the rectified event frame")
+    seq = Sequence(sequence)
+    target = out if out.suffix == ".npy" else out / safe_sequence_name(name, "sequence", out) / \
+        "object_detections/left/tracks.npy"
+    refuse_existing([target], overwrite)
+    table = label_set.table
+    det = load_taxonomy("dsec-det")
+    class_of = {}
+    for i, c in enumerate(det.classes):
+        class_of.setdefault(dict(det.mapping)[c], i)
+    mapped = np.isin(table["class"], list(class_of))
+    timestamps = seq.frame_timing.timestamps_us
+    if len(table) and int(table["frame"].max()) >= len(timestamps):
+        raise DsecmodError(f"frame {int(table['frame'].max())} is beyond the sequence's {len(timestamps)} images",
+                           seq.path, "give the sequence these labels belong to")
+    corners = np.stack([table[k] for k in ("x1", "y1", "x2", "y2")], 1).astype(np.float64)[mapped]
+    distorted, valid = rectified_to_distorted_boxes(corners, seq.calibration)
+    rows = table[mapped][valid]
+    tracks = np.zeros(len(rows), TRACKS_DTYPE)
+    tracks["t"] = timestamps[rows["frame"]]
+    tracks["x"], tracks["y"] = distorted[valid, 0], distorted[valid, 1]
+    tracks["w"], tracks["h"] = distorted[valid, 2] - distorted[valid, 0], distorted[valid, 3] - distorted[valid, 1]
+    tracks["class_id"] = [class_of[str(c)] for c in rows["class"]]
+    tracks["class_confidence"] = 1.0
+    tracks["track_id"] = rows["track_id"]
+    output_folder(target.parent)
+    import io
+
+    buffer = io.BytesIO()
+    np.save(buffer, tracks[np.lexsort((tracks["track_id"], tracks["t"]))])
+    write_bytes_atomic(target, buffer.getvalue())
+    warnings = ["DSEC-Detection has no moving flag: every box is written, moving or not",
+                "class_confidence is written as 1 (the canonical format has no confidence)"]
+    unmapped = sorted(set(table["class"][~mapped].tolist()))
+    if unmapped:
+        warnings.append(f"{int((~mapped).sum())} boxes of classes without a DSEC-Detection class are left out: "
+                        f"{', '.join(unmapped)}")
+    if not valid.all():
+        warnings.append(f"{int((~valid).sum())} boxes fall outside the distorted image and are left out")
+    if "cyclist" in class_of and (table["class"] == "cyclist").any():
+        warnings.append("cyclist is written as rider (DSEC-Detection labels the rider and the bicycle apart)")
+    return warnings
