@@ -118,7 +118,7 @@ def write(sets: dict[str, LabelSet], out: str | Path, taxonomy: str = "dsec-mod"
     refuse_existing([target], overwrite)
     table = label_set.table
     det = load_taxonomy("dsec-det")
-    class_of = {}
+    class_of: dict[str, int] = {}
     for i, c in enumerate(det.classes):
         class_of.setdefault(dict(det.mapping)[c], i)
     mapped = np.isin(table["class"], list(class_of))
