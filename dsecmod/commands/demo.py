@@ -2,8 +2,10 @@
 
 The steps are exactly the commands of docs/quickstart.md (a test holds the two together): synthesise a day and a
 night sequence, pack them as a local DSEC mirror (served by the demo while it runs) and download them from it as
-from the DSEC server, summarise them, convert both with their synthetic labels, check their labels against their events, count and export the labels,
-review the night sequence (a rerun recording and contact sheets), export WebDataset shards and the RENet layout,
+from the DSEC server, summarise them, convert both with their synthetic labels, check their labels against their
+events, build DSEC-MOD labels from DSEC-Detection-style tracks of the day (every box moving) by deciding motion
+from the events, compare them with the truth, check and review them, count and export the labels, review the night
+sequence (a rerun recording and contact sheets), export WebDataset shards and the RENet layout,
 train the bundled RENet for a few steps, score it, and review its predictions beside the labels. A rerun resumes:
 existing synthetic sequences are kept (same seed, same files), conversion and export skip what is done.
 """
@@ -51,6 +53,19 @@ def steps(out: str, quick: bool = False, mirror_url: str = MIRROR_URL) -> list[l
         ["convert", *(f"{dsec}/{name}" for name, *_ in SEQUENCES), "--out", conv, "--labels", out, "--workers", "2"],
         *(["labels", "check", f"{conv}/{name}", "--converted", f"{conv}/{name}", "--json", f"{out}/check_{name}.json"]
           for name, *_ in SEQUENCES),
+        # DSEC-MOD labels built from DSEC-Detection-style tracks (every box moving) by deciding motion from the events
+        ["labels", "export", "--to", "dsec-det", f"{out}/synth_day", "--out", f"{out}/dsec_det/synth_day/tracks.npy",
+         "--sequence", f"{dsec}/synth_day", "--overwrite"],
+        ["labels", "import", "--from", "dsec-det", f"{out}/dsec_det/synth_day/tracks.npy", "--sequence",
+         f"{dsec}/synth_day", "--out", f"{out}/det_labels", "--overwrite"],
+        ["labels", "motion", f"{out}/det_labels", "--sequence", f"{dsec}/synth_day", "--out", f"{out}/mod_labels",
+         "--json", f"{out}/motion_synth_day.json", "--overwrite"],
+        ["labels", "compare", f"{out}/mod_labels", f"{out}/synth_day", "--json", f"{out}/compare_synth_day.json"],
+        ["labels", "check", f"{out}/mod_labels", "--sequence", f"{dsec}/synth_day", "--json",
+         f"{out}/check_motion_synth_day.json"],
+        ["review", f"{conv}/synth_day", "--labels", f"{out}/mod_labels/synth_day/labels.csv", "--motion",
+         f"{out}/motion_synth_day.json", "--report", f"{out}/check_motion_synth_day.json", "--save",
+         f"{out}/synth_day_motion.rrd"],
         ["labels", "stats", conv],
         ["labels", "export", "--to", "coco", f"{conv}/synth_day", "--out", f"{out}/synth_day_coco.json", "--overwrite"],
         ["review", f"{conv}/synth_night", "--report", f"{out}/check_synth_night.json", "--save",
@@ -124,6 +139,9 @@ def _summary(out: Path, seconds: float) -> str:
         f"  downloaded          {out}/dsec/<seq>/  (dsecmod info reads them; download.json says what was fetched)",
         f"  converted           {out}/converted/<seq>/  (meta.yaml, frames.csv, rgb/, events.h5, labels)",
         f"  label checks        {out}/check_synth_day.json, {out}/check_synth_night.json",
+        f"  moving from events  {out}/mod_labels/synth_day/labels.csv from DSEC-Detection-style tracks "
+        f"({out}/det_labels): decisions {out}/motion_synth_day.json, against the truth {out}/compare_synth_day.json",
+        f"                      rerun {out}/synth_day_motion.rrd  (boxes in their decision's colour)",
         f"  review in rerun     rerun {out}/synth_night.rrd  (labels and the checks' findings)",
         f"                      rerun {out}/synth_night_pred.rrd  (RENet's predictions beside the labels)",
         f"  contact sheets      {out}/preview_night/sheet_*.png, {out}/preview_night/synth_night.mp4",
