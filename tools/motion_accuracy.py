@@ -102,8 +102,8 @@ def main() -> int:
             checker["kept"] += 1
             checker["false alarms"] += int(verdict != "uncertain" and not correct)
         print(f"{folder.name} ({light}): {len(result.tracks)} tracks, box accuracy {right.mean():.3f}", flush=True)
-    print("\n| group | tracks | moving | static | TPR | TNR | balanced | uncertain | box accuracy |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("\n| group | tracks | moving | static | TPR | TNR | balanced | uncertain | balanced (decided) | box accuracy |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for key, items in groups.items():
         truth = np.array([t for t, _ in items])
         verdict = np.array([v for _, v in items])

@@ -46,8 +46,8 @@ class MotionConfig:
 
     window_ms: float = 50.0  # events around each frame time that measure flow
     cell_px: int = 64  # background flow is measured on a grid of cells this size
-    max_cell_events: int = 800  # events per cell and per box, evenly subsampled above this
-    max_box_events: int = 2500
+    max_cell_events: int = 600  # events per cell and per box, evenly subsampled above this
+    max_box_events: int = 2000
     min_events: int = 120  # fewer: no flow measured in that cell or box; nor with fewer than min_density events
     min_density: float = 0.06  # per pixel (twice what background noise gives at night)
     hot_pixel_events: int = 25  # a pixel with more events than this in one window is hot: its events are dropped
@@ -74,6 +74,7 @@ class EgoMotion:
     cell_xy: NDArray[np.float64]
     cell_rho: NDArray[np.float64]
     cell_weight: NDArray[np.float64]  # 1 - coherence: how fully a cell's events pin its flow down
+    cell_normal: NDArray[np.float64]  # the dominant edge normal of each cell's sharp image
     n_cells: int
 
 
@@ -141,8 +142,8 @@ def _sharpness(x: np.ndarray, y: np.ndarray, t: np.ndarray, ux: float, uy: float
 def _best_flow(x: np.ndarray, y: np.ndarray, t: np.ndarray, x0: float, y0: float, width: float, height: float,
                centre_x: float, centre_y: float, half_range: float, span_s: float
                ) -> tuple[float, float, float, float, float]:  # pragma: no cover - compiled
-    """Contrast maximisation over flows within `half_range` of the centre flow, coarse to fine (grids of 8, 4, 2,
-    1 px): (ux, uy, coherence, nx, ny). Coherence (0-1) of the sharp image's structure tensor says how much of
+    """Contrast maximisation over flows within `half_range` of the centre flow, coarse to fine (grids of 16, 8, 4,
+    2, 1 px): (ux, uy, coherence, nx, ny). Coherence (0-1) of the sharp image's structure tensor says how much of
     the flow is an edge's normal flow only (the aperture problem: 1 for one straight edge), (nx, ny) that normal."""
     margin = half_range * span_s / 2 + abs(centre_x) * span_s / 2 + abs(centre_y) * span_s / 2 + 16
     ox = x0 - margin
@@ -151,9 +152,9 @@ def _best_flow(x: np.ndarray, y: np.ndarray, t: np.ndarray, x0: float, y0: float
     best_y = centre_y
     half = half_range
     image = np.zeros((1, 1))
-    for level in range(5):  # grids of 8, 4, 2, 1 px with a step of one grid cell at the window's ends, then half
-        scale = max(8.0 / 2**level, 1.0)
-        step = scale / span_s * (0.5 if level == 4 else 1.0)
+    for level in range(6):  # grids of 16, 8, 4, 2, 1 px, a step of one grid cell at the window's ends, then half
+        scale = max(16.0 / 2**level, 1.0)
+        step = scale / span_s * (0.5 if level == 5 else 1.0)
         n = int(np.ceil(half / step - 1e-9))
         image = np.zeros((int((height + 2 * margin) / scale) + 2, int((width + 2 * margin) / scale) + 2))
         top = -1.0
@@ -269,10 +270,11 @@ def _measure_frame(x: np.ndarray, y: np.ndarray, t: np.ndarray, boxes: np.ndarra
     cell = config.cell_px
     cols = -(-EVENT_WIDTH // cell)
     cell_of = (y // cell).astype(np.int64) * cols + x // cell
-    order = np.argsort(np.where(background, cell_of, -1), kind="stable")
-    ids = np.where(background, cell_of, -1)[order]
+    keys = np.where(background, cell_of, -1).astype(np.int16)  # few cells: a stable sort of int16 is a radix sort
+    order = np.argsort(keys, kind="stable")
+    ids = keys[order]
     starts = np.searchsorted(ids, np.arange(cols * -(-EVENT_HEIGHT // cell) + 1))
-    centres, flows, weights = [], [], []
+    centres, flows, weights, normals = [], [], [], []
     for c in range(len(starts) - 1):
         idx = _subsample(order[starts[c]:starts[c + 1]], config.max_cell_events)
         if not _enough(starts[c + 1] - starts[c], float(cell * cell), config):
@@ -284,16 +286,17 @@ def _measure_frame(x: np.ndarray, y: np.ndarray, t: np.ndarray, boxes: np.ndarra
                      + _nearest_rho(previous, centre) * (centre - previous.foe))
             half = 300.0
         x0, y0 = float(c % cols * cell), float(c // cols * cell)
-        ux, uy, coherence, _, _ = _best_flow(xf[idx], yf[idx], t[idx], x0, y0, float(cell), float(cell),
-                                             float(guess[0]), float(guess[1]), half, span)
+        ux, uy, coherence, nx, ny = _best_flow(xf[idx], yf[idx], t[idx], x0, y0, float(cell), float(cell),
+                                               float(guess[0]), float(guess[1]), half, span)
         centres.append(centre)
         flows.append((ux, uy))
         weights.append(1.0 - coherence)  # an edge's cell pins down its normal flow only
+        normals.append((nx, ny))
     ego = None
     if len(centres) >= 4:
         xy = np.array(centres)
         omega, foe, rho = fit_ego_motion(xy, np.array(flows), np.array(weights), focal, cx, cy, prior_foe)
-        ego = EgoMotion(omega, foe, xy, rho, np.array(weights), len(centres))
+        ego = EgoMotion(omega, foe, xy, rho, np.array(weights), np.array(normals), len(centres))
     box_flow = np.full((len(boxes), 2), np.nan)
     box_normal = np.full((len(boxes), 3), np.nan)  # coherence, nx, ny
     box_events = np.zeros(len(boxes), np.int64)
@@ -400,7 +403,12 @@ def _speed_per_height(ego: list[EgoMotion | None], horizon: float, focal: float,
         if e is None:
             continue
         below = e.cell_xy[:, 1] - horizon
-        ground = (below > 40) & (e.cell_weight >= 0.5)  # a lane marking's cell sees its normal flow only
+        radial = e.cell_xy - e.foe
+        radial /= np.maximum(np.linalg.norm(radial, axis=1, keepdims=True), 1e-9)
+        # an edge shows only its normal flow: it says how far a cell expands as much as its normal points away
+        # from the foe (a lane marking or curb pointing at the foe says nothing)
+        seen = e.cell_weight + (1 - e.cell_weight) * np.sum(e.cell_normal * radial, axis=1) ** 2
+        ground = (below > 40) & (seen >= 0.6)
         ratios[int(f)] = e.cell_rho[ground] * focal / below[ground]
     for j, f in enumerate(wanted):
         if ego[f] is None:
@@ -411,11 +419,23 @@ def _speed_per_height(ego: list[EgoMotion | None], horizon: float, focal: float,
         if len(pooled) >= 5:
             pooled = pooled[pooled > 0.3 * np.median(pooled[pooled > 0]) if (pooled > 0).any() else pooled > 0]
             if len(pooled):
-                k[f] = float(np.quantile(pooled, 0.65))
+                k[f] = _mode(pooled)
     known = np.flatnonzero(np.isfinite(k))
     if len(known):
         k = np.interp(np.arange(n_frames), known, k[known])
     return k
+
+
+def _mode(ratios: np.ndarray) -> float:
+    """The most frequent value of positive ratios (the peak of a smoothed histogram of their logarithms): the road's
+    cells agree on k, while failed cells scatter below it and cells of things closer than the road above it."""
+    logs = np.log(ratios[ratios > 0])
+    if len(logs) < 3:
+        return float(np.median(ratios))
+    bins = np.arange(logs.min() - 0.3, logs.max() + 0.35, 0.05)
+    counts, _ = np.histogram(logs, bins)
+    smooth = np.convolve(counts, np.exp(-0.5 * (np.arange(-6, 7) / 3.0) ** 2), mode="same")  # sigma 0.15 in log
+    return float(np.exp(bins[int(np.argmax(smooth))] + 0.025))
 
 
 def _box_growth(table: np.ndarray, boxes: np.ndarray, times_s: np.ndarray, config: MotionConfig
@@ -443,14 +463,13 @@ def _box_growth(table: np.ndarray, boxes: np.ndarray, times_s: np.ndarray, confi
     return growth, span
 
 
-def _aperture_residual(residual: np.ndarray, normal: np.ndarray) -> np.ndarray:
-    """The length of a flow residual, its component along an edge counted by 1 - coherence only: along a straight
-    edge the events do not say the flow."""
-    coherence, n = normal[:, 0], normal[:, 1:]
-    along_normal = np.sum(residual * n, axis=1)
-    along_edge = residual[:, 0] * -n[:, 1] + residual[:, 1] * n[:, 0]
-    length: np.ndarray = np.sqrt(along_normal**2 + ((1 - coherence) * along_edge) ** 2)
-    return length
+def _aperture_residual_vector(residual: np.ndarray, normal: np.ndarray) -> np.ndarray:
+    """A flow residual with its component along an edge scaled by 1 - coherence: along a straight edge the events
+    do not say the flow."""
+    coherence, n = normal[:, :1], normal[:, 1:]
+    along_normal = np.sum(residual * n, axis=1, keepdims=True) * n
+    scaled: np.ndarray = along_normal + (1 - coherence) * (residual - along_normal)
+    return scaled
 
 
 def _decide(table: np.ndarray, boxes: np.ndarray, frame: np.ndarray, flow: np.ndarray, normal: np.ndarray,
@@ -467,9 +486,15 @@ def _decide(table: np.ndarray, boxes: np.ndarray, frame: np.ndarray, flow: np.nd
     translation = rho[:, None] * (centre - foe)
     predicted = rotation + translation
     size = np.sqrt(np.clip((boxes[:, 2] - boxes[:, 0]) * (boxes[:, 3] - boxes[:, 1]), 1.0, None))
-    flow_error = (config.flow_floor_px_s + config.flow_size_px2_s / size
-                  + config.relative_error * np.linalg.norm(translation, axis=1))
-    z_flow = _aperture_residual(flow - predicted, normal) / flow_error
+    # an error of depth or of k scales the translational flow: it moves the prediction along the radial direction
+    # (away from the foe) only, so the relative error widens that component, not the one across it
+    radial = centre - foe
+    radial /= np.maximum(np.linalg.norm(radial, axis=1, keepdims=True), 1e-9)
+    residual = _aperture_residual_vector(flow - predicted, normal)
+    along = np.sum(residual * radial, axis=1)
+    across = residual[:, 0] * -radial[:, 1] + residual[:, 1] * radial[:, 0]
+    floor = config.flow_floor_px_s + config.flow_size_px2_s / size
+    z_flow = np.hypot(along / (floor + config.relative_error * np.linalg.norm(translation, axis=1)), across / floor)
     growth, span = _box_growth(table, boxes, timestamps_us[frame] / 1e6, config)
     growth_error = (config.growth_floor_s + config.label_noise_px / (size * np.maximum(span, 1e-3))
                     + config.relative_error * rho)
