@@ -33,6 +33,7 @@ from numpy.typing import NDArray
 
 from dsecmod.dsec.sequence import EVENT_HEIGHT, EVENT_WIDTH, Sequence
 from dsecmod.errors import DsecmodError
+from dsecmod.events.record import Events
 from dsecmod.geometry.align import EventRectifier
 from dsecmod.jit import njit
 
@@ -48,6 +49,7 @@ class MotionConfig:
     cell_px: int = 64  # background flow is measured on a grid of cells this size
     max_cell_events: int = 600  # events per cell and per box, evenly subsampled above this
     max_box_events: int = 2000
+    max_window_events: int = 200_000  # a busier window is evenly thinned to this (memory stays flat)
     min_events: int = 120  # fewer: no flow measured in that cell or box; nor with fewer than min_density events
     min_density: float = 0.06  # per pixel (twice what background noise gives at night)
     hot_pixel_events: int = 25  # a pixel with more events than this in one window is hot: its events are dropped
@@ -255,7 +257,8 @@ def _subsample(index: np.ndarray, limit: int) -> np.ndarray:
     return index if len(index) <= limit else index[np.linspace(0, len(index) - 1, limit).astype(np.int64)]
 
 
-def _measure_frame(x: np.ndarray, y: np.ndarray, t: np.ndarray, boxes: np.ndarray, previous: EgoMotion | None,
+def _measure_frame(x: np.ndarray, y: np.ndarray, t: np.ndarray, stride: int, boxes: np.ndarray,
+                   previous: EgoMotion | None,
                    prior_foe: np.ndarray, intrinsics: tuple[float, float, float], config: MotionConfig
                    ) -> _FrameMeasure:
     focal, cx, cy = intrinsics
@@ -277,7 +280,7 @@ def _measure_frame(x: np.ndarray, y: np.ndarray, t: np.ndarray, boxes: np.ndarra
     centres, flows, weights, normals = [], [], [], []
     for c in range(len(starts) - 1):
         idx = _subsample(order[starts[c]:starts[c + 1]], config.max_cell_events)
-        if not _enough(starts[c + 1] - starts[c], float(cell * cell), config):
+        if not _enough((starts[c + 1] - starts[c]) * stride, float(cell * cell), config):
             continue
         centre = np.array([xf[idx].mean(), yf[idx].mean()])
         guess, half = np.zeros(2), config.max_flow_px_s
@@ -303,9 +306,9 @@ def _measure_frame(x: np.ndarray, y: np.ndarray, t: np.ndarray, boxes: np.ndarra
     for i, (x1, y1, x2, y2) in enumerate(boxes):
         dx, dy = 0.15 * (x2 - x1), 0.15 * (y2 - y1)
         inside = np.flatnonzero((xf >= x1 + dx) & (xf < x2 - dx) & (yf >= y1 + dy) & (yf < y2 - dy))
-        box_events[i] = len(inside)
+        box_events[i] = len(inside) * stride
         idx = _subsample(inside, config.max_box_events)
-        if _enough(len(inside), float((x2 - x1 - 2 * dx) * (y2 - y1 - 2 * dy)), config):
+        if _enough(len(inside) * stride, float((x2 - x1 - 2 * dx) * (y2 - y1 - 2 * dy)), config):
             ux, uy, coherence, nx, ny = _best_flow(xf[idx], yf[idx], t[idx], float(x1), float(y1),
                                                    float(x2 - x1), float(y2 - y1), 0.0, 0.0, config.max_flow_px_s, span)
             box_flow[i] = ux, uy
@@ -360,13 +363,16 @@ def measure_motion(seq: Sequence, table: np.ndarray, config: MotionConfig, progr
     with seq.events() as stream:
         for f in tqdm(wanted, desc=f"motion {seq.path.name}", unit="frame", disable=not progress, mininterval=0.5):
             t_f = int(timing.timestamps_us[f])
-            events, _ = rectifier.rectify(stream.window(t_f - half_us, t_f + half_us))
-            flat = events.y.astype(np.int64) * EVENT_WIDTH + events.x
-            calm = np.bincount(flat, minlength=EVENT_WIDTH * EVENT_HEIGHT)[flat] <= config.hot_pixel_events
-            x, y = events.x[calm].astype(np.int64), events.y[calm].astype(np.int64)
-            t = (events.t[calm] - t_f) / 1e6
+            window = stream.window(t_f - half_us, t_f + half_us)
+            stride = max(1, -(-len(window) // config.max_window_events))  # bounded memory in the busiest window
+            events, _ = rectifier.rectify(Events(window.x[::stride], window.y[::stride], window.p[::stride],
+                                                 window.t[::stride]))
+            flat = events.y.astype(np.int32) * EVENT_WIDTH + events.x
+            hot = np.bincount(flat, minlength=EVENT_WIDTH * EVENT_HEIGHT)[flat] * stride > config.hot_pixel_events
+            x, y = events.x[~hot].astype(np.int32), events.y[~hot].astype(np.int32)
+            t = (events.t[~hot] - t_f) / 1e6
             rows = np.flatnonzero(frame == f)
-            measure = _measure_frame(x, y, t, boxes[rows], previous, prior_foe, intrinsics, config)
+            measure = _measure_frame(x, y, t, stride, boxes[rows], previous, prior_foe, intrinsics, config)
             flow[rows], normal[rows], events_in[rows] = measure.box_flow, measure.box_normal, measure.box_events
             ego[f] = previous = measure.ego
     return MotionMeasurement(flow, normal, events_in, ego, intrinsics, timing.timestamps_us.copy())
