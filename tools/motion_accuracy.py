@@ -27,7 +27,7 @@ import yaml
 from dsecmod.dsec.sequence import Sequence
 from dsecmod.labels.canonical import read_labels
 from dsecmod.labels.motion import MotionConfig, estimate_motion
-from dsecmod.synth.generate import SynthConfig, plan_street
+from dsecmod.synth.generate import SynthConfig, clock_offset_us, plan_street
 
 
 def hard_cases(folder: Path, table: np.ndarray) -> dict[int, set[str]]:
@@ -36,7 +36,7 @@ def hard_cases(folder: Path, table: np.ndarray) -> dict[int, set[str]]:
     values.pop("dsecmod")
     config = SynthConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in values.items()})
     ego, _, _, _, users = plan_street(np.random.default_rng(config.seed), config, coarseness=10.0)
-    t_offset = 50_000_000_000 + 1_000_000 * (config.seed % 100_000)  # synth's clock: t_us - t_offset is its time
+    t_offset = clock_offset_us(config.seed)  # synth's clock: t_us - t_offset is its time
     cases: dict[int, set[str]] = defaultdict(set)
     for user, _ in users:
         rows = table[table["track_id"] == user.track_id]

@@ -33,6 +33,7 @@ from dsecmod.events.representations import representation_class
 from dsecmod.events.windows import load_window_preset, windows_from_config
 from dsecmod.files import read_yaml_mapping
 from dsecmod.geometry.align import EventRectifier
+from dsecmod.geometry.corners import box_area, paired_iou, table_corners
 from dsecmod.geometry.targets import Target
 from dsecmod.labels.collection import LabelSet
 from dsecmod.labels.motion import MotionConfig, TrackMotion, estimate_motion
@@ -274,25 +275,6 @@ def pair(sets: dict[str, LabelSet], sources: dict[str, T], where: str | Path) ->
     return matched
 
 
-def _boxes(table: np.ndarray) -> np.ndarray:
-    return np.stack([table[c].astype(np.float64) for c in ("x1", "y1", "x2", "y2")], axis=1)
-
-
-def _area(b: np.ndarray) -> np.ndarray:
-    area: np.ndarray = (b[:, 2] - b[:, 0]) * (b[:, 3] - b[:, 1])
-    return area
-
-
-def iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise IoU of two (N, 4) corner arrays."""
-    iw = np.clip(np.minimum(a[:, 2], b[:, 2]) - np.maximum(a[:, 0], b[:, 0]), 0, None)
-    ih = np.clip(np.minimum(a[:, 3], b[:, 3]) - np.maximum(a[:, 1], b[:, 1]), 0, None)
-    inter = iw * ih
-    union = _area(a) + _area(b) - inter
-    ratio: np.ndarray = np.divide(inter, union, out=np.zeros_like(inter), where=union > 0)
-    return ratio
-
-
 def _pairs_within(groups: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """All index pairs i < j with groups[i] == groups[j], for `groups` sorted."""
     n = len(groups)
@@ -348,7 +330,7 @@ class Subject:
 
     @cached_property
     def boxes(self) -> np.ndarray:
-        return _boxes(self.table)
+        return table_corners(self.table)
 
     @cached_property
     def taxonomy(self) -> Taxonomy:
@@ -488,7 +470,7 @@ def _track_short(s: Subject) -> Iterator[Hit]:
 @rule("track-jump", "warning", "IoU of consecutive boxes of a track below jump_min_iou")
 def _track_jump(s: Subject) -> Iterator[Hit]:
     a, b = s.consecutive
-    overlap = iou(s.boxes[a], s.boxes[b])
+    overlap = paired_iou(s.boxes[a], s.boxes[b])
     for k in np.flatnonzero(overlap < s.config.jump_min_iou):
         yield Hit(s.frame[b[k]], s.track[b[k]], f"IoU {overlap[k]:.2f} with its box at frame {s.frame[a[k]]} "
                   f"(below {s.config.jump_min_iou:g})")
@@ -497,7 +479,7 @@ def _track_jump(s: Subject) -> Iterator[Hit]:
 @rule("track-resize", "warning", "box area of consecutive boxes of a track changes by more than jump_max_size_ratio")
 def _track_resize(s: Subject) -> Iterator[Hit]:
     a, b = s.consecutive
-    area_a, area_b = _area(s.boxes[a]), _area(s.boxes[b])
+    area_a, area_b = box_area(s.boxes[a]), box_area(s.boxes[b])
     smaller = np.minimum(area_a, area_b)
     ratio = np.divide(np.maximum(area_a, area_b), smaller, out=np.full(len(a), np.inf), where=smaller > 0)
     for k in np.flatnonzero(ratio > s.config.jump_max_size_ratio):
@@ -515,7 +497,7 @@ def _near_duplicate(s: Subject) -> Iterator[Hit]:
     i, j = rows[i], rows[j]
     other = track[i] != track[j]
     i, j = i[other], j[other]
-    overlap = iou(s.boxes[i], s.boxes[j])
+    overlap = paired_iou(s.boxes[i], s.boxes[j])
     for k in np.flatnonzero(overlap > s.config.duplicate_iou):
         yield Hit(frame[j[k]], track[j[k]], f"IoU {overlap[k]:.2f} with track {track[i[k]]} (above "
                   f"{s.config.duplicate_iou:g})")

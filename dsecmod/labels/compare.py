@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from dsecmod.geometry.corners import paired_iou, table_corners
 from dsecmod.labels.collection import LabelSet
 
 
@@ -59,26 +60,12 @@ class Comparison:
         return sum(len(v) if isinstance(v := getattr(s, name), list) else int(v) for s in self.sequences)
 
 
-def _iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise IoU of (N, 4) corner arrays."""
-    iw = np.clip(np.minimum(a[:, 2], b[:, 2]) - np.maximum(a[:, 0], b[:, 0]), 0, None)
-    ih = np.clip(np.minimum(a[:, 3], b[:, 3]) - np.maximum(a[:, 1], b[:, 1]), 0, None)
-    inter = iw * ih
-    union = (a[:, 2] - a[:, 0]) * (a[:, 3] - a[:, 1]) + (b[:, 2] - b[:, 0]) * (b[:, 3] - b[:, 1]) - inter
-    result: np.ndarray = np.divide(inter, union, out=np.zeros_like(inter), where=union > 0)
-    return result
-
-
 def _tracks(table: np.ndarray) -> dict[int, dict[int, int]]:
     """track id -> {frame: row} (the last row of a duplicated frame)."""
     tracks: dict[int, dict[int, int]] = {}
     for row, (tid, frame) in enumerate(zip(table["track_id"].tolist(), table["frame"].tolist(), strict=True)):
         tracks.setdefault(int(tid), {})[int(frame)] = row
     return tracks
-
-
-def _corners(table: np.ndarray, rows: list[int]) -> np.ndarray:
-    return np.stack([table[c][rows].astype(np.float64) for c in ("x1", "y1", "x2", "y2")], axis=1)
 
 
 def compare_sequence(name: str, a: np.ndarray, b: np.ndarray, min_st_iou: float = 0.3,
@@ -94,7 +81,8 @@ def compare_sequence(name: str, a: np.ndarray, b: np.ndarray, min_st_iou: float 
         for tb in candidates:
             frames_b = tracks_b[tb]
             common = sorted(set(frames_a) & set(frames_b))
-            ious = _iou(_corners(a, [frames_a[f] for f in common]), _corners(b, [frames_b[f] for f in common]))
+            ious = paired_iou(table_corners(a[[frames_a[f] for f in common]]),
+                              table_corners(b[[frames_b[f] for f in common]]))
             st = float(ious.sum()) / len(set(frames_a) | set(frames_b))
             if st >= min_st_iou:
                 scores.append((st, ta, tb))
@@ -112,7 +100,7 @@ def compare_sequence(name: str, a: np.ndarray, b: np.ndarray, min_st_iou: float 
                                bool(a["moving"][rows_a].mean() >= 0.5), bool(b["moving"][rows_b].mean() >= 0.5)))
         common = sorted(set(tracks_a[ta]) & set(tracks_b[tb]))
         ra, rb = [tracks_a[ta][f] for f in common], [tracks_b[tb][f] for f in common]
-        good = _iou(_corners(a, ra), _corners(b, rb)) >= min_box_iou
+        good = paired_iou(table_corners(a[ra]), table_corners(b[rb])) >= min_box_iou
         boxes_matched += int(good.sum())
         moving_agree += int(np.sum(good & (a["moving"][ra] == b["moving"][rb])))
     return SequenceComparison(

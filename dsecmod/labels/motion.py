@@ -30,11 +30,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
+from tqdm import tqdm
 
 from dsecmod.dsec.sequence import EVENT_HEIGHT, EVENT_WIDTH, Sequence
 from dsecmod.errors import DsecmodError
 from dsecmod.events.record import Events
 from dsecmod.geometry.align import EventRectifier
+from dsecmod.geometry.corners import table_corners
 from dsecmod.jit import njit
 
 Decision = str  # 'moving', 'static' or 'uncertain'
@@ -69,7 +71,7 @@ class MotionConfig:
 @dataclass(frozen=True)
 class EgoMotion:
     """One frame's camera motion: rotation (rad/s, the camera's axes), focus of expansion (pixels), the background
-    cells it was fitted to (centres, inverse times to contact, weights), and how many cells that was."""
+    cells it was fitted to (centres, inverse times to contact, weights, edge normals)."""
 
     omega: NDArray[np.float64]
     foe: NDArray[np.float64]
@@ -77,7 +79,6 @@ class EgoMotion:
     cell_rho: NDArray[np.float64]
     cell_weight: NDArray[np.float64]  # 1 - coherence: how fully a cell's events pin its flow down
     cell_normal: NDArray[np.float64]  # the dominant edge normal of each cell's sharp image
-    n_cells: int
 
 
 @dataclass(frozen=True)
@@ -244,7 +245,6 @@ class _FrameMeasure:
     ego: EgoMotion | None
     box_flow: np.ndarray  # (n, 2), NaN where the box had too few events
     box_normal: np.ndarray  # (n, 3): coherence and the edge normal of the box's sharp image
-    box_events: np.ndarray  # (n,) events inside each (shrunk) box
 
 
 def _enough(n: int, area: float, config: MotionConfig) -> bool:
@@ -299,39 +299,32 @@ def _measure_frame(x: np.ndarray, y: np.ndarray, t: np.ndarray, stride: int, box
     if len(centres) >= 4:
         xy = np.array(centres)
         omega, foe, rho = fit_ego_motion(xy, np.array(flows), np.array(weights), focal, cx, cy, prior_foe)
-        ego = EgoMotion(omega, foe, xy, rho, np.array(weights), np.array(normals), len(centres))
+        ego = EgoMotion(omega, foe, xy, rho, np.array(weights), np.array(normals))
     box_flow = np.full((len(boxes), 2), np.nan)
     box_normal = np.full((len(boxes), 3), np.nan)  # coherence, nx, ny
-    box_events = np.zeros(len(boxes), np.int64)
     for i, (x1, y1, x2, y2) in enumerate(boxes):
         dx, dy = 0.15 * (x2 - x1), 0.15 * (y2 - y1)
         inside = np.flatnonzero((xf >= x1 + dx) & (xf < x2 - dx) & (yf >= y1 + dy) & (yf < y2 - dy))
-        box_events[i] = len(inside) * stride
         idx = _subsample(inside, config.max_box_events)
         if _enough(len(inside) * stride, float((x2 - x1 - 2 * dx) * (y2 - y1 - 2 * dy)), config):
             ux, uy, coherence, nx, ny = _best_flow(xf[idx], yf[idx], t[idx], float(x1), float(y1),
                                                    float(x2 - x1), float(y2 - y1), 0.0, 0.0, config.max_flow_px_s, span)
             box_flow[i] = ux, uy
             box_normal[i] = coherence, nx, ny
-    return _FrameMeasure(ego, box_flow, box_normal, box_events)
+    return _FrameMeasure(ego, box_flow, box_normal)
 
 
 def _nearest_rho(ego: EgoMotion, point: np.ndarray) -> float:
     return float(ego.cell_rho[np.argmin(np.sum((ego.cell_xy - point) ** 2, axis=1))])
 
 
-def _corners(table: np.ndarray) -> np.ndarray:
-    return np.stack([table[c].astype(np.float64) for c in ("x1", "y1", "x2", "y2")], axis=1)
-
-
 @dataclass(frozen=True)
 class MotionMeasurement:
     """What the events say, before any threshold: per box its event flow (NaN where too few events), how much of
-    it is an edge's normal flow, its event count, per frame the ego-motion (None where the world is still or unseen), the intrinsics and frame times."""
+    it is an edge's normal flow, per frame the ego-motion (None where the world is still or unseen), the intrinsics and frame times."""
 
     flow: np.ndarray
     normal: np.ndarray  # per box: coherence and edge normal of its flow (NaN where no flow)
-    events: np.ndarray
     ego: list[EgoMotion | None]
     intrinsics: tuple[float, float, float]
     timestamps_us: np.ndarray
@@ -344,7 +337,7 @@ def measure_motion(seq: Sequence, table: np.ndarray, config: MotionConfig, progr
     fx, fy, cx, cy = seq.calibration.event_rect.camera_matrix
     intrinsics = (0.5 * (fx + fy), cx, cy)
     rectifier = EventRectifier.create(seq.rectify_map, "rectified")
-    boxes = _corners(table)
+    boxes = table_corners(table)
     frame = table["frame"].astype(np.int64)
     bad = (frame < 0) | (frame >= timing.n_frames)
     if bad.any():
@@ -352,14 +345,11 @@ def measure_motion(seq: Sequence, table: np.ndarray, config: MotionConfig, progr
                            "give the labels of this sequence")
     flow = np.full((len(table), 2), np.nan)
     normal = np.full((len(table), 3), np.nan)
-    events_in = np.zeros(len(table), np.int64)
     ego: list[EgoMotion | None] = [None] * timing.n_frames
     wanted = np.unique(frame)
     half_us = int(round(config.window_ms * 500))
     prior_foe = np.array([cx, cy])  # driving ahead: the foe near the principal point
     previous: EgoMotion | None = None
-    from tqdm import tqdm
-
     with seq.events() as stream:
         for f in tqdm(wanted, desc=f"motion {seq.path.name}", unit="frame", disable=not progress, mininterval=0.5):
             t_f = int(timing.timestamps_us[f])
@@ -373,9 +363,9 @@ def measure_motion(seq: Sequence, table: np.ndarray, config: MotionConfig, progr
             t = (events.t[~hot] - t_f) / 1e6
             rows = np.flatnonzero(frame == f)
             measure = _measure_frame(x, y, t, stride, boxes[rows], previous, prior_foe, intrinsics, config)
-            flow[rows], normal[rows], events_in[rows] = measure.box_flow, measure.box_normal, measure.box_events
+            flow[rows], normal[rows] = measure.box_flow, measure.box_normal
             ego[f] = previous = measure.ego
-    return MotionMeasurement(flow, normal, events_in, ego, intrinsics, timing.timestamps_us.copy())
+    return MotionMeasurement(flow, normal, ego, intrinsics, timing.timestamps_us.copy())
 
 
 def estimate_motion(seq: Sequence, table: np.ndarray, config: MotionConfig | None = None,
@@ -392,7 +382,7 @@ def decide_motion(measurement: MotionMeasurement, table: np.ndarray, config: Mot
     frame = table["frame"].astype(np.int64)
     ego = measurement.ego
     k = _speed_per_height(ego, horizon, focal, np.unique(frame), len(ego))
-    return _decide(table, _corners(table), frame, measurement.flow, measurement.normal, ego, horizon, k,
+    return _decide(table, table_corners(table), frame, measurement.flow, measurement.normal, ego, horizon, k,
                    measurement.intrinsics, measurement.timestamps_us, config)
 
 

@@ -56,9 +56,13 @@ class ReviewInputs:
         frames: np.ndarray = self.seq.frames.frame[self.rows]
         return frames
 
+    def track_findings(self, frame: int) -> list[Finding]:
+        """The findings on a track that concern `frame`: those at it and the track-wide ones."""
+        return [f for f in self.findings if f.frame in (frame, None) and f.track_id is not None]
+
     def label_boxes(self, frame: int) -> list[DrawnBox]:
-        found = [f for f in self.findings if f.frame in (frame, None) and f.track_id is not None]
-        return drawn_labels(self.labels[self.labels["frame"] == frame], self.taxonomy, self.motion, found)
+        return drawn_labels(self.labels[self.labels["frame"] == frame], self.taxonomy, self.motion,
+                            self.track_findings(frame))
 
     def prediction_boxes(self, frame: int) -> list[DrawnBox]:
         if self.predictions is None:

@@ -155,7 +155,7 @@ def frame_boxes(inputs: ReviewInputs) -> FrameBoxes:
     for frame in inputs.frames:
         rows = inputs.labels[inputs.labels["frame"] == frame]
         moving = rows["moving"].astype(bool)
-        found = [f for f in inputs.findings if f.frame in (frame, None) and f.track_id is not None]
+        found = inputs.track_findings(int(frame))
         for entity, chosen in (("boxes/gt/moving", moving), ("boxes/gt/static", ~moving)):
             boxes[entity].append(drawn_labels(rows[chosen], inputs.taxonomy, inputs.motion, found))
             class_ids[entity] += [inputs.taxonomy.class_id(str(c)) for c in rows["class"][chosen]]

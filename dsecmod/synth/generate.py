@@ -157,10 +157,15 @@ def plan_street(rng: np.random.Generator, config: SynthConfig, coarseness: float
     return ego, ground, facades, sky, user_textures
 
 
+def clock_offset_us(seed: int) -> int:
+    """The absolute time (us) of a synthetic sequence's simulated time 0: events' t_offset, labels' t_us base."""
+    return 50_000_000_000 + 1_000_000 * (seed % 100_000)
+
+
 def _generate(folder: Path, name: str, config: SynthConfig, calib: Calibration, progress: bool) -> SynthResult:
     light = ILLUMINATIONS[config.illumination]
     rng = np.random.default_rng(config.seed)
-    t_offset = 50_000_000_000 + 1_000_000 * (config.seed % 100_000)
+    t_offset = clock_offset_us(config.seed)
     ego, ground, facades, sky, user_textures = plan_street(rng, config)
     gray = StreetRenderer("gray", light.ambient, ground, facades, sky, user_textures, ego)
     rgb = StreetRenderer("rgb", light.ambient, ground, facades, sky, user_textures, ego)

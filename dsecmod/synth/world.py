@@ -154,9 +154,6 @@ class EgoTrajectory:
     def moving_time_at(self, t: float) -> float:
         return self._at(self.moving_time, t)
 
-    def speed_at(self, t: float) -> float:
-        return self._at(self.speed, t)
-
     def _at(self, values: np.ndarray, t: float) -> float:
         return float(np.interp(t, self.t, values))
 

@@ -23,6 +23,7 @@ from dsecmod.dsec.sequence import Sequence
 from dsecmod.errors import DsecmodError
 from dsecmod.files import output_folder, write_bytes_atomic
 from dsecmod.geometry.boxes import distorted_to_rectified_boxes, rectified_to_distorted_boxes
+from dsecmod.geometry.corners import table_corners
 from dsecmod.labels.canonical import LABEL_DTYPE, RECTIFIED_EVENT_FRAME, LabelsMeta, safe_sequence_name, sort_labels
 from dsecmod.labels.collection import ImportResult, LabelSet
 from dsecmod.labels.taxonomy import load_taxonomy
@@ -126,7 +127,7 @@ def write(sets: dict[str, LabelSet], out: str | Path, taxonomy: str = "dsec-mod"
     if len(table) and int(table["frame"].max()) >= len(timestamps):
         raise DsecmodError(f"frame {int(table['frame'].max())} is beyond the sequence's {len(timestamps)} images",
                            seq.path, "give the sequence these labels belong to")
-    corners = np.stack([table[k] for k in ("x1", "y1", "x2", "y2")], 1).astype(np.float64)[mapped]
+    corners = table_corners(table[mapped])
     distorted, valid = rectified_to_distorted_boxes(corners, seq.calibration)
     rows = table[mapped][valid]
     tracks = np.zeros(len(rows), TRACKS_DTYPE)
