@@ -1,27 +1,28 @@
-"""Moving or static, decided from the events: ego-motion from the background, then a test per box and per track.
+"""Moving or static, decided from the events: ego-motion from the background, then a test per track.
 
 A static point's image flow under camera motion (rotation w, translation T) is `u = B(p) w + (T_z / Z)(p - e)`:
 a rotational part that needs no depth and a translational part that points away from the focus of expansion e
-and scales with inverse depth. Three steps:
+and scales with inverse depth. A car-mounted camera translates along its heading (a car does not slide
+sideways), so e is the principal point; the camera is level (DSEC's mount), so the horizon is the principal row.
 
 1. **Flow by contrast maximisation** (Gallego et al. 2018): the events of a 50 ms window in a cell of the image
-   are warped along a candidate flow to the window's centre; the flow that makes the warped image sharpest (the
-   largest sum of squares of its bilinear vote) is the cell's flow. Coarse-to-fine over a grid of flows; the same
-   kernel measures the flow of the events inside each labelled box.
-2. **Ego-motion** per frame from the background cells (boxes masked): w, e and one inverse depth per cell by
-   alternating robust least squares. The depth-free constraint is that derotated flow points away from e. The
-   speed-to-height ratio k = T_z / h comes from the ground: a cell below the horizon is at most as far as the road
-   under it, so k follows from `rho_cell * f / (y - y_horizon)` of those cells; the camera is taken as level (DSEC
-   mounts it so), so the horizon is the principal row.
+   (or in a labelled box) are warped along a candidate flow to the window's centre; the flow that makes the
+   warped image sharpest (the largest sum of squares of its bilinear vote) is the cell's flow, searched coarse to
+   fine. The rotation w per frame is fitted to the background cells (boxes masked) with one inverse depth per
+   cell, pitch and roll held near zero by a prior.
+2. **Speed from the road**: the road's events below the horizon are warped by the flow of the ground plane,
+   `u = B(p) w + k (y - y_horizon) / f (p - e)`, and k = T_z / camera height is the one number that makes them
+   sharpest (contrast maximisation with a parametric flow field, one parameter).
 3. **The static prediction of a box**: its ground contact (box bottom) gives its inverse depth
    `rho = k (y_bottom - y_horizon) / f`, hence the flow of its centre and the rate at which its box grows if it
    stands still. Measured against that: the flow of its events (step 1) and the growth of its labelled box. A
    lead car at the ego's speed has almost no flow near e, but it does not grow as a static car at its distance
    would; a parked car close to the road has a large flow, but exactly the predicted one.
 
-Per box the two residuals, each over its uncertainty, give a score z (about 0-1 for static boxes); a track's boxes
-are smoothed over a few frames so that a track can start or stop moving; the track's decision is from the median
-score of the frames with evidence, `uncertain` near the threshold or with too little evidence.
+A track's evidence adds up over its frames: per channel (the flow residual along and across the radial direction,
+the growth residual) the median residual over the track, over its uncertainty (a random part that shrinks with
+the number of independent frames, a systematic part of the prediction that does not); the score is the length
+of those three. A box's score is the same over a window of its track, so a track may start or stop moving.
 """
 
 from __future__ import annotations
@@ -49,36 +50,44 @@ class MotionConfig:
 
     window_ms: float = 50.0  # events around each frame time that measure flow
     cell_px: int = 64  # background flow is measured on a grid of cells this size
-    max_cell_events: int = 600  # events per cell and per box, evenly subsampled above this
+    max_cell_events: int = 600  # events per cell, per box and on the road, evenly subsampled above these
     max_box_events: int = 2000
+    max_ground_events: int = 20_000
     max_window_events: int = 200_000  # a busier window is evenly thinned to this (memory stays flat)
     min_events: int = 120  # fewer: no flow measured in that cell or box; nor with fewer than min_density events
     min_density: float = 0.06  # per pixel (twice what background noise gives at night)
     hot_pixel_events: int = 25  # a pixel with more events than this in one window is hot: its events are dropped
     max_flow_px_s: float = 1200.0
-    flow_floor_px_s: float = 12.0  # flow uncertainty: this, plus flow_size_px2_s over the box size (few events in a
-    flow_size_px2_s: float = 300.0  # small box pin its flow down loosely), plus relative_error of the prediction
-    growth_floor_s: float = 0.04  # box-growth uncertainty (1/s): this, plus label_noise_px over the box size and
-    label_noise_px: float = 1.0  # the time span of the fit, plus relative_error of the prediction
-    relative_error: float = 0.15  # of the static prediction (flat-ground depth, billboard objects)
+    tilt_prior_cells: float = 10.0  # pitch and roll rates are held near zero with the weight of this many cells
+    omega_frames: int = 1  # the rotation is median-smoothed over this many frames on either side
+    max_speed_per_height: float = 20.0  # k = T_z / camera height is searched from 0 to this (1/s)
+    ground_min_gain: float = 1.2  # a frame's k counts when it sharpens the road this much over no motion ...
+    k_frames: int = 5  # ... and k is the median of the frames that count within this many on either side
+    flow_floor_px_s: float = 12.0  # flow uncertainty of one frame: this, plus flow_size_px2_s over the box size
+    flow_size_px2_s: float = 300.0  # (few events in a small box pin its flow down loosely)
+    growth_floor_s: float = 0.02  # box-growth uncertainty (1/s): this, plus label_noise_px over the box size and
+    label_noise_px: float = 0.5  # the time span of the fit
+    relative_error: float = 0.045  # systematic error of the static prediction (k, flat-ground depth)
+    flow_frames_per_sample: float = 4.0  # frames per independent sample of the flow residual ...
+    growth_frames_per_sample: float = 3.0  # ... and of the growth residual (fits overlap)
     growth_frames: int = 10  # box growth is fitted over this many frames on either side
-    smooth_frames: int = 4  # per-box scores are median-smoothed over this many frames on either side
-    threshold: float = 0.9  # score above which a box moves
-    uncertain_band: float = 0.05  # a track whose median score is this close (log ratio) to the threshold ...
-    min_evidence_frames: int = 3  # ... or that has fewer frames with evidence is uncertain
+    box_window_frames: int = 10  # a box's score is its track's over this many frames on either side
+    threshold: float = 3.5  # score above which a track or a box moves
+    uncertain_band: float = 0.1  # a track whose score is this close (log ratio) to the threshold is uncertain
 
 
 @dataclass(frozen=True)
 class EgoMotion:
     """One frame's camera motion: rotation (rad/s, the camera's axes), focus of expansion (pixels), the background
-    cells it was fitted to (centres, inverse times to contact, weights, edge normals)."""
+    cells' centres and inverse times to contact, and the road's speed-to-height ratio k with its contrast gain
+    (NaN where too few road events)."""
 
     omega: NDArray[np.float64]
     foe: NDArray[np.float64]
     cell_xy: NDArray[np.float64]
     cell_rho: NDArray[np.float64]
-    cell_weight: NDArray[np.float64]  # 1 - coherence: how fully a cell's events pin its flow down
-    cell_normal: NDArray[np.float64]  # the dominant edge normal of each cell's sharp image
+    ground_k: float
+    ground_gain: float
 
 
 @dataclass(frozen=True)
@@ -88,8 +97,8 @@ class TrackMotion:
     track_id: int
     cls: str
     decision: Decision
-    score: float  # median score of the frames with evidence (moving above `threshold`)
-    confidence: float  # 0-1: margin from the threshold and amount of evidence
+    score: float  # the track's evidence of motion (moving above `threshold`), NaN without evidence
+    confidence: float  # 0-1: margin from the threshold
     frames: int
     evidence_frames: int
     moving_frames: int
@@ -98,12 +107,11 @@ class TrackMotion:
 
 @dataclass(frozen=True)
 class MotionResult:
-    """Per box (rows of the input table): score (NaN without evidence), smoothed score, moving flag; per track the
-    decision; per frame the ego-motion; and the horizon row and speed-to-height ratios used."""
+    """Per box (rows of the input table): its score (its track's evidence over a window), moving flag; per track
+    the decision; per frame the ego-motion; the horizon row and speed-to-height ratios used."""
 
     table: np.ndarray  # the input table with `moving` decided
-    score: NDArray[np.float64]
-    smoothed: NDArray[np.float64]
+    score: NDArray[np.float64]  # per box, NaN without evidence
     tracks: list[TrackMotion]
     ego: list[EgoMotion | None]
     horizon_y: float
@@ -194,6 +202,63 @@ def _best_flow(x: np.ndarray, y: np.ndarray, t: np.ndarray, x0: float, y0: float
     return best_x, best_y, gap / trace, np.cos(angle), np.sin(angle)
 
 
+@njit(fastmath=True)
+def _ground_sharpness(x: np.ndarray, y: np.ndarray, t: np.ndarray, rot_x: np.ndarray, rot_y: np.ndarray, k: float,
+                      horizon: float, focal: float, cx: float, cy: float, image: np.ndarray,
+                      y0: float) -> float:  # pragma: no cover - compiled
+    """Sum of squares of the bilinear vote of events warped to t = 0 by the ground plane's flow: their rotational
+    flow (rot_x, rot_y) plus the translation `k (y - horizon) / f (p - e)` with e at (cx, cy); rows from y0."""
+    h, w = image.shape
+    image[:] = 0.0
+    for i in range(x.shape[0]):
+        rho = k * (y[i] - horizon) / focal
+        gx = x[i] - (rot_x[i] + rho * (x[i] - cx)) * t[i]
+        gy = y[i] - (rot_y[i] + rho * (y[i] - cy)) * t[i] - y0
+        ix = int(np.floor(gx))
+        iy = int(np.floor(gy))
+        if ix < 0 or iy < 0 or ix >= w - 1 or iy >= h - 1:
+            continue
+        fx = gx - ix
+        fy = gy - iy
+        image[iy, ix] += (1 - fx) * (1 - fy)
+        image[iy, ix + 1] += fx * (1 - fy)
+        image[iy + 1, ix] += (1 - fx) * fy
+        image[iy + 1, ix + 1] += fx * fy
+    total = 0.0
+    for r in range(h):
+        for c in range(w):
+            total += image[r, c] * image[r, c]
+    return total
+
+
+@njit(fastmath=True)
+def _best_ground_speed(x: np.ndarray, y: np.ndarray, t: np.ndarray, rot_x: np.ndarray, rot_y: np.ndarray,
+                       horizon: float, focal: float, cx: float, cy: float, k_max: float
+                       ) -> tuple[float, float]:  # pragma: no cover - compiled
+    """(k, gain): the speed-to-height ratio whose ground-plane flow makes the road's events sharpest, searched on
+    41 values from 0 to k_max then refined three times, and the sharpness there over that at k = 0."""
+    y0 = horizon - 10.0
+    image = np.zeros((int(EVENT_HEIGHT - y0) + 20, EVENT_WIDTH + 2))
+    step = k_max / 40
+    best, top = 0.0, -1.0
+    for j in range(41):
+        value = _ground_sharpness(x, y, t, rot_x, rot_y, j * step, horizon, focal, cx, cy, image, y0)
+        if value > top:
+            top, best = value, j * step
+    for _ in range(3):
+        centre = best
+        for j in range(-4, 5):
+            k = centre + j * step / 4
+            if k < 0 or j == 0:
+                continue
+            value = _ground_sharpness(x, y, t, rot_x, rot_y, k, horizon, focal, cx, cy, image, y0)
+            if value > top:
+                top, best = value, k
+        step /= 4
+    still = _ground_sharpness(x, y, t, rot_x, rot_y, 0.0, horizon, focal, cx, cy, image, y0)
+    return best, top / max(still, 1e-9)
+
+
 # ------------------------------------------------------------------------------------------------- geometry
 
 
@@ -207,32 +272,25 @@ def rotational_basis(px: np.ndarray, py: np.ndarray, focal: float, cx: float, cy
 
 
 def fit_ego_motion(cell_xy: np.ndarray, flow: np.ndarray, weight: np.ndarray, focal: float, cx: float, cy: float,
-                   prior_foe: np.ndarray, iterations: int = 30) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(omega, foe, rho per cell) explaining the cells' flows as one rigid motion of a static world, by
-    alternating least squares with Huber weights; a prior holds the foe near `prior_foe` when the ego barely
-    translates (the foe is then undetermined)."""
+                   foe: np.ndarray, tilt_prior_cells: float, iterations: int = 30) -> tuple[np.ndarray, np.ndarray]:
+    """(omega, rho per cell) explaining the cells' flows as one rigid motion of a static world with its focus of
+    expansion at `foe`, by alternating least squares with Huber weights; pitch and roll rates are held near zero
+    with the weight of `tilt_prior_cells` cells (a car yaws; it pitches and rolls only on its springs)."""
     basis = rotational_basis(cell_xy[:, 0], cell_xy[:, 1], focal, cx, cy)
-    omega, foe = np.zeros(3), prior_foe.astype(np.float64).copy()
-    robust = np.ones(len(flow))
-    rho = np.zeros(len(flow))
+    away = cell_xy - foe
+    reach = np.maximum(np.sum(away**2, axis=1), 1.0)
+    ridge = np.diag(np.array([tilt_prior_cells, 1e-4, tilt_prior_cells]) * focal**2)
+    omega, robust, rho = np.zeros(3), np.ones(len(flow)), np.zeros(len(flow))
+    design = basis.reshape(-1, 3)
     for _ in range(iterations):
-        derotated = flow - basis @ omega
-        away = cell_xy - foe
-        rho = np.clip(np.sum(derotated * away, axis=1) / np.maximum(np.sum(away**2, axis=1), 1.0), 0.0, None)
-        # linear in (omega, foe): flow - rho p = B omega - rho foe
-        design = np.concatenate([basis, -rho[:, None, None] * np.eye(2)[None]], axis=2).reshape(-1, 5)
-        target = (flow - rho[:, None] * cell_xy).reshape(-1)
+        rho = np.clip(np.sum((flow - basis @ omega) * away, axis=1) / reach, 0.0, None)
         w = np.repeat(weight * robust, 2)
-        total = max(float(w.sum()), 1.0)
-        ridge = np.array([1e-4 * focal**2] * 3 + [3e-2] * 2) * total  # rotation to 0, the foe to its prior
-        lhs = design.T @ (design * w[:, None]) + np.diag(ridge)
-        rhs = design.T @ (target * w) + ridge * np.r_[0.0, 0.0, 0.0, prior_foe]
-        solution = np.linalg.solve(lhs, rhs)
-        omega, foe = solution[:3], solution[3:]
-        residual = np.linalg.norm(flow - basis @ omega - rho[:, None] * (cell_xy - foe), axis=1)
+        target = (flow - rho[:, None] * away).reshape(-1)
+        omega = np.linalg.solve(design.T @ (design * w[:, None]) + ridge, design.T @ (target * w))
+        residual = np.linalg.norm(flow - basis @ omega - rho[:, None] * away, axis=1)
         scale = max(1.4826 * float(np.median(residual)), 5.0)
         robust = np.minimum(1.0, 1.5 * scale / np.maximum(residual, 1e-9))
-    return omega, foe, rho
+    return omega, rho
 
 
 # ------------------------------------------------------------------------------------------------ the sequence
@@ -258,10 +316,10 @@ def _subsample(index: np.ndarray, limit: int) -> np.ndarray:
 
 
 def _measure_frame(x: np.ndarray, y: np.ndarray, t: np.ndarray, stride: int, boxes: np.ndarray,
-                   previous: EgoMotion | None,
-                   prior_foe: np.ndarray, intrinsics: tuple[float, float, float], config: MotionConfig
+                   previous: EgoMotion | None, intrinsics: tuple[float, float, float], config: MotionConfig
                    ) -> _FrameMeasure:
     focal, cx, cy = intrinsics
+    foe = np.array([cx, cy])
     span = config.window_ms / 1e3
     # rectified events sit on whole pixels: undithered, the zero flow keeps every vote on one grid point and wins
     dither = np.random.default_rng(len(x)).uniform(-0.5, 0.5, (2, len(x)))
@@ -277,7 +335,7 @@ def _measure_frame(x: np.ndarray, y: np.ndarray, t: np.ndarray, stride: int, box
     order = np.argsort(keys, kind="stable")
     ids = keys[order]
     starts = np.searchsorted(ids, np.arange(cols * -(-EVENT_HEIGHT // cell) + 1))
-    centres, flows, weights, normals = [], [], [], []
+    centres, flows, weights = [], [], []
     for c in range(len(starts) - 1):
         idx = _subsample(order[starts[c]:starts[c + 1]], config.max_cell_events)
         if not _enough((starts[c + 1] - starts[c]) * stride, float(cell * cell), config):
@@ -286,32 +344,47 @@ def _measure_frame(x: np.ndarray, y: np.ndarray, t: np.ndarray, stride: int, box
         guess, half = np.zeros(2), config.max_flow_px_s
         if previous is not None:
             guess = (rotational_basis(centre[:1], centre[1:], focal, cx, cy)[0] @ previous.omega
-                     + _nearest_rho(previous, centre) * (centre - previous.foe))
+                     + _nearest_rho(previous, centre) * (centre - foe))
             half = 300.0
         x0, y0 = float(c % cols * cell), float(c // cols * cell)
-        ux, uy, coherence, nx, ny = _best_flow(xf[idx], yf[idx], t[idx], x0, y0, float(cell), float(cell),
-                                               float(guess[0]), float(guess[1]), half, span)
+        ux, uy, coherence, _, _ = _best_flow(xf[idx], yf[idx], t[idx], x0, y0, float(cell), float(cell),
+                                             float(guess[0]), float(guess[1]), half, span)
         centres.append(centre)
         flows.append((ux, uy))
         weights.append(1.0 - coherence)  # an edge's cell pins down its normal flow only
-        normals.append((nx, ny))
     ego = None
     if len(centres) >= 4:
         xy = np.array(centres)
-        omega, foe, rho = fit_ego_motion(xy, np.array(flows), np.array(weights), focal, cx, cy, prior_foe)
-        ego = EgoMotion(omega, foe, xy, rho, np.array(weights), np.array(normals))
+        omega, rho = fit_ego_motion(xy, np.array(flows), np.array(weights), focal, cx, cy, foe,
+                                    config.tilt_prior_cells)
+        k, gain = _ground_speed(xf, yf, t, background & (y > cy + 30), omega, intrinsics, config)
+        ego = EgoMotion(omega, foe, xy, rho, k, gain)
     box_flow = np.full((len(boxes), 2), np.nan)
     box_normal = np.full((len(boxes), 3), np.nan)  # coherence, nx, ny
     for i, (x1, y1, x2, y2) in enumerate(boxes):
-        dx, dy = 0.15 * (x2 - x1), 0.15 * (y2 - y1)
-        inside = np.flatnonzero((xf >= x1 + dx) & (xf < x2 - dx) & (yf >= y1 + dy) & (yf < y2 - dy))
+        # the whole box: an object's strongest edges are its outline
+        inside = np.flatnonzero((xf >= x1) & (xf < x2) & (yf >= y1) & (yf < y2))
         idx = _subsample(inside, config.max_box_events)
-        if _enough(len(inside) * stride, float((x2 - x1 - 2 * dx) * (y2 - y1 - 2 * dy)), config):
+        if _enough(len(inside) * stride, float((x2 - x1) * (y2 - y1)), config):
             ux, uy, coherence, nx, ny = _best_flow(xf[idx], yf[idx], t[idx], float(x1), float(y1),
                                                    float(x2 - x1), float(y2 - y1), 0.0, 0.0, config.max_flow_px_s, span)
             box_flow[i] = ux, uy
             box_normal[i] = coherence, nx, ny
     return _FrameMeasure(ego, box_flow, box_normal)
+
+
+def _ground_speed(xf: np.ndarray, yf: np.ndarray, t: np.ndarray, road: np.ndarray, omega: np.ndarray,
+                  intrinsics: tuple[float, float, float], config: MotionConfig) -> tuple[float, float]:
+    """(k, gain) of the background events below the horizon (the road), NaN with too few of them."""
+    focal, cx, cy = intrinsics
+    idx = _subsample(np.flatnonzero(road), config.max_ground_events)
+    if len(idx) < config.min_events:
+        return float("nan"), float("nan")
+    rotation = rotational_basis(xf[idx], yf[idx], focal, cx, cy) @ omega
+    k, gain = _best_ground_speed(xf[idx], yf[idx], t[idx], np.ascontiguousarray(rotation[:, 0]),
+                                 np.ascontiguousarray(rotation[:, 1]), cy, focal, cx, cy,
+                                 config.max_speed_per_height)
+    return float(k), float(gain)
 
 
 def _nearest_rho(ego: EgoMotion, point: np.ndarray) -> float:
@@ -320,8 +393,9 @@ def _nearest_rho(ego: EgoMotion, point: np.ndarray) -> float:
 
 @dataclass(frozen=True)
 class MotionMeasurement:
-    """What the events say, before any threshold: per box its event flow (NaN where too few events), how much of
-    it is an edge's normal flow, per frame the ego-motion (None where the world is still or unseen), the intrinsics and frame times."""
+    """What the events say, before any threshold: per box its event flow (NaN where too few events) and how much
+    of it is an edge's normal flow, per frame the ego-motion (None where the world is still or unseen), the
+    intrinsics and frame times."""
 
     flow: np.ndarray
     normal: np.ndarray  # per box: coherence and edge normal of its flow (NaN where no flow)
@@ -346,12 +420,11 @@ def measure_motion(seq: Sequence, table: np.ndarray, config: MotionConfig, progr
     flow = np.full((len(table), 2), np.nan)
     normal = np.full((len(table), 3), np.nan)
     ego: list[EgoMotion | None] = [None] * timing.n_frames
-    wanted = np.unique(frame)
     half_us = int(round(config.window_ms * 500))
-    prior_foe = np.array([cx, cy])  # driving ahead: the foe near the principal point
     previous: EgoMotion | None = None
     with seq.events() as stream:
-        for f in tqdm(wanted, desc=f"motion {seq.path.name}", unit="frame", disable=not progress, mininterval=0.5):
+        for f in tqdm(np.unique(frame), desc=f"motion {seq.path.name}", unit="frame", disable=not progress,
+                      mininterval=0.5):
             t_f = int(timing.timestamps_us[f])
             window = stream.window(t_f - half_us, t_f + half_us)
             stride = max(1, -(-len(window) // config.max_window_events))  # bounded memory in the busiest window
@@ -362,7 +435,7 @@ def measure_motion(seq: Sequence, table: np.ndarray, config: MotionConfig, progr
             x, y = events.x[~hot].astype(np.int32), events.y[~hot].astype(np.int32)
             t = (events.t[~hot] - t_f) / 1e6
             rows = np.flatnonzero(frame == f)
-            measure = _measure_frame(x, y, t, stride, boxes[rows], previous, prior_foe, intrinsics, config)
+            measure = _measure_frame(x, y, t, stride, boxes[rows], previous, intrinsics, config)
             flow[rows], normal[rows] = measure.box_flow, measure.box_normal
             ego[f] = previous = measure.ego
     return MotionMeasurement(flow, normal, ego, intrinsics, timing.timestamps_us.copy())
@@ -381,57 +454,118 @@ def decide_motion(measurement: MotionMeasurement, table: np.ndarray, config: Mot
     horizon = cy  # a level camera (DSEC's mount): the horizon of flat ground is the principal row
     frame = table["frame"].astype(np.int64)
     ego = measurement.ego
-    k = _speed_per_height(ego, horizon, focal, np.unique(frame), len(ego))
-    return _decide(table, table_corners(table), frame, measurement.flow, measurement.normal, ego, horizon, k,
-                   measurement.intrinsics, measurement.timestamps_us, config)
+    k = _speed_per_height(ego, config)
+    omega = _smoothed_rotation(ego, config.omega_frames)
+    boxes = table_corners(table)
+    n = len(table)
+    centre = np.stack([(boxes[:, 0] + boxes[:, 2]) / 2, (boxes[:, 1] + boxes[:, 3]) / 2], axis=1)
+    foe = np.array([cx, horizon])
+    rho = k[frame] * np.clip(boxes[:, 3] - horizon, 0.0, None) / focal  # inverse time to contact if static
+    rotation = np.einsum("nij,nj->ni", rotational_basis(centre[:, 0], centre[:, 1], focal, cx, cy), omega[frame])
+    translation = rho[:, None] * (centre - foe)
+    predicted = rotation + translation
+    growth, span = _box_growth(table, boxes, measurement.timestamps_us[frame] / 1e6, config)
+    channels = _residuals(measurement.flow - predicted, measurement.normal, centre - foe, translation, growth - rho,
+                          rho, boxes, span, config)
+    score = np.full(n, np.nan)
+    out = table.copy()
+    tracks: list[TrackMotion] = []
+    track_ids = table["track_id"]
+    for tid in np.unique(track_ids):
+        rows = np.flatnonzero(track_ids == tid)
+        rows = rows[np.argsort(frame[rows], kind="stable")]
+        for j, r in enumerate(rows):
+            window = rows[max(j - config.box_window_frames, 0):j + config.box_window_frames + 1]
+            score[r] = _evidence(channels, window, config)[0]
+        track = _track_decision(int(tid), str(table["class"][rows[0]]), channels, rows, score, measurement.flow,
+                                predicted, growth, rho, config)
+        tracks.append(track)
+        known = np.isfinite(score[rows])
+        fallback = {"moving": 1, "static": 0}.get(track.decision)
+        unknown = table["moving"][rows] if fallback is None else fallback  # uncertain: the input's flag stands
+        out["moving"][rows] = np.where(known, score[rows] > config.threshold, unknown).astype(np.uint8)
+    return MotionResult(out, score, tracks, ego, horizon, k, measurement.flow, predicted)
 
 
-def _speed_per_height(ego: list[EgoMotion | None], horizon: float, focal: float, wanted: np.ndarray,
-                      n_frames: int) -> np.ndarray:
-    """k = T_z / camera height per frame, from `rho f / (y - horizon)` of the cells below the horizon (the road
-    under a cell is its farthest point, so the ground's cells give k): the median over the cells of +-5 frames
-    (speed changes slowly) of those ratios, leaving out cells whose flow failed (far below the others); 0 where the
-    world is still; interpolated where unknown."""
-    ratios: dict[int, np.ndarray] = {}
-    k = np.full(n_frames, np.nan)
-    for f in wanted:
-        e = ego[f]
+def _speed_per_height(ego: list[EgoMotion | None], config: MotionConfig) -> np.ndarray:
+    """k = T_z / camera height per frame: the median of the road's k over the frames within k_frames whose road
+    it sharpened by ground_min_gain (speed changes slowly; a frame whose road is textureless or hidden does not
+    count); 0 where the world is still; interpolated between known frames."""
+    measured = np.array([e.ground_k if e is not None else np.nan for e in ego])
+    gain = np.array([e.ground_gain if e is not None else np.nan for e in ego])
+    good = np.flatnonzero(np.isfinite(measured) & (gain >= config.ground_min_gain))
+    k = np.full(len(ego), np.nan)
+    for f, e in enumerate(ego):
         if e is None:
-            continue
-        below = e.cell_xy[:, 1] - horizon
-        radial = e.cell_xy - e.foe
-        radial /= np.maximum(np.linalg.norm(radial, axis=1, keepdims=True), 1e-9)
-        # an edge shows only its normal flow: it says how far a cell expands as much as its normal points away
-        # from the foe (a lane marking or curb pointing at the foe says nothing)
-        seen = e.cell_weight + (1 - e.cell_weight) * np.sum(e.cell_normal * radial, axis=1) ** 2
-        ground = (below > 40) & (seen >= 0.6)
-        ratios[int(f)] = e.cell_rho[ground] * focal / below[ground]
-    for j, f in enumerate(wanted):
-        if ego[f] is None:
             k[f] = 0.0
             continue
-        near = [ratios[int(g)] for g in wanted[max(j - 5, 0):j + 6] if int(g) in ratios]
-        pooled = np.concatenate(near) if near else np.zeros(0)
-        if len(pooled) >= 5:
-            pooled = pooled[pooled > 0.3 * np.median(pooled[pooled > 0]) if (pooled > 0).any() else pooled > 0]
-            if len(pooled):
-                k[f] = _mode(pooled)
+        near = good[np.abs(good - f) <= config.k_frames]
+        if len(near):
+            k[f] = float(np.median(measured[near]))
     known = np.flatnonzero(np.isfinite(k))
-    if len(known):
-        k = np.interp(np.arange(n_frames), known, k[known])
-    return k
+    return np.interp(np.arange(len(ego)), known, k[known]) if len(known) else k
 
 
-def _mode(ratios: np.ndarray) -> float:
-    """The most frequent value of positive ratios (the peak of a smoothed histogram of their logarithms): the road's
-    cells agree on k, while failed cells scatter below it and cells of things closer than the road above it."""
-    logs = np.log(ratios[ratios > 0])
-    if len(logs) < 3:
-        return float(np.median(ratios))
-    bins = np.arange(logs.min() - 0.3, logs.max() + 0.35, 0.05)
-    counts, _ = np.histogram(logs, bins)
-    smooth = np.convolve(counts, np.exp(-0.5 * (np.arange(-6, 7) / 3.0) ** 2), mode="same")  # sigma 0.15 in log
-    return float(np.exp(bins[int(np.argmax(smooth))] + 0.025))
+def _smoothed_rotation(ego: list[EgoMotion | None], frames: int) -> np.ndarray:
+    """(n_frames, 3): each frame's rotation, median over `frames` on either side (0 where the world is still)."""
+    omega = np.array([e.omega if e is not None else (np.nan,) * 3 for e in ego]).reshape(-1, 3)
+    out = np.zeros_like(omega)
+    for f in range(len(ego)):
+        near = omega[max(f - frames, 0):f + frames + 1]
+        if ego[f] is not None:
+            out[f] = np.nanmedian(near, axis=0)
+    return out
+
+
+@dataclass(frozen=True)
+class _Channels:
+    """Per box and per evidence channel (flow along the radial direction, flow across it, box growth): the
+    residual against the static prediction, its random uncertainty (one frame) and its systematic one."""
+
+    residual: np.ndarray  # (n, 3), NaN where not measured
+    random: np.ndarray
+    systematic: np.ndarray
+    per_sample: tuple[float, float, float]  # frames per independent sample of each channel
+
+
+def _residuals(flow_residual: np.ndarray, normal: np.ndarray, radial: np.ndarray, translation: np.ndarray,
+               growth_residual: np.ndarray, rho: np.ndarray, boxes: np.ndarray, span: np.ndarray,
+               config: MotionConfig) -> _Channels:
+    """The three channels. An error of depth or of k scales the translational flow, so it moves the prediction
+    along the radial direction (away from the foe) only: the systematic part widens that component, not the one
+    across it. Along a straight edge the events do not say the flow (the aperture problem): that part of the
+    residual is scaled by 1 - coherence."""
+    radial = radial / np.maximum(np.linalg.norm(radial, axis=1, keepdims=True), 1e-9)
+    residual = _aperture_residual_vector(flow_residual, normal)
+    along = np.sum(residual * radial, axis=1)
+    across = residual[:, 0] * -radial[:, 1] + residual[:, 1] * radial[:, 0]
+    size = np.sqrt(np.clip((boxes[:, 2] - boxes[:, 0]) * (boxes[:, 3] - boxes[:, 1]), 1.0, None))
+    floor = config.flow_floor_px_s + config.flow_size_px2_s / size
+    growth_random = config.growth_floor_s + config.label_noise_px / (size * np.maximum(span, 1e-3))
+    zero = np.zeros(len(boxes))
+    return _Channels(np.stack([along, across, growth_residual], axis=1),
+                     np.stack([floor, floor, growth_random], axis=1),
+                     np.stack([config.relative_error * np.linalg.norm(translation, axis=1), zero,
+                               config.relative_error * rho], axis=1),
+                     (config.flow_frames_per_sample, config.flow_frames_per_sample, config.growth_frames_per_sample))
+
+
+def _evidence(channels: _Channels, rows: np.ndarray, config: MotionConfig) -> tuple[float, np.ndarray, int]:
+    """(score, per-channel z, frames with evidence) of a set of boxes: per channel the median residual over its
+    uncertainty, `sqrt(random^2 / independent samples + systematic^2)`; the score is the length of the z's."""
+    z = np.full(3, np.nan)
+    residual = channels.residual[rows]
+    for c in range(3):
+        ok = np.isfinite(residual[:, c])
+        if not ok.any():
+            continue
+        samples = max(ok.sum() / channels.per_sample[c], 1.0)
+        sigma = np.hypot(np.median(channels.random[rows][ok, c]) / np.sqrt(samples),
+                         np.median(channels.systematic[rows][ok, c]))
+        z[c] = float(np.median(residual[ok, c])) / sigma
+    frames = int(np.isfinite(residual).any(axis=1).sum())
+    score = float(np.sqrt(np.nansum(z**2))) if np.isfinite(z).any() else float("nan")
+    return score, z, frames
 
 
 def _box_growth(table: np.ndarray, boxes: np.ndarray, times_s: np.ndarray, config: MotionConfig
@@ -468,77 +602,19 @@ def _aperture_residual_vector(residual: np.ndarray, normal: np.ndarray) -> np.nd
     return scaled
 
 
-def _decide(table: np.ndarray, boxes: np.ndarray, frame: np.ndarray, flow: np.ndarray, normal: np.ndarray,
-            ego: list[EgoMotion | None],
-            horizon: float, k: np.ndarray, intrinsics: tuple[float, float, float], timestamps_us: np.ndarray,
-            config: MotionConfig) -> MotionResult:
-    focal, cx, cy = intrinsics
-    n = len(table)
-    centre = np.stack([(boxes[:, 0] + boxes[:, 2]) / 2, (boxes[:, 1] + boxes[:, 3]) / 2], axis=1)
-    omega = np.array([e.omega if e is not None else np.zeros(3) for e in ego])[frame] if n else np.zeros((0, 3))
-    foe = np.array([e.foe if e is not None else (cx, horizon) for e in ego])[frame] if n else np.zeros((0, 2))
-    rho = k[frame] * np.clip(boxes[:, 3] - horizon, 0.0, None) / focal  # inverse time to contact if static
-    rotation = np.einsum("nij,nj->ni", rotational_basis(centre[:, 0], centre[:, 1], focal, cx, cy), omega)
-    translation = rho[:, None] * (centre - foe)
-    predicted = rotation + translation
-    size = np.sqrt(np.clip((boxes[:, 2] - boxes[:, 0]) * (boxes[:, 3] - boxes[:, 1]), 1.0, None))
-    # an error of depth or of k scales the translational flow: it moves the prediction along the radial direction
-    # (away from the foe) only, so the relative error widens that component, not the one across it
-    radial = centre - foe
-    radial /= np.maximum(np.linalg.norm(radial, axis=1, keepdims=True), 1e-9)
-    residual = _aperture_residual_vector(flow - predicted, normal)
-    along = np.sum(residual * radial, axis=1)
-    across = residual[:, 0] * -radial[:, 1] + residual[:, 1] * radial[:, 0]
-    floor = config.flow_floor_px_s + config.flow_size_px2_s / size
-    z_flow = np.hypot(along / (floor + config.relative_error * np.linalg.norm(translation, axis=1)), across / floor)
-    growth, span = _box_growth(table, boxes, timestamps_us[frame] / 1e6, config)
-    growth_error = (config.growth_floor_s + config.label_noise_px / (size * np.maximum(span, 1e-3))
-                    + config.relative_error * rho)
-    z_growth = np.abs(growth - rho) / growth_error
-    both = np.isfinite(z_flow) & np.isfinite(z_growth)
-    score = np.where(both, np.sqrt((np.nan_to_num(z_flow) ** 2 + np.nan_to_num(z_growth) ** 2) / 2),
-                     np.where(np.isfinite(z_flow), z_flow, z_growth))
-    smoothed = np.full(n, np.nan)
-    out = table.copy()
-    tracks: list[TrackMotion] = []
-    for tid in np.unique(table["track_id"]):
-        rows = np.flatnonzero(table["track_id"] == tid)
-        rows = rows[np.argsort(frame[rows], kind="stable")]
-        s = score[rows]
-        for j, r in enumerate(rows):
-            near = s[max(j - config.smooth_frames, 0):j + config.smooth_frames + 1]
-            if np.isfinite(near).any():
-                smoothed[r] = float(np.nanmedian(near))
-        track = _track_decision(int(tid), str(table["class"][rows[0]]), s, smoothed[rows], rows, flow, predicted,
-                                growth, rho, config)
-        tracks.append(track)
-        fallback = {"moving": 1, "static": 0}.get(track.decision)
-        known = np.isfinite(smoothed[rows])
-        flags = np.where(known, smoothed[rows] > config.threshold, 0).astype(np.uint8)
-        unknown = table["moving"][rows] if fallback is None else fallback  # uncertain: the input's flag stands
-        flags = np.where(known, flags, unknown)
-        out["moving"][rows] = flags
-    return MotionResult(out, score, smoothed, tracks, ego, horizon, k, flow, predicted)
-
-
-def _track_decision(tid: int, cls: str, score: np.ndarray, smoothed: np.ndarray, rows: np.ndarray,
+def _track_decision(tid: int, cls: str, channels: _Channels, rows: np.ndarray, box_score: np.ndarray,
                     flow: np.ndarray, predicted: np.ndarray, growth: np.ndarray, rho: np.ndarray,
                     config: MotionConfig) -> TrackMotion:
-    evidence = np.isfinite(score)
-    n_evidence = int(evidence.sum())
-    moving_frames = int(np.sum(np.nan_to_num(smoothed, nan=-1.0) > config.threshold))
+    score, z, n_evidence = _evidence(channels, rows, config)
+    moving_frames = int(np.sum(np.nan_to_num(box_score[rows], nan=-1.0) > config.threshold))
     if n_evidence == 0:
         return TrackMotion(tid, cls, "uncertain", float("nan"), 0.0, len(rows), 0, moving_frames,
                            "no frame with enough events or box growth to measure")
-    median = float(np.median(score[evidence]))
-    margin = abs(np.log(max(median, 1e-6) / config.threshold))
-    if n_evidence < config.min_evidence_frames or margin < config.uncertain_band:
-        decision = "uncertain"
-    else:
-        decision = "moving" if median > config.threshold else "static"
-    confidence = float(np.clip(margin / np.log(3.0), 0.0, 1.0) * min(1.0, n_evidence / 10))
-    measured = rows[evidence & np.isfinite(flow[rows, 0])]
-    grown = rows[evidence & np.isfinite(growth[rows])]
+    margin = abs(np.log(max(score, 1e-6) / config.threshold))
+    decision = "uncertain" if margin < config.uncertain_band else ("moving" if score > config.threshold else "static")
+    confidence = float(np.clip(margin / np.log(3.0), 0.0, 1.0))
+    measured = rows[np.isfinite(flow[rows, 0]) & np.isfinite(predicted[rows, 0])]
+    grown = rows[np.isfinite(growth[rows]) & np.isfinite(rho[rows])]
     parts = []
     if len(measured):
         parts.append(f"event flow {np.median(np.linalg.norm(flow[measured], axis=1)):.0f} px/s vs "
@@ -546,5 +622,7 @@ def _track_decision(tid: int, cls: str, score: np.ndarray, smoothed: np.ndarray,
                      f"(off by {np.median(np.linalg.norm(flow[measured] - predicted[measured], axis=1)):.0f})")
     if len(grown):
         parts.append(f"box growth {np.median(growth[grown]):+.2f}/s vs {np.median(rho[grown]):+.2f} if static")
-    why = "; ".join(parts) + f"; {n_evidence} of {len(rows)} frames"
-    return TrackMotion(tid, cls, decision, median, confidence, len(rows), n_evidence, moving_frames, why)
+    evidence = ", ".join(f"{name} {value:+.1f}" for name, value in zip(("along", "across", "growth"), z)
+                         if np.isfinite(value))
+    why = "; ".join(parts) + f"; z {evidence}; {n_evidence} of {len(rows)} frames"
+    return TrackMotion(tid, cls, decision, score, confidence, len(rows), n_evidence, moving_frames, why)

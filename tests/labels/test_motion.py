@@ -15,7 +15,17 @@ from dsecmod.dsec.sequence import Sequence
 from dsecmod.labels.canonical import read_labels
 from dsecmod.labels.check import check, load_check_config
 from dsecmod.labels.collection import LabelSet, load_label_sets
-from dsecmod.labels.motion import DECISIONS, _best_flow, estimate_motion, fit_ego_motion, rotational_basis
+from dsecmod.labels.motion import (
+    DECISIONS,
+    MotionConfig,
+    _best_flow,
+    _best_ground_speed,
+    _Channels,
+    _evidence,
+    estimate_motion,
+    fit_ego_motion,
+    rotational_basis,
+)
 
 
 def moving_texture(flow: tuple[float, float], seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -38,20 +48,59 @@ def test_contrast_maximisation_finds_the_flow(flow: tuple[float, float]) -> None
     assert 0.0 <= coherence <= 1.0 and abs(np.hypot(nx, ny) - 1) < 1e-6
 
 
-def test_ego_motion_fit_recovers_rotation_and_focus_of_expansion() -> None:
+def test_ego_motion_fit_recovers_rotation_and_depths() -> None:
     rng = np.random.default_rng(1)
     focal, cx, cy = 569.0, 333.0, 222.0
     xy = np.stack([rng.uniform(0, 640, 60), rng.uniform(0, 480, 60)], axis=1)
-    # driving ahead, the foe lies near the principal point, where the fit's prior holds it
-    omega, foe = np.array([0.01, -0.15, 0.02]), np.array([340.0, 218.0])
+    # a car translates along its heading: the foe is the principal point; it yaws, pitches a little and barely rolls
+    omega, foe = np.array([0.01, -0.15, 0.0]), np.array([cx, cy])
     rho = rng.uniform(0.1, 2.0, 60)  # inverse times to contact: any depths
     flow = np.einsum("nij,j->ni", rotational_basis(xy[:, 0], xy[:, 1], focal, cx, cy), omega)
     flow += rho[:, None] * (xy - foe) + rng.normal(0, 3, (60, 2))
     flow[:6] = rng.uniform(-300, 300, (6, 2))  # a tenth are outliers (a moving object's cells)
-    fitted_omega, fitted_foe, fitted_rho = fit_ego_motion(xy, flow, np.ones(60), focal, cx, cy, np.array([cx, cy]))
-    assert np.allclose(fitted_omega, omega, atol=0.015)  # 0.015 rad/s: 9 px/s of flow, under the flow floor
-    assert np.allclose(fitted_foe, foe, atol=10)
+    fitted_omega, fitted_rho = fit_ego_motion(xy, flow, np.ones(60), focal, cx, cy, foe, tilt_prior_cells=10.0)
+    assert np.allclose(fitted_omega, omega, atol=0.01)  # 0.01 rad/s: 6 px/s of flow, under the flow floor
     assert np.median(np.abs(fitted_rho[6:] - rho[6:])) < 0.05
+
+
+@pytest.mark.parametrize("k", [0.0, 2.5, 7.0, 12.0])
+def test_ground_speed_is_the_k_that_sharpens_the_road(k: float) -> None:
+    """Texture points on a flat road, seen from a camera driving at k = speed / height and yawing: the search
+    finds k (to 3 %, or 0.2 /s) and gains sharpness over no motion when the road moves."""
+    rng = np.random.default_rng(2)
+    focal, cx, cy = 560.0, 320.0, 240.0
+    points = np.stack([rng.uniform(0, 640, 400), rng.uniform(cy + 35, 480, 400)], axis=1)
+    omega = np.array([0.0, 0.05, 0.0])
+    t = rng.uniform(-0.025, 0.025, 30000)
+    which = rng.integers(0, 400, 30000)
+    start = points[which]
+    flow = np.einsum("nij,j->ni", rotational_basis(start[:, 0], start[:, 1], focal, cx, cy), omega)
+    flow += (k * (start[:, 1] - cy) / focal)[:, None] * (start - [cx, cy])
+    xy = start + flow * t[:, None]
+    keep = (xy[:, 0] >= 0) & (xy[:, 0] < 640) & (xy[:, 1] > cy + 30) & (xy[:, 1] < 480)
+    x, y, t = xy[keep, 0], xy[keep, 1], t[keep]
+    rotation = rotational_basis(x, y, focal, cx, cy) @ omega
+    found, gain = _best_ground_speed(x, y, t, rotation[:, 0].copy(), rotation[:, 1].copy(), cy, focal, cx, cy, 20.0)
+    assert abs(found - k) <= max(0.03 * k, 0.2)
+    assert gain >= 1.0 and (k == 0.0 or gain > 1.2)
+
+
+def test_evidence_adds_up_over_a_track_but_not_past_the_systematic_error() -> None:
+    """A constant residual of one random sigma per frame: its z grows as the square root of the independent
+    frames, until the systematic error of the prediction caps it."""
+    config = MotionConfig()
+    n = 200
+    residual = np.zeros((n, 3))
+    residual[:, 0] = 10.0
+    channels = _Channels(residual, np.full((n, 3), 10.0), np.tile([1.0, 0.0, 0.0], (n, 1)),
+                         (config.flow_frames_per_sample, config.flow_frames_per_sample,
+                          config.growth_frames_per_sample))
+    z = [_evidence(channels, np.arange(m), config)[1][0] for m in (4, 16, 64, 200)]
+    assert z[0] == pytest.approx(10 / np.hypot(10, 1))
+    assert z[1] == pytest.approx(10 / np.hypot(10 / 2, 1))
+    assert z[0] < z[1] < z[2] < z[3] < 10.0  # capped by the systematic 1.0
+    score, _, frames = _evidence(channels, np.arange(16), config)
+    assert frames == 16 and score == pytest.approx(np.hypot(z[1], 0.0))
 
 
 def test_decisions_on_a_synthetic_street(synth_day: Path) -> None:
