@@ -49,9 +49,13 @@ def main() -> int:
     decisions = {t.track_id: t for t in result.tracks}
     size = (table["x2"] - table["x1"]) * (table["y2"] - table["y1"])
     measured = np.isfinite(result.flow[:, 0]) & (size > 250) & (table["x1"] > 8) & (table["x2"] < EVENT_WIDTH - 8)
-    static = measured & (table["moving"] == 0)
+    # a static object while the ego drives (a lead car standing with the ego shows no compensation at all)
+    never_moving = ~np.isin(table["track_id"], table["track_id"][table["moving"] == 1])
+    static = measured & never_moving & (result.speed_per_height[table["frame"]] > 1.0)
     moving = measured & (table["moving"] == 1) & (np.linalg.norm(result.flow - result.predicted, axis=1) > 60)
-    picks = [int(np.flatnonzero(static)[np.argmax(size[static])]), int(np.flatnonzero(moving)[np.argmax(size[moving])])]
+    speed = np.linalg.norm(result.predicted, axis=1)  # the static one whose events move most under ego-motion
+    picks = [int(np.flatnonzero(static)[np.argmax(np.nan_to_num(speed[static]))]),
+             int(np.flatnonzero(moving)[np.argmax(size[moving])])]
     rectifier = EventRectifier.create(seq.rectify_map, "rectified")
     half_us = int(MotionConfig().window_ms * 500)
     fig, axes = plt.subplots(2, 3, figsize=(11, 6.4))
