@@ -78,12 +78,11 @@ class MotionConfig:
 
 @dataclass(frozen=True)
 class EgoMotion:
-    """One frame's camera motion: rotation (rad/s, the camera's axes), focus of expansion (pixels), the background
-    cells' centres and inverse times to contact, and the road's speed-to-height ratio k with its contrast gain
-    (NaN where too few road events)."""
+    """One frame's camera motion: rotation (rad/s, the camera's axes; the focus of expansion is the principal
+    point), the background cells' centres and inverse times to contact, and the road's speed-to-height ratio k with
+    its contrast gain (NaN where too few road events)."""
 
     omega: NDArray[np.float64]
-    foe: NDArray[np.float64]
     cell_xy: NDArray[np.float64]
     cell_rho: NDArray[np.float64]
     ground_k: float
@@ -124,29 +123,41 @@ class MotionResult:
 
 
 @njit(fastmath=True)
+def _vote(image: np.ndarray, gx: float, gy: float) -> None:  # pragma: no cover - compiled
+    """One event's bilinear vote at grid position (gx, gy); none outside the image."""
+    h, w = image.shape
+    ix = int(np.floor(gx))
+    iy = int(np.floor(gy))
+    if ix < 0 or iy < 0 or ix >= w - 1 or iy >= h - 1:
+        return
+    fx = gx - ix
+    fy = gy - iy
+    image[iy, ix] += (1 - fx) * (1 - fy)
+    image[iy, ix + 1] += fx * (1 - fy)
+    image[iy + 1, ix] += (1 - fx) * fy
+    image[iy + 1, ix + 1] += fx * fy
+
+
+@njit(fastmath=True)
+def _sum_of_squares(image: np.ndarray) -> float:  # pragma: no cover - compiled
+    """The contrast of a warped image: the sum of squares of its votes."""
+    total = 0.0
+    for r in range(image.shape[0]):
+        for c in range(image.shape[1]):
+            total += image[r, c] * image[r, c]
+    return total
+
+
+@njit(fastmath=True)
 def _sharpness(x: np.ndarray, y: np.ndarray, t: np.ndarray, ux: float, uy: float, x0: float, y0: float,
                scale: float, image: np.ndarray) -> float:  # pragma: no cover - compiled
     """Sum of squares of the bilinear vote of events warped by flow (ux, uy) to t = 0, on a grid of `scale` px."""
-    h, w = image.shape
     image[:] = 0.0
     for i in range(x.shape[0]):
         gx = (x[i] - ux * t[i] - x0) / scale
         gy = (y[i] - uy * t[i] - y0) / scale
-        ix = int(np.floor(gx))
-        iy = int(np.floor(gy))
-        if ix < 0 or iy < 0 or ix >= w - 1 or iy >= h - 1:
-            continue
-        fx = gx - ix
-        fy = gy - iy
-        image[iy, ix] += (1 - fx) * (1 - fy)
-        image[iy, ix + 1] += fx * (1 - fy)
-        image[iy + 1, ix] += (1 - fx) * fy
-        image[iy + 1, ix + 1] += fx * fy
-    total = 0.0
-    for r in range(h):
-        for c in range(w):
-            total += image[r, c] * image[r, c]
-    return total
+        _vote(image, gx, gy)
+    return _sum_of_squares(image)
 
 
 @njit(fastmath=True)
@@ -208,27 +219,13 @@ def _ground_sharpness(x: np.ndarray, y: np.ndarray, t: np.ndarray, rot_x: np.nda
                       y0: float) -> float:  # pragma: no cover - compiled
     """Sum of squares of the bilinear vote of events warped to t = 0 by the ground plane's flow: their rotational
     flow (rot_x, rot_y) plus the translation `k (y - horizon) / f (p - e)` with e at (cx, cy); rows from y0."""
-    h, w = image.shape
     image[:] = 0.0
     for i in range(x.shape[0]):
         rho = k * (y[i] - horizon) / focal
         gx = x[i] - (rot_x[i] + rho * (x[i] - cx)) * t[i]
         gy = y[i] - (rot_y[i] + rho * (y[i] - cy)) * t[i] - y0
-        ix = int(np.floor(gx))
-        iy = int(np.floor(gy))
-        if ix < 0 or iy < 0 or ix >= w - 1 or iy >= h - 1:
-            continue
-        fx = gx - ix
-        fy = gy - iy
-        image[iy, ix] += (1 - fx) * (1 - fy)
-        image[iy, ix + 1] += fx * (1 - fy)
-        image[iy + 1, ix] += (1 - fx) * fy
-        image[iy + 1, ix + 1] += fx * fy
-    total = 0.0
-    for r in range(h):
-        for c in range(w):
-            total += image[r, c] * image[r, c]
-    return total
+        _vote(image, gx, gy)
+    return _sum_of_squares(image)
 
 
 @njit(fastmath=True)
@@ -358,7 +355,7 @@ def _measure_frame(x: np.ndarray, y: np.ndarray, t: np.ndarray, stride: int, box
         omega, rho = fit_ego_motion(xy, np.array(flows), np.array(weights), focal, cx, cy, foe,
                                     config.tilt_prior_cells)
         k, gain = _ground_speed(xf, yf, t, background & (y > cy + 30), omega, intrinsics, config)
-        ego = EgoMotion(omega, foe, xy, rho, k, gain)
+        ego = EgoMotion(omega, xy, rho, k, gain)
     box_flow = np.full((len(boxes), 2), np.nan)
     box_normal = np.full((len(boxes), 3), np.nan)  # coherence, nx, ny
     for i, (x1, y1, x2, y2) in enumerate(boxes):
@@ -476,7 +473,7 @@ def decide_motion(measurement: MotionMeasurement, table: np.ndarray, config: Mot
         rows = rows[np.argsort(frame[rows], kind="stable")]
         for j, r in enumerate(rows):
             window = rows[max(j - config.box_window_frames, 0):j + config.box_window_frames + 1]
-            score[r] = _evidence(channels, window, config)[0]
+            score[r] = _evidence(channels, window)[0]
         track = _track_decision(int(tid), str(table["class"][rows[0]]), channels, rows, score, measurement.flow,
                                 predicted, growth, rho, config)
         tracks.append(track)
@@ -550,7 +547,7 @@ def _residuals(flow_residual: np.ndarray, normal: np.ndarray, radial: np.ndarray
                      (config.flow_frames_per_sample, config.flow_frames_per_sample, config.growth_frames_per_sample))
 
 
-def _evidence(channels: _Channels, rows: np.ndarray, config: MotionConfig) -> tuple[float, np.ndarray, int]:
+def _evidence(channels: _Channels, rows: np.ndarray) -> tuple[float, np.ndarray, int]:
     """(score, per-channel z, frames with evidence) of a set of boxes: per channel the median residual over its
     uncertainty, `sqrt(random^2 / independent samples + systematic^2)`; the score is the length of the z's."""
     z = np.full(3, np.nan)
@@ -605,7 +602,7 @@ def _aperture_residual_vector(residual: np.ndarray, normal: np.ndarray) -> np.nd
 def _track_decision(tid: int, cls: str, channels: _Channels, rows: np.ndarray, box_score: np.ndarray,
                     flow: np.ndarray, predicted: np.ndarray, growth: np.ndarray, rho: np.ndarray,
                     config: MotionConfig) -> TrackMotion:
-    score, z, n_evidence = _evidence(channels, rows, config)
+    score, z, n_evidence = _evidence(channels, rows)
     moving_frames = int(np.sum(np.nan_to_num(box_score[rows], nan=-1.0) > config.threshold))
     if n_evidence == 0:
         return TrackMotion(tid, cls, "uncertain", float("nan"), 0.0, len(rows), 0, moving_frames,

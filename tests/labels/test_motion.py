@@ -95,11 +95,11 @@ def test_evidence_adds_up_over_a_track_but_not_past_the_systematic_error() -> No
     channels = _Channels(residual, np.full((n, 3), 10.0), np.tile([1.0, 0.0, 0.0], (n, 1)),
                          (config.flow_frames_per_sample, config.flow_frames_per_sample,
                           config.growth_frames_per_sample))
-    z = [_evidence(channels, np.arange(m), config)[1][0] for m in (4, 16, 64, 200)]
+    z = [_evidence(channels, np.arange(m))[1][0] for m in (4, 16, 64, 200)]
     assert z[0] == pytest.approx(10 / np.hypot(10, 1))
     assert z[1] == pytest.approx(10 / np.hypot(10 / 2, 1))
     assert z[0] < z[1] < z[2] < z[3] < 10.0  # capped by the systematic 1.0
-    score, _, frames = _evidence(channels, np.arange(16), config)
+    score, _, frames = _evidence(channels, np.arange(16))
     assert frames == 16 and score == pytest.approx(np.hypot(z[1], 0.0))
 
 
