@@ -58,6 +58,7 @@ class MotionConfig:
     min_density: float = 0.06  # per pixel (twice what background noise gives at night)
     hot_pixel_events: int = 25  # a pixel with more events than this in one window is hot: its events are dropped
     max_flow_px_s: float = 1200.0
+    road_below_px: float = 30.0  # rows this far below the horizon are road: they give k, the cells above the rotation
     tilt_prior_cells: float = 10.0  # pitch and roll rates are held near zero with the weight of this many cells
     omega_frames: int = 1  # the rotation is median-smoothed over this many frames on either side
     max_speed_per_height: float = 20.0  # k = T_z / camera height is searched from 0 to this (1/s)
@@ -338,6 +339,8 @@ def _measure_frame(x: np.ndarray, y: np.ndarray, t: np.ndarray, stride: int, box
         if not _enough((starts[c + 1] - starts[c]) * stride, float(cell * cell), config):
             continue
         centre = np.array([xf[idx].mean(), yf[idx].mean()])
+        if centre[1] > cy + config.road_below_px:  # the road's fast, blurred, aliased texture misleads the fit
+            continue
         guess, half = np.zeros(2), config.max_flow_px_s
         if previous is not None:
             guess = (rotational_basis(centre[:1], centre[1:], focal, cx, cy)[0] @ previous.omega
@@ -354,7 +357,7 @@ def _measure_frame(x: np.ndarray, y: np.ndarray, t: np.ndarray, stride: int, box
         xy = np.array(centres)
         omega, rho = fit_ego_motion(xy, np.array(flows), np.array(weights), focal, cx, cy, foe,
                                     config.tilt_prior_cells)
-        k, gain = _ground_speed(xf, yf, t, background & (y > cy + 30), omega, intrinsics, config)
+        k, gain = _ground_speed(xf, yf, t, background & (y > cy + config.road_below_px), omega, intrinsics, config)
         ego = EgoMotion(omega, xy, rho, k, gain)
     box_flow = np.full((len(boxes), 2), np.nan)
     box_normal = np.full((len(boxes), 3), np.nan)  # coherence, nx, ny
