@@ -52,20 +52,21 @@ class MotionConfig:
     cell_px: int = 64  # background flow is measured on a grid of cells this size
     max_cell_events: int = 600  # events per cell, per box and on the road, evenly subsampled above these
     max_box_events: int = 2000
-    max_ground_events: int = 20_000
+    max_ground_events: int = 8_000
     max_window_events: int = 200_000  # a busier window is evenly thinned to this (memory stays flat)
     min_events: int = 120  # fewer: no flow measured in that cell or box; nor with fewer than min_density events
     min_density: float = 0.06  # per pixel (twice what background noise gives at night)
     hot_pixel_events: int = 25  # a pixel with more events than this in one window is hot: its events are dropped
     max_flow_px_s: float = 1200.0
     road_below_px: float = 30.0  # rows this far below the horizon are road: they give k, the cells above the rotation
-    tilt_prior_cells: float = 10.0  # pitch and roll rates are held near zero with the weight of this many cells
+    tilt_prior_cells: float = 10.0  # the cells' pitch and roll rates are held near zero with this many cells' weight
+    max_pitch_correction: float = 0.1  # the road corrects the pitch rate by at most this (rad/s)
     omega_frames: int = 1  # the rotation is median-smoothed over this many frames on either side
     max_speed_per_height: float = 20.0  # k = T_z / camera height is searched from 0 to this (1/s)
     ground_min_gain: float = 1.2  # a frame's k counts when it sharpens the road this much over no motion ...
     k_frames: int = 5  # ... and k is the median of the frames that count within this many on either side
-    flow_floor_px_s: float = 12.0  # flow uncertainty of one frame: this, plus flow_size_px2_s over the box size
-    flow_size_px2_s: float = 300.0  # (few events in a small box pin its flow down loosely)
+    flow_floor_px_s: float = 6.5  # flow uncertainty of one frame: this, plus flow_size_px2_s over the box size
+    flow_size_px2_s: float = 165.0  # (few events pin a small box's flow loosely; measured on static boxes)
     growth_floor_s: float = 0.02  # box-growth uncertainty (1/s): this, plus label_noise_px over the box size and
     label_noise_px: float = 0.5  # the time span of the fit
     relative_error: float = 0.045  # systematic error of the static prediction (k, flat-ground depth)
@@ -230,31 +231,43 @@ def _ground_sharpness(x: np.ndarray, y: np.ndarray, t: np.ndarray, rot_x: np.nda
 
 
 @njit(fastmath=True)
-def _best_ground_speed(x: np.ndarray, y: np.ndarray, t: np.ndarray, rot_x: np.ndarray, rot_y: np.ndarray,
-                       horizon: float, focal: float, cx: float, cy: float, k_max: float
-                       ) -> tuple[float, float]:  # pragma: no cover - compiled
-    """(k, gain): the speed-to-height ratio whose ground-plane flow makes the road's events sharpest, searched on
-    41 values from 0 to k_max then refined three times, and the sharpness there over that at k = 0."""
+def _best_ground_motion(x: np.ndarray, y: np.ndarray, t: np.ndarray, rot_x: np.ndarray, rot_y: np.ndarray,
+                        pitch_x: np.ndarray, pitch_y: np.ndarray, horizon: float, focal: float, cx: float, cy: float,
+                        k_max: float, pitch_max: float) -> tuple[float, float, float]:  # pragma: no cover - compiled
+    """(k, pitch, gain): the speed-to-height ratio and the correction of the pitch rate (flow per unit pitch rate:
+    pitch_x, pitch_y) whose ground-plane flow makes the road's events sharpest, and the sharpness there over that
+    with no translation. k on 21 values from 0 to k_max, then both by a pattern search (the best of the eight
+    neighbours until none is better, then half the steps, four times)."""
     y0 = horizon - 10.0
     image = np.zeros((int(EVENT_HEIGHT - y0) + 20, EVENT_WIDTH + 2))
-    step = k_max / 40
-    best, top = 0.0, -1.0
-    for j in range(41):
-        value = _ground_sharpness(x, y, t, rot_x, rot_y, j * step, horizon, focal, cx, cy, image, y0)
+
+    def sharpness(k: float, pitch: float) -> float:
+        return _ground_sharpness(x, y, t, rot_x + pitch * pitch_x, rot_y + pitch * pitch_y, k, horizon, focal, cx,
+                                 cy, image, y0)
+
+    k, pitch, top = 0.0, 0.0, -1.0
+    for j in range(21):
+        value = sharpness(j * k_max / 20, 0.0)
         if value > top:
-            top, best = value, j * step
-    for _ in range(3):
-        centre = best
-        for j in range(-4, 5):
-            k = centre + j * step / 4
-            if k < 0 or j == 0:
-                continue
-            value = _ground_sharpness(x, y, t, rot_x, rot_y, k, horizon, focal, cx, cy, image, y0)
-            if value > top:
-                top, best = value, k
-        step /= 4
-    still = _ground_sharpness(x, y, t, rot_x, rot_y, 0.0, horizon, focal, cx, cy, image, y0)
-    return best, top / max(still, 1e-9)
+            top, k = value, j * k_max / 20
+    step_k, step_pitch = k_max / 40, pitch_max / 4
+    for _ in range(4):  # the two trade along a diagonal (both steepen the road's flow downwards): pattern search
+        for _ in range(8):
+            best_k, best_pitch = k, pitch
+            for a in range(-1, 2):
+                for b in range(-1, 2):
+                    trial_k, trial_pitch = k + a * step_k, pitch + b * step_pitch
+                    if (a == 0 and b == 0) or trial_k < 0 or abs(trial_pitch) > pitch_max:
+                        continue
+                    value = sharpness(trial_k, trial_pitch)
+                    if value > top:
+                        top, best_k, best_pitch = value, trial_k, trial_pitch
+            if best_k == k and best_pitch == pitch:
+                break
+            k, pitch = best_k, best_pitch
+        step_k /= 2
+        step_pitch /= 2
+    return k, pitch, top / max(sharpness(0.0, pitch), 1e-9)
 
 
 # ------------------------------------------------------------------------------------------------- geometry
@@ -357,8 +370,9 @@ def _measure_frame(x: np.ndarray, y: np.ndarray, t: np.ndarray, stride: int, box
         xy = np.array(centres)
         omega, rho = fit_ego_motion(xy, np.array(flows), np.array(weights), focal, cx, cy, foe,
                                     config.tilt_prior_cells)
-        k, gain = _ground_speed(xf, yf, t, background & (y > cy + config.road_below_px), omega, intrinsics, config)
-        ego = EgoMotion(omega, xy, rho, k, gain)
+        road = background & (y > cy + config.road_below_px)
+        k, pitch, gain = _ground_motion(xf, yf, t, road, omega, intrinsics, config)
+        ego = EgoMotion(omega + np.array([pitch, 0.0, 0.0]), xy, rho, k, gain)
     box_flow = np.full((len(boxes), 2), np.nan)
     box_normal = np.full((len(boxes), 3), np.nan)  # coherence, nx, ny
     for i, (x1, y1, x2, y2) in enumerate(boxes):
@@ -373,18 +387,22 @@ def _measure_frame(x: np.ndarray, y: np.ndarray, t: np.ndarray, stride: int, box
     return _FrameMeasure(ego, box_flow, box_normal)
 
 
-def _ground_speed(xf: np.ndarray, yf: np.ndarray, t: np.ndarray, road: np.ndarray, omega: np.ndarray,
-                  intrinsics: tuple[float, float, float], config: MotionConfig) -> tuple[float, float]:
-    """(k, gain) of the background events below the horizon (the road), NaN with too few of them."""
+def _ground_motion(xf: np.ndarray, yf: np.ndarray, t: np.ndarray, road: np.ndarray, omega: np.ndarray,
+                   intrinsics: tuple[float, float, float], config: MotionConfig) -> tuple[float, float, float]:
+    """(k, pitch correction, gain) from the background events below the horizon (the road), NaN with too few of
+    them. The road's known depth pins down the pitch rate better than the cells do (a car pitches on its springs
+    at 1-3 Hz: the cells' fit is held near zero)."""
     focal, cx, cy = intrinsics
     idx = _subsample(np.flatnonzero(road), config.max_ground_events)
     if len(idx) < config.min_events:
-        return float("nan"), float("nan")
-    rotation = rotational_basis(xf[idx], yf[idx], focal, cx, cy) @ omega
-    k, gain = _best_ground_speed(xf[idx], yf[idx], t[idx], np.ascontiguousarray(rotation[:, 0]),
-                                 np.ascontiguousarray(rotation[:, 1]), cy, focal, cx, cy,
-                                 config.max_speed_per_height)
-    return float(k), float(gain)
+        return float("nan"), 0.0, float("nan")
+    basis = rotational_basis(xf[idx], yf[idx], focal, cx, cy)
+    rotation = basis @ omega
+    k, pitch, gain = _best_ground_motion(xf[idx], yf[idx], t[idx], np.ascontiguousarray(rotation[:, 0]),
+                                         np.ascontiguousarray(rotation[:, 1]), np.ascontiguousarray(basis[:, 0, 0]),
+                                         np.ascontiguousarray(basis[:, 1, 0]), cy, focal, cx, cy,
+                                         config.max_speed_per_height, config.max_pitch_correction)
+    return float(k), float(pitch), float(gain)
 
 
 def _nearest_rho(ego: EgoMotion, point: np.ndarray) -> float:

@@ -19,7 +19,7 @@ from dsecmod.labels.motion import (
     DECISIONS,
     MotionConfig,
     _best_flow,
-    _best_ground_speed,
+    _best_ground_motion,
     _Channels,
     _evidence,
     estimate_motion,
@@ -63,14 +63,15 @@ def test_ego_motion_fit_recovers_rotation_and_depths() -> None:
     assert np.median(np.abs(fitted_rho[6:] - rho[6:])) < 0.05
 
 
-@pytest.mark.parametrize("k", [0.0, 2.5, 7.0, 12.0])
-def test_ground_speed_is_the_k_that_sharpens_the_road(k: float) -> None:
-    """Texture points on a flat road, seen from a camera driving at k = speed / height and yawing: the search
-    finds k (to 3 %, or 0.2 /s) and gains sharpness over no motion when the road moves."""
+@pytest.mark.parametrize(("k", "pitch_error"), [(0.0, 0.0), (2.5, 0.04), (7.0, -0.06), (12.0, 0.02)])
+def test_ground_motion_is_the_k_and_pitch_that_sharpen_the_road(k: float, pitch_error: float) -> None:
+    """Texture points on a flat road, seen from a camera driving at k = speed / height, yawing and pitching, with
+    the pitch rate given off by `pitch_error`: the search finds k (to 3 %, or 0.2 /s) and the pitch correction (to
+    5 mrad/s where the road moves), and gains sharpness over no motion when the road moves."""
     rng = np.random.default_rng(2)
     focal, cx, cy = 560.0, 320.0, 240.0
     points = np.stack([rng.uniform(0, 640, 400), rng.uniform(cy + 35, 480, 400)], axis=1)
-    omega = np.array([0.0, 0.05, 0.0])
+    omega = np.array([0.03, 0.05, 0.0])
     t = rng.uniform(-0.025, 0.025, 30000)
     which = rng.integers(0, 400, 30000)
     start = points[which]
@@ -79,9 +80,13 @@ def test_ground_speed_is_the_k_that_sharpens_the_road(k: float) -> None:
     xy = start + flow * t[:, None]
     keep = (xy[:, 0] >= 0) & (xy[:, 0] < 640) & (xy[:, 1] > cy + 30) & (xy[:, 1] < 480)
     x, y, t = xy[keep, 0], xy[keep, 1], t[keep]
-    rotation = rotational_basis(x, y, focal, cx, cy) @ omega
-    found, gain = _best_ground_speed(x, y, t, rotation[:, 0].copy(), rotation[:, 1].copy(), cy, focal, cx, cy, 20.0)
+    basis = rotational_basis(x, y, focal, cx, cy)
+    rotation = basis @ (omega - [pitch_error, 0.0, 0.0])
+    found, correction, gain = _best_ground_motion(x, y, t, rotation[:, 0].copy(), rotation[:, 1].copy(),
+                                                  basis[:, 0, 0].copy(), basis[:, 1, 0].copy(), cy, focal, cx, cy,
+                                                  20.0, 0.1)
     assert abs(found - k) <= max(0.03 * k, 0.2)
+    assert abs(correction - pitch_error) <= 0.005
     assert gain >= 1.0 and (k == 0.0 or gain > 1.2)
 
 
