@@ -8,11 +8,11 @@ sideways), so e is the principal point; the camera is level (DSEC's mount), so t
 1. **Flow by contrast maximisation** (Gallego et al. 2018): the events of a 50 ms window in a cell of the image
    (or in a labelled box) are warped along a candidate flow to the window's centre; the flow that makes the
    warped image sharpest (the largest sum of squares of its bilinear vote) is the cell's flow, searched coarse to
-   fine. The rotation w per frame is fitted to the background cells (boxes masked) with one inverse depth per
-   cell, pitch and roll held near zero by a prior.
-2. **Speed from the road**: the road's events below the horizon are warped by the flow of the ground plane,
-   `u = B(p) w + k (y - y_horizon) / f (p - e)`, and k = T_z / camera height is the one number that makes them
-   sharpest (contrast maximisation with a parametric flow field, one parameter).
+   fine. The rotation w per frame is fitted to the background cells above the road (boxes masked) with one
+   inverse depth per cell, pitch and roll held near zero by a prior.
+2. **Speed and pitch from the road**: the road's events below the horizon are warped by the flow of the ground
+   plane, `u = B(p) w + k (y - y_horizon) / f (p - e)`, and k = T_z / camera height with a correction of w's
+   pitch rate are the two numbers that make them sharpest (contrast maximisation with a parametric flow field).
 3. **The static prediction of a box**: its ground contact (box bottom) gives its inverse depth
    `rho = k (y_bottom - y_horizon) / f`, hence the flow of its centre and the rate at which its box grows if it
    stands still. Measured against that: the flow of its events (step 1) and the growth of its labelled box. A
@@ -80,8 +80,8 @@ class MotionConfig:
 
 @dataclass(frozen=True)
 class EgoMotion:
-    """One frame's camera motion: rotation (rad/s, the camera's axes; the focus of expansion is the principal
-    point), the background cells' centres and inverse times to contact, and the road's speed-to-height ratio k with
+    """One frame's camera motion: rotation (rad/s, the camera's axes, its pitch rate corrected by the road; the
+    focus of expansion is the principal point), the background cells' centres and inverse times to contact, and the road's speed-to-height ratio k with
     its contrast gain (NaN where too few road events)."""
 
     omega: NDArray[np.float64]
