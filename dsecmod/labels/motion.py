@@ -81,8 +81,8 @@ class MotionConfig:
 @dataclass(frozen=True)
 class EgoMotion:
     """One frame's camera motion: rotation (rad/s, the camera's axes, its pitch rate corrected by the road; the
-    focus of expansion is the principal point), the background cells' centres and inverse times to contact, and the road's speed-to-height ratio k with
-    its contrast gain (NaN where too few road events)."""
+    focus of expansion is the principal point), the background cells' centres and inverse times to contact, and
+    the road's speed-to-height ratio k with its contrast gain (NaN where too few road events)."""
 
     omega: NDArray[np.float64]
     cell_xy: NDArray[np.float64]
@@ -389,9 +389,9 @@ def _measure_frame(x: np.ndarray, y: np.ndarray, t: np.ndarray, stride: int, box
 
 def _ground_motion(xf: np.ndarray, yf: np.ndarray, t: np.ndarray, road: np.ndarray, omega: np.ndarray,
                    intrinsics: tuple[float, float, float], config: MotionConfig) -> tuple[float, float, float]:
-    """(k, pitch correction, gain) from the background events below the horizon (the road), NaN with too few of
-    them. The road's known depth pins down the pitch rate better than the cells do (a car pitches on its springs
-    at 1-3 Hz: the cells' fit is held near zero)."""
+    """(k, pitch correction, gain) from the background events below the horizon (the road); with too few of them
+    k and gain are NaN and the pitch is left as it is. The road's known depth pins down the pitch rate better than
+    the cells do (a car pitches on its springs at 1-3 Hz: the cells' fit is held near zero)."""
     focal, cx, cy = intrinsics
     idx = _subsample(np.flatnonzero(road), config.max_ground_events)
     if len(idx) < config.min_events:
@@ -588,8 +588,9 @@ def _evidence(channels: _Channels, rows: np.ndarray) -> tuple[float, np.ndarray,
 
 def _box_growth(table: np.ndarray, boxes: np.ndarray, times_s: np.ndarray, config: MotionConfig
                 ) -> tuple[np.ndarray, np.ndarray]:
-    """Per box (`times_s` per box): the growth rate d log(size)/dt of its track's boxes (least squares over +-growth_frames, boxes
-    clear of the image border only) and the time span it was fitted over; NaN where fewer than 3 boxes."""
+    """Per box (`times_s` per box): the growth rate d log(size)/dt of its track's boxes (least squares over
+    +-growth_frames, boxes clear of the image border only) and the time span it was fitted over; NaN where fewer
+    than 3 boxes."""
     size = np.sqrt(np.clip(boxes[:, 2] - boxes[:, 0], 1e-3, None) * np.clip(boxes[:, 3] - boxes[:, 1], 1e-3, None))
     clear = ((boxes[:, 0] > 2) & (boxes[:, 1] > 2) & (boxes[:, 2] < EVENT_WIDTH - 2)
              & (boxes[:, 3] < EVENT_HEIGHT - 2))
