@@ -216,16 +216,17 @@ def _best_flow(x: np.ndarray, y: np.ndarray, t: np.ndarray, x0: float, y0: float
 
 
 @njit(fastmath=True)
-def _ground_sharpness(x: np.ndarray, y: np.ndarray, t: np.ndarray, rot_x: np.ndarray, rot_y: np.ndarray, k: float,
-                      horizon: float, focal: float, cx: float, cy: float, image: np.ndarray,
-                      y0: float) -> float:  # pragma: no cover - compiled
+def _ground_sharpness(x: np.ndarray, y: np.ndarray, t: np.ndarray, rot_x: np.ndarray, rot_y: np.ndarray,
+                      pitch_x: np.ndarray, pitch_y: np.ndarray, pitch: float, k: float, horizon: float, focal: float,
+                      cx: float, cy: float, image: np.ndarray, y0: float) -> float:  # pragma: no cover - compiled
     """Sum of squares of the bilinear vote of events warped to t = 0 by the ground plane's flow: their rotational
-    flow (rot_x, rot_y) plus the translation `k (y - horizon) / f (p - e)` with e at (cx, cy); rows from y0."""
+    flow (rot_x, rot_y) with `pitch` times the flow of a unit pitch rate (pitch_x, pitch_y) added, plus the
+    translation `k (y - horizon) / f (p - e)` with e at (cx, cy); rows from y0."""
     image[:] = 0.0
     for i in range(x.shape[0]):
         rho = k * (y[i] - horizon) / focal
-        gx = x[i] - (rot_x[i] + rho * (x[i] - cx)) * t[i]
-        gy = y[i] - (rot_y[i] + rho * (y[i] - cy)) * t[i] - y0
+        gx = x[i] - (rot_x[i] + pitch * pitch_x[i] + rho * (x[i] - cx)) * t[i]
+        gy = y[i] - (rot_y[i] + pitch * pitch_y[i] + rho * (y[i] - cy)) * t[i] - y0
         _vote(image, gx, gy)
     return _sum_of_squares(image)
 
@@ -242,8 +243,7 @@ def _best_ground_motion(x: np.ndarray, y: np.ndarray, t: np.ndarray, rot_x: np.n
     image = np.zeros((int(EVENT_HEIGHT - y0) + 20, EVENT_WIDTH + 2))
 
     def sharpness(k: float, pitch: float) -> float:
-        return _ground_sharpness(x, y, t, rot_x + pitch * pitch_x, rot_y + pitch * pitch_y, k, horizon, focal, cx,
-                                 cy, image, y0)
+        return _ground_sharpness(x, y, t, rot_x, rot_y, pitch_x, pitch_y, pitch, k, horizon, focal, cx, cy, image, y0)
 
     k, pitch, top = 0.0, 0.0, -1.0
     for j in range(21):
