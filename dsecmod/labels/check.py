@@ -19,7 +19,7 @@ from dataclasses import dataclass, fields
 from functools import cached_property
 from importlib import resources
 from pathlib import Path
-from typing import Literal, TypeVar
+from typing import Literal, TypeVar, cast
 
 import cv2
 import numpy as np
@@ -357,7 +357,7 @@ class Subject:
         is not 1.9999847 px wide for float32 corners)."""
         w, h = self.size
         c = self.config
-        return ~self.finite | ~(np.round(w, 2) >= c.min_box_w_px) | ~(np.round(h, 2) >= c.min_box_h_px)
+        return cast(np.ndarray, ~self.finite | ~(np.round(w, 2) >= c.min_box_w_px) | ~(np.round(h, 2) >= c.min_box_h_px))
 
     @cached_property
     def keys(self) -> TrackKeys:

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 import torch
@@ -45,7 +46,7 @@ def event_level_table() -> np.ndarray:
     `normalise_events`). Integer counts get their exact level; a fraction of an event (a resampled count) is
     floored to 1/256 first (within one level of the exact value)."""
     counts = np.arange(EVENT_COUNT_MAX * EVENT_LEVEL_STEPS + 1) / EVENT_LEVEL_STEPS
-    return np.round(255 * normalise_events(counts)).astype(np.uint8)
+    return cast(np.ndarray, np.round(255 * normalise_events(counts)).astype(np.uint8))
 
 
 EVENT_LEVELS = event_level_table()

@@ -9,6 +9,8 @@ concatenated along channels before the MOC heads. See docs/model.md for the vari
 
 from __future__ import annotations
 
+from typing import cast
+
 import torch
 import torch.nn.functional as F
 from torch import nn
@@ -97,23 +99,19 @@ class MocNet(nn.Module):
         event_stages = None
         if self.event is not None:
             event_stages = [p(x) for p, x in zip(self.event_projection, self.event.stages(events))]
-        features: torch.Tensor
         if rgb_stages is None:
             assert self.event_decoder is not None and event_stages is not None  # an events-only variant
-            features = self.event_decoder(event_stages[-1])
-            return features
+            return cast(torch.Tensor, self.event_decoder(event_stages[-1]))
         assert self.rgb_decoder is not None  # built with self.rgb
         if event_stages is None:
-            features = self.rgb_decoder(rgb_stages[-1])
-            return features
+            return cast(torch.Tensor, self.rgb_decoder(rgb_stages[-1]))
         assert self.event_decoder is not None  # built with self.event
         rgb_up, event_up = self.rgb_decoder(rgb_stages[-1]), self.event_decoder(event_stages[-1])
         if self.late_fusion is not None:
-            features = self.late_fusion(rgb_up, event_up)
-            return features
+            return cast(torch.Tensor, self.late_fusion(rgb_up, event_up))
         assert self.fusions is not None and self.aggregation is not None  # both streams, fused at every stage
         fused = [f(r, e) for f, r, e in zip(self.fusions, [*rgb_stages, rgb_up], [*event_stages, event_up])]
-        features = fused[0]
+        features: torch.Tensor = fused[0]
         for aggregate, current in zip(self.aggregation, fused[1:]):
             features = aggregate(torch.cat([current, resize(features, current.shape[-2:])], dim=1))
         return features

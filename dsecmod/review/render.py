@@ -7,6 +7,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 from dataclasses import dataclass
+from typing import cast
 
 import cv2
 import numpy as np
@@ -25,7 +26,7 @@ def _ramp(value: np.ndarray) -> np.ndarray:
 
 
 def _colour(on: np.ndarray, off: np.ndarray) -> np.ndarray:
-    return np.minimum(on[..., None] * ON_RGB + off[..., None] * OFF_RGB, 255).astype(np.uint8)
+    return cast(np.ndarray, np.minimum(on[..., None] * ON_RGB + off[..., None] * OFF_RGB, 255).astype(np.uint8))
 
 
 # a polarity histogram's pixel, its OFF and ON counts clipped at COUNT_FULL_SCALE, is one of LEVELS^2 levels

@@ -12,7 +12,7 @@ import os
 import shutil
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
-from typing import Never
+from typing import Never, cast
 
 import cv2
 import numpy as np
@@ -231,7 +231,7 @@ class _Cameras:
 
 
 def _log_intensity(image: np.ndarray, epsilon: float) -> np.ndarray:
-    return cv2.log(image + np.float32(epsilon)).ravel()
+    return cast(np.ndarray, cv2.log(image + np.float32(epsilon))).ravel()
 
 
 def _simulate_events(path: Path, config: SynthConfig, light: Illumination, rng: np.random.Generator,

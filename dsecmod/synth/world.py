@@ -7,7 +7,7 @@ vehicle drives along +Z in the right lane; the rectified left event camera (camR
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -251,4 +251,4 @@ def _stop_factor(t: np.ndarray, start_s: float) -> np.ndarray:
     """1 before `start_s`, a cosine ramp down to 0 over STOP_RAMP_S, 0 for STOP_HOLD_S, a ramp back up to 1."""
     down = np.clip((t - start_s) / STOP_RAMP_S, 0.0, 1.0)
     up = np.clip((t - start_s - STOP_RAMP_S - STOP_HOLD_S) / STOP_RAMP_S, 0.0, 1.0)
-    return 0.5 * (1 + np.cos(np.pi * down)) + 0.5 * (1 - np.cos(np.pi * up))
+    return cast(np.ndarray, 0.5 * (1 + np.cos(np.pi * down)) + 0.5 * (1 - np.cos(np.pi * up)))

@@ -27,7 +27,7 @@ import importlib
 from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, cast
 
 from dsecmod.errors import DsecmodError
 
@@ -67,16 +67,14 @@ class LabelFormat:
             raise DsecmodError(f"{self.name} labels bring their own classes; a taxonomy is for {pickers}", src,
                                "leave --taxonomy out")
         module, src = self._load(), Path(src)
-        result: ImportResult
         if self.needs_sequence:
-            result = module.read(src, None if sequence_dir is None else str(sequence_dir))
-            return result
+            return cast("ImportResult", module.read(src, None if sequence_dir is None else str(sequence_dir)))
         name = None if sequence_dir is None else Path(sequence_dir).name
         chosen = {} if taxonomy is None else {"taxonomy": taxonomy}
         stamps = _image_timestamps(sequence_dir) if self.takes_timestamps and sequence_dir is not None else None
         result = module.read(src, name, **chosen) if stamps is None else \
             module.read(src, name, **chosen, timestamps={name: stamps})
-        return result
+        return cast("ImportResult", result)
 
     def write(self, sets: dict[str, LabelSet], out: str | Path, split: Split | None = None,
               overwrite: bool = False, sequence_dir: str | Path | None = None) -> list[str]:

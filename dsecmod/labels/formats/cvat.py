@@ -309,9 +309,9 @@ def _encode(label_set: LabelSet, tax: Taxonomy, path: Path) -> bytes:
     for number, (first, end) in enumerate(zip(bounds[:-1], bounds[1:])):
         element = ET.SubElement(root, "track", id=str(number), label=tax.classes[classes[first]], source="manual")
         for i in range(first, end):
-            box = dict(zip(("xtl", "ytl", "xbr", "ybr"), corners[i].tolist()), z_order="0")
+            box: dict[str, str] = dict(zip(("xtl", "ytl", "xbr", "ybr"), map(str, corners[i].tolist())), z_order="0")
             for f, hidden in [(frame[i], "0")] + ([(frame[i] + 1, "1")] if ended[i] else []):
-                shape = ET.SubElement(element, "box", frame=str(f), outside=hidden, occluded="0", keyframe="1", **box)
+                shape = ET.SubElement(element, "box", {"frame": str(f), "outside": hidden, "occluded": "0", "keyframe": "1", **box})
                 ET.SubElement(shape, "attribute", name="moving").text = str(flags[i])
                 ET.SubElement(shape, "attribute", name="track_id").text = str(track[i])
     ET.indent(root)
