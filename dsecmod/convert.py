@@ -68,8 +68,10 @@ FINAL_NAMES = frozenset({META_FILE, FRAMES_FILE, EVENTS_FILE, RGB_DIR, "labels.c
 PARTIAL_NAMES = FINAL_NAMES | {SEGMENTS_DIR, RUN_KEY_FILE}
 SUBFOLDER_FILES = {RGB_DIR: re.compile(r"\d{6}\.png(\.tmp)?"), SEGMENTS_DIR: re.compile(r"\d{6}\.h5(\.tmp)?")}
 INTERPOLATION_CHOICES: tuple[Interpolation | Literal["auto"], ...] = ("auto", *INTERPOLATION_NAMES)
-CONFIG_FIX = ("see docs/convert.md for the config keys (windows, representation, representation_params, target, "
-              "interpolation, segment_frames)")
+CONFIG_FIX = (
+    "see docs/convert.md for the config keys (windows, representation, representation_params, target, "
+    "interpolation, segment_frames)"
+)
 
 
 @dataclass(frozen=True)
@@ -80,7 +82,9 @@ class ConvertConfig:
     representation: str = "polarity_histogram"
     representation_params: dict[str, Any] = field(default_factory=dict)
     target: Target = "rectified"
-    interpolation: Interpolation | Literal["auto"] = "auto"  # RGB warp: linear into the rectified frame, cubic into the distorted one
+    interpolation: Interpolation | Literal["auto"] = (
+        "auto"  # RGB warp: linear into the rectified frame, cubic into the distorted one
+    )
     segment_frames: int = DEFAULT_SEGMENT_FRAMES
 
     def __post_init__(self) -> None:
@@ -101,8 +105,14 @@ class ConvertConfig:
         if path is not None:
             path = Path(path)
             data = read_yaml_mapping(path, "convert config", CONFIG_FIX)
-            unknown = set(data) - {"windows", "representation", "representation_params", "target", "interpolation",
-                                   "segment_frames"}
+            unknown = set(data) - {
+                "windows",
+                "representation",
+                "representation_params",
+                "target",
+                "interpolation",
+                "segment_frames",
+            }
             if unknown:
                 raise DsecmodError(f"unknown config keys {sorted(unknown)}", path, CONFIG_FIX)
         try:
@@ -175,20 +185,27 @@ class SegmentResult:
     seconds: float
 
 
-def plan_sequence(source: str | Path, out_root: Path, config: ConvertConfig, frames: slice | None = None,
-                  labels: Path | None = None) -> Plan:
+def plan_sequence(
+    source: str | Path, out_root: Path, config: ConvertConfig, frames: slice | None = None, labels: Path | None = None
+) -> Plan:
     """Check the sequence and compute every window; errors name the file and the fix."""
     seq = Sequence(source)
     timing = seq.frame_timing
     if not timing.n_frames:
-        raise DsecmodError("the sequence has no frames (no image timestamps)", seq.require("timestamps"),
-                           "convert a sequence with images, or unzip its timestamps again")
+        raise DsecmodError(
+            "the sequence has no frames (no image timestamps)",
+            seq.require("timestamps"),
+            "convert a sequence with images, or unzip its timestamps again",
+        )
     chosen = np.arange(timing.n_frames)[_frame_slice(frames, timing.n_frames, seq.path)]
     odd = odd_image_sizes([seq.image_paths[i] for i in chosen])  # also checks that images and timestamps agree
     if odd:
         path, (w, h) = odd[0]
-        raise DsecmodError(f"image is {w}x{h}, DSEC's rectified RGB is {RGB_WIDTH}x{RGB_HEIGHT} "
-                           f"({len(odd)} such images)", path, "unzip this sequence's image archive again")
+        raise DsecmodError(
+            f"image is {w}x{h}, DSEC's rectified RGB is {RGB_WIDTH}x{RGB_HEIGHT} ({len(odd)} such images)",
+            path,
+            "unzip this sequence's image archive again",
+        )
     seq.rectify_map  # noqa: B018  (its shape, before any work)
     bounds: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     for window in config.windows:
@@ -205,10 +222,20 @@ def plan_sequence(source: str | Path, out_root: Path, config: ConvertConfig, fra
         raise DsecmodError(
             f"the event windows of {len(bad)} frames (first {bad[0]}) reach outside the events ({first}..{last} us): "
             f"the image timestamps in {seq.require('timestamps')} do not cover the events",
-            events_path, "convert only covered frames with --frames A:B, or check that the files belong together")
+            events_path,
+            "convert only covered frames with --frames A:B, or check that the files belong together",
+        )
     label_path = sequence_labels(labels, seq.name) if labels else seq.find("labels")
-    return Plan(source=seq.path, name=seq.name, out=out_root / seq.name, config=config, frames=chosen,
-                bounds=bounds, labels=label_path, source_fingerprint=source_fingerprint(seq, label_path))
+    return Plan(
+        source=seq.path,
+        name=seq.name,
+        out=out_root / seq.name,
+        config=config,
+        frames=chosen,
+        bounds=bounds,
+        labels=label_path,
+        source_fingerprint=source_fingerprint(seq, label_path),
+    )
 
 
 def sequence_labels(labels: Path, sequence: str) -> Path:
@@ -218,8 +245,11 @@ def sequence_labels(labels: Path, sequence: str) -> Path:
         return labels
     path = labels / sequence / "labels.csv"
     if not path.is_file():
-        raise DsecmodError(f"the labels folder has no labels for {sequence} ({sequence}/labels.csv)", labels,
-                           "give the folder `dsecmod labels import` wrote for these sequences, or a labels.csv")
+        raise DsecmodError(
+            f"the labels folder has no labels for {sequence} ({sequence}/labels.csv)",
+            labels,
+            "give the folder `dsecmod labels import` wrote for these sequences, or a labels.csv",
+        )
     return path
 
 
@@ -229,11 +259,17 @@ def _frame_slice(frames: slice | None, n_frames: int, folder: Path) -> slice:
     if frames is None:
         return slice(None)
     start, stop = frames.start, frames.stop
-    if (start is not None and start >= n_frames) or (stop is not None and stop > n_frames) \
-            or not len(range(n_frames)[frames]):
+    if (
+        (start is not None and start >= n_frames)
+        or (stop is not None and stop > n_frames)
+        or not len(range(n_frames)[frames])
+    ):
         text = f"{'' if start is None else start}:{'' if stop is None else stop}"
-        raise DsecmodError(f"--frames {text} reaches outside the sequence's {n_frames} frames", folder,
-                           f"give --frames A:B with 0 <= A < B <= {n_frames}")
+        raise DsecmodError(
+            f"--frames {text} reaches outside the sequence's {n_frames} frames",
+            folder,
+            f"give --frames A:B with 0 <= A < B <= {n_frames}",
+        )
     return frames
 
 
@@ -246,12 +282,16 @@ def source_fingerprint(seq: Sequence, labels: Path | None) -> str:
 
 
 @cache
-def _aligner(source: str, target: Target, interpolation: Interpolation | Literal["auto"]
-             ) -> tuple[Sequence, RgbAligner, EventRectifier]:
+def _aligner(
+    source: str, target: Target, interpolation: Interpolation | Literal["auto"]
+) -> tuple[Sequence, RgbAligner, EventRectifier]:
     """Per process: the sequence, its RGB aligner and event rectifier (lookup tables are built once)."""
     seq = Sequence(source)
-    return (seq, RgbAligner.create(seq.calibration, target, seq.rectify_map, interpolation),
-            EventRectifier.create(seq.rectify_map, target))
+    return (
+        seq,
+        RgbAligner.create(seq.calibration, target, seq.rectify_map, interpolation),
+        EventRectifier.create(seq.rectify_map, target),
+    )
 
 
 def convert_segment(plan: Plan, start: int, stop: int) -> SegmentResult:
@@ -280,19 +320,26 @@ def convert_segment(plan: Plan, start: int, stop: int) -> SegmentResult:
             raw_lo, raw_hi = np.searchsorted(events.t, t0s), np.searchsorted(events.t, t1s)
             counts[:, w_index] = raw_hi - raw_lo
             if lut is not None:
-                tensors = [rep.through_map(events.x[a:b], events.y[a:b], events.p[a:b], lut,
-                                           rectifier.width, EVENT_HEIGHT, EVENT_WIDTH)
-                           for a, b in zip(raw_lo, raw_hi)]
+                tensors = [
+                    rep.through_map(
+                        events.x[a:b], events.y[a:b], events.p[a:b], lut, rectifier.width, EVENT_HEIGHT, EVENT_WIDTH
+                    )
+                    for a, b in zip(raw_lo, raw_hi)
+                ]
             else:
-                tensors = [rep.of_window(rectified.x, rectified.y, rectified.p, rectified.t, int(t0), int(t1),
-                                         EVENT_HEIGHT, EVENT_WIDTH) for t0, t1 in zip(t0s, t1s)]
+                tensors = [
+                    rep.of_window(
+                        rectified.x, rectified.y, rectified.p, rectified.t, int(t0), int(t1), EVENT_HEIGHT, EVENT_WIDTH
+                    )
+                    for t0, t1 in zip(t0s, t1s)
+                ]
             stack = np.stack(tensors)
-            out.create_dataset(window.name, data=stack, chunks=(1, *stack.shape[1:]), track_times=False,
-                              **blosc_zstd(bitshuffle=False))
+            out.create_dataset(
+                window.name, data=stack, chunks=(1, *stack.shape[1:]), track_times=False, **blosc_zstd(bitshuffle=False)
+            )
         out.attrs["counts"] = counts  # events per (frame, window) before rectification
     crash_point("convert.segment")
-    return SegmentResult(start=start, frames=len(frames), events_read=len(events),
-                         seconds=time.perf_counter() - began)
+    return SegmentResult(start=start, frames=len(frames), events_read=len(events), seconds=time.perf_counter() - began)
 
 
 def _finished_segments(plan: Plan) -> set[int]:
@@ -326,8 +373,11 @@ def _not_ours(folder: Path, names: frozenset[str], marked: bool) -> str | None:
     for sub, pattern in SUBFOLDER_FILES.items():  # one level down: rgb/ holds frames only, segments/ segments only
         if sub in entries:
             inside = folder / sub
-            strangers += [f"{sub}/{p.name}" for p in (sorted(inside.iterdir()) if inside.is_dir() else [])
-                          if not (p.is_file() and not p.is_symlink() and pattern.fullmatch(p.name))]
+            strangers += [
+                f"{sub}/{p.name}"
+                for p in (sorted(inside.iterdir()) if inside.is_dir() else [])
+                if not (p.is_file() and not p.is_symlink() and pattern.fullmatch(p.name))
+            ]
     if strangers:
         return f"it holds {strangers[0]}, which dsecmod does not write"
     if entries and not marked:
@@ -348,16 +398,23 @@ def _check_place(plan: Plan) -> None:
     finished conversion, OUT/.<seq>.partial absent or a conversion in progress, OUT/.<seq>.replaced absent or an
     older conversion being replaced."""
     key = plan.partial / RUN_KEY_FILE
-    partial_marked = key.is_file() or _meta_run_key(plan.partial) is not None or (
-        plan.partial.is_dir() and {p.name for p in plan.partial.iterdir()} <= {f"{RUN_KEY_FILE}.tmp"})
+    partial_marked = (
+        key.is_file()
+        or _meta_run_key(plan.partial) is not None
+        or (plan.partial.is_dir() and {p.name for p in plan.partial.iterdir()} <= {f"{RUN_KEY_FILE}.tmp"})
+    )
     for folder, names, marked, what in (
-            (plan.out, FINAL_NAMES, _meta_run_key(plan.out) is not None, "a finished dsecmod conversion"),
-            (plan.partial, PARTIAL_NAMES, partial_marked, "a dsecmod conversion in progress"),
-            (plan.replaced, FINAL_NAMES, _meta_run_key(plan.replaced) is not None, "a replaced dsecmod conversion")):
+        (plan.out, FINAL_NAMES, _meta_run_key(plan.out) is not None, "a finished dsecmod conversion"),
+        (plan.partial, PARTIAL_NAMES, partial_marked, "a dsecmod conversion in progress"),
+        (plan.replaced, FINAL_NAMES, _meta_run_key(plan.replaced) is not None, "a replaced dsecmod conversion"),
+    ):
         reason = _not_ours(folder, names, marked)
         if reason:
-            raise DsecmodError(f"is in the way and is not {what} ({reason}); dsecmod removes only its own folders",
-                               folder, "choose another --out, or move it away")
+            raise DsecmodError(
+                f"is in the way and is not {what} ({reason}); dsecmod removes only its own folders",
+                folder,
+                "choose another --out, or move it away",
+            )
 
 
 def _remove(folder: Path, markers: tuple[str, ...]) -> None:
@@ -447,8 +504,14 @@ def _merge(plan: Plan) -> None:
             first = open_h5(folder / f"{segments[0][0]:06d}.h5", "segment")
             template = first[name]
             shape = (len(plan.frames), *template.shape[1:])
-            ds = out.create_dataset(name, shape=shape, dtype=template.dtype, chunks=(1, *shape[1:]),
-                                    track_times=False, **blosc_zstd(bitshuffle=False))
+            ds = out.create_dataset(
+                name,
+                shape=shape,
+                dtype=template.dtype,
+                chunks=(1, *shape[1:]),
+                track_times=False,
+                **blosc_zstd(bitshuffle=False),
+            )
             first.close()
             for a, _ in segments:
                 with open_h5(folder / f"{a:06d}.h5", "segment") as seg:
@@ -463,12 +526,15 @@ def _merge(plan: Plan) -> None:
     counts_all = np.concatenate(counts)
     seq = Sequence(plan.source)  # one reading of its timestamps and calibration for everything below
     timing = seq.frame_timing
-    record = FrameRecord(frame=plan.frames, t_us=timing.timestamps_us[plan.frames],
-                         exposure_start_us=timing.exposure_start_us[plan.frames],
-                         exposure_end_us=timing.exposure_end_us[plan.frames],
-                         window_t0_us={w: plan.bounds[w][0] for w in windows},
-                         window_t1_us={w: plan.bounds[w][1] for w in windows},
-                         window_events={w: counts_all[:, i] for i, w in enumerate(windows)})
+    record = FrameRecord(
+        frame=plan.frames,
+        t_us=timing.timestamps_us[plan.frames],
+        exposure_start_us=timing.exposure_start_us[plan.frames],
+        exposure_end_us=timing.exposure_end_us[plan.frames],
+        window_t0_us={w: plan.bounds[w][0] for w in windows},
+        window_t1_us={w: plan.bounds[w][1] for w in windows},
+        window_events={w: counts_all[:, i] for i, w in enumerate(windows)},
+    )
     write_bytes_atomic(plan.partial / FRAMES_FILE, record.csv_bytes())
     crash_point("convert.frames")
     _carry_labels(plan, seq)
@@ -492,8 +558,11 @@ def _carry_labels(plan: Plan, seq: Sequence) -> None:
     source = meta.source if meta else str(plan.labels)
     n_frames = seq.frame_timing.n_frames
     taxonomy = meta.taxonomy if meta else LabelsMeta.taxonomy  # the labels' own: the release's is `moving`
-    write_labels(plan.partial, table, LabelsMeta(sequence=plan.name, source=source, taxonomy=taxonomy,
-                                                 frame_space=frame_space, n_frames=n_frames))
+    write_labels(
+        plan.partial,
+        table,
+        LabelsMeta(sequence=plan.name, source=source, taxonomy=taxonomy, frame_space=frame_space, n_frames=n_frames),
+    )
 
 
 def converted_meta(plan: Plan, seq: Sequence, record: FrameRecord) -> ConvertedMeta:
@@ -536,9 +605,17 @@ class SequenceReport:
     boxes_past_end: int = 0  # label rows on frames the sequence does not have (not carried)
 
 
-def convert(sources: list[Path], out_root: Path, config: ConvertConfig, workers: int = 1,
-            frames: slice | None = None, labels: Path | None = None, progress: bool = True,
-            stop_after_segments: int | None = None, executor: str = "local") -> list[SequenceReport]:
+def convert(
+    sources: list[Path],
+    out_root: Path,
+    config: ConvertConfig,
+    workers: int = 1,
+    frames: slice | None = None,
+    labels: Path | None = None,
+    progress: bool = True,
+    stop_after_segments: int | None = None,
+    executor: str = "local",
+) -> list[SequenceReport]:
     """Convert every sequence; segments of all sequences share one pool of `workers` processes (or Ray tasks).
     The whole run holds OUT's lock: a second run into the same OUT fails at once.
 
@@ -573,8 +650,9 @@ def _boxes_past_end(plan: Plan) -> int:
     return int(np.count_nonzero(table["frame"] >= Sequence(plan.source).frame_timing.n_frames))
 
 
-def _convert_plans(plans: list[Plan], workers: int, progress: bool, stop_after_segments: int | None,
-                   executor: str) -> list[SequenceReport]:
+def _convert_plans(
+    plans: list[Plan], workers: int, progress: bool, stop_after_segments: int | None, executor: str
+) -> list[SequenceReport]:
     reports: list[SequenceReport] = []
     pending: list[tuple[Plan, int, int]] = []
     bars: dict[str, tqdm[NoReturn]] = {}
@@ -587,11 +665,16 @@ def _convert_plans(plans: list[Plan], workers: int, progress: bool, stop_after_s
         if state == "fresh":
             _start(plan)
         done = {a for a, _ in plan.segments()} if state == "merged" else _finished_segments(plan)
-        status = ("replaced" if os.path.lexists(plan.out) else
-                  "resumed" if state != "fresh" and done else "converted")
+        status = "replaced" if os.path.lexists(plan.out) else "resumed" if state != "fresh" and done else "converted"
         reports.append(SequenceReport(plan.name, status))
-        bars[plan.name] = tqdm(total=len(plan.frames), desc=plan.name, unit="frame", disable=not progress,
-                               initial=sum(b - a for a, b in plan.segments() if a in done), mininterval=0.5)
+        bars[plan.name] = tqdm(
+            total=len(plan.frames),
+            desc=plan.name,
+            unit="frame",
+            disable=not progress,
+            initial=sum(b - a for a, b in plan.segments() if a in done),
+            mininterval=0.5,
+        )
         todo = [(plan, a, b) for a, b in plan.segments() if a not in done]
         pending += todo
         if not todo:

@@ -79,15 +79,20 @@ class FrameRecord:
             header = next(reader, [])
             rows = np.array([[int(v) for v in row] for row in reader], dtype=np.int64).reshape(-1, len(header))
         except (ValueError, csv.Error):  # UnicodeDecodeError is a ValueError
-            raise DsecmodError("frames.csv holds a non-integer value, a short row or bytes that are not text", path,
-                               AGAIN_FIX) from None
+            raise DsecmodError(
+                "frames.csv holds a non-integer value, a short row or bytes that are not text", path, AGAIN_FIX
+            ) from None
         col = {name: rows[:, i] for i, name in enumerate(header)}
         try:
-            return cls(frame=col["frame"], t_us=col["t_us"], exposure_start_us=col["exposure_start_us"],
-                       exposure_end_us=col["exposure_end_us"],
-                       window_t0_us={w: col[f"{w}_t0_us"] for w in windows},
-                       window_t1_us={w: col[f"{w}_t1_us"] for w in windows},
-                       window_events={w: col[f"{w}_events"] for w in windows})
+            return cls(
+                frame=col["frame"],
+                t_us=col["t_us"],
+                exposure_start_us=col["exposure_start_us"],
+                exposure_end_us=col["exposure_end_us"],
+                window_t0_us={w: col[f"{w}_t0_us"] for w in windows},
+                window_t1_us={w: col[f"{w}_t1_us"] for w in windows},
+                window_events={w: col[f"{w}_events"] for w in windows},
+            )
         except KeyError as exc:
             raise DsecmodError(f"frames.csv lacks column {exc}", path, AGAIN_FIX) from None
 
@@ -148,8 +153,11 @@ class ConvertedSequence:
             raise DsecmodError("not a converted sequence (no meta.yaml)", folder, CONVERT_FIX)
         for needed in (FRAMES_FILE, EVENTS_FILE, RGB_DIR):
             if not (folder / needed).exists():
-                raise DsecmodError(f"converted sequence lacks {needed}", folder / needed,
-                                   "convert it again (a finished conversion always has it)")
+                raise DsecmodError(
+                    f"converted sequence lacks {needed}",
+                    folder / needed,
+                    "convert it again (a finished conversion always has it)",
+                )
         return cls(folder, ConvertedMeta.read(folder))
 
     @property
@@ -180,8 +188,11 @@ class ConvertedSequence:
         """The row of original frame index `frame`."""
         rows = np.flatnonzero(self.frames.frame == frame)
         if not len(rows):
-            raise DsecmodError(f"frame {frame} was not converted", self.folder / FRAMES_FILE,
-                               f"use a frame in {self.frames.frame[0]}..{self.frames.frame[-1]}")
+            raise DsecmodError(
+                f"frame {frame} was not converted",
+                self.folder / FRAMES_FILE,
+                f"use a frame in {self.frames.frame[0]}..{self.frames.frame[-1]}",
+            )
         return int(rows[0])
 
     def rgb_path(self, row: int) -> Path:
@@ -209,8 +220,9 @@ class ConvertedSequence:
         if rows == 0:
             raise DsecmodError("frames.csv holds no frame", frames_path, AGAIN_FIX)
         if rows != self.meta.frames:
-            raise DsecmodError(f"frames.csv holds {rows} rows, meta.yaml says {self.meta.frames}", frames_path,
-                               AGAIN_FIX)
+            raise DsecmodError(
+                f"frames.csv holds {rows} rows, meta.yaml says {self.meta.frames}", frames_path, AGAIN_FIX
+            )
         with self.events() as f:
             for w in self.window_names:
                 held = len(f[w]) if w in f else None

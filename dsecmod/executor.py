@@ -36,8 +36,9 @@ T = TypeVar("T", bound=tuple[Any, ...])
 R = TypeVar("R")
 
 
-def run_tasks(fn: Callable[..., R], tasks: Iterable[T], executor: str = "local", workers: int = 1
-              ) -> Iterator[tuple[T, R]]:
+def run_tasks(
+    fn: Callable[..., R], tasks: Iterable[T], executor: str = "local", workers: int = 1
+) -> Iterator[tuple[T, R]]:
     """`fn(*task)` for every task, yielded as `(task, result)` in the order they finish (inline: in order).
     At most 2 x `workers` tasks are in flight (`ray` with `workers` < 1: twice the cluster's CPUs)."""
     if executor not in EXECUTORS:
@@ -92,8 +93,9 @@ def _run_ray(fn: Callable[..., R], tasks: list[T], workers: int) -> Iterator[tup
     try:
         import ray
     except ImportError:
-        raise DsecmodError("--executor ray needs the ray package", fix="pip install 'ray>=2.9' (or use --executor "
-                           "local)") from None
+        raise DsecmodError(
+            "--executor ray needs the ray package", fix="pip install 'ray>=2.9' (or use --executor local)"
+        ) from None
     if not ray.is_initialized():
         ray.init()  # RAY_ADDRESS (or `ray start`'s cluster) if there is one, else a local instance
     limit = 2 * workers if workers >= 1 else max(2, 2 * int(ray.cluster_resources().get("CPU", 1)))

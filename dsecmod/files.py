@@ -85,8 +85,9 @@ def output_folder(path: str | Path, what: str = "output folder") -> Path:
     path = Path(path)
     for part in (path, *path.parents):
         if part.exists() and not part.is_dir():
-            raise DsecmodError(f"the {what} is in the way of a file", part,
-                               "choose another output path, or move the file away")
+            raise DsecmodError(
+                f"the {what} is in the way of a file", part, "choose another output path, or move the file away"
+            )
     try:
         path.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -102,8 +103,11 @@ def refuse_overlap(output: Path, inputs: Iterable[Path], what: str = "output") -
     for source in inputs:
         src = Path(source).resolve()
         if out == src or src.is_relative_to(out) or out.is_relative_to(src):
-            raise DsecmodError(f"the {what} {output} would overlap the input {source}", output,
-                               "write the output to a folder outside the input's")
+            raise DsecmodError(
+                f"the {what} {output} would overlap the input {source}",
+                output,
+                "write the output to a folder outside the input's",
+            )
 
 
 @contextmanager
@@ -122,8 +126,11 @@ def output_lock(folder: str | Path) -> Iterator[None]:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
             holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "unknown"
-            raise DsecmodError(f"another dsecmod run (pid {holder}) is writing into this folder", folder,
-                               "wait until it finishes (or stop it), then run again") from None
+            raise DsecmodError(
+                f"another dsecmod run (pid {holder}) is writing into this folder",
+                folder,
+                "wait until it finishes (or stop it), then run again",
+            ) from None
         os.ftruncate(fd, 0)
         os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
         yield
@@ -158,8 +165,11 @@ def replaceable_report(path: str | Path, kind: str) -> Path:
         except (OSError, ValueError, AttributeError):
             found = None
         if found != kind:
-            raise DsecmodError(f"a file that is not a report of {kind} is in the way, and is not replaced", path,
-                               "give another path for the report, or move that file away")
+            raise DsecmodError(
+                f"a file that is not a report of {kind} is in the way, and is not replaced",
+                path,
+                "give another path for the report, or move that file away",
+            )
     return path
 
 
@@ -167,8 +177,9 @@ def write_json_report(path: str | Path, kind: str, document: dict[str, Any]) -> 
     """`document` as the JSON report `path` (atomic), marked with its kind so a rerun may replace it."""
     import json
 
-    write_bytes_atomic(replaceable_report(path, kind), (json.dumps({"report": kind, **document}, indent=2)
-                                                        + "\n").encode())
+    write_bytes_atomic(
+        replaceable_report(path, kind), (json.dumps({"report": kind, **document}, indent=2) + "\n").encode()
+    )
 
 
 def read_input_bytes(path: str | Path, fix: str) -> bytes:

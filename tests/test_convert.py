@@ -28,18 +28,29 @@ def converted(converted_root: Path, synth_day: Path) -> Path:
 
 
 def tree_digest(folder: Path) -> dict[str, str]:
-    return {str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
-            for p in sorted(folder.rglob("*")) if p.is_file()}
+    return {
+        str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in sorted(folder.rglob("*"))
+        if p.is_file()
+    }
 
 
 def test_layout(converted: Path, synth_day: Path) -> None:
     n = Sequence(synth_day).frame_timing.n_frames
     assert sorted(p.name for p in converted.iterdir()) == [
-        "events.h5", "frames.csv", "labels.csv", "labels.yaml", "meta.yaml", "rgb"]
+        "events.h5",
+        "frames.csv",
+        "labels.csv",
+        "labels.yaml",
+        "meta.yaml",
+        "rgb",
+    ]
     assert len(list((converted / "rgb").glob("*.png"))) == n
     assert read_rgb(converted / "rgb/000000.png").shape == (480, 640, 3)
     meta = yaml.safe_load((converted / "meta.yaml").read_text())
-    assert meta["frames"] == n and meta["target"] == "rectified" and meta["config_hash"] == ConvertConfig.load(None).hash
+    assert (
+        meta["frames"] == n and meta["target"] == "rectified" and meta["config_hash"] == ConvertConfig.load(None).hash
+    )
     assert np.asarray(meta["homography_rgb_rect_to_event_rect"]).shape == (3, 3)
     with h5py.File(converted / "events.h5", "r") as f:
         assert sorted(f) == ["exposure", "exposure2x", "interval"]
@@ -77,8 +88,10 @@ def test_other_representations_get_rectified_events(tmp_path: Path, synth_day: P
 
     config = tmp_path / "voxels.yaml"
     config.write_text("representation: voxel_grid\nrepresentation_params: {bins: 3}\n")
-    assert main(["convert", str(synth_day), "--out", str(tmp_path), "--config", str(config), "--frames", "3:6",
-                 "--quiet"]) == 0
+    assert (
+        main(["convert", str(synth_day), "--out", str(tmp_path), "--config", str(config), "--frames", "3:6", "--quiet"])
+        == 0
+    )
     seq = Sequence(synth_day)
     rect = seq.rectify_map.xy
     with open(tmp_path / synth_day.name / "frames.csv") as f:
@@ -125,7 +138,7 @@ def test_boxes_hold_their_objects_in_both(converted: Path) -> None:
             grad = np.hypot(cv2.Sobel(gray, cv2.CV_32F, 1, 0), cv2.Sobel(gray, cv2.CV_32F, 0, 1))
             mask = np.zeros((480, 640), bool)
             for r in rows:
-                mask[int(r["y1"]):int(np.ceil(r["y2"])), int(r["x1"]):int(np.ceil(r["x2"]))] = True
+                mask[int(r["y1"]) : int(np.ceil(r["y2"])), int(r["x1"]) : int(np.ceil(r["x2"]))] = True
             inside_ev.append(events[mask].mean())
             outside_ev.append(events[~mask].mean())
             inside_grad.append(grad[mask].mean())
@@ -158,8 +171,10 @@ def test_two_workers_give_the_same_output(tmp_path: Path, synth_day: Path, conve
 
 
 def test_distorted_target(tmp_path: Path, synth_day: Path) -> None:
-    assert main(["convert", str(synth_day), "--out", str(tmp_path), "--target", "distorted", "--frames", "0:4",
-                 "--quiet"]) == 0
+    assert (
+        main(["convert", str(synth_day), "--out", str(tmp_path), "--target", "distorted", "--frames", "0:4", "--quiet"])
+        == 0
+    )
     out = tmp_path / synth_day.name
     table, meta = read_labels(out)
     assert meta.frame_space == "distorted-event-640x480"
@@ -176,31 +191,66 @@ def test_labels_folder_per_sequence_keeps_their_taxonomy(tmp_path: Path, synth_d
 
     table, _ = read_labels(synth_day)
     table["class"] = "Moving"
-    write_labels(tmp_path / "labels" / synth_day.name, table[table["frame"] < 4],
-                 LabelsMeta(sequence=synth_day.name, source="test", taxonomy="moving"))
-    assert main(["convert", str(synth_day), "--out", str(tmp_path / "out"), "--frames", "0:4", "--labels",
-                 str(tmp_path / "labels"), "--quiet"]) == 0
+    write_labels(
+        tmp_path / "labels" / synth_day.name,
+        table[table["frame"] < 4],
+        LabelsMeta(sequence=synth_day.name, source="test", taxonomy="moving"),
+    )
+    assert (
+        main(
+            [
+                "convert",
+                str(synth_day),
+                "--out",
+                str(tmp_path / "out"),
+                "--frames",
+                "0:4",
+                "--labels",
+                str(tmp_path / "labels"),
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     converted, meta = read_labels(tmp_path / "out" / synth_day.name)
     assert meta.taxonomy == "moving" and len(converted) == (table["frame"] < 4).sum()
     table["frame"][0] = 100_000  # a box past the sequence's end: not carried, and counted for the warning
-    write_labels(tmp_path / "labels" / synth_day.name, table, LabelsMeta(sequence=synth_day.name, source="test",
-                                                                        taxonomy="moving"))
-    report, = convert([synth_day], tmp_path / "out3", ConvertConfig.load(None), frames=slice(0, 4),
-                      labels=tmp_path / "labels", progress=False)
+    write_labels(
+        tmp_path / "labels" / synth_day.name,
+        table,
+        LabelsMeta(sequence=synth_day.name, source="test", taxonomy="moving"),
+    )
+    (report,) = convert(
+        [synth_day],
+        tmp_path / "out3",
+        ConvertConfig.load(None),
+        frames=slice(0, 4),
+        labels=tmp_path / "labels",
+        progress=False,
+    )
     assert report.boxes_past_end == 1
     (tmp_path / "labels" / synth_day.name / "labels.csv").rename(tmp_path / "labels" / "elsewhere.csv")
     with pytest.raises(DsecmodError, match=f"no labels for {synth_day.name}"):
-        convert([synth_day], tmp_path / "out2", ConvertConfig.load(None), frames=slice(0, 4),
-                labels=tmp_path / "labels", progress=False)
+        convert(
+            [synth_day],
+            tmp_path / "out2",
+            ConvertConfig.load(None),
+            frames=slice(0, 4),
+            labels=tmp_path / "labels",
+            progress=False,
+        )
 
 
-@pytest.mark.parametrize("text, message", [
-    ("windows: nope\n", "unknown window preset"),
-    ("colour: blue\n", "unknown config keys"),
-    ("representation: pointcloud\n", "unknown representation"),
-    ("windows: [{name: a, anchor: exposure_end, duration: forever}]\n", "duration"),
-    ("windows: [oops\n", "not valid YAML"),
-])
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("windows: nope\n", "unknown window preset"),
+        ("colour: blue\n", "unknown config keys"),
+        ("representation: pointcloud\n", "unknown representation"),
+        ("windows: [{name: a, anchor: exposure_end, duration: forever}]\n", "duration"),
+        ("windows: [oops\n", "not valid YAML"),
+    ],
+)
 def test_bad_configs(tmp_path: Path, text: str, message: str) -> None:
     path = tmp_path / "config.yaml"
     path.write_text(text)
@@ -209,16 +259,20 @@ def test_bad_configs(tmp_path: Path, text: str, message: str) -> None:
     assert str(path) in str(info.value)
 
 
-def test_timestamps_that_do_not_cover_the_events(tmp_path: Path, synth_day: Path,
-                                                 capsys: pytest.CaptureFixture[str]) -> None:
+def test_timestamps_that_do_not_cover_the_events(
+    tmp_path: Path, synth_day: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     """Image timestamps shifted 0.5 s later than the events (files that do not belong together): the late frames'
     windows reach past the last event, a clear error; --frames that stay inside the events convert."""
     shifted = tmp_path / "shifted"
     shutil.copytree(synth_day, shifted)
     timing = Sequence(synth_day).frame_timing
     write_timestamps(shifted / "images/timestamps.txt", timing.timestamps_us + 500_000)
-    write_exposure_timestamps(shifted / "images/left/exposure_timestamps.txt", timing.exposure_start_us + 500_000,
-                              timing.exposure_end_us + 500_000)
+    write_exposure_timestamps(
+        shifted / "images/left/exposure_timestamps.txt",
+        timing.exposure_start_us + 500_000,
+        timing.exposure_end_us + 500_000,
+    )
     assert main(["convert", str(shifted), "--out", str(tmp_path / "o"), "--quiet"]) == 1
     err = capsys.readouterr().err
     assert "do not cover the events" in err and "--frames" in err and "events.h5" in err

@@ -26,8 +26,11 @@ ray = pytest.importorskip("ray")
 
 
 def tree_digest(folder: Path) -> dict[str, str]:
-    return {str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
-            for p in sorted(folder.rglob("*")) if p.is_file()}
+    return {
+        str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in sorted(folder.rglob("*"))
+        if p.is_file()
+    }
 
 
 def frame_count(folder: str) -> int:
@@ -86,18 +89,32 @@ def test_ray_user_error_is_not_retried(local_ray: None, tmp_path: Path) -> None:
     assert info.value.path == tmp_path
 
 
-def test_convert_and_export_on_ray_match_local(local_ray: None, synth_night: Path, converted_root: Path,
-                                               tmp_path: Path) -> None:
+def test_convert_and_export_on_ray_match_local(
+    local_ray: None, synth_night: Path, converted_root: Path, tmp_path: Path
+) -> None:
     config = replace(ConvertConfig.load(None), segment_frames=3)  # two segments: two tasks
     for executor in ("local", "ray"):
-        convert([synth_night], tmp_path / f"convert_{executor}", config, frames=slice(0, 6), progress=False,
-                executor=executor, workers=2 if executor == "ray" else 1)
+        convert(
+            [synth_night],
+            tmp_path / f"convert_{executor}",
+            config,
+            frames=slice(0, 6),
+            progress=False,
+            executor=executor,
+            workers=2 if executor == "ray" else 1,
+        )
     assert tree_digest(tmp_path / "convert_local") == tree_digest(tmp_path / "convert_ray")
     options = ShardOptions(split="synthetic", shard_bytes=2_000_000, windows=("exposure",))
     for executor in ("local", "ray"):
         export_shards(converted_root, tmp_path / f"shards_{executor}", options, executor, workers=2, progress=False)
-        export_renet(converted_root / "synth_night", tmp_path / f"renet_{executor}", "synthetic", executor=executor,
-                     workers=2, progress=False)
+        export_renet(
+            converted_root / "synth_night",
+            tmp_path / f"renet_{executor}",
+            "synthetic",
+            executor=executor,
+            workers=2,
+            progress=False,
+        )
     shards = tree_digest(tmp_path / "shards_local")
     assert len([n for n in shards if n.endswith(".tar")]) > 2 and shards == tree_digest(tmp_path / "shards_ray")
     assert tree_digest(tmp_path / "renet_local") == tree_digest(tmp_path / "renet_ray")
@@ -125,7 +142,13 @@ def test_pool_survives_a_live_opencv_thread_pool(tmp_path: Path) -> None:
     deadlock its workers; the pool now starts only after OpenCV is down to one thread."""
     (tmp_path / "forkcv_task.py").write_text(FORK_TASK)
     (tmp_path / "main.py").write_text(FORK_AFTER_OPENCV)
-    done = subprocess.run([sys.executable, str(tmp_path / "main.py")], cwd=tmp_path, capture_output=True, text=True,
-                          timeout=120, env={**os.environ, "PYTHONPATH": str(tmp_path)})
+    done = subprocess.run(
+        [sys.executable, str(tmp_path / "main.py")],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env={**os.environ, "PYTHONPATH": str(tmp_path)},
+    )
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip() == str([float(i * 640 * 480 * 3) for i in range(4)])

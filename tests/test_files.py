@@ -73,8 +73,10 @@ def test_output_lock_refuses_a_second_holder_and_is_released(tmp_path: Path) -> 
 
 
 def test_output_lock_dies_with_its_process(tmp_path: Path) -> None:
-    code = ("import os, signal, sys; from dsecmod.files import output_lock\n"
-            f"with output_lock({str(tmp_path)!r}): os.kill(os.getpid(), signal.SIGKILL)")
+    code = (
+        "import os, signal, sys; from dsecmod.files import output_lock\n"
+        f"with output_lock({str(tmp_path)!r}): os.kill(os.getpid(), signal.SIGKILL)"
+    )
     assert subprocess.run([sys.executable, "-c", code]).returncode == -9
     with output_lock(tmp_path):
         pass
@@ -82,9 +84,9 @@ def test_output_lock_dies_with_its_process(tmp_path: Path) -> None:
 
 @pytest.mark.parametrize(("wanted", "dies_at"), [("p", 1), ("p@3", 3), ("other", None)])
 def test_crash_point_kills_at_its_pass(wanted: str, dies_at: int | None) -> None:
-    code = ("from dsecmod.files import crash_point\n"
-            "for i in range(1, 5):\n    print(i, flush=True); crash_point('p')")
-    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         env={**os.environ, "DSECMOD_CRASH_AT": wanted})
+    code = "from dsecmod.files import crash_point\nfor i in range(1, 5):\n    print(i, flush=True); crash_point('p')"
+    run = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, env={**os.environ, "DSECMOD_CRASH_AT": wanted}
+    )
     assert run.returncode == (-9 if dies_at else 0)
     assert run.stdout.split() == [str(i) for i in range(1, (dies_at or 4) + 1)]

@@ -25,8 +25,9 @@ from dsecmod.labels.motion import MotionConfig, estimate_motion  # noqa: E402
 OUT = Path(__file__).resolve().parents[1] / "docs" / "images" / "motion_compensation.png"
 
 
-def warped_image(x: np.ndarray, y: np.ndarray, t: np.ndarray, flow: np.ndarray, box: np.ndarray, margin: int
-                 ) -> tuple[np.ndarray, float]:
+def warped_image(
+    x: np.ndarray, y: np.ndarray, t: np.ndarray, flow: np.ndarray, box: np.ndarray, margin: int
+) -> tuple[np.ndarray, float]:
     """Events warped to the window's centre along `flow`, counted per pixel around `box`; and the sharpness (sum
     of squares over the count, the contrast maximisation's objective)."""
     x1, y1, x2, y2 = box.astype(int)
@@ -54,8 +55,10 @@ def main() -> int:
     static = measured & never_moving & (result.speed_per_height[table["frame"]] > 1.0)
     moving = measured & (table["moving"] == 1) & (np.linalg.norm(result.flow - result.predicted, axis=1) > 60)
     speed = np.linalg.norm(result.predicted, axis=1)  # the static one whose events move most under ego-motion
-    picks = [int(np.flatnonzero(static)[np.argmax(np.nan_to_num(speed[static]))]),
-             int(np.flatnonzero(moving)[np.argmax(size[moving])])]
+    picks = [
+        int(np.flatnonzero(static)[np.argmax(np.nan_to_num(speed[static]))]),
+        int(np.flatnonzero(moving)[np.argmax(size[moving])]),
+    ]
     rectifier = EventRectifier.create(seq.rectify_map, "rectified")
     half_us = int(MotionConfig().window_ms * 500)
     fig, axes = plt.subplots(2, 3, figsize=(11, 6.4))
@@ -65,19 +68,30 @@ def main() -> int:
             t_f = int(seq.frame_timing.timestamps_us[table["frame"][i]])
             events, _ = rectifier.rectify(stream.window(t_f - half_us, t_f + half_us))
             margin = 12
-            near = ((events.x >= box[0] - margin) & (events.x < box[2] + margin) & (events.y >= box[1] - margin)
-                    & (events.y < box[3] + margin))
+            near = (
+                (events.x >= box[0] - margin)
+                & (events.x < box[2] + margin)
+                & (events.y >= box[1] - margin)
+                & (events.y < box[3] + margin)
+            )
             x, y = events.x[near].astype(np.float64), events.y[near].astype(np.float64)
             t = (events.t[near] - t_f) / 1e6
             track = decisions[int(table["track_id"][i])]
             label = f"{table['class'][i]} #{table['track_id'][i]} ({'moving' if table['moving'][i] else 'static'})"
-            for ax, (title, flow) in zip(row, (("as recorded", np.zeros(2)),
-                                               ("ego-motion compensated", result.predicted[i]),
-                                               ("its own best flow", result.flow[i])), strict=True):
+            for ax, (title, flow) in zip(
+                row,
+                (
+                    ("as recorded", np.zeros(2)),
+                    ("ego-motion compensated", result.predicted[i]),
+                    ("its own best flow", result.flow[i]),
+                ),
+                strict=True,
+            ):
                 image, sharpness = warped_image(x, y, t, flow, box, margin)
                 ax.imshow(np.sqrt(image), cmap="magma", interpolation="nearest")
-                ax.set_title(f"{title}\nflow ({flow[0]:.0f}, {flow[1]:.0f}) px/s, sharpness {sharpness:.1f}",
-                             fontsize=9)
+                ax.set_title(
+                    f"{title}\nflow ({flow[0]:.0f}, {flow[1]:.0f}) px/s, sharpness {sharpness:.1f}", fontsize=9
+                )
                 ax.set_xticks([])
                 ax.set_yticks([])
             row[0].set_ylabel(f"{label}\ndecided {track.decision}, score {track.score:.2f}", fontsize=9)

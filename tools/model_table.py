@@ -40,17 +40,25 @@ def clip_gflops(model: MocNet) -> float:
 
 def table() -> str:
     small = load_model_config("small")
-    rows = ["| model | paper row | streams | fusion stage | fusion module | E-TMA | CA | SA | params (M), ResNet-18/18 "
-            "| params (M), ResNet-101/18 | GFLOPs a clip, ResNet-18/18 |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+    rows = [
+        "| model | paper row | streams | fusion stage | fusion module | E-TMA | CA | SA | params (M), ResNet-18/18 "
+        "| params (M), ResNet-101/18 | GFLOPs a clip, ResNet-18/18 |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
     for name, v in MODELS.items():
         model = build_model(name, small)
         deep = parameters(build_model(name, replace(small, rgb_depth=101)))
         uses_events = model.config.uses_events
         etma = ("yes" if v.etma else "summed") if uses_events and v.fusion_stage != "input" else "-"
-        attention = ("yes" if v.channel_attention else "no", "yes" if v.spatial_attention else "no") \
-            if v.fusion_module == "bdc" else ("-", "-")
-        rows.append(f"| `{name}` | {v.paper} | {v.streams} | {v.fusion_stage} | {v.fusion_module} | {etma} | "
-                    f"{attention[0]} | {attention[1]} | {parameters(model):.2f} | {deep:.2f} | {clip_gflops(model):.1f} |")
+        attention = (
+            ("yes" if v.channel_attention else "no", "yes" if v.spatial_attention else "no")
+            if v.fusion_module == "bdc"
+            else ("-", "-")
+        )
+        rows.append(
+            f"| `{name}` | {v.paper} | {v.streams} | {v.fusion_stage} | {v.fusion_module} | {etma} | "
+            f"{attention[0]} | {attention[1]} | {parameters(model):.2f} | {deep:.2f} | {clip_gflops(model):.1f} |"
+        )
     return "\n".join(rows)
 
 

@@ -65,8 +65,13 @@ def hard_cases(folder: Path, table: np.ndarray) -> dict[int, set[str]]:
 
 def timed(command: list[str]) -> tuple[float, float]:
     """(seconds, peak resident MB) of a command, measured by GNU time."""
-    done = subprocess.run(["/usr/bin/time", "-f", "%e %M", *command], check=True, stdout=subprocess.DEVNULL,
-                          stderr=subprocess.PIPE, text=True)
+    done = subprocess.run(
+        ["/usr/bin/time", "-f", "%e %M", *command],
+        check=True,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     seconds, kilobytes = done.stderr.strip().splitlines()[-1].split()
     return float(seconds), float(kilobytes) / 1024
 
@@ -102,7 +107,9 @@ def main() -> int:
             checker["kept"] += 1
             checker["false alarms"] += int(verdict != "uncertain" and not correct)
         print(f"{folder.name} ({light}): {len(result.tracks)} tracks, box accuracy {right.mean():.3f}", flush=True)
-    print("\n| group | tracks | moving | static | TPR | TNR | balanced | uncertain | balanced (decided) | box accuracy |")
+    print(
+        "\n| group | tracks | moving | static | TPR | TNR | balanced | uncertain | balanced (decided) | box accuracy |"
+    )
     print("|---|---|---|---|---|---|---|---|---|---|")
     for key, items in groups.items():
         truth = np.array([t for t, _ in items])
@@ -115,19 +122,38 @@ def main() -> int:
         d_tnr = np.mean(verdict[~truth & decided] == "static") if (~truth & decided).any() else float("nan")
         d_balanced = np.nanmean([d_tpr, d_tnr]) if decided.any() else float("nan")
         boxes = f"{np.mean(box_groups[key]):.3f}" if key in box_groups else ""
-        print(f"| {key} | {len(items)} | {truth.sum()} | {(~truth).sum()} | {tpr:.2f} | {tnr:.2f} | {balanced:.2f} | "
-              f"{np.sum(verdict == 'uncertain')} | {d_balanced:.2f} | {boxes} |")
-    print(f"\nchecker: {checker['flagged']} of {checker['flipped']} flipped tracks flagged "
-          f"({checker['flagged'] / checker['flipped']:.0%}), {checker['false alarms']} false alarms on "
-          f"{checker['kept']} unflipped ({checker['false alarms'] / checker['kept']:.0%})")
+        print(
+            f"| {key} | {len(items)} | {truth.sum()} | {(~truth).sum()} | {tpr:.2f} | {tnr:.2f} | {balanced:.2f} | "
+            f"{np.sum(verdict == 'uncertain')} | {d_balanced:.2f} | {boxes} |"
+        )
+    print(
+        f"\nchecker: {checker['flagged']} of {checker['flipped']} flipped tracks flagged "
+        f"({checker['flagged'] / checker['flipped']:.0%}), {checker['false alarms']} false alarms on "
+        f"{checker['kept']} unflipped ({checker['false alarms'] / checker['kept']:.0%})"
+    )
     if args.timing:
         folder = args.sequences[0]
         with tempfile.TemporaryDirectory() as tmp:
-            motion = timed([sys.executable, "-m", "dsecmod", "labels", "motion", str(folder), "--sequence",
-                                  str(folder), "--out", f"{tmp}/m", "--quiet"])
+            motion = timed(
+                [
+                    sys.executable,
+                    "-m",
+                    "dsecmod",
+                    "labels",
+                    "motion",
+                    str(folder),
+                    "--sequence",
+                    str(folder),
+                    "--out",
+                    f"{tmp}/m",
+                    "--quiet",
+                ]
+            )
             convert = timed([sys.executable, "-m", "dsecmod", "convert", str(folder), "--out", f"{tmp}/c", "--quiet"])
-        print(f"\n{folder.name}: labels motion {motion[0]:.1f} s and {motion[1]:.0f} MB peak, convert "
-              f"{convert[0]:.1f} s and {convert[1]:.0f} MB (time ratio {motion[0] / convert[0]:.2f})")
+        print(
+            f"\n{folder.name}: labels motion {motion[0]:.1f} s and {motion[1]:.0f} MB peak, convert "
+            f"{convert[0]:.1f} s and {convert[1]:.0f} MB (time ratio {motion[0] / convert[0]:.2f})"
+        )
     return 0
 
 

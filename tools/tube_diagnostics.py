@@ -65,8 +65,11 @@ def moving_tracks(sets: dict) -> Iterator[tuple[str, np.ndarray, dict[int, np.nd
         moving = s.table[s.table["moving"] == 1]
         for track in np.unique(moving["track_id"]):
             rows = moving[moving["track_id"] == track]
-            yield name, rows, {int(r["frame"]): np.array([r["x1"], r["y1"], r["x2"], r["y2"]], np.float64)
-                               for r in rows}
+            yield (
+                name,
+                rows,
+                {int(r["frame"]): np.array([r["x1"], r["y1"], r["x2"], r["y2"]], np.float64) for r in rows},
+            )
 
 
 def track_recall(mine: np.ndarray, by_frame: dict[int, np.ndarray], k: int) -> tuple[int, int, list[int]]:
@@ -115,15 +118,23 @@ def consistency_and_links(table: np.ndarray, sets: dict, k: int) -> tuple[np.nda
             if key_iou[j] < 0.5:
                 continue
             best[start] = cand["boxes"][j]
-            ious.append([box_iou_inclusive(cand["boxes"][j, q][None], by_frame[start + q][None])[0, 0] for q in range(k)])
+            ious.append(
+                [box_iou_inclusive(cand["boxes"][j, q][None], by_frame[start + q][None])[0, 0] for q in range(k)]
+            )
         for start, boxes in best.items():
             if start + 1 in best:
                 nxt = best[start + 1]
-                shared = np.mean([box_iou_inclusive(nxt[q][None], boxes[q + 1][None])[0, 0] for q in range(k - 1)]) \
-                    if k > 1 else box_iou_inclusive(nxt[0][None], boxes[0][None])[0, 0]
+                shared = (
+                    np.mean([box_iou_inclusive(nxt[q][None], boxes[q + 1][None])[0, 0] for q in range(k - 1)])
+                    if k > 1
+                    else box_iou_inclusive(nxt[0][None], boxes[0][None])[0, 0]
+                )
                 links.append(shared >= 0.5)
-    return (np.mean(ious, axis=0) if ious else np.zeros(k)), (float(np.mean(links)) if links else float("nan")), \
-        len(links)
+    return (
+        (np.mean(ious, axis=0) if ious else np.zeros(k)),
+        (float(np.mean(links)) if links else float("nan")),
+        len(links),
+    )
 
 
 def tube_figures(table: np.ndarray, sets: dict) -> dict[str, float]:
@@ -131,8 +142,9 @@ def tube_figures(table: np.ndarray, sets: dict) -> dict[str, float]:
     kept = {n: sets[n] for n in coding.sequences}
     truth = ground_truth_tubes(code_labels(kept, coding, 1, class_agnostic=True))
     tubes: Tubes = nms_tubes(build_tubes(code_predictions(table, coding, class_agnostic=True).canonical()))
-    iou = tube_iou_matrix(truth.start, truth.length, truth.offset, truth.boxes, tubes.start, tubes.length,
-                          tubes.offset, tubes.boxes)
+    iou = tube_iou_matrix(
+        truth.start, truth.length, truth.offset, truth.boxes, tubes.start, tubes.length, tubes.offset, tubes.boxes
+    )
     same = truth.sequence[:, None] == tubes.sequence[None, :]
     iou = np.where(same, iou, 0.0)
     best = iou.max(axis=1) if len(tubes) else np.zeros(len(truth))
@@ -144,14 +156,19 @@ def tube_figures(table: np.ndarray, sets: dict) -> dict[str, float]:
             last = min(truth.start[g] + truth.length[g], tubes.start[t] + tubes.length[t])
             coverage.append((last - first) / truth.length[g])
     true_tube = iou.max(axis=0) >= 0.5 if len(truth) and len(tubes) else np.zeros(len(tubes), np.bool_)
-    return {"tubes": len(tubes), "tube_length_median": float(np.median(tubes.length)) if len(tubes) else 0.0,
-            "gt_tubes": len(truth), "gt_found@0.2": float(np.mean(best >= 0.2)),
-            "gt_found@0.5": float(np.mean(best >= 0.5)),
-            "coverage_of_best": float(np.mean(coverage)) if coverage else 0.0,
-            "score_true_tubes": float(np.median(tubes.score[true_tube])) if true_tube.any() else float("nan"),
-            "score_false_tubes": float(np.median(tubes.score[~true_tube])) if (~true_tube).any() else float("nan"),
-            "false_above_best_true": int(np.sum(tubes.score[~true_tube] > tubes.score[true_tube].max()))
-            if true_tube.any() else len(tubes)}
+    return {
+        "tubes": len(tubes),
+        "tube_length_median": float(np.median(tubes.length)) if len(tubes) else 0.0,
+        "gt_tubes": len(truth),
+        "gt_found@0.2": float(np.mean(best >= 0.2)),
+        "gt_found@0.5": float(np.mean(best >= 0.5)),
+        "coverage_of_best": float(np.mean(coverage)) if coverage else 0.0,
+        "score_true_tubes": float(np.median(tubes.score[true_tube])) if true_tube.any() else float("nan"),
+        "score_false_tubes": float(np.median(tubes.score[~true_tube])) if (~true_tube).any() else float("nan"),
+        "false_above_best_true": int(np.sum(tubes.score[~true_tube] > tubes.score[true_tube].max()))
+        if true_tube.any()
+        else len(tubes),
+    }
 
 
 def ranked_tubes(table: np.ndarray, sets: dict, n: int) -> list[str]:
@@ -161,13 +178,16 @@ def ranked_tubes(table: np.ndarray, sets: dict, n: int) -> list[str]:
     nearest = []
     for moving in (1, 0):
         truth = ground_truth_tubes(code_labels(sets, coding, moving, class_agnostic=True))
-        iou = tube_iou_matrix(tubes.start, tubes.length, tubes.offset, tubes.boxes, truth.start, truth.length,
-                              truth.offset, truth.boxes)
+        iou = tube_iou_matrix(
+            tubes.start, tubes.length, tubes.offset, tubes.boxes, truth.start, truth.length, truth.offset, truth.boxes
+        )
         iou = np.where(tubes.sequence[:, None] == truth.sequence[None, :], iou, 0.0)
         nearest.append(iou.max(axis=1) if iou.shape[1] else np.zeros(len(tubes)))
-    return [f"    {rank:2d} {coding.sequences[tubes.sequence[i]]:<20} score {tubes.score[i]:.3f} length "
-            f"{tubes.length[i]:4d}  ST-IoU moving {nearest[0][i]:.2f} static {nearest[1][i]:.2f}"
-            for rank, i in enumerate(np.argsort(-tubes.score, kind="stable")[:n])]
+    return [
+        f"    {rank:2d} {coding.sequences[tubes.sequence[i]]:<20} score {tubes.score[i]:.3f} length "
+        f"{tubes.length[i]:4d}  ST-IoU moving {nearest[0][i]:.2f} static {nearest[1][i]:.2f}"
+        for rank, i in enumerate(np.argsort(-tubes.score, kind="stable")[:n])
+    ]
 
 
 def track_table(root: str, tables: dict[str, np.ndarray], k: int) -> list[str]:
@@ -188,17 +208,19 @@ def track_table(root: str, tables: dict[str, np.ndarray], k: int) -> list[str]:
             for r in rows[::10]:
                 counts = seq.windows(seq.row_of(int(r["frame"])), (window,))[window]
                 x1, y1, x2, y2 = (int(round(float(r[c]))) for c in ("x1", "y1", "x2", "y2"))
-                density.append(counts[:, y1:y2 + 1, x1:x2 + 1].sum() / ((x2 - x1 + 1) * (y2 - y1 + 1)))
+                density.append(counts[:, y1 : y2 + 1, x1 : x2 + 1].sum() / ((x2 - x1 + 1) * (y2 - y1 + 1)))
             centre = np.stack([(rows["x1"] + rows["x2"]) / 2, (rows["y1"] + rows["y2"]) / 2], 1)
             speed = float(np.median(np.hypot(*np.diff(centre, axis=0).T)))
             recall = {}
             for label, t in tables.items():
                 found, pairs, _ = track_recall(t[t["sequence"] == name], by_frame, k)
                 recall[label] = found / max(pairs, 1)
-            lines.append(f"    {name:<18} track {int(rows['track_id'][0]):3d} {str(rows['class'][0]):<12} "
-                         f"{len(rows):4d} frames {np.median(rows['x2'] - rows['x1']):5.1f} px wide {speed:5.2f} "
-                         f"px/frame {np.mean(density):.3f} events/px  "
-                         + "  ".join(f"{label} {100 * v:5.1f} %" for label, v in recall.items()))
+            lines.append(
+                f"    {name:<18} track {int(rows['track_id'][0]):3d} {str(rows['class'][0]):<12} "
+                f"{len(rows):4d} frames {np.median(rows['x2'] - rows['x1']):5.1f} px wide {speed:5.2f} "
+                f"px/frame {np.mean(density):.3f} events/px  "
+                + "  ".join(f"{label} {100 * v:5.1f} %" for label, v in recall.items())
+            )
     return lines
 
 
@@ -219,24 +241,39 @@ def main() -> None:
         print(f"== {path}: {len(table):,} tubelets, K = {k}, {len(sets)} sequences")
         for label, t in (("as given", table), (f"top {args.top} a start frame", top_per_start(table, args.top))):
             r = evaluate(t, sets, class_agnostic=True)
-            print(f"  {label:<24} F-mAP@0.5 {100 * r.frame_map:6.2f}  V-mAP@0.2 {100 * r.video_map['0.2']:6.2f}  "
-                  f"V-mAP@0.5 {100 * r.video_map['0.5']:6.2f}")
+            print(
+                f"  {label:<24} F-mAP@0.5 {100 * r.frame_map:6.2f}  V-mAP@0.2 {100 * r.video_map['0.2']:6.2f}  "
+                f"V-mAP@0.5 {100 * r.video_map['0.5']:6.2f}"
+            )
         for label, t in (("all given", table), ("top 10 after soft NMS", kept_for_linking(table, sets))):
             recall, runs, pairs = recall_and_runs(t, sets, k)
-            print(f"  tubelet recall ({label}): {100 * recall:.1f} % of {pairs} (object, start frame) pairs; runs of "
-                  f"consecutive start frames: {len(runs)}, median {np.median(runs) if runs else 0:.0f}, "
-                  f"{sum(r >= 13 for r in runs)} long enough for a 15-frame tube")
+            print(
+                f"  tubelet recall ({label}): {100 * recall:.1f} % of {pairs} (object, start frame) pairs; runs of "
+                f"consecutive start frames: {len(runs)}, median {np.median(runs) if runs else 0:.0f}, "
+                f"{sum(r >= 13 for r in runs)} long enough for a 15-frame tube"
+            )
         per_frame, link_rate, pairs = consistency_and_links(table, sets, k)
         print("  tubelet IoU with the ground truth on frames 1..K: " + " ".join(f"{v:.3f}" for v in per_frame))
         print(f"  linkable consecutive start frames: {100 * link_rate:.1f} % of {pairs}")
-        print("  tubes: " + ", ".join(f"{key} {value:.3g}" if isinstance(value, float) else f"{key} {value}"
-                                     for key, value in tube_figures(table, sets).items()))
+        print(
+            "  tubes: "
+            + ", ".join(
+                f"{key} {value:.3g}" if isinstance(value, float) else f"{key} {value}"
+                for key, value in tube_figures(table, sets).items()
+            )
+        )
         if args.ranked:
             print("\n".join(["  best tubes:", *ranked_tubes(table, sets, args.ranked)]))
         tables[path] = table
     if args.tracks:
-        print("\n".join(["per track (tubelet recall by table, in the order given):",
-                         *track_table(args.gt, {f"#{i}": t for i, t in enumerate(tables.values())}, k)]))
+        print(
+            "\n".join(
+                [
+                    "per track (tubelet recall by table, in the order given):",
+                    *track_table(args.gt, {f"#{i}": t for i, t in enumerate(tables.values())}, k),
+                ]
+            )
+        )
 
 
 if __name__ == "__main__":

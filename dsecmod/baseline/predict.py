@@ -58,8 +58,11 @@ def clips_of(data: str | Path, split: str, part: str, clip: int) -> Iterator[Cli
         return
     dataset = ConvertedClips(data, split=split, part=part, clip=clip)
     if not len(dataset):
-        raise DsecmodError(f"no labelled converted sequence in part '{part}' of split '{split}'", data,
-                           "pass the split the sequences belong to (--split-file) or another --part")
+        raise DsecmodError(
+            f"no labelled converted sequence in part '{part}' of split '{split}'",
+            data,
+            "pass the split the sequences belong to (--split-file) or another --part",
+        )
     for i in range(len(dataset)):
         yield dataset.clip_at(i)
 
@@ -75,37 +78,45 @@ def target_outputs(batch: dict[str, torch.Tensor], config: ModelConfig) -> dict[
         valid = batch["mask"][i] > 0
         mov[i][:, batch["index"][i][valid]] = batch["mov"][i][valid].T
         wh[i][:, batch["index"][i][valid]] = batch["wh"][i][valid].T
-    return {"hm": torch.where(batch["hm"] >= 1.0, 10.0, -10.0), "mov": mov.view(b, -1, h, w),
-            "wh": wh.view(b, -1, h, w)}
+    return {
+        "hm": torch.where(batch["hm"] >= 1.0, 10.0, -10.0),
+        "mov": mov.view(b, -1, h, w),
+        "wh": wh.view(b, -1, h, w),
+    }
 
 
 Outputs = Callable[[dict[str, torch.Tensor]], dict[str, torch.Tensor]]  # a collated batch -> head outputs
 
 
-def predict_tubelets(model: MocNet, clips: Iterator[Clip], device: str = "cpu", progress: bool = True,
-                     top: int = TOP_PER_CLIP) -> tuple[np.ndarray, int]:
+def predict_tubelets(
+    model: MocNet, clips: Iterator[Clip], device: str = "cpu", progress: bool = True, top: int = TOP_PER_CLIP
+) -> tuple[np.ndarray, int]:
     """The network's `top` tubelets of each of `clips` as one tubelet table (boxes in the clips' frame), and the
     number of clips."""
     config = model.config
 
     def outputs(inputs: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         with torch.no_grad():
-            result: dict[str, torch.Tensor] = model(inputs["rgb"].to(device) if config.uses_rgb else None,
-                                                    inputs["events"].to(device) if config.uses_events else None)
+            result: dict[str, torch.Tensor] = model(
+                inputs["rgb"].to(device) if config.uses_rgb else None,
+                inputs["events"].to(device) if config.uses_events else None,
+            )
         return result
 
     return decoded_tubelets(config, clips, outputs, progress, top)
 
 
-def oracle_tubelets(config: ModelConfig, clips: Iterator[Clip], progress: bool = True,
-                    top: int = TOP_PER_CLIP) -> tuple[np.ndarray, int]:
+def oracle_tubelets(
+    config: ModelConfig, clips: Iterator[Clip], progress: bool = True, top: int = TOP_PER_CLIP
+) -> tuple[np.ndarray, int]:
     """As `predict_tubelets`, from the clips' own targets (`target_outputs`): what a perfect network of `config`
     would predict, a reference that scores the decoder, the box mapping and the metrics."""
     return decoded_tubelets(config, clips, lambda inputs: target_outputs(inputs, config), progress, top)
 
 
-def decoded_tubelets(config: ModelConfig, clips: Iterator[Clip], outputs: Outputs, progress: bool,
-                     top: int) -> tuple[np.ndarray, int]:
+def decoded_tubelets(
+    config: ModelConfig, clips: Iterator[Clip], outputs: Outputs, progress: bool, top: int
+) -> tuple[np.ndarray, int]:
     """The clips in batches of BATCH through `outputs`, decoded and mapped back to each clip's frame."""
     classes = load_taxonomy(config.taxonomy).classes
     tables, n, batch = [], 0, []
@@ -129,21 +140,31 @@ def decoded_tubelets(config: ModelConfig, clips: Iterator[Clip], outputs: Output
     return (np.concatenate(tables) if tables else empty_tubelets(config.K)), n
 
 
-def predict(run: str | Path, data: str | Path, out: str | Path, split: str = "dsec-mod", part: str = "test",
-            device: str = "cpu", progress: bool = True, top: int | None = None) -> PredictReport:
+def predict(
+    run: str | Path,
+    data: str | Path,
+    out: str | Path,
+    split: str = "dsec-mod",
+    part: str = "test",
+    device: str = "cpu",
+    progress: bool = True,
+    top: int | None = None,
+) -> PredictReport:
     """Write OUT (per-frame detections) and OUT's .tubelets.csv sibling for the clips of `data` (`top` tubelets a
     clip)."""
     started = time.perf_counter()
     model = load_checkpoint(checkpoint_of(run), device).model.eval()
-    tubelets, n = predict_tubelets(model, clips_of(data, split, part, model.config.K), device, progress,
-                                   top or TOP_PER_CLIP)
+    tubelets, n = predict_tubelets(
+        model, clips_of(data, split, part, model.config.K), device, progress, top or TOP_PER_CLIP
+    )
     out = Path(out)
     tubelets_path = out.with_name(out.stem + ".tubelets.csv")
     write_tubelets_csv(tubelets_path, tubelets)
     detections = frame_detection_table(tubelets)
     write_detections_csv(out, detections)
-    return PredictReport(n, len(tubelets), len(detections), time.perf_counter() - started, tubelets_path, out,
-                         model.config.taxonomy)
+    return PredictReport(
+        n, len(tubelets), len(detections), time.perf_counter() - started, tubelets_path, out, model.config.taxonomy
+    )
 
 
 def checkpoint_of(run: str | Path) -> Path:

@@ -41,9 +41,13 @@ from dsecmod.torch.shards import ShardDataset
 SPLIT = "synthetic"
 TRAIN_SEQUENCES = 3  # per illumination: distinct streets, traffic and textures (seeds)
 SEQUENCES = (  # name, illumination, seed, part
-    *((f"synth_{light}_{i}_train", light, 100 + 2 * i + j, "train") for i in range(TRAIN_SEQUENCES)
-      for j, light in enumerate(("day", "night"))),
-    ("synth_day_test", "day", 200, "test"), ("synth_night_test", "night", 201, "test"),
+    *(
+        (f"synth_{light}_{i}_train", light, 100 + 2 * i + j, "train")
+        for i in range(TRAIN_SEQUENCES)
+        for j, light in enumerate(("day", "night"))
+    ),
+    ("synth_day_test", "day", 200, "test"),
+    ("synth_night_test", "night", 201, "test"),
 )
 UNTRAINED = "untrained"
 ORACLE = "oracle (targets decoded)"
@@ -64,13 +68,28 @@ class SanityConfig:
 def prepare_data(out: Path, config: SanityConfig, log: Callable[[str], None] = print) -> Path:
     """Synthesise (the sequences in parallel), convert and export (each stage skipped or resumed when already
     done); the shards folder."""
-    missing = [(out / "raw", name, SynthConfig(seconds=config.train_seconds if part == "train" else
-                                               config.test_seconds, seed=seed, illumination=illumination))
-               for name, illumination, seed, part in SEQUENCES if not (out / "raw" / name).is_dir()]
+    missing = [
+        (
+            out / "raw",
+            name,
+            SynthConfig(
+                seconds=config.train_seconds if part == "train" else config.test_seconds,
+                seed=seed,
+                illumination=illumination,
+            ),
+        )
+        for name, illumination, seed, part in SEQUENCES
+        if not (out / "raw" / name).is_dir()
+    ]
     for (_, name, _), _ in run_tasks(_synthesize, missing, workers=config.workers):
         log(f"synthesised {out / 'raw' / name}")
-    reports = convert([out / "raw" / s[0] for s in SEQUENCES], out / "converted", ConvertConfig.load(None),
-                      workers=config.workers, progress=False)
+    reports = convert(
+        [out / "raw" / s[0] for s in SEQUENCES],
+        out / "converted",
+        ConvertConfig.load(None),
+        workers=config.workers,
+        progress=False,
+    )
     log(f"converted {sum(r.frames for r in reports)} frames into {out / 'converted'}")
     export = export_shards(out / "converted", out / "shards", ShardOptions(split=SPLIT), progress=False)
     log(f"exported shards: {export.status}, {export.shards_written} written, {export.shards_kept} kept")
@@ -104,8 +123,9 @@ def score_tubelets(tubelets: np.ndarray, converted: Path) -> dict[str, Any]:
     for s in sequences:
         table, meta = read_labels_or_empty(s.folder)
         sets[s.name] = LabelSet(s.name, table, meta or LabelsMeta(sequence=s.name, source=str(s.folder)))
-    return evaluate(tubelets, sets, class_agnostic=True,
-                    illumination={s.name: s.illumination for s in sequences}).to_json()
+    return evaluate(
+        tubelets, sets, class_agnostic=True, illumination={s.name: s.illumination for s in sequences}
+    ).to_json()
 
 
 def run_folder(out: Path, seed: int, model: str) -> Path:
@@ -120,32 +140,53 @@ def run_sanity(out: Path, config: SanityConfig, log: Callable[[str], None] = pri
     for seed in config.seeds:
         for model in config.models:
             log(f"training {model} ({config.config}), seed {seed}")
-            report = train(RunSettings(model, config.config, str(shards.resolve()), seed), run_folder(out, seed, model),
-                           max_steps=config.max_steps, minutes=config.minutes, progress=False)
-            log(f"  {report.steps} steps in {report.seconds:.0f} s, loss {report.first_loss:.3f} -> "
-                f"{report.last_loss:.3f}; {report.memory_summary()}")
-            runs[f"{model} seed {seed}"] = {"model": model, "seed": seed, "steps": report.steps,
-                                            "train_seconds": round(report.seconds, 1),
-                                            "peak_memory": report.peak_memory}
+            report = train(
+                RunSettings(model, config.config, str(shards.resolve()), seed),
+                run_folder(out, seed, model),
+                max_steps=config.max_steps,
+                minutes=config.minutes,
+                progress=False,
+            )
+            log(
+                f"  {report.steps} steps in {report.seconds:.0f} s, loss {report.first_loss:.3f} -> "
+                f"{report.last_loss:.3f}; {report.memory_summary()}"
+            )
+            runs[f"{model} seed {seed}"] = {
+                "model": model,
+                "seed": seed,
+                "steps": report.steps,
+                "train_seconds": round(report.seconds, 1),
+                "peak_memory": report.peak_memory,
+            }
     for name, run in runs.items():
         run["scores"] = score(run_folder(out, run["seed"], run["model"]), shards, out / "converted")
     untrained = untrained_run(out, config.models[0], config.config)
     references = {UNTRAINED: score(untrained, shards, out / "converted")}
     model_cfg, _ = run_configs(config.config)
-    references[ORACLE] = score_tubelets(oracle_tubelets(model_cfg, ShardDataset(shards, "test").clips(),
-                                                        progress=False)[0], out / "converted")
+    references[ORACLE] = score_tubelets(
+        oracle_tubelets(model_cfg, ShardDataset(shards, "test").clips(), progress=False)[0], out / "converted"
+    )
     table = sanity_table(runs, references, config.models)
     log(table)
-    summary = {"config": asdict(config), "runs": runs, "references": references, "mean": seed_means(runs),
-               "seconds": round(time.perf_counter() - started, 1)}
+    summary = {
+        "config": asdict(config),
+        "runs": runs,
+        "references": references,
+        "mean": seed_means(runs),
+        "seconds": round(time.perf_counter() - started, 1),
+    }
     write_bytes_atomic(out / "sanity.json", (json.dumps(summary, indent=2) + "\n").encode())
     write_bytes_atomic(out / "sanity.md", (table + "\n").encode())
     return summary
 
 
-COLUMNS = (("F-mAP@0.5", None, "frame_map@0.5"), ("V-mAP@0.2", None, "video_map@0.2"),
-           ("V-mAP@0.5", None, "video_map@0.5"), ("F-mAP@0.5 day", "day", "frame_map@0.5"),
-           ("F-mAP@0.5 night", "night", "frame_map@0.5"))
+COLUMNS = (
+    ("F-mAP@0.5", None, "frame_map@0.5"),
+    ("V-mAP@0.2", None, "video_map@0.2"),
+    ("V-mAP@0.5", None, "video_map@0.5"),
+    ("F-mAP@0.5 day", "day", "frame_map@0.5"),
+    ("F-mAP@0.5 night", "night", "frame_map@0.5"),
+)
 
 
 def _figure(scores: dict[str, Any], illumination: str | None, key: str) -> float | None:
@@ -164,14 +205,21 @@ def seed_means(runs: dict[str, dict[str, Any]]) -> dict[str, dict[str, list[floa
             values = np.array([v for s in mine if (v := _figure(s, light, key)) is not None])
             if len(values):
                 spread = float(values.std(ddof=1)) if len(values) > 1 else 0.0
-                out[model][title] = [round(float(values.mean()), 2), round(spread, 2), round(float(values.min()), 2),
-                                     round(float(values.max()), 2)]
+                out[model][title] = [
+                    round(float(values.mean()), 2),
+                    round(spread, 2),
+                    round(float(values.min()), 2),
+                    round(float(values.max()), 2),
+                ]
     return out
 
 
-def sanity_table(runs: dict[str, dict[str, Any]], references: dict[str, dict[str, Any]], models: tuple[str, ...]) -> str:
+def sanity_table(
+    runs: dict[str, dict[str, Any]], references: dict[str, dict[str, Any]], models: tuple[str, ...]
+) -> str:
     """Markdown: per model the mean +- standard deviation over the seeds of the paper's three numbers and
     F-mAP@0.5 by illumination (percent), the references, then every seed's run."""
+
     def pct(value: float | None) -> str:
         return "-" if value is None else f"{value:.2f}"
 
@@ -184,10 +232,14 @@ def sanity_table(runs: dict[str, dict[str, Any]], references: dict[str, dict[str
         cells = [f"{m[0]:.2f} ± {m[1]:.2f}" if (m := means[model].get(t)) else "-" for t, _, _ in COLUMNS]
         lines.append(f"| {model} | {len(mine)} | {mine[0]['steps'] if mine else 0} | " + " | ".join(cells) + " |")
     for name, scores in references.items():
-        lines.append(f"| {name} | - | 0 | " + " | ".join(pct(_figure(scores, light, key)) for _, light, key in COLUMNS)
-                     + " |")
+        lines.append(
+            f"| {name} | - | 0 | " + " | ".join(pct(_figure(scores, light, key)) for _, light, key in COLUMNS) + " |"
+        )
     lines += ["", "Every seed:", "", header.replace("| seeds |", "| seed |"), rule]
     for run in runs.values():
-        lines.append(f"| {run['model']} | {run['seed']} | {run['steps']} | " + " | ".join(
-            pct(_figure(run["scores"], light, key)) for _, light, key in COLUMNS) + " |")
+        lines.append(
+            f"| {run['model']} | {run['seed']} | {run['steps']} | "
+            + " | ".join(pct(_figure(run["scores"], light, key)) for _, light, key in COLUMNS)
+            + " |"
+        )
     return "\n".join(lines)

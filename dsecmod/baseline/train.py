@@ -53,10 +53,14 @@ def run_configs(spec: str) -> tuple[ModelConfig, TrainConfig]:
         model = load_model_config(spec) if "model" in data else load_model_config()
         return model, (load_train_config(spec) if "train" in data else load_train_config())
     data = read_yaml_mapping(path, "run config", "give a YAML file with `model:` and `train:` sections")
-    model = config_from_dict(ModelConfig, {**config_to_dict(load_model_config()),
-                                           **legacy_fusion(data.get("model") or {}, str(path))}, str(path))
-    train = config_from_dict(TrainConfig, {**config_to_dict(load_train_config()), "name": path.stem,
-                                           **(data.get("train") or {})}, str(path))
+    model = config_from_dict(
+        ModelConfig,
+        {**config_to_dict(load_model_config()), **legacy_fusion(data.get("model") or {}, str(path))},
+        str(path),
+    )
+    train = config_from_dict(
+        TrainConfig, {**config_to_dict(load_train_config()), "name": path.stem, **(data.get("train") or {})}, str(path)
+    )
     return model, train
 
 
@@ -70,9 +74,17 @@ class RunSettings:
     seed: int = 0
 
     def to_yaml(self, model: ModelConfig, train: TrainConfig) -> str:
-        return yaml.safe_dump({"model_name": self.model, "config": self.config, "shards": self.shards,
-                               "seed": self.seed, "model": config_to_dict(model), "train": config_to_dict(train)},
-                              sort_keys=False)
+        return yaml.safe_dump(
+            {
+                "model_name": self.model,
+                "config": self.config,
+                "shards": self.shards,
+                "seed": self.seed,
+                "model": config_to_dict(model),
+                "train": config_to_dict(train),
+            },
+            sort_keys=False,
+        )
 
 
 @dataclass(frozen=True)
@@ -87,8 +99,10 @@ class TrainReport:
 
     def memory_summary(self) -> str:
         gb = {k: v / 1e9 for k, v in self.peak_memory.items()}
-        return (f"peak memory {gb['main'] + gb['workers']:.2f} GB: training process {gb['main']:.2f} GB, "
-                f"DataLoader workers {gb['workers']:.2f} GB")
+        return (
+            f"peak memory {gb['main'] + gb['workers']:.2f} GB: training process {gb['main']:.2f} GB, "
+            f"DataLoader workers {gb['workers']:.2f} GB"
+        )
 
 
 def _peak_resident_bytes(pid: int) -> int:
@@ -129,8 +143,16 @@ def peak_memory() -> dict[str, int]:
     return {"main": main, "workers": sum(_peak_resident_bytes(p) for p in _descendants(os.getpid()))}
 
 
-def train(settings: RunSettings, out: str | Path, *, max_steps: int | None = None, minutes: float | None = None,
-          device: str = "cpu", workers: int = 1, progress: bool = True) -> TrainReport:
+def train(
+    settings: RunSettings,
+    out: str | Path,
+    *,
+    max_steps: int | None = None,
+    minutes: float | None = None,
+    device: str = "cpu",
+    workers: int = 1,
+    progress: bool = True,
+) -> TrainReport:
     """Train `settings.model` on the train split of `settings.shards` into RUN `out` until the schedule's epochs,
     `max_steps` steps or `minutes` minutes, whichever comes first."""
     if device == "cuda" and not torch.cuda.is_available():
@@ -153,8 +175,9 @@ def train(settings: RunSettings, out: str | Path, *, max_steps: int | None = Non
             optimizer.load_state_dict(saved.optimizer_state)
         step = saved.step
     inputs = ModelInputs(train_cfg.view_config(model_cfg), AugmentConfig(zoom=train_cfg.zoom))
-    dataset = ShardDataset(settings.shards, "train", transform=inputs, shuffle=True,
-                           buffer=train_cfg.shuffle_buffer, seed=settings.seed)
+    dataset = ShardDataset(
+        settings.shards, "train", transform=inputs, shuffle=True, buffer=train_cfg.shuffle_buffer, seed=settings.seed
+    )
     steps_per_epoch = max(1, math.ceil(sum(s.samples for s in dataset.shards) / train_cfg.batch_size))
     epoch = step // steps_per_epoch
     scheduler = make_scheduler(optimizer, train_cfg)
@@ -166,14 +189,21 @@ def train(settings: RunSettings, out: str | Path, *, max_steps: int | None = Non
     started = time.perf_counter()
     deadline = started + minutes * 60 if minutes else math.inf
     total = min(train_cfg.epochs * steps_per_epoch, max_steps or math.inf)
-    bar = tqdm(total=int(total), initial=min(step, int(total)), desc=f"train {settings.model}", unit="step",
-               disable=not progress, mininterval=1.0)
+    bar = tqdm(
+        total=int(total),
+        initial=min(step, int(total)),
+        desc=f"train {settings.model}",
+        unit="step",
+        disable=not progress,
+        mininterval=1.0,
+    )
     stop = step >= total
     dataset.set_epoch(epoch)
     # one loader for the run: its persistent workers take each pass as the next epoch (ShardDataset); forkserver
     # workers start clean (a forked OpenCV thread pool of this process can deadlock a worker)
-    loader = make_loader(dataset, train_cfg.batch_size, workers,
-                         multiprocessing_context="forkserver" if workers else None)
+    loader = make_loader(
+        dataset, train_cfg.batch_size, workers, multiprocessing_context="forkserver" if workers else None
+    )
     while not stop and epoch < train_cfg.epochs:
         for batch in loader:
             row = train_step(model, {k: v.to(device) for k, v in batch.items()}, optimizer)
@@ -196,16 +226,26 @@ def train(settings: RunSettings, out: str | Path, *, max_steps: int | None = Non
     losses.flush()
     plot_losses(out / "losses.csv", out / "losses.png", settings.model)
     values = [r["loss"] for r in losses.rows]
-    return TrainReport(step, epoch, time.perf_counter() - started, values[0] if values else math.nan,
-                       float(np.mean(values[-20:])) if values else math.nan, checkpoint, memory)
+    return TrainReport(
+        step,
+        epoch,
+        time.perf_counter() - started,
+        values[0] if values else math.nan,
+        float(np.mean(values[-20:])) if values else math.nan,
+        checkpoint,
+        memory,
+    )
 
 
 def _check_or_write_settings(out: Path, settings: RunSettings, model: ModelConfig, train: TrainConfig) -> None:
     path = out / "run.yaml"
     text = settings.to_yaml(model, train)
     if path.is_file() and (out / "checkpoint.pt").is_file() and path.read_text() != text:
-        raise DsecmodError("this run folder holds a run with other settings (model, config, shards or seed)", path,
-                           "train into a new --out folder, or repeat the settings of run.yaml to resume")
+        raise DsecmodError(
+            "this run folder holds a run with other settings (model, config, shards or seed)",
+            path,
+            "train into a new --out folder, or repeat the settings of run.yaml to resume",
+        )
     write_bytes_atomic(path, text.encode())
 
 
@@ -218,8 +258,11 @@ class _LossLog:
         self.rows: list[dict[str, float]] = []  # step and epoch are ints
         if path.is_file() and keep_until:
             with path.open(newline="") as f:
-                self.rows = [{k: int(v) if k in ("step", "epoch") else float(v) for k, v in r.items()}
-                             for r in csv.DictReader(f) if int(r["step"]) <= keep_until]
+                self.rows = [
+                    {k: int(v) if k in ("step", "epoch") else float(v) for k, v in r.items()}
+                    for r in csv.DictReader(f)
+                    if int(r["step"]) <= keep_until
+                ]
 
     def add(self, step: int, epoch: int, lr: float, losses: dict[str, float], seconds: float) -> None:
         self.rows.append({"step": step, "epoch": epoch, "lr": lr, **losses, "seconds": round(seconds, 2)})
@@ -249,7 +292,7 @@ def plot_losses(csv_path: Path, png: Path, title: str) -> None:
         value = np.array([float(r[name]) for r in rows])
         window = max(1, len(value) // 50)
         smooth = np.convolve(value, np.ones(window) / window, mode="valid")
-        ax.plot(step[window - 1:], smooth, label=name, linewidth=1.5 if name == "loss" else 1.0)
+        ax.plot(step[window - 1 :], smooth, label=name, linewidth=1.5 if name == "loss" else 1.0)
     ax.set_yscale("log")
     ax.set_xlabel("step")
     ax.set_title(f"{title}: training losses (running mean)")

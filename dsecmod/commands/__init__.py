@@ -24,8 +24,18 @@ from dsecmod.errors import DsecmodError
 
 # command name -> module in this package, in the order `dsecmod --help` lists them
 COMMANDS = {
-    "download": "download", "mirror": "mirror", "synth": "synth", "info": "info", "align": "align", "convert": "convert", "labels": "labels",
-    "eval": "evaluate", "export": "export", "review": "review", "preview": "preview", "baseline": "baseline",
+    "download": "download",
+    "mirror": "mirror",
+    "synth": "synth",
+    "info": "info",
+    "align": "align",
+    "convert": "convert",
+    "labels": "labels",
+    "eval": "evaluate",
+    "export": "export",
+    "review": "review",
+    "preview": "preview",
+    "baseline": "baseline",
     "demo": "demo",
 }
 
@@ -47,14 +57,21 @@ def command_module(name: str) -> ModuleType:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="dsecmod", description=DESCRIPTION,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog="dsecmod", description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--version", action="version", version=f"dsecmod {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMANDS:
         module = command_module(name)
-        module.configure(sub.add_parser(name, help=module.SUMMARY, description=module.DESCRIPTION,
-                                        formatter_class=argparse.RawDescriptionHelpFormatter))
+        module.configure(
+            sub.add_parser(
+                name,
+                help=module.SUMMARY,
+                description=module.DESCRIPTION,
+                formatter_class=argparse.RawDescriptionHelpFormatter,
+            )
+        )
     return parser
 
 

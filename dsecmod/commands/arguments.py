@@ -32,15 +32,31 @@ class _DeprecatedAlias(argparse.Action):
         super().__init__(option_strings, dest, **kwargs)
         self.new = new
 
-    def __call__(self, parser: argparse.ArgumentParser, namespace: argparse.Namespace, values: Any,
-                 option_string: str | None = None) -> None:
-        print(f"{parser.prog}: warning: {option_string} is deprecated here and will go in the next release; "
-              f"use {self.new}", file=sys.stderr)
+    def __call__(
+        self,
+        parser: argparse.ArgumentParser,
+        namespace: argparse.Namespace,
+        values: Any,
+        option_string: str | None = None,
+    ) -> None:
+        print(
+            f"{parser.prog}: warning: {option_string} is deprecated here and will go in the next release; "
+            f"use {self.new}",
+            file=sys.stderr,
+        )
         setattr(namespace, self.dest, values)
 
 
 def deprecated_alias(parser: argparse.ArgumentParser, old: str, new: argparse.Action) -> None:
     """Accept `old` (hidden from --help) as a deprecated spelling of the option `new` for one release."""
     converts: dict[str, Any] = {} if new.type is None else {"type": new.type}  # typeshed takes no type=None
-    parser.add_argument(old, dest=new.dest, action=_DeprecatedAlias, new=new.option_strings[0], **converts,
-                        metavar=new.metavar, choices=new.choices, help=argparse.SUPPRESS)
+    parser.add_argument(
+        old,
+        dest=new.dest,
+        action=_DeprecatedAlias,
+        new=new.option_strings[0],
+        **converts,
+        metavar=new.metavar,
+        choices=new.choices,
+        help=argparse.SUPPRESS,
+    )

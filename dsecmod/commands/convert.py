@@ -20,20 +20,35 @@ removed (the run is refused), and a second run into the same OUT fails at once (
 
 example: dsecmod convert data/synth_day data/synth_night --out converted --workers 2"""
 
+
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("sequences", nargs="+", metavar="SEQ_DIR", help="raw DSEC sequence folders")
     parser.add_argument("--out", required=True, help="output root: OUT/<seq>/ per sequence")
-    convert_config = parser.add_argument("--convert-config", metavar="FILE", help="YAML: windows (preset name or list), representation, representation_params,"
-                        " target (default: dsec-mod windows, polarity histograms, rectified)")
+    convert_config = parser.add_argument(
+        "--convert-config",
+        metavar="FILE",
+        help="YAML: windows (preset name or list), representation, representation_params,"
+        " target (default: dsec-mod windows, polarity histograms, rectified)",
+    )
     deprecated_alias(parser, "--config", convert_config)
-    parser.add_argument("--target", choices=TARGETS,
-                        help="event frame of the output: rectified (default) or the raw sensor's (DSEC-Detection)")
+    parser.add_argument(
+        "--target",
+        choices=TARGETS,
+        help="event frame of the output: rectified (default) or the raw sensor's (DSEC-Detection)",
+    )
     parser.add_argument("--workers", type=int, default=1, help="processes (default: %(default)s)")
-    parser.add_argument("--executor", choices=EXECUTORS, default="local",
-                        help="local process pool (default) or Ray tasks on the cluster RAY_ADDRESS names (docs/export.md)")
+    parser.add_argument(
+        "--executor",
+        choices=EXECUTORS,
+        default="local",
+        help="local process pool (default) or Ray tasks on the cluster RAY_ADDRESS names (docs/export.md)",
+    )
     parser.add_argument("--frames", metavar="A:B", help="convert only frames A..B-1 (0-based, as DSEC)")
-    parser.add_argument("--labels", help="labels to carry over instead of each sequence's own: a labels.csv, or a "
-                                         "folder of <seq>/labels.csv such as `dsecmod labels import` writes")
+    parser.add_argument(
+        "--labels",
+        help="labels to carry over instead of each sequence's own: a labels.csv, or a "
+        "folder of <seq>/labels.csv such as `dsecmod labels import` writes",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
 
 
@@ -43,16 +58,26 @@ def main(args: argparse.Namespace) -> int:
     from dsecmod.convert import ConvertConfig, convert
 
     config = ConvertConfig.load(args.convert_config, args.target)
-    reports = convert([Path(s) for s in args.sequences], Path(args.out), config, workers=args.workers,
-                      frames=frame_range(args.frames), labels=Path(args.labels) if args.labels else None,
-                      progress=not args.quiet, executor=args.executor)
+    reports = convert(
+        [Path(s) for s in args.sequences],
+        Path(args.out),
+        config,
+        workers=args.workers,
+        frames=frame_range(args.frames),
+        labels=Path(args.labels) if args.labels else None,
+        progress=not args.quiet,
+        executor=args.executor,
+    )
     print(f"{'sequence':24} {'status':11} {'frames':>7} {'events read':>12}")
     for r in reports:
         print(f"{r.name:24} {r.status:11} {r.frames:7d} {r.events_read:12,d}")
     for r in reports:
         if r.boxes_past_end:
-            print(f"warning: {r.name}: {r.boxes_past_end:,} label boxes lie on frames past the sequence's last frame "
-                  "and were not carried (labels of a longer recording?)", file=sys.stderr)
+            print(
+                f"warning: {r.name}: {r.boxes_past_end:,} label boxes lie on frames past the sequence's last frame "
+                "and were not carried (labels of a longer recording?)",
+                file=sys.stderr,
+            )
     for r in reports:
         if r.status == "replaced":
             print(f"replaced the earlier conversion in {Path(args.out) / r.name} (other inputs, config or frames)")
@@ -60,8 +85,12 @@ def main(args: argparse.Namespace) -> int:
     events_done = sum(r.events_read for r in reports)
     seconds = max((r.seconds for r in reports), default=0.0)
     if seconds:
-        print(f"converted {frames_done} frames and read {events_done / 1e6:.1f} M events in {seconds:.1f} s with "
-              f"{args.workers} worker(s): {frames_done / seconds:.1f} frames/s, {events_done / seconds / 1e6:.1f} M events/s")
-    print(f"output: {args.out}  (config {config.hash}, target {config.target}, windows "
-          f"{', '.join(w.name for w in config.windows)}, {config.representation})")
+        print(
+            f"converted {frames_done} frames and read {events_done / 1e6:.1f} M events in {seconds:.1f} s with "
+            f"{args.workers} worker(s): {frames_done / seconds:.1f} frames/s, {events_done / seconds / 1e6:.1f} M events/s"
+        )
+    print(
+        f"output: {args.out}  (config {config.hash}, target {config.target}, windows "
+        f"{', '.join(w.name for w in config.windows)}, {config.representation})"
+    )
     return 0

@@ -43,45 +43,160 @@ def configure(parser: argparse.ArgumentParser) -> None:
 def steps(out: str, quick: bool = False, mirror_url: str = MIRROR_URL) -> list[list[str]]:
     """The demo as `dsecmod` argument lists, in order; `mirror_url` is where its mirror is served."""
     conv, dsec = f"{out}/converted", f"{out}/dsec"
-    synth = [["synth", out, "--name", name, "--seconds", f"{QUICK_SECONDS if quick else seconds:g}",
-              "--illumination", light, "--seed", str(seed)] for name, light, seed, seconds in SEQUENCES]
+    synth = [
+        [
+            "synth",
+            out,
+            "--name",
+            name,
+            "--seconds",
+            f"{QUICK_SECONDS if quick else seconds:g}",
+            "--illumination",
+            light,
+            "--seed",
+            str(seed),
+        ]
+        for name, light, seed, seconds in SEQUENCES
+    ]
     return [
         *synth,
         ["mirror", "pack", *(f"{out}/{name}" for name, *_ in SEQUENCES), "--out", f"{out}/mirror"],
         ["download", *(f"train/{name}" for name, *_ in SEQUENCES), "--out", dsec, "--base-url", mirror_url],
         *(["info", f"{dsec}/{name}"] for name, *_ in SEQUENCES),
         ["convert", *(f"{dsec}/{name}" for name, *_ in SEQUENCES), "--out", conv, "--labels", out, "--workers", "2"],
-        *(["labels", "check", f"{conv}/{name}", "--converted", f"{conv}/{name}", "--json", f"{out}/check_{name}.json"]
-          for name, *_ in SEQUENCES),
+        *(
+            ["labels", "check", f"{conv}/{name}", "--converted", f"{conv}/{name}", "--json", f"{out}/check_{name}.json"]
+            for name, *_ in SEQUENCES
+        ),
         # DSEC-MOD labels built from DSEC-Detection-style tracks (every box moving) by deciding motion from the events
-        ["labels", "export", "--to", "dsec-det", f"{out}/synth_day", "--out", f"{out}/dsec_det/synth_day/tracks.npy",
-         "--sequence", f"{dsec}/synth_day", "--overwrite"],
-        ["labels", "import", "--from", "dsec-det", f"{out}/dsec_det/synth_day/tracks.npy", "--sequence",
-         f"{dsec}/synth_day", "--out", f"{out}/det_labels", "--overwrite"],
-        ["labels", "motion", f"{out}/det_labels", "--sequence", f"{dsec}/synth_day", "--out", f"{out}/mod_labels",
-         "--json", f"{out}/motion_synth_day.json", "--overwrite"],
+        [
+            "labels",
+            "export",
+            "--to",
+            "dsec-det",
+            f"{out}/synth_day",
+            "--out",
+            f"{out}/dsec_det/synth_day/tracks.npy",
+            "--sequence",
+            f"{dsec}/synth_day",
+            "--overwrite",
+        ],
+        [
+            "labels",
+            "import",
+            "--from",
+            "dsec-det",
+            f"{out}/dsec_det/synth_day/tracks.npy",
+            "--sequence",
+            f"{dsec}/synth_day",
+            "--out",
+            f"{out}/det_labels",
+            "--overwrite",
+        ],
+        [
+            "labels",
+            "motion",
+            f"{out}/det_labels",
+            "--sequence",
+            f"{dsec}/synth_day",
+            "--out",
+            f"{out}/mod_labels",
+            "--json",
+            f"{out}/motion_synth_day.json",
+            "--overwrite",
+        ],
         ["labels", "compare", f"{out}/mod_labels", f"{out}/synth_day", "--json", f"{out}/compare_synth_day.json"],
-        ["labels", "check", f"{out}/mod_labels", "--sequence", f"{dsec}/synth_day", "--json",
-         f"{out}/check_motion_synth_day.json"],
-        ["review", f"{conv}/synth_day", "--labels", f"{out}/mod_labels/synth_day/labels.csv", "--motion",
-         f"{out}/motion_synth_day.json", "--report", f"{out}/check_motion_synth_day.json", "--save",
-         f"{out}/synth_day_motion.rrd"],
+        [
+            "labels",
+            "check",
+            f"{out}/mod_labels",
+            "--sequence",
+            f"{dsec}/synth_day",
+            "--json",
+            f"{out}/check_motion_synth_day.json",
+        ],
+        [
+            "review",
+            f"{conv}/synth_day",
+            "--labels",
+            f"{out}/mod_labels/synth_day/labels.csv",
+            "--motion",
+            f"{out}/motion_synth_day.json",
+            "--report",
+            f"{out}/check_motion_synth_day.json",
+            "--save",
+            f"{out}/synth_day_motion.rrd",
+        ],
         ["labels", "stats", conv],
         ["labels", "export", "--to", "coco", f"{conv}/synth_day", "--out", f"{out}/synth_day_coco.json", "--overwrite"],
-        ["review", f"{conv}/synth_night", "--report", f"{out}/check_synth_night.json", "--save",
-         f"{out}/synth_night.rrd"],
-        ["preview", f"{conv}/synth_night", "--report", f"{out}/check_synth_night.json", "--out",
-         f"{out}/preview_night", "--every", "10"],
-        ["export", "shards", conv, "--out", f"{out}/shards", "--split-file", "synthetic", "--stride", "5",
-         "--shard-size", "64"],
+        [
+            "review",
+            f"{conv}/synth_night",
+            "--report",
+            f"{out}/check_synth_night.json",
+            "--save",
+            f"{out}/synth_night.rrd",
+        ],
+        [
+            "preview",
+            f"{conv}/synth_night",
+            "--report",
+            f"{out}/check_synth_night.json",
+            "--out",
+            f"{out}/preview_night",
+            "--every",
+            "10",
+        ],
+        [
+            "export",
+            "shards",
+            conv,
+            "--out",
+            f"{out}/shards",
+            "--split-file",
+            "synthetic",
+            "--stride",
+            "5",
+            "--shard-size",
+            "64",
+        ],
         ["export", "verify", f"{out}/shards"],
         ["export", "renet", conv, "--out", f"{out}/renet", "--split-file", "synthetic"],
-        ["baseline", "train", "--shards", f"{out}/shards", "--model", "renet", "--train-config", "cpu-fast", "--out",
-         f"{out}/runs/renet", "--max-steps", str(QUICK_STEPS if quick else TRAIN_STEPS)],
-        ["baseline", "eval", f"{out}/runs/renet", "--data", conv, "--split-file", "synthetic", "--gt", conv, "--json",
-         f"{out}/eval_renet.json"],
-        ["review", f"{conv}/synth_night", "--pred", f"{out}/runs/renet/pred_test.csv", "--save",
-         f"{out}/synth_night_pred.rrd"],
+        [
+            "baseline",
+            "train",
+            "--shards",
+            f"{out}/shards",
+            "--model",
+            "renet",
+            "--train-config",
+            "cpu-fast",
+            "--out",
+            f"{out}/runs/renet",
+            "--max-steps",
+            str(QUICK_STEPS if quick else TRAIN_STEPS),
+        ],
+        [
+            "baseline",
+            "eval",
+            f"{out}/runs/renet",
+            "--data",
+            conv,
+            "--split-file",
+            "synthetic",
+            "--gt",
+            conv,
+            "--json",
+            f"{out}/eval_renet.json",
+        ],
+        [
+            "review",
+            f"{conv}/synth_night",
+            "--pred",
+            f"{out}/runs/renet/pred_test.csv",
+            "--save",
+            f"{out}/synth_night_pred.rrd",
+        ],
     ]
 
 
@@ -96,12 +211,17 @@ def main(args: argparse.Namespace) -> int:
     started = time.perf_counter()
     with serving(f"{out}/mirror") as server:  # the local mirror that the download step reads
         plan = steps(out, args.quick, server.url)
-        print(f"dsecmod demo: serving {out}/mirror at {server.url} for the download step (as `dsecmod mirror serve "
-              f"{out}/mirror` would; the quick start uses port 8000)", flush=True)
+        print(
+            f"dsecmod demo: serving {out}/mirror at {server.url} for the download step (as `dsecmod mirror serve "
+            f"{out}/mirror` would; the quick start uses port 8000)",
+            flush=True,
+        )
         for i, argv in enumerate(plan, 1):
             if argv[0] == "synth" and (Path(argv[1]) / argv[3] / "synth.yaml").is_file():
-                print(f"\n[{i}/{len(plan)}] {out}/{argv[3]} exists: kept (the same seed writes the same files)",
-                      flush=True)
+                print(
+                    f"\n[{i}/{len(plan)}] {out}/{argv[3]} exists: kept (the same seed writes the same files)",
+                    flush=True,
+                )
                 continue
             print(f"\n[{i}/{len(plan)}] $ dsecmod {shlex.join(argv)}", flush=True)
             status = dsecmod(argv)
@@ -119,34 +239,46 @@ def _refuse_foreign(out: Path, plan: list[list[str]]) -> None:
     from dsecmod.files import output_folder
 
     output_folder(out, "demo folder")
-    ours = {Path(arg).relative_to(out).parts[0] for argv in plan for arg in argv if Path(arg).is_relative_to(out)
-            and Path(arg) != out}
+    ours = {
+        Path(arg).relative_to(out).parts[0]
+        for argv in plan
+        for arg in argv
+        if Path(arg).is_relative_to(out) and Path(arg) != out
+    }
     foreign = sorted(p.name for p in out.iterdir() if p.name not in ours and not p.name.startswith("."))
     if foreign:
-        raise DsecmodError(f"the demo folder holds files the demo does not write ({', '.join(foreign[:3])})", out,
-                           "choose a new or empty folder for the demo")
+        raise DsecmodError(
+            f"the demo folder holds files the demo does not write ({', '.join(foreign[:3])})",
+            out,
+            "choose a new or empty folder for the demo",
+        )
 
 
 def _summary(out: Path, seconds: float) -> str:
     scores = json.loads((out / "eval_renet.json").read_text())
-    figures = ", ".join(f"{key.replace('_map', '-mAP').replace('frame', 'F').replace('video', 'V')} "
-                        f"{'n/a' if value is None else f'{100 * value:.2f}'}"
-                        for key, value in scores.items() if key.startswith(("frame_map@", "video_map@")))
-    return "\n".join([
-        f"\ndsecmod demo: done in {seconds / 60:.1f} min; everything is in {out}/",
-        f"  raw DSEC sequences  {out}/synth_day, {out}/synth_night  (synthesised, with their labels.csv)",
-        f"  local DSEC mirror   {out}/mirror/train/<seq>/<seq>_<file>  (dsecmod mirror serve {out}/mirror)",
-        f"  downloaded          {out}/dsec/<seq>/  (dsecmod info reads them; download.json says what was fetched)",
-        f"  converted           {out}/converted/<seq>/  (meta.yaml, frames.csv, rgb/, events.h5, labels)",
-        f"  label checks        {out}/check_synth_day.json, {out}/check_synth_night.json",
-        f"  moving from events  {out}/mod_labels/synth_day/labels.csv from DSEC-Detection-style tracks "
-        f"({out}/det_labels): decisions {out}/motion_synth_day.json, against the truth {out}/compare_synth_day.json",
-        f"                      rerun {out}/synth_day_motion.rrd  (boxes in their decision's colour)",
-        f"  review in rerun     rerun {out}/synth_night.rrd  (labels and the checks' findings)",
-        f"                      rerun {out}/synth_night_pred.rrd  (RENet's predictions beside the labels)",
-        f"  contact sheets      {out}/preview_night/sheet_*.png, {out}/preview_night/synth_night.mp4",
-        f"  training data       {out}/shards/ (WebDataset + index.json), {out}/renet/ (RENet's own layout)",
-        f"  model               {out}/runs/renet/ (checkpoint.pt, losses.csv, losses.png)",
-        f"  scores              {out}/eval_renet.json: {figures}",
-        "                      (a smoke run of a few steps, not a result; docs/baselines.md has the baselines)",
-    ])
+    figures = ", ".join(
+        f"{key.replace('_map', '-mAP').replace('frame', 'F').replace('video', 'V')} "
+        f"{'n/a' if value is None else f'{100 * value:.2f}'}"
+        for key, value in scores.items()
+        if key.startswith(("frame_map@", "video_map@"))
+    )
+    return "\n".join(
+        [
+            f"\ndsecmod demo: done in {seconds / 60:.1f} min; everything is in {out}/",
+            f"  raw DSEC sequences  {out}/synth_day, {out}/synth_night  (synthesised, with their labels.csv)",
+            f"  local DSEC mirror   {out}/mirror/train/<seq>/<seq>_<file>  (dsecmod mirror serve {out}/mirror)",
+            f"  downloaded          {out}/dsec/<seq>/  (dsecmod info reads them; download.json says what was fetched)",
+            f"  converted           {out}/converted/<seq>/  (meta.yaml, frames.csv, rgb/, events.h5, labels)",
+            f"  label checks        {out}/check_synth_day.json, {out}/check_synth_night.json",
+            f"  moving from events  {out}/mod_labels/synth_day/labels.csv from DSEC-Detection-style tracks "
+            f"({out}/det_labels): decisions {out}/motion_synth_day.json, against the truth {out}/compare_synth_day.json",
+            f"                      rerun {out}/synth_day_motion.rrd  (boxes in their decision's colour)",
+            f"  review in rerun     rerun {out}/synth_night.rrd  (labels and the checks' findings)",
+            f"                      rerun {out}/synth_night_pred.rrd  (RENet's predictions beside the labels)",
+            f"  contact sheets      {out}/preview_night/sheet_*.png, {out}/preview_night/synth_night.mp4",
+            f"  training data       {out}/shards/ (WebDataset + index.json), {out}/renet/ (RENet's own layout)",
+            f"  model               {out}/runs/renet/ (checkpoint.pt, losses.csv, losses.png)",
+            f"  scores              {out}/eval_renet.json: {figures}",
+            "                      (a smoke run of a few steps, not a result; docs/baselines.md has the baselines)",
+        ]
+    )

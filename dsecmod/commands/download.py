@@ -35,16 +35,25 @@ examples:
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("sequences", nargs="+", metavar="SEQ", help="DSEC sequence names or sets (see above)")
     parser.add_argument("--out", required=True, help="folder that gets one DSEC sequence folder per SEQ (created)")
-    parser.add_argument("--base-url", help="the server folder holding train/ and test/ (default: $DSECMOD_DSEC_URL, "
-                                           "else the official DSEC server)")
+    parser.add_argument(
+        "--base-url",
+        help="the server folder holding train/ and test/ (default: $DSECMOD_DSEC_URL, else the official DSEC server)",
+    )
     parser.add_argument("--workers", type=int, default=4, help="parallel transfers (default: %(default)s)")
-    parser.add_argument("--dry-run", action="store_true",
-                        help="list every file with its size (HEAD requests only) and the total; fetch nothing")
-    parser.add_argument("--keep-zips", action="store_true",
-                        help="keep the downloaded zips in OUT/<seq>/download/ after unpacking them")
-    parser.add_argument("--allow-restart", action="store_true",
-                        help="where a server cannot resume (it ignores Range requests), fetch a partial file again "
-                             "from its start instead of stopping")
+    parser.add_argument(
+        "--dry-run",
+        action="store_true",
+        help="list every file with its size (HEAD requests only) and the total; fetch nothing",
+    )
+    parser.add_argument(
+        "--keep-zips", action="store_true", help="keep the downloaded zips in OUT/<seq>/download/ after unpacking them"
+    )
+    parser.add_argument(
+        "--allow-restart",
+        action="store_true",
+        help="where a server cannot resume (it ignores Range requests), fetch a partial file again "
+        "from its start instead of stopping",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -57,8 +66,12 @@ def main(args: argparse.Namespace) -> int:
 
     if args.workers < 1:
         raise DsecmodError(f"--workers {args.workers} is not a positive number", fix="e.g. --workers 4")
-    options = DownloadOptions(base_url=base_url(args.base_url), workers=args.workers, keep_zips=args.keep_zips,
-                              allow_restart=args.allow_restart)
+    options = DownloadOptions(
+        base_url=base_url(args.base_url),
+        workers=args.workers,
+        keep_zips=args.keep_zips,
+        allow_restart=args.allow_restart,
+    )
     wanted = resolve(args.sequences)
     if args.dry_run:
         out = output_folder(args.out)
@@ -70,8 +83,10 @@ def main(args: argparse.Namespace) -> int:
     print(f"\ndsecmod download: {len(wanted)} sequences into {args.out}/ in {time.perf_counter() - started:.1f} s")
     for name, result in results.items():
         state = f"FAILED: {', '.join(result.failed)}" if result.failed else "complete"
-        print(f"  {name:20} {result.files}/5 files  {human(result.size):>10}  fetched now {human(result.fetched):>10}"
-              f"  {result.seconds:6.1f} s  {state}")
+        print(
+            f"  {name:20} {result.files}/5 files  {human(result.size):>10}  fetched now {human(result.fetched):>10}"
+            f"  {result.seconds:6.1f} s  {state}"
+        )
     if failures:
         first = failures[0]
         more = f" ({len(failures) - 1} more failed, listed above)" if len(failures) > 1 else ""

@@ -18,8 +18,11 @@ example: dsecmod info data/interlaken_00_c"""
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("sequence", help="a DSEC sequence folder (unzipped layout or per-sequence downloads)")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
-    parser.add_argument("--full", action="store_true",
-                        help="also scan every event (monotonic t, ms_to_idx, coordinates): slow on big files")
+    parser.add_argument(
+        "--full",
+        action="store_true",
+        help="also scan every event (monotonic t, ms_to_idx, coordinates): slow on big files",
+    )
 
 
 def main(args: argparse.Namespace) -> int:

@@ -21,16 +21,27 @@ example:
 
 def configure(parser: argparse.ArgumentParser) -> None:
     sub = parser.add_subparsers(dest="mirror_command", metavar="ACTION", required=True)
-    pack = sub.add_parser("pack", help="write DSEC sequence folders in the download server's layout",
-                          description="Write each sequence folder's five DSEC-MOD files into MIRROR/<part>/<seq>/.")
+    pack = sub.add_parser(
+        "pack",
+        help="write DSEC sequence folders in the download server's layout",
+        description="Write each sequence folder's five DSEC-MOD files into MIRROR/<part>/<seq>/.",
+    )
     pack.add_argument("sequences", nargs="+", metavar="SEQ_DIR", help="DSEC sequence folders")
     pack.add_argument("--out", required=True, metavar="MIRROR", help="the mirror folder (created)")
-    pack.add_argument("--part", choices=("train", "test"), default="train",
-                      help="the server folder they go under (default: %(default)s)")
-    pack.add_argument("--nested", action="store_true",
-                      help="put each zip's members under a folder instead of at its root")
-    serve = sub.add_parser("serve", help="serve a mirror folder over HTTP with Range support",
-                           description="Serve MIRROR (holding train/ and test/) until Ctrl-C.")
+    pack.add_argument(
+        "--part",
+        choices=("train", "test"),
+        default="train",
+        help="the server folder they go under (default: %(default)s)",
+    )
+    pack.add_argument(
+        "--nested", action="store_true", help="put each zip's members under a folder instead of at its root"
+    )
+    serve = sub.add_parser(
+        "serve",
+        help="serve a mirror folder over HTTP with Range support",
+        description="Serve MIRROR (holding train/ and test/) until Ctrl-C.",
+    )
     serve.add_argument("mirror", metavar="MIRROR", help="the mirror folder")
     serve.add_argument("--host", default="127.0.0.1", help="address to listen on (default: %(default)s)")
     serve.add_argument("--port", type=int, default=8000, help="port (default: %(default)s; 0: a free one)")
@@ -48,10 +59,15 @@ def main(args: argparse.Namespace) -> int:
     try:
         server = MirrorServer(args.mirror, args.host, args.port)
     except OSError as exc:
-        raise DsecmodError(f"cannot listen on {args.host}:{args.port} ({exc.strerror or exc})", None,
-                           "choose another --port (0 picks a free one)") from None
-    print(f"serving {args.mirror} at {server.url} (Ctrl-C stops); dsecmod download ... --base-url {server.url}",
-          flush=True)
+        raise DsecmodError(
+            f"cannot listen on {args.host}:{args.port} ({exc.strerror or exc})",
+            None,
+            "choose another --port (0 picks a free one)",
+        ) from None
+    print(
+        f"serving {args.mirror} at {server.url} (Ctrl-C stops); dsecmod download ... --base-url {server.url}",
+        flush=True,
+    )
     try:
         server.serve_forever()
     except KeyboardInterrupt:

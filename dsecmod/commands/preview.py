@@ -18,7 +18,9 @@ example: dsecmod preview converted/synth_night --out preview/night --every 5"""
 def configure(parser: argparse.ArgumentParser) -> None:
     review_inputs(parser)
     parser.add_argument("--out", required=True, help="folder for sheet_NNN.png and <seq>.mp4")
-    parser.add_argument("--every", type=int, default=10, help="one contact-sheet row every N frames (default: %(default)s)")
+    parser.add_argument(
+        "--every", type=int, default=10, help="one contact-sheet row every N frames (default: %(default)s)"
+    )
     parser.add_argument("--no-video", action="store_true", help="contact sheets only")
 
 
@@ -26,9 +28,12 @@ def main(args: argparse.Namespace) -> int:
     from dsecmod.review.inputs import load_review_inputs
     from dsecmod.review.preview import preview
 
-    inputs = load_review_inputs(args.sequence, args.labels, args.pred, args.report, frame_range(args.frames),
-                                args.min_score)
+    inputs = load_review_inputs(
+        args.sequence, args.labels, args.pred, args.report, frame_range(args.frames), args.min_score
+    )
     summary = preview(inputs, args.out, args.every, not args.no_video, not args.quiet)
-    print(f"{inputs.seq.name}: {len(summary.sheets)} contact sheet(s) of every {args.every}th frame in {args.out}"
-          + (f"; {summary.frames_in_video} frames in {summary.video}" if summary.video else ""))
+    print(
+        f"{inputs.seq.name}: {len(summary.sheets)} contact sheet(s) of every {args.every}th frame in {args.out}"
+        + (f"; {summary.frames_in_video} frames in {summary.video}" if summary.video else "")
+    )
     return 0

@@ -25,21 +25,28 @@ def review_inputs(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("sequence", metavar="CONVERTED_SEQ", help="a converted sequence folder (dsecmod convert)")
     parser.add_argument("--labels", help="labels.csv to show instead of the sequence's own")
     parser.add_argument("--pred", help="per-frame detections to show beside the labels (docs/evaluation.md)")
-    parser.add_argument("--min-score", type=float, default=0.2,
-                        help="show predictions scoring at least this (default: %(default)s)")
+    parser.add_argument(
+        "--min-score", type=float, default=0.2, help="show predictions scoring at least this (default: %(default)s)"
+    )
     parser.add_argument("--report", metavar="CHECK_REPORT.json", help="findings of `dsecmod labels check --json`")
-    parser.add_argument("--motion", metavar="MOTION_REPORT.json",
-                        help="decisions of `dsecmod labels motion --json`: boxes in the colour of their track's "
-                             "decision (moving green, static grey, uncertain violet), score and evidence in the "
-                             "selection panel")
+    parser.add_argument(
+        "--motion",
+        metavar="MOTION_REPORT.json",
+        help="decisions of `dsecmod labels motion --json`: boxes in the colour of their track's "
+        "decision (moving green, static grey, uncertain violet), score and evidence in the "
+        "selection panel",
+    )
     parser.add_argument("--frames", metavar="A:B", help="only frames A..B-1 (original 0-based indices)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
     review_inputs(parser)
-    parser.add_argument("--points", action="store_true",
-                        help="also the raw events of the longest window as points (needs the raw sequence)")
+    parser.add_argument(
+        "--points",
+        action="store_true",
+        help="also the raw events of the longest window as points (needs the raw sequence)",
+    )
     where = parser.add_mutually_exclusive_group()
     where.add_argument("--save", metavar="OUT.rrd", help="write a recording file (headless; default)")
     where.add_argument("--spawn", action="store_true", help="start the rerun viewer and stream into it")
@@ -53,8 +60,9 @@ def main(args: argparse.Namespace) -> int:
 
     if args.save:
         output_file(args.save, "--save recording")
-    inputs = load_review_inputs(args.sequence, args.labels, args.pred, args.report, frame_range(args.frames),
-                                args.min_score, args.motion)
+    inputs = load_review_inputs(
+        args.sequence, args.labels, args.pred, args.report, frame_range(args.frames), args.min_score, args.motion
+    )
     if args.spawn:
         summary = spawn(inputs, args.points, not args.quiet)
         where = "sent to the rerun viewer"
@@ -64,8 +72,11 @@ def main(args: argparse.Namespace) -> int:
     else:
         summary, url = serve(inputs, args.web_port, args.points, not args.quiet)
         where = f"serving: open http://localhost:{args.web_port}/?url={url} (or `rerun {url}`); Ctrl-C stops"
-    print(f"{inputs.seq.name}: {summary.frames} frames, {summary.boxes} boxes, {summary.predictions} predictions, "
-          f"{summary.findings} findings logged in {summary.seconds:.1f} s; {where}", flush=True)
+    print(
+        f"{inputs.seq.name}: {summary.frames} frames, {summary.boxes} boxes, {summary.predictions} predictions, "
+        f"{summary.findings} findings logged in {summary.seconds:.1f} s; {where}",
+        flush=True,
+    )
     if not (args.spawn or args.save):
         try:
             while True:

@@ -58,8 +58,11 @@ def base_url(given: str | None) -> str:
     url = given or os.environ.get(BASE_URL_ENV) or OFFICIAL_URL
     if urlsplit(url).scheme not in ("http", "https") or not urlsplit(url).netloc:
         source = "--base-url" if given else f"${BASE_URL_ENV}"
-        raise DsecmodError(f"{source} '{url}' is not an http(s) URL", None,
-                           f"give the folder that holds train/ and test/, e.g. {OFFICIAL_URL}")
+        raise DsecmodError(
+            f"{source} '{url}' is not an http(s) URL",
+            None,
+            f"give the folder that holds train/ and test/, e.g. {OFFICIAL_URL}",
+        )
     return url
 
 
@@ -101,7 +104,10 @@ def resolve(names: list[str]) -> list[SequenceRequest]:
         else:
             nearest = difflib.get_close_matches(given, [*sets, *parts], n=3, cutoff=0.6)
             hint = f"did you mean {' or '.join(nearest)}? " if nearest else ""
-            raise DsecmodError(f"unknown sequence '{given}'", None,
-                               f"{hint}give a DSEC sequence name (annotations/splits/dsec.yaml), a set "
-                               f"({', '.join(sets)}), or train/NAME or test/NAME for a mirror's own sequence")
+            raise DsecmodError(
+                f"unknown sequence '{given}'",
+                None,
+                f"{hint}give a DSEC sequence name (annotations/splits/dsec.yaml), a set "
+                f"({', '.join(sets)}), or train/NAME or test/NAME for a mirror's own sequence",
+            )
     return list(out.values())

@@ -40,8 +40,10 @@ def pack_sequence(folder: str | Path, root: str | Path, part: str = "train", nes
     zips = {
         "events_left.zip": [sequence.require("events"), sequence.require("rectify_map")],
         "images_rectified_left.zip": sequence.image_paths,
-        "calibration.zip": [sequence.require("calibration"),  # and a synthetic sequence's metadata
-                            *[p for p in [sequence.path / "synth.yaml"] if p.is_file()]],
+        "calibration.zip": [
+            sequence.require("calibration"),  # and a synthetic sequence's metadata
+            *[p for p in [sequence.path / "synth.yaml"] if p.is_file()],
+        ],
     }
     written = []
     for suffix, files in zips.items():
@@ -135,8 +137,9 @@ class MirrorServer(ThreadingHTTPServer):
 
     daemon_threads = True
 
-    def __init__(self, root: str | Path, host: str = "127.0.0.1", port: int = 0,
-                 handler: type[MirrorHandler] = MirrorHandler) -> None:
+    def __init__(
+        self, root: str | Path, host: str = "127.0.0.1", port: int = 0, handler: type[MirrorHandler] = MirrorHandler
+    ) -> None:
         self.root = Path(root).resolve()
         if not self.root.is_dir():
             raise DsecmodError("the mirror folder does not exist", root, "give the folder that holds train/ and test/")
@@ -173,4 +176,3 @@ def serving(root: str | Path, handler: type[MirrorHandler] = MirrorHandler) -> I
         server.shutdown()
         server.server_close()
         thread.join()
-

@@ -52,9 +52,18 @@ class RemoteFile:
 
 def make_session(workers: int) -> requests.Session:
     """A session with a connection per worker and urllib3's retries with exponential backoff."""
-    retry = Retry(total=RETRIES, connect=RETRIES, read=RETRIES, status=RETRIES, backoff_factor=BACKOFF_S,
-                  backoff_max=MAX_BACKOFF_S, status_forcelist=(429, 500, 502, 503, 504),
-                  allowed_methods=frozenset({"HEAD", "GET"}), raise_on_status=False, respect_retry_after_header=True)
+    retry = Retry(
+        total=RETRIES,
+        connect=RETRIES,
+        read=RETRIES,
+        status=RETRIES,
+        backoff_factor=BACKOFF_S,
+        backoff_max=MAX_BACKOFF_S,
+        status_forcelist=(429, 500, 502, 503, 504),
+        allowed_methods=frozenset({"HEAD", "GET"}),
+        raise_on_status=False,
+        respect_retry_after_header=True,
+    )
     session = requests.Session()
     adapter = HTTPAdapter(max_retries=retry, pool_connections=max(workers, 1), pool_maxsize=max(workers, 1) * 2)
     session.mount("http://", adapter)
@@ -69,19 +78,29 @@ def head(session: requests.Session, url: str) -> RemoteFile:
     _check_status(response, url)
     length = response.headers.get("Content-Length")
     if length is None or not length.isdigit():
-        raise DsecmodError("the server gave no Content-Length for it, so its download could not be checked", None,
-                           f"use a server that sends sizes ({url})")
-    return RemoteFile(url=url, size=int(length), last_modified=response.headers.get("Last-Modified"),
-                      etag=response.headers.get("ETag"),
-                      ranges="bytes" in response.headers.get("Accept-Ranges", "").lower())
+        raise DsecmodError(
+            "the server gave no Content-Length for it, so its download could not be checked",
+            None,
+            f"use a server that sends sizes ({url})",
+        )
+    return RemoteFile(
+        url=url,
+        size=int(length),
+        last_modified=response.headers.get("Last-Modified"),
+        etag=response.headers.get("ETag"),
+        ranges="bytes" in response.headers.get("Accept-Ranges", "").lower(),
+    )
 
 
 def _request(session: requests.Session, method: str, url: str, **kwargs: Any) -> requests.Response:
     try:
         return session.request(method, url, timeout=TIMEOUT_S, allow_redirects=True, **kwargs)
     except requests.exceptions.RetryError as exc:
-        raise DsecmodError(f"the server kept failing for {url} after {RETRIES} tries ({_reason(exc)})", None,
-                           f"try again later; {RESUME_FIX}") from None
+        raise DsecmodError(
+            f"the server kept failing for {url} after {RETRIES} tries ({_reason(exc)})",
+            None,
+            f"try again later; {RESUME_FIX}",
+        ) from None
     except (requests.ConnectionError, requests.Timeout) as exc:
         raise DsecmodError(f"cannot reach {urlsplit(url).netloc} ({_reason(exc)})", None, NETWORK_FIX) from None
 
@@ -99,15 +118,24 @@ def _check_status(response: requests.Response, url: str) -> None:
     if status < 400:
         return
     if status == 404:
-        raise DsecmodError(f"HTTP 404 Not Found: the server has no {url}", None,
-                           "check the sequence name and --base-url: a mirror is laid out "
-                           "<base>/{train|test}/<seq>/<seq>_<file>, as the official server")
+        raise DsecmodError(
+            f"HTTP 404 Not Found: the server has no {url}",
+            None,
+            "check the sequence name and --base-url: a mirror is laid out "
+            "<base>/{train|test}/<seq>/<seq>_<file>, as the official server",
+        )
     if status in (401, 403):
-        raise DsecmodError(f"HTTP {status} {response.reason}: the server refuses {url}", None,
-                           "check --base-url and your access to that server or mirror")
+        raise DsecmodError(
+            f"HTTP {status} {response.reason}: the server refuses {url}",
+            None,
+            "check --base-url and your access to that server or mirror",
+        )
     if status >= 500 or status == 429:
-        raise DsecmodError(f"HTTP {status} {response.reason} for {url}, still after {RETRIES} tries", None,
-                           f"the server is failing: try again later; {RESUME_FIX}")
+        raise DsecmodError(
+            f"HTTP {status} {response.reason} for {url}, still after {RETRIES} tries",
+            None,
+            f"the server is failing: try again later; {RESUME_FIX}",
+        )
     raise DsecmodError(f"HTTP {status} {response.reason} for {url}", None, "check --base-url")
 
 
@@ -123,8 +151,13 @@ def _state_path(part: Path) -> Path:
     return part.with_name(part.name + ".json")
 
 
-def fetch(session: requests.Session, remote: RemoteFile, target: Path, progress: Callable[[int], None],
-          allow_restart: bool = False) -> str:
+def fetch(
+    session: requests.Session,
+    remote: RemoteFile,
+    target: Path,
+    progress: Callable[[int], None],
+    allow_restart: bool = False,
+) -> str:
     """Stream `remote` into `target` (through `target.part`, renamed when whole) and return its sha256. A part left
     by an earlier run or a cut connection continues from its last byte; its bytes are never fetched twice unless
     the server's file changed (then it restarts, as it must) or the server ignores Range requests and
@@ -142,8 +175,9 @@ def fetch(session: requests.Session, remote: RemoteFile, target: Path, progress:
                 digest.update(block)
     stalled = 0  # tries in a row that brought no byte
     while have < remote.size or not part.exists():
-        headers = {"Range": f"bytes={have}-", **({"If-Range": remote.validator} if remote.validator else {})} \
-            if have else {}
+        headers = (
+            {"Range": f"bytes={have}-", **({"If-Range": remote.validator} if remote.validator else {})} if have else {}
+        )
         before, reason = have, "the server ended the file early"
         try:
             with _request(session, "GET", remote.url, headers=headers, stream=True) as response:
@@ -161,20 +195,27 @@ def fetch(session: requests.Session, remote: RemoteFile, target: Path, progress:
                         progress(len(chunk))
                         crash_point("download.fetch")
                         if have > remote.size:
-                            raise DsecmodError(f"the server sent more than the {remote.size} bytes it announced "
-                                               f"for {remote.url}", part, "rerun; if it happens again, the "
-                                               "server's file changed while it was being fetched")
+                            raise DsecmodError(
+                                f"the server sent more than the {remote.size} bytes it announced for {remote.url}",
+                                part,
+                                "rerun; if it happens again, the server's file changed while it was being fetched",
+                            )
         except (requests.exceptions.ChunkedEncodingError, requests.ConnectionError, requests.Timeout) as exc:
             reason = _reason(exc)  # a cut connection: the next try continues from the last byte
         except OSError as exc:
-            raise DsecmodError(f"cannot write the download ({exc.strerror or exc})", part,
-                               f"{WRITE_FIX}; then {RESUME_FIX}") from None
+            raise DsecmodError(
+                f"cannot write the download ({exc.strerror or exc})", part, f"{WRITE_FIX}; then {RESUME_FIX}"
+            ) from None
         if have >= remote.size and part.exists():
             break
         stalled = 0 if have > before else stalled + 1
         if stalled > RETRIES:
-            raise DsecmodError(f"the download of {remote.url} stopped at {have} of {remote.size} bytes, {RETRIES + 1}"
-                               f" tries in a row ({reason})", part, f"{RESUME_FIX}; {NETWORK_FIX}")
+            raise DsecmodError(
+                f"the download of {remote.url} stopped at {have} of {remote.size} bytes, {RETRIES + 1}"
+                f" tries in a row ({reason})",
+                part,
+                f"{RESUME_FIX}; {NETWORK_FIX}",
+            )
         time.sleep(min(BACKOFF_S * 2 ** max(stalled - 1, 0), MAX_BACKOFF_S) if stalled else 0.0)
     part.replace(target)
     _state_path(part).unlink(missing_ok=True)
@@ -198,10 +239,13 @@ def _restart(part: Path, remote: RemoteFile, have: int, allow_restart: bool, pro
     """The server answered a ranged request with the whole file: it ignores Range (or the file changed since
     `validator`). Start over only with consent."""
     if not allow_restart:
-        raise DsecmodError(f"the server does not resume downloads (it ignored a Range request for {remote.url}): "
-                           f"the {have / 1e6:.1f} MB already fetched of {remote.size / 1e6:.1f} MB would be fetched "
-                           "again", part, "rerun with --allow-restart to fetch it again from the start, or use a "
-                           "mirror that supports Range requests")
+        raise DsecmodError(
+            f"the server does not resume downloads (it ignored a Range request for {remote.url}): "
+            f"the {have / 1e6:.1f} MB already fetched of {remote.size / 1e6:.1f} MB would be fetched "
+            "again",
+            part,
+            "rerun with --allow-restart to fetch it again from the start, or use a mirror that supports Range requests",
+        )
     part.unlink(missing_ok=True)
     progress(-have)
     return 0
@@ -213,8 +257,11 @@ def _check_range(response: requests.Response, remote: RemoteFile, have: int) -> 
     unit, _, spec = content_range.partition(" ")
     span, _, total = spec.partition("/")
     if unit != "bytes" or span.partition("-")[0] != str(have) or total not in (str(remote.size), "*"):
-        raise DsecmodError(f"the server answered a request for bytes {have}- of {remote.url} with "
-                           f"'{content_range}'", None, "rerun; if it happens again, the mirror is inconsistent")
+        raise DsecmodError(
+            f"the server answered a request for bytes {have}- of {remote.url} with '{content_range}'",
+            None,
+            "rerun; if it happens again, the mirror is inconsistent",
+        )
 
 
 # --- ranged reads -------------------------------------------------------------------------------------------------
@@ -251,8 +298,8 @@ class RangeReader(io.RawIOBase):
         _check_status(response, self.remote.url)
         if response.status_code != 206:
             raise RangeUnsupported(self.remote.url)
-        data = response.content[:end - self.position]
-        view[:len(data)] = data
+        data = response.content[: end - self.position]
+        view[: len(data)] = data
         self.position += len(data)
         return len(data)
 

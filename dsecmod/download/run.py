@@ -76,8 +76,13 @@ class SequenceResult:
     failed: list[str] = field(default_factory=list)
 
 
-def plan(requests_: list[SequenceRequest], out: Path, options: DownloadOptions, session: requests.Session,
-         read_sizes: bool = True) -> list[Job]:
+def plan(
+    requests_: list[SequenceRequest],
+    out: Path,
+    options: DownloadOptions,
+    session: requests.Session,
+    read_sizes: bool = True,
+) -> list[Job]:
     """Every file of every sequence, each with its state: done ones from the manifests, the others from the
     server (HEAD in parallel; with `read_sizes` also each zip's central directory)."""
     jobs = []
@@ -86,13 +91,15 @@ def plan(requests_: list[SequenceRequest], out: Path, options: DownloadOptions, 
         manifest = _own_folder(folder)
         for file in FILES:
             entry = manifest.files.get(f"{request.name}_{file.suffix}") if manifest else None
-            done = entry if entry and entry.state == COMPLETE and all((folder / o).exists() for o in entry.outputs) \
+            done = (
+                entry
+                if entry and entry.state == COMPLETE and all((folder / o).exists() for o in entry.outputs)
                 else None
+            )
             jobs.append(Job(request, file, folder, done))
     pending = [j for j in jobs if j.done is None]
     with ThreadPoolExecutor(max(1, options.workers)) as pool:
-        described = dict(zip(map(id, pending), pool.map(lambda j: _describe(j, options, session, read_sizes),
-                                                         pending)))
+        described = dict(zip(map(id, pending), pool.map(lambda j: _describe(j, options, session, read_sizes), pending)))
     return [described.get(id(j), j) for j in jobs]
 
 
@@ -100,9 +107,12 @@ def _own_folder(folder: Path) -> SequenceManifest | None:
     """The folder's manifest; a folder that holds files but no manifest is not the download's to write into."""
     manifest = load_manifest(folder)
     if manifest is None and folder.is_dir() and any(p.name != ".dsecmod.lock" for p in folder.iterdir()):
-        raise DsecmodError("the folder holds files that dsecmod download did not write (no download.json)", folder,
-                           "choose another --out, or move the folder away (to use a sequence you already have, "
-                           "give it to dsecmod info / convert directly)")
+        raise DsecmodError(
+            "the folder holds files that dsecmod download did not write (no download.json)",
+            folder,
+            "choose another --out, or move the folder away (to use a sequence you already have, "
+            "give it to dsecmod info / convert directly)",
+        )
     return manifest
 
 
@@ -131,9 +141,11 @@ def check_space(out: Path, jobs: list[Job]) -> None:
     need, _ = space_needed(jobs)
     free = shutil.disk_usage(out).free
     if need * SPACE_MARGIN > free:
-        raise DsecmodError(f"the download needs {human(need)} free (the zips and their unpacked files), "
-                           f"{human(free)} are free", out,
-                           "free space, choose another --out, or fetch fewer sequences at a time (it resumes)")
+        raise DsecmodError(
+            f"the download needs {human(need)} free (the zips and their unpacked files), {human(free)} are free",
+            out,
+            "free space, choose another --out, or fetch fewer sequences at a time (it resumes)",
+        )
 
 
 def human(size: float) -> str:
@@ -150,18 +162,23 @@ def listing(jobs: list[Job], out: Path) -> str:
     lines = [f"{'server folder':{width}}  {'file':36} {'size':>10}  state"]
     for j in jobs:
         state = "done" if j.done else f"partial, {human(j.have)} here" if j.have else "to fetch"
-        lines.append(f"{j.request.part + '/' + j.request.name:{width}}  {j.file.suffix:36} {human(j.size):>10}  {state}")
+        lines.append(
+            f"{j.request.part + '/' + j.request.name:{width}}  {j.file.suffix:36} {human(j.size):>10}  {state}"
+        )
     need, exact = space_needed(jobs)
     pending = [j for j in jobs if j.done is None]
-    lines.append(f"total: {len(jobs)} files of {len({j.request.name for j in jobs})} sequences, "
-                 f"{human(sum(j.size for j in jobs))}; to fetch: {human(sum(j.size - j.have for j in pending))} in "
-                 f"{len(pending)} files; needs {'' if exact else '~'}{human(need)} free at {out}, "
-                 f"{human(shutil.disk_usage(out).free)} free")
+    lines.append(
+        f"total: {len(jobs)} files of {len({j.request.name for j in jobs})} sequences, "
+        f"{human(sum(j.size for j in jobs))}; to fetch: {human(sum(j.size - j.have for j in pending))} in "
+        f"{len(pending)} files; needs {'' if exact else '~'}{human(need)} free at {out}, "
+        f"{human(shutil.disk_usage(out).free)} free"
+    )
     return "\n".join(lines)
 
 
-def download(requests_: list[SequenceRequest], out: str | Path, options: DownloadOptions,
-             progress: bool = True) -> tuple[dict[str, SequenceResult], list[DsecmodError]]:
+def download(
+    requests_: list[SequenceRequest], out: str | Path, options: DownloadOptions, progress: bool = True
+) -> tuple[dict[str, SequenceResult], list[DsecmodError]]:
     """Fetch, check and unpack every sequence into `out/<seq>/`: per sequence what happened, and the failures (a
     file that fails does not stop the others)."""
     out = output_folder(out)
@@ -174,17 +191,32 @@ def download(requests_: list[SequenceRequest], out: str | Path, options: Downloa
             results[job.request.name].size += job.size
             results[job.request.name].files += job.done is not None
         pending = [j for j in jobs if j.done is None]
-        manifests = {r.name: load_manifest(out / r.name) or SequenceManifest(
-            r.name, r.part, options.base_url, tuple(f"{r.name}_{f.suffix}" for f in FILES)) for r in requests_}
+        manifests = {
+            r.name: load_manifest(out / r.name)
+            or SequenceManifest(r.name, r.part, options.base_url, tuple(f"{r.name}_{f.suffix}" for f in FILES))
+            for r in requests_
+        }
         for name, manifest in manifests.items():  # first: a folder the download writes into is marked its own
             if not (out / name / MANIFEST).is_file():
                 manifest.save(output_folder(out / name, "sequence folder"))
         lock, stop = threading.Lock(), threading.Event()
         failures: list[DsecmodError] = []
         total = sum(j.size for j in pending)
-        with tqdm(total=total, initial=sum(j.have for j in pending), unit="B", unit_scale=True, unit_divisor=1000,
-                  desc="download", disable=not progress, dynamic_ncols=True) as bar, \
-                ThreadPoolExecutor(max(1, options.workers)) as pool, _stopping(stop, pool):
+        with (
+            tqdm(
+                total=total,
+                initial=sum(j.have for j in pending),
+                unit="B",
+                unit_scale=True,
+                unit_divisor=1000,
+                desc="download",
+                disable=not progress,
+                dynamic_ncols=True,
+            ) as bar,
+            ThreadPoolExecutor(max(1, options.workers)) as pool,
+            _stopping(stop, pool),
+        ):
+
             def counted(job: Job) -> Callable[[int], None]:
                 def count(n: int) -> None:
                     if stop.is_set():
@@ -192,10 +224,13 @@ def download(requests_: list[SequenceRequest], out: str | Path, options: Downloa
                     with lock:
                         bar.update(n)
                         results[job.request.name].fetched += n
+
                 return count
 
-            futures = {pool.submit(_run_job, job, manifests[job.request.name], options, session, counted(job), lock):
-                       job for job in pending}
+            futures = {
+                pool.submit(_run_job, job, manifests[job.request.name], options, session, counted(job), lock): job
+                for job in pending
+            }
             for future in as_completed(futures):
                 job = futures[future]
                 result = results[job.request.name]
@@ -221,8 +256,14 @@ def _stopping(stop: threading.Event, pool: ThreadPoolExecutor) -> Iterator[None]
         raise
 
 
-def _run_job(job: Job, manifest: SequenceManifest, options: DownloadOptions, session: requests.Session,
-             progress: Callable[[int], None], lock: threading.Lock) -> float:
+def _run_job(
+    job: Job,
+    manifest: SequenceManifest,
+    options: DownloadOptions,
+    session: requests.Session,
+    progress: Callable[[int], None],
+    lock: threading.Lock,
+) -> float:
     """Fetch one file, check and place it, record it; its seconds."""
     assert job.remote is not None  # planned
     started = time.perf_counter()
@@ -235,10 +276,19 @@ def _run_job(job: Job, manifest: SequenceManifest, options: DownloadOptions, ses
     if job.target.stat().st_size != job.remote.size:
         size = job.target.stat().st_size
         job.target.unlink()
-        raise DsecmodError(f"the download has {size} bytes, the server announced {job.remote.size}", job.target,
-                           "rerun to fetch it again")
-    entry = FetchedFile(url=job.remote.url, size=job.remote.size, sha256=sha256,
-                        last_modified=job.remote.last_modified, state=PLACING, outputs=())
+        raise DsecmodError(
+            f"the download has {size} bytes, the server announced {job.remote.size}",
+            job.target,
+            "rerun to fetch it again",
+        )
+    entry = FetchedFile(
+        url=job.remote.url,
+        size=job.remote.size,
+        sha256=sha256,
+        last_modified=job.remote.last_modified,
+        state=PLACING,
+        outputs=(),
+    )
 
     def record(state: str, outputs: list[str]) -> None:
         with lock:

@@ -21,9 +21,13 @@ from dsecmod.errors import DsecmodError
 from dsecmod.files import crash_point
 
 FRAME_PNG = re.compile(r"\d{6}\.png")
-BY_NAME = {"events.h5": "events/left", "rectify_map.h5": "events/left", "cam_to_cam.yaml": "calibration",
-           "cam_to_lidar.yaml": "calibration",
-           "synth.yaml": ""}  # a synthetic sequence's metadata (illumination ...): `mirror pack` adds it to calibration.zip
+BY_NAME = {
+    "events.h5": "events/left",
+    "rectify_map.h5": "events/left",
+    "cam_to_cam.yaml": "calibration",
+    "cam_to_lidar.yaml": "calibration",
+    "synth.yaml": "",
+}  # a synthetic sequence's metadata (illumination ...): `mirror pack` adds it to calibration.zip
 IMAGES = "images/left/rectified"
 DAMAGED_FIX = "rerun to fetch it again; if it is damaged again, the server's copy is: try another --base-url"
 
@@ -80,8 +84,9 @@ def unpack(zip_path: Path, sequence: Path, before_placing: Callable[[list[str]],
     except (zipfile.BadZipFile, zlib.error, EOFError, NotImplementedError, ValueError) as exc:
         shutil.rmtree(staging, ignore_errors=True)
         zip_path.unlink(missing_ok=True)
-        raise DsecmodError(f"the zip is damaged ({exc}); nothing of it was unpacked and it was removed", zip_path,
-                           DAMAGED_FIX) from None
+        raise DsecmodError(
+            f"the zip is damaged ({exc}); nothing of it was unpacked and it was removed", zip_path, DAMAGED_FIX
+        ) from None
     outputs = sorted({IMAGES if t.startswith(IMAGES + "/") else t for t in placed})
     before_placing(outputs)
     for output in outputs:

@@ -8,6 +8,17 @@ from dsecmod.dsec.sequence import Sequence, SequenceSummary
 from dsecmod.events.record import Events
 
 __all__ = [
-    "Calibration", "Camera", "EventStream", "EventWriter", "Events", "FrameTiming", "RectifyMap", "Sequence",
-    "SequenceSummary", "read_calibration", "read_frame_timing", "write_calibration", "write_events",
+    "Calibration",
+    "Camera",
+    "EventStream",
+    "EventWriter",
+    "Events",
+    "FrameTiming",
+    "RectifyMap",
+    "Sequence",
+    "SequenceSummary",
+    "read_calibration",
+    "read_frame_timing",
+    "write_calibration",
+    "write_events",
 ]

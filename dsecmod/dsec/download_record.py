@@ -58,13 +58,22 @@ def load_manifest(folder: Path) -> SequenceManifest | None:
         data = json.loads(path.read_text())
         if data.get("report") != KIND:
             raise ValueError("not a dsecmod download manifest")
-        files = {name: FetchedFile(**{**entry, "outputs": tuple(entry["outputs"])})
-                 for name, entry in data["files"].items()}
-        return SequenceManifest(str(data["sequence"]), str(data["part"]), str(data["base_url"]),
-                                tuple(str(w) for w in data["wanted"]), files)
+        files = {
+            name: FetchedFile(**{**entry, "outputs": tuple(entry["outputs"])}) for name, entry in data["files"].items()
+        }
+        return SequenceManifest(
+            str(data["sequence"]),
+            str(data["part"]),
+            str(data["base_url"]),
+            tuple(str(w) for w in data["wanted"]),
+            files,
+        )
     except (OSError, ValueError, TypeError, KeyError, AttributeError) as exc:
-        raise DsecmodError(f"the download manifest is damaged ({exc})", path,
-                           "remove it and rerun dsecmod download (finished files are then checked again)") from None
+        raise DsecmodError(
+            f"the download manifest is damaged ({exc})",
+            path,
+            "remove it and rerun dsecmod download (finished files are then checked again)",
+        ) from None
 
 
 def download_state(folder: Path) -> str | None:
@@ -89,6 +98,8 @@ def download_problem(folder: Path) -> str | None:
         return str(exc)
     if manifest is None or manifest.complete:
         return None
-    return (f"{folder / MANIFEST}: the download is partial, {len(manifest.missing)} of {len(manifest.wanted)} files "
-            f"missing ({', '.join(manifest.missing)}); rerun dsecmod download {manifest.sequence} --out "
-            f"{folder.parent} to finish it")
+    return (
+        f"{folder / MANIFEST}: the download is partial, {len(manifest.missing)} of {len(manifest.wanted)} files "
+        f"missing ({', '.join(manifest.missing)}); rerun dsecmod download {manifest.sequence} --out "
+        f"{folder.parent} to finish it"
+    )

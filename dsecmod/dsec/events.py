@@ -36,8 +36,9 @@ class EventStream:
     would index lookup tables out of bounds): one vectorised max per window.
     """
 
-    def __init__(self, path: str | Path, cache_bytes: int = DEFAULT_CHUNK_CACHE_BYTES,
-                 sensor: tuple[int, int] | None = None) -> None:
+    def __init__(
+        self, path: str | Path, cache_bytes: int = DEFAULT_CHUNK_CACHE_BYTES, sensor: tuple[int, int] | None = None
+    ) -> None:
         self.path = Path(path)
         self.sensor = sensor
         self._file = open_h5(self.path, "events file", cache_bytes)
@@ -64,7 +65,9 @@ class EventStream:
             raise DsecmodError(f"event count mismatch between datasets ({counts})", self.path, REDOWNLOAD_FIX)
         for f, d in datasets.items():
             if not np.issubdtype(d.dtype, np.integer):
-                raise DsecmodError(f"dataset events/{f} has dtype {d.dtype}, expected integers", self.path, REDOWNLOAD_FIX)
+                raise DsecmodError(
+                    f"dataset events/{f} has dtype {d.dtype}, expected integers", self.path, REDOWNLOAD_FIX
+                )
         return datasets
 
     # --- metadata, read without touching the events -------------------------------------------------------
@@ -109,7 +112,9 @@ class EventStream:
                         REDOWNLOAD_FIX,
                     )
                 if ms[0] != 0 or np.any(np.diff(ms) < 0) or ms[-1] > self.n_events:
-                    raise DsecmodError("ms_to_idx is not a non-decreasing index starting at 0", self.path, REDOWNLOAD_FIX)
+                    raise DsecmodError(
+                        "ms_to_idx is not a non-decreasing index starting at 0", self.path, REDOWNLOAD_FIX
+                    )
             self._ms_to_idx = ms
         return self._ms_to_idx
 
@@ -175,7 +180,9 @@ class EventStream:
         if x_max >= width or y_max >= height:
             raise DsecmodError(
                 f"events {lo}..{hi} lie outside the {width}x{height} sensor (x up to {x_max}, y up to {y_max})",
-                self.path, REDOWNLOAD_FIX)
+                self.path,
+                REDOWNLOAD_FIX,
+            )
 
     def read_range(self, lo: int, hi: int) -> Events:
         """Events by index range [lo, hi), clipped to the file."""
@@ -249,7 +256,9 @@ def _read_t_offset(file: h5py.File, path: Path) -> int:
         return 0
     value = np.asarray(file["t_offset"][()])
     if value.size != 1 or not np.issubdtype(value.dtype, np.integer):
-        raise DsecmodError(f"t_offset has shape {value.shape} and dtype {value.dtype}, expected one integer", path, REDOWNLOAD_FIX)
+        raise DsecmodError(
+            f"t_offset has shape {value.shape} and dtype {value.dtype}, expected one integer", path, REDOWNLOAD_FIX
+        )
     return int(value.reshape(()))
 
 
@@ -348,7 +357,9 @@ class EventWriter:
     def __enter__(self) -> "EventWriter":
         return self
 
-    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None) -> None:
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
         if exc_type is None:
             self.close()
         else:

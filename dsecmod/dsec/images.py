@@ -74,8 +74,9 @@ def write_dsec_png(path: str | Path, rgb: np.ndarray) -> None:
 
 def _check_colour(path: str | Path, image: np.ndarray) -> None:
     if image.ndim != 3 or image.shape[2] != 3 or image.dtype != np.uint8:
-        raise DsecmodError(f"image is {image.shape} {image.dtype}, not (H, W, 3) uint8", path,
-                           "pass an 8-bit 3-channel array")
+        raise DsecmodError(
+            f"image is {image.shape} {image.dtype}, not (H, W, 3) uint8", path, "pass an 8-bit 3-channel array"
+        )
 
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
@@ -94,8 +95,14 @@ def encode_png(rgb: np.ndarray) -> bytes:
     rows[0, 1:] = flat[0]  # the row above the first is zero
     np.subtract(flat[1:], flat[:-1], out=rows[1:, 1:])  # modulo 256, as PNG defines it
     header = struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0)  # 8 bits, truecolour, deflate, filter set 0, no interlace
-    return b"".join((PNG_SIGNATURE, _chunk(b"IHDR", header), _chunk(b"IDAT", isal_zlib.compress(rows, PNG_DEFLATE_LEVEL)),
-                     _chunk(b"IEND", b"")))
+    return b"".join(
+        (
+            PNG_SIGNATURE,
+            _chunk(b"IHDR", header),
+            _chunk(b"IDAT", isal_zlib.compress(rows, PNG_DEFLATE_LEVEL)),
+            _chunk(b"IEND", b""),
+        )
+    )
 
 
 def _chunk(kind: bytes, data: bytes) -> bytes:

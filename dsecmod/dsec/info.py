@@ -15,11 +15,15 @@ def format_summary(s: SequenceSummary) -> str:
 
     lines = [f"sequence    {s.name}  ({s.path})"]
     if s.duration_s is not None:
-        lines.append(f"duration    {s.duration_s:.3f} s  (events {s.t_first_us} .. {s.t_last_us} us, t_offset {s.t_offset})")
+        lines.append(
+            f"duration    {s.duration_s:.3f} s  (events {s.t_first_us} .. {s.t_last_us} us, t_offset {s.t_offset})"
+        )
     lines.append(f"events      {opt(s.n_events, ',')}  ({opt(s.event_rate_mev_s, '.2f')} M events/s)")
     rate = None if not s.frame_interval_us else 1e6 / s.frame_interval_us
-    lines.append(f"frames      {opt(s.n_frames, ',')} timestamps, {s.n_images:,} images"
-                 f"  ({opt(rate, '.2f')} Hz, median interval {opt(s.frame_interval_us, ',.0f')} us)")
+    lines.append(
+        f"frames      {opt(s.n_frames, ',')} timestamps, {s.n_images:,} images"
+        f"  ({opt(rate, '.2f')} Hz, median interval {opt(s.frame_interval_us, ',.0f')} us)"
+    )
     if s.exposure_ms:
         lo, med, hi = s.exposure_ms
         lines.append(f"exposure    min {lo:.2f} ms / median {med:.2f} ms / max {hi:.2f} ms")

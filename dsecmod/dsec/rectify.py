@@ -43,7 +43,9 @@ class RectifyMap:
     def from_h5(cls, path: str | Path) -> "RectifyMap":
         with open_h5(path, "rectify map") as f, reading(path, "rectify map"):
             if DATASET not in f:
-                raise DsecmodError(f"rectify map file has no dataset '{DATASET}'", path, "download rectify_map.h5 again")
+                raise DsecmodError(
+                    f"rectify map file has no dataset '{DATASET}'", path, "download rectify_map.h5 again"
+                )
             xy = f[DATASET][()]
         if xy.ndim != 3 or xy.shape[2] != 2:
             raise DsecmodError(f"rectify_map has shape {xy.shape}, expected (480, 640, 2)", path, "download it again")

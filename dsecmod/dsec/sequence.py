@@ -121,10 +121,11 @@ class Sequence:
             return RectifyMap.from_calibration(self.calibration)
         rectify_map = RectifyMap.from_h5(found)
         if rectify_map.xy.shape != (EVENT_HEIGHT, EVENT_WIDTH, 2):
-            raise DsecmodError(f"rectify_map has shape {rectify_map.xy.shape}, the sensor needs "
-                               f"({EVENT_HEIGHT}, {EVENT_WIDTH}, 2)", found,
-                               "download this sequence's rectify_map.h5 again (or delete it: it is rebuilt from the "
-                               "calibration)")
+            raise DsecmodError(
+                f"rectify_map has shape {rectify_map.xy.shape}, the sensor needs ({EVENT_HEIGHT}, {EVENT_WIDTH}, 2)",
+                found,
+                "download this sequence's rectify_map.h5 again (or delete it: it is rebuilt from the calibration)",
+            )
         return rectify_map
 
     @cached_property
@@ -172,7 +173,9 @@ class Sequence:
             exp_ms = timing.exposure_us / 1000.0
             exposure = (float(exp_ms.min()), float(np.median(exp_ms)), float(exp_ms.max())) if n_frames else None
             if t_first is not None and t_last is not None and n_frames:
-                outside = int(np.count_nonzero((timing.exposure_start_us < t_first) | (timing.exposure_end_us > t_last)))
+                outside = int(
+                    np.count_nonzero((timing.exposure_start_us < t_first) | (timing.exposure_end_us > t_last))
+                )
                 if outside:
                     problems.append(f"{outside} of {n_frames} exposures lie outside the event stream's time span")
         except DsecmodError as exc:
@@ -187,8 +190,10 @@ class Sequence:
             n_images = len(pngs)
             if n_frames is not None and n_images != n_frames:
                 problems.append(f"{images}: {n_images} images but {n_frames} timestamps")
-            problems += [f"{png}: size {w}x{h}, DSEC's rectified RGB is {RGB_WIDTH}x{RGB_HEIGHT}"
-                         for png, (w, h) in odd_image_sizes(pngs)]
+            problems += [
+                f"{png}: size {w}x{h}, DSEC's rectified RGB is {RGB_WIDTH}x{RGB_HEIGHT}"
+                for png, (w, h) in odd_image_sizes(pngs)
+            ]
 
         try:
             self.calibration

@@ -73,8 +73,12 @@ class Matched:
         """(classes,) AP over the sequences flagged in `sequences` (bool per sequence); NaN without ground truth."""
         chosen = sequences[self.sequence]
         counts = self.ground_truth[sequences].sum(axis=0)
-        return np.array([average_precision(self.outcome[chosen & (self.cls == c)], int(counts[c]))
-                         for c in range(self.ground_truth.shape[1])])
+        return np.array(
+            [
+                average_precision(self.outcome[chosen & (self.cls == c)], int(counts[c]))
+                for c in range(self.ground_truth.shape[1])
+            ]
+        )
 
     def predictions(self, sequences: np.ndarray) -> np.ndarray:
         """(classes,) number of predictions in the chosen sequences."""

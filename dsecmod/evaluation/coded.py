@@ -48,8 +48,14 @@ class CodedBoxes:
         return int(self.boxes.shape[1])
 
     def take(self, index: np.ndarray) -> CodedBoxes:
-        return CodedBoxes(self.sequence[index], self.cls[index], self.frame[index], self.boxes[index],
-                          self.score[index], self.track[index])
+        return CodedBoxes(
+            self.sequence[index],
+            self.cls[index],
+            self.frame[index],
+            self.boxes[index],
+            self.score[index],
+            self.track[index],
+        )
 
     def grouped(self) -> CodedBoxes:
         """Sorted by sequence, class, frame, then score (highest first); ties keep their order."""
@@ -73,8 +79,14 @@ def code_predictions(table: np.ndarray, coding: Coding, class_agnostic: bool) ->
     """A detection or tubelet table coded; rows of sequences or classes outside `coding` get code -1."""
     frame = table["start_frame"] if is_tubelets(table) else table["frame"]
     cls = np.zeros(len(table), np.int64) if class_agnostic else coding.codes(table["class"], coding.classes)
-    return CodedBoxes(coding.codes(table["sequence"], coding.sequences), cls, frame.astype(np.int64),
-                      prediction_boxes(table), table["score"].astype(np.float64), np.full(len(table), -1, np.int64))
+    return CodedBoxes(
+        coding.codes(table["sequence"], coding.sequences),
+        cls,
+        frame.astype(np.int64),
+        prediction_boxes(table),
+        table["score"].astype(np.float64),
+        np.full(len(table), -1, np.int64),
+    )
 
 
 def code_labels(sets: dict[str, LabelSet], coding: Coding, moving: int, class_agnostic: bool) -> CodedBoxes:
@@ -85,5 +97,6 @@ def code_labels(sets: dict[str, LabelSet], coding: Coding, moving: int, class_ag
     sequence = np.repeat(coding.codes(np.array(list(sets)), coding.sequences), [len(t) for t in tables])
     cls = np.zeros(len(table), np.int64) if class_agnostic else coding.codes(table["class"], coding.classes)
     boxes = table_corners(table)[:, None, :]
-    return CodedBoxes(sequence, cls, table["frame"].astype(np.int64), boxes, np.ones(len(table)),
-                      table["track_id"].astype(np.int64))
+    return CodedBoxes(
+        sequence, cls, table["frame"].astype(np.int64), boxes, np.ones(len(table)), table["track_id"].astype(np.int64)
+    )

@@ -29,9 +29,14 @@ def frame_detections(predictions: CodedBoxes, nms_mode: str = "soft") -> CodedBo
     `nms_mode` (per-frame detections, K = 1, are their own spread). Ties in score keep the predictions' order: give
     them in canonical order."""
     n, k = len(predictions), predictions.k
-    spread = CodedBoxes(np.repeat(predictions.sequence, k), np.repeat(predictions.cls, k),
-                        (predictions.frame[:, None] + np.arange(k)).ravel(), predictions.boxes.reshape(n * k, 1, 4),
-                        np.repeat(predictions.score, k), np.repeat(predictions.track, k))
+    spread = CodedBoxes(
+        np.repeat(predictions.sequence, k),
+        np.repeat(predictions.cls, k),
+        (predictions.frame[:, None] + np.arange(k)).ravel(),
+        predictions.boxes.reshape(n * k, 1, 4),
+        np.repeat(predictions.score, k),
+        np.repeat(predictions.track, k),
+    )
     return nms(spread, FRAME_NMS, mode=nms_mode)
 
 
@@ -52,8 +57,17 @@ def frame_detection_table(tubelets: np.ndarray, nms_mode: str = "soft") -> np.nd
 
 
 @njit()
-def _match_kernel(det: np.ndarray, det_start: np.ndarray, gt: np.ndarray, gt_lo: np.ndarray, gt_hi: np.ndarray,
-                  static: np.ndarray, static_lo: np.ndarray, static_hi: np.ndarray, threshold: float) -> np.ndarray:
+def _match_kernel(
+    det: np.ndarray,
+    det_start: np.ndarray,
+    gt: np.ndarray,
+    gt_lo: np.ndarray,
+    gt_hi: np.ndarray,
+    static: np.ndarray,
+    static_lo: np.ndarray,
+    static_hi: np.ndarray,
+    threshold: float,
+) -> np.ndarray:
     """Outcomes of (n, 4) detections sorted by group then score; group g's ground truth is gt[gt_lo[g]:gt_hi[g]],
     its static objects static[static_lo[g]:static_hi[g]]."""
     out = np.empty(det.shape[0], np.int8)
@@ -79,8 +93,9 @@ def _ranges(keys: np.ndarray, sorted_keys: np.ndarray) -> tuple[np.ndarray, np.n
     return np.searchsorted(sorted_keys, keys, "left"), np.searchsorted(sorted_keys, keys, "right")
 
 
-def match_frames(detections: CodedBoxes, truth: CodedBoxes, static: CodedBoxes, threshold: float,
-                 shape: tuple[int, int]) -> Matched:
+def match_frames(
+    detections: CodedBoxes, truth: CodedBoxes, static: CodedBoxes, threshold: float, shape: tuple[int, int]
+) -> Matched:
     """Every detection's outcome against the moving ground truth (`static`: objects whose detections are left out
     of the curve; pass none to count them as false positives). `shape` = (sequences, classes). Ties in score keep
     the detections' order: give them in canonical order."""
@@ -93,8 +108,17 @@ def match_frames(detections: CodedBoxes, truth: CodedBoxes, static: CodedBoxes, 
     group_key = det_key[starts[:-1]]
     gt_lo, gt_hi = _ranges(group_key, _frame_key(truth, shape[1], n_frames))
     static_lo, static_hi = _ranges(group_key, _frame_key(static, shape[1], n_frames))
-    outcome = _match_kernel(detections.boxes[:, 0], starts, truth.boxes[:, 0], gt_lo, gt_hi, static.boxes[:, 0],
-                            static_lo, static_hi, threshold)
+    outcome = _match_kernel(
+        detections.boxes[:, 0],
+        starts,
+        truth.boxes[:, 0],
+        gt_lo,
+        gt_hi,
+        static.boxes[:, 0],
+        static_lo,
+        static_hi,
+        threshold,
+    )
     order = by_score(detections.score)
     counts = np.bincount(truth.sequence * shape[1] + truth.cls, minlength=shape[0] * shape[1]).reshape(shape)
     return Matched(detections.sequence[order], detections.cls[order], outcome[order], counts)

@@ -17,12 +17,16 @@ def split_part(sets: dict[str, LabelSet], part: str, split_file: str, gt: str | 
         return sets
     split = load_split(split_file)
     if part not in split.sequences:
-        raise DsecmodError(f"split {split.name} has no part '{part}'", gt,
-                           f"use --part all or one of {', '.join(split.sequences)}")
+        raise DsecmodError(
+            f"split {split.name} has no part '{part}'", gt, f"use --part all or one of {', '.join(split.sequences)}"
+        )
     chosen = {name: s for name, s in sets.items() if split.part_of(name) == part}
     if not chosen:
-        raise DsecmodError(f"none of the {len(sets)} sequences ({', '.join(list(sets)[:4])}) is in {split.name}'s "
-                           f"{part} part", gt, "use --part all (the default), or a --split-file naming them")
+        raise DsecmodError(
+            f"none of the {len(sets)} sequences ({', '.join(list(sets)[:4])}) is in {split.name}'s {part} part",
+            gt,
+            "use --part all (the default), or a --split-file naming them",
+        )
     return chosen
 
 
@@ -31,8 +35,11 @@ def illumination_by_sequence(names: list[str], gt: str | Path) -> dict[str, str 
     none is known."""
     illumination = {name: _illumination(name, _folder(Path(gt), name)) for name in names}
     if not any(illumination.values()):
-        raise DsecmodError("the illumination of no sequence is known", gt,
-                           "convert the sequences (meta.yaml records it), or list them in annotations/illumination.yaml")
+        raise DsecmodError(
+            "the illumination of no sequence is known",
+            gt,
+            "convert the sequences (meta.yaml records it), or list them in annotations/illumination.yaml",
+        )
     return illumination
 
 

@@ -44,8 +44,9 @@ def box_iou_inclusive_one(a: np.ndarray, b: np.ndarray) -> float:
 
 
 @njit()
-def tube_iou(start_a: int, length_a: int, boxes_a: np.ndarray, start_b: int, length_b: int,
-             boxes_b: np.ndarray) -> float:
+def tube_iou(
+    start_a: int, length_a: int, boxes_a: np.ndarray, start_b: int, length_b: int, boxes_b: np.ndarray
+) -> float:
     """Spatio-temporal IoU (ACT's iou3dt): temporal IoU x mean box IoU over the frames both tubes cover.
     `boxes_a` / `boxes_b` are the tubes' own (length, 4) rows."""
     first = max(start_a, start_b)
@@ -61,14 +62,21 @@ def tube_iou(start_a: int, length_a: int, boxes_a: np.ndarray, start_b: int, len
 
 
 @njit()
-def tube_iou_matrix(start_a: np.ndarray, length_a: np.ndarray, offset_a: np.ndarray, boxes_a: np.ndarray,
-                    start_b: np.ndarray, length_b: np.ndarray, offset_b: np.ndarray,
-                    boxes_b: np.ndarray) -> np.ndarray:
+def tube_iou_matrix(
+    start_a: np.ndarray,
+    length_a: np.ndarray,
+    offset_a: np.ndarray,
+    boxes_a: np.ndarray,
+    start_b: np.ndarray,
+    length_b: np.ndarray,
+    offset_b: np.ndarray,
+    boxes_b: np.ndarray,
+) -> np.ndarray:
     """(n, m) spatio-temporal IoU of every ragged tube of set a with every one of set b."""
     out = np.zeros((start_a.shape[0], start_b.shape[0]))
     for i in range(start_a.shape[0]):
-        rows_a = boxes_a[offset_a[i]:offset_a[i] + length_a[i]]
+        rows_a = boxes_a[offset_a[i] : offset_a[i] + length_a[i]]
         for j in range(start_b.shape[0]):
-            rows_b = boxes_b[offset_b[j]:offset_b[j] + length_b[j]]
+            rows_b = boxes_b[offset_b[j] : offset_b[j] + length_b[j]]
             out[i, j] = tube_iou(start_a[i], length_a[i], rows_a, start_b[j], length_b[j], rows_b)
     return out

@@ -71,11 +71,11 @@ def nms(rows: CodedBoxes, threshold: float, top_k: int = -1, mode: str = "soft")
         raise ValueError(f"unknown NMS mode {mode!r}: one of {', '.join(NMS_MODES)}")
     rows = rows.grouped()
     if mode != "none":
-        weight = _walk_kernel(rows.boxes, group_starts(rows.sequence, rows.cls, rows.frame), threshold,
-                              mode == "soft")
+        weight = _walk_kernel(rows.boxes, group_starts(rows.sequence, rows.cls, rows.frame), threshold, mode == "soft")
         if mode == "hard":
             rows = rows.take(np.flatnonzero(weight > 0))
         else:
-            rows = CodedBoxes(rows.sequence, rows.cls, rows.frame, rows.boxes, rows.score * weight,
-                              rows.track).grouped()
+            rows = CodedBoxes(
+                rows.sequence, rows.cls, rows.frame, rows.boxes, rows.score * weight, rows.track
+            ).grouped()
     return _top_k(rows, top_k)

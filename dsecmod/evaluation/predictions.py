@@ -28,8 +28,16 @@ from dsecmod.labels.formats.renet_pkl import restricted_load
 NAME_CHARS = 32  # longest sequence name a table holds
 DETECTION_COLUMNS = ("sequence", "frame", "x1", "y1", "x2", "y2", "score", "class")
 DETECTION_DTYPE = np.dtype(
-    [("sequence", f"U{NAME_CHARS}"), ("frame", np.int32), ("x1", np.float32), ("y1", np.float32),
-     ("x2", np.float32), ("y2", np.float32), ("score", np.float64), ("class", "U16")]
+    [
+        ("sequence", f"U{NAME_CHARS}"),
+        ("frame", np.int32),
+        ("x1", np.float32),
+        ("y1", np.float32),
+        ("x2", np.float32),
+        ("y2", np.float32),
+        ("score", np.float64),
+        ("class", "U16"),
+    ]
 )
 TUBELET_HEAD = ("sequence", "start_frame", "score", "class")
 AGNOSTIC_CLASS = "Moving"  # the one class of class-agnostic evaluation (the release's label)
@@ -39,8 +47,15 @@ PICKLE_FIX = "give a MOC/RENet inference folder: DIR/<video>/<start frame>.pkl, 
 
 def tubelet_dtype(k: int) -> np.dtype:
     """The tubelet table of K-frame tubelets: boxes[i, j] is the box on frame start_frame[i] + j."""
-    return np.dtype([("sequence", f"U{NAME_CHARS}"), ("start_frame", np.int32), ("boxes", np.float32, (k, 4)),
-                     ("score", np.float64), ("class", "U16")])
+    return np.dtype(
+        [
+            ("sequence", f"U{NAME_CHARS}"),
+            ("start_frame", np.int32),
+            ("boxes", np.float32, (k, 4)),
+            ("score", np.float64),
+            ("class", "U16"),
+        ]
+    )
 
 
 def empty_detections(n: int = 0) -> np.ndarray:
@@ -69,17 +84,28 @@ def prediction_boxes(table: np.ndarray) -> np.ndarray:
 
 def check_predictions(table: np.ndarray, path: str | Path | None = None) -> None:
     """A DsecmodError unless `table` is a detection or tubelet table with finite, ordered boxes and scores."""
-    if table.dtype != DETECTION_DTYPE and not (is_tubelets(table) and table.dtype == tubelet_dtype(tubelet_length(table))):
-        raise DsecmodError(f"predictions have dtype {table.dtype}, expected DETECTION_DTYPE or tubelet_dtype(k)", path,
-                           PREDICTIONS_FIX)
+    if table.dtype != DETECTION_DTYPE and not (
+        is_tubelets(table) and table.dtype == tubelet_dtype(tubelet_length(table))
+    ):
+        raise DsecmodError(
+            f"predictions have dtype {table.dtype}, expected DETECTION_DTYPE or tubelet_dtype(k)", path, PREDICTIONS_FIX
+        )
     boxes = prediction_boxes(table)
     frame = table["start_frame"] if is_tubelets(table) else table["frame"]
-    bad = ~(np.isfinite(boxes).all(axis=(1, 2)) & (boxes[..., 2] >= boxes[..., 0]).all(axis=1)
-            & (boxes[..., 3] >= boxes[..., 1]).all(axis=1) & np.isfinite(table["score"]) & (frame >= 0))
+    bad = ~(
+        np.isfinite(boxes).all(axis=(1, 2))
+        & (boxes[..., 2] >= boxes[..., 0]).all(axis=1)
+        & (boxes[..., 3] >= boxes[..., 1]).all(axis=1)
+        & np.isfinite(table["score"])
+        & (frame >= 0)
+    )
     if bad.any():
         i = int(np.flatnonzero(bad)[0])
-        raise DsecmodError(f"prediction {i} ({table[i]}) needs finite corners with x2 >= x1, y2 >= y1, a finite "
-                           "score and frame >= 0", path, PREDICTIONS_FIX)
+        raise DsecmodError(
+            f"prediction {i} ({table[i]}) needs finite corners with x2 >= x1, y2 >= y1, a finite score and frame >= 0",
+            path,
+            PREDICTIONS_FIX,
+        )
 
 
 def write_detections_csv(path: str | Path, table: np.ndarray) -> Path:
@@ -104,8 +130,13 @@ def write_tubelets_csv(path: str | Path, table: np.ndarray) -> Path:
     out = io.StringIO()
     out.write(",".join(tubelet_columns(k)) + "\n")
     flat = table["boxes"].reshape(len(table), 4 * k).tolist()
-    for s, f, p, c, boxes in zip(table["sequence"].tolist(), table["start_frame"].tolist(), table["score"].tolist(),
-                                 table["class"].tolist(), flat):
+    for s, f, p, c, boxes in zip(
+        table["sequence"].tolist(),
+        table["start_frame"].tolist(),
+        table["score"].tolist(),
+        table["class"].tolist(),
+        flat,
+    ):
         out.write(f"{s},{f},{p!r},{c}," + ",".join(f"{v:.2f}" for v in boxes) + "\n")
     write_bytes_atomic(path, out.getvalue().encode())
     return Path(path)
@@ -123,8 +154,12 @@ def read_predictions(path: str | Path, pickle_classes: Sequence[str] | None = No
         return _detections(rows[1:], path)
     if header[:4] == TUBELET_HEAD and len(header) > 4 and header == tubelet_columns((len(header) - 4) // 4):
         return _tubelets(rows[1:], (len(header) - 4) // 4, path)
-    raise DsecmodError(f"header is {','.join(header) or 'missing'}; expected {','.join(DETECTION_COLUMNS)} or "
-                       f"{','.join(tubelet_columns(1))},...", path, PREDICTIONS_FIX)
+    raise DsecmodError(
+        f"header is {','.join(header) or 'missing'}; expected {','.join(DETECTION_COLUMNS)} or "
+        f"{','.join(tubelet_columns(1))},...",
+        path,
+        PREDICTIONS_FIX,
+    )
 
 
 def read_detections_csv(path: str | Path) -> np.ndarray:
@@ -199,7 +234,9 @@ def _tubelets(rows: list[list[str]], k: int, path: Path) -> np.ndarray:
     table["start_frame"] = _column(rows, 1, int, path)
     table["score"] = _column(rows, 2, float, path)
     table["class"] = _names(rows, 3, 16, path)
-    boxes = np.stack([_column(rows, 4 + i, float, path) for i in range(4 * k)], axis=1) if rows else np.zeros((0, 4 * k))
+    boxes = (
+        np.stack([_column(rows, 4 + i, float, path) for i in range(4 * k)], axis=1) if rows else np.zeros((0, 4 * k))
+    )
     table["boxes"] = boxes.reshape(len(rows), k, 4)
     check_predictions(table, path)
     return table
@@ -217,8 +254,11 @@ def read_moc_pickles(folder: str | Path, classes: Sequence[str] | None = None) -
         return empty_tubelets(1)
     lengths = {tubelet_length(t) for t in parts}
     if len(lengths) != 1:
-        raise DsecmodError(f"the pickles hold tubelets of different lengths K {sorted(lengths)}", folder,
-                           "give one detector's output (one K)")
+        raise DsecmodError(
+            f"the pickles hold tubelets of different lengths K {sorted(lengths)}",
+            folder,
+            "give one detector's output (one K)",
+        )
     return np.concatenate(parts)
 
 
@@ -254,6 +294,9 @@ def _pickle_class(label: object, classes: Sequence[str] | None, path: Path) -> s
     """The class name of a 1-based MOC label key."""
     if not isinstance(label, (int, np.integer)) or label < 1 or (classes is not None and label > len(classes)):
         known = f"1..{len(classes)}" if classes is not None else "1, 2, ..."
-        raise DsecmodError(f"label key {label!r} is not a 1-based class index ({known})", path,
-                           "MOC/RENet pickles key labels from 1; name the taxonomy they index, or evaluate class-agnostic")
+        raise DsecmodError(
+            f"label key {label!r} is not a 1-based class index ({known})",
+            path,
+            "MOC/RENet pickles key labels from 1; name the taxonomy they index, or evaluate class-agnostic",
+        )
     return AGNOSTIC_CLASS if classes is None else classes[int(label) - 1]

@@ -62,10 +62,17 @@ class Scores:
             f"frame_map@{frame_iou:g}": self.frame_map,
             **{f"video_map@{k}": v for k, v in self.video_map.items()},
             "sequences": list(self.sequences),
-            "per_class": {name: {f"frame_ap@{frame_iou:g}": c.frame_ap, **{f"video_ap@{k}": v for k, v in
-                                 c.video_ap.items()}, "ground_truth_boxes": c.ground_truth_boxes,
-                                 "ground_truth_tubes": c.ground_truth_tubes, "detections": c.detections,
-                                 "tubes": c.tubes} for name, c in self.per_class.items()},
+            "per_class": {
+                name: {
+                    f"frame_ap@{frame_iou:g}": c.frame_ap,
+                    **{f"video_ap@{k}": v for k, v in c.video_ap.items()},
+                    "ground_truth_boxes": c.ground_truth_boxes,
+                    "ground_truth_tubes": c.ground_truth_tubes,
+                    "detections": c.detections,
+                    "tubes": c.tubes,
+                }
+                for name, c in self.per_class.items()
+            },
         }
 
 
@@ -92,15 +99,27 @@ class EvalResult:
         return self.overall.per_class
 
     def to_json(self) -> dict[str, Any]:
-        return {**self.overall.to_json(self.frame_iou),
-                "per_illumination": {k: s.to_json(self.frame_iou) for k, s in self.per_illumination.items()},
-                "settings": self.settings, "warnings": list(self.warnings)}
+        return {
+            **self.overall.to_json(self.frame_iou),
+            "per_illumination": {k: s.to_json(self.frame_iou) for k, s in self.per_illumination.items()},
+            "settings": self.settings,
+            "warnings": list(self.warnings),
+        }
 
 
-def evaluate(predictions: np.ndarray, ground_truth: Mapping[str, LabelSet], *, frame_iou: float = 0.5,
-             video_ious: tuple[float, ...] = VIDEO_IOUS, class_agnostic: bool = False,
-             static: str = "false-positive", illumination: Mapping[str, str | None] | None = None,
-             rules: TubeRules = TubeRules(), nms: str = "soft", allow_unmatched: bool = False) -> EvalResult:
+def evaluate(
+    predictions: np.ndarray,
+    ground_truth: Mapping[str, LabelSet],
+    *,
+    frame_iou: float = 0.5,
+    video_ious: tuple[float, ...] = VIDEO_IOUS,
+    class_agnostic: bool = False,
+    static: str = "false-positive",
+    illumination: Mapping[str, str | None] | None = None,
+    rules: TubeRules = TubeRules(),
+    nms: str = "soft",
+    allow_unmatched: bool = False,
+) -> EvalResult:
     """Frame mAP at `frame_iou` and video mAP at `video_ious` and 0.5:0.95 of a detection or tubelet table
     (dsecmod.evaluation.predictions) against label sets by sequence name; per illumination where `illumination`
     names each sequence's (None: unknown). `nms`: soft (the paper's), hard or none (dsecmod.evaluation.nms)."""
@@ -119,30 +138,42 @@ def evaluate(predictions: np.ndarray, ground_truth: Mapping[str, LabelSet], *, f
     truth_tubes = ground_truth_tubes(truth)
     short = int(np.count_nonzero(truth_tubes.length < rules.min_length))
     if short:
-        warnings.append(f"{short} of {len(truth_tubes)} ground-truth tubes are shorter than the {rules.min_length} "
-                        "frames a detected tube needs: no detector can find them (the release has none)")
-    video = match_tubes(nms_tubes(build_tubes(coded, rules, nms)), truth_tubes, ground_truth_tubes(static_boxes),
-                        thresholds, shape)
+        warnings.append(
+            f"{short} of {len(truth_tubes)} ground-truth tubes are shorter than the {rules.min_length} "
+            "frames a detected tube needs: no detector can find them (the release has none)"
+        )
+    video = match_tubes(
+        nms_tubes(build_tubes(coded, rules, nms)), truth_tubes, ground_truth_tubes(static_boxes), thresholds, shape
+    )
     everything = np.ones(shape[0], np.bool_)
     groups, unknown = _illumination_groups(coding, illumination)
     if illumination is not None and unknown:
         warnings.append(f"illumination unknown, so in no illumination group: {', '.join(unknown)}")
-    settings = {"nms": nms, "class_agnostic": class_agnostic, "static": static, "frame_iou": frame_iou,
-                "video_ious": list(video_ious), "tubelets": is_tubelets(predictions), "tube_rules": asdict(rules)}
+    settings = {
+        "nms": nms,
+        "class_agnostic": class_agnostic,
+        "static": static,
+        "frame_iou": frame_iou,
+        "video_ious": list(video_ious),
+        "tubelets": is_tubelets(predictions),
+        "tube_rules": asdict(rules),
+    }
     return EvalResult(
         overall=_scores(coding, everything, frame, video, video_ious),
         per_illumination={k: _scores(coding, m, frame, video, video_ious) for k, m in groups.items()},
-        frame_iou=frame_iou, settings=settings, warnings=tuple(warnings),
+        frame_iou=frame_iou,
+        settings=settings,
+        warnings=tuple(warnings),
     )
 
 
-def _check_settings(ground_truth: Mapping[str, LabelSet], frame_iou: float, video_ious: tuple[float, ...],
-                    static: str, nms: str) -> None:
+def _check_settings(
+    ground_truth: Mapping[str, LabelSet], frame_iou: float, video_ious: tuple[float, ...], static: str, nms: str
+) -> None:
     if not ground_truth:
         raise DsecmodError("no ground-truth sequences to evaluate on", fix="give at least one label set")
     if not all(0 < t <= 1 for t in (frame_iou, *video_ious)):
-        raise DsecmodError(f"IoU thresholds must lie in (0, 1], got {frame_iou} and {video_ious}",
-                           fix="use e.g. 0.5")
+        raise DsecmodError(f"IoU thresholds must lie in (0, 1], got {frame_iou} and {video_ious}", fix="use e.g. 0.5")
     if static not in STATIC_POLICIES:
         raise DsecmodError(f"unknown static policy '{static}'", fix=f"use one of {', '.join(STATIC_POLICIES)}")
     if nms not in NMS_MODES:
@@ -155,19 +186,28 @@ def _classes(ground_truth: Mapping[str, LabelSet], predictions: np.ndarray, clas
         return (AGNOSTIC_CLASS,)
     taxonomies = sorted({s.meta.taxonomy for s in ground_truth.values()})
     if len(taxonomies) != 1:
-        raise DsecmodError(f"the ground truth mixes taxonomies {taxonomies}",
-                           fix="evaluate class-agnostic (--class-agnostic) or give labels of one taxonomy")
+        raise DsecmodError(
+            f"the ground truth mixes taxonomies {taxonomies}",
+            fix="evaluate class-agnostic (--class-agnostic) or give labels of one taxonomy",
+        )
     classes = load_taxonomy(taxonomies[0]).classes
     unknown = sorted(set(predictions["class"][Coding.codes(predictions["class"], classes) < 0].tolist()))
     if unknown:
-        raise DsecmodError(f"predictions have classes {', '.join(unknown)}, not in the ground truth's taxonomy "
-                           f"{taxonomies[0]} ({', '.join(classes)})",
-                           fix=f"evaluate class-agnostic (--class-agnostic) or {PREDICTIONS_FIX}")
+        raise DsecmodError(
+            f"predictions have classes {', '.join(unknown)}, not in the ground truth's taxonomy "
+            f"{taxonomies[0]} ({', '.join(classes)})",
+            fix=f"evaluate class-agnostic (--class-agnostic) or {PREDICTIONS_FIX}",
+        )
     return classes
 
 
-def _predictions_of(predictions: np.ndarray, coding: Coding, class_agnostic: bool,
-                    ground_truth: Mapping[str, LabelSet], allow_unmatched: bool) -> tuple[CodedBoxes, list[str]]:
+def _predictions_of(
+    predictions: np.ndarray,
+    coding: Coding,
+    class_agnostic: bool,
+    ground_truth: Mapping[str, LabelSet],
+    allow_unmatched: bool,
+) -> tuple[CodedBoxes, list[str]]:
     """The coded predictions of sequences with ground truth, and warnings about the rest. Predictions of no known
     sequence at all, or on frames past a sequence's end, are an error (a warning with `allow_unmatched`)."""
     coded = code_predictions(predictions, coding, class_agnostic)
@@ -175,22 +215,28 @@ def _predictions_of(predictions: np.ndarray, coding: Coding, class_agnostic: boo
     outside = coded.sequence < 0
     if outside.any():
         names = sorted(set(predictions["sequence"][outside].tolist()))
-        message = (f"{int(outside.sum())} predictions of {len(names)} sequences without ground truth are left out: "
-                   f"{', '.join(names[:5])}{' ...' if len(names) > 5 else ''}")
+        message = (
+            f"{int(outside.sum())} predictions of {len(names)} sequences without ground truth are left out: "
+            f"{', '.join(names[:5])}{' ...' if len(names) > 5 else ''}"
+        )
         if outside.all() and not allow_unmatched:
-            raise DsecmodError(f"no prediction is for a ground-truth sequence: {message}; the ground truth has "
-                               f"{', '.join(coding.sequences[:5])}{' ...' if len(coding.sequences) > 5 else ''}",
-                               fix="check the predictions' sequence names (or pass --allow-unmatched)")
+            raise DsecmodError(
+                f"no prediction is for a ground-truth sequence: {message}; the ground truth has "
+                f"{', '.join(coding.sequences[:5])}{' ...' if len(coding.sequences) > 5 else ''}",
+                fix="check the predictions' sequence names (or pass --allow-unmatched)",
+            )
         warnings.append(message)
     coded = coded.take(np.flatnonzero(~outside))
     beyond = _beyond_the_end(coded, coding, ground_truth)
     if beyond:
         if not allow_unmatched:
-            raise DsecmodError(f"predictions for frames past the sequence's end: {'; '.join(beyond)}",
-                               fix="frames are 0-based like labels.csv (a 1-based source needs frame - 1), or pass "
-                               "--allow-unmatched")
-        warnings.append(f"predictions for frames past the sequence's end are scored as false positives: "
-                        f"{'; '.join(beyond)}")
+            raise DsecmodError(
+                f"predictions for frames past the sequence's end: {'; '.join(beyond)}",
+                fix="frames are 0-based like labels.csv (a 1-based source needs frame - 1), or pass --allow-unmatched",
+            )
+        warnings.append(
+            f"predictions for frames past the sequence's end are scored as false positives: {'; '.join(beyond)}"
+        )
     coded = coded.canonical()
     silent = [n for i, n in enumerate(coding.sequences) if not np.any(coded.sequence == i)]
     if silent:
@@ -209,13 +255,17 @@ def _beyond_the_end(coded: CodedBoxes, coding: Coding, ground_truth: Mapping[str
             continue
         late = mine & (last_covered >= n_frames)
         if late.any():
-            out.append(f"{int(late.sum())} predictions of {name} reach frame {int(last_covered[late].max())} but it "
-                       f"has frames 0..{n_frames - 1}")
+            out.append(
+                f"{int(late.sum())} predictions of {name} reach frame {int(last_covered[late].max())} but it "
+                f"has frames 0..{n_frames - 1}"
+            )
     return out
 
 
-def _illumination_groups(coding: Coding, illumination: Mapping[str, str | None] | None,
-                         ) -> tuple[dict[str, np.ndarray], list[str]]:
+def _illumination_groups(
+    coding: Coding,
+    illumination: Mapping[str, str | None] | None,
+) -> tuple[dict[str, np.ndarray], list[str]]:
     """Sequence flags per illumination (day, twilight, night order; only those present), and the unknown ones."""
     if illumination is None:
         return {}, []
@@ -234,8 +284,9 @@ def _defined(value: float) -> float | None:
     return None if np.isnan(value) else float(value)
 
 
-def _scores(coding: Coding, sequences: np.ndarray, frame: Matched, video: dict[float, Matched],
-            video_ious: tuple[float, ...]) -> Scores:
+def _scores(
+    coding: Coding, sequences: np.ndarray, frame: Matched, video: dict[float, Matched], video_ious: tuple[float, ...]
+) -> Scores:
     """The Scores over the sequences flagged in `sequences`."""
     frame_aps = frame.class_aps(sequences)
     video_aps = {f"{t:g}": video[t].class_aps(sequences) for t in video_ious}
@@ -244,8 +295,20 @@ def _scores(coding: Coding, sequences: np.ndarray, frame: Matched, video: dict[f
     boxes = frame.ground_truth[sequences].sum(axis=0)
     tubes = any_video.ground_truth[sequences].sum(axis=0)
     detections, detected_tubes = frame.predictions(sequences), any_video.predictions(sequences)
-    per_class = {name: ClassScores(_defined(frame_aps[c]), {k: _defined(v[c]) for k, v in video_aps.items()},
-                                   int(boxes[c]), int(tubes[c]), int(detections[c]), int(detected_tubes[c]))
-                 for c, name in enumerate(coding.classes)}
-    return Scores(tuple(n for n, chosen in zip(coding.sequences, sequences) if chosen), _mean(frame_aps),
-                  {k: _mean(v) for k, v in video_aps.items()}, per_class)
+    per_class = {
+        name: ClassScores(
+            _defined(frame_aps[c]),
+            {k: _defined(v[c]) for k, v in video_aps.items()},
+            int(boxes[c]),
+            int(tubes[c]),
+            int(detections[c]),
+            int(detected_tubes[c]),
+        )
+        for c, name in enumerate(coding.classes)
+    }
+    return Scores(
+        tuple(n for n, chosen in zip(coding.sequences, sequences) if chosen),
+        _mean(frame_aps),
+        {k: _mean(v) for k, v in video_aps.items()},
+        per_class,
+    )

@@ -57,8 +57,14 @@ class Tubes:
         if index.dtype == np.bool_:
             index = np.flatnonzero(index)
         rows = ragged_rows(self.offset[index], self.length[index])
-        return Tubes(self.sequence[index], self.cls[index], self.score[index], self.start[index], self.length[index],
-                     self.boxes[rows])
+        return Tubes(
+            self.sequence[index],
+            self.cls[index],
+            self.score[index],
+            self.start[index],
+            self.length[index],
+            self.boxes[rows],
+        )
 
 
 def ragged_rows(offset: np.ndarray, length: np.ndarray) -> np.ndarray:
@@ -75,13 +81,20 @@ def ground_truth_tubes(boxes: CodedBoxes) -> Tubes:
     boxes = boxes.take(np.lexsort((boxes.frame, boxes.track, boxes.cls, boxes.sequence)))
     starts = group_starts(boxes.sequence, boxes.cls, boxes.track, boxes.frame - np.arange(len(boxes)))
     first = starts[:-1]
-    return Tubes(boxes.sequence[first], boxes.cls[first], np.ones(len(first)), boxes.frame[first],
-                 np.diff(starts), boxes.boxes[:, 0])
+    return Tubes(
+        boxes.sequence[first],
+        boxes.cls[first],
+        np.ones(len(first)),
+        boxes.frame[first],
+        np.diff(starts),
+        boxes.boxes[:, 0],
+    )
 
 
 @njit()
-def _link_kernel(start: np.ndarray, boxes: np.ndarray, score: np.ndarray, group_start: np.ndarray,
-                 link_iou: float) -> np.ndarray:
+def _link_kernel(
+    start: np.ndarray, boxes: np.ndarray, score: np.ndarray, group_start: np.ndarray, link_iou: float
+) -> np.ndarray:
     """The tube (id) of each tubelet; rows sorted by group (sequence, class), start frame, then score descending."""
     n, k = boxes.shape[0], boxes.shape[1]
     tube_of = np.full(n, -1, np.int64)

@@ -16,8 +16,14 @@ TUBE_NMS = 0.3
 
 
 @njit()
-def _tube_nms_kernel(start: np.ndarray, length: np.ndarray, offset: np.ndarray, boxes: np.ndarray,
-                     group_start: np.ndarray, threshold: float) -> np.ndarray:
+def _tube_nms_kernel(
+    start: np.ndarray,
+    length: np.ndarray,
+    offset: np.ndarray,
+    boxes: np.ndarray,
+    group_start: np.ndarray,
+    threshold: float,
+) -> np.ndarray:
     """Keep flags of tubes sorted by group then score descending: suppressed when the spatio-temporal IoU with a
     kept one exceeds `threshold`."""
     keep = np.zeros(start.shape[0], np.bool_)
@@ -28,10 +34,10 @@ def _tube_nms_kernel(start: np.ndarray, length: np.ndarray, offset: np.ndarray, 
             if suppressed[i - a]:
                 continue
             keep[i] = True
-            rows_i = boxes[offset[i]:offset[i] + length[i]]
+            rows_i = boxes[offset[i] : offset[i] + length[i]]
             for j in range(i + 1, b):
                 if not suppressed[j - a]:
-                    rows_j = boxes[offset[j]:offset[j] + length[j]]
+                    rows_j = boxes[offset[j] : offset[j] + length[j]]
                     if tube_iou(start[i], length[i], rows_i, start[j], length[j], rows_j) > threshold:
                         suppressed[j - a] = True
     return keep
@@ -44,8 +50,9 @@ def _by_group_then_score(tubes: Tubes) -> Tubes:
 def nms_tubes(tubes: Tubes, threshold: float = TUBE_NMS) -> Tubes:
     """The tubes that survive 3D NMS within their (sequence, class), sorted by sequence, class, score."""
     tubes = _by_group_then_score(tubes)
-    keep = _tube_nms_kernel(tubes.start, tubes.length, tubes.offset, tubes.boxes,
-                            group_starts(tubes.sequence, tubes.cls), threshold)
+    keep = _tube_nms_kernel(
+        tubes.start, tubes.length, tubes.offset, tubes.boxes, group_starts(tubes.sequence, tubes.cls), threshold
+    )
     return tubes.take(keep)
 
 
@@ -54,8 +61,9 @@ def _iou_to(tubes: Tubes, index: np.ndarray, others: Tubes, other_index: np.ndar
     return tube_iou_matrix(a.start, a.length, a.offset, a.boxes, b.start, b.length, b.offset, b.boxes)
 
 
-def match_tubes(detected: Tubes, truth: Tubes, static: Tubes, thresholds: tuple[float, ...],
-                shape: tuple[int, int]) -> dict[float, Matched]:
+def match_tubes(
+    detected: Tubes, truth: Tubes, static: Tubes, thresholds: tuple[float, ...], shape: tuple[int, int]
+) -> dict[float, Matched]:
     """Every detected tube's outcome at each threshold against the ground-truth tubes of its video and class
     (`static`: tubes whose detections are left out of the curve; pass none to count them as false positives)."""
     detected = detected.take(by_score(detected.score))

@@ -30,9 +30,7 @@ class Events:
 
     @classmethod
     def empty(cls) -> "Events":
-        return cls(
-            x=np.empty(0, np.uint16), y=np.empty(0, np.uint16), p=np.empty(0, np.uint8), t=np.empty(0, np.int64)
-        )
+        return cls(x=np.empty(0, np.uint16), y=np.empty(0, np.uint16), p=np.empty(0, np.uint8), t=np.empty(0, np.int64))
 
     @classmethod
     def concatenate(cls, parts: list["Events"]) -> "Events":

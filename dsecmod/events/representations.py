@@ -66,8 +66,9 @@ def polarity_histogram(x: np.ndarray, y: np.ndarray, p: np.ndarray, height: int 
 
 
 @njit()
-def _mapped_polarity_histogram_kernel(x: np.ndarray, y: np.ndarray, p: np.ndarray, pixel_map: np.ndarray,
-                                      sensor_width: int, plane: int) -> np.ndarray:
+def _mapped_polarity_histogram_kernel(
+    x: np.ndarray, y: np.ndarray, p: np.ndarray, pixel_map: np.ndarray, sensor_width: int, plane: int
+) -> np.ndarray:
     out = np.zeros(2 * plane, np.uint8)
     for i in range(x.shape[0]):
         k = pixel_map[np.intp(y[i]) * sensor_width + np.intp(x[i])]
@@ -81,8 +82,15 @@ def _mapped_polarity_histogram_kernel(x: np.ndarray, y: np.ndarray, p: np.ndarra
     return out
 
 
-def mapped_polarity_histogram(x: np.ndarray, y: np.ndarray, p: np.ndarray, pixel_map: np.ndarray,
-                              sensor_width: int = 640, height: int = 480, width: int = 640) -> np.ndarray:
+def mapped_polarity_histogram(
+    x: np.ndarray,
+    y: np.ndarray,
+    p: np.ndarray,
+    pixel_map: np.ndarray,
+    sensor_width: int = 640,
+    height: int = 480,
+    width: int = 640,
+) -> np.ndarray:
     """`polarity_histogram` of sensor events moved through `pixel_map` (flat target index per flat sensor pixel,
     -1 = dropped; `EventRectifier.lut`) in the same pass: equal to rectifying first, without the rectified copy."""
     _check_lengths(x, y, p)
@@ -333,20 +341,46 @@ class Representation:
     def channels(self) -> int:
         raise NotImplementedError
 
-    def __call__(self, x: np.ndarray, y: np.ndarray, p: np.ndarray, t: np.ndarray, t0_us: int, t1_us: int,
-                 height: int, width: int) -> np.ndarray:
+    def __call__(
+        self,
+        x: np.ndarray,
+        y: np.ndarray,
+        p: np.ndarray,
+        t: np.ndarray,
+        t0_us: int,
+        t1_us: int,
+        height: int,
+        width: int,
+    ) -> np.ndarray:
         raise NotImplementedError
 
-    def of_window(self, x: np.ndarray, y: np.ndarray, p: np.ndarray, t: np.ndarray, t0_us: int, t1_us: int,
-                  height: int, width: int) -> np.ndarray:
+    def of_window(
+        self,
+        x: np.ndarray,
+        y: np.ndarray,
+        p: np.ndarray,
+        t: np.ndarray,
+        t0_us: int,
+        t1_us: int,
+        height: int,
+        width: int,
+    ) -> np.ndarray:
         """The tensor of the events in [t0_us, t1_us) (t non-decreasing, as in `Events`)."""
         _check_lengths(x, y, p, t)
         lo, hi = np.searchsorted(t, [t0_us, t1_us])
         window = slice(int(lo), int(hi))
         return self(x[window], y[window], p[window], t[window], t0_us, t1_us, height, width)
 
-    def through_map(self, x: np.ndarray, y: np.ndarray, p: np.ndarray, pixel_map: np.ndarray, sensor_width: int,
-                    height: int, width: int) -> np.ndarray:
+    def through_map(
+        self,
+        x: np.ndarray,
+        y: np.ndarray,
+        p: np.ndarray,
+        pixel_map: np.ndarray,
+        sensor_width: int,
+        height: int,
+        width: int,
+    ) -> np.ndarray:
         """The tensor of sensor events moved through `pixel_map` (`EventRectifier.lut`) in one pass, equal to
         rectifying first; only where `maps_in_one_pass`."""
         raise NotImplementedError(f"{self.name} has no one-pass form")
@@ -361,8 +395,10 @@ class Representation:
         take another kind."""
         if not cls.counts:
             known = ", ".join(n for n, r in REPRESENTATIONS.items() if r.counts)
-            raise DsecmodError(f"{use} take event counts, and {cls.name} tensors are not", fix=f"convert with "
-                               f"representation: {known} (the default)")
+            raise DsecmodError(
+                f"{use} take event counts, and {cls.name} tensors are not",
+                fix=f"convert with representation: {known} (the default)",
+            )
 
 
 @dataclass(frozen=True)
@@ -379,12 +415,29 @@ class PolarityHistogram(Representation):
     def channels(self) -> int:
         return 2
 
-    def __call__(self, x: np.ndarray, y: np.ndarray, p: np.ndarray, t: np.ndarray, t0_us: int, t1_us: int,
-                 height: int, width: int) -> np.ndarray:
+    def __call__(
+        self,
+        x: np.ndarray,
+        y: np.ndarray,
+        p: np.ndarray,
+        t: np.ndarray,
+        t0_us: int,
+        t1_us: int,
+        height: int,
+        width: int,
+    ) -> np.ndarray:
         return polarity_histogram(x, y, p, height, width)
 
-    def through_map(self, x: np.ndarray, y: np.ndarray, p: np.ndarray, pixel_map: np.ndarray, sensor_width: int,
-                    height: int, width: int) -> np.ndarray:
+    def through_map(
+        self,
+        x: np.ndarray,
+        y: np.ndarray,
+        p: np.ndarray,
+        pixel_map: np.ndarray,
+        sensor_width: int,
+        height: int,
+        width: int,
+    ) -> np.ndarray:
         return mapped_polarity_histogram(x, y, p, pixel_map, sensor_width, height, width)
 
 
@@ -406,8 +459,17 @@ class VoxelGrid(Representation):
     def channels(self) -> int:
         return self.bins
 
-    def __call__(self, x: np.ndarray, y: np.ndarray, p: np.ndarray, t: np.ndarray, t0_us: int, t1_us: int,
-                 height: int, width: int) -> np.ndarray:
+    def __call__(
+        self,
+        x: np.ndarray,
+        y: np.ndarray,
+        p: np.ndarray,
+        t: np.ndarray,
+        t0_us: int,
+        t1_us: int,
+        height: int,
+        width: int,
+    ) -> np.ndarray:
         return voxel_grid(x, y, p, t, t0_us, t1_us, self.bins, height, width)
 
 
@@ -427,8 +489,17 @@ class TimeSurface(Representation):
     def channels(self) -> int:
         return 2
 
-    def __call__(self, x: np.ndarray, y: np.ndarray, p: np.ndarray, t: np.ndarray, t0_us: int, t1_us: int,
-                 height: int, width: int) -> np.ndarray:
+    def __call__(
+        self,
+        x: np.ndarray,
+        y: np.ndarray,
+        p: np.ndarray,
+        t: np.ndarray,
+        t0_us: int,
+        t1_us: int,
+        height: int,
+        width: int,
+    ) -> np.ndarray:
         return time_surface(x, y, p, t, t1_us, self.tau_us, height, width)
 
 
@@ -451,8 +522,17 @@ class RenetImage(Representation):
     def channels(self) -> int:
         return 3
 
-    def __call__(self, x: np.ndarray, y: np.ndarray, p: np.ndarray, t: np.ndarray, t0_us: int, t1_us: int,
-                 height: int, width: int) -> np.ndarray:
+    def __call__(
+        self,
+        x: np.ndarray,
+        y: np.ndarray,
+        p: np.ndarray,
+        t: np.ndarray,
+        t0_us: int,
+        t1_us: int,
+        height: int,
+        width: int,
+    ) -> np.ndarray:
         return renet_image(x, y, p, height, width, self.step)
 
 
@@ -475,8 +555,10 @@ def representation(name: str, **params: Any) -> Representation:
     try:
         return cls(**params)
     except (TypeError, ValueError) as exc:
-        raise DsecmodError(f"representation_params do not fit {name} ({exc})",
-                           fix=f"{name} takes {', '.join(f.name for f in fields(cls)) or 'no parameters'}") from None
+        raise DsecmodError(
+            f"representation_params do not fit {name} ({exc})",
+            fix=f"{name} takes {', '.join(f.name for f in fields(cls)) or 'no parameters'}",
+        ) from None
 
 
 def represent(

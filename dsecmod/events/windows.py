@@ -19,8 +19,10 @@ from dsecmod.errors import DsecmodError
 from dsecmod.files import load_annotation
 
 ANCHORS = ("exposure_end", "exposure_start", "image_time")
-_DURATION = re.compile(r"^\s*(?:(?P<k>\d+(?:\.\d+)?)\s*\*\s*)?(?P<what>exposure|interval)\s*$"
-                       r"|^\s*(?P<n>\d+(?:\.\d+)?)\s*(?P<unit>ms|us)\s*$")
+_DURATION = re.compile(
+    r"^\s*(?:(?P<k>\d+(?:\.\d+)?)\s*\*\s*)?(?P<what>exposure|interval)\s*$"
+    r"|^\s*(?P<n>\d+(?:\.\d+)?)\s*(?P<unit>ms|us)\s*$"
+)
 
 
 class FrameTimes(Protocol):
@@ -63,8 +65,11 @@ class WindowSpec:
 
     def bounds(self, timing: FrameTimes) -> tuple[np.ndarray, np.ndarray]:
         """(t0, t1) int64 absolute microseconds per frame."""
-        anchor = {"exposure_end": timing.exposure_end_us, "exposure_start": timing.exposure_start_us,
-                  "image_time": timing.timestamps_us}[self.anchor].astype(np.int64)
+        anchor = {
+            "exposure_end": timing.exposure_end_us,
+            "exposure_start": timing.exposure_start_us,
+            "image_time": timing.timestamps_us,
+        }[self.anchor].astype(np.int64)
         m = _DURATION.match(str(self.duration))
         assert m is not None
         if m.group("what"):
@@ -89,8 +94,9 @@ def windows_from_config(value: str | list[dict[str, Any]]) -> tuple[WindowSpec, 
     """A preset name (annotations/windows/<name>.yaml) or an explicit list of {name, anchor, duration}."""
     entries = load_window_preset(value) if isinstance(value, str) else value
     try:
-        specs = tuple(WindowSpec(name=str(e["name"]), anchor=str(e["anchor"]), duration=str(e["duration"]))
-                      for e in entries)
+        specs = tuple(
+            WindowSpec(name=str(e["name"]), anchor=str(e["anchor"]), duration=str(e["duration"])) for e in entries
+        )
     except (KeyError, TypeError):
         raise DsecmodError("each window needs name, anchor and duration", fix=WINDOW_FIX) from None
     names = [s.name for s in specs]

@@ -104,8 +104,12 @@ def load_manifest(out: str | Path) -> Manifest:
         keys = sorted(data) if isinstance(data, dict) else type(data).__name__
         raise DsecmodError(f"manifest holds {keys}, expected the keys {', '.join(REQUIRED)}", path, EXPORT_FIX)
     if data["format"] != FORMAT or data["format_version"] != FORMAT_VERSION:
-        raise DsecmodError(f"manifest is {data['format']} version {data['format_version']}, this dsecmod "
-                           f"reads {FORMAT} version {FORMAT_VERSION}", path, EXPORT_FIX)
+        raise DsecmodError(
+            f"manifest is {data['format']} version {data['format_version']}, this dsecmod "
+            f"reads {FORMAT} version {FORMAT_VERSION}",
+            path,
+            EXPORT_FIX,
+        )
     try:
         return record_from_data(Manifest, {k: data[k] for k in REQUIRED[2:]})
     except RecordError as exc:
@@ -114,8 +118,11 @@ def load_manifest(out: str | Path) -> Manifest:
 
 def shard_entries(out: str | Path, manifest: Manifest) -> list[ShardEntry]:
     """Every shard the manifest lists, in split and shard order."""
-    return [ShardEntry(split, Path(out) / s.name, s.samples, s.bytes, s.sha256)
-            for split, part in manifest.splits.items() for s in part.shards]
+    return [
+        ShardEntry(split, Path(out) / s.name, s.samples, s.bytes, s.sha256)
+        for split, part in manifest.splits.items()
+        for s in part.shards
+    ]
 
 
 def file_sha256(path: Path) -> str:
@@ -132,8 +139,9 @@ def check_shard(entry: ShardEntry, full: bool = True) -> None:
         raise DsecmodError("shard listed in index.json is missing", entry.path, EXPORT_FIX)
     size = entry.path.stat().st_size
     if size != entry.bytes:
-        raise DsecmodError(f"shard is {size} bytes, index.json says {entry.bytes} (truncated or replaced)",
-                           entry.path, EXPORT_FIX)
+        raise DsecmodError(
+            f"shard is {size} bytes, index.json says {entry.bytes} (truncated or replaced)", entry.path, EXPORT_FIX
+        )
     if full and file_sha256(entry.path) != entry.sha256:
         raise DsecmodError("shard's sha256 differs from index.json's (damaged or replaced)", entry.path, EXPORT_FIX)
 

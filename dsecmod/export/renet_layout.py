@@ -72,9 +72,12 @@ def window_order(seq: ConvertedSequence, chosen: tuple[str, ...] = ()) -> tuple[
     duration (shortest first; ties keep the conversion's order)."""
     names = chosen or seq.window_names
     if len(names) != 3 or any(w not in seq.window_names for w in names):
-        raise DsecmodError(f"the RENet layout needs 3 windows, the conversion has {', '.join(seq.window_names)}"
-                           + (f" and --windows gave {', '.join(chosen)}" if chosen else ""), seq.folder / META_FILE,
-                           "give --windows SHORT,MIDDLE,LONG among the converted windows")
+        raise DsecmodError(
+            f"the RENet layout needs 3 windows, the conversion has {', '.join(seq.window_names)}"
+            + (f" and --windows gave {', '.join(chosen)}" if chosen else ""),
+            seq.folder / META_FILE,
+            "give --windows SHORT,MIDDLE,LONG among the converted windows",
+        )
     if not chosen:
         fr = seq.frames
         length = {w: float(np.mean(fr.window_t1_us[w] - fr.window_t0_us[w])) for w in names}
@@ -128,8 +131,11 @@ def _label_sets(sources: list[ConvertedSequence]) -> dict[str, LabelSet]:
         table, meta = read_labels_or_empty(seq.folder)
         table = table.copy()
         table["class"] = RENET_CLASS
-        labels_meta = replace(meta or LabelsMeta(sequence=seq.name, source=str(seq.folder)), taxonomy="moving",
-                              n_frames=int(seq.frames.frame[-1]) + 1)
+        labels_meta = replace(
+            meta or LabelsMeta(sequence=seq.name, source=str(seq.folder)),
+            taxonomy="moving",
+            n_frames=int(seq.frames.frame[-1]) + 1,
+        )
         sets[seq.name] = LabelSet(seq.name, table, labels_meta)
     return sets
 
@@ -142,8 +148,15 @@ def _clear(out: Path, sources: list[ConvertedSequence]) -> None:
     (out / PICKLE).unlink(missing_ok=True)
 
 
-def export_renet(root: str | Path, out: str | Path, split_name: str = "dsec-mod", windows: tuple[str, ...] = (),
-                 executor: str = "local", workers: int = 1, progress: bool = True) -> RenetReport:
+def export_renet(
+    root: str | Path,
+    out: str | Path,
+    split_name: str = "dsec-mod",
+    windows: tuple[str, ...] = (),
+    executor: str = "local",
+    workers: int = 1,
+    progress: bool = True,
+) -> RenetReport:
     """Write the RENet layout of every labelled converted sequence in the split, then DSEC-GT.pkl, holding OUT's
     lock (`files.output_lock`)."""
     out = output_folder(Path(out).resolve(), "export folder")
@@ -151,8 +164,9 @@ def export_renet(root: str | Path, out: str | Path, split_name: str = "dsec-mod"
         return _export(root, out, split_name, windows, executor, workers, progress)
 
 
-def _export(root: str | Path, out: Path, split_name: str, windows: tuple[str, ...], executor: str, workers: int,
-            progress: bool) -> RenetReport:
+def _export(
+    root: str | Path, out: Path, split_name: str, windows: tuple[str, ...], executor: str, workers: int, progress: bool
+) -> RenetReport:
     found = labelled_sequences(root, split_name)
     sources, parts = found.sequences, found.parts
     renet_pkl.train_or_test([s.name for s in sources], load_split(split_name), out / PICKLE)  # before any file
@@ -161,23 +175,30 @@ def _export(root: str | Path, out: Path, split_name: str, windows: tuple[str, ..
     for seq in sources:
         if not drawable(representation_class(seq.meta.representation)):
             usable = " or ".join(name for name, rep in REPRESENTATIONS.items() if drawable(rep))
-            raise DsecmodError(f"event images are drawn from {usable}, this conversion holds "
-                               f"{seq.meta.representation}", seq.folder / META_FILE,
-                               "convert with representation: polarity_histogram (the default)")
+            raise DsecmodError(
+                f"event images are drawn from {usable}, this conversion holds {seq.meta.representation}",
+                seq.folder / META_FILE,
+                "convert with representation: polarity_histogram (the default)",
+            )
         orders[seq.name] = window_order(seq, windows)
         seq.check_whole()  # the PNGs are copied as they are: a cut one would pass for a frame
         if int(seq.frames.frame[0]) != 0:
-            warnings.append(f"{seq.name}: converted from frame {seq.frames.frame[0]}, so files 1..{seq.frames.frame[0]}"
-                            f" are absent")
-    run_key = hashlib.sha256("|".join(f"{s.name}:{s.meta.run_key}:{orders[s.name]}" for s in sources)
-                             .encode()).hexdigest()[:16]
+            warnings.append(
+                f"{seq.name}: converted from frame {seq.frames.frame[0]}, so files 1..{seq.frames.frame[0]} are absent"
+            )
+    run_key = hashlib.sha256(
+        "|".join(f"{s.name}:{s.meta.run_key}:{orders[s.name]}" for s in sources).encode()
+    ).hexdigest()[:16]
     progress_file = out / PROGRESS_FILE
     if not (progress_file.is_file() and progress_file.read_text().strip() == run_key):
         _clear(out, sources)
         write_bytes_atomic(progress_file, run_key.encode())
     (out / PICKLE).unlink(missing_ok=True)  # written last: its presence means the layout is whole
-    tasks = [(RenetTask(str(s.folder), a, min(a + CHUNK_FRAMES, s.n_frames), out, orders[s.name]),)
-             for s in sources for a in range(0, s.n_frames, CHUNK_FRAMES)]
+    tasks = [
+        (RenetTask(str(s.folder), a, min(a + CHUNK_FRAMES, s.n_frames), out, orders[s.name]),)
+        for s in sources
+        for a in range(0, s.n_frames, CHUNK_FRAMES)
+    ]
     total = sum(s.n_frames for s in sources)
     with tqdm(total=total, unit="frame", desc="renet layout", disable=not progress) as bar:
         for _, frames in run_tasks(write_chunk, tasks, executor, workers):

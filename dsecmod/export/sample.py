@@ -67,13 +67,17 @@ def sample_layout(clip: int, image_format: str, windows: dict[str, dict[str, Any
         "key": "<sequence>/<frame:06d>: one sample a frame, each frame once",
         "clip": clip,
         "clips": "a clip is the K consecutive frames starting at a frame whose meta.json has clip = true; they are "
-                 "the next K samples of the same shard, and the clip's key is its first frame's",
+        "the next K samples of the same shard, and the clip's key is its first frame's",
         "members": [rgb_member(image_format)] + [events_member(w) for w in windows] + [LABELS_MEMBER, META_MEMBER],
-        "rgb": {"shape": list(RGB_SHAPE), "dtype": "uint8", "channel_order": "RGB when decoded",
-                "format": image_format},
+        "rgb": {
+            "shape": list(RGB_SHAPE),
+            "dtype": "uint8",
+            "channel_order": "RGB when decoded",
+            "format": image_format,
+        },
         "events": windows,
         "blosc2": "a Blosc2 chunk (blosc2.compress2); decode with np.frombuffer(blosc2.decompress2(data), dtype)"
-                  ".reshape(shape)",
+        ".reshape(shape)",
     }
 
 
@@ -121,12 +125,14 @@ def json_bytes(content: dict[str, Any]) -> bytes:
 def frame_labels(table: np.ndarray, frame: int, classes: tuple[str, ...]) -> dict[str, list[Any]]:
     """labels.json of one frame: its boxes [x1, y1, x2, y2] (2 decimals), classes, class ids, track ids, moving
     flags (`table` sorted by frame; `classes` the taxonomy's)."""
-    rows = table[np.searchsorted(table["frame"], frame):np.searchsorted(table["frame"], frame, side="right")]
-    return {"boxes": [[round(float(r[c]), 2) for c in ("x1", "y1", "x2", "y2")] for r in rows],
-            "classes": [str(c) for c in rows["class"]],
-            "class_ids": [classes.index(str(c)) for c in rows["class"]],
-            "track_ids": rows["track_id"].tolist(),
-            "moving": rows["moving"].astype(int).tolist()}
+    rows = table[np.searchsorted(table["frame"], frame) : np.searchsorted(table["frame"], frame, side="right")]
+    return {
+        "boxes": [[round(float(r[c]), 2) for c in ("x1", "y1", "x2", "y2")] for r in rows],
+        "classes": [str(c) for c in rows["class"]],
+        "class_ids": [classes.index(str(c)) for c in rows["class"]],
+        "track_ids": rows["track_id"].tolist(),
+        "moving": rows["moving"].astype(int).tolist(),
+    }
 
 
 def clip_labels(table: np.ndarray, frames: np.ndarray, taxonomy: str) -> dict[str, list[Any]]:
@@ -151,12 +157,24 @@ def frame_meta(seq: ConvertedSequence, split: str, row: int, windows: tuple[str,
     event count, and `clip`: whether a clip starts at this frame in this shard."""
     fr = seq.frames
     return {
-        "sequence": seq.name, "split": split, "illumination": seq.illumination, "frame": int(fr.frame[row]),
-        "t_us": int(fr.t_us[row]), "exposure_start_us": int(fr.exposure_start_us[row]),
+        "sequence": seq.name,
+        "split": split,
+        "illumination": seq.illumination,
+        "frame": int(fr.frame[row]),
+        "t_us": int(fr.t_us[row]),
+        "exposure_start_us": int(fr.exposure_start_us[row]),
         "exposure_end_us": int(fr.exposure_end_us[row]),
-        "windows": {w: {"t0_us": int(fr.window_t0_us[w][row]), "t1_us": int(fr.window_t1_us[w][row]),
-                        "events": int(fr.window_events[w][row])} for w in windows},
-        "target": seq.target, "representation": seq.meta.representation, "clip": clip,
+        "windows": {
+            w: {
+                "t0_us": int(fr.window_t0_us[w][row]),
+                "t1_us": int(fr.window_t1_us[w][row]),
+                "events": int(fr.window_events[w][row]),
+            }
+            for w in windows
+        },
+        "target": seq.target,
+        "representation": seq.meta.representation,
+        "clip": clip,
     }
 
 
@@ -165,12 +183,17 @@ def clip_meta(per_frame: list[dict[str, Any]]) -> dict[str, Any]:
     bounds as lists (one value a clip frame), target, representation."""
     first = per_frame[0]
     return {
-        "sequence": first["sequence"], "split": first["split"], "illumination": first["illumination"],
-        "key_frame": first["frame"], "frames": [m["frame"] for m in per_frame],
+        "sequence": first["sequence"],
+        "split": first["split"],
+        "illumination": first["illumination"],
+        "key_frame": first["frame"],
+        "frames": [m["frame"] for m in per_frame],
         **{name: [m[name] for m in per_frame] for name in FRAME_SCALARS},
-        "windows": {w: {name: [m["windows"][w][name] for m in per_frame] for name in WINDOW_SCALARS}
-                    for w in first["windows"]},
-        "target": first["target"], "representation": first["representation"],
+        "windows": {
+            w: {name: [m["windows"][w][name] for m in per_frame] for name in WINDOW_SCALARS} for w in first["windows"]
+        },
+        "target": first["target"],
+        "representation": first["representation"],
     }
 
 
@@ -206,7 +229,7 @@ def iter_frames(path: str | Path, sha256: str | None = None) -> Iterator[tuple[s
                 yield key, sample
                 sample = {}
             key = here
-            sample[member] = data[start:start + size]
+            sample[member] = data[start : start + size]
     except (EOFError, ValueError, OSError) as exc:
         raise DsecmodError(f"shard is damaged or truncated ({type(exc).__name__}: {exc})", path, SHARD_FIX) from None
     if sample:
@@ -241,33 +264,46 @@ def iter_clips(path: str | Path, layout: dict[str, Any], sha256: str | None = No
         metas = [json.loads(bytes(members[META_MEMBER])) for _, members in frames]
         starts = [i for i, meta in enumerate(metas) if meta["clip"]]
     except (KeyError, ValueError, TypeError) as exc:
-        raise DsecmodError(f"a frame's meta.json is missing or unreadable ({type(exc).__name__}: {exc})", path,
-                           SHARD_FIX) from None
+        raise DsecmodError(
+            f"a frame's meta.json is missing or unreadable ({type(exc).__name__}: {exc})", path, SHARD_FIX
+        ) from None
     for b in range(0, len(starts), DECODE_BLOCK):
-        block = starts[b:b + DECODE_BLOCK]
+        block = starts[b : b + DECODE_BLOCK]
         lo, hi = block[0], block[-1] + clip
         if hi > len(frames):
-            raise DsecmodError(f"the clip at {frames[block[-1]][0]} has fewer than {clip} frames in the shard", path,
-                               SHARD_FIX)
+            raise DsecmodError(
+                f"the clip at {frames[block[-1]][0]} has fewer than {clip} frames in the shard", path, SHARD_FIX
+            )
         try:
             rgb, events, labels = _decode(frames[lo:hi], image_format, windows)
         except (KeyError, ValueError, RuntimeError, cv2.error) as exc:
-            raise DsecmodError(f"a frame in {frames[lo][0]}..{frames[hi - 1][0]} cannot be decoded "
-                               f"({type(exc).__name__}: {exc})", path, SHARD_FIX) from None
+            raise DsecmodError(
+                f"a frame in {frames[lo][0]}..{frames[hi - 1][0]} cannot be decoded ({type(exc).__name__}: {exc})",
+                path,
+                SHARD_FIX,
+            ) from None
         for s in block:
             k = s - lo
-            per_frame = metas[s:s + clip]
+            per_frame = metas[s : s + clip]
             wanted = [per_frame[0]["frame"] + j for j in range(clip)]
             if [m["frame"] for m in per_frame] != wanted or len({m["sequence"] for m in per_frame}) != 1:
-                raise DsecmodError(f"the clip at {frames[s][0]} is not {clip} consecutive frames of one sequence",
-                                   path, SHARD_FIX)
-            yield ClipArrays(frames[s][0], rgb[k:k + clip], {w: t[k:k + clip] for w, t in events.items()},
-                             merge_labels(wanted, labels[k:k + clip]), clip_meta(per_frame))
+                raise DsecmodError(
+                    f"the clip at {frames[s][0]} is not {clip} consecutive frames of one sequence", path, SHARD_FIX
+                )
+            yield ClipArrays(
+                frames[s][0],
+                rgb[k : k + clip],
+                {w: t[k : k + clip] for w, t in events.items()},
+                merge_labels(wanted, labels[k : k + clip]),
+                clip_meta(per_frame),
+            )
 
 
-def _decode(frames: list[tuple[str, dict[str, memoryview]]], image_format: str,
-            windows: dict[str, tuple[tuple[int, ...], np.dtype]]
-            ) -> tuple[np.ndarray, dict[str, np.ndarray], list[dict[str, list[Any]]]]:
+def _decode(
+    frames: list[tuple[str, dict[str, memoryview]]],
+    image_format: str,
+    windows: dict[str, tuple[tuple[int, ...], np.dtype]],
+) -> tuple[np.ndarray, dict[str, np.ndarray], list[dict[str, list[Any]]]]:
     """The RGB, window tensors and labels of consecutive frame samples, each as one array (frames first)."""
     n = len(frames)
     rgb = np.empty((n, *RGB_SHAPE), np.uint8)
@@ -287,8 +323,12 @@ def decode_frame(members: dict[str, memoryview], layout: dict[str, Any]) -> dict
     """One frame sample (`iter_frames`) decoded by index.json's `layout`: {"rgb": (480, 640, 3) uint8 RGB, "events":
     {window: tensor}, "labels": dict, "meta": dict}."""
     rgb, events, labels = _decode([("", members)], layout["rgb"]["format"], _window_specs(layout))
-    return {"rgb": rgb[0], "events": {w: t[0] for w, t in events.items()}, "labels": labels[0],
-            "meta": json.loads(bytes(members[META_MEMBER]))}
+    return {
+        "rgb": rgb[0],
+        "events": {w: t[0] for w, t in events.items()},
+        "labels": labels[0],
+        "meta": json.loads(bytes(members[META_MEMBER])),
+    }
 
 
 def _window_specs(layout: dict[str, Any]) -> dict[str, tuple[tuple[int, ...], np.dtype]]:
@@ -336,7 +376,7 @@ def npy_header(header: bytes) -> tuple[tuple[int, ...], bool, np.dtype]:
 def read_npy(data: bytes | memoryview) -> np.ndarray:
     """A .npy file's array over its bytes, without a copy (read-only)."""
     length_bytes = 2 if data[6] == 1 else 4  # the format's major version: 1 has a 2-byte header length, 2 and 3 four
-    start = 8 + length_bytes + int.from_bytes(data[8:8 + length_bytes], "little")
+    start = 8 + length_bytes + int.from_bytes(data[8 : 8 + length_bytes], "little")
     shape, fortran, dtype = npy_header(bytes(data[:start]))
     array = np.frombuffer(data, dtype, math.prod(shape), start)
     return array.reshape(shape[::-1]).T if fortran else array.reshape(shape)

@@ -107,8 +107,9 @@ class ShardOptions:
 
     def __post_init__(self) -> None:
         if self.clip < 1 or self.stride < 1:
-            raise DsecmodError(f"--clip {self.clip} and --stride {self.stride} must be at least 1",
-                               fix="e.g. --clip 3 --stride 1")
+            raise DsecmodError(
+                f"--clip {self.clip} and --stride {self.stride} must be at least 1", fix="e.g. --clip 3 --stride 1"
+            )
         if self.shard_bytes < 1:
             raise DsecmodError("--shard-size must be positive", fix="e.g. --shard-size 256 (MB)")
         if self.image_format not in IMAGE_FORMATS:
@@ -165,8 +166,9 @@ class ShardPlan:
     @cached_property
     def run_key(self) -> str:
         """Config and inputs (each sequence's conversion run key and labels): another key means start over."""
-        parts = [self.options.config_hash] + [f"{s.seq.name}:{s.seq.meta.run_key}:{s.labels_sha256}:{s.split}"
-                                              for s in self.sources]
+        parts = [self.options.config_hash] + [
+            f"{s.seq.name}:{s.seq.meta.run_key}:{s.labels_sha256}:{s.split}" for s in self.sources
+        ]
         return hashlib.sha256("|".join(parts).encode()).hexdigest()[:16]
 
 
@@ -181,41 +183,64 @@ def plan_shards(root: str | Path, out: str | Path, options: ShardOptions) -> Sha
     for seq in labelled:
         missing = [w for w in windows if w not in seq.window_names]
         if missing:
-            raise DsecmodError(f"windows {missing} are not in this conversion ({', '.join(seq.window_names)})",
-                               seq.folder / META_FILE, "choose --windows among the converted ones")
+            raise DsecmodError(
+                f"windows {missing} are not in this conversion ({', '.join(seq.window_names)})",
+                seq.folder / META_FILE,
+                "choose --windows among the converted ones",
+            )
         rgb_sizes = seq.check_whole()
         with seq.events() as f:
             here = {w: {"dtype": str(f[w].dtype), "shape": list(f[w].shape[1:])} for w in windows}
         if shapes and here != shapes:
-            raise DsecmodError(f"window tensors {here} differ from the other sequences' {shapes}", seq.folder,
-                               "export sequences converted with the same config together")
+            raise DsecmodError(
+                f"window tensors {here} differ from the other sequences' {shapes}",
+                seq.folder,
+                "export sequences converted with the same config together",
+            )
         shapes = here
         rows = key_rows(seq.frames.frame, options.clip, options.stride)
         sources.append(Source(seq, parts[seq.name], rows, _frame_bytes(seq, rgb_sizes, here, windows, options)))
     if not any(len(s.rows) for s in sources):
         longest = max(sources, key=lambda s: s.seq.n_frames).seq
-        raise DsecmodError(f"--clip {options.clip} is longer than every sequence (the longest, {longest.name}, has "
-                           f"{longest.n_frames} frames): nothing to export", root,
-                           f"use --clip {longest.n_frames} or less")
+        raise DsecmodError(
+            f"--clip {options.clip} is longer than every sequence (the longest, {longest.name}, has "
+            f"{longest.n_frames} frames): nothing to export",
+            root,
+            f"use --clip {longest.n_frames} or less",
+        )
     metas = (read_labels_or_empty(s.seq.folder)[1] for s in sources)
     taxonomies = {m.taxonomy for m in metas if m is not None} or {"dsec-mod"}
     if len(taxonomies) > 1:
-        raise DsecmodError(f"the sequences' labels mix taxonomies {sorted(taxonomies)}", root,
-                           "export sequences of one taxonomy together")
+        raise DsecmodError(
+            f"the sequences' labels mix taxonomies {sorted(taxonomies)}",
+            root,
+            "export sequences of one taxonomy together",
+        )
     out = Path(out).resolve()
     tasks = _cut(out, sources, options)
     return ShardPlan(out, options, tuple(sources), tuple(found.unlabelled), tasks, taxonomies.pop(), shapes)
 
 
-def _frame_bytes(seq: ConvertedSequence, rgb_sizes: np.ndarray, shapes: dict[str, dict[str, Any]],
-                 windows: tuple[str, ...], options: ShardOptions) -> np.ndarray:
+def _frame_bytes(
+    seq: ConvertedSequence,
+    rgb_sizes: np.ndarray,
+    shapes: dict[str, dict[str, Any]],
+    windows: tuple[str, ...],
+    options: ShardOptions,
+) -> np.ndarray:
     """Estimated tar bytes of each row's frame sample: RGB from the converted PNG's size (exact for png and npy,
     an upper bound for jpg), each window from its event count (at most its raw size), JSON and tar headers."""
-    rgb = {"png": rgb_sizes, "jpg": rgb_sizes, "npy": np.full(len(rgb_sizes), npy_size(RGB_SHAPE, np.uint8)),
-           "blosc2": np.ceil(rgb_sizes * BLOSC2_RGB_PER_PNG_BYTE)}[options.image_format].astype(np.int64)
+    rgb = {
+        "png": rgb_sizes,
+        "jpg": rgb_sizes,
+        "npy": np.full(len(rgb_sizes), npy_size(RGB_SHAPE, np.uint8)),
+        "blosc2": np.ceil(rgb_sizes * BLOSC2_RGB_PER_PNG_BYTE),
+    }[options.image_format].astype(np.int64)
     fixed, per_event = BLOSC2_WINDOW_BYTES
-    events = sum(np.minimum(fixed + per_event * seq.frames.window_events[w],
-                            npy_size(shapes[w]["shape"], shapes[w]["dtype"])) for w in windows)
+    events = sum(
+        np.minimum(fixed + per_event * seq.frames.window_events[w], npy_size(shapes[w]["shape"], shapes[w]["dtype"]))
+        for w in windows
+    )
     sizes: np.ndarray = rgb + np.asarray(events, np.int64) + JSON_ESTIMATE + (len(windows) + 3) * MEMBER_OVERHEAD
     return sizes
 
@@ -230,11 +255,11 @@ def _cut(out: Path, sources: list[Source], options: ShardOptions) -> tuple[Shard
         for source in (s for s in sources if s.split == part):
             stored = 0  # rows below this are in the current shard already
             for row in source.rows.tolist():
-                added = int(source.frame_bytes[max(row, stored):row + options.clip].sum())
+                added = int(source.frame_bytes[max(row, stored) : row + options.clip].sum())
                 if current and size + added > options.shard_bytes:
                     shards.append(tuple(current))
                     current, size, stored = [], TAR_END, 0
-                    added = int(source.frame_bytes[row:row + options.clip].sum())
+                    added = int(source.frame_bytes[row : row + options.clip].sum())
                 current.append(SampleRef(str(source.seq.folder), int(row)))
                 size += added
                 stored = row + options.clip
@@ -303,10 +328,11 @@ def write_shard(task: ShardTask) -> ShardRecord:
                 with seq.events() as f:
                     for row in rows:
                         frame = int(seq.frames.frame[row])
-                        members = {rgb_member(task.options.image_format): _rgb_bytes(seq, row,
-                                                                                    task.options.image_format),
-                                   LABELS_MEMBER: json_bytes(frame_labels(table, frame, classes)),
-                                   META_MEMBER: json_bytes(frame_meta(seq, task.split, row, windows, row in starts))}
+                        members = {
+                            rgb_member(task.options.image_format): _rgb_bytes(seq, row, task.options.image_format),
+                            LABELS_MEMBER: json_bytes(frame_labels(table, frame, classes)),
+                            META_MEMBER: json_bytes(frame_meta(seq, task.split, row, windows, row in starts)),
+                        }
                         members |= {events_member(w): events_bytes(f[w][row]) for w in windows}
                         key = sample_key(seq.name, frame)
                         for name in sorted(members):
@@ -320,8 +346,10 @@ def _stored_rows(starts: set[int], clip: int) -> list[int]:
 
 
 def _frame_count(task: ShardTask) -> int:
-    return sum(len(_stored_rows({r.row for r in refs}, task.options.clip))
-               for _, refs in groupby(task.samples, key=lambda r: r.folder))
+    return sum(
+        len(_stored_rows({r.row for r in refs}, task.options.clip))
+        for _, refs in groupby(task.samples, key=lambda r: r.folder)
+    )
 
 
 # --- the export ---------------------------------------------------------------------------------------------------
@@ -336,8 +364,15 @@ class ExportReport:
     manifest: Manifest | None  # None when interrupted
 
 
-def export_shards(root: str | Path, out: str | Path, options: ShardOptions, executor: str = "local",
-                  workers: int = 1, progress: bool = True, stop_after_shards: int | None = None) -> ExportReport:
+def export_shards(
+    root: str | Path,
+    out: str | Path,
+    options: ShardOptions,
+    executor: str = "local",
+    workers: int = 1,
+    progress: bool = True,
+    stop_after_shards: int | None = None,
+) -> ExportReport:
     """Plan, write the missing shards (all of them unless a killed run with the same run key left some), then
     index.json, holding OUT's lock (`files.output_lock`). `stop_after_shards` ends early after that many new shards
     (for tests of resuming)."""
@@ -346,8 +381,15 @@ def export_shards(root: str | Path, out: str | Path, options: ShardOptions, exec
         return _export(root, out, options, executor, workers, progress, stop_after_shards)
 
 
-def _export(root: str | Path, out: Path, options: ShardOptions, executor: str, workers: int, progress: bool,
-            stop_after_shards: int | None) -> ExportReport:
+def _export(
+    root: str | Path,
+    out: Path,
+    options: ShardOptions,
+    executor: str,
+    workers: int,
+    progress: bool,
+    stop_after_shards: int | None,
+) -> ExportReport:
     plan = plan_shards(root, out, options)
     progress_file = out / PROGRESS_FILE
     finished = _finished_manifest(out)
@@ -378,8 +420,9 @@ def _export(root: str | Path, out: Path, options: ShardOptions, executor: str, w
     write_manifest(out, manifest)
     crash_point("export.index")  # after: finished; the rerun is up to date and removes the run key
     progress_file.unlink()
-    return ExportReport("resumed" if resuming and kept else "exported", len(results) - len(kept), len(kept),
-                        _samples(plan), manifest)
+    return ExportReport(
+        "resumed" if resuming and kept else "exported", len(results) - len(kept), len(kept), _samples(plan), manifest
+    )
 
 
 def _finished_manifest(out: Path) -> Manifest | None:
@@ -393,9 +436,11 @@ def _finished_manifest(out: Path) -> Manifest | None:
     except DsecmodError as exc:
         foreign = sorted(p.name for p in out.iterdir() if not _ours(p.name))
         if foreign:
-            raise DsecmodError(f"{exc.problem}; the folder also holds files no export wrote ({', '.join(foreign[:3])})",
-                               exc.path, "choose another --out, or remove index.json if this folder is an export "
-                               "(it is then written again)") from None
+            raise DsecmodError(
+                f"{exc.problem}; the folder also holds files no export wrote ({', '.join(foreign[:3])})",
+                exc.path,
+                "choose another --out, or remove index.json if this folder is an export (it is then written again)",
+            ) from None
         return None
 
 
@@ -422,8 +467,12 @@ def _clear(out: Path) -> None:
     index.json or run key; without them they are someone else's: an error, nothing removed."""
     shards = sorted(p for p in out.iterdir() if p.is_file() and SHARD_NAME.match(p.name))
     if shards and not ((out / MANIFEST).is_file() or (out / PROGRESS_FILE).is_file()):
-        raise DsecmodError(f"the export folder holds {len(shards)} files named like shards that no export wrote "
-                           f"(there is no {MANIFEST})", shards[0], "choose an empty --out, or move those files away")
+        raise DsecmodError(
+            f"the export folder holds {len(shards)} files named like shards that no export wrote "
+            f"(there is no {MANIFEST})",
+            shards[0],
+            "choose an empty --out, or move those files away",
+        )
     for path in shards:
         path.unlink()
     (out / MANIFEST).unlink(missing_ok=True)
@@ -431,8 +480,9 @@ def _clear(out: Path) -> None:
 
 def _result_of(task: ShardTask) -> ShardRecord:
     """A finished shard of an interrupted run (complete: it was renamed into place), hashed again."""
-    return ShardRecord(task.path.name, len(task.samples), _frame_count(task), task.path.stat().st_size,
-                       file_sha256(task.path))
+    return ShardRecord(
+        task.path.name, len(task.samples), _frame_count(task), task.path.stat().st_size, file_sha256(task.path)
+    )
 
 
 def _samples(plan: ShardPlan) -> dict[str, int]:
@@ -448,19 +498,31 @@ def build_manifest(plan: ShardPlan, results: dict[str, ShardRecord]) -> Manifest
     splits: dict[str, SplitRecord] = {}
     for split, group in groupby(plan.tasks, key=lambda t: t.split):
         tasks = list(group)
-        splits[split] = SplitRecord(samples=sum(len(t.samples) for t in tasks),
-                                    pattern=f"{split}-{{000000..{len(tasks) - 1:06d}}}.tar",
-                                    shards=tuple(results[t.path.name] for t in tasks))
+        splits[split] = SplitRecord(
+            samples=sum(len(t.samples) for t in tasks),
+            pattern=f"{split}-{{000000..{len(tasks) - 1:06d}}}.tar",
+            shards=tuple(results[t.path.name] for t in tasks),
+        )
     options = plan.options
     return Manifest(
-        dsecmod=__version__, config_hash=options.config_hash, run_key=plan.run_key,
+        dsecmod=__version__,
+        config_hash=options.config_hash,
+        run_key=plan.run_key,
         config={**asdict(options), "windows": list(options.windows or plan.windows)},
         sample=sample_layout(options.clip, options.image_format, plan.windows),
         taxonomy=TaxonomyRecord(taxonomy.name, tuple(taxonomy.classes)),
-        sources={s.seq.name: SourceRecord(split=s.split, illumination=s.seq.illumination, frames=s.seq.n_frames,
-                                          first_frame=int(s.seq.frames.frame[0]), samples=len(s.rows),
-                                          convert_run_key=s.seq.meta.run_key, labels_sha256=s.labels_sha256)
-                 for s in plan.sources},
+        sources={
+            s.seq.name: SourceRecord(
+                split=s.split,
+                illumination=s.seq.illumination,
+                frames=s.seq.n_frames,
+                first_frame=int(s.seq.frames.frame[0]),
+                samples=len(s.rows),
+                convert_run_key=s.seq.meta.run_key,
+                labels_sha256=s.labels_sha256,
+            )
+            for s in plan.sources
+        },
         unlabelled=plan.unlabelled,
         splits=splits,
     )

@@ -27,14 +27,23 @@ def labelled_sequences(root: str | Path, split_name: str) -> Labelled:
     found = find_converted(Path(root).resolve())
     sequences = [s for s in found if (s.folder / "labels.csv").is_file()]
     if not sequences:
-        raise DsecmodError("no converted sequence has labels (labels.csv)", root,
-                           "convert sequences that have labels, or give convert --labels")
+        raise DsecmodError(
+            "no converted sequence has labels (labels.csv)",
+            root,
+            "convert sequences that have labels, or give convert --labels",
+        )
     bad = [s.name for s in sequences if not SAFE_NAME.match(s.name)]
     if bad:
-        raise DsecmodError(f"sequence names {bad} hold characters other than letters, digits, _ and -",
-                           sequences[0].folder.parent, "rename them (a dot would break WebDataset's keys)")
+        raise DsecmodError(
+            f"sequence names {bad} hold characters other than letters, digits, _ and -",
+            sequences[0].folder.parent,
+            "rename them (a dot would break WebDataset's keys)",
+        )
     parts = split.parts_of([s.name for s in sequences])
     if not all(SAFE_NAME.match(p) for p in parts.values()):
-        raise DsecmodError(f"split parts {sorted(set(parts.values()))} must be letters, digits, _ and -", split_name,
-                           "rename the parts in the split file")
+        raise DsecmodError(
+            f"split parts {sorted(set(parts.values()))} must be letters, digits, _ and -",
+            split_name,
+            "rename the parts in the split file",
+        )
     return Labelled(sequences, parts, [s.name for s in found if s not in sequences])

@@ -22,7 +22,7 @@ def tar_members(data: bytes | memoryview) -> Iterator[tuple[str, int, int]]:
     while True:
         if offset + BLOCK > end:
             raise EOFError(f"the file ends at byte {end} without the end-of-archive blocks")
-        header = bytes(data[offset:offset + BLOCK])
+        header = bytes(data[offset : offset + BLOCK])
         if header.count(0) == BLOCK:
             if offset + 2 * BLOCK > end:
                 raise EOFError(f"the file ends at byte {end} without the end-of-archive blocks")
@@ -34,9 +34,9 @@ def tar_members(data: bytes | memoryview) -> Iterator[tuple[str, int, int]]:
         if start + size > end:
             raise EOFError(f"the member at byte {offset} ends at byte {start + size}, past the end of the file")
         if kind == b"L":
-            long_name, pax_size = bytes(data[start:start + size]).rstrip(b"\0").decode(), None
+            long_name, pax_size = bytes(data[start : start + size]).rstrip(b"\0").decode(), None
         elif kind == b"x":
-            long_name, pax_size = _pax(bytes(data[start:start + size]), offset)
+            long_name, pax_size = _pax(bytes(data[start : start + size]), offset)
         elif kind == b"g":  # global pax defaults: nothing a sample reader needs
             pass
         else:
@@ -72,7 +72,7 @@ def _pax(records: bytes, offset: int) -> tuple[str | None, int | None]:
         if space < 0:
             raise ValueError(f"bad pax header at byte {offset}")
         length = int(records[at:space])
-        key, _, value = records[space + 1:at + length - 1].partition(b"=")
+        key, _, value = records[space + 1 : at + length - 1].partition(b"=")
         found[key] = value
         at += length
     size = found.get(b"size")

@@ -96,11 +96,18 @@ class RgbAligner:
             raise ValueError(f"expected a ({h}, {w}, 3) uint8 rectified RGB frame, got {rgb.shape} {rgb.dtype}")
         if self.target == "rectified":  # a pure homography: warpPerspective is the reference and 1.3x faster
             h_out, w_out = self.map_x.shape
-            return cv2.warpPerspective(rgb, self.homography, (w_out, h_out), flags=INTERPOLATIONS[self.interpolation],
-                                       borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+            return cv2.warpPerspective(
+                rgb,
+                self.homography,
+                (w_out, h_out),
+                flags=INTERPOLATIONS[self.interpolation],
+                borderMode=cv2.BORDER_CONSTANT,
+                borderValue=0,
+            )
         fixed_xy, fixed_frac = self._fixed_maps
-        return cv2.remap(rgb, fixed_xy, fixed_frac, INTERPOLATIONS[self.interpolation],
-                         borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+        return cv2.remap(
+            rgb, fixed_xy, fixed_frac, INTERPOLATIONS[self.interpolation], borderMode=cv2.BORDER_CONSTANT, borderValue=0
+        )
 
 
 @dataclass(frozen=True, eq=False)
@@ -145,8 +152,9 @@ class EventRectifier:
 
 
 @njit()
-def _rectify_kernel(x: np.ndarray, y: np.ndarray, p: np.ndarray, t: np.ndarray, lut: np.ndarray, width: int
-                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]:
+def _rectify_kernel(
+    x: np.ndarray, y: np.ndarray, p: np.ndarray, t: np.ndarray, lut: np.ndarray, width: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]:
     n = x.shape[0]
     x_out = np.empty(n, np.uint16)
     y_out = np.empty(n, np.uint16)

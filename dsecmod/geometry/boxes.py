@@ -31,8 +31,9 @@ def distorted_to_rectified_boxes(
 
     def undistort(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         points = np.stack([x.ravel(), y.ravel()], axis=1).reshape(-1, 1, 2)
-        out = cv2.undistortPoints(points, raw.K, raw.distortion, R=calib.R_rect0, P=rect.K,
-                                  criteria=UNDISTORT_CRITERIA).reshape(-1, 2)
+        out = cv2.undistortPoints(
+            points, raw.K, raw.distortion, R=calib.R_rect0, P=rect.K, criteria=UNDISTORT_CRITERIA
+        ).reshape(-1, 2)
         return out[:, 0].reshape(x.shape), out[:, 1].reshape(y.shape)
 
     return _map_boxes(boxes, undistort, rect.resolution, samples_per_side)

@@ -37,5 +37,6 @@ def homography_summary(H: np.ndarray, rgb_size: tuple[int, int]) -> str:
     cx, cy = (w - 1) / 2, (h - 1) / 2
     (u0, u1), (v0, v1) = apply_homography(H, np.array([cx, cx + 1.0]), np.array([cy, cy]))
     scale = float(np.hypot(u1 - u0, v1 - v0))
-    return (f"H camRect1->camRect0 {scale:.4f} event px per RGB px, "
-            f"RGB centre ({cx:.1f}, {cy:.1f}) -> ({u0:.1f}, {v0:.1f})")
+    return (
+        f"H camRect1->camRect0 {scale:.4f} event px per RGB px, RGB centre ({cx:.1f}, {cy:.1f}) -> ({u0:.1f}, {v0:.1f})"
+    )

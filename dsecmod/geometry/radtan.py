@@ -16,7 +16,12 @@ def distort_normalized(xn: np.ndarray, yn: np.ndarray, coeffs: np.ndarray) -> tu
 
 
 def project_rectified_to_raw(
-    x_rect: np.ndarray, y_rect: np.ndarray, K_rect: np.ndarray, R_rect: np.ndarray, K_raw: np.ndarray, coeffs: np.ndarray
+    x_rect: np.ndarray,
+    y_rect: np.ndarray,
+    K_rect: np.ndarray,
+    R_rect: np.ndarray,
+    K_raw: np.ndarray,
+    coeffs: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Map rectified pixels back to raw (distorted) pixels: K_rect^-1, rotate by R_rect^T, distort, K_raw."""
     rays = np.linalg.inv(K_rect) @ np.stack([x_rect.ravel(), y_rect.ravel(), np.ones(x_rect.size)])

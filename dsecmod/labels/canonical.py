@@ -25,8 +25,17 @@ from dsecmod.labels.taxonomy import Taxonomy, load_taxonomy, taxonomy_names
 FORMAT_VERSION = 1
 COLUMNS = ("frame", "t_us", "track_id", "class", "x1", "y1", "x2", "y2", "moving")
 LABEL_DTYPE = np.dtype(
-    [("frame", np.int32), ("t_us", np.int64), ("track_id", np.int32), ("class", "U16"),
-     ("x1", np.float32), ("y1", np.float32), ("x2", np.float32), ("y2", np.float32), ("moving", np.uint8)]
+    [
+        ("frame", np.int32),
+        ("t_us", np.int64),
+        ("track_id", np.int32),
+        ("class", "U16"),
+        ("x1", np.float32),
+        ("y1", np.float32),
+        ("x2", np.float32),
+        ("y2", np.float32),
+        ("moving", np.uint8),
+    ]
 )
 RECTIFIED_EVENT_FRAME = "rectified-event-640x480"
 LABELS_META_FIX = "rewrite it with the keys of docs/label-format.md"
@@ -88,8 +97,9 @@ def read_labels(path: str | Path) -> tuple[np.ndarray, LabelsMeta | None]:
     return table, meta
 
 
-def read_labels_lenient(path: str | Path, strict: bool = False) -> tuple[np.ndarray, LabelsMeta | None,
-                                                                         list[RowProblem]]:
+def read_labels_lenient(
+    path: str | Path, strict: bool = False
+) -> tuple[np.ndarray, LabelsMeta | None, list[RowProblem]]:
     """labels.csv and labels.yaml as `read_labels` reads them, but (unless `strict`) every bad row is kept for the
     checker instead of refused: rows that cannot be parsed (field count, numbers, integer ranges, moving flag,
     negative frame) are left out and returned as `RowProblem`s; rows with a class outside the taxonomy or a box that
@@ -106,22 +116,31 @@ def read_labels_lenient(path: str | Path, strict: bool = False) -> tuple[np.ndar
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as exc:
-        line = data[:exc.start].count(b"\n") + 1
-        raise DsecmodError(f"line {line} is not UTF-8 text (byte {exc.start})", path,
-                           "write labels.csv as UTF-8 text (see docs/label-format.md)") from None
+        line = data[: exc.start].count(b"\n") + 1
+        raise DsecmodError(
+            f"line {line} is not UTF-8 text (byte {exc.start})",
+            path,
+            "write labels.csv as UTF-8 text (see docs/label-format.md)",
+        ) from None
     reader = csv.reader(io.StringIO(text, newline=""))
     header = next(reader, None)
     if header is None or tuple(h.strip() for h in header) != COLUMNS:
-        raise DsecmodError(f"header is {header}, expected {','.join(COLUMNS)}", path,
-                           "write the canonical header (see docs/label-format.md)")
+        raise DsecmodError(
+            f"header is {header}, expected {','.join(COLUMNS)}",
+            path,
+            "write the canonical header (see docs/label-format.md)",
+        )
     records: list[tuple[object, ...]] = []
     problems: list[RowProblem] = []
     for i, row in enumerate(reader):
         record, problem, kept = _parse_row(row, taxonomy)
         if problem is not None and (strict or not kept):
             if strict:
-                raise DsecmodError(f"line {i + 2}: {problem}", path,
-                                   f"fix that line (classes of taxonomy {taxonomy.name}: {', '.join(taxonomy.classes)})")
+                raise DsecmodError(
+                    f"line {i + 2}: {problem}",
+                    path,
+                    f"fix that line (classes of taxonomy {taxonomy.name}: {', '.join(taxonomy.classes)})",
+                )
             problems.append(RowProblem(i + 2, problem))
         if record is not None:
             records.append(record)
@@ -182,8 +201,11 @@ def _read_meta(path: Path) -> LabelsMeta | None:
     meta = LabelsMeta(**data)
     safe_sequence_name(meta.sequence, "labels.yaml's sequence", path, LABELS_META_FIX)
     if meta.taxonomy not in taxonomy_names():
-        raise DsecmodError(f"labels metadata names the unknown taxonomy '{meta.taxonomy:.40}'", path,
-                           f"use one of {', '.join(taxonomy_names())}")
+        raise DsecmodError(
+            f"labels metadata names the unknown taxonomy '{meta.taxonomy:.40}'",
+            path,
+            f"use one of {', '.join(taxonomy_names())}",
+        )
     return meta
 
 
@@ -198,8 +220,9 @@ def _meta_value(key: str, value: object, path: Path) -> None:
     low = 1 if key in ("image_width", "image_height", "format_version") else 0
     high = FORMAT_VERSION if key == "format_version" else INT32_MAX
     if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
-        raise DsecmodError(f"labels metadata '{key}' is {value!r:.40}, expected an integer {low}..{high}", path,
-                           LABELS_META_FIX)
+        raise DsecmodError(
+            f"labels metadata '{key}' is {value!r:.40}, expected an integer {low}..{high}", path, LABELS_META_FIX
+        )
 
 
 def safe_sequence_name(name: object, what: str, src: str | Path, fix: str = NAME_FIX) -> str:
@@ -207,6 +230,10 @@ def safe_sequence_name(name: object, what: str, src: str | Path, fix: str = NAME
     Every sequence name read from an input (a pickle key, a JSON/XML field, a file or folder name, labels.yaml)
     passes here before it names a folder DIR/<seq>/ or a file <seq>.txt, so no input can write outside the output."""
     if not isinstance(name, str) or not SAFE_NAME.fullmatch(name) or ".." in name:
-        raise DsecmodError(f"{what} {str(name)!r:.60} cannot name a sequence folder (letters, digits, '.', '_', '-', "
-                           "at most 128, no '..')", src, fix)
+        raise DsecmodError(
+            f"{what} {str(name)!r:.60} cannot name a sequence folder (letters, digits, '.', '_', '-', "
+            "at most 128, no '..')",
+            src,
+            fix,
+        )
     return name

@@ -87,9 +87,18 @@ class Rule:
 
     def findings(self, subject: Subject) -> list[Finding]:
         """The rule's findings on one sequence; numpy integers become ints."""
-        return [Finding(self.code, self.severity, subject.name, None if h.frame is None else int(h.frame),
-                        None if h.track_id is None else int(h.track_id), h.message, h.box)
-                for h in self.run(subject)]
+        return [
+            Finding(
+                self.code,
+                self.severity,
+                subject.name,
+                None if h.frame is None else int(h.frame),
+                None if h.track_id is None else int(h.track_id),
+                h.message,
+                h.box,
+            )
+            for h in self.run(subject)
+        ]
 
 
 RULES: dict[str, Rule] = {}
@@ -98,6 +107,7 @@ RULES: dict[str, Rule] = {}
 
 def rule(code: str, severity: Severity, text: str, needs: Needs = "table") -> Callable[[RuleFunction], RuleFunction]:
     """Register the decorated function as the rule `code`; a code registered twice is a programming error."""
+
     def register(run: RuleFunction) -> RuleFunction:
         if code in RULES:
             raise ValueError(f"rule {code!r} is registered twice")
@@ -142,8 +152,9 @@ def load_check_config(path: Path | None = None) -> CheckConfig:
             values[key] = _typed(key, value, values[key], path)
     known = [w["name"] for w in load_window_preset("dsec-mod")]
     if values["event_window"] not in known:
-        raise DsecmodError(f"event_window '{values['event_window']}' is not a dsec-mod window", path,
-                           f"use one of {', '.join(known)}")
+        raise DsecmodError(
+            f"event_window '{values['event_window']}' is not a dsec-mod window", path, f"use one of {', '.join(known)}"
+        )
     return CheckConfig(**{f.name: values[f.name] for f in fields(CheckConfig)})
 
 
@@ -194,8 +205,11 @@ def converted_event_source(folder: Path, frame_space: str, window: str) -> Event
     except DsecmodError as exc:
         raise DsecmodError(exc.problem, folder / META_FILE, exc.fix) from None
     if FRAME_SPACES.get(frame_space) != seq.target:
-        raise DsecmodError(f"labels are in frame space '{frame_space}' but the events in the {seq.target} "
-                           f"frame", folder / META_FILE, "check labels converted with the same --target")
+        raise DsecmodError(
+            f"labels are in frame space '{frame_space}' but the events in the {seq.target} frame",
+            folder / META_FILE,
+            "check labels converted with the same --target",
+        )
     frames = seq.frames.frame
     row_of = {int(f): i for i, f in enumerate(frames)}
     path = seq.events_path
@@ -220,13 +234,21 @@ def _raw_source_of(folder: Path) -> Sequence | None:
 
 def _target(frame_space: str, where: Path) -> Target:
     if frame_space not in FRAME_SPACES:
-        raise DsecmodError(f"labels are in frame space '{frame_space}'; event rules need one of "
-                           f"{', '.join(FRAME_SPACES)}", where, "check those labels without events")
+        raise DsecmodError(
+            f"labels are in frame space '{frame_space}'; event rules need one of {', '.join(FRAME_SPACES)}",
+            where,
+            "check those labels without events",
+        )
     return FRAME_SPACES[frame_space]
 
 
-def check(sets: dict[str, LabelSet], config: CheckConfig, sequences: dict[str, Sequence] | None = None,
-          converted: dict[str, Path] | None = None, split: Split | None = None) -> list[Finding]:
+def check(
+    sets: dict[str, LabelSet],
+    config: CheckConfig,
+    sequences: dict[str, Sequence] | None = None,
+    converted: dict[str, Path] | None = None,
+    split: Split | None = None,
+) -> list[Finding]:
     """All findings of every set, sorted by sequence, frame, track and code. Events and frames come from
     `converted[name]` or else `sequences[name]`; without either, event rules are skipped and `frame-outside`
     uses labels.yaml's `n_frames` when known. `split` defaults to `load_split(config.split)`."""
@@ -249,8 +271,15 @@ def check(sets: dict[str, LabelSet], config: CheckConfig, sequences: dict[str, S
         for r in RULES.values():
             if subject.has(r.needs):
                 findings += r.findings(subject)
-    return sorted(findings, key=lambda f: (f.sequence, -1 if f.frame is None else f.frame,
-                                           -1 if f.track_id is None else f.track_id, f.code))
+    return sorted(
+        findings,
+        key=lambda f: (
+            f.sequence,
+            -1 if f.frame is None else f.frame,
+            -1 if f.track_id is None else f.track_id,
+            f.code,
+        ),
+    )
 
 
 def converted_folders(path: Path) -> dict[str, Path]:
@@ -259,8 +288,11 @@ def converted_folders(path: Path) -> dict[str, Path]:
         return {path.name: path}
     found = {p.parent.name: p.parent for p in sorted(path.glob(f"*/{FRAMES_FILE}"))}
     if not found:
-        raise DsecmodError("no converted sequence found", path,
-                           "give a folder written by `dsecmod convert` (OUT/<seq>/ with frames.csv) or its OUT")
+        raise DsecmodError(
+            "no converted sequence found",
+            path,
+            "give a folder written by `dsecmod convert` (OUT/<seq>/ with frames.csv) or its OUT",
+        )
     return found
 
 
@@ -270,8 +302,11 @@ def pair(sets: dict[str, LabelSet], sources: dict[str, T], where: str | Path) ->
         return {next(iter(sets)): next(iter(sources.values()))}
     matched = {name: sources[name] for name in sets if name in sources}
     if not matched:
-        raise DsecmodError(f"none of the sequences {', '.join(sorted(sources))} has labels here "
-                           f"({', '.join(sorted(sets))})", where, "give the sequences the labels belong to")
+        raise DsecmodError(
+            f"none of the sequences {', '.join(sorted(sources))} has labels here ({', '.join(sorted(sets))})",
+            where,
+            "give the sequences the labels belong to",
+        )
     return matched
 
 
@@ -313,8 +348,13 @@ class Subject:
 
     def has(self, needs: Needs) -> bool:
         """Whether a rule needing `needs` can run."""
-        return {"table": True, "frames": self.frames is not None, "split": self.split is not None,
-                "events": self.source is not None, "motion": self.raw is not None}[needs]
+        return {
+            "table": True,
+            "frames": self.frames is not None,
+            "split": self.split is not None,
+            "events": self.source is not None,
+            "motion": self.raw is not None,
+        }[needs]
 
     @property
     def table(self) -> np.ndarray:
@@ -357,7 +397,9 @@ class Subject:
         is not 1.9999847 px wide for float32 corners)."""
         w, h = self.size
         c = self.config
-        return cast(np.ndarray, ~self.finite | ~(np.round(w, 2) >= c.min_box_w_px) | ~(np.round(h, 2) >= c.min_box_h_px))
+        return cast(
+            np.ndarray, ~self.finite | ~(np.round(w, 2) >= c.min_box_w_px) | ~(np.round(h, 2) >= c.min_box_h_px)
+        )
 
     @cached_property
     def keys(self) -> TrackKeys:
@@ -415,16 +457,24 @@ def _box_outside(s: Subject) -> Iterator[Hit]:
     lo, hi = np.array([-tol, -tol]), np.array([meta.image_width + tol, meta.image_height + tol])
     outside = s.finite & ((s.boxes[:, :2] < lo).any(axis=1) | (s.boxes[:, 2:] > hi).any(axis=1))
     for i in np.flatnonzero(outside):
-        yield Hit(s.frame[i], s.track[i], f"box {_fmt(s.boxes[i])} reaches more than {tol:g} px outside the "
-                  f"{meta.image_width}x{meta.image_height} image")
+        yield Hit(
+            s.frame[i],
+            s.track[i],
+            f"box {_fmt(s.boxes[i])} reaches more than {tol:g} px outside the "
+            f"{meta.image_width}x{meta.image_height} image",
+        )
 
 
 @rule("box-degenerate", "error", "narrower than min_box_w_px, lower than min_box_h_px, or not finite")
 def _box_degenerate(s: Subject) -> Iterator[Hit]:
     w, h = s.size
     for i in np.flatnonzero(s.degenerate):
-        yield Hit(s.frame[i], s.track[i], f"box {_fmt(s.boxes[i])} is {w[i]:.2f} x {h[i]:.2f} px, below "
-                  f"{s.config.min_box_w_px:g} x {s.config.min_box_h_px:g}")
+        yield Hit(
+            s.frame[i],
+            s.track[i],
+            f"box {_fmt(s.boxes[i])} is {w[i]:.2f} x {h[i]:.2f} px, below "
+            f"{s.config.min_box_w_px:g} x {s.config.min_box_h_px:g}",
+        )
 
 
 @rule("frame-outside", "error", "frame not in the sequence (needs the sequence's frames)", "frames")
@@ -433,8 +483,9 @@ def _frame_outside(s: Subject) -> Iterator[Hit]:
     frames = s.frames if s.frames is not None else np.zeros(0, np.int64)
     span = f"{frames[0]}..{frames[-1]}" if len(frames) else "none"
     for i in np.flatnonzero(~np.isin(s.frame, frames)):
-        yield Hit(s.frame[i], s.track[i], f"frame {s.frame[i]} is not one of the sequence's {len(frames)} frames "
-                  f"({span})")
+        yield Hit(
+            s.frame[i], s.track[i], f"frame {s.frame[i]} is not one of the sequence's {len(frames)} frames ({span})"
+        )
 
 
 @rule("duplicate-track", "error", "one track id twice in one frame")
@@ -463,8 +514,12 @@ def _track_short(s: Subject) -> Iterator[Hit]:
     tracks, first, length = np.unique(ut, return_index=True, return_counts=True)
     moving_tracks = np.isin(tracks, s.track[s.table["moving"] == 1])
     for k in np.flatnonzero(moving_tracks & (length < s.config.min_track_frames)):
-        yield Hit(uf[first[k]], tracks[k], f"moving track has {length[k]} frame{'' if length[k] == 1 else 's'}, "
-                  f"fewer than {s.config.min_track_frames}")
+        yield Hit(
+            uf[first[k]],
+            tracks[k],
+            f"moving track has {length[k]} frame{'' if length[k] == 1 else 's'}, "
+            f"fewer than {s.config.min_track_frames}",
+        )
 
 
 @rule("track-jump", "warning", "IoU of consecutive boxes of a track below jump_min_iou")
@@ -472,8 +527,11 @@ def _track_jump(s: Subject) -> Iterator[Hit]:
     a, b = s.consecutive
     overlap = paired_iou(s.boxes[a], s.boxes[b])
     for k in np.flatnonzero(overlap < s.config.jump_min_iou):
-        yield Hit(s.frame[b[k]], s.track[b[k]], f"IoU {overlap[k]:.2f} with its box at frame {s.frame[a[k]]} "
-                  f"(below {s.config.jump_min_iou:g})")
+        yield Hit(
+            s.frame[b[k]],
+            s.track[b[k]],
+            f"IoU {overlap[k]:.2f} with its box at frame {s.frame[a[k]]} (below {s.config.jump_min_iou:g})",
+        )
 
 
 @rule("track-resize", "warning", "box area of consecutive boxes of a track changes by more than jump_max_size_ratio")
@@ -483,8 +541,12 @@ def _track_resize(s: Subject) -> Iterator[Hit]:
     smaller = np.minimum(area_a, area_b)
     ratio = np.divide(np.maximum(area_a, area_b), smaller, out=np.full(len(a), np.inf), where=smaller > 0)
     for k in np.flatnonzero(ratio > s.config.jump_max_size_ratio):
-        yield Hit(s.frame[b[k]], s.track[b[k]], f"area {area_b[k]:.0f} px² against {area_a[k]:.0f} px² at frame "
-                  f"{s.frame[a[k]]} (x{ratio[k]:.1f}, above {s.config.jump_max_size_ratio:g})")
+        yield Hit(
+            s.frame[b[k]],
+            s.track[b[k]],
+            f"area {area_b[k]:.0f} px² against {area_a[k]:.0f} px² at frame "
+            f"{s.frame[a[k]]} (x{ratio[k]:.1f}, above {s.config.jump_max_size_ratio:g})",
+        )
 
 
 @rule("near-duplicate", "warning", "boxes of two tracks in one frame with IoU above duplicate_iou")
@@ -499,8 +561,11 @@ def _near_duplicate(s: Subject) -> Iterator[Hit]:
     i, j = i[other], j[other]
     overlap = paired_iou(s.boxes[i], s.boxes[j])
     for k in np.flatnonzero(overlap > s.config.duplicate_iou):
-        yield Hit(frame[j[k]], track[j[k]], f"IoU {overlap[k]:.2f} with track {track[i[k]]} (above "
-                  f"{s.config.duplicate_iou:g})")
+        yield Hit(
+            frame[j[k]],
+            track[j[k]],
+            f"IoU {overlap[k]:.2f} with track {track[i[k]]} (above {s.config.duplicate_iou:g})",
+        )
 
 
 @rule("few-moving-classes", "warning", "fewer than min_moving_classes classes among the moving boxes")
@@ -509,8 +574,11 @@ def _few_moving_classes(s: Subject) -> Iterator[Hit]:
     t, wanted = s.table, s.config.min_moving_classes
     moving_classes = sorted(set(t["class"][(t["moving"] == 1) & s.known].tolist()))
     if len(s.taxonomy.classes) >= wanted > len(moving_classes):
-        yield Hit(None, None, f"{len(moving_classes)} moving classes ({', '.join(moving_classes) or 'none'}), "
-                  f"fewer than {wanted}")
+        yield Hit(
+            None,
+            None,
+            f"{len(moving_classes)} moving classes ({', '.join(moving_classes) or 'none'}), fewer than {wanted}",
+        )
 
 
 @rule("split-overlap", "error", "the sequence is in more than one part of the split", "split")
@@ -544,7 +612,7 @@ def _scan_events(s: Subject) -> EventScan:
     moving = table["moving"] == 1
     grids = []
     for k, counts in enumerate(s.source.counts(frames)):
-        here = rows[bounds[k]:bounds[k + 1]]
+        here = rows[bounds[k] : bounds[k + 1]]
         here = here[moving[here]]
         active[here] = _active_fraction(counts > 0, s.boxes[here])
         grids.append(_cell_means(counts, cell))
@@ -557,8 +625,12 @@ def _box_no_events(s: Subject) -> Iterator[Hit]:
     """At most `empty_box_max_active_fraction` of the moving box's pixels saw an event of `event_window`."""
     active, c = s.events.active, s.config
     for i in np.flatnonzero(active <= c.empty_box_max_active_fraction):
-        yield Hit(s.table["frame"][i], s.table["track_id"][i], f"{100 * active[i]:.1f}% of the moving box's pixels "
-                  f"saw an event in window {c.event_window} (at most {100 * c.empty_box_max_active_fraction:g}%)")
+        yield Hit(
+            s.table["frame"][i],
+            s.table["track_id"][i],
+            f"{100 * active[i]:.1f}% of the moving box's pixels "
+            f"saw an event in window {c.event_window} (at most {100 * c.empty_box_max_active_fraction:g}%)",
+        )
 
 
 def _active_fraction(active: np.ndarray, boxes: np.ndarray) -> np.ndarray:
@@ -592,8 +664,9 @@ def _cell_means(counts: np.ndarray, cell: int) -> np.ndarray:
     return means
 
 
-def _cell_masks(table: np.ndarray, boxes: np.ndarray, frames: np.ndarray, shape: tuple[int, int], cell: int
-                ) -> np.ndarray:
+def _cell_masks(
+    table: np.ndarray, boxes: np.ndarray, frames: np.ndarray, shape: tuple[int, int], cell: int
+) -> np.ndarray:
     """(frames, gh, gw) bool: the cells each frame's boxes touch, all boxes drawn at once with a difference grid."""
     gh, gw = shape
     c0, r0, c1, r1 = _pixel_span(boxes, gw, gh, cell)
@@ -623,22 +696,34 @@ def _missed_cluster(s: Subject) -> Iterator[Hit]:
     free = np.where(near, np.nan, grids)
     own = covered.copy()
     own[1:] |= covered[:-1]
-    cell_area = config.missed_cell_px ** 2
+    cell_area = config.missed_cell_px**2
     for k in range(n):
         lo, hi = max(0, k - config.missed_background_frames), min(n, k + config.missed_background_frames + 1)
-        background = _nan_percentile(np.concatenate([free[lo:k], free[k + 1:hi]]), config.missed_background_percentile)
+        background = _nan_percentile(
+            np.concatenate([free[lo:k], free[k + 1 : hi]]), config.missed_background_percentile
+        )
         dense = grids[k] > config.missed_ratio * background + config.missed_min_excess_per_px  # False for NaN
         count, labels, stats, _ = cv2.connectedComponentsWithStats(dense.astype(np.uint8), connectivity=8)
-        excess = np.bincount(labels.ravel(), weights=np.where(dense, grids[k] - background, 0).ravel() * cell_area,
-                             minlength=count)
+        excess = np.bincount(
+            labels.ravel(), weights=np.where(dense, grids[k] - background, 0).ravel() * cell_area, minlength=count
+        )
         touches = np.bincount(labels.ravel(), weights=own[k].ravel(), minlength=count) > 0
         area = stats[:, cv2.CC_STAT_AREA] * cell_area
         for c in range(1, count):
-            if touches[c] or excess[c] < config.missed_cluster_min_events or area[c] < config.missed_cluster_min_area_px:
+            if (
+                touches[c]
+                or excess[c] < config.missed_cluster_min_events
+                or area[c] < config.missed_cluster_min_area_px
+            ):
                 continue
             x, y, w, h = (int(v) * config.missed_cell_px for v in stats[c, :4])
-            yield Hit(frames[k], None, f"{excess[c]:.0f} events above the background in {area[c]} px at x "
-                      f"{x}..{x + w}, y {y}..{y + h} touch no box", box=(x, y, x + w, y + h))
+            yield Hit(
+                frames[k],
+                None,
+                f"{excess[c]:.0f} events above the background in {area[c]} px at x "
+                f"{x}..{x + w}, y {y}..{y + h} touch no box",
+                box=(x, y, x + w, y + h),
+            )
 
 
 def _nan_percentile(stack: np.ndarray, q: float) -> np.ndarray:
@@ -656,21 +741,32 @@ def _fmt(box: np.ndarray) -> str:
     return "(" + ", ".join(f"{v:.2f}" for v in box) + ")"
 
 
-@rule("moving-looks-static", "warning", "a track labelled moving whose events say it stands still (labels motion)",
-      "motion")
+@rule(
+    "moving-looks-static",
+    "warning",
+    "a track labelled moving whose events say it stands still (labels motion)",
+    "motion",
+)
 def _moving_looks_static(s: Subject) -> Iterator[Hit]:
     """Tracks with most boxes labelled moving that `dsecmod.labels.motion` decides static (not uncertain ones)."""
     for track, labelled in s.motion:
         if labelled >= 0.5 and track.decision == "static":
-            yield Hit(None, track.track_id, f"{track.cls} labelled moving, events say static (score "
-                      f"{track.score:.2f} below {MotionConfig().threshold:g}): {track.why}")
+            yield Hit(
+                None,
+                track.track_id,
+                f"{track.cls} labelled moving, events say static (score "
+                f"{track.score:.2f} below {MotionConfig().threshold:g}): {track.why}",
+            )
 
 
-@rule("static-looks-moving", "warning", "a track labelled static whose events say it moves (labels motion)",
-      "motion")
+@rule("static-looks-moving", "warning", "a track labelled static whose events say it moves (labels motion)", "motion")
 def _static_looks_moving(s: Subject) -> Iterator[Hit]:
     """Tracks with most boxes labelled static that `dsecmod.labels.motion` decides moving."""
     for track, labelled in s.motion:
         if labelled < 0.5 and track.decision == "moving":
-            yield Hit(None, track.track_id, f"{track.cls} labelled static, events say moving (score "
-                      f"{track.score:.2f} above {MotionConfig().threshold:g}): {track.why}")
+            yield Hit(
+                None,
+                track.track_id,
+                f"{track.cls} labelled static, events say moving (score "
+                f"{track.score:.2f} above {MotionConfig().threshold:g}): {track.why}",
+            )

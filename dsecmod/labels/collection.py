@@ -47,8 +47,11 @@ def load_label_sets(path: str | Path, lenient: bool = False) -> dict[str, LabelS
     them (`read_labels_lenient`)."""
     path = Path(path)
     if (path / IMPORT_MARKER).is_file():
-        raise DsecmodError("an interrupted `dsecmod labels import` left this folder incomplete", path / IMPORT_MARKER,
-                           "run the same import again (it finishes the folder), or import into a new folder")
+        raise DsecmodError(
+            "an interrupted `dsecmod labels import` left this folder incomplete",
+            path / IMPORT_MARKER,
+            "run the same import again (it finishes the folder), or import into a new folder",
+        )
     if path.is_file() or (path / "labels.csv").is_file():
         csv_path = path if path.is_file() else path / "labels.csv"
         table, meta, problems = read_labels_lenient(csv_path, strict=not lenient)
@@ -59,8 +62,7 @@ def load_label_sets(path: str | Path, lenient: bool = False) -> dict[str, LabelS
         for csv_path in sorted(path.glob("*/labels.csv")):
             name = safe_sequence_name(csv_path.parent.name, "the folder name", csv_path)
             table, meta, problems = read_labels_lenient(csv_path, strict=not lenient)
-            sets[name] = LabelSet(name, table, meta or LabelsMeta(sequence=name, source=str(csv_path)),
-                                  tuple(problems))
+            sets[name] = LabelSet(name, table, meta or LabelsMeta(sequence=name, source=str(csv_path)), tuple(problems))
         if sets:
             return sets
     raise DsecmodError("no labels found", path, "give a labels.csv, a folder holding one, or DIR/<seq>/labels.csv")
@@ -76,15 +78,21 @@ def write_import(out: str | Path, result: ImportResult, stamp: str, overwrite: b
 
     out = output_folder(out, "--out folder")
     marker = out / IMPORT_MARKER
-    targets = [out / safe_sequence_name(name, "sequence", out) / f for name in sorted(result.sets)
-               for f in ("labels.csv", "labels.yaml")] + ([out / SPLIT_FILE] if result.splits else [])
+    targets = [
+        out / safe_sequence_name(name, "sequence", out) / f
+        for name in sorted(result.sets)
+        for f in ("labels.csv", "labels.yaml")
+    ] + ([out / SPLIT_FILE] if result.splits else [])
 
     def refuse_foreign() -> None:
         existing = [p for p in targets if p.exists()]
         if existing and not overwrite and not (marker.is_file() and marker.read_text(errors="replace") == stamp):
             more = f" (and {len(existing) - 1} more)" if len(existing) > 1 else ""
-            raise DsecmodError(f"the import would replace {existing[0].name}{more}, which it did not write",
-                               existing[0], "pass --overwrite to replace them, or import into another --out")
+            raise DsecmodError(
+                f"the import would replace {existing[0].name}{more}, which it did not write",
+                existing[0],
+                "pass --overwrite to replace them, or import into another --out",
+            )
 
     refuse_foreign()  # before the lock: a refused import leaves nothing in --out, not even the lock file
     with output_lock(out):  # a second import into the same --out fails at once, naming this one's pid

@@ -68,8 +68,9 @@ def _tracks(table: np.ndarray) -> dict[int, dict[int, int]]:
     return tracks
 
 
-def compare_sequence(name: str, a: np.ndarray, b: np.ndarray, min_st_iou: float = 0.3,
-                     min_box_iou: float = 0.5) -> SequenceComparison:
+def compare_sequence(
+    name: str, a: np.ndarray, b: np.ndarray, min_st_iou: float = 0.3, min_box_iou: float = 0.5
+) -> SequenceComparison:
     tracks_a, tracks_b = _tracks(a), _tracks(b)
     by_frame_b: dict[int, list[int]] = {}
     for tid, frames in tracks_b.items():
@@ -81,8 +82,9 @@ def compare_sequence(name: str, a: np.ndarray, b: np.ndarray, min_st_iou: float 
         for tb in candidates:
             frames_b = tracks_b[tb]
             common = sorted(set(frames_a) & set(frames_b))
-            ious = paired_iou(table_corners(a[[frames_a[f] for f in common]]),
-                              table_corners(b[[frames_b[f] for f in common]]))
+            ious = paired_iou(
+                table_corners(a[[frames_a[f] for f in common]]), table_corners(b[[frames_b[f] for f in common]])
+            )
             st = float(ious.sum()) / len(set(frames_a) | set(frames_b))
             if st >= min_st_iou:
                 scores.append((st, ta, tb))
@@ -96,22 +98,46 @@ def compare_sequence(name: str, a: np.ndarray, b: np.ndarray, min_st_iou: float 
         used_a.add(ta)
         used_b.add(tb)
         rows_a, rows_b = list(tracks_a[ta].values()), list(tracks_b[tb].values())
-        pairs.append(TrackPair(name, ta, tb, round(st, 4), str(a["class"][rows_a[0]]), str(b["class"][rows_b[0]]),
-                               bool(a["moving"][rows_a].mean() >= 0.5), bool(b["moving"][rows_b].mean() >= 0.5)))
+        pairs.append(
+            TrackPair(
+                name,
+                ta,
+                tb,
+                round(st, 4),
+                str(a["class"][rows_a[0]]),
+                str(b["class"][rows_b[0]]),
+                bool(a["moving"][rows_a].mean() >= 0.5),
+                bool(b["moving"][rows_b].mean() >= 0.5),
+            )
+        )
         common = sorted(set(tracks_a[ta]) & set(tracks_b[tb]))
         ra, rb = [tracks_a[ta][f] for f in common], [tracks_b[tb][f] for f in common]
         good = paired_iou(table_corners(a[ra]), table_corners(b[rb])) >= min_box_iou
         boxes_matched += int(good.sum())
         moving_agree += int(np.sum(good & (a["moving"][ra] == b["moving"][rb])))
     return SequenceComparison(
-        name, len(tracks_a), len(tracks_b), pairs, sorted(set(tracks_a) - used_a), sorted(set(tracks_b) - used_b),
-        len(a), len(b), boxes_matched, moving_agree, sum(p.moving_a == p.moving_b for p in pairs),
-        sum(p.class_a == p.class_b for p in pairs))
+        name,
+        len(tracks_a),
+        len(tracks_b),
+        pairs,
+        sorted(set(tracks_a) - used_a),
+        sorted(set(tracks_b) - used_b),
+        len(a),
+        len(b),
+        boxes_matched,
+        moving_agree,
+        sum(p.moving_a == p.moving_b for p in pairs),
+        sum(p.class_a == p.class_b for p in pairs),
+    )
 
 
-def compare(a: dict[str, LabelSet], b: dict[str, LabelSet], min_st_iou: float = 0.3,
-            min_box_iou: float = 0.5) -> Comparison:
+def compare(
+    a: dict[str, LabelSet], b: dict[str, LabelSet], min_st_iou: float = 0.3, min_box_iou: float = 0.5
+) -> Comparison:
     """Every sequence in both sets, compared; the others named."""
     both = sorted(set(a) & set(b))
-    return Comparison([compare_sequence(n, a[n].table, b[n].table, min_st_iou, min_box_iou) for n in both],
-                      sorted(set(a) - set(b)), sorted(set(b) - set(a)))
+    return Comparison(
+        [compare_sequence(n, a[n].table, b[n].table, min_st_iou, min_box_iou) for n in both],
+        sorted(set(a) - set(b)),
+        sorted(set(b) - set(a)),
+    )

@@ -151,8 +151,17 @@ def _sum_of_squares(image: np.ndarray) -> float:  # pragma: no cover - compiled
 
 
 @njit(fastmath=True)
-def _sharpness(x: np.ndarray, y: np.ndarray, t: np.ndarray, ux: float, uy: float, x0: float, y0: float,
-               scale: float, image: np.ndarray) -> float:  # pragma: no cover - compiled
+def _sharpness(
+    x: np.ndarray,
+    y: np.ndarray,
+    t: np.ndarray,
+    ux: float,
+    uy: float,
+    x0: float,
+    y0: float,
+    scale: float,
+    image: np.ndarray,
+) -> float:  # pragma: no cover - compiled
     """Sum of squares of the bilinear vote of events warped by flow (ux, uy) to t = 0, on a grid of `scale` px."""
     image[:] = 0.0
     for i in range(x.shape[0]):
@@ -163,9 +172,19 @@ def _sharpness(x: np.ndarray, y: np.ndarray, t: np.ndarray, ux: float, uy: float
 
 
 @njit(fastmath=True)
-def _best_flow(x: np.ndarray, y: np.ndarray, t: np.ndarray, x0: float, y0: float, width: float, height: float,
-               centre_x: float, centre_y: float, half_range: float, span_s: float
-               ) -> tuple[float, float, float, float, float]:  # pragma: no cover - compiled
+def _best_flow(
+    x: np.ndarray,
+    y: np.ndarray,
+    t: np.ndarray,
+    x0: float,
+    y0: float,
+    width: float,
+    height: float,
+    centre_x: float,
+    centre_y: float,
+    half_range: float,
+    span_s: float,
+) -> tuple[float, float, float, float, float]:  # pragma: no cover - compiled
     """Contrast maximisation over flows within `half_range` of the centre flow, coarse to fine (grids of 16, 8, 4,
     2, 1 px): (ux, uy, coherence, nx, ny). Coherence (0-1) of the sharp image's structure tensor says how much of
     the flow is an edge's normal flow only (the aperture problem: 1 for one straight edge), (nx, ny) that normal."""
@@ -216,9 +235,23 @@ def _best_flow(x: np.ndarray, y: np.ndarray, t: np.ndarray, x0: float, y0: float
 
 
 @njit(fastmath=True)
-def _ground_sharpness(x: np.ndarray, y: np.ndarray, t: np.ndarray, rot_x: np.ndarray, rot_y: np.ndarray,
-                      pitch_x: np.ndarray, pitch_y: np.ndarray, pitch: float, k: float, horizon: float, focal: float,
-                      cx: float, cy: float, image: np.ndarray, y0: float) -> float:  # pragma: no cover - compiled
+def _ground_sharpness(
+    x: np.ndarray,
+    y: np.ndarray,
+    t: np.ndarray,
+    rot_x: np.ndarray,
+    rot_y: np.ndarray,
+    pitch_x: np.ndarray,
+    pitch_y: np.ndarray,
+    pitch: float,
+    k: float,
+    horizon: float,
+    focal: float,
+    cx: float,
+    cy: float,
+    image: np.ndarray,
+    y0: float,
+) -> float:  # pragma: no cover - compiled
     """Sum of squares of the bilinear vote of events warped to t = 0 by the ground plane's flow: their rotational
     flow (rot_x, rot_y) with `pitch` times the flow of a unit pitch rate (pitch_x, pitch_y) added, plus the
     translation `k (y - horizon) / f (p - e)` with e at (cx, cy); rows from y0."""
@@ -232,9 +265,21 @@ def _ground_sharpness(x: np.ndarray, y: np.ndarray, t: np.ndarray, rot_x: np.nda
 
 
 @njit(fastmath=True)
-def _best_ground_motion(x: np.ndarray, y: np.ndarray, t: np.ndarray, rot_x: np.ndarray, rot_y: np.ndarray,
-                        pitch_x: np.ndarray, pitch_y: np.ndarray, horizon: float, focal: float, cx: float, cy: float,
-                        k_max: float, pitch_max: float) -> tuple[float, float, float]:  # pragma: no cover - compiled
+def _best_ground_motion(
+    x: np.ndarray,
+    y: np.ndarray,
+    t: np.ndarray,
+    rot_x: np.ndarray,
+    rot_y: np.ndarray,
+    pitch_x: np.ndarray,
+    pitch_y: np.ndarray,
+    horizon: float,
+    focal: float,
+    cx: float,
+    cy: float,
+    k_max: float,
+    pitch_max: float,
+) -> tuple[float, float, float]:  # pragma: no cover - compiled
     """(k, pitch, gain): the speed-to-height ratio and the correction of the pitch rate (flow per unit pitch rate:
     pitch_x, pitch_y) whose ground-plane flow makes the road's events sharpest, and the sharpness there over that
     with no translation. k on 21 values from 0 to k_max, then both by a pattern search (the best of the eight
@@ -282,8 +327,17 @@ def rotational_basis(px: np.ndarray, py: np.ndarray, focal: float, cx: float, cy
     return basis * focal
 
 
-def fit_ego_motion(cell_xy: np.ndarray, flow: np.ndarray, weight: np.ndarray, focal: float, cx: float, cy: float,
-                   foe: np.ndarray, tilt_prior_cells: float, iterations: int = 30) -> tuple[np.ndarray, np.ndarray]:
+def fit_ego_motion(
+    cell_xy: np.ndarray,
+    flow: np.ndarray,
+    weight: np.ndarray,
+    focal: float,
+    cx: float,
+    cy: float,
+    foe: np.ndarray,
+    tilt_prior_cells: float,
+    iterations: int = 30,
+) -> tuple[np.ndarray, np.ndarray]:
     """(omega, rho per cell) explaining the cells' flows as one rigid motion of a static world with its focus of
     expansion at `foe`, by alternating least squares with Huber weights; pitch and roll rates are held near zero
     with the weight of `tilt_prior_cells` cells (a car yaws; it pitches and rolls only on its springs)."""
@@ -326,9 +380,16 @@ def _subsample(index: np.ndarray, limit: int) -> np.ndarray:
     return index if len(index) <= limit else index[np.linspace(0, len(index) - 1, limit).astype(np.int64)]
 
 
-def _measure_frame(x: np.ndarray, y: np.ndarray, t: np.ndarray, stride: int, boxes: np.ndarray,
-                   previous: EgoMotion | None, intrinsics: tuple[float, float, float], config: MotionConfig
-                   ) -> _FrameMeasure:
+def _measure_frame(
+    x: np.ndarray,
+    y: np.ndarray,
+    t: np.ndarray,
+    stride: int,
+    boxes: np.ndarray,
+    previous: EgoMotion | None,
+    intrinsics: tuple[float, float, float],
+    config: MotionConfig,
+) -> _FrameMeasure:
     focal, cx, cy = intrinsics
     foe = np.array([cx, cy])
     span = config.window_ms / 1e3
@@ -337,7 +398,7 @@ def _measure_frame(x: np.ndarray, y: np.ndarray, t: np.ndarray, stride: int, box
     xf, yf = x + dither[0], y + dither[1]
     covered = np.zeros((EVENT_HEIGHT, EVENT_WIDTH), bool)
     for x1, y1, x2, y2 in boxes:
-        covered[max(int(y1) - 4, 0):int(y2) + 5, max(int(x1) - 4, 0):int(x2) + 5] = True
+        covered[max(int(y1) - 4, 0) : int(y2) + 5, max(int(x1) - 4, 0) : int(x2) + 5] = True
     background = ~covered[y, x]
     cell = config.cell_px
     cols = -(-EVENT_WIDTH // cell)
@@ -348,7 +409,7 @@ def _measure_frame(x: np.ndarray, y: np.ndarray, t: np.ndarray, stride: int, box
     starts = np.searchsorted(ids, np.arange(cols * -(-EVENT_HEIGHT // cell) + 1))
     centres, flows, weights = [], [], []
     for c in range(len(starts) - 1):
-        idx = _subsample(order[starts[c]:starts[c + 1]], config.max_cell_events)
+        idx = _subsample(order[starts[c] : starts[c + 1]], config.max_cell_events)
         if not _enough((starts[c + 1] - starts[c]) * stride, float(cell * cell), config):
             continue
         centre = np.array([xf[idx].mean(), yf[idx].mean()])
@@ -356,20 +417,21 @@ def _measure_frame(x: np.ndarray, y: np.ndarray, t: np.ndarray, stride: int, box
             continue
         guess, half = np.zeros(2), config.max_flow_px_s
         if previous is not None:
-            guess = (rotational_basis(centre[:1], centre[1:], focal, cx, cy)[0] @ previous.omega
-                     + _nearest_rho(previous, centre) * (centre - foe))
+            guess = rotational_basis(centre[:1], centre[1:], focal, cx, cy)[0] @ previous.omega + _nearest_rho(
+                previous, centre
+            ) * (centre - foe)
             half = 300.0
         x0, y0 = float(c % cols * cell), float(c // cols * cell)
-        ux, uy, coherence, _, _ = _best_flow(xf[idx], yf[idx], t[idx], x0, y0, float(cell), float(cell),
-                                             float(guess[0]), float(guess[1]), half, span)
+        ux, uy, coherence, _, _ = _best_flow(
+            xf[idx], yf[idx], t[idx], x0, y0, float(cell), float(cell), float(guess[0]), float(guess[1]), half, span
+        )
         centres.append(centre)
         flows.append((ux, uy))
         weights.append(1.0 - coherence)  # an edge's cell pins down its normal flow only
     ego = None
     if len(centres) >= 4:
         xy = np.array(centres)
-        omega, rho = fit_ego_motion(xy, np.array(flows), np.array(weights), focal, cx, cy, foe,
-                                    config.tilt_prior_cells)
+        omega, rho = fit_ego_motion(xy, np.array(flows), np.array(weights), focal, cx, cy, foe, config.tilt_prior_cells)
         road = background & (y > cy + config.road_below_px)
         k, pitch, gain = _ground_motion(xf, yf, t, road, omega, intrinsics, config)
         ego = EgoMotion(omega + np.array([pitch, 0.0, 0.0]), xy, rho, k, gain)
@@ -380,15 +442,33 @@ def _measure_frame(x: np.ndarray, y: np.ndarray, t: np.ndarray, stride: int, box
         inside = np.flatnonzero((xf >= x1) & (xf < x2) & (yf >= y1) & (yf < y2))
         idx = _subsample(inside, config.max_box_events)
         if _enough(len(inside) * stride, float((x2 - x1) * (y2 - y1)), config):
-            ux, uy, coherence, nx, ny = _best_flow(xf[idx], yf[idx], t[idx], float(x1), float(y1),
-                                                   float(x2 - x1), float(y2 - y1), 0.0, 0.0, config.max_flow_px_s, span)
+            ux, uy, coherence, nx, ny = _best_flow(
+                xf[idx],
+                yf[idx],
+                t[idx],
+                float(x1),
+                float(y1),
+                float(x2 - x1),
+                float(y2 - y1),
+                0.0,
+                0.0,
+                config.max_flow_px_s,
+                span,
+            )
             box_flow[i] = ux, uy
             box_normal[i] = coherence, nx, ny
     return _FrameMeasure(ego, box_flow, box_normal)
 
 
-def _ground_motion(xf: np.ndarray, yf: np.ndarray, t: np.ndarray, road: np.ndarray, omega: np.ndarray,
-                   intrinsics: tuple[float, float, float], config: MotionConfig) -> tuple[float, float, float]:
+def _ground_motion(
+    xf: np.ndarray,
+    yf: np.ndarray,
+    t: np.ndarray,
+    road: np.ndarray,
+    omega: np.ndarray,
+    intrinsics: tuple[float, float, float],
+    config: MotionConfig,
+) -> tuple[float, float, float]:
     """(k, pitch correction, gain) from the background events below the horizon (the road); with too few of them
     k and gain are NaN and the pitch is left as it is. The road's known depth pins down the pitch rate better than
     the cells do (a car pitches on its springs at 1-3 Hz: the cells' fit is held near zero)."""
@@ -398,10 +478,21 @@ def _ground_motion(xf: np.ndarray, yf: np.ndarray, t: np.ndarray, road: np.ndarr
         return float("nan"), 0.0, float("nan")
     basis = rotational_basis(xf[idx], yf[idx], focal, cx, cy)
     rotation = basis @ omega
-    k, pitch, gain = _best_ground_motion(xf[idx], yf[idx], t[idx], np.ascontiguousarray(rotation[:, 0]),
-                                         np.ascontiguousarray(rotation[:, 1]), np.ascontiguousarray(basis[:, 0, 0]),
-                                         np.ascontiguousarray(basis[:, 1, 0]), cy, focal, cx, cy,
-                                         config.max_speed_per_height, config.max_pitch_correction)
+    k, pitch, gain = _best_ground_motion(
+        xf[idx],
+        yf[idx],
+        t[idx],
+        np.ascontiguousarray(rotation[:, 0]),
+        np.ascontiguousarray(rotation[:, 1]),
+        np.ascontiguousarray(basis[:, 0, 0]),
+        np.ascontiguousarray(basis[:, 1, 0]),
+        cy,
+        focal,
+        cx,
+        cy,
+        config.max_speed_per_height,
+        config.max_pitch_correction,
+    )
     return float(k), float(pitch), float(gain)
 
 
@@ -422,8 +513,7 @@ class MotionMeasurement:
     timestamps_us: np.ndarray
 
 
-def measure_motion(seq: Sequence, table: np.ndarray, config: MotionConfig, progress: bool = False
-                   ) -> MotionMeasurement:
+def measure_motion(seq: Sequence, table: np.ndarray, config: MotionConfig, progress: bool = False) -> MotionMeasurement:
     """One pass over the events of the frames that hold boxes: ego-motion and the boxes' event flows."""
     timing = seq.frame_timing
     fx, fy, cx, cy = seq.calibration.event_rect.camera_matrix
@@ -433,21 +523,26 @@ def measure_motion(seq: Sequence, table: np.ndarray, config: MotionConfig, progr
     frame = table["frame"].astype(np.int64)
     bad = (frame < 0) | (frame >= timing.n_frames)
     if bad.any():
-        raise DsecmodError(f"{int(bad.sum())} boxes name frames outside the sequence's {timing.n_frames}", seq.path,
-                           "give the labels of this sequence")
+        raise DsecmodError(
+            f"{int(bad.sum())} boxes name frames outside the sequence's {timing.n_frames}",
+            seq.path,
+            "give the labels of this sequence",
+        )
     flow = np.full((len(table), 2), np.nan)
     normal = np.full((len(table), 3), np.nan)
     ego: list[EgoMotion | None] = [None] * timing.n_frames
     half_us = int(round(config.window_ms * 500))
     previous: EgoMotion | None = None
     with seq.events() as stream:
-        for f in tqdm(np.unique(frame), desc=f"motion {seq.path.name}", unit="frame", disable=not progress,
-                      mininterval=0.5):
+        for f in tqdm(
+            np.unique(frame), desc=f"motion {seq.path.name}", unit="frame", disable=not progress, mininterval=0.5
+        ):
             t_f = int(timing.timestamps_us[f])
             window = stream.window(t_f - half_us, t_f + half_us)
             stride = max(1, -(-len(window) // config.max_window_events))  # bounded memory in the busiest window
-            events, _ = rectifier.rectify(Events(window.x[::stride], window.y[::stride], window.p[::stride],
-                                                 window.t[::stride]))
+            events, _ = rectifier.rectify(
+                Events(window.x[::stride], window.y[::stride], window.p[::stride], window.t[::stride])
+            )
             flat = events.y.astype(np.int32) * EVENT_WIDTH + events.x
             hot = np.bincount(flat, minlength=EVENT_WIDTH * EVENT_HEIGHT)[flat] * stride > config.hot_pixel_events
             x, y = events.x[~hot].astype(np.int32), events.y[~hot].astype(np.int32)
@@ -459,8 +554,9 @@ def measure_motion(seq: Sequence, table: np.ndarray, config: MotionConfig, progr
     return MotionMeasurement(flow, normal, ego, intrinsics, timing.timestamps_us.copy())
 
 
-def estimate_motion(seq: Sequence, table: np.ndarray, config: MotionConfig | None = None,
-                    progress: bool = False) -> MotionResult:
+def estimate_motion(
+    seq: Sequence, table: np.ndarray, config: MotionConfig | None = None, progress: bool = False
+) -> MotionResult:
     """Decide per box and per track of `table` (canonical labels of `seq`, rectified event frame) whether it moves."""
     config = config or MotionConfig()
     return decide_motion(measure_motion(seq, table, config, progress), table, config)
@@ -483,8 +579,17 @@ def decide_motion(measurement: MotionMeasurement, table: np.ndarray, config: Mot
     translation = rho[:, None] * (centre - foe)
     predicted = rotation + translation
     growth, span = _box_growth(table, boxes, measurement.timestamps_us[frame] / 1e6, config)
-    channels = _residuals(measurement.flow - predicted, measurement.normal, centre - foe, translation, growth - rho,
-                          rho, boxes, span, config)
+    channels = _residuals(
+        measurement.flow - predicted,
+        measurement.normal,
+        centre - foe,
+        translation,
+        growth - rho,
+        rho,
+        boxes,
+        span,
+        config,
+    )
     score = np.full(n, np.nan)
     out = table.copy()
     tracks: list[TrackMotion] = []
@@ -493,10 +598,20 @@ def decide_motion(measurement: MotionMeasurement, table: np.ndarray, config: Mot
         rows = np.flatnonzero(track_ids == tid)
         rows = rows[np.argsort(frame[rows], kind="stable")]
         for j, r in enumerate(rows):
-            window = rows[max(j - config.box_window_frames, 0):j + config.box_window_frames + 1]
+            window = rows[max(j - config.box_window_frames, 0) : j + config.box_window_frames + 1]
             score[r] = _evidence(channels, window)[0]
-        track = _track_decision(int(tid), str(table["class"][rows[0]]), channels, rows, score, measurement.flow,
-                                predicted, growth, rho, config)
+        track = _track_decision(
+            int(tid),
+            str(table["class"][rows[0]]),
+            channels,
+            rows,
+            score,
+            measurement.flow,
+            predicted,
+            growth,
+            rho,
+            config,
+        )
         tracks.append(track)
         known = np.isfinite(score[rows])
         fallback = {"moving": 1, "static": 0}.get(track.decision)
@@ -529,7 +644,7 @@ def _smoothed_rotation(ego: list[EgoMotion | None], frames: int) -> np.ndarray:
     omega = np.array([e.omega if e is not None else (np.nan,) * 3 for e in ego]).reshape(-1, 3)
     out = np.zeros_like(omega)
     for f in range(len(ego)):
-        near = omega[max(f - frames, 0):f + frames + 1]
+        near = omega[max(f - frames, 0) : f + frames + 1]
         if ego[f] is not None:
             out[f] = np.nanmedian(near, axis=0)
     return out
@@ -546,9 +661,17 @@ class _Channels:
     per_sample: tuple[float, float, float]  # frames per independent sample of each channel
 
 
-def _residuals(flow_residual: np.ndarray, normal: np.ndarray, radial: np.ndarray, translation: np.ndarray,
-               growth_residual: np.ndarray, rho: np.ndarray, boxes: np.ndarray, span: np.ndarray,
-               config: MotionConfig) -> _Channels:
+def _residuals(
+    flow_residual: np.ndarray,
+    normal: np.ndarray,
+    radial: np.ndarray,
+    translation: np.ndarray,
+    growth_residual: np.ndarray,
+    rho: np.ndarray,
+    boxes: np.ndarray,
+    span: np.ndarray,
+    config: MotionConfig,
+) -> _Channels:
     """The three channels. An error of depth or of k scales the translational flow, so it moves the prediction
     along the radial direction (away from the foe) only: the systematic part widens that component, not the one
     across it. Along a straight edge the events do not say the flow (the aperture problem): that part of the
@@ -561,11 +684,14 @@ def _residuals(flow_residual: np.ndarray, normal: np.ndarray, radial: np.ndarray
     floor = config.flow_floor_px_s + config.flow_size_px2_s / size
     growth_random = config.growth_floor_s + config.label_noise_px / (size * np.maximum(span, 1e-3))
     zero = np.zeros(len(boxes))
-    return _Channels(np.stack([along, across, growth_residual], axis=1),
-                     np.stack([floor, floor, growth_random], axis=1),
-                     np.stack([config.relative_error * np.linalg.norm(translation, axis=1), zero,
-                               config.relative_error * rho], axis=1),
-                     (config.flow_frames_per_sample, config.flow_frames_per_sample, config.growth_frames_per_sample))
+    return _Channels(
+        np.stack([along, across, growth_residual], axis=1),
+        np.stack([floor, floor, growth_random], axis=1),
+        np.stack(
+            [config.relative_error * np.linalg.norm(translation, axis=1), zero, config.relative_error * rho], axis=1
+        ),
+        (config.flow_frames_per_sample, config.flow_frames_per_sample, config.growth_frames_per_sample),
+    )
 
 
 def _evidence(channels: _Channels, rows: np.ndarray) -> tuple[float, np.ndarray, int]:
@@ -578,29 +704,30 @@ def _evidence(channels: _Channels, rows: np.ndarray) -> tuple[float, np.ndarray,
         if not ok.any():
             continue
         samples = max(ok.sum() / channels.per_sample[c], 1.0)
-        sigma = np.hypot(np.median(channels.random[rows][ok, c]) / np.sqrt(samples),
-                         np.median(channels.systematic[rows][ok, c]))
+        sigma = np.hypot(
+            np.median(channels.random[rows][ok, c]) / np.sqrt(samples), np.median(channels.systematic[rows][ok, c])
+        )
         z[c] = float(np.median(residual[ok, c])) / sigma
     frames = int(np.isfinite(residual).any(axis=1).sum())
     score = float(np.sqrt(np.nansum(z**2))) if np.isfinite(z).any() else float("nan")
     return score, z, frames
 
 
-def _box_growth(table: np.ndarray, boxes: np.ndarray, times_s: np.ndarray, config: MotionConfig
-                ) -> tuple[np.ndarray, np.ndarray]:
+def _box_growth(
+    table: np.ndarray, boxes: np.ndarray, times_s: np.ndarray, config: MotionConfig
+) -> tuple[np.ndarray, np.ndarray]:
     """Per box (`times_s` per box): the growth rate d log(size)/dt of its track's boxes (least squares over
     +-growth_frames, boxes clear of the image border only) and the time span it was fitted over; NaN where fewer
     than 3 boxes."""
     size = np.sqrt(np.clip(boxes[:, 2] - boxes[:, 0], 1e-3, None) * np.clip(boxes[:, 3] - boxes[:, 1], 1e-3, None))
-    clear = ((boxes[:, 0] > 2) & (boxes[:, 1] > 2) & (boxes[:, 2] < EVENT_WIDTH - 2)
-             & (boxes[:, 3] < EVENT_HEIGHT - 2))
+    clear = (boxes[:, 0] > 2) & (boxes[:, 1] > 2) & (boxes[:, 2] < EVENT_WIDTH - 2) & (boxes[:, 3] < EVENT_HEIGHT - 2)
     growth, span = np.full(len(table), np.nan), np.zeros(len(table))
     frame, track = table["frame"].astype(np.int64), table["track_id"].astype(np.int64)
     for tid in np.unique(track):
         rows = np.flatnonzero(track == tid)
         rows = rows[np.argsort(frame[rows], kind="stable")]
         for j, r in enumerate(rows):
-            near = rows[max(j - config.growth_frames, 0):j + config.growth_frames + 1]
+            near = rows[max(j - config.growth_frames, 0) : j + config.growth_frames + 1]
             near = near[clear[near] & (np.abs(frame[near] - frame[r]) <= config.growth_frames)]
             if len(near) < 3:
                 continue
@@ -621,14 +748,32 @@ def _aperture_residual_vector(residual: np.ndarray, normal: np.ndarray) -> np.nd
     return scaled
 
 
-def _track_decision(tid: int, cls: str, channels: _Channels, rows: np.ndarray, box_score: np.ndarray,
-                    flow: np.ndarray, predicted: np.ndarray, growth: np.ndarray, rho: np.ndarray,
-                    config: MotionConfig) -> TrackMotion:
+def _track_decision(
+    tid: int,
+    cls: str,
+    channels: _Channels,
+    rows: np.ndarray,
+    box_score: np.ndarray,
+    flow: np.ndarray,
+    predicted: np.ndarray,
+    growth: np.ndarray,
+    rho: np.ndarray,
+    config: MotionConfig,
+) -> TrackMotion:
     score, z, n_evidence = _evidence(channels, rows)
     moving_frames = int(np.sum(np.nan_to_num(box_score[rows], nan=-1.0) > config.threshold))
     if n_evidence == 0:
-        return TrackMotion(tid, cls, "uncertain", float("nan"), 0.0, len(rows), 0, moving_frames,
-                           "no frame with enough events or box growth to measure")
+        return TrackMotion(
+            tid,
+            cls,
+            "uncertain",
+            float("nan"),
+            0.0,
+            len(rows),
+            0,
+            moving_frames,
+            "no frame with enough events or box growth to measure",
+        )
     margin = abs(np.log(max(score, 1e-6) / config.threshold))
     decision = "uncertain" if margin < config.uncertain_band else ("moving" if score > config.threshold else "static")
     confidence = float(np.clip(margin / np.log(3.0), 0.0, 1.0))
@@ -636,12 +781,15 @@ def _track_decision(tid: int, cls: str, channels: _Channels, rows: np.ndarray, b
     grown = rows[np.isfinite(growth[rows]) & np.isfinite(rho[rows])]
     parts = []
     if len(measured):
-        parts.append(f"event flow {np.median(np.linalg.norm(flow[measured], axis=1)):.0f} px/s vs "
-                     f"{np.median(np.linalg.norm(predicted[measured], axis=1)):.0f} if static "
-                     f"(off by {np.median(np.linalg.norm(flow[measured] - predicted[measured], axis=1)):.0f})")
+        parts.append(
+            f"event flow {np.median(np.linalg.norm(flow[measured], axis=1)):.0f} px/s vs "
+            f"{np.median(np.linalg.norm(predicted[measured], axis=1)):.0f} if static "
+            f"(off by {np.median(np.linalg.norm(flow[measured] - predicted[measured], axis=1)):.0f})"
+        )
     if len(grown):
         parts.append(f"box growth {np.median(growth[grown]):+.2f}/s vs {np.median(rho[grown]):+.2f} if static")
-    evidence = ", ".join(f"{name} {value:+.1f}" for name, value in zip(("along", "across", "growth"), z)
-                         if np.isfinite(value))
+    evidence = ", ".join(
+        f"{name} {value:+.1f}" for name, value in zip(("along", "across", "growth"), z) if np.isfinite(value)
+    )
     why = "; ".join(parts) + f"; z {evidence}; {n_evidence} of {len(rows)} frames"
     return TrackMotion(tid, cls, decision, score, confidence, len(rows), n_evidence, moving_frames, why)

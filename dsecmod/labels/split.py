@@ -12,8 +12,10 @@ from typing import Any
 from dsecmod.errors import DsecmodError
 from dsecmod.files import load_annotation, read_yaml_mapping
 
-SPLIT_FIX = "a split YAML holds `name`, parts such as `train:`/`test:` (lists of names or {name: {frames, tubes}}) " \
-            "and optionally `patterns: [{match: GLOB, split: PART}]` (see annotations/splits/)"
+SPLIT_FIX = (
+    "a split YAML holds `name`, parts such as `train:`/`test:` (lists of names or {name: {frames, tubes}}) "
+    "and optionally `patterns: [{match: GLOB, split: PART}]` (see annotations/splits/)"
+)
 
 
 @dataclass(frozen=True)
@@ -36,9 +38,12 @@ class Split:
         parts = {name: self.part_of(name) for name in sequences}
         loose = [name for name, part in parts.items() if part is None]
         if loose:
-            raise DsecmodError(f"sequences {loose} are in no part of split '{self.name}'", None,
-                               "give --split-file NAME (annotations/splits/) or --split-file FILE naming them, e.g. "
-                               "annotations/splits/synthetic.yaml (name patterns)")
+            raise DsecmodError(
+                f"sequences {loose} are in no part of split '{self.name}'",
+                None,
+                "give --split-file NAME (annotations/splits/) or --split-file FILE naming them, e.g. "
+                "annotations/splits/synthetic.yaml (name patterns)",
+            )
         return {name: part for name, part in parts.items() if part is not None}  # none is None after the check
 
 

@@ -45,8 +45,13 @@ def stats_of(sets: list[LabelSet], cls: str | None = None) -> Stats:
 
     lo, med, hi = spread(lengths)
     return Stats(
-        sequences=len(sets), frames=sum(frames_of(s) for s in sets), tracks=int(len(lengths)), boxes=int(len(boxes)),
-        track_length=(int(lo), med, int(hi)), box_width=spread(w), box_height=spread(h),
+        sequences=len(sets),
+        frames=sum(frames_of(s) for s in sets),
+        tracks=int(len(lengths)),
+        boxes=int(len(boxes)),
+        track_length=(int(lo), med, int(hi)),
+        box_width=spread(w),
+        box_height=spread(h),
         objects_per_frame=(float(per_frame.mean()) if len(per_frame) else 0.0, int(per_frame.max(initial=0))),
     )
 
@@ -70,16 +75,20 @@ def label_stats(sets: dict[str, LabelSet], split: Split | None) -> dict[str, Any
 
 
 def format_stats(report: dict[str, Any]) -> str:
-    header = f"{'':28} {'seqs':>5} {'frames':>8} {'tracks':>7} {'boxes':>8} {'track len min/med/max':>22} " \
-             f"{'box w med':>9} {'box h med':>9} {'obj/frame mean/max':>19}"
+    header = (
+        f"{'':28} {'seqs':>5} {'frames':>8} {'tracks':>7} {'boxes':>8} {'track len min/med/max':>22} "
+        f"{'box w med':>9} {'box h med':>9} {'obj/frame mean/max':>19}"
+    )
     lines = [header]
 
     def row(name: str, s: dict[str, Any]) -> str:
         lo, med, hi = s["track_length"]
         mean, top = s["objects_per_frame"]
-        return (f"{name:28} {s['sequences']:5d} {s['frames']:8,d} {s['tracks']:7,d} {s['boxes']:8,d} "
-                f"{f'{lo}/{med:g}/{hi}':>22} {s['box_width'][1]:9.1f} {s['box_height'][1]:9.1f} "
-                f"{f'{mean:.2f}/{top}':>19}")
+        return (
+            f"{name:28} {s['sequences']:5d} {s['frames']:8,d} {s['tracks']:7,d} {s['boxes']:8,d} "
+            f"{f'{lo}/{med:g}/{hi}':>22} {s['box_width'][1]:9.1f} {s['box_height'][1]:9.1f} "
+            f"{f'{mean:.2f}/{top}':>19}"
+        )
 
     lines.append(row("all", report["all"]))
     for name, s in report["splits"].items():

@@ -25,10 +25,14 @@ class Checkpoint:
     optimizer_state: dict[str, Any] | None
 
 
-def save_checkpoint(path: str | Path, model: MocNet, step: int,
-                    optimizer: torch.optim.Optimizer | None = None) -> None:
-    content = {"format": FORMAT, "config": config_to_dict(model.config), "state_dict": model.state_dict(),
-               "step": step, "optimizer": None if optimizer is None else optimizer.state_dict()}
+def save_checkpoint(path: str | Path, model: MocNet, step: int, optimizer: torch.optim.Optimizer | None = None) -> None:
+    content = {
+        "format": FORMAT,
+        "config": config_to_dict(model.config),
+        "state_dict": model.state_dict(),
+        "step": step,
+        "optimizer": None if optimizer is None else optimizer.state_dict(),
+    }
     with atomic_path(path) as tmp:
         torch.save(content, tmp)
 
@@ -49,5 +53,7 @@ def load_checkpoint(path: str | Path, device: str | torch.device = "cpu") -> Che
     try:
         model.load_state_dict(content["state_dict"])
     except RuntimeError as exc:
-        raise DsecmodError(f"checkpoint weights do not fit its config ({str(exc).splitlines()[0]})", path, fix) from None
+        raise DsecmodError(
+            f"checkpoint weights do not fit its config ({str(exc).splitlines()[0]})", path, fix
+        ) from None
     return Checkpoint(model.to(device).eval(), int(content["step"]), content["optimizer"])

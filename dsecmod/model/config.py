@@ -67,11 +67,14 @@ class ModelConfig:
         load_taxonomy(self.taxonomy)  # an unknown taxonomy fails here, with the known ones listed
         h, w = self.input_size
         if h % 32 or w % 32:
-            raise DsecmodError(f"model input_size {self.input_size} is not a multiple of 32",
-                               fix="use e.g. 288x288 (the paper) or 96x96")
+            raise DsecmodError(
+                f"model input_size {self.input_size} is not a multiple of 32",
+                fix="use e.g. 288x288 (the paper) or 96x96",
+            )
         if self.K < 1 or self.windows < 1 or self.event_channels < 1 or self.width < 8:
-            raise DsecmodError("model K, windows, event_channels must be >= 1 and width >= 8",
-                               fix="correct the model config")
+            raise DsecmodError(
+                "model K, windows, event_channels must be >= 1 and width >= 8", fix="correct the model config"
+            )
 
     @property
     def output_size(self) -> tuple[int, int]:
@@ -116,11 +119,15 @@ class TrainConfig:
 
     def __post_init__(self) -> None:
         if not 0 < self.zoom[0] <= self.zoom[1]:
-            raise DsecmodError(f"train zoom {self.zoom} is not a range of positive factors (low <= high)",
-                               fix="use e.g. zoom: [0.6, 1.5]")
+            raise DsecmodError(
+                f"train zoom {self.zoom} is not a range of positive factors (low <= high)",
+                fix="use e.g. zoom: [0.6, 1.5]",
+            )
         if self.crop_size is not None and (len(self.crop_size) != 2 or any(v <= 0 or v % 32 for v in self.crop_size)):
-            raise DsecmodError(f"train crop_size {self.crop_size} is not (H, W) in positive multiples of 32",
-                               fix="use e.g. crop_size: [128, 160], or leave it out to train on input_size views")
+            raise DsecmodError(
+                f"train crop_size {self.crop_size} is not (H, W) in positive multiples of 32",
+                fix="use e.g. crop_size: [128, 160], or leave it out to train on input_size views",
+            )
         if self.shuffle_buffer < 1:
             raise DsecmodError("train shuffle_buffer must be >= 1", fix="use e.g. shuffle_buffer: 64")
 
@@ -140,12 +147,15 @@ def check_choice(field: str, value: Any, choices: tuple[object, ...]) -> None:
 def check_fusion(streams: str, stage: str, module: str) -> None:
     """One stream fuses nothing; two fuse at a stage, with a module unless the stage is the input."""
     if (streams == "both") != (stage != "none"):
-        raise DsecmodError(f"model streams '{streams}' with fusion_stage '{stage}'",
-                           fix="fusion_stage none for one stream; input, output or every_stage for both")
+        raise DsecmodError(
+            f"model streams '{streams}' with fusion_stage '{stage}'",
+            fix="fusion_stage none for one stream; input, output or every_stage for both",
+        )
     if (stage in ("none", "input")) != (module == "none"):
-        raise DsecmodError(f"model fusion_stage '{stage}' with fusion_module '{module}'",
-                           fix="fusion_module none for fusion_stage none or input; a module for output or "
-                               "every_stage")
+        raise DsecmodError(
+            f"model fusion_stage '{stage}' with fusion_module '{module}'",
+            fix="fusion_module none for fusion_stage none or input; a module for output or every_stage",
+        )
 
 
 def legacy_fusion(data: dict[str, Any], where: str) -> dict[str, Any]:
@@ -154,8 +164,11 @@ def legacy_fusion(data: dict[str, Any], where: str) -> dict[str, Any]:
         return data
     value = data["fusion"]
     if value not in LEGACY_FUSION or {"streams", "fusion_stage", "fusion_module"} & set(data):
-        raise DsecmodError(f"model fusion '{value}' cannot be read", where,
-                           fix="give streams, fusion_stage and fusion_module (docs/model.md) instead of fusion")
+        raise DsecmodError(
+            f"model fusion '{value}' cannot be read",
+            where,
+            fix="give streams, fusion_stage and fusion_module (docs/model.md) instead of fusion",
+        )
     rest = {k: v for k, v in data.items() if k != "fusion"}
     return {**rest, **dict(zip(("streams", "fusion_stage", "fusion_module"), LEGACY_FUSION[value]))}
 

@@ -41,8 +41,8 @@ def tubelets_to_original(tubelets: np.ndarray, transform: InputTransform, frame_
     480x640) and clipped to its pixels [0, w - 1] x [0, h - 1], as MOC's post-processing does."""
     n = tubelets.shape[0]
     k = (tubelets.shape[1] - 2) // 4
-    boxes = transform.to_original(tubelets[:, :4 * k].reshape(n, k, 4).astype(np.float64))
+    boxes = transform.to_original(tubelets[:, : 4 * k].reshape(n, k, 4).astype(np.float64))
     h, w = frame_hw
     out = tubelets.copy()
-    out[:, :4 * k] = np.clip(boxes, 0, [w - 1, h - 1, w - 1, h - 1]).reshape(n, -1)
+    out[:, : 4 * k] = np.clip(boxes, 0, [w - 1, h - 1, w - 1, h - 1]).reshape(n, -1)
     return out

@@ -33,8 +33,9 @@ class ETMA(nn.Module):
         n, w, c, h, wd = events.shape
         projected = self.projection(events.reshape(n * w, c, h, wd)).reshape(n, w, -1, h // 2, wd // 2)
         finest = (h // 4, wd // 4)
-        scales = [F.interpolate(pool(projected[:, i]), size=finest, mode="nearest") for i, pool in
-                  enumerate(self.pools)]
+        scales = [
+            F.interpolate(pool(projected[:, i]), size=finest, mode="nearest") for i, pool in enumerate(self.pools)
+        ]
         merged: torch.Tensor = self.merge(torch.cat(scales, dim=1))
         return merged
 

@@ -21,8 +21,11 @@ class ChannelAttention(nn.Module):
     def __init__(self, channels: int, reduction: int = 16) -> None:
         super().__init__()
         hidden = max(channels // reduction, 1)
-        self.mlp = nn.Sequential(nn.Conv2d(channels, hidden, 1, bias=False), nn.ReLU(inplace=True),
-                                 nn.Conv2d(hidden, channels, 1, bias=False))
+        self.mlp = nn.Sequential(
+            nn.Conv2d(channels, hidden, 1, bias=False),
+            nn.ReLU(inplace=True),
+            nn.Conv2d(hidden, channels, 1, bias=False),
+        )
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return torch.sigmoid(self.mlp(x.mean((2, 3), keepdim=True)) + self.mlp(x.amax((2, 3), keepdim=True)))
@@ -72,8 +75,7 @@ class BDCFusion(nn.Module):
         super().__init__()
         self.rgb_in = nn.Conv2d(channels, channels, 1)
         self.event_in = nn.Conv2d(channels, channels, 1)
-        self.ca = nn.ModuleList([ChannelAttention(channels), ChannelAttention(channels)]) if channel_attention \
-            else None
+        self.ca = nn.ModuleList([ChannelAttention(channels), ChannelAttention(channels)]) if channel_attention else None
         self.sa = nn.ModuleList([SpatialAttention(), SpatialAttention()]) if spatial_attention else None
         self.rgb_out = conv_bn_relu(channels, channels)
         self.event_out = conv_bn_relu(channels, channels)

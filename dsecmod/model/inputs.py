@@ -69,11 +69,13 @@ class InputNormalisation(nn.Module):
     def __init__(self) -> None:
         super().__init__()
         self.register_buffer("rgb_shift", torch.tensor([255 * m for m in RGB_MEAN]).reshape(3, 1, 1), persistent=False)
-        self.register_buffer("rgb_scale", torch.tensor([1 / (255 * s) for s in RGB_STD]).reshape(3, 1, 1),
-                             persistent=False)
+        self.register_buffer(
+            "rgb_scale", torch.tensor([1 / (255 * s) for s in RGB_STD]).reshape(3, 1, 1), persistent=False
+        )
 
-    def forward(self, rgb: torch.Tensor | None, events: torch.Tensor | None
-                ) -> tuple[torch.Tensor | None, torch.Tensor | None]:
+    def forward(
+        self, rgb: torch.Tensor | None, events: torch.Tensor | None
+    ) -> tuple[torch.Tensor | None, torch.Tensor | None]:
         if rgb is not None and rgb.dtype == torch.uint8:
             rgb = (rgb.float() - self.rgb_shift) * self.rgb_scale
         if events is not None and events.dtype == torch.uint8:

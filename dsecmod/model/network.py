@@ -66,12 +66,16 @@ class MocNet(nn.Module):
             self.rgb = ResNet(config.rgb_depth, resnet_stem(3 + (event_inputs if stage == "input" else 0), w), w)
             self.rgb_decoder = Decoder(self.rgb.channels[-1], w)
         if config.uses_events and stage != "input":
-            stem = ETMA(config.windows, config.event_channels, w) if config.etma else \
-                InputAccumulation(config.event_channels, w)
+            stem = (
+                ETMA(config.windows, config.event_channels, w)
+                if config.etma
+                else InputAccumulation(config.event_channels, w)
+            )
             self.event = ResNet(config.event_depth, stem, w)
             target = self.rgb.channels if self.rgb is not None else self.event.channels
             self.event_projection = nn.ModuleList(
-                nn.Identity() if a == b else nn.Conv2d(a, b, 1) for a, b in zip(self.event.channels, target))
+                nn.Identity() if a == b else nn.Conv2d(a, b, 1) for a, b in zip(self.event.channels, target)
+            )
             self.event_decoder = Decoder(target[-1], w)
         self.fusions: nn.ModuleList | None = None
         self.aggregation: nn.ModuleList | None = None
@@ -79,8 +83,7 @@ class MocNet(nn.Module):
         if stage == "every_stage":
             assert self.rgb is not None  # a fusion reads both streams (ModelConfig.uses_rgb)
             channels = [*self.rgb.channels, w]  # stem, layer1..4, upsampled output
-            self.fusions = nn.ModuleList(make_fusion(config.fusion_module, c, *attention_switches)
-                                         for c in channels)
+            self.fusions = nn.ModuleList(make_fusion(config.fusion_module, c, *attention_switches) for c in channels)
             self.aggregation = nn.ModuleList(conv_bn_relu(c + prev, c) for prev, c in zip(channels, channels[1:]))
         elif stage == "output":
             self.late_fusion = make_fusion(config.fusion_module, w, *attention_switches)
@@ -124,7 +127,8 @@ class MocNet(nn.Module):
         if first is None:
             raise ValueError(f"the {self.config.name} variant needs its input stream(s), got None")
         b, k = first.shape[:2]
-        features = self.frame_features(None if rgb is None else rgb.flatten(0, 1),
-                                       None if events is None else events.flatten(0, 1))
+        features = self.frame_features(
+            None if rgb is None else rgb.flatten(0, 1), None if events is None else events.flatten(0, 1)
+        )
         outputs: dict[str, torch.Tensor] = self.heads(features.reshape(b, k, *features.shape[1:]))
         return outputs

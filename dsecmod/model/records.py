@@ -18,7 +18,7 @@ def tubelet_records(tubelets: np.ndarray, sequence: str, start_frame: int, class
     table = empty_tubelets(k, n)
     table["sequence"] = sequence
     table["start_frame"] = start_frame
-    table["boxes"] = tubelets[:, :4 * k].reshape(n, k, 4)
+    table["boxes"] = tubelets[:, : 4 * k].reshape(n, k, 4)
     table["score"] = tubelets[:, 4 * k]
     table["class"] = [classes[int(c)] for c in tubelets[:, 4 * k + 1]]
     return table

@@ -38,8 +38,8 @@ def draw_gaussian(heatmap: np.ndarray, center: tuple[int, int], radius: int) -> 
     h, w = heatmap.shape
     left, right = min(x, radius), min(w - x, radius + 1)
     top, bottom = min(y, radius), min(h - y, radius + 1)
-    region = heatmap[y - top:y + bottom, x - left:x + right]
-    np.maximum(region, kernel[radius - top:radius + bottom, radius - left:radius + right], out=region)
+    region = heatmap[y - top : y + bottom, x - left : x + right]
+    np.maximum(region, kernel[radius - top : radius + bottom, radius - left : radius + right], out=region)
 
 
 def encode_targets(boxes: np.ndarray, classes: np.ndarray, config: ModelConfig) -> dict[str, np.ndarray]:
@@ -47,12 +47,16 @@ def encode_targets(boxes: np.ndarray, classes: np.ndarray, config: ModelConfig) 
     frames), classes (n,) -> hm (classes, h, w) float32, mov and wh (max_objects, 2K) float32 in output-grid
     pixels, index (max_objects,) int64 (y * w + x of the key-frame centre cell), mask (max_objects,) float32."""
     if boxes.ndim != 3 or boxes.shape[1:] != (config.K, 4) or classes.shape != boxes.shape[:1]:
-        raise DsecmodError(f"targets need boxes (n, {config.K}, 4) and classes (n,), got {boxes.shape} and "
-                           f"{classes.shape}", fix="pass the boxes of the objects present in all K frames")
+        raise DsecmodError(
+            f"targets need boxes (n, {config.K}, 4) and classes (n,), got {boxes.shape} and {classes.shape}",
+            fix="pass the boxes of the objects present in all K frames",
+        )
     n, k = boxes.shape[:2]
     if n > config.max_objects:
-        raise DsecmodError(f"{n} objects in one clip exceed max_objects {config.max_objects}",
-                           fix="raise max_objects in the model config")
+        raise DsecmodError(
+            f"{n} objects in one clip exceed max_objects {config.max_objects}",
+            fix="raise max_objects in the model config",
+        )
     oh, ow = config.output_size
     hm = np.zeros((config.num_classes, oh, ow), np.float32)
     mov = np.zeros((config.max_objects, 2 * k), np.float32)

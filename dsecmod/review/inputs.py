@@ -61,15 +61,25 @@ class ReviewInputs:
         return [f for f in self.findings if f.frame in (frame, None) and f.track_id is not None]
 
     def label_boxes(self, frame: int) -> list[DrawnBox]:
-        return drawn_labels(self.labels[self.labels["frame"] == frame], self.taxonomy, self.motion,
-                            self.track_findings(frame))
+        return drawn_labels(
+            self.labels[self.labels["frame"] == frame], self.taxonomy, self.motion, self.track_findings(frame)
+        )
 
     def prediction_boxes(self, frame: int) -> list[DrawnBox]:
         if self.predictions is None:
             return []
-        return [DrawnBox(float(p["x1"]), float(p["y1"]), float(p["x2"]), float(p["y2"]), PREDICTION_RGB,
-                         f"{p['class']} {p['score']:.2f}", dashed=True)
-                for p in self.predictions[self.predictions["frame"] == frame]]
+        return [
+            DrawnBox(
+                float(p["x1"]),
+                float(p["y1"]),
+                float(p["x2"]),
+                float(p["y2"]),
+                PREDICTION_RGB,
+                f"{p['class']} {p['score']:.2f}",
+                dashed=True,
+            )
+            for p in self.predictions[self.predictions["frame"] == frame]
+        ]
 
     def finding_boxes(self, frame: int) -> list[DrawnBox]:
         """Each finding at `frame` on its region, or on the labelled box of its track."""
@@ -84,16 +94,21 @@ class ReviewInputs:
                     box = (float(hit["x1"][0]), float(hit["y1"][0]), float(hit["x2"][0]), float(hit["y2"][0]))
             if box is not None:
                 x1, y1, x2, y2 = box
-                out.append(DrawnBox(float(x1), float(y1), float(x2), float(y2), SEVERITY_RGB[f.severity], f.code,
-                                    thickness=2))
+                out.append(
+                    DrawnBox(float(x1), float(y1), float(x2), float(y2), SEVERITY_RGB[f.severity], f.code, thickness=2)
+                )
         return out
 
     def boxes_at(self, frame: int) -> list[DrawnBox]:
         return self.label_boxes(frame) + self.prediction_boxes(frame) + self.finding_boxes(frame)
 
 
-def drawn_labels(rows: np.ndarray, taxonomy: Taxonomy, motion: dict[int, dict[str, object]] | None = None,
-                 findings: list[Finding] | None = None) -> list[DrawnBox]:
+def drawn_labels(
+    rows: np.ndarray,
+    taxonomy: Taxonomy,
+    motion: dict[int, dict[str, object]] | None = None,
+    findings: list[Finding] | None = None,
+) -> list[DrawnBox]:
     """Label rows (LABEL_DTYPE) as boxes to draw: moving solid in the class colour (or the motion decision's) with
     `class #track`, static dashed, dim and unlabelled; the full text in `info`."""
     out = []
@@ -105,19 +120,36 @@ def drawn_labels(rows: np.ndarray, taxonomy: Taxonomy, motion: dict[int, dict[st
         decision = (motion or {}).get(track)
         if decision is not None:
             color = DECISION_RGB.get(str(decision["decision"]), color)
-            info += (f"; motion: {decision['decision']}, score {float(str(decision['score'])):.2f}, confidence "
-                     f"{float(str(decision['confidence'])):.2f}: {decision['why']}")
+            info += (
+                f"; motion: {decision['decision']}, score {float(str(decision['score'])):.2f}, confidence "
+                f"{float(str(decision['confidence'])):.2f}: {decision['why']}"
+            )
         info += "".join(f"; {f.code}: {f.message}" for f in findings or () if f.track_id == track)
         red, green, blue = color
-        out.append(DrawnBox(float(r["x1"]), float(r["y1"]), float(r["x2"]), float(r["y2"]),
-                            (red, green, blue) if moving else (red * 2 // 5, green * 2 // 5, blue * 2 // 5),
-                            f"{r['class']} #{track}" if moving else "", dashed=not moving, info=info))
+        out.append(
+            DrawnBox(
+                float(r["x1"]),
+                float(r["y1"]),
+                float(r["x2"]),
+                float(r["y2"]),
+                (red, green, blue) if moving else (red * 2 // 5, green * 2 // 5, blue * 2 // 5),
+                f"{r['class']} #{track}" if moving else "",
+                dashed=not moving,
+                info=info,
+            )
+        )
     return out
 
 
-def load_review_inputs(folder: str | Path, labels: str | Path | None = None, predictions: str | Path | None = None,
-                       report: str | Path | None = None, frames: slice | None = None, min_score: float = 0.0,
-                       motion: str | Path | None = None) -> ReviewInputs:
+def load_review_inputs(
+    folder: str | Path,
+    labels: str | Path | None = None,
+    predictions: str | Path | None = None,
+    report: str | Path | None = None,
+    frames: slice | None = None,
+    min_score: float = 0.0,
+    motion: str | Path | None = None,
+) -> ReviewInputs:
     """Open a converted sequence with its labels (or `labels`), predictions scoring at least `min_score`, the
     check report and the `labels motion` report, for this sequence."""
     seq = ConvertedSequence.open(folder)
@@ -129,20 +161,30 @@ def load_review_inputs(folder: str | Path, labels: str | Path | None = None, pre
         hi = wanted[-1] + 1 if frames.stop is None else frames.stop
         rows = rows[(wanted >= lo) & (wanted < hi)]
         if not len(rows):
-            raise DsecmodError(f"no converted frame in {lo}:{hi}", seq.folder / FRAMES_FILE,
-                               f"use frames in {wanted[0]}..{wanted[-1]}")
+            raise DsecmodError(
+                f"no converted frame in {lo}:{hi}", seq.folder / FRAMES_FILE, f"use frames in {wanted[0]}..{wanted[-1]}"
+            )
     detections = None
     if predictions:
         from dsecmod.evaluation.predictions import is_tubelets, read_predictions
 
         detections = read_predictions(predictions)
         if is_tubelets(detections):
-            raise DsecmodError("review shows per-frame detections; this file holds tubelets", predictions,
-                               "give the per-frame detections CSV (`baseline predict` writes it beside the tubelets)")
+            raise DsecmodError(
+                "review shows per-frame detections; this file holds tubelets",
+                predictions,
+                "give the per-frame detections CSV (`baseline predict` writes it beside the tubelets)",
+            )
         detections = detections[(detections["sequence"] == seq.name) & (detections["score"] >= min_score)]
-    return ReviewInputs(seq, rows, table, load_taxonomy(meta.taxonomy if meta else "dsec-mod"), detections,
-                        read_findings(report, seq.name) if report else (),
-                        read_motion(motion, seq.name) if motion else None)
+    return ReviewInputs(
+        seq,
+        rows,
+        table,
+        load_taxonomy(meta.taxonomy if meta else "dsec-mod"),
+        detections,
+        read_findings(report, seq.name) if report else (),
+        read_motion(motion, seq.name) if motion else None,
+    )
 
 
 def read_motion(path: str | Path, sequence: str) -> dict[int, dict[str, object]]:
@@ -151,13 +193,17 @@ def read_motion(path: str | Path, sequence: str) -> dict[int, dict[str, object]]
         report = json.loads(read_input_bytes(path, MOTION_FIX))
         if report.get("report") != "dsecmod labels motion":
             raise KeyError("report")
-        tracks = {int(t["track_id"]): {k: t[k] for k in ("decision", "score", "confidence", "why")}
-                  for t in report["tracks"]}
+        tracks = {
+            int(t["track_id"]): {k: t[k] for k in ("decision", "score", "confidence", "why")} for t in report["tracks"]
+        }
     except (json.JSONDecodeError, UnicodeDecodeError, KeyError, TypeError, AttributeError) as exc:
         raise DsecmodError(f"not a labels motion report ({exc.__class__.__name__}: {exc})", path, MOTION_FIX) from None
     if report.get("sequence") != sequence:
-        raise DsecmodError(f"the motion report is of sequence {report.get('sequence')}, not {sequence}", path,
-                           "give the report of this sequence")
+        raise DsecmodError(
+            f"the motion report is of sequence {report.get('sequence')}, not {sequence}",
+            path,
+            "give the report of this sequence",
+        )
     return tracks
 
 
@@ -165,8 +211,11 @@ def read_findings(path: str | Path, sequence: str) -> tuple[Finding, ...]:
     """The findings of `sequence` in a `labels check --json` report."""
     try:
         report = json.loads(read_input_bytes(path, REPORT_FIX))
-        found = tuple(Finding(**{**f, "box": tuple(f["box"]) if f.get("box") else None})
-                      for f in report["findings"] if f["sequence"] == sequence)
+        found = tuple(
+            Finding(**{**f, "box": tuple(f["box"]) if f.get("box") else None})
+            for f in report["findings"]
+            if f["sequence"] == sequence
+        )
     except (json.JSONDecodeError, UnicodeDecodeError, KeyError, TypeError) as exc:
         raise DsecmodError(f"not a check report ({exc.__class__.__name__}: {exc})", path, REPORT_FIX) from None
     return found

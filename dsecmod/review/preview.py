@@ -28,8 +28,7 @@ class PreviewSummary:
     frames_in_video: int
 
 
-def frame_row(inputs: ReviewInputs, row: int, tensors: dict[str, np.ndarray], scale: float = TILE_SCALE
-              ) -> np.ndarray:
+def frame_row(inputs: ReviewInputs, row: int, tensors: dict[str, np.ndarray], scale: float = TILE_SCALE) -> np.ndarray:
     """One frame as a strip: RGB | window 1 | ... (each scaled by `scale`), the same boxes on every tile."""
     seq = inputs.seq
     frame = int(seq.frames.frame[row])
@@ -48,11 +47,13 @@ def contact_sheets(inputs: ReviewInputs, out: Path, every: int, progress: bool =
     shown = inputs.rows[::every]
     paths = []
     with inputs.seq.events() as f:
-        strips = [frame_row(inputs, int(r), {w: f[w][r] for w in inputs.seq.window_names})
-                  for r in tqdm(shown, desc="sheets", unit="frame", disable=not progress)]
+        strips = [
+            frame_row(inputs, int(r), {w: f[w][r] for w in inputs.seq.window_names})
+            for r in tqdm(shown, desc="sheets", unit="frame", disable=not progress)
+        ]
     for k in range(0, len(strips), ROWS_PER_SHEET):
         path = out / f"sheet_{k // ROWS_PER_SHEET:03d}.png"
-        write_rgb_png(path, np.concatenate(strips[k:k + ROWS_PER_SHEET], axis=0))
+        write_rgb_png(path, np.concatenate(strips[k : k + ROWS_PER_SHEET], axis=0))
         paths.append(path)
     return tuple(paths)
 
@@ -66,8 +67,9 @@ def video(inputs: ReviewInputs, path: Path, progress: bool = True) -> int:
     partial = path.with_name(path.stem + ".partial.mp4")  # OpenCV picks the container from the extension
     writer = cv2.VideoWriter(str(partial), cv2.VideoWriter.fourcc(*"mp4v"), fps, (2 * 640, 480))
     if not writer.isOpened():
-        raise DsecmodError("OpenCV cannot write MP4 here", path, "install opencv-python-headless with FFmpeg, or "
-                           "use --no-video")
+        raise DsecmodError(
+            "OpenCV cannot write MP4 here", path, "install opencv-python-headless with FFmpeg, or use --no-video"
+        )
     try:
         with seq.events() as f:
             for r in tqdm(inputs.rows, desc="video", unit="frame", disable=not progress, mininterval=0.5):
@@ -81,8 +83,9 @@ def video(inputs: ReviewInputs, path: Path, progress: bool = True) -> int:
     return len(inputs.rows)
 
 
-def preview(inputs: ReviewInputs, out: str | Path, every: int = 10, with_video: bool = True,
-            progress: bool = True) -> PreviewSummary:
+def preview(
+    inputs: ReviewInputs, out: str | Path, every: int = 10, with_video: bool = True, progress: bool = True
+) -> PreviewSummary:
     if every < 1:
         raise DsecmodError(f"--every {every} must be at least 1", fix="e.g. --every 10")
     out = output_folder(out, "preview folder")

@@ -53,9 +53,14 @@ def blueprint(window_names: tuple[str, ...], points: bool) -> rrb.Blueprint:
     """RGB with boxes on top, the windows with the same boxes beside each other, time series and findings below."""
     boxes = ["/boxes/**"]
     longest = window_names[-1]
-    windows = [rrb.Spatial2DView(name=w, origin="/", contents=[f"/events/{w}", *boxes]
-                                 + (["/events/points"] if points and w == longest else []))
-               for w in window_names]
+    windows = [
+        rrb.Spatial2DView(
+            name=w,
+            origin="/",
+            contents=[f"/events/{w}", *boxes] + (["/events/points"] if points and w == longest else []),
+        )
+        for w in window_names
+    ]
     return rrb.Blueprint(
         rrb.Vertical(
             rrb.Spatial2DView(name="RGB", origin="/", contents=["/rgb", *boxes]),
@@ -74,19 +79,25 @@ def blueprint(window_names: tuple[str, ...], points: bool) -> rrb.Blueprint:
 
 def annotation_context(inputs: ReviewInputs) -> rr.AnnotationContext:
     """The taxonomy: class id -> name and colour, for every box."""
-    return rr.AnnotationContext([rr.AnnotationInfo(id=i, label=name, color=color)
-                                 for i, (name, color) in enumerate(zip(inputs.taxonomy.classes,
-                                                                       inputs.taxonomy.colors))])
+    return rr.AnnotationContext(
+        [
+            rr.AnnotationInfo(id=i, label=name, color=color)
+            for i, (name, color) in enumerate(zip(inputs.taxonomy.classes, inputs.taxonomy.colors))
+        ]
+    )
 
 
 def level_context() -> rr.AnnotationContext:
     """Histogram levels -> their colour and meaning ('ON 1, OFF 0'), for the window images under /events."""
-    return rr.AnnotationContext([rr.AnnotationInfo(id=k, label=level_name(k), color=tuple(int(c) for c in rgb))
-                                 for k, rgb in enumerate(LEVEL_RGB)])
+    return rr.AnnotationContext(
+        [
+            rr.AnnotationInfo(id=k, label=level_name(k), color=tuple(int(c) for c in rgb))
+            for k, rgb in enumerate(LEVEL_RGB)
+        ]
+    )
 
 
-def record(inputs: ReviewInputs, rec: rr.RecordingStream, points: bool = False, progress: bool = True
-           ) -> RecordSummary:
+def record(inputs: ReviewInputs, rec: rr.RecordingStream, points: bool = False, progress: bool = True) -> RecordSummary:
     """Log the whole review of `inputs` into `rec` (any sink: file, viewer, server)."""
     started = time.perf_counter()
     seq = inputs.seq
@@ -108,13 +119,16 @@ def record(inputs: ReviewInputs, rec: rr.RecordingStream, points: bool = False, 
     bar = tqdm(total=len(frames), desc=f"review {seq.name}", unit="frame", disable=not progress, mininterval=0.5)
     with seq.events() as f:
         for a in range(0, len(frames), BATCH_FRAMES):
-            rows = inputs.rows[a:a + BATCH_FRAMES]
+            rows = inputs.rows[a : a + BATCH_FRAMES]
             select = slice(a, a + len(rows))
             blobs = [seq.rgb_path(r).read_bytes() for r in rows]
-            rec.send_columns("rgb", indexes=index(select),
-                             columns=rr.EncodedImage.columns(blob=blobs, media_type=["image/png"] * len(rows)))
+            rec.send_columns(
+                "rgb",
+                indexes=index(select),
+                columns=rr.EncodedImage.columns(blob=blobs, media_type=["image/png"] * len(rows)),
+            )
             for w in seq.window_names:
-                slab = f[w][rows[0]:rows[-1] + 1]
+                slab = f[w][rows[0] : rows[-1] + 1]
                 tensors = [slab[r - rows[0]] for r in rows]
                 rec.send_columns(f"events/{w}", indexes=index(select), columns=_window_columns(tensors, inputs.drawing))
             if stream is not None and rectifier is not None:
@@ -173,15 +187,18 @@ def _send_boxes(shown: FrameBoxes, rec: rr.RecordingStream, index: list[rr.TimeC
         class_ids = shown.class_ids[entity]
         class_coloured = entity == "boxes/gt/moving" and not shown.decision_coloured
         columns = rr.Boxes2D.columns(
-            centers=(corners[:, :2] + corners[:, 2:]) / 2, half_sizes=(corners[:, 2:] - corners[:, :2]) / 2,
-            labels=[b.label for b in flat], radii=np.full(len(flat), radii.get(entity, 1.0), np.float32),
+            centers=(corners[:, :2] + corners[:, 2:]) / 2,
+            half_sizes=(corners[:, 2:] - corners[:, :2]) / 2,
+            labels=[b.label for b in flat],
+            radii=np.full(len(flat), radii.get(entity, 1.0), np.float32),
             colors=None if class_coloured else np.array([b.color for b in flat], np.uint8).reshape(-1, 3),
             class_ids=class_ids if class_ids else None,
         )
         sizes = [len(x) for x in lists]
         info = rr.AnyValues.columns(info=[b.info for b in flat]) if any(b.info for b in flat) else []
-        rec.send_columns(entity, indexes=index, columns=[*columns.partition(sizes),
-                                                          *(c.partition(sizes) for c in info)])
+        rec.send_columns(
+            entity, indexes=index, columns=[*columns.partition(sizes), *(c.partition(sizes) for c in info)]
+        )
 
 
 def _send_findings(inputs: ReviewInputs, rec: rr.RecordingStream) -> int:
@@ -193,21 +210,28 @@ def _send_findings(inputs: ReviewInputs, rec: rr.RecordingStream) -> int:
         return 0
     level = {"error": rr.TextLogLevel.ERROR, "warning": rr.TextLogLevel.WARN}
     rec.send_columns(
-        "findings", indexes=[rr.TimeColumn("frame", sequence=[first if f.frame is None else f.frame for f in shown])],
+        "findings",
+        indexes=[rr.TimeColumn("frame", sequence=[first if f.frame is None else f.frame for f in shown])],
         columns=rr.TextLog.columns(
-            text=[f"{f.code}" + (f" track {f.track_id}" if f.track_id is not None else "") + f": {f.message}"
-                  for f in shown],
+            text=[
+                f"{f.code}" + (f" track {f.track_id}" if f.track_id is not None else "") + f": {f.message}"
+                for f in shown
+            ],
             level=[level.get(f.severity, rr.TextLogLevel.INFO) for f in shown],
-            color=np.array([SEVERITY_RGB[f.severity] for f in shown], np.uint8)))
+            color=np.array([SEVERITY_RGB[f.severity] for f in shown], np.uint8),
+        ),
+    )
     return len(shown)
 
 
-def _send_scalars(inputs: ReviewInputs, shown: FrameBoxes, rec: rr.RecordingStream, index: list[rr.TimeColumn]
-                  ) -> None:
+def _send_scalars(inputs: ReviewInputs, shown: FrameBoxes, rec: rr.RecordingStream, index: list[rr.TimeColumn]) -> None:
     seq = inputs.seq
     for w in seq.window_names:
-        rec.send_columns(f"scalars/events/{w}", indexes=index,
-                         columns=rr.Scalars.columns(scalars=seq.frames.window_events[w][inputs.rows]))
+        rec.send_columns(
+            f"scalars/events/{w}",
+            indexes=index,
+            columns=rr.Scalars.columns(scalars=seq.frames.window_events[w][inputs.rows]),
+        )
     findings = Counter(f.frame for f in inputs.findings)
     series = {
         "moving_boxes": [len(b) for b in shown.boxes["boxes/gt/moving"]],
@@ -216,35 +240,52 @@ def _send_scalars(inputs: ReviewInputs, shown: FrameBoxes, rec: rr.RecordingStre
         "findings": [findings[int(f)] for f in inputs.frames],
     }
     for name, counts in series.items():
-        rec.send_columns(f"scalars/labels/{name}", indexes=index,
-                         columns=rr.Scalars.columns(scalars=np.array(counts, np.float64)))
+        rec.send_columns(
+            f"scalars/labels/{name}", indexes=index, columns=rr.Scalars.columns(scalars=np.array(counts, np.float64))
+        )
 
 
 def _raw_events(inputs: ReviewInputs) -> tuple[EventStream, EventRectifier]:
     """The raw sequence the conversion read (meta.yaml `source`) and its event rectifier into the target frame."""
     source = Path(inputs.seq.meta.source)
     if not (source / "events").exists() and not any(source.glob("*events*")):
-        raise DsecmodError("--points needs the raw sequence this was converted from, which is not there", source,
-                           "run review where the raw sequence is, or leave out --points")
+        raise DsecmodError(
+            "--points needs the raw sequence this was converted from, which is not there",
+            source,
+            "run review where the raw sequence is, or leave out --points",
+        )
     raw = Sequence(source)
     return raw.events(), EventRectifier.create(raw.rectify_map, inputs.seq.target)
 
 
-def _send_points(inputs: ReviewInputs, rec: rr.RecordingStream, rows: np.ndarray, stream: EventStream,
-                 rectifier: EventRectifier, index: list[rr.TimeColumn]) -> None:
+def _send_points(
+    inputs: ReviewInputs,
+    rec: rr.RecordingStream,
+    rows: np.ndarray,
+    stream: EventStream,
+    rectifier: EventRectifier,
+    index: list[rr.TimeColumn],
+) -> None:
     """The raw events of the longest window at each frame, rectified, at most MAX_POINTS_PER_FRAME (evenly)."""
     w = inputs.seq.window_names[-1]
     positions, colors, lengths = [], [], []
     for r in rows:
-        events, _ = rectifier.rectify(stream.window(int(inputs.seq.frames.window_t0_us[w][r]),
-                                                    int(inputs.seq.frames.window_t1_us[w][r])))
+        events, _ = rectifier.rectify(
+            stream.window(int(inputs.seq.frames.window_t0_us[w][r]), int(inputs.seq.frames.window_t1_us[w][r]))
+        )
         keep = np.linspace(0, len(events.x) - 1, min(len(events.x), MAX_POINTS_PER_FRAME)).astype(np.int64)
         positions.append(np.stack([events.x[keep], events.y[keep]], axis=1).astype(np.float32) + 0.5)
         colors.append(np.where(events.p[keep, None] == 1, (255, 64, 32), (32, 128, 255)).astype(np.uint8))
         lengths.append(len(keep))
-    rec.send_columns("events/points", indexes=index,
-                     columns=rr.Points2D.columns(positions=np.concatenate(positions), colors=np.concatenate(colors),
-                                                 radii=np.full(sum(lengths), 0.5, np.float32)).partition(lengths))
+    rec.send_columns(
+        "events/points",
+        indexes=index,
+        columns=rr.Points2D.columns(
+            positions=np.concatenate(positions),
+            colors=np.concatenate(colors),
+            radii=np.full(sum(lengths), 0.5, np.float32),
+        ).partition(lengths),
+    )
 
 
 def save(inputs: ReviewInputs, out: str | Path, points: bool = False, progress: bool = True) -> RecordSummary:
@@ -270,15 +311,18 @@ def spawn(inputs: ReviewInputs, points: bool = False, progress: bool = True) -> 
     try:
         rec.spawn(default_blueprint=blueprint(inputs.seq.window_names, points))
     except Exception as exc:  # the viewer binary could not start (no display, not installed)
-        raise DsecmodError(f"cannot start the rerun viewer ({exc})",
-                           fix="save a file instead: --save review.rrd, then open it where a display is") from None
+        raise DsecmodError(
+            f"cannot start the rerun viewer ({exc})",
+            fix="save a file instead: --save review.rrd, then open it where a display is",
+        ) from None
     summary = record(inputs, rec, points, progress)
     rec.flush()
     return summary
 
 
-def serve(inputs: ReviewInputs, web_port: int, points: bool = False, progress: bool = True
-          ) -> tuple[RecordSummary, str]:
+def serve(
+    inputs: ReviewInputs, web_port: int, points: bool = False, progress: bool = True
+) -> tuple[RecordSummary, str]:
     """Serve the review to a web viewer on `web_port` (this process must stay alive while it is watched); the
     summary and the recording's gRPC URL, which the viewer connects to."""
     rec = rr.RecordingStream(APPLICATION_ID, recording_id=inputs.seq.name)

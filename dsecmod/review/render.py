@@ -32,8 +32,9 @@ def _colour(on: np.ndarray, off: np.ndarray) -> np.ndarray:
 # a polarity histogram's pixel, its OFF and ON counts clipped at COUNT_FULL_SCALE, is one of LEVELS^2 levels
 # (ON * LEVELS + OFF); LEVEL_RGB holds each level's colour
 LEVELS = COUNT_FULL_SCALE + 1
-LEVEL_RGB = _colour(*np.meshgrid(_ramp(np.arange(LEVELS)), _ramp(np.arange(LEVELS)), indexing="ij")
-                    ).reshape(LEVELS * LEVELS, 3)
+LEVEL_RGB = _colour(*np.meshgrid(_ramp(np.arange(LEVELS)), _ramp(np.arange(LEVELS)), indexing="ij")).reshape(
+    LEVELS * LEVELS, 3
+)
 
 
 def level_name(level: int) -> str:
@@ -103,13 +104,20 @@ def draw_boxes(image: np.ndarray, boxes: Iterable[DrawnBox], scale: float = 1.0)
         else:
             cv2.rectangle(out, p1, p2, b.color, b.thickness, cv2.LINE_AA)
         if b.label:
-            cv2.putText(out, b.label, (p1[0], max(9, p1[1] - 3)), cv2.FONT_HERSHEY_SIMPLEX, 0.35, b.color, 1,
-                        cv2.LINE_AA)
+            cv2.putText(
+                out, b.label, (p1[0], max(9, p1[1] - 3)), cv2.FONT_HERSHEY_SIMPLEX, 0.35, b.color, 1, cv2.LINE_AA
+            )
     return out
 
 
-def _dashed_rectangle(image: np.ndarray, p1: tuple[int, int], p2: tuple[int, int], color: tuple[int, int, int],
-                      thickness: int, dash: int = 4) -> None:
+def _dashed_rectangle(
+    image: np.ndarray,
+    p1: tuple[int, int],
+    p2: tuple[int, int],
+    color: tuple[int, int, int],
+    thickness: int,
+    dash: int = 4,
+) -> None:
     (x1, y1), (x2, y2) = p1, p2
     for a, b in (((x1, y1), (x2, y1)), ((x2, y1), (x2, y2)), ((x2, y2), (x1, y2)), ((x1, y2), (x1, y1))):
         length = max(abs(b[0] - a[0]), abs(b[1] - a[1]))

@@ -23,11 +23,20 @@ def _transform(rotation: np.ndarray, translation: list[float]) -> np.ndarray:
     return T
 
 
-def _rectify_pair(K_a: np.ndarray, D_a: np.ndarray, K_b: np.ndarray, D_b: np.ndarray, size: tuple[int, int],
-                  T_ba: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def _rectify_pair(
+    K_a: np.ndarray, D_a: np.ndarray, K_b: np.ndarray, D_b: np.ndarray, size: tuple[int, int], T_ba: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """R_a, R_b, P_a and Q of OpenCV's rectification of the pair (a, b), zero disparity at infinity."""
     R_a, R_b, P_a, P_b, Q, _, _ = cv2.stereoRectify(
-        K_a, D_a, K_b, D_b, size, np.ascontiguousarray(T_ba[:3, :3]), T_ba[:3, 3].reshape(3, 1).copy(), flags=cv2.CALIB_ZERO_DISPARITY, alpha=0
+        K_a,
+        D_a,
+        K_b,
+        D_b,
+        size,
+        np.ascontiguousarray(T_ba[:3, :3]),
+        T_ba[:3, 3].reshape(3, 1).copy(),
+        flags=cv2.CALIB_ZERO_DISPARITY,
+        alpha=0,
     )
     return R_a, R_b, P_a, Q
 
@@ -54,18 +63,30 @@ def synthetic_calibration() -> Calibration:
     R0, R3, P0, Q03 = _rectify_pair(K0, D0, K3, D3, event_size, T_30)
     R1, R2, P1, Q12 = _rectify_pair(K1, D1, K2, D2, rgb_size, T_21)
 
-    def raw(kind: str, location: str, K: np.ndarray, D: np.ndarray, size: tuple[int, int], T: np.ndarray | None
-            ) -> dict[str, Any]:
+    def raw(
+        kind: str, location: str, K: np.ndarray, D: np.ndarray, size: tuple[int, int], T: np.ndarray | None
+    ) -> dict[str, Any]:
         d: dict[str, Any] = {"camera_type": kind, "camera_location": location, "is_rectified": False}
         if T is not None:
             d["T_cn_cnm1"] = T.tolist()
-        d.update(camera_model="pinhole", distortion_coeffs=D.tolist(), distortion_model="radtan",
-                 resolution=list(size), camera_matrix=_matrix(K))
+        d.update(
+            camera_model="pinhole",
+            distortion_coeffs=D.tolist(),
+            distortion_model="radtan",
+            resolution=list(size),
+            camera_matrix=_matrix(K),
+        )
         return d
 
     def rect(kind: str, location: str, P: np.ndarray, size: tuple[int, int]) -> dict[str, Any]:
-        return {"camera_type": kind, "camera_location": location, "is_rectified": True, "camera_model": "pinhole",
-                "camera_matrix": _matrix(P), "resolution": list(size)}
+        return {
+            "camera_type": kind,
+            "camera_location": location,
+            "is_rectified": True,
+            "camera_model": "pinhole",
+            "camera_matrix": _matrix(P),
+            "resolution": list(size),
+        }
 
     d = {
         "intrinsics": {
@@ -79,8 +100,13 @@ def synthetic_calibration() -> Calibration:
             "camRect3": rect("event", "right", P0, event_size),
         },
         "extrinsics": {
-            "T_10": T_10.tolist(), "T_21": T_21.tolist(), "T_32": T_32.tolist(),
-            "R_rect0": R0.tolist(), "R_rect1": R1.tolist(), "R_rect2": R2.tolist(), "R_rect3": R3.tolist(),
+            "T_10": T_10.tolist(),
+            "T_21": T_21.tolist(),
+            "T_32": T_32.tolist(),
+            "R_rect0": R0.tolist(),
+            "R_rect1": R1.tolist(),
+            "R_rect2": R2.tolist(),
+            "R_rect3": R3.tolist(),
         },
         "disparity_to_depth": {"cams_03": Q03.tolist(), "cams_12": Q12.tolist()},
     }

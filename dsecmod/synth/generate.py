@@ -113,8 +113,14 @@ class SynthResult:
     n_tracks: int
 
 
-def synthesize(out_root: str | Path, name: str, config: SynthConfig, calibration: Calibration | None = None,
-               overwrite: bool = False, progress: bool = True) -> SynthResult:
+def synthesize(
+    out_root: str | Path,
+    name: str,
+    config: SynthConfig,
+    calibration: Calibration | None = None,
+    overwrite: bool = False,
+    progress: bool = True,
+) -> SynthResult:
     """Write `out_root/name/` in the DSEC layout plus labels.csv/labels.yaml; atomic: the sequence appears only
     when complete (it is built in `out_root/.name.partial/`)."""
     out_root = output_folder(out_root)
@@ -122,8 +128,11 @@ def synthesize(out_root: str | Path, name: str, config: SynthConfig, calibration
     if final.exists() and not overwrite:
         raise DsecmodError("sequence folder already exists", final, "choose another --name or pass --overwrite")
     if final.exists() and not (final / MARKER).is_file():  # --overwrite replaces only what synth wrote
-        raise DsecmodError(f"not a synthetic sequence (no {MARKER}); --overwrite replaces only those", final,
-                           "choose another --name, or move the folder away")
+        raise DsecmodError(
+            f"not a synthetic sequence (no {MARKER}); --overwrite replaces only those",
+            final,
+            "choose another --name, or move the folder away",
+        )
     partial = out_root / f".{name}.partial"
     shutil.rmtree(partial, ignore_errors=True)
     partial.mkdir(parents=True)
@@ -138,8 +147,9 @@ def synthesize(out_root: str | Path, name: str, config: SynthConfig, calibration
     return replace(result, path=final)
 
 
-def plan_street(rng: np.random.Generator, config: SynthConfig, coarseness: float = 1.0
-                ) -> tuple[EgoTrajectory, Texture, tuple[Texture, Texture], Texture, list[tuple[RoadUser, Texture]]]:
+def plan_street(
+    rng: np.random.Generator, config: SynthConfig, coarseness: float = 1.0
+) -> tuple[EgoTrajectory, Texture, tuple[Texture, Texture], Texture, list[tuple[RoadUser, Texture]]]:
     """The street of a sequence before any rendering: ego drive, road users and every texture, drawn from `rng`
     in a fixed order. `coarseness` multiplies every texel size: the generator uses 1, the seed sweep of the tests a
     coarse one (cheap, and it makes the street's-end edge cases more frequent)."""
@@ -152,8 +162,9 @@ def plan_street(rng: np.random.Generator, config: SynthConfig, coarseness: float
     ground = ground_texture(rng, length, 12.0, texel, night)
     facades = (facade_texture(rng, length, 22.0, texel, night), facade_texture(rng, length, 22.0, texel, night))
     sky = sky_texture(rng, 6000.0, 1600.0, 2.0 * coarseness, horizon_m=200.0)
-    user_textures = [(u, road_user_texture(rng, u.cls, u.width_m, u.height_m, u.facing, night, 0.04 * coarseness))
-                     for u in users]
+    user_textures = [
+        (u, road_user_texture(rng, u.cls, u.width_m, u.height_m, u.facing, night, 0.04 * coarseness)) for u in users
+    ]
     return ego, ground, facades, sky, user_textures
 
 
@@ -178,10 +189,10 @@ def _generate(folder: Path, name: str, config: SynthConfig, calib: Calibration, 
 
     n_steps = int(round(config.seconds * config.sim_rate_hz))
     timing = _frame_timing(rng, config, light, cameras, rgb, ego)
-    bar = tqdm(total=n_steps + len(timing[0]), desc=f"synth {name}", unit="step", disable=not progress,
-               mininterval=0.5)
-    n_events = _simulate_events(folder / "events/left/events.h5", config, light, rng, gray, cameras, ego, t_offset,
-                                n_steps, bar)
+    bar = tqdm(total=n_steps + len(timing[0]), desc=f"synth {name}", unit="step", disable=not progress, mininterval=0.5)
+    n_events = _simulate_events(
+        folder / "events/left/events.h5", config, light, rng, gray, cameras, ego, t_offset, n_steps, bar
+    )
     table = _render_frames(folder, config, light, rng, rgb, gray, cameras, ego, t_offset, timing, bar)
     bar.close()
 
@@ -227,23 +238,35 @@ class _Cameras:
 
     def sensor_image(self, rectified_with_margin: np.ndarray) -> np.ndarray:
         """What the raw (distorted) sensor sees: pixel (x, y) looks where rectify_map[y, x] points."""
-        return cv2.remap(rectified_with_margin, self.map_x, self.map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        return cv2.remap(
+            rectified_with_margin, self.map_x, self.map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
+        )
 
 
 def _log_intensity(image: np.ndarray, epsilon: float) -> np.ndarray:
     return cast(np.ndarray, cv2.log(image + np.float32(epsilon))).ravel()
 
 
-def _simulate_events(path: Path, config: SynthConfig, light: Illumination, rng: np.random.Generator,
-                     gray: StreetRenderer, cameras: _Cameras, ego: EgoTrajectory, t_offset: int, n_steps: int,
-                     bar: tqdm[Never]) -> int:
+def _simulate_events(
+    path: Path,
+    config: SynthConfig,
+    light: Illumination,
+    rng: np.random.Generator,
+    gray: StreetRenderer,
+    cameras: _Cameras,
+    ego: EgoTrajectory,
+    t_offset: int,
+    n_steps: int,
+    bar: tqdm[Never],
+) -> int:
     """Run the pixel model over the whole sequence and stream its events, with noise, into events.h5."""
     width, height = cameras.event_size
     n_pixels = width * height
 
     def sample(t_s: float) -> np.ndarray:
-        return _log_intensity(cameras.sensor_image(gray.render(cameras.event_view(ego, t_s, True), t_s)),
-                              config.log_epsilon)
+        return _log_intensity(
+            cameras.sensor_image(gray.render(cameras.event_view(ego, t_s, True), t_s)), config.log_epsilon
+        )
 
     log_prev = sample(0.0)
     state = PixelState.create(log_prev, config.contrast_threshold, config.threshold_spread, rng)
@@ -261,8 +284,20 @@ def _simulate_events(path: Path, config: SynthConfig, light: Illumination, rng: 
         for k in range(1, n_steps + 1):
             t0, t1 = (k - 1) * dt_us, k * dt_us
             log_cur = sample(t1 / 1e6)
-            n = dvs_step(log_prev, log_cur, t0, t1, state.reference, state.last_event_us, state.threshold_on,
-                         state.threshold_off, config.refractory_us, out_pixel, out_t, out_p)
+            n = dvs_step(
+                log_prev,
+                log_cur,
+                t0,
+                t1,
+                state.reference,
+                state.last_event_us,
+                state.threshold_on,
+                state.threshold_off,
+                config.refractory_us,
+                out_pixel,
+                out_t,
+                out_p,
+            )
             if n < 0:
                 raise RuntimeError("event buffer overflow in the pixel model")
             n_ba = rng.poisson(light.background_rate_hz * n_pixels * dt_us * 1e-6)
@@ -270,11 +305,11 @@ def _simulate_events(path: Path, config: SynthConfig, light: Illumination, rng: 
             m = n + n_ba + len(hot_idx)
             if m > capacity:
                 raise RuntimeError("event buffer overflow in the pixel model")
-            out_pixel[n:n + n_ba] = rng.integers(0, n_pixels, n_ba)
-            out_pixel[n + n_ba:m] = hot[hot_idx]
+            out_pixel[n : n + n_ba] = rng.integers(0, n_pixels, n_ba)
+            out_pixel[n + n_ba : m] = hot[hot_idx]
             out_t[n:m] = rng.uniform(t0, t1, m - n)
-            out_p[n:n + n_ba] = rng.integers(0, 2, n_ba)
-            out_p[n + n_ba:m] = hot_polarity[hot_idx]
+            out_p[n : n + n_ba] = rng.integers(0, 2, n_ba)
+            out_p[n + n_ba : m] = hot_polarity[hot_idx]
             x, y, p, t = assemble_step(out_pixel, out_t, out_p, m, t0, width)
             t += t_offset
             writer.append(Events(x=x, y=y, p=p, t=t))
@@ -283,8 +318,14 @@ def _simulate_events(path: Path, config: SynthConfig, light: Illumination, rng: 
     return writer.n_written
 
 
-def _frame_timing(rng: np.random.Generator, config: SynthConfig, light: Illumination, cameras: _Cameras,
-                  rgb: StreetRenderer, ego: EgoTrajectory) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def _frame_timing(
+    rng: np.random.Generator,
+    config: SynthConfig,
+    light: Illumination,
+    cameras: _Cameras,
+    rgb: StreetRenderer,
+    ego: EgoTrajectory,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Relative image timestamps, exposure start/end (us) and gain per frame, from a lagging auto-exposure that
     meters the scene's mean radiance at each frame (a cheap low-resolution render)."""
     period = 1e6 / config.frame_rate_hz
@@ -311,9 +352,19 @@ def _mean_radiance(rgb: StreetRenderer, cameras: _Cameras, ego: EgoTrajectory, t
     return float(rgb.render(small, t_s).mean())
 
 
-def _render_frames(folder: Path, config: SynthConfig, light: Illumination, rng: np.random.Generator,
-                   rgb: StreetRenderer, gray: StreetRenderer, cameras: _Cameras, ego: EgoTrajectory, t_offset: int,
-                   timing: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray], bar: tqdm[Never]) -> np.ndarray:
+def _render_frames(
+    folder: Path,
+    config: SynthConfig,
+    light: Illumination,
+    rng: np.random.Generator,
+    rgb: StreetRenderer,
+    gray: StreetRenderer,
+    cameras: _Cameras,
+    ego: EgoTrajectory,
+    t_offset: int,
+    timing: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    bar: tqdm[Never],
+) -> np.ndarray:
     """Expose, blur and write every RGB frame; collect the labels at each image time."""
     mid, start, end, gain = timing
     image_dir = folder / "images/left/rectified"
@@ -329,8 +380,16 @@ def _render_frames(folder: Path, config: SynthConfig, light: Illumination, rng: 
         exposure_ms = (end[i] - start[i]) / 1000.0
         radiance = _exposed_radiance(rgb, cameras, ego, int(start[i]), int(end[i]))
         oy, ox, ry, rx = rng.integers(0, pad, 4)
-        image = expose(radiance, exposure_ms * SIGNAL_PER_MS, FULL_WELL_E, READ_NOISE_E, float(gain[i]),
-                       pool[oy:oy + h, ox:ox + w], pool[ry:ry + h, rx:rx + w], GAMMA_LUT)
+        image = expose(
+            radiance,
+            exposure_ms * SIGNAL_PER_MS,
+            FULL_WELL_E,
+            READ_NOISE_E,
+            float(gain[i]),
+            pool[oy : oy + h, ox : ox + w],
+            pool[ry : ry + h, rx : rx + w],
+            GAMMA_LUT,
+        )
         write_dsec_png(image_dir / f"{i:06d}.png", image)
         rows += _frame_labels(gray, cameras, ego, i, int(mid[i]), t_offset, ids)
         bar.update()
@@ -340,8 +399,9 @@ def _render_frames(folder: Path, config: SynthConfig, light: Illumination, rng: 
     return table
 
 
-def _exposed_radiance(rgb: StreetRenderer, cameras: _Cameras, ego: EgoTrajectory, start_us: int, end_us: int
-                      ) -> np.ndarray:
+def _exposed_radiance(
+    rgb: StreetRenderer, cameras: _Cameras, ego: EgoTrajectory, start_us: int, end_us: int
+) -> np.ndarray:
     """Mean radiance over the exposure: one full-resolution render for short exposures; for long ones (night)
     up to 4 renders spread over the exposure, each at half resolution (motion blur is a low-pass anyway)."""
     exposure_ms = (end_us - start_us) / 1000.0
@@ -360,8 +420,9 @@ def _exposed_radiance(rgb: StreetRenderer, cameras: _Cameras, ego: EgoTrajectory
     return cv2.resize(half, (w, h), interpolation=cv2.INTER_LINEAR)
 
 
-def _frame_labels(gray: StreetRenderer, cameras: _Cameras, ego: EgoTrajectory, frame: int, mid_us: int,
-                  t_offset: int, ids: np.ndarray) -> list[LabelRow]:
+def _frame_labels(
+    gray: StreetRenderer, cameras: _Cameras, ego: EgoTrajectory, frame: int, mid_us: int, t_offset: int, ids: np.ndarray
+) -> list[LabelRow]:
     """Boxes of the road users visible in the rectified event frame at the image time (occlusion-aware)."""
     t_s = mid_us / 1e6
     view = cameras.event_view(ego, t_s, with_margin=False)

@@ -46,8 +46,9 @@ class View:
         return pix[:, :2] / pix[:, 2:3], depth
 
 
-def plane_homography(view: View, corner: NDArray[np.float64], col_step: NDArray[np.float64],
-                     row_step: NDArray[np.float64]) -> NDArray[np.float64]:
+def plane_homography(
+    view: View, corner: NDArray[np.float64], col_step: NDArray[np.float64], row_step: NDArray[np.float64]
+) -> NDArray[np.float64]:
     """Homography from texel (col, row) to pixels, texel centres at corner + (col+.5) col_step + (row+.5) row_step."""
     origin = corner + 0.5 * (col_step + row_step)
     return view.K @ np.column_stack([view.R @ col_step, view.R @ row_step, view.R @ origin + view.t])
@@ -79,8 +80,14 @@ class PlanarLayer:
             col_step = self.col_step * scale
             row_step = self.row_step * scale
             corner = self.corner + r0 * row_step
-            quad = np.array([corner, corner + tex.shape[1] * col_step, corner + (r1 - r0) * row_step,
-                             corner + tex.shape[1] * col_step + (r1 - r0) * row_step])
+            quad = np.array(
+                [
+                    corner,
+                    corner + tex.shape[1] * col_step,
+                    corner + (r1 - r0) * row_step,
+                    corner + tex.shape[1] * col_step + (r1 - r0) * row_step,
+                ]
+            )
             pix, depth = view.project(quad)
             if np.any(depth <= 0.05):
                 x0, y0, x1, y1 = 0, 0, view.width, view.height
@@ -93,14 +100,28 @@ class PlanarLayer:
                 continue  # the band lies outside the image
             if x1 - x0 > 0.6 * view.width:  # wide: warp straight into the canvas rows (a contiguous view)
                 x0, x1 = 0, view.width
-            H = np.array([[1.0, 0, -x0], [0, 1.0, -y0], [0, 0, 1.0]]) @ plane_homography(view, corner, col_step, row_step)
+            H = np.array([[1.0, 0, -x0], [0, 1.0, -y0], [0, 0, 1.0]]) @ plane_homography(
+                view, corner, col_step, row_step
+            )
             if x1 - x0 == view.width:
-                cv2.warpPerspective(tex[r0:r1], H, (view.width, y1 - y0), dst=canvas[y0:y1], flags=cv2.INTER_LINEAR,
-                                    borderMode=cv2.BORDER_TRANSPARENT)
+                cv2.warpPerspective(
+                    tex[r0:r1],
+                    H,
+                    (view.width, y1 - y0),
+                    dst=canvas[y0:y1],
+                    flags=cv2.INTER_LINEAR,
+                    borderMode=cv2.BORDER_TRANSPARENT,
+                )
             else:  # narrow: warp into a copy of the region and put it back
                 region = np.ascontiguousarray(canvas[y0:y1, x0:x1])
-                cv2.warpPerspective(tex[r0:r1], H, (x1 - x0, y1 - y0), dst=region, flags=cv2.INTER_LINEAR,
-                                    borderMode=cv2.BORDER_TRANSPARENT)
+                cv2.warpPerspective(
+                    tex[r0:r1],
+                    H,
+                    (x1 - x0, y1 - y0),
+                    dst=region,
+                    flags=cv2.INTER_LINEAR,
+                    borderMode=cv2.BORDER_TRANSPARENT,
+                )
                 canvas[y0:y1, x0:x1] = region
 
 
@@ -212,8 +233,9 @@ class StreetRenderer:
         far_edge = np.array([[centre[0] + dx, 0.0, centre[2] + FAR_M * 0.9] for dx in (-40.0, 40.0)])
         pix, depth = view.project(far_edge)
         rows = view.height if np.any(depth <= 0) else int(np.clip(np.ceil(pix[:, 1].max()) + 4, 1, view.height))
-        cv2.warpPerspective(self.sky, H, (view.width, rows), dst=canvas[:rows], flags=cv2.INTER_LINEAR,
-                            borderMode=cv2.BORDER_REPLICATE)
+        cv2.warpPerspective(
+            self.sky, H, (view.width, rows), dst=canvas[:rows], flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
+        )
         if rows < view.height:
             canvas[rows:] = canvas[rows - 1]
 
@@ -256,9 +278,12 @@ class StreetRenderer:
             corner = user.corners(time_s, self.ego)[0]
             col_step = np.array([user.width_m / w, 0.0, 0.0])
             row_step = np.array([0.0, user.height_m / h, 0.0])
-            H = np.array([[1.0, 0, -x0], [0, 1.0, -y0], [0, 0, 1.0]]) @ plane_homography(view, corner, col_step, row_step)
-            patch = cv2.warpPerspective(tex, H, (x1 - x0, y1 - y0), flags=cv2.INTER_LINEAR,
-                                        borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+            H = np.array([[1.0, 0, -x0], [0, 1.0, -y0], [0, 0, 1.0]]) @ plane_homography(
+                view, corner, col_step, row_step
+            )
+            patch = cv2.warpPerspective(
+                tex, H, (x1 - x0, y1 - y0), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0
+            )
             if patch.ndim == 2:
                 patch = patch[..., None]
             alpha = patch[..., -1]

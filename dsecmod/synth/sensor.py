@@ -17,8 +17,16 @@ GAMMA_LUT = np.round(np.linspace(0.0, 1.0, LUT_SIZE) ** GAMMA * 255.0).astype(np
 
 
 @njit(fastmath=True)
-def expose(radiance: np.ndarray, signal_scale: float, full_well: float, read_noise: float, gain: float,
-           shot: np.ndarray, read: np.ndarray, lut: np.ndarray) -> np.ndarray:
+def expose(
+    radiance: np.ndarray,
+    signal_scale: float,
+    full_well: float,
+    read_noise: float,
+    gain: float,
+    shot: np.ndarray,
+    read: np.ndarray,
+    lut: np.ndarray,
+) -> np.ndarray:
     """8-bit image from linear radiance: electrons = min(radiance * signal_scale, 1) * full_well, plus
     sqrt(electrons) * shot + read_noise * read (standard normal fields), times gain / full_well, clipped, gamma."""
     h, w, c = radiance.shape
@@ -40,9 +48,16 @@ def expose(radiance: np.ndarray, signal_scale: float, full_well: float, read_noi
     return out
 
 
-def expose_reference(radiance: np.ndarray, signal_scale: float, full_well: float, read_noise: float, gain: float,
-                     shot: NDArray[np.float32], read: NDArray[np.float32], lut: NDArray[np.uint8]
-                     ) -> NDArray[np.uint8]:
+def expose_reference(
+    radiance: np.ndarray,
+    signal_scale: float,
+    full_well: float,
+    read_noise: float,
+    gain: float,
+    shot: NDArray[np.float32],
+    read: NDArray[np.float32],
+    lut: NDArray[np.uint8],
+) -> NDArray[np.uint8]:
     e = np.minimum(radiance.astype(np.float64) * signal_scale, 1.0) * full_well
     v = np.clip((e + np.sqrt(e) * shot + read_noise * read) * (gain / full_well), 0.0, 1.0)
     return lut[(v * (len(lut) - 1) + 0.5).astype(np.int64)]

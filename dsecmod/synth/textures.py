@@ -30,7 +30,9 @@ class Texture:
         return (self.albedo * np.float32(illumination) + self.emissive).astype(np.float32)
 
 
-def noise(rng: np.random.Generator, shape: tuple[int, int], scales: tuple[float, ...], weights: tuple[float, ...]) -> np.ndarray:
+def noise(
+    rng: np.random.Generator, shape: tuple[int, int], scales: tuple[float, ...], weights: tuple[float, ...]
+) -> np.ndarray:
     """Zero-mean multi-octave noise: white noise blurred at each scale (texels), weighted and summed."""
     out = np.zeros(shape, np.float32)
     for scale, weight in zip(scales, weights):
@@ -39,7 +41,9 @@ def noise(rng: np.random.Generator, shape: tuple[int, int], scales: tuple[float,
     return out
 
 
-def ground_texture(rng: np.random.Generator, length_m: float, half_width_m: float, texel_m: float, night: bool) -> Texture:
+def ground_texture(
+    rng: np.random.Generator, length_m: float, half_width_m: float, texel_m: float, night: bool
+) -> Texture:
     """Road along +Z: rows are Z (from 0), columns X (from -half_width). Asphalt, lanes, curbs, sidewalks,
     crosswalks and, at night, pools of street light."""
     rows, cols = int(length_m / texel_m), int(2 * half_width_m / texel_m)
@@ -134,11 +138,20 @@ def sky_texture(rng: np.random.Generator, width_m: float, height_m: float, texel
     gray = np.where(h[:, None] < 0, 0.2, gray)
     blue = np.array([0.85, 0.95, 1.1], np.float32)
     albedo = np.clip(gray[..., None] * np.where(below[..., None], np.float32(1.0), blue), 0, 1).astype(np.float32)
-    return Texture(albedo=albedo, emissive=np.zeros_like(albedo), alpha=np.ones((rows, cols), np.float32), texel_m=texel_m)
+    return Texture(
+        albedo=albedo, emissive=np.zeros_like(albedo), alpha=np.ones((rows, cols), np.float32), texel_m=texel_m
+    )
 
 
-def road_user_texture(rng: np.random.Generator, kind: str, width_m: float, height_m: float, facing: str, night: bool,
-                      texel_m: float = 0.04) -> Texture:
+def road_user_texture(
+    rng: np.random.Generator,
+    kind: str,
+    width_m: float,
+    height_m: float,
+    facing: str,
+    night: bool,
+    texel_m: float = 0.04,
+) -> Texture:
     """Silhouette and paint of one road user seen from `facing` ('front', 'back' or 'side'): body, glass,
     wheels, lights; people as head, torso and legs."""
     rows, cols = max(4, int(height_m / texel_m)), max(4, int(width_m / texel_m))
@@ -158,8 +171,11 @@ def road_user_texture(rng: np.random.Generator, kind: str, width_m: float, heigh
             albedo[V >= 0.62] = rng.uniform(0.05, 0.3)
         else:  # a rider on two wheels (or a scooter for 'others')
             wheel_v = 0.82
-            wheels = ((U - 0.5) ** 2 / 0.06 + (V - wheel_v) ** 2 / 0.03) < 1.0 if facing == "side" else (
-                (np.abs(U - 0.5) < 0.08) & (V > 0.65))
+            wheels = (
+                ((U - 0.5) ** 2 / 0.06 + (V - wheel_v) ** 2 / 0.03) < 1.0
+                if facing == "side"
+                else ((np.abs(U - 0.5) < 0.08) & (V > 0.65))
+            )
             frame = (np.abs(U - 0.5) < 0.3) & (np.abs(V - 0.66) < 0.04)
             alpha = ((person & (V < 0.6)) | wheels | frame).astype(np.float32)
             albedo[wheels] = 0.03
@@ -174,8 +190,11 @@ def road_user_texture(rng: np.random.Generator, kind: str, width_m: float, heigh
         if facing == "side":
             glass &= np.mod(U * (8 if kind in ("bus", "train") else 3), 1.0) < 0.8
         albedo[glass] = 0.05
-        wheels = (V > 0.85) & (((np.abs(U - 0.15) < 0.08) | (np.abs(U - 0.85) < 0.08)) if facing == "side"
-                               else ((np.abs(U - 0.12) < 0.08) | (np.abs(U - 0.88) < 0.08)))
+        wheels = (V > 0.85) & (
+            ((np.abs(U - 0.15) < 0.08) | (np.abs(U - 0.85) < 0.08))
+            if facing == "side"
+            else ((np.abs(U - 0.12) < 0.08) | (np.abs(U - 0.88) < 0.08))
+        )
         albedo[wheels] = 0.02
         if facing in ("front", "back"):
             lamps = (np.abs(V - 0.62) < 0.04) & (np.abs(np.abs(U - 0.5) - 0.38) < 0.06)
@@ -191,6 +210,9 @@ def mip_levels(image: np.ndarray, levels: int) -> list[np.ndarray]:
     """Image pyramid (level 0 = full size), each level halving both sizes with area averaging."""
     out = [image]
     for _ in range(levels - 1):
-        out.append(cv2.resize(out[-1], (max(1, out[-1].shape[1] // 2), max(1, out[-1].shape[0] // 2)),
-                              interpolation=cv2.INTER_AREA))
+        out.append(
+            cv2.resize(
+                out[-1], (max(1, out[-1].shape[1] // 2), max(1, out[-1].shape[0] // 2)), interpolation=cv2.INTER_AREA
+            )
+        )
     return out

@@ -93,7 +93,8 @@ def auto_manoeuvres(seed: int, seconds: float) -> str:
     stop = "stop" in wanted and seconds >= STOP_MIN_SECONDS
     curve = "curve" in wanted and seconds >= CURVE_MIN_SECONDS
     return {(False, False): "straight", (True, False): "stop", (False, True): "curve", (True, True): "stop+curve"}[
-        (stop, curve)]
+        (stop, curve)
+    ]
 
 
 class EgoTrajectory:
@@ -105,8 +106,9 @@ class EgoTrajectory:
     which gives the events the rotational flow of a curve.
     """
 
-    def __init__(self, rng: np.random.Generator, seconds: float, speed_range: tuple[float, float],
-                 manoeuvres: str = "straight") -> None:
+    def __init__(
+        self, rng: np.random.Generator, seconds: float, speed_range: tuple[float, float], manoeuvres: str = "straight"
+    ) -> None:
         if manoeuvres not in MANOEUVRES:
             raise ValueError(f"unknown manoeuvres {manoeuvres!r}")
         dt = 1e-3
@@ -195,8 +197,20 @@ def plan_road_users(rng: np.random.Generator, seconds: float, ego: EgoTrajectory
     def add(**fields: Any) -> None:  # RoadUser's fields but track_id, which numbers them in order of arrival
         users.append(RoadUser(track_id=len(users) + 1, **fields))
 
-    add(cls="car", facing="back", width_m=1.8, height_m=1.5, x0=EGO_LANE_X, z0=0.0, vx=0.0, vz=0.0,
-        t_start=0.0, t_end=seconds + 1.0, moving=True, follows_ego=float(rng.uniform(14, 25)))
+    add(
+        cls="car",
+        facing="back",
+        width_m=1.8,
+        height_m=1.5,
+        x0=EGO_LANE_X,
+        z0=0.0,
+        vx=0.0,
+        vz=0.0,
+        t_start=0.0,
+        t_end=seconds + 1.0,
+        moving=True,
+        follows_ego=float(rng.uniform(14, 25)),
+    )
     t = 0.0
     while t < seconds:
         already_there = len(first) > len(classes) - 3  # the first three are on their way when recording starts
@@ -214,20 +228,63 @@ def plan_road_users(rng: np.random.Generator, seconds: float, ego: EgoTrajectory
             span = 2 * (STREET_HALF_WIDTH_M - 0.5) - length
             duration = max(span, 1.0) / speed
             t0 = t - lead * duration
-            add(cls=cls, facing="side", width_m=length, height_m=height, x0=x_start, z0=zc, vx=direction * speed,
-                vz=0.0, t_start=t0, t_end=t0 + duration, moving=True)
+            add(
+                cls=cls,
+                facing="side",
+                width_m=length,
+                height_m=height,
+                x0=x_start,
+                z0=zc,
+                vx=direction * speed,
+                vz=0.0,
+                t_start=t0,
+                t_end=t0 + duration,
+                moving=True,
+            )
         elif cls in ("pedestrian", "others"):
             side = 1.0 if rng.random() < 0.5 else -1.0
             direction = 1.0 if rng.random() < 0.5 else -1.0
-            add(cls=cls, facing="front" if direction < 0 else "back", width_m=width, height_m=height,
-                x0=side * float(rng.uniform(6.5, 10.5)), z0=z_ego + float(rng.uniform(8, 40)), vx=0.0,
-                vz=direction * speed, t_start=t, t_end=t + 25.0, moving=True)
+            add(
+                cls=cls,
+                facing="front" if direction < 0 else "back",
+                width_m=width,
+                height_m=height,
+                x0=side * float(rng.uniform(6.5, 10.5)),
+                z0=z_ego + float(rng.uniform(8, 40)),
+                vx=0.0,
+                vz=direction * speed,
+                t_start=t,
+                t_end=t + 25.0,
+                moving=True,
+            )
         elif cls == "cyclist" and scenario < 0.7:
-            add(cls=cls, facing="back", width_m=width, height_m=height, x0=4.5, z0=z_ego + float(rng.uniform(30, 60)),
-                vx=0.0, vz=speed, t_start=t, t_end=t + 30.0, moving=True)
+            add(
+                cls=cls,
+                facing="back",
+                width_m=width,
+                height_m=height,
+                x0=4.5,
+                z0=z_ego + float(rng.uniform(30, 60)),
+                vx=0.0,
+                vz=speed,
+                t_start=t,
+                t_end=t + 30.0,
+                moving=True,
+            )
         else:  # oncoming traffic in the left lane, seen from the front, passing the ego on its left
-            add(cls=cls, facing="front", width_m=width, height_m=height, x0=-1.75 + float(rng.uniform(-0.3, 0.3)),
-                z0=z_ego + float(rng.uniform(70, 110)), vx=0.0, vz=-speed, t_start=t, t_end=t + 12.0, moving=True)
+            add(
+                cls=cls,
+                facing="front",
+                width_m=width,
+                height_m=height,
+                x0=-1.75 + float(rng.uniform(-0.3, 0.3)),
+                z0=z_ego + float(rng.uniform(70, 110)),
+                vx=0.0,
+                vz=-speed,
+                t_start=t,
+                t_end=t + 12.0,
+                moving=True,
+            )
         t += 0.0 if already_there else float(rng.exponential(1.1))
 
     # static objects along the whole drive: parked cars on the left, people standing on the sidewalks
@@ -237,13 +294,34 @@ def plan_road_users(rng: np.random.Generator, seconds: float, ego: EgoTrajectory
         if rng.random() < 0.6:
             cls = "car" if rng.random() < 0.85 else "truck"
             width, _, height, _ = CLASS_GEOMETRY[cls]
-            add(cls=cls, facing="back", width_m=width, height_m=height, x0=-4.5, z0=z, vx=0.0, vz=0.0,
-                t_start=0.0, t_end=seconds + 1.0, moving=False)
+            add(
+                cls=cls,
+                facing="back",
+                width_m=width,
+                height_m=height,
+                x0=-4.5,
+                z0=z,
+                vx=0.0,
+                vz=0.0,
+                t_start=0.0,
+                t_end=seconds + 1.0,
+                moving=False,
+            )
         if rng.random() < 0.3:
             width, _, height, _ = CLASS_GEOMETRY["pedestrian"]
-            add(cls="pedestrian", facing="front", width_m=width, height_m=height,
-                x0=float(rng.choice([-1.0, 1.0]) * rng.uniform(6.5, 10)), z0=z + 3, vx=0.0, vz=0.0,
-                t_start=0.0, t_end=seconds + 1.0, moving=False)
+            add(
+                cls="pedestrian",
+                facing="front",
+                width_m=width,
+                height_m=height,
+                x0=float(rng.choice([-1.0, 1.0]) * rng.uniform(6.5, 10)),
+                z0=z + 3,
+                vx=0.0,
+                vz=0.0,
+                t_start=0.0,
+                t_end=seconds + 1.0,
+                moving=False,
+            )
     return users
 
 

@@ -66,8 +66,12 @@ def random_view(size: tuple[int, int], zoom: tuple[float, float], rng: np.random
     h, w = size
     z = float(rng.uniform(*zoom))
     width, height = float(round(w * z)), float(round(h * z))
-    return View(float(round(rng.uniform(0, w - width) if z < 1 else rng.uniform(w - width, 0))),
-                float(round(rng.uniform(0, h - height) if z < 1 else rng.uniform(h - height, 0))), width, height)
+    return View(
+        float(round(rng.uniform(0, w - width) if z < 1 else rng.uniform(w - width, 0))),
+        float(round(rng.uniform(0, h - height) if z < 1 else rng.uniform(h - height, 0))),
+        width,
+        height,
+    )
 
 
 def view_matrix(view: View, out_hw: tuple[int, int], flip: bool) -> np.ndarray:
@@ -92,8 +96,9 @@ def resample_rgb(rgb: np.ndarray, view: View, out_hw: tuple[int, int], flip: boo
     border = cv2.BORDER_REPLICATE if inside(view, size) else cv2.BORDER_CONSTANT
     out = np.empty((rgb.shape[0], *out_hw, 3), np.uint8)
     for k in range(rgb.shape[0]):
-        cv2.warpAffine(rgb[k], matrix, out_hw[::-1], dst=out[k], flags=cv2.INTER_LINEAR, borderMode=border,
-                       borderValue=FILL_RGB)
+        cv2.warpAffine(
+            rgb[k], matrix, out_hw[::-1], dst=out[k], flags=cv2.INTER_LINEAR, borderMode=border, borderValue=FILL_RGB
+        )
     return out
 
 
@@ -125,8 +130,16 @@ LOWEST_BIT[[((1 << i) * DE_BRUIJN % 2**64) >> 58 for i in range(64)]] = np.arang
 
 
 @njit()
-def _accumulate(src: np.ndarray, words: np.ndarray, y_idx: np.ndarray, y_frac: np.ndarray, x_idx: np.ndarray,
-                x_frac: np.ndarray, box: np.ndarray, acc: np.ndarray) -> None:  # pragma: no cover - compiled
+def _accumulate(
+    src: np.ndarray,
+    words: np.ndarray,
+    y_idx: np.ndarray,
+    y_frac: np.ndarray,
+    x_idx: np.ndarray,
+    x_frac: np.ndarray,
+    box: np.ndarray,
+    acc: np.ndarray,
+) -> None:  # pragma: no cover - compiled
     """acc[oy, ox] = sum of src[y, x] * its fractions in (oy, ox) over the rows box[0]:box[1] and words
     box[2]:box[3] of one plane (the view's part). Only non-zero pixels are visited: all-zero words (`words`: the
     plane's rows as uint64) are skipped, and in a word the non-zero bytes are found by bit arithmetic (no branch
@@ -162,16 +175,32 @@ def _accumulate(src: np.ndarray, words: np.ndarray, y_idx: np.ndarray, y_frac: n
 
 
 @njit()
-def _scatter_counts(src: np.ndarray, words: np.ndarray, y_idx: np.ndarray, y_frac: np.ndarray, x_idx: np.ndarray,
-                    x_frac: np.ndarray, box: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover - compiled
+def _scatter_counts(
+    src: np.ndarray,
+    words: np.ndarray,
+    y_idx: np.ndarray,
+    y_frac: np.ndarray,
+    x_idx: np.ndarray,
+    x_frac: np.ndarray,
+    box: np.ndarray,
+    out: np.ndarray,
+) -> None:  # pragma: no cover - compiled
     for p in range(src.shape[0]):
         _accumulate(src[p], words[p], y_idx, y_frac, x_idx, x_frac, box, out[p])
 
 
 @njit()
-def _scatter_levels(src: np.ndarray, words: np.ndarray, y_idx: np.ndarray, y_frac: np.ndarray, x_idx: np.ndarray,
-                    x_frac: np.ndarray, box: np.ndarray, levels: np.ndarray,
-                    out: np.ndarray) -> None:  # pragma: no cover - compiled
+def _scatter_levels(
+    src: np.ndarray,
+    words: np.ndarray,
+    y_idx: np.ndarray,
+    y_frac: np.ndarray,
+    x_idx: np.ndarray,
+    x_frac: np.ndarray,
+    box: np.ndarray,
+    levels: np.ndarray,
+    out: np.ndarray,
+) -> None:  # pragma: no cover - compiled
     """As _scatter_counts, each plane's counts then turned into event levels by the `levels` table (index =
     floor(count * EVENT_LEVEL_STEPS), clipped), straight into uint8."""
     acc = np.empty((out.shape[1], out.shape[2]), np.float32)
@@ -209,7 +238,7 @@ def _taps(shape: tuple[int, int], view: View, out_hw: tuple[int, int], flip: boo
     t = view.transform(out_hw)
     y_idx, y_frac = _spread(shape[0], view.y0, t.scale_y, out_hw[0])
     x_idx, x_frac = _spread(shape[1] + (-shape[1]) % 8, view.x0, t.scale_x, out_hw[1])
-    x_frac[shape[1]:] = 0
+    x_frac[shape[1] :] = 0
     rows, cols = np.flatnonzero(y_frac.any(axis=1)), np.flatnonzero(x_frac.any(axis=1))
     box = np.array([rows[0], rows[-1] + 1, cols[0] // 8, cols[-1] // 8 + 1] if len(rows) and len(cols) else [0] * 4)
     tables = y_idx, y_frac, (out_hw[1] - 1 - x_idx if flip else x_idx), x_frac, box
@@ -264,9 +293,16 @@ def geometric(clip: Clip, view: View, out_hw: tuple[int, int], flip: bool = Fals
     rgb = resample_rgb(clip.rgb, view, out_hw, flip)
     levels = {name: resample_events(e, view, out_hw, flip) for name, e in clip.event_counts.items()}
     boxes, keep = clip_boxes(transform_boxes(clip.boxes, view, out_hw, flip), out_hw)
-    return InputClip(key=clip.key, rgb=rgb, boxes=boxes[keep].astype(np.float32),
-                     classes=tuple(c for c, k in zip(clip.classes, keep) if k), track_ids=clip.track_ids[keep],
-                     moving=clip.moving[keep], meta=clip.meta, event_levels=levels)
+    return InputClip(
+        key=clip.key,
+        rgb=rgb,
+        boxes=boxes[keep].astype(np.float32),
+        classes=tuple(c for c, k in zip(clip.classes, keep) if k),
+        track_ids=clip.track_ids[keep],
+        moving=clip.moving[keep],
+        meta=clip.meta,
+        event_levels=levels,
+    )
 
 
 def resize(clip: Clip, out_hw: tuple[int, int]) -> InputClip:

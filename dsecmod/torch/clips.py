@@ -59,8 +59,9 @@ class InputClip(ClipBase):
     event_levels: dict[str, np.ndarray]  # window -> (K, C, h, w) uint8 event levels (model.inputs.EVENT_LEVELS)
 
 
-def make_clip(key: str, rgb: np.ndarray, event_counts: dict[str, np.ndarray], labels: dict[str, Any],
-              meta: dict[str, Any]) -> Clip:
+def make_clip(
+    key: str, rgb: np.ndarray, event_counts: dict[str, np.ndarray], labels: dict[str, Any], meta: dict[str, Any]
+) -> Clip:
     """A Clip from its (K, H, W, 3) RGB, window tensors and the labels and meta of `export.sample.clip_labels` /
     `clip_meta`."""
     k = len(rgb)
@@ -70,8 +71,16 @@ def make_clip(key: str, rgb: np.ndarray, event_counts: dict[str, np.ndarray], la
         for i, track in enumerate(labels["track_ids"][frame]):
             row_key = track if track >= 0 else ("untracked", frame, i)
             row = rows.setdefault(row_key, len(rows))
-            entries.append((row, frame, labels["boxes"][frame][i], labels["classes"][frame][i], int(track),
-                            bool(labels["moving"][frame][i])))
+            entries.append(
+                (
+                    row,
+                    frame,
+                    labels["boxes"][frame][i],
+                    labels["classes"][frame][i],
+                    int(track),
+                    bool(labels["moving"][frame][i]),
+                )
+            )
     n = len(rows)
     boxes = np.full((n, k, 4), np.nan, np.float32)
     moving = np.zeros((n, k), bool)
@@ -79,8 +88,16 @@ def make_clip(key: str, rgb: np.ndarray, event_counts: dict[str, np.ndarray], la
     track_ids = np.zeros(n, np.int64)
     for row, frame, box, name, track, is_moving in entries:
         boxes[row, frame], moving[row, frame], classes[row], track_ids[row] = box, is_moving, name, track
-    return Clip(key=key, rgb=rgb, boxes=boxes, classes=tuple(classes), track_ids=track_ids,
-                moving=moving, meta=meta, event_counts=event_counts)
+    return Clip(
+        key=key,
+        rgb=rgb,
+        boxes=boxes,
+        classes=tuple(classes),
+        track_ids=track_ids,
+        moving=moving,
+        meta=meta,
+        event_counts=event_counts,
+    )
 
 
 def sample_rng(seed: int, epoch: int, key: str) -> np.random.Generator:

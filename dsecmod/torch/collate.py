@@ -31,8 +31,10 @@ def class_indices(classes: tuple[str, ...], taxonomy: str) -> np.ndarray:
         return np.zeros(len(classes), np.int64)
     unknown = sorted(set(classes) - set(known))
     if unknown:
-        raise DsecmodError(f"classes {unknown} are not in the model's taxonomy '{taxonomy}' ({', '.join(known)})",
-                           fix="train with taxonomy: moving, or export labels in the model's taxonomy")
+        raise DsecmodError(
+            f"classes {unknown} are not in the model's taxonomy '{taxonomy}' ({', '.join(known)})",
+            fix="train with taxonomy: moving, or export labels in the model's taxonomy",
+        )
     return np.array([known.index(c) for c in classes], np.int64)
 
 
@@ -52,8 +54,10 @@ def event_tensor(events: dict[str, np.ndarray], windows: tuple[str, ...]) -> np.
     """{window: (K, C, H, W) uint8 event levels} -> (K, W_n, C, H, W) uint8 in the model's window order."""
     missing = [w for w in windows if w not in events]
     if missing:
-        raise DsecmodError(f"windows {missing} are not in the clip ({', '.join(events)})",
-                           fix="pass windows= among the exported ones, shortest to longest")
+        raise DsecmodError(
+            f"windows {missing} are not in the clip ({', '.join(events)})",
+            fix="pass windows= among the exported ones, shortest to longest",
+        )
     return np.stack([events[w] for w in windows], axis=1)
 
 
@@ -70,20 +74,30 @@ class ModelInputs:
 
     def __call__(self, clip: Clip, rng: np.random.Generator | None = None) -> dict[str, np.ndarray]:
         size = self.config.input_size
-        resampled = augment(clip, size, self.augment, rng) if self.augment is not None and rng is not None else \
-            resize(clip, size)
+        resampled = (
+            augment(clip, size, self.augment, rng)
+            if self.augment is not None and rng is not None
+            else resize(clip, size)
+        )
         if resampled.K != self.config.K:
-            raise DsecmodError(f"clips of {resampled.K} frames, the model takes K = {self.config.K}",
-                               fix="export shards with --clip equal to the model's K")
+            raise DsecmodError(
+                f"clips of {resampled.K} frames, the model takes K = {self.config.K}",
+                fix="export shards with --clip equal to the model's K",
+            )
         channels = {e.shape[1] for e in resampled.event_levels.values()}
         if channels != {self.config.event_channels}:
-            raise DsecmodError(f"{clip.meta.get('representation')} windows of {sorted(channels)} channels, the model "
-                               f"takes event_channels = {self.config.event_channels}",
-                               fix="set the model config's event_channels to the representation's channels")
+            raise DsecmodError(
+                f"{clip.meta.get('representation')} windows of {sorted(channels)} channels, the model "
+                f"takes event_channels = {self.config.event_channels}",
+                fix="set the model config's event_channels to the representation's channels",
+            )
         keep = target_tracks(resampled, self.moving_only)
         classes = class_indices(tuple(c for c, k in zip(resampled.classes, keep) if k), self.config.taxonomy)
-        return {"rgb": rgb_tensor(resampled.rgb), "events": event_tensor(resampled.event_levels, self.windows),
-                **encode_targets(resampled.boxes[keep].astype(np.float64), classes, self.config)}
+        return {
+            "rgb": rgb_tensor(resampled.rgb),
+            "events": event_tensor(resampled.event_levels, self.windows),
+            **encode_targets(resampled.boxes[keep].astype(np.float64), classes, self.config),
+        }
 
 
 def collate(samples: list[dict[str, np.ndarray]]) -> dict[str, torch.Tensor]:

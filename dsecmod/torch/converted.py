@@ -24,13 +24,20 @@ class ConvertedClips(Dataset[Any]):  # Clips, or what the transform makes of the
     """Every clip of K frames (key frames every `stride` rows) of the labelled sequences under `root` in part
     `part` of split `split` (None: every part). Item i is a Clip, or `transform(clip, rng)`."""
 
-    def __init__(self, root: str | Path, split: str = "dsec-mod", part: str | None = None, clip: int = DEFAULT_CLIP,
-                 stride: int = 1, transform: Transform | None = None, seed: int = 0) -> None:
+    def __init__(
+        self,
+        root: str | Path,
+        split: str = "dsec-mod",
+        part: str | None = None,
+        clip: int = DEFAULT_CLIP,
+        stride: int = 1,
+        transform: Transform | None = None,
+        seed: int = 0,
+    ) -> None:
         found = labelled_sequences(root, split)
         self.sequences = [s for s in found.sequences if part is None or found.parts[s.name] == part]
         self.parts = found.parts
-        self.index = [(i, int(r)) for i, s in enumerate(self.sequences)
-                      for r in key_rows(s.frames.frame, clip, stride)]
+        self.index = [(i, int(r)) for i, s in enumerate(self.sequences) for r in key_rows(s.frames.frame, clip, stride)]
         self.clip, self.transform, self.seed, self.epoch = clip, transform, seed, 0
         self._files: dict[int, h5py.File] = {}
         self._pid = -1
@@ -57,11 +64,15 @@ class ConvertedClips(Dataset[Any]):  # Clips, or what the transform makes of the
         table, meta = self._labels[i]
         taxonomy = meta.taxonomy if meta else "dsec-mod"
         f = self._events_file(i)
-        events = {w: f[w][row:row + self.clip] for w in sorted(seq.window_names)}
+        events = {w: f[w][row : row + self.clip] for w in sorted(seq.window_names)}
         frames = seq.frames.frame[rows]
-        return make_clip(sample_key(seq.name, int(frames[0])), np.stack([seq.rgb(int(r)) for r in rows]), events,
-                         clip_labels(table, frames, taxonomy), sample_meta(seq, self.parts[seq.name], rows,
-                                                                       seq.window_names))
+        return make_clip(
+            sample_key(seq.name, int(frames[0])),
+            np.stack([seq.rgb(int(r)) for r in rows]),
+            events,
+            clip_labels(table, frames, taxonomy),
+            sample_meta(seq, self.parts[seq.name], rows, seq.window_names),
+        )
 
     def __getitem__(self, item: int) -> Any:
         clip = self.clip_at(item)

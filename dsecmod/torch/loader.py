@@ -31,8 +31,10 @@ def keep_freed_memory() -> bool:
     (~5 % of the loader's throughput, bench_loader.py). Only in worker processes (a process-wide setting); a no-op
     where the C library is not glibc. Whether it was applied."""
     mallopt = getattr(ctypes.CDLL(None), "mallopt", None) if sys.platform.startswith("linux") else None
-    return mallopt is not None and all(mallopt(param, value) == 1 for param, value in (
-        (M_MMAP_THRESHOLD, KEEP_BYTES), (M_TRIM_THRESHOLD, 2 * KEEP_BYTES)))
+    return mallopt is not None and all(
+        mallopt(param, value) == 1
+        for param, value in ((M_MMAP_THRESHOLD, KEEP_BYTES), (M_TRIM_THRESHOLD, 2 * KEEP_BYTES))
+    )
 
 
 class ClipLoader(DataLoader[Any]):
@@ -57,5 +59,12 @@ def worker_error(message: str) -> DsecmodError:
 
 def make_loader(dataset: Dataset[Any], batch_size: int, workers: int = 2, **kwargs: Any) -> ClipLoader:
     """A DataLoader of model batches over a dataset whose transform is `collate.ModelInputs`."""
-    return ClipLoader(dataset, batch_size=batch_size, num_workers=workers, collate_fn=collate,
-                      worker_init_fn=worker_init if workers else None, persistent_workers=workers > 0, **kwargs)
+    return ClipLoader(
+        dataset,
+        batch_size=batch_size,
+        num_workers=workers,
+        collate_fn=collate,
+        worker_init_fn=worker_init if workers else None,
+        persistent_workers=workers > 0,
+        **kwargs,
+    )

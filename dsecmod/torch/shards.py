@@ -41,15 +41,27 @@ class ShardDataset(IterableDataset[Any]):  # Clips, or what the transform makes 
     process that iterates: persistent DataLoader workers (`make_loader`'s), which a `set_epoch` in the main process
     cannot reach, move on to a new order and new augmentations each epoch all the same."""
 
-    def __init__(self, folder: str | Path, split: str, transform: Transform | None = None, shuffle: bool = False,
-                 buffer: int = 64, seed: int = 0, rank: int | None = None, world_size: int | None = None,
-                 verify: bool = True) -> None:
+    def __init__(
+        self,
+        folder: str | Path,
+        split: str,
+        transform: Transform | None = None,
+        shuffle: bool = False,
+        buffer: int = 64,
+        seed: int = 0,
+        rank: int | None = None,
+        world_size: int | None = None,
+        verify: bool = True,
+    ) -> None:
         super().__init__()
         self.folder = Path(folder)
         manifest = load_manifest(self.folder)
         if split not in manifest.splits:
-            raise DsecmodError(f"split '{split}' is not in this export (it has {', '.join(manifest.splits)})",
-                               self.folder / MANIFEST, "choose one of its splits, or export with that split")
+            raise DsecmodError(
+                f"split '{split}' is not in this export (it has {', '.join(manifest.splits)})",
+                self.folder / MANIFEST,
+                "choose one of its splits, or export with that split",
+            )
         self.layout = manifest.sample
         self.shards: list[ShardEntry] = [e for e in shard_entries(self.folder, manifest) if e.split == split]
         for entry in self.shards:  # sizes only (a stat each): a cut shard is named here, not in a loader worker
@@ -118,5 +130,3 @@ def shuffle_buffer(items: Iterator[T], size: int, rng: np.random.Generator) -> I
             yield buffer.pop(int(rng.integers(len(buffer))))
     while buffer:
         yield buffer.pop(int(rng.integers(len(buffer))))
-
-

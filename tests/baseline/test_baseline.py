@@ -23,8 +23,23 @@ train: {lr: 1.0e-3, lr_steps: [50], epochs: 2, batch_size: 2, crop_size: [32, 64
 @pytest.fixture(scope="module")
 def shards(converted_root: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("shards")
-    assert main(["export", "shards", str(converted_root), "--out", str(out), "--split", "synthetic", "--stride", "2",
-                 "--quiet"]) == 0
+    assert (
+        main(
+            [
+                "export",
+                "shards",
+                str(converted_root),
+                "--out",
+                str(out),
+                "--split",
+                "synthetic",
+                "--stride",
+                "2",
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     return out
 
 
@@ -46,11 +61,25 @@ def test_list_names_every_model(capsys: pytest.CaptureFixture[str]) -> None:
     assert all(f"\n{name} " in out for name in MODELS)
 
 
-def test_train_resume_predict_eval(shards: Path, config: Path, converted_root: Path, tmp_path: Path,
-                                   capsys: pytest.CaptureFixture[str]) -> None:
+def test_train_resume_predict_eval(
+    shards: Path, config: Path, converted_root: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     run = tmp_path / "run"
-    train = ["baseline", "train", "--shards", str(shards), "--model", "renet", "--train-config", str(config),
-             "--out", str(run), "--workers", "0", "--quiet"]
+    train = [
+        "baseline",
+        "train",
+        "--shards",
+        str(shards),
+        "--model",
+        "renet",
+        "--train-config",
+        str(config),
+        "--out",
+        str(run),
+        "--workers",
+        "0",
+        "--quiet",
+    ]
     assert main([*train, "--max-steps", "3"]) == 0
     first = losses(run)
     assert [int(r["step"]) for r in first] == [1, 2, 3]
@@ -78,8 +107,25 @@ def test_train_resume_predict_eval(shards: Path, config: Path, converted_root: P
     assert np.all(tubelets["boxes"][..., 2] <= 640) and np.all(detections["y2"] <= 480)
 
     capsys.readouterr()
-    assert main(["baseline", "eval", str(run), "--data", str(shards), "--gt", str(converted_root), "--split",
-                 "synthetic", "--json", str(tmp_path / "eval.json"), "--quiet"]) == 0
+    assert (
+        main(
+            [
+                "baseline",
+                "eval",
+                str(run),
+                "--data",
+                str(shards),
+                "--gt",
+                str(converted_root),
+                "--split",
+                "synthetic",
+                "--json",
+                str(tmp_path / "eval.json"),
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     out = capsys.readouterr().out
     assert "F-mAP@0.5" in out and "night" in out and (tmp_path / "eval.json").is_file()
 
@@ -87,27 +133,70 @@ def test_train_resume_predict_eval(shards: Path, config: Path, converted_root: P
 def test_train_with_workers_runs_every_epoch(shards: Path, config: Path, tmp_path: Path) -> None:
     """One loader for the run, its persistent workers: the schedule's two epochs are two full passes."""
     run = tmp_path / "run"
-    assert main(["baseline", "train", "--shards", str(shards), "--model", "rgb-only", "--train-config", str(config),
-                 "--out", str(run), "--workers", "2", "--quiet"]) == 0
+    assert (
+        main(
+            [
+                "baseline",
+                "train",
+                "--shards",
+                str(shards),
+                "--model",
+                "rgb-only",
+                "--train-config",
+                str(config),
+                "--out",
+                str(run),
+                "--workers",
+                "2",
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     rows = losses(run)
     per_epoch = -(-load_manifest(shards).splits["train"].samples // 2)  # batch 2
     assert [int(r["step"]) for r in rows] == list(range(1, 2 * per_epoch + 1))
     assert [int(r["epoch"]) for r in rows] == [0] * per_epoch + [1] * per_epoch
 
 
-def test_the_same_seed_gives_the_same_weights(shards: Path, config: Path, tmp_path: Path,
-                                              capsys: pytest.CaptureFixture[str]) -> None:
+def test_the_same_seed_gives_the_same_weights(
+    shards: Path, config: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     """Training is deterministic on the CPU: the same seed (and workers) gives bit-identical weights and losses,
     shuffled and augmented data included; another seed does not. The peak memory is reported."""
     import torch
 
     def run(name: str, seed: int) -> dict:
         out = tmp_path / name
-        assert main(["baseline", "train", "--shards", str(shards), "--model", "renet", "--train-config", str(config),
-                     "--out", str(out), "--workers", "1", "--seed", str(seed), "--max-steps", "4", "--quiet"]) == 0
+        assert (
+            main(
+                [
+                    "baseline",
+                    "train",
+                    "--shards",
+                    str(shards),
+                    "--model",
+                    "renet",
+                    "--train-config",
+                    str(config),
+                    "--out",
+                    str(out),
+                    "--workers",
+                    "1",
+                    "--seed",
+                    str(seed),
+                    "--max-steps",
+                    "4",
+                    "--quiet",
+                ]
+            )
+            == 0
+        )
         assert "peak memory" in capsys.readouterr().out
-        return {"weights": load_checkpoint(out / "checkpoint.pt").model.state_dict(),
-                "losses": [{k: v for k, v in r.items() if k != "seconds"} for r in losses(out)]}
+        return {
+            "weights": load_checkpoint(out / "checkpoint.pt").model.state_dict(),
+            "losses": [{k: v for k, v in r.items() if k != "seconds"} for r in losses(out)],
+        }
 
     first, again, other = run("a", 3), run("b", 3), run("c", 4)
     assert first["losses"] == again["losses"] != other["losses"]
@@ -116,14 +205,54 @@ def test_the_same_seed_gives_the_same_weights(shards: Path, config: Path, tmp_pa
 
 
 def test_bad_inputs(tmp_path: Path, config: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["baseline", "train", "--shards", str(tmp_path / "none"), "--model", "renet", "--out",
-                 str(tmp_path / "run")]) == 1
+    assert (
+        main(
+            [
+                "baseline",
+                "train",
+                "--shards",
+                str(tmp_path / "none"),
+                "--model",
+                "renet",
+                "--out",
+                str(tmp_path / "run"),
+            ]
+        )
+        == 1
+    )
     assert "shards folder not found" in capsys.readouterr().err
-    assert main(["baseline", "train", "--shards", str(tmp_path), "--model", "nonet", "--train-config", str(config),
-                 "--out", str(tmp_path / "run")]) == 1
+    assert (
+        main(
+            [
+                "baseline",
+                "train",
+                "--shards",
+                str(tmp_path),
+                "--model",
+                "nonet",
+                "--train-config",
+                str(config),
+                "--out",
+                str(tmp_path / "run"),
+            ]
+        )
+        == 1
+    )
     assert "unknown model 'nonet'" in capsys.readouterr().err
-    assert main(["baseline", "predict", str(tmp_path / "missing"), "--data", str(tmp_path), "--out",
-                 str(tmp_path / "p.csv")]) == 1
+    assert (
+        main(
+            [
+                "baseline",
+                "predict",
+                str(tmp_path / "missing"),
+                "--data",
+                str(tmp_path),
+                "--out",
+                str(tmp_path / "p.csv"),
+            ]
+        )
+        == 1
+    )
     assert "checkpoint not found" in capsys.readouterr().err
 
 

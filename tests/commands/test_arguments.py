@@ -9,8 +9,10 @@ from dsecmod.commands.arguments import frame_range, name_list
 from dsecmod.errors import DsecmodError
 
 
-@pytest.mark.parametrize(("text", "expected"), [("3:7", slice(3, 7)), (":5", slice(None, 5)), ("50:", slice(50, None)),
-                                                 (None, None), ("", None)])
+@pytest.mark.parametrize(
+    ("text", "expected"),
+    [("3:7", slice(3, 7)), (":5", slice(None, 5)), ("50:", slice(50, None)), (None, None), ("", None)],
+)
 def test_frame_range(text: str | None, expected: slice | None) -> None:
     assert frame_range(text) == expected
 
@@ -25,19 +27,35 @@ def test_name_list_drops_blanks() -> None:
     assert name_list(" a,b,, c ") == ("a", "b", "c")
 
 
-@pytest.mark.parametrize(("argv", "dest", "value", "new"), [
-    (["export", "shards", "c", "--out", "o", "--split", "synthetic"], "split_file", "synthetic", "--split-file"),
-    (["eval", "--pred", "p", "--gt", "g", "--split", "test"], "part", "test", "--part"),
-    (["convert", "s", "--out", "o", "--config", "c.yaml"], "convert_config", "c.yaml", "--convert-config"),
-    (["baseline", "train", "--shards", "s", "--model", "renet", "--out", "o", "--config", "cpu-fast"],
-     "train_config", "cpu-fast", "--train-config"),
-    (["baseline", "train", "--shards", "s", "--model", "renet", "--out", "o", "--workers", "2"],
-     "loader_workers", 2, "--loader-workers"),
-    (["baseline", "eval", "r", "--data", "d", "--gt", "g", "--split", "synthetic"], "split_file", "synthetic",
-     "--split-file"),
-])
-def test_old_spellings_still_work_and_say_the_new_one(argv: list[str], dest: str, value: object, new: str,
-                                                      capsys: pytest.CaptureFixture[str]) -> None:
+@pytest.mark.parametrize(
+    ("argv", "dest", "value", "new"),
+    [
+        (["export", "shards", "c", "--out", "o", "--split", "synthetic"], "split_file", "synthetic", "--split-file"),
+        (["eval", "--pred", "p", "--gt", "g", "--split", "test"], "part", "test", "--part"),
+        (["convert", "s", "--out", "o", "--config", "c.yaml"], "convert_config", "c.yaml", "--convert-config"),
+        (
+            ["baseline", "train", "--shards", "s", "--model", "renet", "--out", "o", "--config", "cpu-fast"],
+            "train_config",
+            "cpu-fast",
+            "--train-config",
+        ),
+        (
+            ["baseline", "train", "--shards", "s", "--model", "renet", "--out", "o", "--workers", "2"],
+            "loader_workers",
+            2,
+            "--loader-workers",
+        ),
+        (
+            ["baseline", "eval", "r", "--data", "d", "--gt", "g", "--split", "synthetic"],
+            "split_file",
+            "synthetic",
+            "--split-file",
+        ),
+    ],
+)
+def test_old_spellings_still_work_and_say_the_new_one(
+    argv: list[str], dest: str, value: object, new: str, capsys: pytest.CaptureFixture[str]
+) -> None:
     parser = build_parser()
     args = parser.parse_args(argv)
     assert getattr(args, dest) == value
@@ -80,6 +98,7 @@ def test_every_option_a_message_names_exists() -> None:
         for number, line in enumerate(path.read_text().splitlines(), 1):
             if "deprecated_alias(" in line:
                 continue
-            stale += [f"{path.name}:{number}: {m}" for m in re.findall(r"(?<![\w-])--[a-z][a-z0-9-]*", line)
-                      if m not in known]
+            stale += [
+                f"{path.name}:{number}: {m}" for m in re.findall(r"(?<![\w-])--[a-z][a-z0-9-]*", line) if m not in known
+            ]
     assert stale == []

@@ -31,8 +31,16 @@ def test_the_demo_runs_end_to_end_and_says_where_to_look(tmp_path: Path, capsys:
     for i, argv in enumerate(plan, 1):  # every step announced as its command, in order
         assert f"[{i}/{len(plan)}] $ dsecmod {shlex.join(argv)}" in text
     assert f"rerun {out}/synth_night.rrd" in text and "F-mAP@0.5" in text
-    for made in ("dsec/synth_day/download.json", "dsec/synth_night/events/left/events.h5", "synth_night.rrd", "synth_night_pred.rrd", "shards/index.json", "renet/DSEC-GT.pkl",
-                 "runs/renet/checkpoint.pt", "preview_night/synth_night.mp4"):
+    for made in (
+        "dsec/synth_day/download.json",
+        "dsec/synth_night/events/left/events.h5",
+        "synth_night.rrd",
+        "synth_night_pred.rrd",
+        "shards/index.json",
+        "renet/DSEC-GT.pkl",
+        "runs/renet/checkpoint.pt",
+        "preview_night/synth_night.mp4",
+    ):
         assert (out / made).is_file(), made
     assert json.loads((out / "eval_renet.json").read_text())["settings"]["nms"] == "soft"
     # a rerun keeps the sequences and skips what is done

@@ -29,11 +29,13 @@ def dsec_mod_mirror(mirror: Path, root: Path) -> Path:
 
 
 def test_dry_run_lists_every_file_with_its_size_and_fetches_nothing(
-        mirror: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    mirror: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     root = dsec_mod_mirror(mirror, tmp_path / "mirror")
     with serving(root) as server:
-        status = dsecmod(["download", "dsec-mod", "--out", str(tmp_path / "dsec"), "--base-url", server.url,
-                          "--dry-run"])
+        status = dsecmod(
+            ["download", "dsec-mod", "--out", str(tmp_path / "dsec"), "--base-url", server.url, "--dry-run"]
+        )
         served = sum(server.served.values())
     out = capsys.readouterr().out
     assert status == 0 and served == 0  # HEAD requests only
@@ -45,8 +47,9 @@ def test_dry_run_lists_every_file_with_its_size_and_fetches_nothing(
     assert not any((tmp_path / "dsec").iterdir())
 
 
-def test_a_folder_dsecmod_did_not_write_is_refused(mirror: Path, tmp_path: Path,
-                                                   capsys: pytest.CaptureFixture[str]) -> None:
+def test_a_folder_dsecmod_did_not_write_is_refused(
+    mirror: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     (tmp_path / "synth_day").mkdir()
     (tmp_path / "synth_day" / "mine.txt").write_text("a user's file")
     with serving(mirror) as server:
@@ -56,22 +59,40 @@ def test_a_folder_dsecmod_did_not_write_is_refused(mirror: Path, tmp_path: Path,
 
 
 def test_serve_and_download_through_the_cli(mirror: Path, synth_day: Path, tmp_path: Path) -> None:
-    server = subprocess.Popen([sys.executable, "-m", "dsecmod", "mirror", "serve", str(mirror), "--port", "0"],
-                              stdout=subprocess.PIPE, text=True)
+    server = subprocess.Popen(
+        [sys.executable, "-m", "dsecmod", "mirror", "serve", str(mirror), "--port", "0"],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
     try:
         line = server.stdout.readline() if server.stdout else ""
         url = re.search(r"http://127\.0\.0\.1:\d+", line)
         assert url, line
-        result = subprocess.run([sys.executable, "-m", "dsecmod", "download", "train/synth_day", "--out",
-                                 str(tmp_path), "--base-url", url[0], "--keep-zips"], capture_output=True, text=True)
+        result = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "dsecmod",
+                "download",
+                "train/synth_day",
+                "--out",
+                str(tmp_path),
+                "--base-url",
+                url[0],
+                "--keep-zips",
+            ],
+            capture_output=True,
+            text=True,
+        )
     finally:
         server.terminate()
         server.wait(10)
     assert result.returncode == 0, result.stderr
     assert "synth_day" in result.stdout and "5/5 files" in result.stdout and "complete" in result.stdout
     assert len(list((tmp_path / "synth_day" / "download").glob("*.zip"))) == 3  # --keep-zips
-    info = subprocess.run([sys.executable, "-m", "dsecmod", "info", str(tmp_path / "synth_day")], capture_output=True,
-                          text=True)
+    info = subprocess.run(
+        [sys.executable, "-m", "dsecmod", "info", str(tmp_path / "synth_day")], capture_output=True, text=True
+    )
     assert info.returncode == 0, info.stdout
     assert f"download    complete: 5 of 5 files from {url[0]}" in info.stdout
 
@@ -79,5 +100,10 @@ def test_serve_and_download_through_the_cli(mirror: Path, synth_day: Path, tmp_p
 def test_pack_writes_the_server_layout(synth_day: Path, tmp_path: Path) -> None:
     assert dsecmod(["mirror", "pack", str(synth_day), "--out", str(tmp_path), "--part", "test", "--nested"]) == 0
     names = sorted(p.name for p in (tmp_path / "test" / "synth_day").iterdir())
-    assert names == ["synth_day_calibration.zip", "synth_day_events_left.zip", "synth_day_image_exposure_timestamps_left.txt",
-                     "synth_day_image_timestamps.txt", "synth_day_images_rectified_left.zip"]
+    assert names == [
+        "synth_day_calibration.zip",
+        "synth_day_events_left.zip",
+        "synth_day_image_exposure_timestamps_left.txt",
+        "synth_day_image_timestamps.txt",
+        "synth_day_images_rectified_left.zip",
+    ]

@@ -28,8 +28,12 @@ def import_graph() -> dict[str, set[str]]:
     graph: dict[str, set[str]] = {}
     for name, path in modules.items():
         tree = ast.parse(path.read_text())
-        skipped = {id(n) for node in ast.walk(tree) if isinstance(node, ast.If) and "TYPE_CHECKING" in
-                   ast.unparse(node.test) for n in ast.walk(node)}
+        skipped = {
+            id(n)
+            for node in ast.walk(tree)
+            if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test)
+            for n in ast.walk(node)
+        }
         package = name if path.name == "__init__.py" else name.rpartition(".")[0]
         targets: set[str] = set()
         for node in ast.walk(tree):
@@ -88,7 +92,7 @@ def layer(module: str) -> str:
 def documented_layers() -> dict[str, int]:
     """Unit -> layer, from the table under the `layers` marker of docs/architecture.md."""
     text = (ROOT / "docs" / "architecture.md").read_text()
-    table = text[text.index("<!-- layers:"):].split("\n\n")[0]
+    table = text[text.index("<!-- layers:") :].split("\n\n")[0]
     layers = {}
     for number, units in re.findall(r"^\| (\d+) \| ([^|]+) \|", table, re.M):
         for unit in re.findall(r"`([^`]+)`", units):
@@ -101,9 +105,12 @@ def test_every_import_goes_down_the_documented_layers() -> None:
     graph = import_graph()
     units = {layer(m) for m in graph} - {"dsecmod"}
     assert units == set(layers), "docs/architecture.md's layer table lists every unit, and only those"
-    upward = sorted(f"{m} -> {t}" for m, targets in graph.items() for t in targets
-                    if layer(m) != "dsecmod" and layer(t) not in (layer(m), "dsecmod")
-                    and layers[layer(t)] >= layers[layer(m)])
+    upward = sorted(
+        f"{m} -> {t}"
+        for m, targets in graph.items()
+        for t in targets
+        if layer(m) != "dsecmod" and layer(t) not in (layer(m), "dsecmod") and layers[layer(t)] >= layers[layer(m)]
+    )
     assert upward == []
 
 
@@ -120,9 +127,11 @@ def test_packages_form_layers_without_cycles() -> None:
 
 
 def test_no_library_module_imports_a_command() -> None:
-    offenders = {m: sorted(t for t in targets if t.startswith("dsecmod.commands"))
-                 for m, targets in import_graph().items()
-                 if not m.startswith("dsecmod.commands") and m != "dsecmod.__main__"}
+    offenders = {
+        m: sorted(t for t in targets if t.startswith("dsecmod.commands"))
+        for m, targets in import_graph().items()
+        if not m.startswith("dsecmod.commands") and m != "dsecmod.__main__"
+    }
     assert {m: t for m, t in offenders.items() if t} == {}
 
 
@@ -134,8 +143,10 @@ def test_the_cycle_finder_finds_a_cycle() -> None:
 def test_the_command_line_starts_without_heavy_libraries(argv: list[str]) -> None:
     """Building the parser and answering --help / --version imports none of HEAVY (the start-up budget; timed by
     tools/bench/bench_startup.py)."""
-    code = ("import sys\nfrom dsecmod.commands import main\ntry:\n    main(sys.argv[1:])\nexcept SystemExit:\n    pass\n"
-            f"print(sorted(m for m in {HEAVY!r} if m in sys.modules))")
+    code = (
+        "import sys\nfrom dsecmod.commands import main\ntry:\n    main(sys.argv[1:])\nexcept SystemExit:\n    pass\n"
+        f"print(sorted(m for m in {HEAVY!r} if m in sys.modules))"
+    )
     result = subprocess.run([sys.executable, "-c", code, *argv], capture_output=True, text=True, cwd=ROOT)
     assert result.returncode == 0, result.stderr
     assert result.stdout.strip().splitlines()[-1] == "[]"

@@ -20,8 +20,13 @@ def test_dsec_mod_sets_name_its_16_sequences_in_their_dsec_folders() -> None:
     assert sets["dsec-mod"] == split.sequences["train"] + split.sequences["test"] and len(sets["dsec-mod"]) == 16
     test = {r.name: r.part for r in resolve(["dsec-mod-test"])}
     # four DSEC-MOD test sequences are DSEC test sequences, zurich_city_09_b a DSEC train one
-    assert test == {"zurich_city_09_b": "train", "zurich_city_13_a": "test", "zurich_city_13_b": "test",
-                    "zurich_city_14_b": "test", "zurich_city_14_c": "test"}
+    assert test == {
+        "zurich_city_09_b": "train",
+        "zurich_city_13_a": "test",
+        "zurich_city_13_b": "test",
+        "zurich_city_14_b": "test",
+        "zurich_city_14_c": "test",
+    }
     assert "synthetic" not in sets  # its names are no DSEC sequences
 
 
@@ -31,8 +36,10 @@ def test_resolve_keeps_order_and_each_sequence_once() -> None:
     assert names[-1] == "my_seq" and len(names) == 6
 
 
-@pytest.mark.parametrize("name,nearest", [("zurich_city_13", "zurich_city_13_a"), ("dsec-mod-tset", "dsec-mod-test"),
-                                          ("interlaken_00c", "interlaken_00_c")])
+@pytest.mark.parametrize(
+    "name,nearest",
+    [("zurich_city_13", "zurich_city_13_a"), ("dsec-mod-tset", "dsec-mod-test"), ("interlaken_00c", "interlaken_00_c")],
+)
 def test_unknown_name_suggests_the_nearest(name: str, nearest: str) -> None:
     with pytest.raises(DsecmodError, match=f"unknown sequence '{name}'") as info:
         resolve([name])
@@ -49,7 +56,10 @@ def test_url_layout_and_base_from_the_environment(monkeypatch: pytest.MonkeyPatc
     request = resolve(["zurich_city_09_b"])[0]
     monkeypatch.delenv(BASE_URL_ENV, raising=False)
     assert base_url(None) == OFFICIAL_URL
-    assert request.url(base_url(None), FILES[1]) == f"{OFFICIAL_URL}/train/zurich_city_09_b/zurich_city_09_b_events_left.zip"
+    assert (
+        request.url(base_url(None), FILES[1])
+        == f"{OFFICIAL_URL}/train/zurich_city_09_b/zurich_city_09_b_events_left.zip"
+    )
     monkeypatch.setenv(BASE_URL_ENV, "http://mirror.lab:8000/dsec/")
     assert request.url(base_url(None), FILES[0]).startswith("http://mirror.lab:8000/dsec/train/zurich_city_09_b/")
     assert base_url("https://other/") == "https://other/"
@@ -59,6 +69,11 @@ def test_url_layout_and_base_from_the_environment(monkeypatch: pytest.MonkeyPatc
 
 def test_the_five_files_and_nothing_else() -> None:
     suffixes = {f.suffix for f in FILES}
-    assert suffixes == {"events_left.zip", "images_rectified_left.zip", "calibration.zip", "image_timestamps.txt",
-                        "image_exposure_timestamps_left.txt"}
+    assert suffixes == {
+        "events_left.zip",
+        "images_rectified_left.zip",
+        "calibration.zip",
+        "image_timestamps.txt",
+        "image_exposure_timestamps_left.txt",
+    }
     assert not any("right" in s or "disparity" in s or "flow" in s for s in suffixes)

@@ -11,14 +11,22 @@ from dsecmod.download.unpack import members, placement, unpack
 from dsecmod.errors import DsecmodError
 
 
-@pytest.mark.parametrize("member,target", [
-    ("events.h5", "events/left/events.h5"),
-    ("zurich_city_13_a_events_left/rectify_map.h5", "events/left/rectify_map.h5"),
-    ("a/b/000042.png", "images/left/rectified/000042.png"),
-    ("calibration\\cam_to_cam.yaml", "calibration/cam_to_cam.yaml"),
-    ("../../etc/passwd", None), ("../events.h5x", None), ("000042.png.exe", None), ("00042.png", None),
-    ("disparity/000000.png_", None), ("timestamps.txt", None), ("x/synth.yaml", "synth.yaml"),
-])
+@pytest.mark.parametrize(
+    "member,target",
+    [
+        ("events.h5", "events/left/events.h5"),
+        ("zurich_city_13_a_events_left/rectify_map.h5", "events/left/rectify_map.h5"),
+        ("a/b/000042.png", "images/left/rectified/000042.png"),
+        ("calibration\\cam_to_cam.yaml", "calibration/cam_to_cam.yaml"),
+        ("../../etc/passwd", None),
+        ("../events.h5x", None),
+        ("000042.png.exe", None),
+        ("00042.png", None),
+        ("disparity/000000.png_", None),
+        ("timestamps.txt", None),
+        ("x/synth.yaml", "synth.yaml"),
+    ],
+)
 def test_placement_by_name(member: str, target: str | None) -> None:
     assert placement(member) == target
 
@@ -31,8 +39,10 @@ def make_zip(path: Path, entries: dict[str, bytes]) -> Path:
 
 
 def test_members_under_a_folder_land_in_the_layout(tmp_path: Path) -> None:
-    archive = make_zip(tmp_path / "x_images_rectified_left.zip",
-                       {"x_images/000000.png": b"a", "x_images/000001.png": b"b", "x_images/": b"", "notes.md": b"n"})
+    archive = make_zip(
+        tmp_path / "x_images_rectified_left.zip",
+        {"x_images/000000.png": b"a", "x_images/000001.png": b"b", "x_images/": b"", "notes.md": b"n"},
+    )
     seq = tmp_path / "seq"
     recorded: list[list[str]] = []
     outputs = unpack(archive, seq, recorded.append)

@@ -88,8 +88,19 @@ def test_window_equals_brute_force(event_file: tuple[Path, Events], a: int, leng
 
 @pytest.mark.parametrize(
     "a, b",
-    [(0, 1), (-10**9, 10**12), (39_999, 55_001), (40_000, 55_000), (119_999, 10**9), (120_000, 130_000),
-     (5_000, 5_000), (7_000, 6_000), (-500, 0), (1_000, 2_000), (999, 1_001)],
+    [
+        (0, 1),
+        (-(10**9), 10**12),
+        (39_999, 55_001),
+        (40_000, 55_000),
+        (119_999, 10**9),
+        (120_000, 130_000),
+        (5_000, 5_000),
+        (7_000, 6_000),
+        (-500, 0),
+        (1_000, 2_000),
+        (999, 1_001),
+    ],
 )
 def test_window_edges_and_empty(event_file: tuple[Path, Events], a: int, b: int) -> None:
     path, events = event_file

@@ -17,25 +17,28 @@ from dsecmod.errors import DsecmodError
 def images() -> list[np.ndarray]:
     rng = np.random.default_rng(0)
     ramp = np.broadcast_to(np.arange(640, dtype=np.uint8)[None, :, None], (480, 640, 3))
-    return [rng.integers(0, 256, (480, 640, 3), dtype=np.uint8),  # incompressible
-            np.ascontiguousarray(ramp),  # every UP difference 0
-            np.zeros((1, 1, 3), np.uint8),
-            rng.integers(0, 256, (7, 13, 3), dtype=np.uint8),
-            rng.integers(0, 256, (300, 400, 3), dtype=np.uint8)[::2, ::3]]  # a strided view
+    return [
+        rng.integers(0, 256, (480, 640, 3), dtype=np.uint8),  # incompressible
+        np.ascontiguousarray(ramp),  # every UP difference 0
+        np.zeros((1, 1, 3), np.uint8),
+        rng.integers(0, 256, (7, 13, 3), dtype=np.uint8),
+        rng.integers(0, 256, (300, 400, 3), dtype=np.uint8)[::2, ::3],
+    ]  # a strided view
 
 
 @pytest.mark.parametrize("index", range(5))
 def test_png_is_lossless_and_well_formed(index: int) -> None:
     rgb = images()[index]
     data = encode_png(rgb)
-    assert np.array_equal(cv2.cvtColor(cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR),
-                                       cv2.COLOR_BGR2RGB), rgb)
+    assert np.array_equal(
+        cv2.cvtColor(cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB), rgb
+    )
     assert data[:8] == b"\x89PNG\r\n\x1a\n"
     offset, kinds = 8, []
     while offset < len(data):  # every chunk's CRC, as a strict reader checks it
-        (length,), kind = struct.unpack(">I", data[offset:offset + 4]), data[offset + 4:offset + 8]
-        body = data[offset + 8:offset + 8 + length]
-        assert struct.unpack(">I", data[offset + 8 + length:offset + 12 + length])[0] == zlib.crc32(kind + body)
+        (length,), kind = struct.unpack(">I", data[offset : offset + 4]), data[offset + 4 : offset + 8]
+        body = data[offset + 8 : offset + 8 + length]
+        assert struct.unpack(">I", data[offset + 8 + length : offset + 12 + length])[0] == zlib.crc32(kind + body)
         kinds.append(kind)
         offset += 12 + length
     assert kinds == [b"IHDR", b"IDAT", b"IEND"]
@@ -59,8 +62,9 @@ def test_written_files_read_back(tmp_path: Path) -> None:
     assert (tmp_path / "rgb.png").read_bytes() == (tmp_path / "bgr.png").read_bytes()
 
 
-@pytest.mark.parametrize("bad", [np.zeros((4, 4), np.uint8), np.zeros((4, 4, 4), np.uint8),
-                                 np.zeros((4, 4, 3), np.uint16)])
+@pytest.mark.parametrize(
+    "bad", [np.zeros((4, 4), np.uint8), np.zeros((4, 4, 4), np.uint8), np.zeros((4, 4, 3), np.uint16)]
+)
 def test_not_rgb_is_a_clear_error(bad: np.ndarray, tmp_path: Path) -> None:
     with pytest.raises(DsecmodError, match="not \\(H, W, 3\\) uint8"):
         write_rgb_png(tmp_path / "x.png", bad)

@@ -28,8 +28,14 @@ def test_rebuilt_map_agrees_with_cv2_undistort_points(realdata: Path, folder: st
     reference = cv2.undistortPoints(points, raw.K, raw.distortion, R=calib.R_rect["R_rect0"], P=rect.K)
     np.testing.assert_allclose(rectify.xy, reference.reshape(480, 640, 2), atol=2e-3)
     # and it inverts the forward distortion model exactly: rectified -> raw gives the pixel back
-    u, v = project_rectified_to_raw(rectify.xy[..., 0].astype(float), rectify.xy[..., 1].astype(float), rect.K,
-                                    calib.R_rect["R_rect0"], raw.K, raw.distortion)
+    u, v = project_rectified_to_raw(
+        rectify.xy[..., 0].astype(float),
+        rectify.xy[..., 1].astype(float),
+        rect.K,
+        calib.R_rect["R_rect0"],
+        raw.K,
+        raw.distortion,
+    )
     assert np.abs(u - xs).max() < 1e-3 and np.abs(v - ys).max() < 1e-3
 
 

@@ -18,6 +18,7 @@ CLASSES = ("car", "pedestrian")
 
 # --- the reference: ACT's rules written out one step at a time --------------------------------------------------
 
+
 def ref_iou(a: list[float], b: list[float]) -> float:
     w = min(a[2], b[2]) - max(a[0], b[0]) + 1
     h = min(a[3], b[3]) - max(a[1], b[1]) + 1
@@ -36,8 +37,9 @@ def ref_ap(outcomes: list[bool], n_gt: int) -> float:
     return sum((r1 - r0) * (p1 + p0) / 2 for (p0, r0), (p1, r1) in zip(points, points[1:]))
 
 
-def ref_nms(items: list[tuple[float, list[list[float]]]], threshold: float, top_k: int | None = None,
-            mode: str = "soft") -> list:
+def ref_nms(
+    items: list[tuple[float, list[list[float]]]], threshold: float, top_k: int | None = None, mode: str = "soft"
+) -> list:
     """items (score, K boxes), the paper's written protocol: walk by falling score; the current top item is kept;
     each later item whose IoU summed over the K frames with it exceeds threshold * K leaves the walk, its score
     times (1 - summed IoU) (soft) or dropped (hard); then sort by the new scores and keep the top k."""
@@ -65,8 +67,11 @@ def ref_frame_nms(dets: list[tuple], mode: str = "soft") -> list[tuple]:
     frames: dict[tuple, list] = {}
     for s, f, c, score, box in dets:
         frames.setdefault((s, f, c), []).append((score, [box]))
-    return [(s, f, c, score, boxes[0]) for (s, f, c), items in frames.items()
-            for score, boxes in ref_nms(items, 0.6, mode=mode)]
+    return [
+        (s, f, c, score, boxes[0])
+        for (s, f, c), items in frames.items()
+        for score, boxes in ref_nms(items, 0.6, mode=mode)
+    ]
 
 
 def ref_frame_ap(dets: list[tuple], gts: list[tuple], cls: str, threshold: float) -> float:
@@ -93,8 +98,9 @@ def ref_frame_ap(dets: list[tuple], gts: list[tuple], cls: str, threshold: float
 
 def ref_spread(tubelets: list[tuple], mode: str = "soft") -> list[tuple]:
     """Tubelets (seq, start, cls, score, K boxes) -> per-frame boxes after NMS 0.6 per frame and class."""
-    return ref_frame_nms([(s, start + q, c, score, box) for s, start, c, score, boxes in tubelets
-                          for q, box in enumerate(boxes)], mode)
+    return ref_frame_nms(
+        [(s, start + q, c, score, box) for s, start, c, score, boxes in tubelets for q, box in enumerate(boxes)], mode
+    )
 
 
 def ref_tubes(tubelets: list[tuple], k: int, mode: str = "soft") -> list[tuple]:
@@ -114,7 +120,9 @@ def ref_tubes(tubelets: list[tuple], k: int, mode: str = "soft") -> list[tuple]:
                 last_frame, (_, last_boxes) = tube[-1]
                 offset = frame - last_frame
                 if offset < k:
-                    ious = [np.mean([ref_iou(f[1][q], last_boxes[q + offset]) for q in range(k - offset)]) for f in fresh]
+                    ious = [
+                        np.mean([ref_iou(f[1][q], last_boxes[q + offset]) for q in range(k - offset)]) for f in fresh
+                    ]
                 else:
                     ious = [ref_iou(f[1][0], last_boxes[k - 1]) for f in fresh]
                 valid = [j for j, v in enumerate(ious) if v >= 0.5]
@@ -181,6 +189,7 @@ def ref_video_ap(tubes: list[tuple], gt_tubes: list[tuple], cls: str, threshold:
 
 # --- random scenes ------------------------------------------------------------------------------------------------
 
+
 def scene(seed: int, sequences: int = 2, frames: int = 40, tracks: int = 4) -> dict[str, LabelSet]:
     """Moving tracks with gaps and a few static boxes, over `sequences` sequences."""
     rng = np.random.default_rng(seed)
@@ -197,8 +206,9 @@ def scene(seed: int, sequences: int = 2, frames: int = 40, tracks: int = 4) -> d
                 if rng.random() < 0.05:  # a gap: the track becomes two tubes
                     continue
                 t = f - first
-                rows.append((f, 0, track, cls, x + vx * t, y + vy * t, x + vx * t + w, y + vy * t + h,
-                             int(rng.random() > 0.1)))
+                rows.append(
+                    (f, 0, track, cls, x + vx * t, y + vy * t, x + vx * t + w, y + vy * t + h, int(rng.random() > 0.1))
+                )
         table = np.array(rows, LABEL_DTYPE)
         name = f"seq_{s}"
         sets[name] = LabelSet(name, table[np.lexsort((table["track_id"], table["frame"]))], LabelsMeta(name, "test"))
@@ -226,8 +236,15 @@ def random_tubelets(sets: dict[str, LabelSet], k: int, seed: int) -> np.ndarray:
         for _ in range(60):
             f = int(rng.integers(0, 40))
             x, y = rng.uniform(0, 500, 2)
-            rows.append((name, f, np.array([[x, y, x + 40, y + 40]] * k) + rng.normal(0, 2, (k, 4)).clip(-1, 1),
-                         rng.random() * 0.5, CLASSES[int(rng.integers(0, 2))]))
+            rows.append(
+                (
+                    name,
+                    f,
+                    np.array([[x, y, x + 40, y + 40]] * k) + rng.normal(0, 2, (k, 4)).clip(-1, 1),
+                    rng.random() * 0.5,
+                    CLASSES[int(rng.integers(0, 2))],
+                )
+            )
     table = empty_tubelets(k, len(rows))
     for i, row in enumerate(rows):
         table[i] = row
@@ -237,18 +254,31 @@ def random_tubelets(sets: dict[str, LabelSet], k: int, seed: int) -> np.ndarray:
 def as_detections(tubelets: np.ndarray) -> np.ndarray:
     """The first box of each tubelet as a per-frame detection."""
     det = empty_detections(len(tubelets))
-    det["sequence"], det["frame"], det["score"], det["class"] = (tubelets[c] for c in ("sequence", "start_frame",
-                                                                                      "score", "class"))
+    det["sequence"], det["frame"], det["score"], det["class"] = (
+        tubelets[c] for c in ("sequence", "start_frame", "score", "class")
+    )
     for i, c in enumerate(("x1", "y1", "x2", "y2")):
         det[c] = tubelets["boxes"][:, 0, i]
     return det
 
 
 def reference_inputs(sets: dict[str, LabelSet], table: np.ndarray) -> tuple[list, list, list]:
-    gts = [(name, int(r["frame"]), str(r["class"]), [float(r[c]) for c in ("x1", "y1", "x2", "y2")])
-           for name, s in sets.items() for r in s.table if r["moving"] == 1]
-    tubelets = [(str(r["sequence"]), int(r["start_frame"]), str(r["class"]), float(r["score"]),
-                 [list(map(float, b)) for b in r["boxes"]]) for r in table]
+    gts = [
+        (name, int(r["frame"]), str(r["class"]), [float(r[c]) for c in ("x1", "y1", "x2", "y2")])
+        for name, s in sets.items()
+        for r in s.table
+        if r["moving"] == 1
+    ]
+    tubelets = [
+        (
+            str(r["sequence"]),
+            int(r["start_frame"]),
+            str(r["class"]),
+            float(r["score"]),
+            [list(map(float, b)) for b in r["boxes"]],
+        )
+        for r in table
+    ]
     gt_tubes = []
     for name, s in sets.items():
         moving = s.table[s.table["moving"] == 1]
@@ -261,6 +291,7 @@ def reference_inputs(sets: dict[str, LabelSet], table: np.ndarray) -> tuple[list
 
 
 # --- the comparisons ----------------------------------------------------------------------------------------------
+
 
 @pytest.mark.parametrize("mode", ["soft", "hard"])
 @pytest.mark.parametrize(("seed", "k"), [(1, 3), (2, 1), (3, 2)])
@@ -276,8 +307,9 @@ def test_tubelets_agree_with_the_reference(seed: int, k: int, mode: str) -> None
     for cls in CLASSES:
         assert result.per_class[cls].frame_ap == pytest.approx(ref_frame_ap(spread, gts, cls, 0.5), abs=1e-12)
         for t in (0.2, 0.5):
-            assert result.per_class[cls].video_ap[f"{t:g}"] == pytest.approx(ref_video_ap(tubes, gt_tubes, cls, t),
-                                                                              abs=1e-12)
+            assert result.per_class[cls].video_ap[f"{t:g}"] == pytest.approx(
+                ref_video_ap(tubes, gt_tubes, cls, t), abs=1e-12
+            )
     assert 0 < result.frame_map < 1
 
 
@@ -287,13 +319,23 @@ def test_detections_agree_with_the_reference(mode: str) -> None:
     det = as_detections(random_tubelets(sets, 1, 4))
     result = evaluate(det, sets, frame_iou=0.6, nms=mode)
     gts, _, gt_tubes = reference_inputs(sets, random_tubelets(sets, 1, 4))
-    dets = [(str(r["sequence"]), int(r["frame"]), str(r["class"]), float(r["score"]),
-             [float(r[c]) for c in ("x1", "y1", "x2", "y2")]) for r in det]
+    dets = [
+        (
+            str(r["sequence"]),
+            int(r["frame"]),
+            str(r["class"]),
+            float(r["score"]),
+            [float(r[c]) for c in ("x1", "y1", "x2", "y2")],
+        )
+        for r in det
+    ]
     tubes = ref_tubes([(s, f, c, p, [b]) for s, f, c, p, b in dets], 1, mode)
     for cls in CLASSES:
         expected = ref_frame_ap(ref_frame_nms(dets, mode) if mode != "none" else dets, gts, cls, 0.6)
         assert result.per_class[cls].frame_ap == pytest.approx(expected, abs=1e-12)
-        assert result.per_class[cls].video_ap["0.2"] == pytest.approx(ref_video_ap(tubes, gt_tubes, cls, 0.2), abs=1e-12)
+        assert result.per_class[cls].video_ap["0.2"] == pytest.approx(
+            ref_video_ap(tubes, gt_tubes, cls, 0.2), abs=1e-12
+        )
 
 
 def crossing(frames: int = 40, k: int = 3) -> tuple[dict[str, LabelSet], np.ndarray]:
@@ -337,8 +379,14 @@ def test_soft_nms_rescores_instead_of_dropping() -> None:
 
     def rows(boxes: list, scores: list) -> CodedBoxes:
         n = len(scores)
-        return CodedBoxes(np.zeros(n, np.int64), np.zeros(n, np.int64), np.zeros(n, np.int64),
-                          np.array(boxes, np.float64), np.array(scores), np.full(n, -1, np.int64))
+        return CodedBoxes(
+            np.zeros(n, np.int64),
+            np.zeros(n, np.int64),
+            np.zeros(n, np.int64),
+            np.array(boxes, np.float64),
+            np.array(scores),
+            np.full(n, -1, np.int64),
+        )
 
     near = [0.0, 0.0, 9.0, 11.0]  # [0,0,9,9] inside it: IoU 100 / 120
     pair = rows([[[0, 0, 9, 9]], [near]], [0.9, 0.8])
@@ -363,9 +411,16 @@ def test_built_tubes_agree_with_the_reference() -> None:
     reference = ref_tubes(reference_inputs(sets, table)[1], 3)
     assert len(ours) == len(reference) > 3
     offset = ours.offset
-    mine = sorted((coding.sequences[ours.sequence[i]], coding.classes[ours.cls[i]], round(ours.score[i], 12),
-                   int(ours.start[i]), ours.boxes[offset[i]:offset[i] + ours.length[i]].round(6).tolist())
-                  for i in range(len(ours)))
+    mine = sorted(
+        (
+            coding.sequences[ours.sequence[i]],
+            coding.classes[ours.cls[i]],
+            round(ours.score[i], 12),
+            int(ours.start[i]),
+            ours.boxes[offset[i] : offset[i] + ours.length[i]].round(6).tolist(),
+        )
+        for i in range(len(ours))
+    )
     theirs = sorted((s, c, round(p, 12), b, boxes.round(6).tolist()) for s, c, p, b, boxes in reference)
     assert mine == theirs
 
@@ -378,8 +433,10 @@ def test_frame_ap_with_ties_agrees_with_the_reference(seed: int) -> None:
     tie rule, without NMS's rescoring)."""
     rng = np.random.default_rng(seed)
     grid = lambda n: rng.integers(0, 6, n) * 10.0  # noqa: E731
-    rows = [(int(f), 1, str(c), x, y, x + 19, y + 19, 1) for f, c, x, y in
-            zip(rng.integers(0, 3, 8), rng.choice(CLASSES, 8), grid(8), grid(8))]
+    rows = [
+        (int(f), 1, str(c), x, y, x + 19, y + 19, 1)
+        for f, c, x, y in zip(rng.integers(0, 3, 8), rng.choice(CLASSES, 8), grid(8), grid(8))
+    ]
     table = np.array([(f, 0, t, c, x1, y1, x2, y2, m) for f, t, c, x1, y1, x2, y2, m in rows], LABEL_DTYPE)
     sets = {"seq_0": LabelSet("seq_0", table, LabelsMeta("seq_0", "test"))}
     n = int(rng.integers(0, 14))
@@ -390,8 +447,16 @@ def test_frame_ap_with_ties_agrees_with_the_reference(seed: int) -> None:
     det["score"] = rng.choice([0.25, 0.5, 0.75], n)
     result = evaluate(det, sets, nms="none")
     gts = [("seq_0", int(r["frame"]), str(r["class"]), [float(r[c]) for c in ("x1", "y1", "x2", "y2")]) for r in table]
-    dets = [(str(r["sequence"]), int(r["frame"]), str(r["class"]), float(r["score"]),
-             [float(r[c]) for c in ("x1", "y1", "x2", "y2")]) for r in det]
+    dets = [
+        (
+            str(r["sequence"]),
+            int(r["frame"]),
+            str(r["class"]),
+            float(r["score"]),
+            [float(r[c]) for c in ("x1", "y1", "x2", "y2")],
+        )
+        for r in det
+    ]
     for cls in CLASSES:
         expected = ref_frame_ap(dets, gts, cls, 0.5) if any(g[2] == cls for g in gts) else None
         assert result.per_class[cls].frame_ap == (pytest.approx(expected, abs=1e-12) if expected is not None else None)

@@ -64,10 +64,20 @@ def test_ground_truth_as_predictions_scores_one() -> None:
 
 
 def test_shifted_missing_duplicated_and_low_scored_by_hand() -> None:
-    gt = labels([(0, 1, "car", 0, 0, 39, 39), (0, 2, "car", 100, 0, 139, 39), (1, 1, "car", 0, 0, 39, 39),
-                 (1, 2, "car", 100, 0, 139, 39)])
-    exact = [(0, "car", 0.9, 0, 0, 39, 39), (0, "car", 0.8, 100, 0, 139, 39), (1, "car", 0.7, 0, 0, 39, 39),
-             (1, "car", 0.6, 100, 0, 139, 39)]
+    gt = labels(
+        [
+            (0, 1, "car", 0, 0, 39, 39),
+            (0, 2, "car", 100, 0, 139, 39),
+            (1, 1, "car", 0, 0, 39, 39),
+            (1, 2, "car", 100, 0, 139, 39),
+        ]
+    )
+    exact = [
+        (0, "car", 0.9, 0, 0, 39, 39),
+        (0, "car", 0.8, 100, 0, 139, 39),
+        (1, "car", 0.7, 0, 0, 39, 39),
+        (1, "car", 0.6, 100, 0, 139, 39),
+    ]
     assert evaluate(detections(exact), gt).frame_map == 1.0
     # missing two of four: precision 1 up to recall 0.5
     assert evaluate(detections(exact[:2]), gt).frame_map == pytest.approx(0.5)
@@ -144,7 +154,9 @@ def test_tubelet_frames_go_through_nms_and_link_into_one_tube() -> None:
     # each frame gets up to 3 identical boxes; soft NMS keeps all 84, the copies at score x (1 - IoU) = 0, below
     # every true one; hard NMS keeps one a frame: no duplicate false positives either way
     assert result.per_class["car"].detections == 84
-    assert result.frame_map == pytest.approx(1.0) and result.video_map["0.5"] == 1.0 and result.per_class["car"].tubes == 1
+    assert (
+        result.frame_map == pytest.approx(1.0) and result.video_map["0.5"] == 1.0 and result.per_class["car"].tubes == 1
+    )
     hard = evaluate(tubelets, gt, nms="hard")
     assert hard.per_class["car"].detections == 30 and hard.frame_map == 1.0 and hard.video_map["0.5"] == 1.0
 
@@ -167,8 +179,9 @@ def test_tubes_end_after_k_frames_without_extension_and_short_ones_drop() -> Non
     short = detections(as_detections(rows[:14]))
     assert evaluate(short, gt).per_class["car"].tubes == 0  # 14 frames < 15
     short_truth = evaluate(short, labels(rows[:14]))
-    assert short_truth.video_map["0.2"] == 0.0 and any("1 of 1 ground-truth tubes are shorter" in w
-                                                        for w in short_truth.warnings)
+    assert short_truth.video_map["0.2"] == 0.0 and any(
+        "1 of 1 ground-truth tubes are shorter" in w for w in short_truth.warnings
+    )
     faint = detections(as_detections(rows, score=0.004))
     assert evaluate(faint, gt).per_class["car"].tubes == 0  # mean score < 0.005
 

@@ -56,7 +56,9 @@ def test_tubelets_csv_round_trip(tmp_path: Path) -> None:
     for c in ("sequence", "score", "class"):
         tubelets[c] = det[c]
     tubelets["start_frame"] = det["frame"]
-    boxes = np.stack([det[c].astype(np.float64) for c in ("x1", "y1", "x2", "y2")], 1)[:, None, :] + np.arange(3)[:, None]
+    boxes = (
+        np.stack([det[c].astype(np.float64) for c in ("x1", "y1", "x2", "y2")], 1)[:, None, :] + np.arange(3)[:, None]
+    )
     tubelets["boxes"] = boxes.round(2)  # the files hold two decimals
     path = write_tubelets_csv(tmp_path / "tubelets.csv", tubelets)
     assert path.read_text().splitlines()[0].startswith("sequence,start_frame,score,class,x1_0,y1_0,x2_0,y2_0,x1_1")
@@ -66,13 +68,16 @@ def test_tubelets_csv_round_trip(tmp_path: Path) -> None:
         read_detections_csv(path)
 
 
-@pytest.mark.parametrize(("text", "message"), [
-    ("sequence,frame,x1\n", "header is"),
-    ("sequence,frame,x1,y1,x2,y2,score,class\ns,0,1,1,5,5,0.5\n", "line 2 has 7 fields"),
-    ("sequence,frame,x1,y1,x2,y2,score,class\ns,0,1,1,5,5,0.5,car\ns,zero,1,1,5,5,0.5,car\n", "line 3: 'zero'"),
-    ("sequence,frame,x1,y1,x2,y2,score,class\ns,0,9,1,5,5,0.5,car\n", "x2 >= x1"),
-    ("sequence,frame,x1,y1,x2,y2,score,class\ns,0,1,1,5,5,nan,car\n", "finite score"),
-])
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("sequence,frame,x1\n", "header is"),
+        ("sequence,frame,x1,y1,x2,y2,score,class\ns,0,1,1,5,5,0.5\n", "line 2 has 7 fields"),
+        ("sequence,frame,x1,y1,x2,y2,score,class\ns,0,1,1,5,5,0.5,car\ns,zero,1,1,5,5,0.5,car\n", "line 3: 'zero'"),
+        ("sequence,frame,x1,y1,x2,y2,score,class\ns,0,9,1,5,5,0.5,car\n", "x2 >= x1"),
+        ("sequence,frame,x1,y1,x2,y2,score,class\ns,0,1,1,5,5,nan,car\n", "finite score"),
+    ],
+)
 def test_bad_prediction_files_name_the_problem(tmp_path: Path, text: str, message: str) -> None:
     path = tmp_path / "bad.csv"
     path.write_text(text)
@@ -124,7 +129,9 @@ def test_eval_command_prints_the_paper_table_and_json(tmp_path: Path, capsys: py
     det["sequence"] = ["seq_day"] * 30 + ["seq_night"] * 14  # night: 14 of its 30 frames, a tube too short to keep
     det["frame"] = list(range(30)) + list(range(14))
     for i, name in enumerate(("x1", "y1", "x2", "y2")):
-        det[name] = [(100 + f, 50, 140 + f, 90)[i] for f in range(30)] + [(300 + f, 50, 340 + f, 90)[i] for f in range(14)]
+        det[name] = [(100 + f, 50, 140 + f, 90)[i] for f in range(30)] + [
+            (300 + f, 50, 340 + f, 90)[i] for f in range(14)
+        ]
     det["score"], det["class"] = 0.9, "car"
     pred = write_detections_csv(tmp_path / "pred.csv", det)
     out = tmp_path / "eval.json"
@@ -148,8 +155,24 @@ def test_eval_command_split_file_and_errors(tmp_path: Path, capsys: pytest.Captu
     split = tmp_path / "split.yaml"
     split.write_text(yaml.safe_dump({"name": "mine", "train": ["seq_day"], "test": ["seq_night"]}))
     out = tmp_path / "eval.json"
-    assert cli(["eval", "--pred", str(pred), "--gt", str(root), "--split", "test", "--split-file", str(split),
-                "--json", str(out)]) == 0
+    assert (
+        cli(
+            [
+                "eval",
+                "--pred",
+                str(pred),
+                "--gt",
+                str(root),
+                "--split",
+                "test",
+                "--split-file",
+                str(split),
+                "--json",
+                str(out),
+            ]
+        )
+        == 0
+    )
     assert json.loads(out.read_text())["sequences"] == ["seq_night"]
     capsys.readouterr()
     assert cli(["eval", "--pred", str(pred), "--gt", str(root), "--split", "test"]) == 1  # not DSEC-MOD names
@@ -162,8 +185,9 @@ def test_eval_command_split_file_and_errors(tmp_path: Path, capsys: pytest.Captu
     assert "illumination of no sequence is known" in capsys.readouterr().err
 
 
-def test_release_ground_truth_scores_one_on_the_test_split(realdata: Path, tmp_path: Path,
-                                                             capsys: pytest.CaptureFixture[str]) -> None:
+def test_release_ground_truth_scores_one_on_the_test_split(
+    realdata: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     from dsecmod.labels.collection import write_label_sets
     from dsecmod.labels.formats import renet_pkl
 
@@ -182,7 +206,9 @@ def test_release_ground_truth_scores_one_on_the_test_split(realdata: Path, tmp_p
     assert every.frame_map == 1.0
     pred = write_detections_csv(tmp_path / "gt_as_pred.csv", det)
     out = tmp_path / "test.json"
-    assert cli(["eval", "--pred", str(pred), "--gt", str(tmp_path / "labels"), "--split", "test", "--json", str(out)]) == 0
+    assert (
+        cli(["eval", "--pred", str(pred), "--gt", str(tmp_path / "labels"), "--split", "test", "--json", str(out)]) == 0
+    )
     scores = json.loads(out.read_text())
     assert len(scores["sequences"]) == 5 and scores["per_class"]["Moving"]["ground_truth_tubes"] == 122
     assert (scores["frame_map@0.5"], scores["video_map@0.2"], scores["video_map@0.5"]) == (1.0, 1.0, 1.0)
@@ -208,7 +234,8 @@ def test_eval_command_reads_a_moc_folder_class_agnostic(tmp_path: Path, capsys: 
 
 
 def test_eval_refuses_predictions_that_cannot_be_meant_for_the_ground_truth(
-        realdata: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    realdata: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     """The release's test ground truth given back 1-based (the typical slip) stops with the sequence and frame
     range; misnamed sequences only stop when none is known; --allow-unmatched scores them; --nms is recorded."""
     from dsecmod.labels.collection import write_label_sets
@@ -229,8 +256,10 @@ def test_eval_refuses_predictions_that_cannot_be_meant_for_the_ground_truth(
     err = capsys.readouterr().err
     assert "predictions of zurich_city_13_b reach frame 313 but it has frames 0..312" in err and "0-based" in err
     out = tmp_path / "eval.json"
-    assert cli(["eval", "--pred", str(pred), "--gt", labels, "--allow-unmatched", "--nms", "hard", "--json",
-                str(out)]) == 0
+    assert (
+        cli(["eval", "--pred", str(pred), "--gt", labels, "--allow-unmatched", "--nms", "hard", "--json", str(out)])
+        == 0
+    )
     assert "past the sequence's end are scored as false positives" in capsys.readouterr().err
     report = json.loads(out.read_text())
     # off by one frame scores nearly as well (slow objects): why the slip must stop the evaluation, not pass
@@ -246,6 +275,7 @@ def test_eval_refuses_predictions_that_cannot_be_meant_for_the_ground_truth(
     known["sequence"] = "zurich_city_13_b"
     mixed = write_detections_csv(tmp_path / "mixed.csv", np.concatenate([known, det[:10]]))
     assert cli(["eval", "--pred", str(mixed), "--gt", labels, "--json", str(out)]) == 0
-    assert "10 predictions of 1 sequences without ground truth are left out: zurich_city_13_x" in \
-        capsys.readouterr().err
+    assert (
+        "10 predictions of 1 sequences without ground truth are left out: zurich_city_13_x" in capsys.readouterr().err
+    )
     assert json.loads(out.read_text())["settings"]["nms"] == "soft"

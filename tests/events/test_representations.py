@@ -50,10 +50,15 @@ CORNERS = [(0, 0), (W - 1, 0), (0, H - 1), (W - 1, H - 1)]
 CASES: dict[str, Columns] = {
     "empty": _events([], [], [], []),
     "single": _events([3], [4], [1], [T0 + 10]),
-    "saturating": _events([2] * 300 + [9] * 256, [1] * 300 + [8] * 256, [1] * 300 + [0] * 256,
-                          list(range(T0, T0 + 556))),
-    "corners": _events([c[0] for c in CORNERS] * 2, [c[1] for c in CORNERS] * 2, [0] * 4 + [1] * 4,
-                       [T0, T0 + 1, SPAN // 2 + T0, T0 + SPAN - 1] * 2),
+    "saturating": _events(
+        [2] * 300 + [9] * 256, [1] * 300 + [8] * 256, [1] * 300 + [0] * 256, list(range(T0, T0 + 556))
+    ),
+    "corners": _events(
+        [c[0] for c in CORNERS] * 2,
+        [c[1] for c in CORNERS] * 2,
+        [0] * 4 + [1] * 4,
+        [T0, T0 + 1, SPAN // 2 + T0, T0 + SPAN - 1] * 2,
+    ),
     "random": _random(20_000, seed=1),
 }
 
@@ -106,12 +111,15 @@ def test_kernels_equal_references_on_random_streams(n: int, seed: int, height: i
     y = rng.integers(0, height, n).astype(np.uint16)
     p = rng.integers(0, 2, n).astype(np.uint8)
     t = rng.integers(0, 40, n).astype(np.int64)  # unsorted on purpose: the kernels do not rely on order
-    np.testing.assert_array_equal(polarity_histogram(x, y, p, height, width),
-                                  polarity_histogram_reference(x, y, p, height, width))
-    np.testing.assert_array_equal(voxel_grid(x, y, p, t, 3, 37, bins, height, width),
-                                  voxel_grid_reference(x, y, p, t, 3, 37, bins, height, width))
-    np.testing.assert_array_equal(time_surface(x, y, p, t, 20, 7.5, height, width),
-                                  time_surface_reference(x, y, p, t, 20, 7.5, height, width))
+    np.testing.assert_array_equal(
+        polarity_histogram(x, y, p, height, width), polarity_histogram_reference(x, y, p, height, width)
+    )
+    np.testing.assert_array_equal(
+        voxel_grid(x, y, p, t, 3, 37, bins, height, width), voxel_grid_reference(x, y, p, t, 3, 37, bins, height, width)
+    )
+    np.testing.assert_array_equal(
+        time_surface(x, y, p, t, 20, 7.5, height, width), time_surface_reference(x, y, p, t, 20, 7.5, height, width)
+    )
 
 
 # --- polarity histogram by hand -----------------------------------------------------------------------------------
@@ -150,8 +158,10 @@ def test_default_frame_is_dsec_640x480() -> None:
 
 def test_other_integer_dtypes_give_the_same_result() -> None:
     x, y, p, t = CASES["random"]
-    np.testing.assert_array_equal(polarity_histogram(x.astype(np.int64), y.astype(np.int32), p.astype(np.int64), H, W),
-                                  polarity_histogram(x, y, p, H, W))
+    np.testing.assert_array_equal(
+        polarity_histogram(x.astype(np.int64), y.astype(np.int32), p.astype(np.int64), H, W),
+        polarity_histogram(x, y, p, H, W),
+    )
 
 
 # --- voxel grid by hand -------------------------------------------------------------------------------------------
@@ -199,8 +209,12 @@ def test_time_surface_by_hand() -> None:
     """Pixel (1, 1): event exactly tau before t_ref -> exp(-1); pixel (2, 1): event at t_ref -> 1; pixel (3, 1):
     only an event after t_ref -> 0; pixel (4, 1): the latest of three events counts, in whatever order."""
     tau, t_ref = 2_000, T0 + 10_000
-    x, y, p, t = _events([1, 2, 3, 4, 4, 4], [1] * 6, [1] * 6,
-                         [t_ref - tau, t_ref, t_ref + 1, t_ref - 4 * tau, t_ref - tau // 2, t_ref - 3 * tau])
+    x, y, p, t = _events(
+        [1, 2, 3, 4, 4, 4],
+        [1] * 6,
+        [1] * 6,
+        [t_ref - tau, t_ref, t_ref + 1, t_ref - 4 * tau, t_ref - tau // 2, t_ref - 3 * tau],
+    )
     for f in (time_surface, time_surface_reference):
         surface = f(x, y, p, t, t_ref, tau, H, W)
         assert surface[1, 1, 1] == np.float32(math.exp(-1))
@@ -273,8 +287,7 @@ def test_columns_of_different_length_raise() -> None:
 
 # --- registry -----------------------------------------------------------------------------------------------------
 
-PARAMS = {"polarity_histogram": {}, "voxel_grid": {"bins": 5}, "time_surface": {"tau_us": 10_000},
-          "renet_image": {}}
+PARAMS = {"polarity_histogram": {}, "voxel_grid": {"bins": 5}, "time_surface": {"tau_us": 10_000}, "renet_image": {}}
 
 
 def test_registry_names_every_representation() -> None:
@@ -297,14 +310,18 @@ def test_represent_uses_the_window_and_its_end_as_reference_time() -> None:
     t0, t1 = T0 + 10_000, T0 + 20_000
     inside = (t >= t0) & (t < t1)
     xi, yi, pi, ti = x[inside], y[inside], p[inside], t[inside]
-    np.testing.assert_array_equal(represent("polarity_histogram", x, y, p, t, t0, t1, H, W),
-                                  polarity_histogram(xi, yi, pi, H, W))
-    np.testing.assert_array_equal(represent("voxel_grid", x, y, p, t, t0, t1, H, W, bins=3),
-                                  voxel_grid(x, y, p, t, t0, t1, 3, H, W))
-    np.testing.assert_array_equal(represent("time_surface", x, y, p, t, t0, t1, H, W, tau_us=3_000),
-                                  time_surface(xi, yi, pi, ti, t1, 3_000, H, W))
-    np.testing.assert_array_equal(represent("renet_image", x, y, p, t, t0, t1, H, W, step=64),
-                                  renet_image(xi, yi, pi, H, W, step=64))
+    np.testing.assert_array_equal(
+        represent("polarity_histogram", x, y, p, t, t0, t1, H, W), polarity_histogram(xi, yi, pi, H, W)
+    )
+    np.testing.assert_array_equal(
+        represent("voxel_grid", x, y, p, t, t0, t1, H, W, bins=3), voxel_grid(x, y, p, t, t0, t1, 3, H, W)
+    )
+    np.testing.assert_array_equal(
+        represent("time_surface", x, y, p, t, t0, t1, H, W, tau_us=3_000), time_surface(xi, yi, pi, ti, t1, 3_000, H, W)
+    )
+    np.testing.assert_array_equal(
+        represent("renet_image", x, y, p, t, t0, t1, H, W, step=64), renet_image(xi, yi, pi, H, W, step=64)
+    )
 
 
 def test_represent_rejects_unknown_name() -> None:
@@ -312,9 +329,17 @@ def test_represent_rejects_unknown_name() -> None:
         represent("frames", *CASES["single"], T0, T0 + SPAN, H, W)
 
 
-@pytest.mark.parametrize("name, params", [("voxel_grid", {}), ("voxel_grid", {"bins": 0}), ("voxel_grid", {"bins": 2.5}),
-                                          ("time_surface", {"tau_us": -1}), ("renet_image", {"step": 300}),
-                                          ("polarity_histogram", {"bins": 3})])
+@pytest.mark.parametrize(
+    "name, params",
+    [
+        ("voxel_grid", {}),
+        ("voxel_grid", {"bins": 0}),
+        ("voxel_grid", {"bins": 2.5}),
+        ("time_surface", {"tau_us": -1}),
+        ("renet_image", {"step": 300}),
+        ("polarity_histogram", {"bins": 3}),
+    ],
+)
 def test_representation_refuses_parameters_that_do_not_fit(name: str, params: dict) -> None:
     with pytest.raises(DsecmodError, match=f"do not fit {name}"):
         representation(name, **params)
@@ -338,12 +363,17 @@ def test_mapped_histogram_equals_rectifying_first() -> None:
     rectifier = EventRectifier.create(RectifyMap.from_calibration(synthetic_calibration()))
     rng = np.random.default_rng(4)
     n = 200_000
-    events = Events(x=rng.integers(0, 640, n).astype(np.uint16), y=rng.integers(0, 480, n).astype(np.uint16),
-                    p=rng.integers(0, 2, n).astype(np.uint8), t=np.arange(n, dtype=np.int64))
+    events = Events(
+        x=rng.integers(0, 640, n).astype(np.uint16),
+        y=rng.integers(0, 480, n).astype(np.uint16),
+        p=rng.integers(0, 2, n).astype(np.uint8),
+        t=np.arange(n, dtype=np.int64),
+    )
     rectified, dropped = rectifier.rectify(events)
     assert dropped > 0
     fused = mapped_polarity_histogram(events.x, events.y, events.p, rectifier.lut, 640, 480, 640)
     np.testing.assert_array_equal(fused, polarity_histogram(rectified.x, rectified.y, rectified.p, 480, 640))
     with pytest.raises(ValueError, match="outside"):
-        mapped_polarity_histogram(np.array([640], np.uint16), np.array([0], np.uint16), np.array([1], np.uint8),
-                                  rectifier.lut)
+        mapped_polarity_histogram(
+            np.array([640], np.uint16), np.array([0], np.uint16), np.array([1], np.uint8), rectifier.lut
+        )

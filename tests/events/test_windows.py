@@ -34,17 +34,24 @@ def test_renet_release_windows(synth_day: Path) -> None:
 
 
 def test_user_windows() -> None:
-    specs = windows_from_config([{"name": "short", "anchor": "exposure_start", "duration": "500us"},
-                                 {"name": "half", "anchor": "image_time", "duration": "0.5*interval"}])
+    specs = windows_from_config(
+        [
+            {"name": "short", "anchor": "exposure_start", "duration": "500us"},
+            {"name": "half", "anchor": "image_time", "duration": "0.5*interval"},
+        ]
+    )
     assert [s.name for s in specs] == ["short", "half"]
 
 
-@pytest.mark.parametrize("entry, message", [
-    ({"name": "w", "anchor": "noon", "duration": "exposure"}, "anchor"),
-    ({"name": "w", "anchor": "exposure_end", "duration": "a while"}, "duration"),
-    ({"name": "w w", "anchor": "exposure_end", "duration": "exposure"}, "identifier"),
-    ({"name": "w", "anchor": "exposure_end"}, "name, anchor and duration"),
-])
+@pytest.mark.parametrize(
+    "entry, message",
+    [
+        ({"name": "w", "anchor": "noon", "duration": "exposure"}, "anchor"),
+        ({"name": "w", "anchor": "exposure_end", "duration": "a while"}, "duration"),
+        ({"name": "w w", "anchor": "exposure_end", "duration": "exposure"}, "identifier"),
+        ({"name": "w", "anchor": "exposure_end"}, "name, anchor and duration"),
+    ],
+)
 def test_bad_window_specs(entry: dict, message: str) -> None:
     with pytest.raises(DsecmodError, match=message):
         windows_from_config([entry])

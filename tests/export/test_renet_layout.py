@@ -31,7 +31,8 @@ def layout(converted_root: Path, tmp_path_factory: pytest.TempPathFactory) -> Pa
 
 def test_folders_and_numbering(layout: Path, converted_root: Path) -> None:
     assert sorted(p.name for p in layout.iterdir() if not p.name.startswith(".")) == sorted(
-        [RGB_DIR, *EVENT_DIRS, PICKLE])
+        [RGB_DIR, *EVENT_DIRS, PICKLE]
+    )
     for name in ("synth_day", "synth_night"):
         seq = ConvertedSequence.open(converted_root / name)
         expected = [f"{f + 1:06d}.png" for f in seq.frames.frame]
@@ -87,12 +88,16 @@ def test_rerun_keeps_the_files(layout: Path, converted_root: Path, tmp_path: Pat
     png_missing = out / RGB_DIR / "synth_night" / "000003.png"
     png_missing.unlink()
     export_renet(converted_root / "synth_night", out, "synthetic", progress=False)
-    assert png.stat().st_mtime_ns == stamp and png_missing.read_bytes() == (
-        layout / RGB_DIR / "synth_night" / "000003.png").read_bytes()
+    assert (
+        png.stat().st_mtime_ns == stamp
+        and png_missing.read_bytes() == (layout / RGB_DIR / "synth_night" / "000003.png").read_bytes()
+    )
     swapped = ("interval", "exposure2x", "exposure")  # another run key: nothing of the old one is kept
     export_renet(converted_root / "synth_night", out, "synthetic", windows=swapped, progress=False)
-    np.testing.assert_array_equal(read_rgb(out / EVENT_DIRS[0] / "synth_night" / "000002.png"),
-                                  read_rgb(layout / EVENT_DIRS[2] / "synth_night" / "000002.png"))
+    np.testing.assert_array_equal(
+        read_rgb(out / EVENT_DIRS[0] / "synth_night" / "000002.png"),
+        read_rgb(layout / EVENT_DIRS[2] / "synth_night" / "000002.png"),
+    )
 
 
 def test_bad_windows_and_splits(converted_root: Path, tmp_path: Path) -> None:
@@ -103,10 +108,16 @@ def test_bad_windows_and_splits(converted_root: Path, tmp_path: Path) -> None:
     split = tmp_path / "split.yaml"
     split.write_text("name: mine\ntrain: [synth_night]\n")
     report = export_renet(converted_root / "synth_night", tmp_path / "mine", str(split), progress=False)
-    assert report.sequences == {"synth_night": "train"} and cv2.imread(
-        str(tmp_path / "mine" / EVENT_DIRS[0] / "synth_night" / "000001.png")) is not None
-    for text, problem in (("- a\n- b\n", "split file must be a mapping"), ("train: 5\n", "split is malformed"),
-                          ("train: [a\n", "split file is not valid YAML"), ("patterns: [{match: x}]\n", "split is malformed")):
+    assert (
+        report.sequences == {"synth_night": "train"}
+        and cv2.imread(str(tmp_path / "mine" / EVENT_DIRS[0] / "synth_night" / "000001.png")) is not None
+    )
+    for text, problem in (
+        ("- a\n- b\n", "split file must be a mapping"),
+        ("train: 5\n", "split is malformed"),
+        ("train: [a\n", "split file is not valid YAML"),
+        ("patterns: [{match: x}]\n", "split is malformed"),
+    ):
         split.write_text(text)
         load_split.cache_clear()
         with pytest.raises(DsecmodError, match=f"{split}: {problem}"):

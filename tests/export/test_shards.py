@@ -38,15 +38,18 @@ def expected_keys(root: Path, clip: int, stride: int) -> dict[str, set[str]]:
     keys: dict[str, set[str]] = {}
     for name, split in SPLIT_OF.items():
         frames = ConvertedSequence.open(root / name).frames.frame
-        keys.setdefault(split, set()).update(f"{name}/{f:06d}" for f in frames[: len(frames) - clip + 1: stride])
+        keys.setdefault(split, set()).update(f"{name}/{f:06d}" for f in frames[: len(frames) - clip + 1 : stride])
     return keys
 
 
 def all_frames(out: Path) -> list[tuple[str, dict]]:
     """(key, decoded frame) of every frame sample of every shard, in shard order."""
     manifest = load_manifest(out)
-    return [(key, decode_frame(members, manifest.sample)) for entry in shard_entries(out, manifest)
-            for key, members in iter_frames(entry.path)]
+    return [
+        (key, decode_frame(members, manifest.sample))
+        for entry in shard_entries(out, manifest)
+        for key, members in iter_frames(entry.path)
+    ]
 
 
 def all_clips(out: Path) -> list:
@@ -78,8 +81,9 @@ def test_one_clip_per_labelled_key_frame_and_each_frame_once(shards: Path, conve
     stored = [key for key, _ in all_frames(shards)]
     n_frames = sum(ConvertedSequence.open(converted_root / name).n_frames for name in SPLIT_OF)
     shards_of = {split: len(part.shards) for split, part in manifest.splits.items()}
-    assert set(stored) == {f"{name}/{f:06d}" for name in SPLIT_OF
-                           for f in ConvertedSequence.open(converted_root / name).frames.frame}
+    assert set(stored) == {
+        f"{name}/{f:06d}" for name in SPLIT_OF for f in ConvertedSequence.open(converted_root / name).frames.frame
+    }
     assert len(stored) <= n_frames + 2 * sum(shards_of.values())  # a shard repeats at most the K-1 frames after it
 
 
@@ -92,10 +96,20 @@ def test_frame_sample_holds_the_converted_frame(shards: Path, converted_root: Pa
     seq = ConvertedSequence.open(converted_root / "synth_day")
     table, _ = read_labels_or_empty(seq.folder)
     manifest = load_manifest(shards)
-    members = next(m for entry in shard_entries(shards, manifest) for key, m in iter_frames(entry.path)
-                   if key == "synth_day/000005")
-    assert sorted(members) == ["events_exposure.blosc2", "events_exposure2x.blosc2", "events_interval.blosc2",
-                               "labels.json", "meta.json", "rgb.blosc2"]
+    members = next(
+        m
+        for entry in shard_entries(shards, manifest)
+        for key, m in iter_frames(entry.path)
+        if key == "synth_day/000005"
+    )
+    assert sorted(members) == [
+        "events_exposure.blosc2",
+        "events_exposure2x.blosc2",
+        "events_interval.blosc2",
+        "labels.json",
+        "meta.json",
+        "rgb.blosc2",
+    ]
     frame = decode_frame(members, manifest.sample)
     row = seq.row_of(5)
     np.testing.assert_array_equal(frame["rgb"], seq.rgb(row))
@@ -185,16 +199,18 @@ def test_other_config_replaces_the_shards(converted_root: Path, tmp_path: Path) 
     assert clip.events["interval"].shape == (2, 2, 480, 640) and list(clip.events) == ["interval"]
 
 
-def test_frames_without_boxes_are_samples_and_unlabelled_sequences_are_not(converted_root: Path,
-                                                                           tmp_path: Path) -> None:
+def test_frames_without_boxes_are_samples_and_unlabelled_sequences_are_not(
+    converted_root: Path, tmp_path: Path
+) -> None:
     root = tmp_path / "root"
     for name in SPLIT_OF:
         shutil.copytree(converted_root / name, root / name)
     table, meta = read_labels(root / "synth_night")
     write_labels(root / "synth_night", table[table["frame"] > 4], meta)  # frames 0..4 become labelled negatives
     (root / "synth_day" / "labels.csv").unlink()
-    report = export_shards(root, tmp_path / "out", ShardOptions(split="synthetic", windows=("exposure",)),
-                           progress=False)
+    report = export_shards(
+        root, tmp_path / "out", ShardOptions(split="synthetic", windows=("exposure",)), progress=False
+    )
     keys = expected_keys(converted_root, 3, 1)
     assert report.samples == {"test": len(keys["test"])} and report.manifest is not None
     assert report.manifest.unlabelled == ("synth_day",)
@@ -220,8 +236,9 @@ def test_other_image_formats(converted_root: Path, tmp_path: Path, image_format:
     if image_format == "png":
         _, members = next(iter_frames(sorted(tmp_path.glob("test-*.tar"))[0]))
         assert bytes(members["rgb.png"]) == seq.rgb_path(0).read_bytes()
-    first = next(iter(wds.WebDataset(str(tmp_path / "test-000000.tar"), shardshuffle=False, empty_check=False
-                                     ).decode("rgb8")))
+    first = next(
+        iter(wds.WebDataset(str(tmp_path / "test-000000.tar"), shardshuffle=False, empty_check=False).decode("rgb8"))
+    )
     decoded = first[f"rgb.{image_format}"]
     assert decoded.shape == (480, 640, 3) and (image_format == "jpg" or np.array_equal(decoded, seq.rgb(0)))
 
@@ -264,8 +281,20 @@ def test_truncated_shard_names_the_shard(shards: Path, tmp_path: Path) -> None:
 
 def test_cli(converted_root: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "cli"
-    args = ["export", "shards", str(converted_root), "--out", str(out), "--split", "synthetic", "--windows",
-            "exposure", "--shard-size", "15", "--quiet"]
+    args = [
+        "export",
+        "shards",
+        str(converted_root),
+        "--out",
+        str(out),
+        "--split",
+        "synthetic",
+        "--windows",
+        "exposure",
+        "--shard-size",
+        "15",
+        "--quiet",
+    ]
     assert main(args) == 0
     text = capsys.readouterr().out
     assert "train" in text and "test-{000000.." in text and "exported" in text

@@ -36,8 +36,14 @@ def members_by_tarfile(data: bytes) -> list[tuple[str, int, int]]:
         return [(m.name, m.offset_data, m.size) for m in tar if m.isfile()]
 
 
-MEMBERS = [("seq", None), ("seq/000000.meta.json", b"{}"), (LONG, b"x" * 1000), ("seq/000001.events.npy", b""),
-           ("seq/ünïcode.json", b"[1]"), ("seq/000002.big", bytes(3 * BLOCK + 1))]
+MEMBERS = [
+    ("seq", None),
+    ("seq/000000.meta.json", b"{}"),
+    (LONG, b"x" * 1000),
+    ("seq/000001.events.npy", b""),
+    ("seq/ünïcode.json", b"[1]"),
+    ("seq/000002.big", bytes(3 * BLOCK + 1)),
+]
 
 
 @pytest.mark.parametrize("fmt", [tarfile.GNU_FORMAT, tarfile.PAX_FORMAT])
@@ -46,7 +52,7 @@ def test_members_as_tarfile_reads_them(fmt: int) -> None:
     found = list(tar_members(data))
     assert found == members_by_tarfile(data)
     assert [name for name, _, _ in found] == [n for n, d in MEMBERS if d is not None]
-    assert [data[start:start + size] for _, start, size in found] == [d for _, d in MEMBERS if d is not None]
+    assert [data[start : start + size] for _, start, size in found] == [d for _, d in MEMBERS if d is not None]
 
 
 def test_ustar_prefix_names() -> None:
@@ -58,11 +64,11 @@ def test_ustar_prefix_names() -> None:
 def test_cut_and_damaged_archives(tmp_path: Path) -> None:
     data = archive(tarfile.USTAR_FORMAT, [("k.a", b"1" * 700), ("k.b", b"2")])
     with pytest.raises(EOFError, match="past the end of the file"):
-        list(tar_members(data[:BLOCK + 100]))
+        list(tar_members(data[: BLOCK + 100]))
     with pytest.raises(EOFError, match="without the end-of-archive blocks"):
-        list(tar_members(data[:3 * BLOCK]))  # cut right after the first member
+        list(tar_members(data[: 3 * BLOCK]))  # cut right after the first member
     with pytest.raises(EOFError, match="without the end-of-archive blocks"):
-        list(tar_members(data[:5 * BLOCK]))  # one zero block only
+        list(tar_members(data[: 5 * BLOCK]))  # one zero block only
     damaged = bytearray(data)
     damaged[3 * BLOCK + 10] ^= 1  # the second header's name
     with pytest.raises(ValueError, match=f"bad header checksum at byte {3 * BLOCK}"):

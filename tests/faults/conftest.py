@@ -125,10 +125,16 @@ def cli_process() -> Callable[..., Outcome]:
     """Run `python -m dsecmod ARGS...` in a subprocess (`env` added to the environment, `timeout` in seconds,
     `prefix` a command that runs it, e.g. in a private mount namespace)."""
 
-    def run(*argv: str | Path, env: dict[str, str] | None = None, timeout: float = 300,
-            prefix: tuple[str, ...] = ()) -> Outcome:
-        done = subprocess.run([*prefix, sys.executable, "-m", "dsecmod", *map(str, argv)], capture_output=True,
-                              text=True, env={**os.environ, **(env or {})}, timeout=timeout)
+    def run(
+        *argv: str | Path, env: dict[str, str] | None = None, timeout: float = 300, prefix: tuple[str, ...] = ()
+    ) -> Outcome:
+        done = subprocess.run(
+            [*prefix, sys.executable, "-m", "dsecmod", *map(str, argv)],
+            capture_output=True,
+            text=True,
+            env={**os.environ, **(env or {})},
+            timeout=timeout,
+        )
         return Outcome(code=done.returncode, stdout=done.stdout, stderr=done.stderr)
 
     return run
@@ -217,4 +223,3 @@ def workspace(fault_sources: Path, tmp_path: Path) -> Path:
     for part in ("raw", "converted"):
         shutil.copytree(fault_sources / part, tmp_path / part, symlinks=True)
     return tmp_path
-

@@ -38,6 +38,7 @@ def convert_args(raw: Path, out: Path, *extra: str | Path) -> list[str | Path]:
 
 # --- data-loss: the output never replaces what dsecmod did not write -----------------------------------------------
 
+
 @pytest.mark.fault("data-loss", "convert")
 def test_out_holding_the_sequence_is_refused(cli, user_error, workspace: Path, raw: Path, tree_digest) -> None:
     """`convert DIR/tiny --out DIR` would make OUT/tiny the raw sequence itself (it used to be removed)."""
@@ -58,15 +59,17 @@ def test_labels_inside_the_output_are_refused(cli, user_error, workspace: Path, 
     """--labels OUT/tiny/labels.csv: replacing OUT/tiny would remove the labels being carried over."""
     out = workspace / "converted"
     before = tree_digest(workspace)
-    user_error(cli(*convert_args(raw, out, "--labels", out / SEQ / "labels.csv", "--frames", "0:4")),
-               out / SEQ / "labels.csv")
+    user_error(
+        cli(*convert_args(raw, out, "--labels", out / SEQ / "labels.csv", "--frames", "0:4")), out / SEQ / "labels.csv"
+    )
     assert tree_digest(workspace) == before
 
 
 @pytest.mark.fault("data-loss", "convert")
 @pytest.mark.parametrize("damage", ["user folder", "extra file", "file", "file in rgb", "folder in rgb"])
-def test_a_folder_dsecmod_did_not_write_is_never_removed(cli, user_error, workspace: Path, raw: Path, tree_digest,
-                                                         damage: str) -> None:
+def test_a_folder_dsecmod_did_not_write_is_never_removed(
+    cli, user_error, workspace: Path, raw: Path, tree_digest, damage: str
+) -> None:
     """OUT/tiny as a user's folder, a finished conversion holding a user's file (at its top or in rgb/), or a plain
     file: refused."""
     out = workspace / "converted"
@@ -125,15 +128,22 @@ def test_a_finished_conversion_of_another_run_is_replaced_and_said(cli, workspac
 # --- crash: a kill at any point of the last phase; the rerun finishes byte-identically ----------------------------
 
 # (crash point, what OUT/tiny holds after the kill: the old output, none (the old one moved aside) or the new one)
-POINTS = [("convert.segment@2", "old"), ("convert.merge@2", "old"), ("convert.frames", "old"),
-          ("convert.meta", "old"), ("convert.cleanup@2", "old"), ("convert.rename", "none"), ("convert.renamed", "new")]
+POINTS = [
+    ("convert.segment@2", "old"),
+    ("convert.merge@2", "old"),
+    ("convert.frames", "old"),
+    ("convert.meta", "old"),
+    ("convert.cleanup@2", "old"),
+    ("convert.rename", "none"),
+    ("convert.renamed", "new"),
+]
 
 
 @pytest.mark.fault("crash", "convert")
 @pytest.mark.parametrize("point, left", POINTS, ids=[p for p, _ in POINTS])
-def test_a_kill_replacing_an_older_output_resumes_byte_identically(cli, cli_process, workspace: Path, raw: Path,
-                                                                     config: Path, relative_digest, point: str,
-                                                                     left: str) -> None:
+def test_a_kill_replacing_an_older_output_resumes_byte_identically(
+    cli, cli_process, workspace: Path, raw: Path, config: Path, relative_digest, point: str, left: str
+) -> None:
     """OUT/tiny holds a conversion of the default config; a run with another config is killed at `point`: until the
     new output is renamed in, OUT/tiny is the old one byte for byte (or, between the two renames, absent with the old
     one whole in OUT/.tiny.replaced); the rerun gives an uninterrupted run's bytes."""
@@ -156,8 +166,9 @@ def test_a_kill_replacing_an_older_output_resumes_byte_identically(cli, cli_proc
 
 @pytest.mark.fault("crash", "convert")
 @pytest.mark.parametrize("point", ["convert.segment", "convert.meta", "convert.cleanup"])
-def test_a_kill_into_an_empty_out_leaves_nothing_finished(cli, cli_process, workspace: Path, raw: Path,
-                                                          config: Path, relative_digest, point: str) -> None:
+def test_a_kill_into_an_empty_out_leaves_nothing_finished(
+    cli, cli_process, workspace: Path, raw: Path, config: Path, relative_digest, point: str
+) -> None:
     straight, out = workspace / "straight", workspace / "out"
     assert cli(*convert_args(raw, straight, "--convert-config", config)).code == 0
     killed = cli_process(*convert_args(raw, out, "--convert-config", config), env={CRASH_ENV: point})
@@ -171,9 +182,11 @@ def test_a_kill_into_an_empty_out_leaves_nothing_finished(cli, cli_process, work
 
 # --- concurrency -----------------------------------------------------------------------------------------------------
 
+
 @pytest.mark.fault("concurrency", "convert")
-def test_a_second_run_into_one_out_fails_at_once(cli_process, user_error, workspace: Path, raw: Path,
-                                                 tree_digest) -> None:
+def test_a_second_run_into_one_out_fails_at_once(
+    cli_process, user_error, workspace: Path, raw: Path, tree_digest
+) -> None:
     """While another run holds OUT's lock, convert fails naming its pid and touches nothing."""
     out = workspace / "converted"
     with output_lock(out):
@@ -183,6 +196,7 @@ def test_a_second_run_into_one_out_fails_at_once(cli_process, user_error, worksp
 
 
 # --- bad-value: damaged raw inputs, each one line naming the file --------------------------------------------------
+
 
 @pytest.mark.fault("bad-value", "convert")
 def test_rectify_map_of_the_wrong_shape(cli, user_error, workspace: Path, raw: Path, tree_digest) -> None:
@@ -241,8 +255,7 @@ def test_events_outside_the_sensor(cli, user_error, workspace: Path, raw: Path, 
 @pytest.mark.fault("bad-value", "convert")
 def test_a_sequence_without_frames(cli, user_error, workspace: Path, raw: Path, tree_digest) -> None:
     write_timestamps(raw / "images/timestamps.txt", np.zeros(0, np.int64))
-    write_exposure_timestamps(raw / "images/left/exposure_timestamps.txt", np.zeros(0, np.int64),
-                              np.zeros(0, np.int64))
+    write_exposure_timestamps(raw / "images/left/exposure_timestamps.txt", np.zeros(0, np.int64), np.zeros(0, np.int64))
     for png in (raw / "images/left/rectified").glob("*.png"):
         png.unlink()
     before = tree_digest(workspace)
@@ -252,8 +265,9 @@ def test_a_sequence_without_frames(cli, user_error, workspace: Path, raw: Path, 
 
 @pytest.mark.fault("silent", "convert")
 @pytest.mark.parametrize("frames", ["2:1000", "1000:"])
-def test_frames_reaching_past_the_sequence_are_refused(cli, user_error, workspace: Path, raw: Path,
-                                                       frames: str) -> None:
+def test_frames_reaching_past_the_sequence_are_refused(
+    cli, user_error, workspace: Path, raw: Path, frames: str
+) -> None:
     """--frames 2:1000 on a short sequence used to be clipped without a word."""
     user_error(cli(*convert_args(raw, workspace / "out", "--frames", frames)), f"--frames {frames}", raw)
     assert not (workspace / "out").exists()
@@ -261,10 +275,10 @@ def test_frames_reaching_past_the_sequence_are_refused(cli, user_error, workspac
 
 # --- output-path -----------------------------------------------------------------------------------------------------
 
+
 @pytest.mark.fault("output-path", "convert")
 @pytest.mark.parametrize("where", ["out", "parent"])
-def test_out_that_is_a_file_or_under_one(cli, user_error, workspace: Path, raw: Path, tree_digest,
-                                         where: str) -> None:
+def test_out_that_is_a_file_or_under_one(cli, user_error, workspace: Path, raw: Path, tree_digest, where: str) -> None:
     blocker = workspace / "blocker"
     blocker.write_text("mine\n")
     out = blocker if where == "out" else blocker / "out"
@@ -274,8 +288,9 @@ def test_out_that_is_a_file_or_under_one(cli, user_error, workspace: Path, raw: 
 
 
 @pytest.mark.fault("output-path", "convert")
-def test_an_earlier_output_with_a_corrupt_meta_is_refused(cli, user_error, workspace: Path, raw: Path,
-                                                          tree_digest) -> None:
+def test_an_earlier_output_with_a_corrupt_meta_is_refused(
+    cli, user_error, workspace: Path, raw: Path, tree_digest
+) -> None:
     """OUT/tiny whose meta.yaml cannot be read is not known to be ours (a finished conversion always has a readable
     one, and no partial marker is ever in OUT/<seq>): refused, never removed."""
     out = workspace / "converted"

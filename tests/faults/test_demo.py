@@ -16,8 +16,9 @@ def test_out_is_a_file(tmp_path: Path, cli: Callable[..., object], user_error: C
 
 
 @pytest.mark.fault("data-loss", "demo")
-def test_out_with_user_files_is_refused(tmp_path: Path, cli: Callable[..., object],
-                                        user_error: Callable[..., str]) -> None:
+def test_out_with_user_files_is_refused(
+    tmp_path: Path, cli: Callable[..., object], user_error: Callable[..., str]
+) -> None:
     (tmp_path / "thesis.tex").write_text("mine")
     user_error(cli("demo", tmp_path, "--quick"), tmp_path, "thesis.tex")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["thesis.tex"]

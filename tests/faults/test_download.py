@@ -28,8 +28,14 @@ from .conftest import SERVED
 SEQ = "synth_day"  # the `mirror` fixture's sequence
 REQUEST = [SequenceRequest(SEQ, "train")]
 DIRECTORIES = 16_384  # bytes of the zips' central directories, read before the transfers for the disk check
-LAYOUT = ["calibration/cam_to_cam.yaml", "events/left/events.h5", "events/left/rectify_map.h5",
-          "images/left/exposure_timestamps.txt", "images/timestamps.txt", "synth.yaml"]
+LAYOUT = [
+    "calibration/cam_to_cam.yaml",
+    "events/left/events.h5",
+    "events/left/rectify_map.h5",
+    "images/left/exposure_timestamps.txt",
+    "images/timestamps.txt",
+    "synth.yaml",
+]
 
 
 @pytest.fixture(autouse=True)
@@ -38,8 +44,9 @@ def quick_backoff(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(remote, "BACKOFF_S", 0.01)
 
 
-def faulty(cut_at: float | None = None, cuts: int = 1, fail_first: int = 0, status: int = 503,
-           ranges: bool = True) -> type[MirrorHandler]:
+def faulty(
+    cut_at: float | None = None, cuts: int = 1, fail_first: int = 0, status: int = 503, ranges: bool = True
+) -> type[MirrorHandler]:
     """A mirror handler with faults: the first `cuts` bodies of each file cut after `cut_at` of the file (the
     connection dropped mid-file), the first `fail_first` requests of each file answered `status`, Range
     requests ignored (`ranges=False`: the whole file, status 200)."""
@@ -98,7 +105,9 @@ def log(case: str, served: int, files: int) -> None:
 
 
 @pytest.mark.fault("silent", "download")
-def test_clean_download_then_rerun_fetches_nothing(mirror: Path, mirror_bytes: int, synth_day: Path, tmp_path: Path) -> None:
+def test_clean_download_then_rerun_fetches_nothing(
+    mirror: Path, mirror_bytes: int, synth_day: Path, tmp_path: Path
+) -> None:
     with serving(mirror) as server:
         results, failures = run(server.url, tmp_path)
         assert not failures and results[SEQ].files == 5 and results[SEQ].fetched == mirror_bytes
@@ -113,8 +122,9 @@ def test_clean_download_then_rerun_fetches_nothing(mirror: Path, mirror_bytes: i
 
 @pytest.mark.fault("crash", "download")
 @pytest.mark.parametrize("cut_at,cuts", [(0.4, 1), (0.3, 3)])
-def test_cut_connections_resume_from_the_last_byte(mirror: Path, mirror_bytes: int, synth_day: Path, tmp_path: Path,
-                                                   cut_at: float, cuts: int) -> None:
+def test_cut_connections_resume_from_the_last_byte(
+    mirror: Path, mirror_bytes: int, synth_day: Path, tmp_path: Path, cut_at: float, cuts: int
+) -> None:
     with serving(mirror, faulty(cut_at=cut_at, cuts=cuts)) as server:
         results, failures = run(server.url, tmp_path)
         served = sum(server.served.values())
@@ -151,15 +161,28 @@ def test_killed_process_resumes_on_rerun(mirror: Path, mirror_bytes: int, synth_
     DSEC's 1-2 GB zips."""
     out = tmp_path / "dsec"
     with serving(mirror) as server:
-        argv = [sys.executable, "-m", "dsecmod", "download", f"train/{SEQ}", "--out", str(out), "--base-url",
-                server.url, "--quiet", "--workers", "2"]
+        argv = [
+            sys.executable,
+            "-m",
+            "dsecmod",
+            "download",
+            f"train/{SEQ}",
+            "--out",
+            str(out),
+            "--base-url",
+            server.url,
+            "--quiet",
+            "--workers",
+            "2",
+        ]
         killed = subprocess.run(argv, env={**os.environ, "DSECMOD_CRASH_AT": "download.fetch@300"}, capture_output=True)
         assert killed.returncode == -9
         assert not json.loads((out / SEQ / "download.json").read_text())["complete"]
         parts = list((out / SEQ / "download").glob("*.part"))
         assert parts  # partial transfers kept to resume
         on_disk = sum(p.stat().st_size for p in parts) + sum(
-            (out / SEQ / rel).stat().st_size for rel in LAYOUT if (out / SEQ / rel).is_file())
+            (out / SEQ / rel).stat().st_size for rel in LAYOUT if (out / SEQ / rel).is_file()
+        )
         before = sum(server.served.values())
         finished = subprocess.run(argv, capture_output=True, text=True)
         assert finished.returncode == 0, finished.stderr
@@ -173,12 +196,25 @@ def test_killed_process_resumes_on_rerun(mirror: Path, mirror_bytes: int, synth_
 
 @pytest.mark.fault("crash", "download")
 @pytest.mark.parametrize("point", ["download.unpack@3", "download.place@1"])
-def test_killed_unpack_leaves_nothing_that_looks_finished(mirror: Path, mirror_bytes: int, synth_day: Path,
-                                                          tmp_path: Path, point: str) -> None:
+def test_killed_unpack_leaves_nothing_that_looks_finished(
+    mirror: Path, mirror_bytes: int, synth_day: Path, tmp_path: Path, point: str
+) -> None:
     out = tmp_path / "dsec"
     with serving(mirror) as server:
-        argv = [sys.executable, "-m", "dsecmod", "download", f"train/{SEQ}", "--out", str(out), "--base-url",
-                server.url, "--quiet", "--workers", "1"]
+        argv = [
+            sys.executable,
+            "-m",
+            "dsecmod",
+            "download",
+            f"train/{SEQ}",
+            "--out",
+            str(out),
+            "--base-url",
+            server.url,
+            "--quiet",
+            "--workers",
+            "1",
+        ]
         killed = subprocess.run(argv, env={**os.environ, "DSECMOD_CRASH_AT": point}, capture_output=True)
         assert killed.returncode == -9
         manifest = out / SEQ / "download.json"
@@ -230,15 +266,17 @@ def test_missing_file_is_a_404_naming_the_url(mirror: Path, tmp_path: Path) -> N
     with serving(mirror) as server:
         _, failures = run(server.url, tmp_path / "a")
         assert not failures
-        status = dsecmod(["download", "test/no_such_seq", "--out", str(tmp_path / "b"), "--base-url", server.url,
-                          "--quiet"])
+        status = dsecmod(
+            ["download", "test/no_such_seq", "--out", str(tmp_path / "b"), "--base-url", server.url, "--quiet"]
+        )
     assert status == 1
 
 
 @pytest.mark.fault("wrong-blame", "download")
 def test_no_network_is_one_clear_error(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    status = dsecmod(["download", f"train/{SEQ}", "--out", str(tmp_path), "--base-url", "http://127.0.0.1:9",
-                      "--quiet"])
+    status = dsecmod(
+        ["download", f"train/{SEQ}", "--out", str(tmp_path), "--base-url", "http://127.0.0.1:9", "--quiet"]
+    )
     err = capsys.readouterr().err
     assert status == 1 and "cannot reach 127.0.0.1:9" in err and "Traceback" not in err and len(err.splitlines()) == 1
 
@@ -252,8 +290,10 @@ def test_short_disk_is_refused_before_any_byte(mirror: Path, tmp_path: Path) -> 
     out = tmp_path / "small"
     out.mkdir()
     with serving(mirror) as server:
-        script = (f"mount -t tmpfs -o size=1m tmpfs '{out}' && {sys.executable} -m dsecmod download train/{SEQ} "
-                  f"--out '{out}' --base-url {server.url} --quiet")
+        script = (
+            f"mount -t tmpfs -o size=1m tmpfs '{out}' && {sys.executable} -m dsecmod download train/{SEQ} "
+            f"--out '{out}' --base-url {server.url} --quiet"
+        )
         result = subprocess.run(["unshare", "-m", "sh", "-c", script], capture_output=True, text=True)
         served = sum(server.served.values())
     assert result.returncode == 1, result.stderr

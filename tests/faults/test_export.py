@@ -60,9 +60,27 @@ def test_truncated_shard_stops_training_with_one_line(cli, user_error, ws: Path)
     assert cli(*shards_args(ws, out)).code == 0
     shard(out, 2).write_bytes(shard(out, 2).read_bytes()[:5000])
     run = ws / "run"
-    user_error(cli("baseline", "train", "--shards", out, "--model", "renet", "--train-config", "cpu-fast",
-                   "--out", run, "--max-steps", "1", "--loader-workers", "1", "--quiet"),
-               shard(out, 2), "export again")
+    user_error(
+        cli(
+            "baseline",
+            "train",
+            "--shards",
+            out,
+            "--model",
+            "renet",
+            "--train-config",
+            "cpu-fast",
+            "--out",
+            run,
+            "--max-steps",
+            "1",
+            "--loader-workers",
+            "1",
+            "--quiet",
+        ),
+        shard(out, 2),
+        "export again",
+    )
     assert not (run / "checkpoint.pt").exists()
 
 
@@ -78,9 +96,28 @@ def test_flipped_bytes_in_a_shard_stop_training_with_one_line(cli, user_error, w
         data[i] ^= 0xFF
     shard(out, 0).write_bytes(bytes(data))
     run = ws / "run"
-    user_error(cli("baseline", "train", "--shards", out, "--model", "renet", "--train-config", "cpu-fast",
-                   "--out", run, "--max-steps", "1", "--loader-workers", workers, "--quiet"),
-               shard(out, 0), "sha256", "export again")
+    user_error(
+        cli(
+            "baseline",
+            "train",
+            "--shards",
+            out,
+            "--model",
+            "renet",
+            "--train-config",
+            "cpu-fast",
+            "--out",
+            run,
+            "--max-steps",
+            "1",
+            "--loader-workers",
+            workers,
+            "--quiet",
+        ),
+        shard(out, 0),
+        "sha256",
+        "export again",
+    )
     assert not (run / "checkpoint.pt").exists()
 
 
@@ -113,8 +150,9 @@ def _short_row(seq: Path) -> Path:
 def _fewer_frames(seq: Path) -> Path:
     lines = (seq / "frames.csv").read_text().splitlines()
     (seq / "frames.csv").write_text("\n".join(lines[:-2]) + "\n")
-    (seq / "meta.yaml").write_text((seq / "meta.yaml").read_text().replace(f"frames: {len(lines) - 1}\n",
-                                                                           f"frames: {len(lines) - 3}\n"))
+    (seq / "meta.yaml").write_text(
+        (seq / "meta.yaml").read_text().replace(f"frames: {len(lines) - 1}\n", f"frames: {len(lines) - 3}\n")
+    )
     return seq / "events.h5"
 
 
@@ -133,14 +171,23 @@ def _missing_meta(seq: Path) -> Path:
     return seq / "meta.yaml"
 
 
-DAMAGED_SEQUENCE = [_cut_png, _missing_png, _binary_frames, _short_row, _fewer_frames, _no_frame, _corrupt_meta,
-                    _missing_meta]
+DAMAGED_SEQUENCE = [
+    _cut_png,
+    _missing_png,
+    _binary_frames,
+    _short_row,
+    _fewer_frames,
+    _no_frame,
+    _corrupt_meta,
+    _missing_meta,
+]
 
 
 @pytest.mark.fault("bad-value", "export")
 @pytest.mark.parametrize("damage", DAMAGED_SEQUENCE, ids=lambda f: f.__name__.strip("_"))
-def test_damaged_converted_sequence_is_one_line(cli, user_error, ws: Path, tree_digest,
-                                                damage: Callable[[Path], Path]) -> None:
+def test_damaged_converted_sequence_is_one_line(
+    cli, user_error, ws: Path, tree_digest, damage: Callable[[Path], Path]
+) -> None:
     blamed = damage(ws / "converted" / SEQ)
     before = tree_digest(ws / "converted")
     out = ws / "shards"
@@ -163,8 +210,12 @@ def test_cut_png_is_not_copied_into_the_renet_layout(cli, user_error, ws: Path) 
 def test_clip_longer_than_every_sequence_is_an_error(cli, user_error, ws: Path) -> None:
     out = ws / "shards"
     frames = len((ws / "converted" / SEQ / "frames.csv").read_text().splitlines()) - 1
-    user_error(cli(*shards_args(ws, out, "--clip", "50")), "--clip 50", f"the longest, {SEQ}, has {frames} frames",
-               f"--clip {frames} or less")
+    user_error(
+        cli(*shards_args(ws, out, "--clip", "50")),
+        "--clip 50",
+        f"the longest, {SEQ}, has {frames} frames",
+        f"--clip {frames} or less",
+    )
     assert not (out / "index.json").exists()
 
 

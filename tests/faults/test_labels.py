@@ -23,8 +23,14 @@ def _tube(first: int = 1, n: int = 4, box: tuple[float, ...] = (10, 20, 50, 60))
 def _pickle(path: Path, gttubes: dict[str, dict[int, list[np.ndarray]]], labels: list[str] | None = None) -> Path:
     """A release-style DSEC-GT.pkl of `gttubes`."""
     names = sorted(gttubes)
-    content = {"labels": labels or ["Moving"], "gttubes": gttubes, "nframes": {n: 10 for n in names},
-               "resolution": {n: (480, 640) for n in names}, "train_videos": [names], "test_videos": [[]]}
+    content = {
+        "labels": labels or ["Moving"],
+        "gttubes": gttubes,
+        "nframes": {n: 10 for n in names},
+        "resolution": {n: (480, 640) for n in names},
+        "train_videos": [names],
+        "test_videos": [[]],
+    }
     path.write_bytes(pickle.dumps(content, protocol=3))
     return path
 
@@ -49,19 +55,26 @@ def _labels(folder: Path, rows: list[str] | None = None, **meta: object) -> Path
 
 # --- unsafe-name -------------------------------------------------------------------------------------------------
 
+
 @pytest.mark.fault("unsafe-name", "labels import")
 @pytest.mark.parametrize("key", ["../../X", "/abs/X", "a/b", "..", "bad name", ""])
 def test_pickle_key_cannot_leave_out(cli, user_error, tmp_path: Path, key: str) -> None:
     src = _pickle(tmp_path / "gt.pkl", {key: {0: [_tube()]}})
-    user_error(cli("labels", "import", "--from", "renet-pkl", src, "--out", tmp_path / "w" / "out"), src,
-               "cannot name a sequence folder")
+    user_error(
+        cli("labels", "import", "--from", "renet-pkl", src, "--out", tmp_path / "w" / "out"),
+        src,
+        "cannot name a sequence folder",
+    )
     assert [p.name for p in tmp_path.rglob("*")] == ["gt.pkl"] and not Path("/abs").exists()
 
 
 @pytest.mark.fault("unsafe-name", "labels import")
 def test_coco_sequence_cannot_leave_out(cli, user_error, tmp_path: Path) -> None:
-    doc = {"images": [{"id": 1, "file_name": "rgb/000000.png", "width": 640, "height": 480, "sequence": "../up"}],
-           "annotations": [], "categories": [{"id": 1, "name": "car"}]}
+    doc = {
+        "images": [{"id": 1, "file_name": "rgb/000000.png", "width": 640, "height": 480, "sequence": "../up"}],
+        "annotations": [],
+        "categories": [{"id": 1, "name": "car"}],
+    }
     src = tmp_path / "x.json"
     src.write_text(json.dumps(doc))
     user_error(cli("labels", "import", "--from", "coco", src, "--out", tmp_path / "out"), src, "../up")
@@ -71,8 +84,10 @@ def test_coco_sequence_cannot_leave_out(cli, user_error, tmp_path: Path) -> None
 @pytest.mark.fault("unsafe-name", "labels import")
 def test_cvat_task_name_cannot_leave_out(cli, user_error, tmp_path: Path) -> None:
     src = tmp_path / "x.xml"
-    src.write_text('<annotations><meta><task><name>../../up</name><size>5</size></task></meta>'
-                   '<track id="0" label="car"><box frame="0" xtl="1" ytl="2" xbr="30" ybr="40"/></track></annotations>')
+    src.write_text(
+        "<annotations><meta><task><name>../../up</name><size>5</size></task></meta>"
+        '<track id="0" label="car"><box frame="0" xtl="1" ytl="2" xbr="30" ybr="40"/></track></annotations>'
+    )
     user_error(cli("labels", "import", "--from", "cvat", src, "--out", tmp_path / "out"), src, "../../up")
     assert not (tmp_path / "out").exists()
 
@@ -88,8 +103,9 @@ def test_mot_folder_name_must_be_safe(cli, user_error, tmp_path: Path) -> None:
 @pytest.mark.fault("unsafe-name", "labels export")
 def test_labels_yaml_sequence_must_be_safe(cli, user_error, tmp_path: Path) -> None:
     folder = _labels(tmp_path / "labels" / "seq_a", sequence="../../up")
-    user_error(cli("labels", "export", "--to", "mot", folder, "--out", tmp_path / "mot"), folder / "labels.yaml",
-               "../../up")
+    user_error(
+        cli("labels", "export", "--to", "mot", folder, "--out", tmp_path / "mot"), folder / "labels.yaml", "../../up"
+    )
     assert not (tmp_path / "mot").exists()
 
 
@@ -101,13 +117,17 @@ def test_folder_name_must_be_safe(cli, user_error, tmp_path: Path) -> None:
 
 # --- bad-value ---------------------------------------------------------------------------------------------------
 
+
 @pytest.mark.fault("bad-value", "labels import")
-@pytest.mark.parametrize("tube, problem", [
-    (_tube(box=(10, 20, np.nan, 60)), "finite corners"),
-    (_tube(box=(50, 20, 10, 60)), "x2 > x1"),
-    (_tube(first=0), "frame 0: the frame must be a whole number >= 1"),
-    (np.array([[1.5, 10, 20, 50, 60]], np.float32), "whole number"),
-])
+@pytest.mark.parametrize(
+    "tube, problem",
+    [
+        (_tube(box=(10, 20, np.nan, 60)), "finite corners"),
+        (_tube(box=(50, 20, 10, 60)), "x2 > x1"),
+        (_tube(first=0), "frame 0: the frame must be a whole number >= 1"),
+        (np.array([[1.5, 10, 20, 50, 60]], np.float32), "whole number"),
+    ],
+)
 def test_pickle_values_are_checked_at_import(cli, user_error, tmp_path: Path, tube: np.ndarray, problem: str) -> None:
     src = _pickle(tmp_path / "gt.pkl", {"seq_a": {0: [_tube(), tube]}})
     user_error(cli("labels", "import", "--from", "renet-pkl", src, "--out", tmp_path / "out"), src, "seq_a", problem)
@@ -118,8 +138,12 @@ def test_pickle_values_are_checked_at_import(cli, user_error, tmp_path: Path, tu
 def test_renet_round_trip_of_dsec_mod_labels_is_readable(cli, tmp_path: Path) -> None:
     _labels(tmp_path / "labels" / "synth_day")
     first, second = tmp_path / "a.pkl", tmp_path / "b.pkl"
-    assert cli("labels", "export", "--to", "renet-pkl", tmp_path / "labels", "--out", first,
-               "--split-file", "synthetic").code == 0
+    assert (
+        cli(
+            "labels", "export", "--to", "renet-pkl", tmp_path / "labels", "--out", first, "--split-file", "synthetic"
+        ).code
+        == 0
+    )
     assert cli("labels", "import", "--from", "renet-pkl", first, "--out", tmp_path / "back").code == 0
     assert "taxonomy: dsec-mod" in (tmp_path / "back" / "synth_day" / "labels.yaml").read_text()
     check = cli("labels", "check", tmp_path / "back")
@@ -136,40 +160,66 @@ def test_pickle_labels_of_no_taxonomy(cli, user_error, tmp_path: Path) -> None:
 
 @pytest.mark.fault("bad-value", "labels import")
 @pytest.mark.parametrize("field, value", [("w", -20.0), ("x", np.nan), ("h", np.inf)])
-def test_dsec_det_bad_boxes_are_refused(cli, user_error, workspace: Path, tree_digest, field: str,
-                                        value: float) -> None:
+def test_dsec_det_bad_boxes_are_refused(
+    cli, user_error, workspace: Path, tree_digest, field: str, value: float
+) -> None:
     from dsecmod.dsec.sequence import Sequence
 
     seq = workspace / "raw" / "tiny"
     stamps = Sequence(seq).frame_timing.timestamps_us
-    tracks = np.zeros(2, [("t", "<u8"), ("x", "<f4"), ("y", "<f4"), ("w", "<f4"), ("h", "<f4"), ("class_id", "u1"),
-                          ("class_confidence", "<f4"), ("track_id", "<u4")])
+    tracks = np.zeros(
+        2,
+        [
+            ("t", "<u8"),
+            ("x", "<f4"),
+            ("y", "<f4"),
+            ("w", "<f4"),
+            ("h", "<f4"),
+            ("class_id", "u1"),
+            ("class_confidence", "<f4"),
+            ("track_id", "<u4"),
+        ],
+    )
     tracks["t"], tracks["x"], tracks["y"], tracks["w"], tracks["h"] = stamps[:2], 100, 100, 40, 30
     tracks[field][1] = value
     src = workspace / "tracks.npy"
     np.save(src, tracks)
     before = tree_digest(workspace)
-    message = user_error(cli("labels", "import", "--from", "dsec-det", src, "--sequence", seq, "--out",
-                             workspace / "out"), src, "need finite x, y and w, h > 0")
+    message = user_error(
+        cli("labels", "import", "--from", "dsec-det", src, "--sequence", seq, "--out", workspace / "out"),
+        src,
+        "need finite x, y and w, h > 0",
+    )
     assert "outside" not in message
     assert tree_digest(workspace) == before
 
 
 @pytest.mark.fault("bad-value", "labels stats")
-@pytest.mark.parametrize("damage, file, problem", [
-    (lambda f: (f / "labels.csv").write_bytes((f / "labels.csv").read_bytes() + b"4,0,1,caf\xe9,1,2,30,40,1\n"),
-     "labels.csv", "not UTF-8"),
-    (lambda f: (f / "labels.yaml").write_bytes(b"sequence: seq_\xff\nsource: x\n"), "labels.yaml", "labels metadata"),
-    (lambda f: _labels(f, ["4,0,2147483648,car,1,2,30,40,1"]), "labels.csv", "track_id 2147483648 is outside"),
-    (lambda f: _labels(f, ["2147483648,0,2,car,1,2,30,40,1"]), "labels.csv", "frame 2147483648 is outside"),
-    (lambda f: _labels(f, n_frames='"abc"'), "labels.yaml", "'n_frames' is 'abc'"),
-    (lambda f: _labels(f, n_frames=2**40), "labels.yaml", "'n_frames'"),
-    (lambda f: _labels(f, sequence="[a, b]"), "labels.yaml", "'sequence' is ['a', 'b']"),
-    (lambda f: _labels(f, image_width="true"), "labels.yaml", "'image_width'"),
-    (lambda f: _labels(f, taxonomy="kites"), "labels.yaml", "unknown taxonomy"),
-])
-def test_bad_labels_are_one_clear_error(cli, user_error, tmp_path: Path, tree_digest, damage, file: str,
-                                        problem: str) -> None:
+@pytest.mark.parametrize(
+    "damage, file, problem",
+    [
+        (
+            lambda f: (f / "labels.csv").write_bytes((f / "labels.csv").read_bytes() + b"4,0,1,caf\xe9,1,2,30,40,1\n"),
+            "labels.csv",
+            "not UTF-8",
+        ),
+        (
+            lambda f: (f / "labels.yaml").write_bytes(b"sequence: seq_\xff\nsource: x\n"),
+            "labels.yaml",
+            "labels metadata",
+        ),
+        (lambda f: _labels(f, ["4,0,2147483648,car,1,2,30,40,1"]), "labels.csv", "track_id 2147483648 is outside"),
+        (lambda f: _labels(f, ["2147483648,0,2,car,1,2,30,40,1"]), "labels.csv", "frame 2147483648 is outside"),
+        (lambda f: _labels(f, n_frames='"abc"'), "labels.yaml", "'n_frames' is 'abc'"),
+        (lambda f: _labels(f, n_frames=2**40), "labels.yaml", "'n_frames'"),
+        (lambda f: _labels(f, sequence="[a, b]"), "labels.yaml", "'sequence' is ['a', 'b']"),
+        (lambda f: _labels(f, image_width="true"), "labels.yaml", "'image_width'"),
+        (lambda f: _labels(f, taxonomy="kites"), "labels.yaml", "unknown taxonomy"),
+    ],
+)
+def test_bad_labels_are_one_clear_error(
+    cli, user_error, tmp_path: Path, tree_digest, damage, file: str, problem: str
+) -> None:
     folder = _labels(tmp_path / "labels" / "seq_a")
     damage(folder)
     before = tree_digest(tmp_path)
@@ -179,13 +229,17 @@ def test_bad_labels_are_one_clear_error(cli, user_error, tmp_path: Path, tree_di
 
 # --- data-loss and output-path -----------------------------------------------------------------------------------
 
+
 @pytest.mark.fault("data-loss", "labels import")
 def test_import_replaces_nothing_without_overwrite(cli, user_error, tmp_path: Path, tree_digest) -> None:
     src = _pickle(tmp_path / "gt.pkl", {"seq_a": {0: [_tube()]}})
     _labels(tmp_path / "out" / "seq_a", ["9,0,7,car,1,2,30,40,1"])  # someone's own labels
     before = tree_digest(tmp_path)
-    user_error(cli("labels", "import", "--from", "renet-pkl", src, "--out", tmp_path / "out"),
-               tmp_path / "out" / "seq_a" / "labels.csv", "--overwrite")
+    user_error(
+        cli("labels", "import", "--from", "renet-pkl", src, "--out", tmp_path / "out"),
+        tmp_path / "out" / "seq_a" / "labels.csv",
+        "--overwrite",
+    )
     assert tree_digest(tmp_path) == before
     assert cli("labels", "import", "--from", "renet-pkl", src, "--out", tmp_path / "out", "--overwrite").code == 0
     assert "9,0,7" not in (tmp_path / "out" / "seq_a" / "labels.csv").read_text()
@@ -211,8 +265,11 @@ def test_import_out_in_the_way_of_a_file(cli, user_error, tmp_path: Path, tree_d
     src = _pickle(tmp_path / "gt.pkl", {"seq_a": {0: [_tube()]}})
     (tmp_path / "file").write_text("x")
     before = tree_digest(tmp_path)
-    user_error(cli("labels", "import", "--from", "renet-pkl", src, "--out", tmp_path / "file" / under),
-               tmp_path / "file", "in the way of a file")
+    user_error(
+        cli("labels", "import", "--from", "renet-pkl", src, "--out", tmp_path / "file" / under),
+        tmp_path / "file",
+        "in the way of a file",
+    )
     assert tree_digest(tmp_path) == before
 
 
@@ -221,26 +278,45 @@ def test_import_out_in_the_way_of_a_file(cli, user_error, tmp_path: Path, tree_d
 def test_export_out_under_a_file(cli, user_error, tmp_path: Path, fmt: str, out: str) -> None:
     labels = _labels(tmp_path / "labels" / "synth_day")
     (tmp_path / "file").write_text("x")
-    user_error(cli("labels", "export", "--to", fmt, labels, "--out", tmp_path / "file" / out), tmp_path / "file",
-               "in the way of a file")
+    user_error(
+        cli("labels", "export", "--to", fmt, labels, "--out", tmp_path / "file" / out),
+        tmp_path / "file",
+        "in the way of a file",
+    )
     assert (tmp_path / "file").read_text() == "x"
 
 
 # --- lenient-check -----------------------------------------------------------------------------------------------
 
+
 @pytest.mark.fault("lenient-check", "labels check")
 def test_check_reports_every_bad_row_and_writes_the_report(cli, tmp_path: Path) -> None:
-    folder = _labels(tmp_path / "labels" / "seq_a", ["4,0,1,kite,10,20,50,60,1", "5,0,1,car,nan,20,50,60,1",
-                                                     "6,0,1,car,50,20,10,60,1", "7,0,1,car,x,20,50,60,1",
-                                                     "8,0,1,car,10,20", "9,0,1,car,10,20,50,60,7",
-                                                     "12,0,1,car,10,20,50,60,1"])
+    folder = _labels(
+        tmp_path / "labels" / "seq_a",
+        [
+            "4,0,1,kite,10,20,50,60,1",
+            "5,0,1,car,nan,20,50,60,1",
+            "6,0,1,car,50,20,10,60,1",
+            "7,0,1,car,x,20,50,60,1",
+            "8,0,1,car,10,20",
+            "9,0,1,car,10,20,50,60,7",
+            "12,0,1,car,10,20,50,60,1",
+        ],
+    )
     report = tmp_path / "report.json"
     outcome = cli("labels", "check", folder, "--json", report)
     assert outcome.code == 1 and not outcome.traceback, outcome.stderr
     found = json.loads(report.read_text())["findings"]
     codes = sorted((f["code"], f["frame"]) for f in found if f["severity"] == "error")
-    assert codes == [("box-degenerate", 5), ("box-degenerate", 6), ("frame-outside", 12), ("row-malformed", None),
-                     ("row-malformed", None), ("row-malformed", None), ("unknown-class", 4)]
+    assert codes == [
+        ("box-degenerate", 5),
+        ("box-degenerate", 6),
+        ("frame-outside", 12),
+        ("row-malformed", None),
+        ("row-malformed", None),
+        ("row-malformed", None),
+        ("unknown-class", 4),
+    ]
     lines = {f["message"].split(":")[0] for f in found if f["code"] == "row-malformed"}
     assert lines == {"labels.csv line 9", "labels.csv line 10", "labels.csv line 11"}
 
@@ -256,9 +332,11 @@ def test_check_without_sequence_uses_labels_yaml_frame_count(cli, tmp_path: Path
 
 # --- crash -------------------------------------------------------------------------------------------------------
 
+
 @pytest.mark.fault("crash", "labels import")
-def test_killed_import_reruns_into_the_same_bytes(cli, cli_process, user_error, relative_digest,
-                                                  tmp_path: Path) -> None:
+def test_killed_import_reruns_into_the_same_bytes(
+    cli, cli_process, user_error, relative_digest, tmp_path: Path
+) -> None:
     src = _pickle(tmp_path / "gt.pkl", {f"seq_{c}": {0: [_tube(), _tube(3, box=(5, 5, 25, 35))]} for c in "abc"})
     args = ("labels", "import", "--from", "renet-pkl", src)
     assert cli(*args, "--out", tmp_path / "clean").code == 0

@@ -42,8 +42,9 @@ runpy.run_module('dsecmod', run_name='__main__')
 def peak_mib(report: Path, *argv: str | Path) -> float:
     """Peak resident memory (MiB) of `dsecmod ARGV...` run in a fresh process, its children included; the command
     must succeed."""
-    done = subprocess.run([sys.executable, "-c", _MEASURED, str(report), *map(str, argv)], capture_output=True,
-                          text=True)
+    done = subprocess.run(
+        [sys.executable, "-c", _MEASURED, str(report), *map(str, argv)], capture_output=True, text=True
+    )
     assert done.returncode == 0, done.stderr
     return int(report.read_text()) / 1024
 
@@ -58,8 +59,20 @@ def lengths(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     for length, seconds in SECONDS.items():
         root = tmp_path_factory.mktemp(f"memory_{length}")
         name = f"n_{length}"
-        SYNTH_PEAKS[length] = peak_mib(root / "synth.peak", "synth", root / "raw", "--name", name, "--seconds",
-                                       seconds, "--seed", 3, "--illumination", "night", "--quiet")
+        SYNTH_PEAKS[length] = peak_mib(
+            root / "synth.peak",
+            "synth",
+            root / "raw",
+            "--name",
+            name,
+            "--seconds",
+            seconds,
+            "--seed",
+            3,
+            "--illumination",
+            "night",
+            "--quiet",
+        )
         assert main(["convert", str(root / "raw" / name), "--out", str(root / "converted"), "--quiet"]) == 0
         (root / "split.yaml").write_text(f"name: memory\ntrain: [{name}]\ntest: []\n")
         labels_as_detections(root / "converted" / name, root / "pred.csv")
@@ -71,24 +84,68 @@ def lengths(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
 COMMANDS: dict[str, Callable[[Path, Path, str], list[str | Path]]] = {
     "convert": lambda r, o, n: ["convert", r / "raw" / n, "--out", o, "--quiet"],
     "info": lambda r, o, n: ["info", r / "raw" / n],
-    "labels check --sequence": lambda r, o, n: ["labels", "check", r / "raw" / n / "labels.csv", "--sequence",
-                                                r / "raw" / n, "--json", o / "check.json"],
-    "labels check --converted": lambda r, o, n: ["labels", "check", r / "converted" / n / "labels.csv", "--converted",
-                                                 r / "converted" / n, "--json", o / "check.json"],
-    "review --save --points": lambda r, o, n: ["review", r / "converted" / n, "--save", o / "r.rrd", "--points",
-                                               "--quiet"],
+    "labels check --sequence": lambda r, o, n: [
+        "labels",
+        "check",
+        r / "raw" / n / "labels.csv",
+        "--sequence",
+        r / "raw" / n,
+        "--json",
+        o / "check.json",
+    ],
+    "labels check --converted": lambda r, o, n: [
+        "labels",
+        "check",
+        r / "converted" / n / "labels.csv",
+        "--converted",
+        r / "converted" / n,
+        "--json",
+        o / "check.json",
+    ],
+    "review --save --points": lambda r, o, n: [
+        "review",
+        r / "converted" / n,
+        "--save",
+        o / "r.rrd",
+        "--points",
+        "--quiet",
+    ],
     "preview": lambda r, o, n: ["preview", r / "converted" / n, "--out", o, "--quiet"],
-    "export shards": lambda r, o, n: ["export", "shards", r / "converted", "--out", o, "--split-file",
-                                      r / "split.yaml", "--quiet"],
-    "export renet": lambda r, o, n: ["export", "renet", r / "converted", "--out", o, "--split-file", r / "split.yaml",
-                                     "--quiet"],
-    "eval": lambda r, o, n: ["eval", "--pred", r / "pred.csv", "--gt", r / "converted", "--split-file",
-                             r / "split.yaml"],
+    "export shards": lambda r, o, n: [
+        "export",
+        "shards",
+        r / "converted",
+        "--out",
+        o,
+        "--split-file",
+        r / "split.yaml",
+        "--quiet",
+    ],
+    "export renet": lambda r, o, n: [
+        "export",
+        "renet",
+        r / "converted",
+        "--out",
+        o,
+        "--split-file",
+        r / "split.yaml",
+        "--quiet",
+    ],
+    "eval": lambda r, o, n: [
+        "eval",
+        "--pred",
+        r / "pred.csv",
+        "--gt",
+        r / "converted",
+        "--split-file",
+        r / "split.yaml",
+    ],
 }
 
 
-@pytest.mark.parametrize("command", [pytest.param(c, marks=pytest.mark.fault("memory", c.split(" -")[0]))
-                                     for c in COMMANDS])
+@pytest.mark.parametrize(
+    "command", [pytest.param(c, marks=pytest.mark.fault("memory", c.split(" -")[0])) for c in COMMANDS]
+)
 def test_peak_memory_is_flat_in_sequence_length(command: str, lengths: dict[str, Path], tmp_path: Path) -> None:
     peaks = {}
     for length, root in lengths.items():
@@ -105,6 +162,8 @@ def test_synth_memory_grows_only_with_its_street(lengths: dict[str, Path]) -> No
     """The exception: synth's textures cover the whole street, so its peak grows with the drive's length; the
     rate stays at the few MiB a second docs/reliability.md gives."""
     per_second = (SYNTH_PEAKS["long"] - SYNTH_PEAKS["short"]) / (SECONDS["long"] - SECONDS["short"])
-    print(f"synth: peak {SYNTH_PEAKS['short']:.0f} MiB at {SECONDS['short']} s, {SYNTH_PEAKS['long']:.0f} MiB at "
-          f"{SECONDS['long']} s: {per_second:.1f} MiB a simulated second")
+    print(
+        f"synth: peak {SYNTH_PEAKS['short']:.0f} MiB at {SECONDS['short']} s, {SYNTH_PEAKS['long']:.0f} MiB at "
+        f"{SECONDS['long']} s: {per_second:.1f} MiB a simulated second"
+    )
     assert per_second <= SYNTH_MIB_PER_SECOND, SYNTH_PEAKS

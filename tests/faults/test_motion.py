@@ -30,8 +30,11 @@ def test_labels_beyond_the_sequence(cli, user_error, workspace: Path, tmp_path: 
     table["frame"][-1] = 10_000
     labels = tmp_path / "labels" / "tiny"
     write_labels(labels, table, meta)
-    user_error(cli("labels", "motion", labels, "--sequence", raw, "--out", tmp_path / "out", "--quiet"), raw,
-               "outside the sequence")
+    user_error(
+        cli("labels", "motion", labels, "--sequence", raw, "--out", tmp_path / "out", "--quiet"),
+        raw,
+        "outside the sequence",
+    )
     assert not (tmp_path / "out").exists()
 
 
@@ -47,13 +50,17 @@ def test_missing_sequence(cli, user_error, workspace: Path, tmp_path: Path) -> N
 def test_compare_sets_without_a_common_sequence(cli, user_error, workspace: Path, tmp_path: Path) -> None:
     table, meta = read_labels(workspace / "raw" / "tiny")
     write_labels(tmp_path / "other" / "elsewhere", table, replace(meta, sequence="elsewhere"))
-    user_error(cli("labels", "compare", workspace / "raw" / "tiny", tmp_path / "other"), tmp_path / "other",
-               "share no sequence")
+    user_error(
+        cli("labels", "compare", workspace / "raw" / "tiny", tmp_path / "other"),
+        tmp_path / "other",
+        "share no sequence",
+    )
 
 
 @pytest.mark.fault("crash", "labels motion")
-def test_killed_write_is_finished_by_a_rerun(cli_process, workspace: Path, tmp_path: Path, tree_digest,
-                                             relative_digest) -> None:
+def test_killed_write_is_finished_by_a_rerun(
+    cli_process, workspace: Path, tmp_path: Path, tree_digest, relative_digest
+) -> None:
     raw = workspace / "raw" / "tiny"
     args = ("labels", "motion", raw, "--sequence", raw, "--quiet")
     inputs = tree_digest(raw)

@@ -19,17 +19,26 @@ def test_no_writable_numba_cache_still_imports_every_kernel(tmp_path: Path) -> N
     """A user who can write neither the install tree nor $HOME: numba finds no cache folder (simulated by allowing
     only its user-wide locator, under a path that is a file). Every module with a kernel still imports and runs
     (compiled without a cache) instead of failing at import."""
-    modules = sorted(".".join(p.relative_to(PACKAGE.parent).with_suffix("").parts) for p in PACKAGE.rglob("*.py")
-                     if "from dsecmod.jit import njit" in p.read_text())
+    modules = sorted(
+        ".".join(p.relative_to(PACKAGE.parent).with_suffix("").parts)
+        for p in PACKAGE.rglob("*.py")
+        if "from dsecmod.jit import njit" in p.read_text()
+    )
     assert len(modules) >= 10
     (tmp_path / "file").write_text("")
     nowhere = str(tmp_path / "file" / "cache")
-    env = {**os.environ, "NUMBA_CACHE_LOCATOR_CLASSES": "numba.core.caching.UserWideCacheLocator",
-           "HOME": nowhere, "XDG_CACHE_HOME": nowhere}
-    code = ("import importlib, sys, numpy as np\n"
-            "for name in sys.argv[1:]: importlib.import_module(name)\n"
-            "from dsecmod.evaluation.iou import box_iou_inclusive\n"
-            "print(box_iou_inclusive(np.array([[0., 0, 9, 9]]), np.array([[0., 0, 9, 9]])))")
+    env = {
+        **os.environ,
+        "NUMBA_CACHE_LOCATOR_CLASSES": "numba.core.caching.UserWideCacheLocator",
+        "HOME": nowhere,
+        "XDG_CACHE_HOME": nowhere,
+    }
+    code = (
+        "import importlib, sys, numpy as np\n"
+        "for name in sys.argv[1:]: importlib.import_module(name)\n"
+        "from dsecmod.evaluation.iou import box_iou_inclusive\n"
+        "print(box_iou_inclusive(np.array([[0., 0, 9, 9]]), np.array([[0., 0, 9, 9]])))"
+    )
     run = subprocess.run([sys.executable, "-c", code, *modules], capture_output=True, text=True, env=env)
     assert run.returncode == 0, run.stderr
     assert run.stdout.strip() == "[[1.]]"
@@ -55,15 +64,29 @@ DEPRECATED = [
     ("eval", ["eval", "--pred", "{ws}/p.csv", "--gt", "{ws}/converted", "--split", "{ws}/missing.yaml"]),
     ("labels", ["labels", "stats", "{ws}/converted", "--split", "{ws}/missing.yaml"]),
     ("labels", ["labels", "check", "{ws}/converted/tiny", "--config", "{ws}/missing.yaml"]),
-    ("baseline", ["baseline", "train", "--shards", "{ws}/converted", "--model", "renet", "--out", "{ws}/run",
-                  "--config", "{ws}/missing.yaml"]),
+    (
+        "baseline",
+        [
+            "baseline",
+            "train",
+            "--shards",
+            "{ws}/converted",
+            "--model",
+            "renet",
+            "--out",
+            "{ws}/run",
+            "--config",
+            "{ws}/missing.yaml",
+        ],
+    ),
 ]
 
 
 @pytest.mark.fault("bad-value", "aliases")
 @pytest.mark.parametrize(("command", "argv"), DEPRECATED, ids=[" ".join(a[:2]) for _, a in DEPRECATED])
-def test_deprecated_spelling_gives_the_same_error(cli, user_error, workspace: Path, tree_digest, command: str,
-                                                  argv: list[str]) -> None:
+def test_deprecated_spelling_gives_the_same_error(
+    cli, user_error, workspace: Path, tree_digest, command: str, argv: list[str]
+) -> None:
     (workspace / "p.csv").write_text("")
     inputs = (workspace / "raw", workspace / "converted", workspace / "p.csv")
     before = tree_digest(*inputs)
@@ -102,8 +125,13 @@ READ_ONLY = [  # command -> argv writing into {ro}, a read-only folder
 def _read_only_mount(folder: Path) -> tuple[str, ...]:
     """A command prefix that runs the rest with `folder` made read-only (a bind mount in a private mount namespace,
     which root cannot write either)."""
-    return ("unshare", "-m", "sh", "-c", f"mount --bind '{folder}' '{folder}' && mount -o remount,bind,ro '{folder}'"
-            ' && exec "$0" "$@"')
+    return (
+        "unshare",
+        "-m",
+        "sh",
+        "-c",
+        f"mount --bind '{folder}' '{folder}' && mount -o remount,bind,ro '{folder}' && exec \"$0\" \"$@\"",
+    )
 
 
 @pytest.fixture
@@ -117,12 +145,16 @@ def read_only(tmp_path: Path) -> Path:
     return folder
 
 
-@pytest.mark.parametrize(("command", "argv"), [pytest.param(c, a, marks=pytest.mark.fault("output-path", c))
-                                               for c, a in READ_ONLY])
-def test_a_read_only_output_folder_is_one_clear_error(workspace: Path, read_only: Path, cli, cli_process, user_error,
-                                                      tree_digest, command: str, argv: list[str]) -> None:
-    assert cli("labels", "export", "--to", "coco", workspace / "converted" / "tiny", "--out",
-               workspace / "coco.json").code == 0
+@pytest.mark.parametrize(
+    ("command", "argv"), [pytest.param(c, a, marks=pytest.mark.fault("output-path", c)) for c, a in READ_ONLY]
+)
+def test_a_read_only_output_folder_is_one_clear_error(
+    workspace: Path, read_only: Path, cli, cli_process, user_error, tree_digest, command: str, argv: list[str]
+) -> None:
+    assert (
+        cli("labels", "export", "--to", "coco", workspace / "converted" / "tiny", "--out", workspace / "coco.json").code
+        == 0
+    )
     before = tree_digest(workspace)
     outcome = cli_process(*(a.format(ws=workspace, ro=read_only) for a in argv), prefix=_read_only_mount(read_only))
     user_error(outcome, read_only)

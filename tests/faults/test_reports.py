@@ -10,19 +10,32 @@ from pathlib import Path
 import pytest
 
 REPORTS = {  # command -> argv writing its report to {json}
-    "labels check": ["labels", "check", "{ws}/converted/tiny/labels.csv", "--converted", "{ws}/converted/tiny",
-                     "--json", "{json}"],
+    "labels check": [
+        "labels",
+        "check",
+        "{ws}/converted/tiny/labels.csv",
+        "--converted",
+        "{ws}/converted/tiny",
+        "--json",
+        "{json}",
+    ],
     "labels stats": ["labels", "stats", "{ws}/converted", "--split-file", "synthetic", "--json", "{json}"],
     "eval": ["eval", "--pred", "{ws}/pred.csv", "--gt", "{ws}/converted", "--json", "{json}"],
 }
 
 
-@pytest.mark.parametrize("command", [pytest.param(c, marks=pytest.mark.fault("data-loss", c.split()[0]))
-                                     for c in REPORTS])
+@pytest.mark.parametrize(
+    "command", [pytest.param(c, marks=pytest.mark.fault("data-loss", c.split()[0])) for c in REPORTS]
+)
 @pytest.mark.parametrize("in_the_way", ["user text", "other report"])
-def test_a_report_replaces_only_its_own_kind(workspace: Path, cli: Callable[..., object],
-                                             user_error: Callable[..., str], detections_of: Callable[..., Path],
-                                             command: str, in_the_way: str) -> None:
+def test_a_report_replaces_only_its_own_kind(
+    workspace: Path,
+    cli: Callable[..., object],
+    user_error: Callable[..., str],
+    detections_of: Callable[..., Path],
+    command: str,
+    in_the_way: str,
+) -> None:
     report = workspace / "report.json"
     detections_of(workspace / "converted" / "tiny", workspace / "pred.csv")
     other = next(c for c in REPORTS if c != command)

@@ -10,8 +10,13 @@ import pytest
 
 @pytest.mark.fault("output-path", "review")
 @pytest.mark.parametrize("where", ["folder", "under-file"])
-def test_save_path_in_the_way(workspace: Path, cli: Callable[..., object], user_error: Callable[..., str],
-                              tree_digest: Callable[..., dict[str, str]], where: str) -> None:
+def test_save_path_in_the_way(
+    workspace: Path,
+    cli: Callable[..., object],
+    user_error: Callable[..., str],
+    tree_digest: Callable[..., dict[str, str]],
+    where: str,
+) -> None:
     (workspace / "f").write_text("mine")
     save = workspace / "converted" if where == "folder" else workspace / "f" / "r.rrd"
     before = tree_digest(workspace)

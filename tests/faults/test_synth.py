@@ -21,8 +21,9 @@ def test_reported_setting_plans_its_street() -> None:
 
 @pytest.mark.fault("output-path", "synth")
 @pytest.mark.parametrize("where", ["file", "under-file"])
-def test_out_in_the_way_of_a_file(tmp_path: Path, cli: Callable[..., object], user_error: Callable[..., str],
-                                  where: str) -> None:
+def test_out_in_the_way_of_a_file(
+    tmp_path: Path, cli: Callable[..., object], user_error: Callable[..., str], where: str
+) -> None:
     (tmp_path / "f").write_text("mine")
     out = tmp_path / "f" if where == "file" else tmp_path / "f" / "sub"
     user_error(cli("synth", out, "--name", "x", "--seconds", "0.2", "--quiet"), tmp_path / "f")
@@ -30,10 +31,14 @@ def test_out_in_the_way_of_a_file(tmp_path: Path, cli: Callable[..., object], us
 
 
 @pytest.mark.fault("data-loss", "synth")
-def test_overwrite_keeps_a_folder_synth_did_not_write(tmp_path: Path, cli: Callable[..., object],
-                                                      user_error: Callable[..., str]) -> None:
+def test_overwrite_keeps_a_folder_synth_did_not_write(
+    tmp_path: Path, cli: Callable[..., object], user_error: Callable[..., str]
+) -> None:
     (tmp_path / "x").mkdir()
     (tmp_path / "x" / "thesis.tex").write_text("mine")
-    user_error(cli("synth", tmp_path, "--name", "x", "--seconds", "0.2", "--overwrite", "--quiet"), tmp_path / "x",
-               "synth.yaml")
+    user_error(
+        cli("synth", tmp_path, "--name", "x", "--seconds", "0.2", "--overwrite", "--quiet"),
+        tmp_path / "x",
+        "synth.yaml",
+    )
     assert (tmp_path / "x" / "thesis.tex").read_text() == "mine"

@@ -58,8 +58,13 @@ def agreement(aligner: RgbAligner, warped: np.ndarray, reference: np.ndarray) ->
 
 @pytest.mark.parametrize(("interpolation", "min_corr", "max_mad"), [("linear", 0.999, 1.0), ("cubic", 0.9999, 0.1)])
 def test_warp_reproduces_dsec_detection_distorted_frame(
-    seq: Path, calib: Calibration, rectify_map: RectifyMap, rectified_rgb: np.ndarray,
-    interpolation: str, min_corr: float, max_mad: float,
+    seq: Path,
+    calib: Calibration,
+    rectify_map: RectifyMap,
+    rectified_rgb: np.ndarray,
+    interpolation: str,
+    min_corr: float,
+    max_mad: float,
 ) -> None:
     published = read_rgb(seq / "images_left_distorted_000000.png")
     aligner = RgbAligner.create(calib, "distorted", rectify_map, interpolation)  # type: ignore[arg-type]
@@ -70,8 +75,9 @@ def test_warp_reproduces_dsec_detection_distorted_frame(
     assert corr >= min_corr and mad < max_mad
 
 
-def test_r10_untransposed_would_fail(calib: Calibration, rectify_map: RectifyMap, rectified_rgb: np.ndarray,
-                                     seq: Path) -> None:
+def test_r10_untransposed_would_fail(
+    calib: Calibration, rectify_map: RectifyMap, rectified_rgb: np.ndarray, seq: Path
+) -> None:
     """The key test can fail: with R_10 in place of R_10ᵀ the warp no longer matches the published frame."""
     published = read_rgb(seq / "images_left_distorted_000000.png")
     T_wrong = calib.T_10.copy()
@@ -108,8 +114,14 @@ def test_rectified_target_is_the_event_frame_and_agrees_with_warp_perspective(
     aligner = RgbAligner.create(calib, "rectified", interpolation="linear")
     warped = aligner.warp(rectified_rgb)
     assert warped.shape == (480, 640, 3) and warped.dtype == np.uint8 and aligner.size == (640, 480)
-    reference = cv2.warpPerspective(rectified_rgb, aligner.homography, (640, 480), flags=cv2.INTER_LINEAR,
-                                    borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+    reference = cv2.warpPerspective(
+        rectified_rgb,
+        aligner.homography,
+        (640, 480),
+        flags=cv2.INTER_LINEAR,
+        borderMode=cv2.BORDER_CONSTANT,
+        borderValue=0,
+    )
     diff = np.abs(warped.astype(int) - reference)
     assert diff.mean() < 0.1 and diff.max() <= 3  # fixed-point remap maps vs warpPerspective's own rounding
     u, v = apply_homography(aligner.homography, aligner.map_x.astype(float), aligner.map_y.astype(float))
@@ -118,8 +130,9 @@ def test_rectified_target_is_the_event_frame_and_agrees_with_warp_perspective(
 
 
 @pytest.mark.parametrize("target", ["rectified", "distorted"])
-def test_pixel_centres_a_blob_lands_where_the_geometry_says(calib: Calibration, rectify_map: RectifyMap,
-                                                           target: str) -> None:
+def test_pixel_centres_a_blob_lands_where_the_geometry_says(
+    calib: Calibration, rectify_map: RectifyMap, target: str
+) -> None:
     """A Gaussian blob centred on RGB pixel (700, 520) appears, to a tenth of a pixel, where H (and for the
     distorted target the distortion model) sends that pixel centre: a half-pixel convention slip moves it 0.2-0.5 px."""
     xs, ys = np.meshgrid(np.arange(1440.0), np.arange(1080.0))
@@ -129,8 +142,14 @@ def test_pixel_centres_a_blob_lands_where_the_geometry_says(calib: Calibration, 
     out = aligner.warp(rgb)[..., 0].astype(np.float64)
     ex, ey = apply_homography(aligner.homography, np.array(700.0), np.array(520.0))
     if target == "distorted":
-        ex, ey = project_rectified_to_raw(ex, ey, calib.cameras["camRect0"].K, calib.R_rect0,
-                                          calib.cameras["cam0"].K, calib.cameras["cam0"].distortion)
+        ex, ey = project_rectified_to_raw(
+            ex,
+            ey,
+            calib.cameras["camRect0"].K,
+            calib.R_rect0,
+            calib.cameras["cam0"].K,
+            calib.cameras["cam0"].distortion,
+        )
     ox, oy = np.meshgrid(np.arange(640.0), np.arange(480.0))
     weight = out * (np.hypot(ox - ex, oy - ey) < 12)
     cx, cy = (weight * ox).sum() / weight.sum(), (weight * oy).sum() / weight.sum()
@@ -174,8 +193,12 @@ def test_rectifier_table_and_edge_cases(rectify_map: RectifyMap, make_events) ->
     assert rectifier.lut is not None and rectifier.lut.dtype == np.int32 and rectifier.lut.shape == (640 * 480,)
     # every sensor pixel once: the drop count is the number of pixels that round outside the image
     ys, xs = np.divmod(np.arange(640 * 480), 640)
-    every = Events(x=xs.astype(np.uint16), y=ys.astype(np.uint16), p=np.zeros(xs.size, np.uint8),
-                   t=np.arange(xs.size, dtype=np.int64))
+    every = Events(
+        x=xs.astype(np.uint16),
+        y=ys.astype(np.uint16),
+        p=np.zeros(xs.size, np.uint8),
+        t=np.arange(xs.size, dtype=np.int64),
+    )
     _, dropped = rectifier.rectify(every)
     assert dropped == int((rectifier.lut < 0).sum()) == reference_rectify(every, rectify_map)[1]
     # events that all land inside keep their p and t
@@ -187,8 +210,9 @@ def test_rectifier_table_and_edge_cases(rectify_map: RectifyMap, make_events) ->
     events = make_events(1000)
     same, dropped = rectify_events(events, None, "distorted")
     assert same is events and dropped == 0
-    bad = Events(x=np.array([640], np.uint16), y=np.array([0], np.uint16), p=np.zeros(1, np.uint8),
-                 t=np.zeros(1, np.int64))
+    bad = Events(
+        x=np.array([640], np.uint16), y=np.array([0], np.uint16), p=np.zeros(1, np.uint8), t=np.zeros(1, np.int64)
+    )
     with pytest.raises(ValueError, match="exceed"):
         rectifier.rectify(bad)
     with pytest.raises(ValueError, match="rectify map"):
@@ -248,8 +272,9 @@ def test_real_dsec_detection_boxes_become_rectified_boxes_or_are_flagged(seq: Pa
     # a dense reference (200 points a side) agrees with 16 points a side, and flagged boxes lie wholly outside
     x, y = box_outline(boxes, 200)
     raw, camrect = calib.cameras["cam0"], calib.cameras["camRect0"]
-    pts = cv2.undistortPoints(np.stack([x.ravel(), y.ravel()], 1).reshape(-1, 1, 2), raw.K, raw.distortion,
-                              R=calib.R_rect0, P=camrect.K).reshape(*x.shape, 2)
+    pts = cv2.undistortPoints(
+        np.stack([x.ravel(), y.ravel()], 1).reshape(-1, 1, 2), raw.K, raw.distortion, R=calib.R_rect0, P=camrect.K
+    ).reshape(*x.shape, 2)
     dense = np.stack([pts[..., 0].min(1), pts[..., 1].min(1), pts[..., 0].max(1), pts[..., 1].max(1)], 1)
     np.testing.assert_allclose(good, np.clip(dense, 0, [640, 480, 640, 480])[valid], atol=0.05)
     outside = (dense[:, 0] >= 640) | (dense[:, 2] <= 0) | (dense[:, 1] >= 480) | (dense[:, 3] <= 0)
@@ -273,13 +298,21 @@ def parse(*argv: str) -> argparse.Namespace:
 
 
 @pytest.mark.parametrize("target", ["rectified", "distorted"])
-def test_align_cli_writes_an_event_frame_png(seq: Path, rectify_map: RectifyMap, tmp_path: Path,
-                                             capsys: pytest.CaptureFixture[str], target: str) -> None:
+def test_align_cli_writes_an_event_frame_png(
+    seq: Path, rectify_map: RectifyMap, tmp_path: Path, capsys: pytest.CaptureFixture[str], target: str
+) -> None:
     out = tmp_path / f"{target}.png"
     map_path = tmp_path / "rectify_map.h5"
     rectify_map.write(map_path)
-    argv = [str(seq / "images_left_rectified_000000.png"), "--calib", str(seq / "cam_to_cam.yaml"),
-            "--target", target, "--out", str(out)]
+    argv = [
+        str(seq / "images_left_rectified_000000.png"),
+        "--calib",
+        str(seq / "cam_to_cam.yaml"),
+        "--target",
+        target,
+        "--out",
+        str(out),
+    ]
     if target == "distorted":
         argv += ["--rectify-map", str(map_path)]
     assert align_cli.main(parse(*argv)) == 0
@@ -307,7 +340,10 @@ def test_align_cli_bad_input_names_the_file(seq: Path, tmp_path: Path) -> None:
     assert str(broken) in str(err.value)
     no_map = tmp_path / "rectify_map.h5"
     with pytest.raises(DsecmodError) as err:
-        align_cli.main(parse(str(image), "--calib", str(calib), "--target", "distorted", "--rectify-map",
-                             str(no_map), "--out", out))
+        align_cli.main(
+            parse(
+                str(image), "--calib", str(calib), "--target", "distorted", "--rectify-map", str(no_map), "--out", out
+            )
+        )
     assert str(no_map) in str(err.value)
     assert not Path(out).exists()

@@ -70,8 +70,14 @@ def keys(findings: list[Finding]) -> set[Key]:
     return {(f.code, f.frame, f.track_id) for f in findings}
 
 
-def run(truth: LabelSet, table: np.ndarray, config: CheckConfig = CONFIG, n_frames: int | None = None,
-        sequences: dict[str, Sequence] | None = None, split: Split | None = None) -> list[Finding]:
+def run(
+    truth: LabelSet,
+    table: np.ndarray,
+    config: CheckConfig = CONFIG,
+    n_frames: int | None = None,
+    sequences: dict[str, Sequence] | None = None,
+    split: Split | None = None,
+) -> list[Finding]:
     meta = replace(truth.meta, n_frames=n_frames)
     return check({NAME: LabelSet(NAME, sort_labels(table), meta)}, config, sequences, split=split)
 
@@ -81,8 +87,7 @@ def row(table: np.ndarray, frame: int, track: int) -> int:
     return int(i)
 
 
-def with_row(table: np.ndarray, frame: int, track: int, new_track: int, dx: float = 0.0, dy: float = 0.0
-             ) -> np.ndarray:
+def with_row(table: np.ndarray, frame: int, track: int, new_track: int, dx: float = 0.0, dy: float = 0.0) -> np.ndarray:
     """`table` plus a copy of the box (frame, track) as `new_track`, shifted by (dx, dy)."""
     extra = table[[row(table, frame, track)]].copy()
     extra["track_id"] = new_track
@@ -159,9 +164,9 @@ def test_clean_ground_truth_with_events_has_no_errors(truth: LabelSet, raw: dict
 
 
 @pytest.mark.parametrize(("code", "fault", "where"), FAULTS, ids=[f[0] for f in FAULTS])
-def test_each_table_fault_fires_exactly_its_rule(truth: LabelSet, code: str,
-                                                 fault: Callable[[np.ndarray], np.ndarray],
-                                                 where: set[tuple[int | None, int | None]]) -> None:
+def test_each_table_fault_fires_exactly_its_rule(
+    truth: LabelSet, code: str, fault: Callable[[np.ndarray], np.ndarray], where: set[tuple[int | None, int | None]]
+) -> None:
     findings = run(truth, fault(truth.table.copy()))
     new = keys(findings) - CLEAN
     assert new == {(code, frame, track) for frame, track in where}
@@ -230,8 +235,9 @@ def parse(argv: list[str]) -> argparse.Namespace:
     return parser.parse_args(argv)
 
 
-def test_cli_report_and_exit_status(truth: LabelSet, synth_day: Path, converted: Path, tmp_path: Path,
-                                    capsys: pytest.CaptureFixture[str]) -> None:
+def test_cli_report_and_exit_status(
+    truth: LabelSet, synth_day: Path, converted: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     """Converted labels of frames 0..7 pass (only cars and a bus move there); the 23-frame labels do not fit."""
     (tmp_path / "checks.yaml").write_text("min_track_frames: 1\n")
     report = tmp_path / "report.json"
@@ -252,18 +258,24 @@ def test_cli_report_and_exit_status(truth: LabelSet, synth_day: Path, converted:
     assert f"{NAME}: " in out and "frame-outside" in out and f"{past} errors" in out
 
 
-def test_cli_without_events_on_a_faulty_file(truth: LabelSet, tmp_path: Path,
-                                             capsys: pytest.CaptureFixture[str]) -> None:
+def test_cli_without_events_on_a_faulty_file(
+    truth: LabelSet, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     write_labels(tmp_path / NAME, box_outside(truth.table.copy()), truth.meta)
     assert main(parse([str(tmp_path / NAME / "labels.csv")])) == 1
     out = capsys.readouterr().out
     assert "box-outside" in out and "note: no --sequence or --converted" in out
 
 
-@pytest.mark.parametrize(("text", "problem"), [("bogus: 1\n", "unknown check setting 'bogus'"),
-                                               ("min_track_frames: 1.5\n", "expected an integer"),
-                                               ("event_window: 15ms\n", "not a dsec-mod window"),
-                                               ("- 1\n", "must be a mapping")])
+@pytest.mark.parametrize(
+    ("text", "problem"),
+    [
+        ("bogus: 1\n", "unknown check setting 'bogus'"),
+        ("min_track_frames: 1.5\n", "expected an integer"),
+        ("event_window: 15ms\n", "not a dsec-mod window"),
+        ("- 1\n", "must be a mapping"),
+    ],
+)
 def test_config_errors(tmp_path: Path, text: str, problem: str) -> None:
     (tmp_path / "c.yaml").write_text(text)
     with pytest.raises(DsecmodError, match=problem):

@@ -23,9 +23,13 @@ def track(tid: int, frames: range, x: float, cls: str = "car", moving: int = 1) 
 
 def test_tracks_match_by_spatio_temporal_iou() -> None:
     a = np.concatenate([track(1, range(20), 10), track(2, range(20), 200), track(3, range(20), 400)])
-    b = np.concatenate([track(7, range(20), 12, moving=0),  # same object, flag differs
-                        track(8, range(10, 30), 200, cls="truck"),  # half the frames: ST-IoU 1/3
-                        track(9, range(20), 600)])  # nothing in A there
+    b = np.concatenate(
+        [
+            track(7, range(20), 12, moving=0),  # same object, flag differs
+            track(8, range(10, 30), 200, cls="truck"),  # half the frames: ST-IoU 1/3
+            track(9, range(20), 600),
+        ]
+    )  # nothing in A there
     result = compare_sequence("s", a, b)
     pairs = {(p.track_a, p.track_b): p for p in result.matched}
     assert set(pairs) == {(1, 7), (2, 8)}
@@ -39,8 +43,21 @@ def test_tracks_match_by_spatio_temporal_iou() -> None:
 def test_compare_command(tmp_path: Path) -> None:
     for name, table in (("a", track(1, range(30), 10)), ("b", track(5, range(30), 11, moving=0))):
         write_labels(tmp_path / name / "seq", table, LabelsMeta(sequence="seq", source="test"))
-    done = subprocess.run([sys.executable, "-m", "dsecmod", "labels", "compare", str(tmp_path / "a"),
-                           str(tmp_path / "b"), "--json", str(tmp_path / "c.json")], capture_output=True, text=True)
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "dsecmod",
+            "labels",
+            "compare",
+            str(tmp_path / "a"),
+            str(tmp_path / "b"),
+            "--json",
+            str(tmp_path / "c.json"),
+        ],
+        capture_output=True,
+        text=True,
+    )
     assert done.returncode == 0, done.stderr
     assert "1 matched tracks" in done.stdout and "moving flag agrees on 0.0% of the matched boxes" in done.stdout
     report = json.loads((tmp_path / "c.json").read_text())

@@ -43,8 +43,10 @@ def test_a_format_refuses_what_it_cannot_do(tmp_path) -> None:
 
 
 def test_registry_and_command_import_nothing_heavy() -> None:
-    code = ("import sys, dsecmod.commands.labels; "
-            "print(sorted({'numpy', 'h5py', 'cv2', 'numba', 'yaml', 'torch'} & set(sys.modules)))")
+    code = (
+        "import sys, dsecmod.commands.labels; "
+        "print(sorted({'numpy', 'h5py', 'cv2', 'numba', 'yaml', 'torch'} & set(sys.modules)))"
+    )
     env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2])}  # this checkout's dsecmod
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, env=env).stdout
     assert out.strip() == "[]"

@@ -102,10 +102,13 @@ def test_coco_round_trip_keeps_every_field(tmp_path: Path) -> None:
     assert [i["file_name"] for i in a] == [f"seq_a/rgb/{f:06d}.png" for f in range(N)]  # all frames, also empty ones
     labelled_b = np.unique(sets["seq_b"].table["frame"])
     assert len(images) - len(a) == len(labelled_b)  # seq_b: only frames with boxes
-    assert all(("t_us" in i) == (int(i["file_name"][-10:-4]) in set(sets[i["sequence"]].table["frame"].tolist()))
-               for i in images)
-    assert doc["categories"] == [{"id": i + 1, "name": c, "supercategory": "moving-object"}
-                                 for i, c in enumerate(TAX.classes)]
+    assert all(
+        ("t_us" in i) == (int(i["file_name"][-10:-4]) in set(sets[i["sequence"]].table["frame"].tolist()))
+        for i in images
+    )
+    assert doc["categories"] == [
+        {"id": i + 1, "name": c, "supercategory": "moving-object"} for i, c in enumerate(TAX.classes)
+    ]
     ann = doc["annotations"][0]
     assert ann["iscrowd"] == 0 and set(ann["attributes"]) == {"track_id", "moving"}
     assert ann["area"] == pytest.approx(ann["bbox"][2] * ann["bbox"][3], abs=0.01)
@@ -136,15 +139,29 @@ def test_coco_of_one_sequence_names_frames_as_the_converted_layout(tmp_path: Pat
 
 def test_plain_coco_is_imported_with_warnings_for_what_it_lacks(tmp_path: Path) -> None:
     path = tmp_path / "drive_3.json"
-    path.write_text(json.dumps({
-        "images": [{"id": 7, "file_name": "frames/frame_000012.jpg", "width": 1280, "height": 720},
-                   {"id": 8, "file_name": "frames/frame_000013.jpg", "width": 1280, "height": 720}],
-        "categories": [{"id": 3, "name": "pedestrian"}, {"id": 1, "name": "car"}, {"id": 9, "name": "kite"}],
-        "annotations": [
-            {"id": 11, "image_id": 7, "category_id": 1, "bbox": [10, 20, 30.5, 40]},
-            {"id": 12, "image_id": 8, "category_id": 3, "bbox": [1, 2, 3, 4], "iscrowd": 1,
-             "segmentation": [[1, 2, 3, 4, 5, 6]], "attributes": {"track_id": 5, "moving": False}},
-        ]}))
+    path.write_text(
+        json.dumps(
+            {
+                "images": [
+                    {"id": 7, "file_name": "frames/frame_000012.jpg", "width": 1280, "height": 720},
+                    {"id": 8, "file_name": "frames/frame_000013.jpg", "width": 1280, "height": 720},
+                ],
+                "categories": [{"id": 3, "name": "pedestrian"}, {"id": 1, "name": "car"}, {"id": 9, "name": "kite"}],
+                "annotations": [
+                    {"id": 11, "image_id": 7, "category_id": 1, "bbox": [10, 20, 30.5, 40]},
+                    {
+                        "id": 12,
+                        "image_id": 8,
+                        "category_id": 3,
+                        "bbox": [1, 2, 3, 4],
+                        "iscrowd": 1,
+                        "segmentation": [[1, 2, 3, 4, 5, 6]],
+                        "attributes": {"track_id": 5, "moving": False},
+                    },
+                ],
+            }
+        )
+    )
     result = coco.read(path)
     s = result.sets["drive_3"]  # the file's stem
     t = s.table
@@ -153,8 +170,14 @@ def test_plain_coco_is_imported_with_warnings_for_what_it_lacks(tmp_path: Path) 
     assert (t["x2"][0], t["y2"][0]) == (40.5, 60.0)
     assert (s.meta.image_width, s.meta.image_height, s.meta.n_frames) == (1280, 720, None)
     text = "\n".join(result.warnings)
-    for words in ("track_id = the annotation id", "moving = 1", "t_us = 0", "iscrowd", "segmentation",
-                  "no info.dsecmod"):
+    for words in (
+        "track_id = the annotation id",
+        "moving = 1",
+        "t_us = 0",
+        "iscrowd",
+        "segmentation",
+        "no info.dsecmod",
+    ):
         assert words in text
     assert list(coco.read(path, sequence="zurich_city_09_b").sets) == ["zurich_city_09_b"]
 
@@ -186,8 +209,14 @@ def test_cvat_writes_keyframes_and_outside_boxes_as_cvat_does(tmp_path: Path) ->
     (track,) = root.findall("track")
     shapes = [(b.get("frame"), b.get("outside"), b.get("keyframe")) for b in track.findall("box")]
     # outside on the first missing frame of each gap; none after frame 9, the task's last
-    assert shapes == [("0", "0", "1"), ("1", "0", "1"), ("2", "1", "1"), ("4", "0", "1"), ("5", "1", "1"),
-                      ("9", "0", "1")]
+    assert shapes == [
+        ("0", "0", "1"),
+        ("1", "0", "1"),
+        ("2", "1", "1"),
+        ("4", "0", "1"),
+        ("5", "1", "1"),
+        ("9", "0", "1"),
+    ]
     assert track.findtext("box/attribute[@name='track_id']") == "7"
 
 
@@ -229,8 +258,13 @@ def test_cvat_interpolates_between_keyframes_and_outside_stops_the_track(tmp_pat
     assert bus["frame"].tolist() == list(range(15, 20)) and (bus["track_id"] == 5).all()  # to the task's end
     assert s.meta.n_frames == 20
     text = "\n".join(result.warnings)
-    for words in ("4 boxes without a track_id attribute", "2 boxes without a moving attribute", "1 boxes occluded",
-                  "1 <polygon> shapes ignored", "1 <tag> elements ignored"):
+    for words in (
+        "4 boxes without a track_id attribute",
+        "2 boxes without a moving attribute",
+        "1 boxes occluded",
+        "1 <polygon> shapes ignored",
+        "1 <tag> elements ignored",
+    ):
         assert words in text
 
 
@@ -282,9 +316,11 @@ def test_mot_variants_warn_for_what_they_cannot_say(tmp_path: Path) -> None:
 
 # --- malformed input -------------------------------------------------------------------------------------------------
 
-COCO_OK = {"images": [{"id": 1, "file_name": "rgb/000000.png", "width": 640, "height": 480}],
-           "categories": [{"id": 1, "name": "car"}],
-           "annotations": [{"id": 1, "image_id": 1, "category_id": 1, "bbox": [1, 2, 3, 4]}]}
+COCO_OK = {
+    "images": [{"id": 1, "file_name": "rgb/000000.png", "width": 640, "height": 480}],
+    "categories": [{"id": 1, "name": "car"}],
+    "annotations": [{"id": 1, "image_id": 1, "category_id": 1, "bbox": [1, 2, 3, 4]}],
+}
 
 
 def _coco(**change: object) -> str:
@@ -296,8 +332,10 @@ def _coco(**change: object) -> str:
 
 
 def _cvat(box: str = 'frame="0" xtl="1" ytl="2" xbr="3" ybr="4"', label: str = "car", size: str = "5") -> str:
-    return (f"<annotations><version>1.1</version><meta><task><size>{size}</size></task></meta>"
-            f'<track id="0" label="{label}"><box {box}/></track></annotations>')
+    return (
+        f"<annotations><version>1.1</version><meta><task><size>{size}</size></task></meta>"
+        f'<track id="0" label="{label}"><box {box}/></track></annotations>'
+    )
 
 
 MALFORMED: list[tuple[Callable[..., ImportResult], str, str | bytes, str]] = [
@@ -340,10 +378,14 @@ MALFORMED: list[tuple[Callable[..., ImportResult], str, str | bytes, str]] = [
 ]
 
 
-@pytest.mark.parametrize(("read", "name", "content", "problem"), MALFORMED,
-                         ids=[f"{r.__module__.rsplit('.', 1)[1]}-{i}" for i, (r, *_) in enumerate(MALFORMED)])
-def test_malformed_files_name_the_file_and_the_problem(tmp_path: Path, read: Callable[..., ImportResult], name: str,
-                                                       content: str | bytes, problem: str) -> None:
+@pytest.mark.parametrize(
+    ("read", "name", "content", "problem"),
+    MALFORMED,
+    ids=[f"{r.__module__.rsplit('.', 1)[1]}-{i}" for i, (r, *_) in enumerate(MALFORMED)],
+)
+def test_malformed_files_name_the_file_and_the_problem(
+    tmp_path: Path, read: Callable[..., ImportResult], name: str, content: str | bytes, problem: str
+) -> None:
     path = tmp_path / name
     path.write_bytes(content.encode() if isinstance(content, str) else content)
     with pytest.raises(DsecmodError) as err:
@@ -397,10 +439,11 @@ def test_garbage_is_a_dsecmod_error_or_a_valid_result(tmp_path: Path, data: byte
 
 @FUZZ
 @given(suffix=st.sampled_from(sorted(READERS)), where=st.floats(0, 1, exclude_max=True))
-def test_truncated_files_fail_or_keep_every_complete_box(tmp_path: Path, valid_files: dict[str, bytes], suffix: str,
-                                                         where: float) -> None:
+def test_truncated_files_fail_or_keep_every_complete_box(
+    tmp_path: Path, valid_files: dict[str, bytes], suffix: str, where: float
+) -> None:
     data = valid_files[suffix].rstrip()
-    cut = data[:int(where * len(data))]
+    cut = data[: int(where * len(data))]
     result = _read_or_error(READERS[suffix], tmp_path / f"cut{suffix}", cut)
     if suffix != ".txt":
         assert result is None  # truncated JSON and XML are never well-formed
@@ -410,10 +453,14 @@ def test_truncated_files_fail_or_keep_every_complete_box(tmp_path: Path, valid_f
 
 
 @FUZZ
-@given(suffix=st.sampled_from(sorted(READERS)), where=st.floats(0, 1, exclude_max=True),
-       byte=st.sampled_from(b"0123456789-.,e\n <>\"=/x\x00\xff"))
-def test_corrupted_files_fail_or_lose_no_box(tmp_path: Path, valid_files: dict[str, bytes], suffix: str, where: float,
-                                            byte: int) -> None:
+@given(
+    suffix=st.sampled_from(sorted(READERS)),
+    where=st.floats(0, 1, exclude_max=True),
+    byte=st.sampled_from(b'0123456789-.,e\n <>"=/x\x00\xff'),
+)
+def test_corrupted_files_fail_or_lose_no_box(
+    tmp_path: Path, valid_files: dict[str, bytes], suffix: str, where: float, byte: int
+) -> None:
     data = bytearray(valid_files[suffix])
     data[int(where * len(data))] = byte
     result = _read_or_error(READERS[suffix], tmp_path / f"bad{suffix}", bytes(data))
@@ -425,25 +472,37 @@ def test_corrupted_files_fail_or_lose_no_box(tmp_path: Path, valid_files: dict[s
         assert boxes_of(result.sets) == len([line for line in bytes(data).decode().split("\n") if line.strip()])
 
 
-def test_labels_import_takes_the_taxonomy_the_file_names_its_classes_in(tmp_path: Path,
-                                                                       capsys: pytest.CaptureFixture[str]) -> None:
+def test_labels_import_takes_the_taxonomy_the_file_names_its_classes_in(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     """`--taxonomy moving` reads a COCO file of the release's one class; without it the class is refused, naming the
     option; a format that brings its own classes refuses the option."""
     from dsecmod.commands import main
 
     path = tmp_path / "seq_m.json"
-    path.write_text(json.dumps({
-        "images": [{"id": 1, "file_name": "rgb/000000.png", "width": 640, "height": 480}],
-        "categories": [{"id": 1, "name": "Moving"}],
-        "annotations": [{"id": 4, "image_id": 1, "category_id": 1, "bbox": [10, 20, 30, 40]}]}))
+    path.write_text(
+        json.dumps(
+            {
+                "images": [{"id": 1, "file_name": "rgb/000000.png", "width": 640, "height": 480}],
+                "categories": [{"id": 1, "name": "Moving"}],
+                "annotations": [{"id": 4, "image_id": 1, "category_id": 1, "bbox": [10, 20, 30, 40]}],
+            }
+        )
+    )
     assert main(["labels", "import", "--from", "coco", str(path), "--out", str(tmp_path / "plain")]) == 1
     assert "labels import --taxonomy" in capsys.readouterr().err
-    assert main(["labels", "import", "--from", "coco", str(path), "--out", str(tmp_path / "l"),
-                 "--taxonomy", "moving"]) == 0
+    assert (
+        main(["labels", "import", "--from", "coco", str(path), "--out", str(tmp_path / "l"), "--taxonomy", "moving"])
+        == 0
+    )
     s = load_label_sets(tmp_path / "l")["seq_m"]
     assert s.meta.taxonomy == "moving" and s.table["class"].tolist() == ["Moving"]
-    assert main(["labels", "import", "--from", "renet-pkl", str(path), "--out", str(tmp_path / "r"),
-                 "--taxonomy", "moving"]) == 1
+    assert (
+        main(
+            ["labels", "import", "--from", "renet-pkl", str(path), "--out", str(tmp_path / "r"), "--taxonomy", "moving"]
+        )
+        == 1
+    )
     assert "leave --taxonomy out" in capsys.readouterr().err
 
 
@@ -459,24 +518,38 @@ def test_dsec_det_export_round_trips_through_the_importer(synth_day: Path, tmp_p
 
     run = [sys.executable, "-m", "dsecmod", "labels"]
     out = tmp_path / "tracks.npy"
-    done = subprocess.run([*run, "export", "--to", "dsec-det", str(synth_day), "--out", str(out), "--sequence",
-                           str(synth_day)], capture_output=True, text=True)
+    done = subprocess.run(
+        [*run, "export", "--to", "dsec-det", str(synth_day), "--out", str(out), "--sequence", str(synth_day)],
+        capture_output=True,
+        text=True,
+    )
     assert done.returncode == 0, done.stderr
     assert np.load(out).dtype == TRACKS_DTYPE
-    back = subprocess.run([*run, "import", "--from", "dsec-det", str(out), "--sequence", str(synth_day), "--out",
-                           str(tmp_path / "back")], capture_output=True, text=True)
+    back = subprocess.run(
+        [*run, "import", "--from", "dsec-det", str(out), "--sequence", str(synth_day), "--out", str(tmp_path / "back")],
+        capture_output=True,
+        text=True,
+    )
     assert back.returncode == 0, back.stderr
     original, _ = read_labels(synth_day)
     again, _ = read_labels(tmp_path / "back" / "synth_day")
     kept = original[original["class"] != "others"]
     assert len(again) == len(kept)
     by_key = {(int(r["frame"]), int(r["track_id"])): r for r in kept}
-    diffs = np.array([max(abs(float(by_key[(int(r["frame"]), int(r["track_id"]))][c]) - float(r[c]))
-                          for c in ("x1", "y1", "x2", "y2")) for r in again])
+    diffs = np.array(
+        [
+            max(
+                abs(float(by_key[(int(r["frame"]), int(r["track_id"]))][c]) - float(r[c]))
+                for c in ("x1", "y1", "x2", "y2")
+            )
+            for r in again
+        ]
+    )
     assert np.median(diffs) < 0.3 and diffs.max() < 8
     assert all(by_key[(int(r["frame"]), int(r["track_id"]))]["class"] == r["class"] for r in again)
     if (original["class"] == "others").any():
         assert "others" in done.stdout
-    refused = subprocess.run([*run, "export", "--to", "dsec-det", str(synth_day), "--out", str(out)],
-                             capture_output=True, text=True)
+    refused = subprocess.run(
+        [*run, "export", "--to", "dsec-det", str(synth_day), "--out", str(out)], capture_output=True, text=True
+    )
     assert refused.returncode == 1 and "--sequence" in refused.stderr and "Traceback" not in refused.stderr

@@ -82,9 +82,21 @@ def test_ground_motion_is_the_k_and_pitch_that_sharpen_the_road(k: float, pitch_
     x, y, t = xy[keep, 0], xy[keep, 1], t[keep]
     basis = rotational_basis(x, y, focal, cx, cy)
     rotation = basis @ (omega - [pitch_error, 0.0, 0.0])
-    found, correction, gain = _best_ground_motion(x, y, t, rotation[:, 0].copy(), rotation[:, 1].copy(),
-                                                  basis[:, 0, 0].copy(), basis[:, 1, 0].copy(), cy, focal, cx, cy,
-                                                  20.0, 0.1)
+    found, correction, gain = _best_ground_motion(
+        x,
+        y,
+        t,
+        rotation[:, 0].copy(),
+        rotation[:, 1].copy(),
+        basis[:, 0, 0].copy(),
+        basis[:, 1, 0].copy(),
+        cy,
+        focal,
+        cx,
+        cy,
+        20.0,
+        0.1,
+    )
     assert abs(found - k) <= max(0.03 * k, 0.2)
     assert abs(correction - pitch_error) <= 0.005
     assert gain >= 1.0 and (k == 0.0 or gain > 1.2)
@@ -97,9 +109,12 @@ def test_evidence_adds_up_over_a_track_but_not_past_the_systematic_error() -> No
     n = 200
     residual = np.zeros((n, 3))
     residual[:, 0] = 10.0
-    channels = _Channels(residual, np.full((n, 3), 10.0), np.tile([1.0, 0.0, 0.0], (n, 1)),
-                         (config.flow_frames_per_sample, config.flow_frames_per_sample,
-                          config.growth_frames_per_sample))
+    channels = _Channels(
+        residual,
+        np.full((n, 3), 10.0),
+        np.tile([1.0, 0.0, 0.0], (n, 1)),
+        (config.flow_frames_per_sample, config.flow_frames_per_sample, config.growth_frames_per_sample),
+    )
     z = [_evidence(channels, np.arange(m))[1][0] for m in (4, 16, 64, 200)]
     assert z[0] == pytest.approx(10 / np.hypot(10, 1))
     assert z[1] == pytest.approx(10 / np.hypot(10 / 2, 1))
@@ -126,7 +141,7 @@ def test_decisions_on_a_synthetic_street(synth_day: Path) -> None:
 
 def test_check_flags_a_flipped_moving_flag(synth_day: Path) -> None:
     """Flip the flag of every track the estimator decides: each must come back as the rule of its direction."""
-    (name, label_set), = load_label_sets(synth_day).items()
+    ((name, label_set),) = load_label_sets(synth_day).items()
     tracks = estimate_motion(Sequence(synth_day), label_set.table).tracks
     flipped = label_set.table.copy()
     expected = {}
@@ -136,18 +151,17 @@ def test_check_flags_a_flipped_moving_flag(synth_day: Path) -> None:
         rows = flipped["track_id"] == t.track_id
         flipped["moving"][rows] = 0 if t.decision == "moving" else 1
         expected[t.track_id] = "static-looks-moving" if t.decision == "moving" else "moving-looks-static"
-    findings = check({name: LabelSet(name, flipped, label_set.meta)}, load_check_config(),
-                     {name: Sequence(synth_day)})
+    findings = check({name: LabelSet(name, flipped, label_set.meta)}, load_check_config(), {name: Sequence(synth_day)})
     found = {f.track_id: f.code for f in findings if f.code in ("moving-looks-static", "static-looks-moving")}
     assert expected and found == expected
     assert all("score" in f.message for f in findings if f.code.endswith("looks-moving"))
 
 
 def test_labels_motion_command(synth_day: Path, tmp_path: Path) -> None:
-    run = [sys.executable, "-m", "dsecmod", "labels", "motion", str(synth_day), "--sequence", str(synth_day),
-           "--quiet"]
-    done = subprocess.run([*run, "--out", str(tmp_path / "mod"), "--json", str(tmp_path / "motion.json")],
-                          capture_output=True, text=True)
+    run = [sys.executable, "-m", "dsecmod", "labels", "motion", str(synth_day), "--sequence", str(synth_day), "--quiet"]
+    done = subprocess.run(
+        [*run, "--out", str(tmp_path / "mod"), "--json", str(tmp_path / "motion.json")], capture_output=True, text=True
+    )
     assert done.returncode == 0, done.stderr
     table, meta = read_labels(tmp_path / "mod" / "synth_day")
     assert len(table) == len(read_labels(synth_day)[0]) and meta is not None and "labels motion" in meta.source

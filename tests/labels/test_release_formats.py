@@ -68,17 +68,36 @@ def test_export_places_every_sequence_in_train_or_test(tmp_path: Path) -> None:
     from dsecmod.labels.collection import LabelSet
 
     rows = np.array([(f, 0, 1, "Moving", 10, 10, 50, 50, 1) for f in range(20)], LABEL_DTYPE)
-    sets = {n: LabelSet(n, rows, LabelsMeta(n, "test", taxonomy="moving", n_frames=20))
-            for n in ("synth_day_train", "synth_night_test")}
+    sets = {
+        n: LabelSet(n, rows, LabelsMeta(n, "test", taxonomy="moving", n_frames=20))
+        for n in ("synth_day_train", "synth_night_test")
+    }
     write_label_sets(tmp_path / "labels", sets)
     out = tmp_path / "gt.pkl"
-    assert main(["labels", "export", "--to", "renet-pkl", str(tmp_path / "labels"), "--out", str(out),
-                 "--split", "synthetic"]) == 0
+    assert (
+        main(
+            [
+                "labels",
+                "export",
+                "--to",
+                "renet-pkl",
+                str(tmp_path / "labels"),
+                "--out",
+                str(out),
+                "--split",
+                "synthetic",
+            ]
+        )
+        == 0
+    )
     content = release_loader_accepts(out)
     assert content["train_videos"] == [["synth_day_train"]] and content["test_videos"] == [["synth_night_test"]]
     refused = tmp_path / "refused.pkl"
-    with pytest.raises(DsecmodError, match=r"2 sequences are in neither train nor test of split 'dsec-mod': "
-                                           r"synth_day_train \(in no part\), synth_night_test"):
+    with pytest.raises(
+        DsecmodError,
+        match=r"2 sequences are in neither train nor test of split 'dsec-mod': "
+        r"synth_day_train \(in no part\), synth_night_test",
+    ):
         renet_pkl.write(load_label_sets(tmp_path / "labels"), refused)
     assert not refused.exists()
     assert main(["labels", "export", "--to", "renet-pkl", str(tmp_path / "labels"), "--out", str(refused)]) == 1
@@ -88,7 +107,11 @@ def test_export_places_every_sequence_in_train_or_test(tmp_path: Path) -> None:
 def test_release_figures(release: Path) -> None:
     report = label_stats(renet_pkl.read(release).sets, load_split("dsec-mod"))
     assert (report["all"]["sequences"], report["all"]["frames"], report["all"]["tracks"], report["all"]["boxes"]) == (
-        16, 13_314, 698, 54_068)
+        16,
+        13_314,
+        698,
+        54_068,
+    )
     assert report["splits"]["train"]["frames"] == 10_495 and report["splits"]["test"]["frames"] == 2_819
     assert report["splits"]["train"]["tracks"] == 576 and report["splits"]["test"]["tracks"] == 122
     assert report["splits"]["train"]["boxes"] == 44_262 and report["splits"]["test"]["boxes"] == 9_806
@@ -113,11 +136,14 @@ def test_hostile_pickle_is_refused(tmp_path: Path, capsys: pytest.CaptureFixture
     assert "must never run" not in capsys.readouterr().out
 
 
-@pytest.mark.parametrize("data, message", [
-    (b"not a pickle", "not a readable pickle"),
-    (pickle.dumps([1, 2, 3], protocol=3), "expected the keys"),
-    (pickle.dumps({"labels": []}, protocol=3)[:-5], "not a readable pickle"),
-])
+@pytest.mark.parametrize(
+    "data, message",
+    [
+        (b"not a pickle", "not a readable pickle"),
+        (pickle.dumps([1, 2, 3], protocol=3), "expected the keys"),
+        (pickle.dumps({"labels": []}, protocol=3)[:-5], "not a readable pickle"),
+    ],
+)
 def test_malformed_pickles(tmp_path: Path, data: bytes, message: str) -> None:
     path = tmp_path / "bad.pkl"
     path.write_bytes(data)
@@ -127,8 +153,19 @@ def test_malformed_pickles(tmp_path: Path, data: bytes, message: str) -> None:
 
 def test_pickle_with_the_keys_but_not_the_content(tmp_path: Path) -> None:
     path = tmp_path / "odd.pkl"
-    path.write_bytes(pickle.dumps({"labels": ["Moving"], "gttubes": {"s": [1, 2]}, "nframes": {}, "resolution": {},
-                                   "train_videos": [[]], "test_videos": [[]]}, protocol=3))
+    path.write_bytes(
+        pickle.dumps(
+            {
+                "labels": ["Moving"],
+                "gttubes": {"s": [1, 2]},
+                "nframes": {},
+                "resolution": {},
+                "train_videos": [[]],
+                "test_videos": [[]],
+            },
+            protocol=3,
+        )
+    )
     with pytest.raises(DsecmodError, match="not the release's") as info:
         renet_pkl.read(path)
     assert str(path) in str(info.value)

@@ -21,8 +21,9 @@ from dsecmod.torch.converted import ConvertedClips
 
 
 def test_converted_clips_train_and_decode(converted_root: Path, tiny: ModelConfig) -> None:
-    dataset = ConvertedClips(converted_root, "synthetic", part="train", clip=tiny.K, stride=6,
-                             transform=ModelInputs(tiny))
+    dataset = ConvertedClips(
+        converted_root, "synthetic", part="train", clip=tiny.K, stride=6, transform=ModelInputs(tiny)
+    )
     items = [0, len(dataset) // 2]
     batch = collate([dataset[i] for i in items])
     h, w = tiny.input_size
@@ -38,7 +39,10 @@ def test_converted_clips_train_and_decode(converted_root: Path, tiny: ModelConfi
     for item, found in zip(items, tubelets):
         clip = dataset.clip_at(item)
         original = tubelets_to_original(found, to_frame, (480, 640))
-        table = tubelet_records(original, clip.meta["sequence"], int(clip.meta["frames"][0]),
-                                load_taxonomy(tiny.taxonomy).classes)
+        table = tubelet_records(
+            original, clip.meta["sequence"], int(clip.meta["frames"][0]), load_taxonomy(tiny.taxonomy).classes
+        )
         check_predictions(table)
-        assert len(table) == 10 and (table["boxes"][..., 0::2] <= 639).all() and (table["boxes"][..., 1::2] <= 479).all()
+        assert (
+            len(table) == 10 and (table["boxes"][..., 0::2] <= 639).all() and (table["boxes"][..., 1::2] <= 479).all()
+        )

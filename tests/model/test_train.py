@@ -35,9 +35,9 @@ def test_overfit_tiny_batch(tiny: ModelConfig, tiny_batch: dict[str, torch.Tenso
             mov, wh = tiny_batch["mov"][clip, i].numpy(), tiny_batch["wh"][clip, i].numpy()
             key = 2 * tiny.key_frame
             centre = np.array([cx + mov[key], cy + mov[key + 1]]) * tiny.down_ratio
-            size = wh[key:key + 2] * tiny.down_ratio
+            size = wh[key : key + 2] * tiny.down_ratio
             truth = np.concatenate([centre - size / 2, centre + size / 2])
-            best = max(box_iou_continuous(row[4 * tiny.key_frame:4 * tiny.key_frame + 4], truth) for row in found[:4])
+            best = max(box_iou_continuous(row[4 * tiny.key_frame : 4 * tiny.key_frame + 4], truth) for row in found[:4])
             assert best > 0.5
 
 

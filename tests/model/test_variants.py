@@ -37,8 +37,11 @@ def test_variants_differ_in_what_they_read(tiny: ModelConfig, tiny_batch: dict[s
     """RGB-only ignores events, event-only ignores RGB, RENet reads both."""
     changed_events = {**tiny_batch, "events": torch.rand_like(tiny_batch["events"])}
     changed_rgb = {**tiny_batch, "rgb": torch.randn_like(tiny_batch["rgb"])}
-    for name, same_with_events, same_with_rgb in (("rgb-only", True, False), ("event-only", False, True),
-                                                  ("renet", False, False)):
+    for name, same_with_events, same_with_rgb in (
+        ("rgb-only", True, False),
+        ("event-only", False, True),
+        ("renet", False, False),
+    ):
         torch.manual_seed(0)
         model = build_model(name, tiny).eval()
         with torch.no_grad():
@@ -49,8 +52,9 @@ def test_variants_differ_in_what_they_read(tiny: ModelConfig, tiny_batch: dict[s
         assert torch.equal(base, rgb) == same_with_rgb, name
         if same_with_events or same_with_rgb:  # the stream it does not read may be left out
             with torch.no_grad():
-                alone = model(None if same_with_rgb else tiny_batch["rgb"],
-                              None if same_with_events else tiny_batch["events"])["hm"]
+                alone = model(
+                    None if same_with_rgb else tiny_batch["rgb"], None if same_with_events else tiny_batch["events"]
+                )["hm"]
             assert torch.equal(base, alone), name
 
 

@@ -32,7 +32,7 @@ def test_sheets_and_video(converted_root: Path, tmp_path: Path) -> None:
     y = int(round((box["y1"] + box["y2"]) / 2 * TILE_SCALE))
     x = int(round(box["x1"] * TILE_SCALE))
     for tile in range(1 + len(seq.window_names)):
-        edge = first[y, tile * tile_w + x - 1: tile * tile_w + x + 2].astype(int)
+        edge = first[y, tile * tile_w + x - 1 : tile * tile_w + x + 2].astype(int)
         assert np.abs(edge - color).sum(axis=1).min() < 60, tile
     video = cv2.VideoCapture(str(tmp_path / "synth_night.mp4"))
     assert int(video.get(cv2.CAP_PROP_FRAME_COUNT)) == seq.n_frames

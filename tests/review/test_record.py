@@ -64,9 +64,18 @@ def recording(night: Path, report: Path, tmp_path_factory: pytest.TempPathFactor
 
 def test_entities_and_frames(recording: dict[str, list[dict]], night: Path) -> None:
     seq = ConvertedSequence.open(night)
-    expected = {"/rgb", "/boxes/gt/moving", "/boxes/gt/static", "/boxes/pred", "/boxes/findings", "/findings",
-                *(f"/events/{w}" for w in seq.window_names), *(f"/scalars/events/{w}" for w in seq.window_names),
-                "/scalars/labels/moving_boxes", "/scalars/labels/findings"}
+    expected = {
+        "/rgb",
+        "/boxes/gt/moving",
+        "/boxes/gt/static",
+        "/boxes/pred",
+        "/boxes/findings",
+        "/findings",
+        *(f"/events/{w}" for w in seq.window_names),
+        *(f"/scalars/events/{w}" for w in seq.window_names),
+        "/scalars/labels/moving_boxes",
+        "/scalars/labels/findings",
+    }
     assert expected <= set(recording)
     assert "/events/points" not in recording
     for entity in ("/rgb", "/events/interval", "/boxes/gt/moving", "/scalars/events/interval"):
@@ -97,18 +106,23 @@ def test_boxes_of_a_chosen_frame(recording: dict[str, list[dict]], night: Path) 
     for entity, moving in (("/boxes/gt/moving", 1), ("/boxes/gt/static", 0)):
         truth = table[(table["frame"] == frame) & (table["moving"] == moving)]
         (row,) = (r for r in recording[entity] if r["frame"] == frame)
-        centers, half = np.array(row["Boxes2D:centers"] or np.zeros((0, 2))), np.array(
-            row["Boxes2D:half_sizes"] or np.zeros((0, 2)))
+        centers, half = (
+            np.array(row["Boxes2D:centers"] or np.zeros((0, 2))),
+            np.array(row["Boxes2D:half_sizes"] or np.zeros((0, 2))),
+        )
         boxes = np.concatenate([centers - half, centers + half], axis=1).reshape(-1, 4)
         expected = np.stack([truth["x1"], truth["y1"], truth["x2"], truth["y2"]], axis=1)
         np.testing.assert_allclose(boxes, expected, atol=1e-3)
         assert (row["Boxes2D:class_ids"] or []) == [taxonomy.class_id(c) for c in truth["class"]]
         # short labels on the image for moving objects only; the full text goes to the selection panel
         assert (row["Boxes2D:labels"] or []) == [
-            f"{c} #{t}" if moving else "" for c, t in zip(truth["class"], truth["track_id"])]
+            f"{c} #{t}" if moving else "" for c, t in zip(truth["class"], truth["track_id"])
+        ]
         info = row["info"] or []  # the text, then the findings on the track
-        assert len(info) == len(truth) and all(text.startswith(f"{c} #{t}, labelled {'moving' if moving else 'static'}")
-                                               for text, c, t in zip(info, truth["class"], truth["track_id"]))
+        assert len(info) == len(truth) and all(
+            text.startswith(f"{c} #{t}, labelled {'moving' if moving else 'static'}")
+            for text, c, t in zip(info, truth["class"], truth["track_id"])
+        )
 
 
 def test_findings_at_their_frames(recording: dict[str, list[dict]], report: Path) -> None:
@@ -117,9 +131,13 @@ def test_findings_at_their_frames(recording: dict[str, list[dict]], report: Path
     logged = recording["/findings"]
     assert len(logged) == len(findings)
     assert sorted(r["frame"] for r in logged) == sorted(f["frame"] if f["frame"] is not None else 0 for f in findings)
-    assert all(any(f["code"] in text for text in r["TextLog:text"]) for r, f in zip(
-        sorted(logged, key=lambda r: (r["frame"], r["TextLog:text"][0])),
-        sorted(findings, key=lambda f: (0 if f["frame"] is None else f["frame"], f["code"]))))
+    assert all(
+        any(f["code"] in text for text in r["TextLog:text"])
+        for r, f in zip(
+            sorted(logged, key=lambda r: (r["frame"], r["TextLog:text"][0])),
+            sorted(findings, key=lambda f: (0 if f["frame"] is None else f["frame"], f["code"])),
+        )
+    )
     with_box = [f for f in findings if f["track_id"] is not None]
     per_frame = {r["frame"]: len(r["Boxes2D:labels"] or []) for r in recording["/boxes/findings"]}
     assert sum(per_frame.values()) >= 1 and sum(per_frame.values()) <= len(with_box)
@@ -150,9 +168,24 @@ def test_bad_inputs(night: Path, tmp_path: Path, capsys: pytest.CaptureFixture[s
 
 
 def test_serve_prints_the_url(night: Path) -> None:
-    proc = subprocess.Popen([sys.executable, "-m", "dsecmod", "review", str(night), "--frames", "0:3", "--serve",
-                             "--quiet", "--web-port", "9193"], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
-                            text=True)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "dsecmod",
+            "review",
+            str(night),
+            "--frames",
+            "0:3",
+            "--serve",
+            "--quiet",
+            "--web-port",
+            "9193",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
+    )
     try:
         deadline = time.monotonic() + 60
         line = ""
@@ -199,9 +232,14 @@ def test_motion_decisions_colour_the_boxes(night: Path, tmp_path: Path) -> None:
     table, _ = read_labels(night)
     tracks = sorted(set(table["track_id"].tolist()))
     decisions = ["moving", "static", "uncertain"]
-    report = {"report": "dsecmod labels motion", "sequence": "synth_night", "tracks": [
-        {"track_id": t, "decision": decisions[i % 3], "score": 0.5 + i, "confidence": 0.7, "why": f"evidence {t}"}
-        for i, t in enumerate(tracks)]}
+    report = {
+        "report": "dsecmod labels motion",
+        "sequence": "synth_night",
+        "tracks": [
+            {"track_id": t, "decision": decisions[i % 3], "score": 0.5 + i, "confidence": 0.7, "why": f"evidence {t}"}
+            for i, t in enumerate(tracks)
+        ],
+    }
     (tmp_path / "motion.json").write_text(json.dumps(report))
     out = tmp_path / "night.rrd"
     assert main(["review", str(night), "--motion", str(tmp_path / "motion.json"), "--save", str(out), "--quiet"]) == 0

@@ -30,12 +30,20 @@ def test_polarity_colours() -> None:
     assert not image[3, 3].any()  # no event: black
 
 
-@pytest.mark.parametrize("name, params", [("polarity_histogram", {}), ("voxel_grid", {"bins": 5}),
-                                          ("time_surface", {"tau_us": 20_000}), ("renet_image", {})])
+@pytest.mark.parametrize(
+    "name, params",
+    [
+        ("polarity_histogram", {}),
+        ("voxel_grid", {"bins": 5}),
+        ("time_surface", {"tau_us": 20_000}),
+        ("renet_image", {}),
+    ],
+)
 def test_every_representation_draws(make_events, name: str, params: dict) -> None:
     events = make_events(5_000, span_us=40_000)
-    tensor = represent(name, events.x, events.y, events.p, events.t, int(events.t[0]), int(events.t[-1]) + 1, 480,
-                       640, **params)
+    tensor = represent(
+        name, events.x, events.y, events.p, events.t, int(events.t[0]), int(events.t[-1]) + 1, 480, 640, **params
+    )
     image = window_image(tensor, REPRESENTATIONS[name].drawing)
     assert image.shape == (480, 640, 3) and image.dtype == np.uint8
     assert image.any()
@@ -43,8 +51,9 @@ def test_every_representation_draws(make_events, name: str, params: dict) -> Non
 
 def test_boxes_are_drawn_where_they_are() -> None:
     image = np.zeros((100, 100, 3), np.uint8)
-    out = draw_boxes(image, [DrawnBox(20, 30, 60, 70, (0, 255, 0)), DrawnBox(5, 5, 15, 15, (255, 0, 0), dashed=True)],
-                     scale=1.0)
+    out = draw_boxes(
+        image, [DrawnBox(20, 30, 60, 70, (0, 255, 0)), DrawnBox(5, 5, 15, 15, (255, 0, 0), dashed=True)], scale=1.0
+    )
     assert not image.any()  # a copy
     assert out[30, 40, 1] > 200 and out[50, 20, 1] > 200 and out[50, 40].sum() == 0  # edges, not inside
     assert out[5, 6, 0] > 200 and out[5, 11, 0] == 0  # dashes: on, then off

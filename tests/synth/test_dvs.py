@@ -8,12 +8,25 @@ import pytest
 from dsecmod.synth.dvs import PixelState, assemble_step, dvs_step, dvs_step_reference
 
 
-def run_kernel(log0: np.ndarray, log1: np.ndarray, state: PixelState, refractory: float, t0: float = 0.0,
-               t1: float = 2000.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def run_kernel(
+    log0: np.ndarray, log1: np.ndarray, state: PixelState, refractory: float, t0: float = 0.0, t1: float = 2000.0
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     cap = 64 * log0.size
     pix, t, p = np.empty(cap, np.int64), np.empty(cap), np.empty(cap, np.uint8)
-    n = dvs_step(log0, log1, t0, t1, state.reference, state.last_event_us, state.threshold_on, state.threshold_off,
-                 refractory, pix, t, p)
+    n = dvs_step(
+        log0,
+        log1,
+        t0,
+        t1,
+        state.reference,
+        state.last_event_us,
+        state.threshold_on,
+        state.threshold_off,
+        refractory,
+        pix,
+        t,
+        p,
+    )
     assert n >= 0
     return pix[:n], t[:n], p[:n]
 
@@ -40,8 +53,12 @@ def test_kernel_matches_reference(seed: int, refractory: float) -> None:
 def test_crossings_by_hand() -> None:
     # one pixel, threshold 0.25, log intensity rises linearly by 1.0 over [0, 1000] us: 4 ON events at 250, 500, 750,
     # 1000 us; a second pixel falls by 0.6: 2 OFF events at 1000*0.25/0.6 and 1000*0.5/0.6
-    state = PixelState(reference=np.zeros(2, np.float32), last_event_us=np.full(2, -1e18),
-                       threshold_on=np.full(2, 0.25, np.float32), threshold_off=np.full(2, 0.25, np.float32))
+    state = PixelState(
+        reference=np.zeros(2, np.float32),
+        last_event_us=np.full(2, -1e18),
+        threshold_on=np.full(2, 0.25, np.float32),
+        threshold_off=np.full(2, 0.25, np.float32),
+    )
     pix, t, p = run_kernel(np.zeros(2, np.float32), np.array([1.0, -0.6], np.float32), state, 0.0, 0.0, 1000.0)
     np.testing.assert_array_equal(pix, [0, 0, 0, 0, 1, 1])
     np.testing.assert_allclose(t, [250, 500, 750, 1000, 1000 * 0.25 / 0.6, 1000 * 0.5 / 0.6], atol=1e-3)
@@ -50,8 +67,12 @@ def test_crossings_by_hand() -> None:
 
 
 def test_refractory_period_swallows_events() -> None:
-    state = PixelState(reference=np.zeros(1, np.float32), last_event_us=np.full(1, -1e18),
-                       threshold_on=np.full(1, 0.1, np.float32), threshold_off=np.full(1, 0.1, np.float32))
+    state = PixelState(
+        reference=np.zeros(1, np.float32),
+        last_event_us=np.full(1, -1e18),
+        threshold_on=np.full(1, 0.1, np.float32),
+        threshold_off=np.full(1, 0.1, np.float32),
+    )
     # a rise of 1.05 over 1000 us crosses 10 thresholds of 0.1; with 250 us refractory only the crossings at
     # levels 0.1, 0.4, 0.7 and 1.0 fire
     _, t, _ = run_kernel(np.zeros(1, np.float32), np.full(1, 1.05, np.float32), state, 250.0, 0.0, 1000.0)

@@ -150,8 +150,13 @@ def test_deterministic_for_a_seed(tmp_path: Path) -> None:
             ev = s.read_range(0, s.n_events)
         for a in (ev.x, ev.y, ev.p, ev.t):
             h.update(a.tobytes())
-        for rel in ("labels.csv", "images/timestamps.txt", "images/left/exposure_timestamps.txt",
-                    "images/left/rectified/000002.png", "calibration/cam_to_cam.yaml"):
+        for rel in (
+            "labels.csv",
+            "images/timestamps.txt",
+            "images/left/exposure_timestamps.txt",
+            "images/left/rectified/000002.png",
+            "calibration/cam_to_cam.yaml",
+        ):
             h.update((folder / rel).read_bytes())
         return h.hexdigest()
 
@@ -164,8 +169,9 @@ def test_deterministic_for_a_seed(tmp_path: Path) -> None:
 
 def test_real_calibration_can_be_given(tmp_path: Path, realdata: Path) -> None:
     calib_path = realdata / "dsec/zurich_city_group_00_01_02_03_09_10_12_14/cam_to_cam.yaml"
-    assert main(["synth", str(tmp_path), "--name", "z", "--seconds", "0.25", "--calib", str(calib_path),
-                 "--quiet"]) == 0
+    assert (
+        main(["synth", str(tmp_path), "--name", "z", "--seconds", "0.25", "--calib", str(calib_path), "--quiet"]) == 0
+    )
     assert (tmp_path / "z/calibration/cam_to_cam.yaml").read_bytes() == calib_path.read_bytes()
     assert Sequence(tmp_path / "z").summary().problems == ()
 

@@ -34,9 +34,9 @@ def drawn_clip() -> Clip:
     rgb = np.zeros((3, 480, 640, 3), np.uint8)
     events = {w: np.zeros((3, 2, 480, 640), np.uint8) for w in ("exposure", "interval")}
     for k, (x1, y1, x2, y2) in enumerate(BOXES):
-        rgb[k, int(y1):int(y2), int(x1):int(x2)] = (200, 30, 30)
+        rgb[k, int(y1) : int(y2), int(x1) : int(x2)] = (200, 30, 30)
         for e in events.values():
-            e[k, :, int(y1):int(y2), int(x1):int(x2)] = 4
+            e[k, :, int(y1) : int(y2), int(x1) : int(x2)] = 4
     labels = {"boxes": [[b] for b in BOXES], "classes": [["car"]] * 3, "track_ids": [[5]] * 3, "moving": [[1]] * 3}
     labels["boxes"][0].append([500.0, 50.0, 560.0, 90.0])
     for name, value in (("classes", "pedestrian"), ("track_ids", 9), ("moving", 0)):
@@ -54,7 +54,7 @@ def assert_box_covers_drawing(clip: InputClip, rgb: bool) -> None:
             ys, xs = np.nonzero(image > threshold)
             assert xs.min() >= x1 - 1.01 and xs.max() + 1 <= x2 + 1.01 and ys.min() >= y1 - 1.01
             assert ys.max() + 1 <= y2 + 1.01
-            inside = image[int(np.ceil(y1)) + 1:int(y2) - 1, int(np.ceil(x1)) + 1:int(x2) - 1]
+            inside = image[int(np.ceil(y1)) + 1 : int(y2) - 1, int(np.ceil(x1)) + 1 : int(x2) - 1]
             assert inside.size and inside.min() > threshold
 
 
@@ -103,8 +103,11 @@ def test_a_track_leaving_the_view_goes_from_every_frame() -> None:
 
 def test_clips_of_other_than_counts_are_refused_before_resampling() -> None:
     clip = drawn_clip()
-    voxels = replace(clip, event_counts={w: e.astype(np.float32) for w, e in clip.event_counts.items()},
-                     meta={**clip.meta, "representation": "voxel_grid"})
+    voxels = replace(
+        clip,
+        event_counts={w: e.astype(np.float32) for w, e in clip.event_counts.items()},
+        meta={**clip.meta, "representation": "voxel_grid"},
+    )
     with pytest.raises(DsecmodError, match="voxel_grid tensors are not"):
         resize(voxels, (240, 320))
 

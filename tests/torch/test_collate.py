@@ -33,14 +33,22 @@ def clips(converted_root: Path) -> list:
 
 
 def test_batch_matches_the_model_convention(shards: Path) -> None:
-    loader = make_loader(ShardDataset(shards, "train", transform=ModelInputs(CONFIG, AugmentConfig()), shuffle=True),
-                         batch_size=3, workers=2)
+    loader = make_loader(
+        ShardDataset(shards, "train", transform=ModelInputs(CONFIG, AugmentConfig()), shuffle=True),
+        batch_size=3,
+        workers=2,
+    )
     batch = next(iter(loader))
     h, w = CONFIG.input_size
-    expected = {"rgb": ((3, 3, 3, h, w), torch.uint8), "events": ((3, 3, 3, 2, h, w), torch.uint8),
-                "hm": ((3, 1, h // 4, w // 4), torch.float32), "mov": ((3, CONFIG.max_objects, 6), torch.float32),
-                "wh": ((3, CONFIG.max_objects, 6), torch.float32), "index": ((3, CONFIG.max_objects), torch.int64),
-                "mask": ((3, CONFIG.max_objects), torch.float32)}
+    expected = {
+        "rgb": ((3, 3, 3, h, w), torch.uint8),
+        "events": ((3, 3, 3, 2, h, w), torch.uint8),
+        "hm": ((3, 1, h // 4, w // 4), torch.float32),
+        "mov": ((3, CONFIG.max_objects, 6), torch.float32),
+        "wh": ((3, CONFIG.max_objects, 6), torch.float32),
+        "index": ((3, CONFIG.max_objects), torch.int64),
+        "mask": ((3, CONFIG.max_objects), torch.float32),
+    }
     assert {k: (tuple(v.shape), v.dtype) for k, v in batch.items()} == expected
     assert int(batch["events"].max()) > 0 and int(batch["rgb"].max()) > int(batch["rgb"].min())
     assert all(v.is_contiguous() for v in batch.values())
@@ -110,8 +118,9 @@ def test_target_rule_and_classes(clips: list) -> None:
 
 def test_a_batch_trains(shards: Path) -> None:
     config = load_model_config("cpu-fast")
-    loader = DataLoader(ShardDataset(shards, "test", transform=ModelInputs(config, AugmentConfig())), batch_size=2,
-                        collate_fn=collate)
+    loader = DataLoader(
+        ShardDataset(shards, "test", transform=ModelInputs(config, AugmentConfig())), batch_size=2, collate_fn=collate
+    )
     model = build_model("renet", config)
     losses = train_step(model, next(iter(loader)), make_optimizer(model, load_train_config("cpu-fast")))
     assert np.isfinite(losses["loss"]) and losses["loss"] > 0

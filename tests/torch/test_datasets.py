@@ -48,14 +48,14 @@ def test_same_seed_same_order(shards: Path) -> None:
 def test_each_iteration_is_the_next_epoch_also_in_persistent_workers(shards: Path) -> None:
     """A persistent worker keeps its copy of the dataset, which a set_epoch in the main process cannot reach: the
     epoch advances with every iteration instead, so one loader gives epochs 0, 1, 2 as fresh loaders would."""
+
     def dataset(epoch: int = 0) -> ShardDataset:
         ds = ShardDataset(shards, "train", shuffle=True, buffer=8, seed=5)
         ds.set_epoch(epoch)
         return ds
 
     def loader(ds: ShardDataset, persistent: bool) -> DataLoader:
-        return DataLoader(ds, batch_size=None, num_workers=2, collate_fn=lambda c: c.key,
-                          persistent_workers=persistent)
+        return DataLoader(ds, batch_size=None, num_workers=2, collate_fn=lambda c: c.key, persistent_workers=persistent)
 
     persistent = loader(dataset(), True)
     epochs = [list(persistent) for _ in range(3)]

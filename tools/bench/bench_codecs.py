@@ -32,13 +32,17 @@ Codec = tuple[Callable[[np.ndarray], bytes], Callable[[bytes, np.ndarray], np.nd
 
 def _blosc(codec: blosc2.Codec, level: int, filters: list[blosc2.Filter]) -> Codec:
     params = {"codec": codec, "clevel": level, "filters": filters, "typesize": 1, "nthreads": 1}
-    return (lambda a: blosc2.compress2(np.ascontiguousarray(a), **params),
-            lambda b, like: np.frombuffer(blosc2.decompress2(b), np.uint8).reshape(like.shape))
+    return (
+        lambda a: blosc2.compress2(np.ascontiguousarray(a), **params),
+        lambda b, like: np.frombuffer(blosc2.decompress2(b), np.uint8).reshape(like.shape),
+    )
 
 
 def _bytes_codec(compress: Callable[[bytes], bytes], decompress: Callable[[bytes], bytes]) -> Codec:
-    return (lambda a: compress(np.ascontiguousarray(a).tobytes()),
-            lambda b, like: np.frombuffer(decompress(b), np.uint8).reshape(like.shape))
+    return (
+        lambda a: compress(np.ascontiguousarray(a).tobytes()),
+        lambda b, like: np.frombuffer(decompress(b), np.uint8).reshape(like.shape),
+    )
 
 
 def _sparse(level: int) -> Codec:
@@ -68,7 +72,10 @@ def _zstd(level: int) -> Codec:
 
 
 EVENT_CODECS: dict[str, Codec] = {
-    "npy (today)": (lambda a: np.ascontiguousarray(a).tobytes(), lambda b, like: np.frombuffer(b, np.uint8).reshape(like.shape)),
+    "npy (today)": (
+        lambda a: np.ascontiguousarray(a).tobytes(),
+        lambda b, like: np.frombuffer(b, np.uint8).reshape(like.shape),
+    ),
     "zlib-1 (isal)": _bytes_codec(lambda d: isal_zlib.compress(d, 1), isal_zlib.decompress),
     "lz4": _bytes_codec(lz4.frame.compress, lz4.frame.decompress),
     "zstd-1": _zstd(1),
@@ -127,8 +134,12 @@ def synthetic(root: Path) -> list[Path]:
 
     for name, light in (("bench_day", "day"), ("bench_night", "night")):
         synthesize(root / "raw", name, SynthConfig(seconds=2.0, seed=5, illumination=light), progress=False)
-    convert([root / "raw" / "bench_day", root / "raw" / "bench_night"], root / "converted", ConvertConfig.load(None),
-            progress=False)
+    convert(
+        [root / "raw" / "bench_day", root / "raw" / "bench_night"],
+        root / "converted",
+        ConvertConfig.load(None),
+        progress=False,
+    )
     return [root / "converted" / "bench_day", root / "converted" / "bench_night"]
 
 
@@ -147,8 +158,10 @@ def main() -> None:
             rgbs = [seq.rgb(int(r)) for r in rows]
             pngs = [seq.rgb_path(int(r)).read_bytes() for r in rows]
             raw = windows[0].nbytes + rgbs[0].nbytes
-            print(f"\n{seq.name} ({seq.illumination}, {len(rows)} frames): raw {raw / 1e3:.0f} kB a frame "
-                  f"(RGB {rgbs[0].nbytes / 1e3:.0f} kB + 3 windows {windows[0].nbytes / 1e3:.0f} kB)")
+            print(
+                f"\n{seq.name} ({seq.illumination}, {len(rows)} frames): raw {raw / 1e3:.0f} kB a frame "
+                f"(RGB {rgbs[0].nbytes / 1e3:.0f} kB + 3 windows {windows[0].nbytes / 1e3:.0f} kB)"
+            )
             print(f"  {'events codec':28s} {'kB/frame':>9s} {'of raw':>7s} {'decode ms':>10s}")
             for name, codec in EVENT_CODECS.items():
                 size, ms, _ = measure(codec, windows)

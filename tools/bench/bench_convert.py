@@ -50,12 +50,18 @@ def main() -> None:
         convert([seq.path], Path(tmp) / "two", config, workers=2, progress=False)
         t_two = time.perf_counter() - a
     print(f"sequence: {n_frames} frames, {n_events / 1e6:.1f} M events ({args.seconds:.0f} s synthetic day)")
-    print(f"floor: decode PNGs {t_png:.2f} s + decode events {t_events:.2f} s = {floor:.2f} s "
-          f"({n_frames / floor:.1f} frames/s)")
-    print(f"convert, 1 worker : {t_one:.2f} s ({n_frames / t_one:.1f} frames/s) = {t_one / floor:.2f}x the floor "
-          f"(target <= 1.5x)")
-    print(f"convert, 2 workers: {t_two:.2f} s ({n_frames / t_two:.1f} frames/s) = {t_one / t_two:.2f}x faster than "
-          f"1 worker (target >= 1.7x)")
+    print(
+        f"floor: decode PNGs {t_png:.2f} s + decode events {t_events:.2f} s = {floor:.2f} s "
+        f"({n_frames / floor:.1f} frames/s)"
+    )
+    print(
+        f"convert, 1 worker : {t_one:.2f} s ({n_frames / t_one:.1f} frames/s) = {t_one / floor:.2f}x the floor "
+        f"(target <= 1.5x)"
+    )
+    print(
+        f"convert, 2 workers: {t_two:.2f} s ({n_frames / t_two:.1f} frames/s) = {t_one / t_two:.2f}x faster than "
+        f"1 worker (target >= 1.7x)"
+    )
 
 
 if __name__ == "__main__":

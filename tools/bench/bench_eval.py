@@ -110,13 +110,22 @@ def ours_frame_ap(sets: dict[str, LabelSet], det: np.ndarray) -> float:
     """Only the frame AP part of `evaluate` (coding, canonical order, grouped matching, the curve)."""
     coding = Coding(tuple(sorted(sets)), ("car",))
     truth = code_labels(sets, coding, 1, class_agnostic=False)
-    matched = match_frames(code_predictions(det, coding, class_agnostic=False).canonical(), truth,
-                           truth.take(np.zeros(0, np.int64)), 0.5, (len(coding.sequences), 1))
+    matched = match_frames(
+        code_predictions(det, coding, class_agnostic=False).canonical(),
+        truth,
+        truth.take(np.zeros(0, np.int64)),
+        0.5,
+        (len(coding.sequences), 1),
+    )
     return float(matched.class_aps(np.ones(len(coding.sequences), np.bool_))[0])
 
 
-def dsec_mod_test_case(frames: int = 2819, per_start: int = 100, k: int = 3, seed: int = 1,
-                       ) -> tuple[dict[str, LabelSet], np.ndarray]:
+def dsec_mod_test_case(
+    frames: int = 2819,
+    per_start: int = 100,
+    k: int = 3,
+    seed: int = 1,
+) -> tuple[dict[str, LabelSet], np.ndarray]:
     """Ground truth of the test split's size (5 sequences, 2,819 frames, ~10k boxes) and a detector's output as
     RENet writes it: per start frame its top `per_start` tubelets, jittered copies of the K boxes ahead of every
     object there (scores 0.4..1) and clutter for the rest (scores 0..0.4)."""
@@ -127,8 +136,10 @@ def dsec_mod_test_case(frames: int = 2819, per_start: int = 100, k: int = 3, see
         last = int(s.table["frame"].max()) + 1
         by_track = {int(t): s.table[s.table["track_id"] == t] for t in np.unique(s.table["track_id"])}
         for start in range(last - k + 1):
-            boxes = [np.stack([part[c][(part["frame"] >= start) & (part["frame"] < start + k)] for c in CORNERS], 1)
-                     for part in by_track.values()]
+            boxes = [
+                np.stack([part[c][(part["frame"] >= start) & (part["frame"] < start + k)] for c in CORNERS], 1)
+                for part in by_track.values()
+            ]
             true = [b for b in boxes if len(b) == k][:per_start]
             for b in true:
                 rows.append((name, start, b + rng.normal(0, 3, (k, 4)), 0.4 + 0.6 * rng.random(), "car"))
@@ -139,10 +150,14 @@ def dsec_mod_test_case(frames: int = 2819, per_start: int = 100, k: int = 3, see
     table = empty_tubelets(k, len(rows))
     for i, row in enumerate(rows):
         table[i] = row
-    x1, x2 = np.minimum(table["boxes"][..., 0], table["boxes"][..., 2]), np.maximum(table["boxes"][..., 0],
-                                                                                    table["boxes"][..., 2])
-    y1, y2 = np.minimum(table["boxes"][..., 1], table["boxes"][..., 3]), np.maximum(table["boxes"][..., 1],
-                                                                                    table["boxes"][..., 3])
+    x1, x2 = (
+        np.minimum(table["boxes"][..., 0], table["boxes"][..., 2]),
+        np.maximum(table["boxes"][..., 0], table["boxes"][..., 2]),
+    )
+    y1, y2 = (
+        np.minimum(table["boxes"][..., 1], table["boxes"][..., 3]),
+        np.maximum(table["boxes"][..., 1], table["boxes"][..., 3]),
+    )
     table["boxes"] = np.stack([x1, y1, x2, y2], -1)
     return sets, table
 
@@ -160,9 +175,11 @@ def main() -> None:
     n_boxes = sum(len(s.table) for s in sets.values())
     for mode in NMS_MODES:
         mode_s, mode_result = best(lambda: evaluate(det, sets, nms=mode), repeats=3)
-        print(f"{args.frames} frames, {n_boxes} ground-truth boxes, {len(det)} detections, {mode} NMS: evaluate "
-              f"{mode_s:.2f} s (frame AP + tubes + video AP), F-mAP {mode_result.frame_map:.4f}, V-mAP@0.5 "
-              f"{mode_result.video_map['0.5']:.4f}, {mode_result.per_class['car'].tubes} tubes")
+        print(
+            f"{args.frames} frames, {n_boxes} ground-truth boxes, {len(det)} detections, {mode} NMS: evaluate "
+            f"{mode_s:.2f} s (frame AP + tubes + video AP), F-mAP {mode_result.frame_map:.4f}, V-mAP@0.5 "
+            f"{mode_result.video_map['0.5']:.4f}, {mode_result.per_class['car'].tubes} tubes"
+        )
         if mode == "none":
             ours_s, result = mode_s, mode_result
     tubelets = empty_tubelets(3, len(det))
@@ -172,15 +189,19 @@ def main() -> None:
     tubelets["boxes"] = np.stack([det[c] for c in CORNERS], 1)[:, None, :]  # the box held over K = 3 frames
     for mode in NMS_MODES:
         tubelets_s, tubelet_result = best(lambda: evaluate(tubelets, sets, nms=mode), repeats=3)
-        print(f"the same as {len(tubelets)} K=3 tubelets (spread over 3 frames + {mode} NMS 0.6 per frame): evaluate "
-              f"{tubelets_s:.2f} s, F-mAP {tubelet_result.frame_map:.4f}, V-mAP@0.5 "
-              f"{tubelet_result.video_map['0.5']:.4f}")
+        print(
+            f"the same as {len(tubelets)} K=3 tubelets (spread over 3 frames + {mode} NMS 0.6 per frame): evaluate "
+            f"{tubelets_s:.2f} s, F-mAP {tubelet_result.frame_map:.4f}, V-mAP@0.5 "
+            f"{tubelet_result.video_map['0.5']:.4f}"
+        )
     dsec_sets, dsec_tubelets = dsec_mod_test_case()
     for mode in NMS_MODES:
         dsec_s, dsec_result = best(lambda: evaluate(dsec_tubelets, dsec_sets, nms=mode), repeats=2)
-        print(f"DSEC-MOD test-split size ({sum(len(s.table) for s in dsec_sets.values())} boxes, "
-              f"{len(dsec_tubelets)} K=3 tubelets: the top 100 of each start frame), {mode} NMS: evaluate "
-              f"{dsec_s:.2f} s, F-mAP {dsec_result.frame_map:.4f}, V-mAP@0.5 {dsec_result.video_map['0.5']:.4f}")
+        print(
+            f"DSEC-MOD test-split size ({sum(len(s.table) for s in dsec_sets.values())} boxes, "
+            f"{len(dsec_tubelets)} K=3 tubelets: the top 100 of each start frame), {mode} NMS: evaluate "
+            f"{dsec_s:.2f} s, F-mAP {dsec_result.frame_map:.4f}, V-mAP@0.5 {dsec_result.video_map['0.5']:.4f}"
+        )
     subset_sets = {n: sets[n] for n in list(sets)[:1]}
     subset = det[det["sequence"] == list(sets)[0]][: args.subset]
     loop_s, loop_ap = best(lambda: loop_frame_ap(subset_sets, subset), repeats=1)
@@ -189,14 +210,20 @@ def main() -> None:
     frame_s, frame_ap = best(lambda: ours_frame_ap(sets, det), repeats=3)  # as given (the loop's rule)
     assert abs(frame_ap - result.frame_map) < 1e-12
     per_det_loop = loop_s / len(subset)
-    print(f"frame AP alone: ours {frame_s:.3f} s for {len(det)} detections = {frame_s / len(det) * 1e6:.2f} us per "
-          f"detection: {per_det_loop / (frame_s / len(det)):.0f}x the loop")
+    print(
+        f"frame AP alone: ours {frame_s:.3f} s for {len(det)} detections = {frame_s / len(det) * 1e6:.2f} us per "
+        f"detection: {per_det_loop / (frame_s / len(det)):.0f}x the loop"
+    )
     per_det_ours = ours_s / len(det)
-    print(f"loop baseline (frame AP only) on {len(subset)} detections: {loop_s:.2f} s = {per_det_loop * 1e6:.1f} us per "
-          f"detection; ours on the same subset {ours_subset_s:.3f} s with video AP too (same frame AP)")
-    print(f"per detection: ours {per_det_ours * 1e6:.2f} us (everything) vs loop {per_det_loop * 1e6:.1f} us "
-          f"(frame AP only): {per_det_loop / per_det_ours:.0f}x; the loop would take ~{per_det_loop * len(det):.0f} s "
-          "for the whole case")
+    print(
+        f"loop baseline (frame AP only) on {len(subset)} detections: {loop_s:.2f} s = {per_det_loop * 1e6:.1f} us per "
+        f"detection; ours on the same subset {ours_subset_s:.3f} s with video AP too (same frame AP)"
+    )
+    print(
+        f"per detection: ours {per_det_ours * 1e6:.2f} us (everything) vs loop {per_det_loop * 1e6:.1f} us "
+        f"(frame AP only): {per_det_loop / per_det_ours:.0f}x; the loop would take ~{per_det_loop * len(det):.0f} s "
+        "for the whole case"
+    )
 
 
 if __name__ == "__main__":

@@ -52,14 +52,23 @@ def naive_clips(paths: list[str], layout: dict) -> Iterator[Clip]:
         rgb = sample.get("rgb.png", sample.get("rgb.jpg", sample.get("rgb.npy")))
         if rgb is None:
             rgb = np.frombuffer(blosc2.decompress2(sample["rgb.blosc2"]), np.uint8).reshape(480, 640, 3)
-        events = {w: np.frombuffer(blosc2.decompress2(sample[f"events_{w}.blosc2"]), spec["dtype"]
-                                   ).reshape(spec["shape"]) for w, spec in layout["events"].items()}
+        events = {
+            w: np.frombuffer(blosc2.decompress2(sample[f"events_{w}.blosc2"]), spec["dtype"]).reshape(spec["shape"])
+            for w, spec in layout["events"].items()
+        }
         recent = (recent + [(sample["__key__"], rgb, events, sample["labels.json"], sample["meta.json"])])[-k:]
         if len(recent) == k and recent[0][4]["clip"]:
-            labels = {"frames": [m["frame"] for *_, m in recent],
-                      **{n: [f[3][n] for f in recent] for n in ("boxes", "classes", "class_ids", "track_ids", "moving")}}
-            yield make_clip(recent[0][0], np.stack([f[1] for f in recent]), {w: np.stack([f[2][w] for f in recent])
-                                                                   for w in events}, labels, recent[0][4])
+            labels = {
+                "frames": [m["frame"] for *_, m in recent],
+                **{n: [f[3][n] for f in recent] for n in ("boxes", "classes", "class_ids", "track_ids", "moving")},
+            }
+            yield make_clip(
+                recent[0][0],
+                np.stack([f[1] for f in recent]),
+                {w: np.stack([f[2][w] for f in recent]) for w in events},
+                labels,
+                recent[0][4],
+            )
 
 
 def naive_sample(clip: Clip, config: ModelConfig, rng: np.random.Generator) -> dict[str, torch.Tensor]:
@@ -74,10 +83,8 @@ def naive_sample(clip: Clip, config: ModelConfig, rng: np.random.Generator) -> d
         rgb, events = rgb[..., ::-1], events.flip(-1)
         boxes = np.stack([w - boxes[..., 2], boxes[..., 1], w - boxes[..., 0], boxes[..., 3]], axis=-1)
     keep = target_tracks(clip)
-    targets = encode_targets(boxes[keep], class_indices(tuple(np.array(clip.classes)[keep]), config.taxonomy),
-                             config)
-    arrays = {"rgb": normalise_rgb(rgb), "events": normalise_events(events.numpy() * (640 * 480 / h / w)),
-              **targets}
+    targets = encode_targets(boxes[keep], class_indices(tuple(np.array(clip.classes)[keep]), config.taxonomy), config)
+    arrays = {"rgb": normalise_rgb(rgb), "events": normalise_events(events.numpy() * (640 * 480 / h / w)), **targets}
     return {k: torch.from_numpy(np.ascontiguousarray(v)) for k, v in arrays.items()}
 
 
@@ -93,6 +100,7 @@ def rate(loader: DataLoader, epochs: int, dataset: object) -> tuple[float, float
     """Clips/s over `epochs` epochs after one warm-up epoch (worker start, numba compilation): overall, and within
     the epochs (first batch to last: what a long training epoch sees, without the pipeline's drain and refill at
     each of these short epochs' ends)."""
+
     def run() -> list[tuple[float, int]]:
         return [(time.perf_counter(), batch["rgb"].shape[0]) for batch in loader]
 
@@ -127,15 +135,17 @@ def stages(paths: list[str], layout: dict, config: ModelConfig) -> tuple[dict[st
     steps = {
         "read + decode (tar, each frame once)": lambda: [list(iter_clips(p, layout)) for p in paths[:6]],
         "Clip records": lambda: [clip_from_arrays(s) for s in samples],
-        "RGB: view, resize, flip (one warpAffine a frame)": lambda: [resample_rgb(c.rgb, v, size, True)
-                                                                        for c, v in zip(clips, views)],
-        "events: resample + quantise (one pass a plane)": lambda: [[resample_events(e, v, size, True)
-                                                                     for e in c.event_counts.values()]
-                                                                    for c, v in zip(clips, views)],
+        "RGB: view, resize, flip (one warpAffine a frame)": lambda: [
+            resample_rgb(c.rgb, v, size, True) for c, v in zip(clips, views)
+        ],
+        "events: resample + quantise (one pass a plane)": lambda: [
+            [resample_events(e, v, size, True) for e in c.event_counts.values()] for c, v in zip(clips, views)
+        ],
         "RGB jitter": lambda: [jitter_rgb(c.rgb, aug, r) for c, r in zip(small, rngs)],
-        "batch row (window stack, targets)": lambda: [(event_tensor(c.event_levels, DEFAULT_WINDOWS), targets(c))
-                                                       for c in small],
-        "collate (batches of 8, uint8)": lambda: [collate(rows[i:i + 8]) for i in range(0, len(rows), 8)],
+        "batch row (window stack, targets)": lambda: [
+            (event_tensor(c.event_levels, DEFAULT_WINDOWS), targets(c)) for c in small
+        ],
+        "collate (batches of 8, uint8)": lambda: [collate(rows[i : i + 8]) for i in range(0, len(rows), 8)],
     }
     times = {name: best(f, 3)[0] * 1e3 / len(clips) for name, f in steps.items()}
     batch = collate(rows[:8])
@@ -159,8 +169,12 @@ def main() -> None:
         raw = synthesize(tmp, "synth_day", SynthConfig(seconds=args.seconds), progress=False).path
         convert([raw], Path(tmp) / "converted", ConvertConfig.load(None), progress=False)
         out = Path(tmp) / "shards"
-        export_shards(Path(tmp) / "converted", out, ShardOptions(split="synthetic", image_format=args.image_format,
-                                                                 shard_bytes=24_000_000), progress=False)
+        export_shards(
+            Path(tmp) / "converted",
+            out,
+            ShardOptions(split="synthetic", image_format=args.image_format, shard_bytes=24_000_000),
+            progress=False,
+        )
         paths = [str(e.path) for e in shard_entries(out, load_manifest(out)) if e.split == "train"]
         manifest = load_manifest(out)
         samples = manifest.splits["train"].samples
@@ -168,22 +182,30 @@ def main() -> None:
 
         rng = np.random.default_rng(0)
         naive = NaiveDataset(paths, manifest.sample, config, rng)
-        results = {"naive (webdataset + float + torch interpolate), 0 workers":
-                   rate(DataLoader(naive, batch_size=args.batch, num_workers=0), args.epochs, naive)}
+        results = {
+            "naive (webdataset + float + torch interpolate), 0 workers": rate(
+                DataLoader(naive, batch_size=args.batch, num_workers=0), args.epochs, naive
+            )
+        }
         for workers in (0, 2):
             dataset = ShardDataset(out, "train", ModelInputs(config, AugmentConfig()), shuffle=True, buffer=4)
             results[f"dsecmod.torch (augmented), {workers} workers"] = rate(
-                make_loader(dataset, args.batch, workers), args.epochs, dataset)
+                make_loader(dataset, args.batch, workers), args.epochs, dataset
+            )
     print("one process, ms a clip:")
     for name, ms in breakdown.items():
         print(f"  {name:48}: {ms:6.2f}")
     print(f"  {'sum':48}: {sum(breakdown.values()):6.2f}  ({1e3 / sum(breakdown.values()):.0f} clips/s a core)")
     print(f"  {'network input normalisation (CPU, not a worker)':48}: {network:6.2f}")
-    print(f"{samples} train clips in {len(paths)} shards, RGB as {args.image_format}, K = 3 at 288x288, batch {args.batch}")
+    print(
+        f"{samples} train clips in {len(paths)} shards, RGB as {args.image_format}, K = 3 at 288x288, batch {args.batch}"
+    )
     base = next(iter(results.values()))[0]
     for name, (clips_per_s, within) in results.items():
-        print(f"{name:66}: {clips_per_s:7.1f} clips/s  {clips_per_s / base:5.2f}x the naive rate  "
-              f"(within epochs {within:.1f})")
+        print(
+            f"{name:66}: {clips_per_s:7.1f} clips/s  {clips_per_s / base:5.2f}x the naive rate  "
+            f"(within epochs {within:.1f})"
+        )
 
 
 if __name__ == "__main__":

@@ -52,9 +52,11 @@ def main() -> None:
     torch.set_num_threads(args.threads)
     torch.manual_seed(0)
     config = load_model_config("small")
-    print(f"{config.input_size[1]}x{config.input_size[0]}, K = {config.K}, ResNet-{config.rgb_depth} RGB / "
-          f"ResNet-{config.event_depth} events, {args.threads} threads, batch 1, "
-          f"best of {args.repeats} alternating rounds")
+    print(
+        f"{config.input_size[1]}x{config.input_size[0]}, K = {config.K}, ResNet-{config.rgb_depth} RGB / "
+        f"ResNet-{config.event_depth} events, {args.threads} threads, batch 1, "
+        f"best of {args.repeats} alternating rounds"
+    )
     models = {}
     for name in args.models:
         models[name] = build_model(name, config).eval()
@@ -62,8 +64,11 @@ def main() -> None:
     rgb, events = inputs(config)
     seconds: dict[tuple[str, str], float] = {}
     with torch.inference_mode():
-        steps = {(name, kind): make(model, rgb, events) for name, model in models.items()
-                 for kind, make in (("clip", clip_forward), ("stream", stream_step))}
+        steps = {
+            (name, kind): make(model, rgb, events)
+            for name, model in models.items()
+            for kind, make in (("clip", clip_forward), ("stream", stream_step))
+        }
         for step in steps.values():
             step()  # warm-up: allocator and kernel selection
         for _ in range(args.repeats):  # rounds alternate the models, so a busy moment hits all of them
@@ -72,12 +77,16 @@ def main() -> None:
     for name, model in models.items():
         params = sum(p.numel() for p in model.parameters()) / 1e6
         clip, stream = seconds[name, "clip"], seconds[name, "stream"]
-        print(f"{name:33s} {params:6.2f} M params  clip {clip * 1e3:5.0f} ms ({1 / clip:5.2f} clips/s)  "
-              f"streaming {1 / stream:5.2f} frames/s")
+        print(
+            f"{name:33s} {params:6.2f} M params  clip {clip * 1e3:5.0f} ms ({1 / clip:5.2f} clips/s)  "
+            f"streaming {1 / stream:5.2f} frames/s"
+        )
     base = args.models[0]
     for name in list(models)[1:]:
-        print(f"{name} / {base}: clip time x{seconds[name, 'clip'] / seconds[base, 'clip']:.2f}, "
-              f"streaming time x{seconds[name, 'stream'] / seconds[base, 'stream']:.2f}")
+        print(
+            f"{name} / {base}: clip time x{seconds[name, 'clip'] / seconds[base, 'clip']:.2f}, "
+            f"streaming time x{seconds[name, 'stream'] / seconds[base, 'stream']:.2f}"
+        )
 
 
 if __name__ == "__main__":

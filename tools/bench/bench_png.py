@@ -20,14 +20,22 @@ from timing import best
 from dsecmod.dsec.images import encode_png, read_rgb
 
 REAL = Path(__file__).resolve().parents[2].parent / "shared/realdata/dsec/interlaken_00_c"
-OPENCV_FASTEST = [cv2.IMWRITE_PNG_COMPRESSION, 1, cv2.IMWRITE_PNG_STRATEGY, cv2.IMWRITE_PNG_STRATEGY_HUFFMAN_ONLY,
-                  cv2.IMWRITE_PNG_FILTER, cv2.IMWRITE_PNG_FILTER_UP]
+OPENCV_FASTEST = [
+    cv2.IMWRITE_PNG_COMPRESSION,
+    1,
+    cv2.IMWRITE_PNG_STRATEGY,
+    cv2.IMWRITE_PNG_STRATEGY_HUFFMAN_ONLY,
+    cv2.IMWRITE_PNG_FILTER,
+    cv2.IMWRITE_PNG_FILTER_UP,
+]
 
 
 def frames(tmp: str) -> list[tuple[str, np.ndarray]]:
     if REAL.is_dir():
-        return [("real DSEC frame 1440x1080 (interlaken_00_c 000000)", read_rgb(REAL / "images_left_rectified_000000.png")),
-                ("real DSEC frame warped to 640x480", read_rgb(REAL / "images_left_distorted_000000.png"))]
+        return [
+            ("real DSEC frame 1440x1080 (interlaken_00_c 000000)", read_rgb(REAL / "images_left_rectified_000000.png")),
+            ("real DSEC frame warped to 640x480", read_rgb(REAL / "images_left_distorted_000000.png")),
+        ]
     from dsecmod.synth.generate import SynthConfig, synthesize
 
     seq = synthesize(tmp, "s", SynthConfig(seconds=0.3), progress=False).path
@@ -45,12 +53,17 @@ def main() -> None:
             assert np.array_equal(decoded, bgr)  # lossless
             print(f"{source}, one thread")
             print(f"  write, {'dsecmod encode_png (ISA-L)':38}: {t_ours * 1e3:6.2f} ms  {len(ours) / 1e6:.3f} MB")
-            for label, params in (("OpenCV fastest (level 1, Huffman, UP)", OPENCV_FASTEST),
-                                  ("OpenCV default", []), ("zlib level 1 explicitly", [cv2.IMWRITE_PNG_COMPRESSION, 1]),
-                                  ("zlib level 3 explicitly", [cv2.IMWRITE_PNG_COMPRESSION, 3])):
+            for label, params in (
+                ("OpenCV fastest (level 1, Huffman, UP)", OPENCV_FASTEST),
+                ("OpenCV default", []),
+                ("zlib level 1 explicitly", [cv2.IMWRITE_PNG_COMPRESSION, 1]),
+                ("zlib level 3 explicitly", [cv2.IMWRITE_PNG_COMPRESSION, 3]),
+            ):
                 t, (_, data) = best(lambda: cv2.imencode(".png", bgr, params), 9)
-                print(f"  write, {label:38}: {t * 1e3:6.2f} ms  {len(data) / 1e6:.3f} MB  "
-                      f"-> ours {t / t_ours:.2f}x faster, {len(ours) / len(data):.2f}x the bytes")
+                print(
+                    f"  write, {label:38}: {t * 1e3:6.2f} ms  {len(data) / 1e6:.3f} MB  "
+                    f"-> ours {t / t_ours:.2f}x faster, {len(ours) / len(data):.2f}x the bytes"
+                )
             for label, data in (("ours", ours), ("OpenCV fastest", cv2.imencode(".png", bgr, OPENCV_FASTEST)[1])):
                 t = best(lambda: cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR), 9)[0]
                 print(f"  read what {label:15} wrote (cv2.imdecode) : {t * 1e3:6.2f} ms")

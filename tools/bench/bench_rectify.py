@@ -45,8 +45,11 @@ def baseline_rectify(events: Events, rectify_map: RectifyMap) -> tuple[Events, i
 
 def load() -> tuple[Calibration, np.ndarray, str]:
     if (REAL / "cam_to_cam.yaml").is_file():
-        return (read_calibration(REAL / "cam_to_cam.yaml"), read_rgb(REAL / "images_left_rectified_000000.png"),
-                "real interlaken_00_c calibration and frame")
+        return (
+            read_calibration(REAL / "cam_to_cam.yaml"),
+            read_rgb(REAL / "images_left_rectified_000000.png"),
+            "real interlaken_00_c calibration and frame",
+        )
     rng = np.random.default_rng(0)
     return synthetic_calibration(), rng.integers(0, 256, (1080, 1440, 3), dtype=np.uint8), "synthetic rig, noise frame"
 
@@ -60,29 +63,38 @@ def main() -> None:
     rectify_map = RectifyMap.from_calibration(calib)
     n = int(args.events)
     rng = np.random.default_rng(1)
-    events = Events(x=rng.integers(0, 640, n).astype(np.uint16), y=rng.integers(0, 480, n).astype(np.uint16),
-                    p=rng.integers(0, 2, n).astype(np.uint8), t=np.sort(rng.integers(0, 10**9, n)).astype(np.int64))
+    events = Events(
+        x=rng.integers(0, 640, n).astype(np.uint16),
+        y=rng.integers(0, 480, n).astype(np.uint16),
+        p=rng.integers(0, 2, n).astype(np.uint8),
+        t=np.sort(rng.integers(0, 10**9, n)).astype(np.int64),
+    )
 
     t_table = timed(lambda: EventRectifier.create(rectify_map), args.repeats)
     rectifier = EventRectifier.create(rectify_map)
     ours, dropped = rectifier.rectify(events)
     reference, reference_dropped = baseline_rectify(events, rectify_map)
     assert dropped == reference_dropped and all(
-        np.array_equal(getattr(ours, f), getattr(reference, f)) for f in ("x", "y", "p", "t"))
+        np.array_equal(getattr(ours, f), getattr(reference, f)) for f in ("x", "y", "p", "t")
+    )
     t_base = timed(lambda: baseline_rectify(events, rectify_map), args.repeats)
     t_ours = timed(lambda: rectifier.rectify(events), args.repeats)
     print(f"{source}; {n / 1e6:.0f} M random events, {dropped / n:.1%} land outside the rectified frame")
     print(f"baseline map[y, x] + round + bounds : {n / t_base / 1e6:7.1f} M events/s")
-    print(f"EventRectifier (table + numba pass)  : {n / t_ours / 1e6:7.1f} M events/s  "
-          f"(table built once in {t_table * 1e3:.1f} ms)")
+    print(
+        f"EventRectifier (table + numba pass)  : {n / t_ours / 1e6:7.1f} M events/s  "
+        f"(table built once in {t_table * 1e3:.1f} ms)"
+    )
     print(f"ratio ours / baseline speed: {t_base / t_ours:.2f}x")
     assert rectifier.lut is not None
     lut = rectifier.lut
     flat = events.y.astype(np.int32) * 640 + events.x
     t_fancy = timed(lambda: rectify_map.xy[events.y, events.x], args.repeats)
     t_take = timed(lambda: np.take(lut, flat), args.repeats)
-    print(f"lookup alone: map[y, x] {n / t_fancy / 1e6:.1f} M events/s, np.take(lut, flat) {n / t_take / 1e6:.1f} "
-          f"M events/s ({t_fancy / t_take:.2f}x)")
+    print(
+        f"lookup alone: map[y, x] {n / t_fancy / 1e6:.1f} M events/s, np.take(lut, flat) {n / t_take / 1e6:.1f} "
+        f"M events/s ({t_fancy / t_take:.2f}x)"
+    )
 
     rectified = RgbAligner.create(calib, "rectified", interpolation="linear")
     distorted = RgbAligner.create(calib, "distorted", rectify_map, "linear")

@@ -39,19 +39,27 @@ def tile(source: ConvertedSequence, out: Path, n: int) -> ConvertedSequence:
     m, fr = source.n_frames, source.frames
     period = int(fr.t_us[-1] - fr.t_us[0]) + int(np.diff(fr.t_us).mean())
     rows, shift = np.arange(n) % m, (np.arange(n) // m) * period  # times move on by one period per repetition
-    record = FrameRecord(frame=np.arange(n), t_us=fr.t_us[rows] + shift,
-                         exposure_start_us=fr.exposure_start_us[rows] + shift,
-                         exposure_end_us=fr.exposure_end_us[rows] + shift,
-                         window_t0_us={w: t[rows] + shift for w, t in fr.window_t0_us.items()},
-                         window_t1_us={w: t[rows] + shift for w, t in fr.window_t1_us.items()},
-                         window_events={w: c[rows] for w, c in fr.window_events.items()})
+    record = FrameRecord(
+        frame=np.arange(n),
+        t_us=fr.t_us[rows] + shift,
+        exposure_start_us=fr.exposure_start_us[rows] + shift,
+        exposure_end_us=fr.exposure_end_us[rows] + shift,
+        window_t0_us={w: t[rows] + shift for w, t in fr.window_t0_us.items()},
+        window_t1_us={w: t[rows] + shift for w, t in fr.window_t1_us.items()},
+        window_events={w: c[rows] for w, c in fr.window_events.items()},
+    )
     (out / FRAMES_FILE).write_bytes(record.csv_bytes())
     for i in range(n):
         os.link(source.rgb_path(i % m), out / RGB_DIR / rgb_name(i))
     with source.events() as f, h5py.File(out / EVENTS_FILE, "w") as g:
         for w in source.window_names:
-            ds = g.create_dataset(w, shape=(n, *f[w].shape[1:]), dtype=f[w].dtype, chunks=(1, *f[w].shape[1:]),
-                                  **blosc_zstd(bitshuffle=False))
+            ds = g.create_dataset(
+                w,
+                shape=(n, *f[w].shape[1:]),
+                dtype=f[w].dtype,
+                chunks=(1, *f[w].shape[1:]),
+                **blosc_zstd(bitshuffle=False),
+            )
             for i in range(n):
                 mask, chunk = f[w].id.read_direct_chunk((i % m, 0, 0, 0))
                 ds.id.write_direct_chunk((i, 0, 0, 0), chunk, mask)
@@ -81,9 +89,14 @@ def per_frame_log(seq: ConvertedSequence, path: Path) -> None:
                 rec.log(f"events/{w}", rr.Image(window_image(f[w][row], drawing)))
                 rec.log(f"scalars/events/{w}", rr.Scalars(float(seq.frames.window_events[w][row])))
             boxes = table[table["frame"] == frame]
-            rec.log("boxes/gt", rr.Boxes2D(array=np.stack([boxes["x1"], boxes["y1"], boxes["x2"], boxes["y2"]], 1),
-                                           array_format=rr.Box2DFormat.XYXY,
-                                           labels=[f"{c} #{t}" for c, t in zip(boxes["class"], boxes["track_id"])]))
+            rec.log(
+                "boxes/gt",
+                rr.Boxes2D(
+                    array=np.stack([boxes["x1"], boxes["y1"], boxes["x2"], boxes["y2"]], 1),
+                    array_format=rr.Box2DFormat.XYXY,
+                    labels=[f"{c} #{t}" for c, t in zip(boxes["class"], boxes["track_id"])],
+                ),
+            )
     rec.flush()
     rec.disconnect()
 

@@ -53,16 +53,19 @@ def main() -> None:
     for illumination in ("day", "night"):
         with tempfile.TemporaryDirectory() as tmp:
             name = f"synth_{illumination}"
-            raw = synthesize(tmp, name, SynthConfig(seconds=args.seconds, seed=7, illumination=illumination),
-                             progress=False).path
+            raw = synthesize(
+                tmp, name, SynthConfig(seconds=args.seconds, seed=7, illumination=illumination), progress=False
+            ).path
             convert([raw], Path(tmp) / "converted", ConvertConfig.load(None), progress=False)
-            options = ShardOptions(split="synthetic", shard_bytes=int(args.shard_size * 1e6),
-                                   image_format=args.image_format)
+            options = ShardOptions(
+                split="synthetic", shard_bytes=int(args.shard_size * 1e6), image_format=args.image_format
+            )
             runs = iter(range(100))
 
             def write() -> int:
-                report = export_shards(Path(tmp) / "converted", Path(tmp) / f"shards{next(runs)}", options,
-                                       progress=False)
+                report = export_shards(
+                    Path(tmp) / "converted", Path(tmp) / f"shards{next(runs)}", options, progress=False
+                )
                 return sum(report.samples.values())
 
             t_write, clips = best(write, 3)
@@ -72,23 +75,31 @@ def main() -> None:
             size = sum(p.stat().st_size for p in paths)
             frames = sum(r.frames for part in manifest.splits.values() for r in part.shards)
             windows = manifest.sample["events"]
-            raw_clip = options.clip * (int(np.prod(RGB_SHAPE)) + sum(int(np.prod(w["shape"])) for w in windows.values()))
+            raw_clip = options.clip * (
+                int(np.prod(RGB_SHAPE)) + sum(int(np.prod(w["shape"])) for w in windows.values())
+            )
             timings = {
                 "tarfile, bytes only": (best(lambda: tar_bytes(paths), 3), frames),
                 "webdataset, bytes only": (best(lambda: webdataset_bytes(paths), 3), frames),
                 "dsecmod iter_clips (every clip decoded)": (
-                    best(lambda: sum(1 for p in paths for _ in iter_clips(p, manifest.sample)), 3), clips),
+                    best(lambda: sum(1 for p in paths for _ in iter_clips(p, manifest.sample)), 3),
+                    clips,
+                ),
             }
-        print(f"{illumination}: {clips} clips ({frames} frame samples) in {len(paths)} shards, RGB as "
-              f"{args.image_format}: {size / clips / 1e3:.0f} kB a clip = {size / clips / raw_clip:.3f} of the raw "
-              f"{raw_clip / 1e6:.2f} MB")
+        print(
+            f"{illumination}: {clips} clips ({frames} frame samples) in {len(paths)} shards, RGB as "
+            f"{args.image_format}: {size / clips / 1e3:.0f} kB a clip = {size / clips / raw_clip:.3f} of the raw "
+            f"{raw_clip / 1e6:.2f} MB"
+        )
         print(f"  write (export shards, 1 worker): {clips / t_write:8.1f} clips/s  {size / t_write / 1e6:7.1f} MB/s")
         floor = timings["tarfile, bytes only"][0][0]
         for what, ((seconds, count), expected) in timings.items():
             assert count == expected, (what, count, expected)
             unit = "frames" if expected == frames else "clips"
-            print(f"  read, {what:40}: {count / seconds:8.1f} {unit}/s  {size / seconds / 1e6:7.1f} MB/s  "
-                  f"{seconds / floor:5.2f}x tarfile's time")
+            print(
+                f"  read, {what:40}: {count / seconds:8.1f} {unit}/s  {size / seconds / 1e6:7.1f} MB/s  "
+                f"{seconds / floor:5.2f}x tarfile's time"
+            )
 
 
 if __name__ == "__main__":

@@ -30,12 +30,15 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         synthesize(tmp, "warmup", SynthConfig(seconds=0.2), progress=False)  # numba compile / cache load
         start = time.perf_counter()
-        result = synthesize(tmp, "bench", SynthConfig(seconds=args.seconds, illumination=args.illumination),
-                            progress=False)
+        result = synthesize(
+            tmp, "bench", SynthConfig(seconds=args.seconds, illumination=args.illumination), progress=False
+        )
         elapsed = time.perf_counter() - start
-    print(f"synth {args.seconds:.0f} s {args.illumination}: {elapsed:.1f} s wall on one core "
-          f"({elapsed / args.seconds:.2f} s per sequence second; target < 6.0), "
-          f"{result.n_events / 1e6:.1f} M events, {result.n_frames} frames, {result.n_boxes} boxes")
+    print(
+        f"synth {args.seconds:.0f} s {args.illumination}: {elapsed:.1f} s wall on one core "
+        f"({elapsed / args.seconds:.2f} s per sequence second; target < 6.0), "
+        f"{result.n_events / 1e6:.1f} M events, {result.n_frames} frames, {result.n_boxes} boxes"
+    )
 
     rng = np.random.default_rng(0)
     n = 20_000
@@ -43,8 +46,10 @@ def main() -> None:
     assemble_step(pixel, times, pol, n, 0.0, 640)
     t_sort, _ = best(lambda: np.argsort(times, kind="stable"), 50)
     t_count, _ = best(lambda: assemble_step(pixel, times, pol, n, 0.0, 640), 50)
-    print(f"ordering one step's {n} events: np.argsort {t_sort * 1e3:.2f} ms, counting sort with column output "
-          f"{t_count * 1e3:.2f} ms: {t_sort / t_count:.1f}x")
+    print(
+        f"ordering one step's {n} events: np.argsort {t_sort * 1e3:.2f} ms, counting sort with column output "
+        f"{t_count * 1e3:.2f} ms: {t_sort / t_count:.1f}x"
+    )
 
 
 if __name__ == "__main__":

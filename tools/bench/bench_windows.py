@@ -88,14 +88,22 @@ def main() -> None:
         stream.close()
         plain_file.close()
     per = total / len(starts)
-    print(f"file: {n / 1e6:.0f} M events (Blosc-ZSTD, 64 k-event chunks); {len(starts)} disjoint windows of "
-          f"{args.window_ms:.0f} ms in random order, {per / 1e3:.0f} k events each")
-    print(f"plain decode of the index range : {total / t_plain / 1e6:7.1f} M events/s  "
-          f"({t_plain / len(starts) * 1e3:.2f} ms/window)")
-    print(f"EventStream.window              : {total / t_ours / 1e6:7.1f} M events/s  "
-          f"({t_ours / len(starts) * 1e3:.2f} ms/window)")
+    print(
+        f"file: {n / 1e6:.0f} M events (Blosc-ZSTD, 64 k-event chunks); {len(starts)} disjoint windows of "
+        f"{args.window_ms:.0f} ms in random order, {per / 1e3:.0f} k events each"
+    )
+    print(
+        f"plain decode of the index range : {total / t_plain / 1e6:7.1f} M events/s  "
+        f"({t_plain / len(starts) * 1e3:.2f} ms/window)"
+    )
+    print(
+        f"EventStream.window              : {total / t_ours / 1e6:7.1f} M events/s  "
+        f"({t_ours / len(starts) * 1e3:.2f} ms/window)"
+    )
     print(f"read-all-t peer (evlib style)   : {per / t_peer / 1e6:7.1f} M events/s  ({t_peer * 1e3:.0f} ms/window)")
-    print(f"ratio ours / plain time: {t_ours / t_plain:.2f}x (target <= 1.5x); peer / ours: {t_peer / (t_ours / len(starts)):.0f}x")
+    print(
+        f"ratio ours / plain time: {t_ours / t_plain:.2f}x (target <= 1.5x); peer / ours: {t_peer / (t_ours / len(starts)):.0f}x"
+    )
 
 
 if __name__ == "__main__":

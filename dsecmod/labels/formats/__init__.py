@@ -55,8 +55,9 @@ class LabelFormat:
     def _load(self) -> ModuleType:
         return importlib.import_module(self.module)
 
-    def read(self, src: str | Path, sequence_dir: str | Path | None = None, taxonomy: str | None = None
-             ) -> ImportResult:
+    def read(
+        self, src: str | Path, sequence_dir: str | Path | None = None, taxonomy: str | None = None
+    ) -> ImportResult:
         """Every sequence of `src`. `sequence_dir` is the raw sequence the labels belong to: the folder itself for a
         format that needs it, its name otherwise, and its image timestamps for a format that takes them. `taxonomy`
         (a format that picks one; default dsec-mod) is the one the file's class names must belong to."""
@@ -64,20 +65,30 @@ class LabelFormat:
             raise DsecmodError(f"{self.name} labels cannot be read", src, f"read one of {', '.join(readable())}")
         if taxonomy is not None and not self.picks_taxonomy:
             pickers = ", ".join(n for n in readable() if LABEL_FORMATS[n].picks_taxonomy)
-            raise DsecmodError(f"{self.name} labels bring their own classes; a taxonomy is for {pickers}", src,
-                               "leave --taxonomy out")
+            raise DsecmodError(
+                f"{self.name} labels bring their own classes; a taxonomy is for {pickers}", src, "leave --taxonomy out"
+            )
         module, src = self._load(), Path(src)
         if self.needs_sequence:
             return cast("ImportResult", module.read(src, None if sequence_dir is None else str(sequence_dir)))
         name = None if sequence_dir is None else Path(sequence_dir).name
         chosen = {} if taxonomy is None else {"taxonomy": taxonomy}
         stamps = _image_timestamps(sequence_dir) if self.takes_timestamps and sequence_dir is not None else None
-        result = module.read(src, name, **chosen) if stamps is None else \
-            module.read(src, name, **chosen, timestamps={name: stamps})
+        result = (
+            module.read(src, name, **chosen)
+            if stamps is None
+            else module.read(src, name, **chosen, timestamps={name: stamps})
+        )
         return cast("ImportResult", result)
 
-    def write(self, sets: dict[str, LabelSet], out: str | Path, split: Split | None = None,
-              overwrite: bool = False, sequence_dir: str | Path | None = None) -> list[str]:
+    def write(
+        self,
+        sets: dict[str, LabelSet],
+        out: str | Path,
+        split: Split | None = None,
+        overwrite: bool = False,
+        sequence_dir: str | Path | None = None,
+    ) -> list[str]:
         """`sets` written to `out`; the warnings. `split` places the sequences of a format that holds splits
         (default: dsec-mod); the others take the sets' one taxonomy and refuse a split. A format that
         `needs_sequence` gets the raw sequence folder (its calibration, timestamps). A file already there is
@@ -91,11 +102,15 @@ class LabelFormat:
             raise DsecmodError(f"{self.name} holds no splits", out, "leave the split out")
         taxonomies = {s.meta.taxonomy for s in sets.values()}
         if len(taxonomies) != 1:
-            raise DsecmodError(f"the label sets mix taxonomies {sorted(taxonomies)}", out,
-                               "export sequences of one taxonomy at a time")
+            raise DsecmodError(
+                f"the label sets mix taxonomies {sorted(taxonomies)}", out, "export sequences of one taxonomy at a time"
+            )
         if self.needs_sequence:
-            return list(module.write(sets, out, taxonomies.pop(), overwrite,
-                                     None if sequence_dir is None else str(sequence_dir)))
+            return list(
+                module.write(
+                    sets, out, taxonomies.pop(), overwrite, None if sequence_dir is None else str(sequence_dir)
+                )
+            )
         return list(module.write(sets, out, taxonomies.pop(), overwrite))
 
 
@@ -135,17 +150,45 @@ def writable() -> tuple[str, ...]:
     return tuple(name for name, fmt in LABEL_FORMATS.items() if fmt.writes)
 
 
-register(LabelFormat("renet-pkl", "dsecmod.labels.formats.renet_pkl",
-                     "the DSEC-MOD release's DSEC-GT.pkl: tubes of moving objects and the train/test lists",
-                     holds_splits=True))
-register(LabelFormat("dsec-det", "dsecmod.labels.formats.dsec_det",
-                     "DSEC-Detection's tracks.npy: timestamped boxes in the distorted frame, all taken as moving",
-                     needs_sequence=True))
-register(LabelFormat("coco", "dsecmod.labels.formats.coco",
-                     "COCO detection JSON, with extra keys that keep tracks, motion and timestamps",
-                     picks_taxonomy=True))
-register(LabelFormat("cvat", "dsecmod.labels.formats.cvat", "CVAT for video 1.1 XML: one task a sequence",
-                     takes_timestamps=True, picks_taxonomy=True))
-register(LabelFormat("mot", "dsecmod.labels.formats.mot",
-                     "MOT Challenge ground-truth txt: one file a sequence, motion in the conf column",
-                     takes_timestamps=True, picks_taxonomy=True))
+register(
+    LabelFormat(
+        "renet-pkl",
+        "dsecmod.labels.formats.renet_pkl",
+        "the DSEC-MOD release's DSEC-GT.pkl: tubes of moving objects and the train/test lists",
+        holds_splits=True,
+    )
+)
+register(
+    LabelFormat(
+        "dsec-det",
+        "dsecmod.labels.formats.dsec_det",
+        "DSEC-Detection's tracks.npy: timestamped boxes in the distorted frame, all taken as moving",
+        needs_sequence=True,
+    )
+)
+register(
+    LabelFormat(
+        "coco",
+        "dsecmod.labels.formats.coco",
+        "COCO detection JSON, with extra keys that keep tracks, motion and timestamps",
+        picks_taxonomy=True,
+    )
+)
+register(
+    LabelFormat(
+        "cvat",
+        "dsecmod.labels.formats.cvat",
+        "CVAT for video 1.1 XML: one task a sequence",
+        takes_timestamps=True,
+        picks_taxonomy=True,
+    )
+)
+register(
+    LabelFormat(
+        "mot",
+        "dsecmod.labels.formats.mot",
+        "MOT Challenge ground-truth txt: one file a sequence, motion in the conf column",
+        takes_timestamps=True,
+        picks_taxonomy=True,
+    )
+)

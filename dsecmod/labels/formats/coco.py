@@ -59,14 +59,23 @@ def read(src: str | Path, sequence: str | None = None, taxonomy: str = "dsec-mod
     result = ImportResult(sets={}, warnings=warnings)
     plain = [name for name in images.names if name not in info]
     if plain:
-        result.warnings.append(f"{src}: no info.dsecmod for {', '.join(plain)}: frame space {RECTIFIED_EVENT_FRAME} "
-                               "assumed, frame count unknown")
+        result.warnings.append(
+            f"{src}: no info.dsecmod for {', '.join(plain)}: frame space {RECTIFIED_EVENT_FRAME} "
+            "assumed, frame count unknown"
+        )
     box_seq = images.seq[rows]
     for k, name in enumerate(images.names):
         entry = info.get(name, {"source": f"coco import of {src}", "frame_space": RECTIFIED_EVENT_FRAME})
         width, height = images.sizes[name]
-        meta = LabelsMeta(sequence=name, source=entry["source"], taxonomy=tax.name, frame_space=entry["frame_space"],
-                          image_width=width, image_height=height, n_frames=entry.get("n_frames"))
+        meta = LabelsMeta(
+            sequence=name,
+            source=entry["source"],
+            taxonomy=tax.name,
+            frame_space=entry["frame_space"],
+            image_width=width,
+            image_height=height,
+            n_frames=entry.get("n_frames"),
+        )
         result.sets[name] = LabelSet(name, sort_labels(table[box_seq == k]), meta)
     return result
 
@@ -87,29 +96,56 @@ def write(sets: dict[str, LabelSet], out: str | Path, taxonomy: str = "dsec-mod"
         t = sort_labels(label_set.table)
         labelled, first = np.unique(t["frame"], return_index=True)
         if len(t) and (np.minimum.reduceat(t["t_us"], first) != np.maximum.reduceat(t["t_us"], first)).any():
-            warnings.append(f"sequence {name}: boxes of one frame disagree on t_us; COCO holds one per image, the "
-                            "first box's is kept")
+            warnings.append(
+                f"sequence {name}: boxes of one frame disagree on t_us; COCO holds one per image, the "
+                "first box's is kept"
+            )
         stamp = dict(zip(labelled.tolist(), t["t_us"][first].tolist()))
         frames = np.union1d(labelled, np.arange(label_set.meta.n_frames or 0))
         base, prefix = len(images) + 1, "" if len(sets) == 1 else f"{name}/"
         size = {"width": label_set.meta.image_width, "height": label_set.meta.image_height}
-        images += [{"id": base + j, "file_name": f"{prefix}rgb/{f:06d}.png", **size, "sequence": name}
-                   | ({"t_us": stamp[f]} if f in stamp else {}) for j, f in enumerate(frames.tolist())]
+        images += [
+            {"id": base + j, "file_name": f"{prefix}rgb/{f:06d}.png", **size, "sequence": name}
+            | ({"t_us": stamp[f]} if f in stamp else {})
+            for j, f in enumerate(frames.tolist())
+        ]
         x1, y1, x2, y2 = (np.round(t[k].astype(np.float64), 2) for k in ("x1", "y1", "x2", "y2"))
         w, h = np.round(x2 - x1, 2), np.round(y2 - y1, 2)
-        columns = (base + np.searchsorted(frames, t["frame"]), class_ids(t, label_set, tax, out) + 1, x1, y1, w, h,
-                   t["track_id"], t["moving"])
+        columns = (
+            base + np.searchsorted(frames, t["frame"]),
+            class_ids(t, label_set, tax, out) + 1,
+            x1,
+            y1,
+            w,
+            h,
+            t["track_id"],
+            t["moving"],
+        )
         annotations += [
-            {"id": len(annotations) + 1 + i, "image_id": image, "category_id": cat, "bbox": [x, y, bw, bh],
-             "area": round(bw * bh, 2), "iscrowd": 0, "segmentation": [],
-             "attributes": {"track_id": track, "moving": moving}}
+            {
+                "id": len(annotations) + 1 + i,
+                "image_id": image,
+                "category_id": cat,
+                "bbox": [x, y, bw, bh],
+                "area": round(bw * bh, 2),
+                "iscrowd": 0,
+                "segmentation": [],
+                "attributes": {"track_id": track, "moving": moving},
+            }
             for i, (image, cat, x, y, bw, bh, track, moving) in enumerate(zip(*(c.tolist() for c in columns)))
         ]
     doc = {
-        "info": {"description": "DSEC-MOD labels written by dsecmod", "version": "1",
-                 "dsecmod": {"taxonomy": tax.name, "sequences": {
-                     name: {"source": s.meta.source, "frame_space": s.meta.frame_space, "n_frames": s.meta.n_frames}
-                     for name, s in sorted(sets.items())}}},
+        "info": {
+            "description": "DSEC-MOD labels written by dsecmod",
+            "version": "1",
+            "dsecmod": {
+                "taxonomy": tax.name,
+                "sequences": {
+                    name: {"source": s.meta.source, "frame_space": s.meta.frame_space, "n_frames": s.meta.n_frames}
+                    for name, s in sorted(sets.items())
+                },
+            },
+        },
         "images": images,
         "annotations": annotations,
         "categories": [{"id": i + 1, "name": c, "supercategory": SUPERCATEGORY} for i, c in enumerate(tax.classes)],
@@ -133,8 +169,9 @@ def _dsecmod_info(doc: dict[str, Any], src: Path) -> dict[str, dict[str, Any]]:
     info = doc.get("info")
     if not isinstance(info, dict) or "dsecmod" not in info:
         return {}
-    sequences: dict[str, dict[str, Any]] = _field(_object(info["dsecmod"], "info.dsecmod", src), "sequences", dict,
-                                                  "info.dsecmod", src)
+    sequences: dict[str, dict[str, Any]] = _field(
+        _object(info["dsecmod"], "info.dsecmod", src), "sequences", dict, "info.dsecmod", src
+    )
     for name, entry in sequences.items():
         where = f"info.dsecmod.sequences.{name}"
         entry = _object(entry, where, src)
@@ -192,8 +229,12 @@ def _images(doc: dict[str, Any], default_sequence: str, src: Path) -> _Images:
         if min(size) <= 0:
             raise DsecmodError(f"{where}: image size {size[0]}x{size[1]} must be > 0", src, "fix that image")
         if sizes.setdefault(name, size) != size:
-            raise DsecmodError(f"{where}: image size {size[0]}x{size[1]}, but {name} has {sizes[name][0]}x"
-                               f"{sizes[name][1]} (one size per sequence)", src, "fix that image")
+            raise DsecmodError(
+                f"{where}: image size {size[0]}x{size[1]}, but {name} has {sizes[name][0]}x"
+                f"{sizes[name][1]} (one size per sequence)",
+                src,
+                "fix that image",
+            )
         t_us = img.get("t_us")
         if t_us is not None and (isinstance(t_us, bool) or not isinstance(t_us, int) or abs(t_us) >= 2**63):
             raise DsecmodError(f"{where}: 't_us' must be an integer (microseconds)", src, "fix that image")
@@ -207,14 +248,25 @@ def _images(doc: dict[str, Any], default_sequence: str, src: Path) -> _Images:
     unique, counts = np.unique(keys, return_counts=True)
     if (counts > 1).any():
         again = int(np.flatnonzero(keys == unique[np.argmax(counts > 1)])[1])
-        raise DsecmodError(f"images[{again}]: frame {frame[again]} of sequence {sequences[again]} has an image already",
-                           src, "keep one image per frame")
-    return _Images(index, names, seq, frame, np.array([t or 0 for t in stamps], np.int64),
-                   np.array([t is not None for t in stamps], bool), sizes)
+        raise DsecmodError(
+            f"images[{again}]: frame {frame[again]} of sequence {sequences[again]} has an image already",
+            src,
+            "keep one image per frame",
+        )
+    return _Images(
+        index,
+        names,
+        seq,
+        frame,
+        np.array([t or 0 for t in stamps], np.int64),
+        np.array([t is not None for t in stamps], bool),
+        sizes,
+    )
 
 
-def _annotations(doc: dict[str, Any], index: dict[int, int], categories: dict[int, str], tax: Taxonomy,
-                 src: Path) -> tuple[np.ndarray, np.ndarray, list[str]]:
+def _annotations(
+    doc: dict[str, Any], index: dict[int, int], categories: dict[int, str], tax: Taxonomy, src: Path
+) -> tuple[np.ndarray, np.ndarray, list[str]]:
     """The boxes (frame and t_us still 0), the image row of each, and the warnings."""
     anns = _field(doc, "annotations", list, "the file", src)
     n = len(anns)
@@ -227,11 +279,17 @@ def _annotations(doc: dict[str, Any], index: dict[int, int], categories: dict[in
         image_id = _field(ann, "image_id", int, where, src)
         category = _field(ann, "category_id", int, where, src)
         if image_id not in index or category not in categories:
-            raise DsecmodError(f"{where}: image_id {image_id} or category_id {category} is not among the images and "
-                               "categories", src, "refer to an image and a category of the file")
+            raise DsecmodError(
+                f"{where}: image_id {image_id} or category_id {category} is not among the images and categories",
+                src,
+                "refer to an image and a category of the file",
+            )
         if categories[category] not in tax.classes:
-            raise DsecmodError(f"{where}: category '{categories[category]:.40}' is not in taxonomy {tax.name}", src,
-                               f"give its taxonomy (labels import --taxonomy) or rename it to one of {', '.join(tax.classes)}")
+            raise DsecmodError(
+                f"{where}: category '{categories[category]:.40}' is not in taxonomy {tax.name}",
+                src,
+                f"give its taxonomy (labels import --taxonomy) or rename it to one of {', '.join(tax.classes)}",
+            )
         rows[i], classes[i], boxes[i] = index[image_id], tax.class_id(categories[category]), _bbox(ann, where, src)
         attributes = _object(ann.get("attributes", {}), f"{where}.attributes", src)
         if "track_id" in attributes:
@@ -258,11 +316,16 @@ def _annotations(doc: dict[str, Any], index: dict[int, int], categories: dict[in
     empty = ~((table["x2"] > table["x1"]) & (table["y2"] > table["y1"]) & finite_boxes(table))
     if empty.any():
         raise DsecmodError(f"annotations[{np.argmax(empty)}]: bbox is beyond float32", src, "fix that annotation")
-    warnings = [f"{src}: {count} annotations {what}" for count, what in (
-        (no_track, "have no attributes.track_id: track_id = the annotation id"),
-        (no_moving, "have no attributes.moving: moving = 1"),
-        (crowd, "are iscrowd = 1 (crowd regions): imported as plain boxes"),
-        (shaped, "have a segmentation: only the bbox is kept")) if count]
+    warnings = [
+        f"{src}: {count} annotations {what}"
+        for count, what in (
+            (no_track, "have no attributes.track_id: track_id = the annotation id"),
+            (no_moving, "have no attributes.moving: moving = 1"),
+            (crowd, "are iscrowd = 1 (crowd regions): imported as plain boxes"),
+            (shaped, "have a segmentation: only the bbox is kept"),
+        )
+        if count
+    ]
     return table, rows, warnings
 
 
@@ -270,8 +333,11 @@ def _bbox(ann: dict[str, Any], where: str, src: Path) -> list[float]:
     """[x, y, w, h], finite, w and h > 0."""
     bbox = ann.get("bbox")
     problem = f"{where}: bbox must be [x, y, width, height], finite, width and height > 0, got {bbox!r:.60}"
-    if not (isinstance(bbox, list) and len(bbox) == 4
-            and all(isinstance(v, int | float) and not isinstance(v, bool) for v in bbox)):
+    if not (
+        isinstance(bbox, list)
+        and len(bbox) == 4
+        and all(isinstance(v, int | float) and not isinstance(v, bool) for v in bbox)
+    ):
         raise DsecmodError(problem, src, "fix that annotation")
     try:
         x, y, w, h = (float(v) for v in bbox)
@@ -286,8 +352,11 @@ def _frame(file_name: str, where: str, src: Path) -> int:
     """The frame index: the last digits of the file name's stem."""
     match = re.search(r"(\d+)\D*$", PurePosixPath(file_name).stem, re.ASCII)
     if match is None or len(match.group(1)) > 10 or int(match.group(1)) > INT32_MAX:
-        raise DsecmodError(f"{where}: file_name '{file_name:.80}' has no frame number", src,
-                           "name images by their frame index, e.g. rgb/000012.png")
+        raise DsecmodError(
+            f"{where}: file_name '{file_name:.80}' has no frame number",
+            src,
+            "name images by their frame index, e.g. rgb/000012.png",
+        )
     return int(match.group(1))
 
 

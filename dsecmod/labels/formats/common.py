@@ -20,9 +20,12 @@ def class_ids(table: np.ndarray, label_set: LabelSet, tax: Taxonomy, path: Path)
     names, inverse = np.unique(table["class"], return_inverse=True)
     unknown = [str(n) for n in names if n not in tax.classes]
     if unknown:
-        raise DsecmodError(f"sequence {label_set.sequence} has classes {', '.join(unknown)}, not in taxonomy "
-                           f"{tax.name}", path, f"use only classes of taxonomy {tax.name} in its labels.csv, or name the taxonomy its classes belong to in "
-                           "its labels.yaml")
+        raise DsecmodError(
+            f"sequence {label_set.sequence} has classes {', '.join(unknown)}, not in taxonomy {tax.name}",
+            path,
+            f"use only classes of taxonomy {tax.name} in its labels.csv, or name the taxonomy its classes belong to in "
+            "its labels.yaml",
+        )
     return np.array([tax.class_id(str(n)) for n in names], np.int64)[inverse]
 
 
@@ -36,8 +39,11 @@ def finite_boxes(table: np.ndarray) -> np.ndarray:
 def stamp_times(table: np.ndarray, stamps: np.ndarray, path: Path, first_frame: int = 0) -> None:
     """t_us = the timestamp of each box's frame; `first_frame` is the format's own numbering of frame 0."""
     if len(table) and table["frame"].max() >= len(stamps):
-        raise DsecmodError(f"frame {table['frame'].max() + first_frame} is beyond the {len(stamps)} timestamps given",
-                           path, "give that sequence's timestamps (frames.csv t_us)")
+        raise DsecmodError(
+            f"frame {table['frame'].max() + first_frame} is beyond the {len(stamps)} timestamps given",
+            path,
+            "give that sequence's timestamps (frames.csv t_us)",
+        )
     table["t_us"] = stamps[table["frame"]]
 
 
@@ -46,8 +52,9 @@ def output_targets(sets: dict[str, LabelSet], out: Path, suffix: str, holds: str
     `out/<seq><suffix>`; `holds` names what one file holds, for the error."""
     if out.suffix == suffix:
         if len(sets) != 1:
-            raise DsecmodError(f"a {holds}, here are {len(sets)}", out,
-                               f"give a folder: each sequence becomes <folder>/<seq>{suffix}")
+            raise DsecmodError(
+                f"a {holds}, here are {len(sets)}", out, f"give a folder: each sequence becomes <folder>/<seq>{suffix}"
+            )
         folder, targets = out.parent, {name: out for name in sets}
     else:
         folder, targets = out, {name: out / f"{name}{suffix}" for name in sets}
@@ -61,12 +68,19 @@ def refuse_existing(paths: list[Path], overwrite: bool) -> None:
     existing = [p for p in paths if p.exists()]
     if existing and not overwrite:
         more = f" (and {len(existing) - 1} more)" if len(existing) > 1 else ""
-        raise DsecmodError(f"the output is already there{more}", existing[0],
-                           "pass --overwrite to replace it, or choose another --out")
+        raise DsecmodError(
+            f"the output is already there{more}", existing[0], "pass --overwrite to replace it, or choose another --out"
+        )
 
 
-def write_each(sets: dict[str, LabelSet], out: Path, suffix: str, holds: str,
-               encode: Callable[[LabelSet, Path], bytes], overwrite: bool = False) -> None:
+def write_each(
+    sets: dict[str, LabelSet],
+    out: Path,
+    suffix: str,
+    holds: str,
+    encode: Callable[[LabelSet, Path], bytes],
+    overwrite: bool = False,
+) -> None:
     """Every set encoded into its `output_targets` file, atomically; files there already need `overwrite`."""
     targets = output_targets(sets, out, suffix, holds)
     refuse_existing(list(targets.values()), overwrite)
@@ -78,5 +92,7 @@ def unstamped_warnings(format_name: str, names: list[str]) -> list[str]:
     """The warning of an import whose sequences `names` got no timestamps (none when every one did)."""
     if not names:
         return []
-    return [f"{format_name} holds no timestamps: t_us = 0 for {', '.join(names)} "
-            "(pass timestamps, e.g. frames.csv t_us of the converted sequence)"]
+    return [
+        f"{format_name} holds no timestamps: t_us = 0 for {', '.join(names)} "
+        "(pass timestamps, e.g. frames.csv t_us of the converted sequence)"
+    ]

@@ -55,15 +55,22 @@ MAX_FRAMES = 1_000_000  # 14 h at 20 Hz: a larger frame number or task size is a
 KNOWN_ATTRIBUTES = ("moving", "track_id")
 
 
-def read(src: str | Path, sequence: str | None = None, taxonomy: str = "dsec-mod",
-         timestamps: Mapping[str, np.ndarray] | None = None) -> ImportResult:
+def read(
+    src: str | Path,
+    sequence: str | None = None,
+    taxonomy: str = "dsec-mod",
+    timestamps: Mapping[str, np.ndarray] | None = None,
+) -> ImportResult:
     """Every task of a CVAT file or folder (see the module docstring); `timestamps[seq]` fills t_us."""
     src = Path(src)
     tax = load_taxonomy(taxonomy)
     if src.is_dir():
         if sequence is not None:
-            raise DsecmodError("a sequence name is for one file, not a folder", src,
-                               "drop --sequence (each file is named by its task) or give one file")
+            raise DsecmodError(
+                "a sequence name is for one file, not a folder",
+                src,
+                "drop --sequence (each file is named by its task) or give one file",
+            )
         paths = sorted(src.glob("*.xml"))
         if not paths:
             raise DsecmodError("no CVAT files found", src, "give a CVAT XML file or a folder of <seq>.xml")
@@ -73,8 +80,9 @@ def read(src: str | Path, sequence: str | None = None, taxonomy: str = "dsec-mod
     unstamped: list[str] = []
     for path in paths:
         task = _parse(path, tax)
-        name = safe_sequence_name(sequence or task.name or path.stem, "the sequence (--sequence, the task name or the "
-                                  "file name)", path)
+        name = safe_sequence_name(
+            sequence or task.name or path.stem, "the sequence (--sequence, the task name or the file name)", path
+        )
         if name in result.sets:
             raise DsecmodError(f"sequence '{name}' is in two files", path, "give each task its own name")
         result.warnings += task.warnings
@@ -83,8 +91,14 @@ def read(src: str | Path, sequence: str | None = None, taxonomy: str = "dsec-mod
             unstamped.append(name)
         else:
             stamp_times(task.table, np.asarray(stamps, np.int64), path)
-        meta = LabelsMeta(sequence=name, source=task.source or f"cvat import of {path}", taxonomy=tax.name,
-                          image_width=task.width, image_height=task.height, n_frames=task.size)
+        meta = LabelsMeta(
+            sequence=name,
+            source=task.source or f"cvat import of {path}",
+            taxonomy=tax.name,
+            image_width=task.width,
+            image_height=task.height,
+            n_frames=task.size,
+        )
         result.sets[name] = LabelSet(name, sort_labels(task.table), meta)
     result.warnings += unstamped_warnings("CVAT", unstamped)
     return result
@@ -93,16 +107,23 @@ def read(src: str | Path, sequence: str | None = None, taxonomy: str = "dsec-mod
 def write(sets: dict[str, LabelSet], out: str | Path, taxonomy: str = "dsec-mod", overwrite: bool = False) -> list[str]:
     """`out/<seq>.xml` per sequence, or the one file `out` (*.xml); returns what CVAT could not hold."""
     tax = load_taxonomy(taxonomy)
-    write_each(sets, Path(out), ".xml", "CVAT file holds one task (one sequence)",
-               lambda label_set, target: _encode(label_set, tax, target), overwrite)
+    write_each(
+        sets,
+        Path(out),
+        ".xml",
+        "CVAT file holds one task (one sequence)",
+        lambda label_set, target: _encode(label_set, tax, target),
+        overwrite,
+    )
     warnings = ["CVAT has no timestamps: t_us is not written (read it back with timestamps, e.g. frames.csv t_us)"]
     uncounted = sorted(n for n, s in sets.items() if s.meta.n_frames is None)
     if uncounted:
         warnings.append(f"frame count unknown for {', '.join(uncounted)}: CVAT's task size = last labelled frame + 1")
     other = sorted(n for n, s in sets.items() if s.meta.frame_space != RECTIFIED_EVENT_FRAME)
     if other:
-        warnings.append(f"CVAT has no frame space: {', '.join(other)} are not in {RECTIFIED_EVENT_FRAME}, "
-                        "which a read assumes")
+        warnings.append(
+            f"CVAT has no frame space: {', '.join(other)} are not in {RECTIFIED_EVENT_FRAME}, which a read assumes"
+        )
     return warnings
 
 
@@ -130,11 +151,15 @@ def _parse(path: Path, tax: Taxonomy) -> _Task:
     if root.tag != "annotations":
         raise DsecmodError(f"the root element is <{root.tag:.40}>, not <annotations>", path, FIX)
     if root.find("image") is not None:
-        raise DsecmodError("this is CVAT for images (it has <image> elements)", path,
-                           "export the task as 'CVAT for video 1.1'")
+        raise DsecmodError(
+            "this is CVAT for images (it has <image> elements)", path, "export the task as 'CVAT for video 1.1'"
+        )
     if root.find("meta/project") is not None:
-        raise DsecmodError("this is a CVAT project export (several tasks in one file)", path,
-                           "export each task on its own as 'CVAT for video 1.1'")
+        raise DsecmodError(
+            "this is a CVAT project export (several tasks in one file)",
+            path,
+            "export each task on its own as 'CVAT for video 1.1'",
+        )
     task = root.find("meta/task")
     if task is None:
         task = root.find("meta/job")
@@ -150,21 +175,30 @@ def _parse(path: Path, tax: Taxonomy) -> _Task:
             skipped[f"<{element.tag}> elements"] += 1
     warnings = [f"{path}: {n} {what} ignored (not boxes of a track)" for what, n in sorted(skipped.items())]
     warnings += [f"{path}: {n} boxes {what}" for what, n in sorted(counts.items()) if n]
-    return _Task(np.concatenate(tables) if tables else empty_labels(), warnings,
-                 (task.findtext("name") or None) if task is not None else None, size,
-                 640 if width is None else width, 480 if height is None else height,
-                 root.findtext("meta/source") or None)
+    return _Task(
+        np.concatenate(tables) if tables else empty_labels(),
+        warnings,
+        (task.findtext("name") or None) if task is not None else None,
+        size,
+        640 if width is None else width,
+        480 if height is None else height,
+        root.findtext("meta/source") or None,
+    )
 
 
-def _track(track: ET.Element, tax: Taxonomy, size: int | None, path: Path, skipped: Counter[str],
-           counts: Counter[str]) -> np.ndarray:
+def _track(
+    track: ET.Element, tax: Taxonomy, size: int | None, path: Path, skipped: Counter[str], counts: Counter[str]
+) -> np.ndarray:
     """The boxes of one <track>, interpolated over its frames; counts what it held beyond them."""
     track_id = _int(track.get("id"), "track id", path, high=INT32_MAX - 1)
     where = f"track {track_id}"
     label = track.get("label")
     if label not in tax.classes:
-        raise DsecmodError(f"{where}: label '{label!s:.40}' is not in taxonomy {tax.name}", path,
-                           f"give its taxonomy (labels import --taxonomy) or rename the label to one of {', '.join(tax.classes)}")
+        raise DsecmodError(
+            f"{where}: label '{label!s:.40}' is not in taxonomy {tax.name}",
+            path,
+            f"give its taxonomy (labels import --taxonomy) or rename the label to one of {', '.join(tax.classes)}",
+        )
     for shape in track:
         if shape.tag != "box":
             skipped[f"<{shape.tag:.40}> shapes"] += 1
@@ -181,7 +215,8 @@ def _track(track: ET.Element, tax: Taxonomy, size: int | None, path: Path, skipp
             raise DsecmodError(f"{at}: beyond the task's size {size}", path, "fix the frame or the task's <size>")
         outside[i] = _flag(box.get("outside", "0"), f"{at}: outside", path)
         counts["occluded: occlusion is not in the canonical format, dropped"] += _flag(
-            box.get("occluded", "0"), f"{at}: occluded", path)
+            box.get("occluded", "0"), f"{at}: occluded", path
+        )
         corners[i] = [_float(box.get(k), f"{at}: {k}", path) for k in ("xtl", "ytl", "xbr", "ybr")]
         attributes = {a.get("name"): (a.text or "").strip() for a in box.findall("attribute")}
         if "track_id" in attributes:
@@ -207,13 +242,18 @@ def _track(track: ET.Element, tax: Taxonomy, size: int | None, path: Path, skipp
         table["x1"], table["y1"], table["x2"], table["y2"] = drawn.T
     empty = ~((table["x2"] > table["x1"]) & (table["y2"] > table["y1"]) & finite_boxes(table))
     if empty.any():
-        raise DsecmodError(f"{where}, frame {table['frame'][np.argmax(empty)]}: the box needs xbr > xtl and "
-                           "ybr > ytl (within float32)", path, "fix that box")
+        raise DsecmodError(
+            f"{where}, frame {table['frame'][np.argmax(empty)]}: the box needs xbr > xtl and "
+            "ybr > ytl (within float32)",
+            path,
+            "fix that box",
+        )
     return table
 
 
-def _interpolate(frames: np.ndarray, boxes: np.ndarray, outside: np.ndarray,
-                 stop: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _interpolate(
+    frames: np.ndarray, boxes: np.ndarray, outside: np.ndarray, stop: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """CVAT's track semantics: the visible frames of a track and their boxes, from its boxes sorted by frame.
 
     The frames from box i up to box i + 1 get the linear interpolation from box i towards box i + 1, unless box i is
@@ -272,8 +312,14 @@ def _encode(label_set: LabelSet, tax: Taxonomy, path: Path) -> bytes:
     ET.SubElement(root, "version").text = "1.1"
     meta = ET.SubElement(root, "meta")
     task = ET.SubElement(meta, "task")
-    for tag, text in (("name", label_set.sequence), ("size", str(size)), ("mode", "interpolation"), ("overlap", "0"),
-                      ("start_frame", "0"), ("stop_frame", str(max(size - 1, 0)))):
+    for tag, text in (
+        ("name", label_set.sequence),
+        ("size", str(size)),
+        ("mode", "interpolation"),
+        ("overlap", "0"),
+        ("start_frame", "0"),
+        ("stop_frame", str(max(size - 1, 0))),
+    ):
         ET.SubElement(task, tag).text = text
     labels = ET.SubElement(task, "labels")
     for name, color in zip(tax.classes, tax.colors):
@@ -282,11 +328,18 @@ def _encode(label_set: LabelSet, tax: Taxonomy, path: Path) -> bytes:
         ET.SubElement(label, "color").text = "#{:02x}{:02x}{:02x}".format(*color)
         ET.SubElement(label, "type").text = "rectangle"
         attributes = ET.SubElement(label, "attributes")
-        for attr, mutable, kind, default, values in (("moving", "True", "checkbox", "true", "true"),
-                                                     ("track_id", "False", "text", "", "")):
+        for attr, mutable, kind, default, values in (
+            ("moving", "True", "checkbox", "true", "true"),
+            ("track_id", "False", "text", "", ""),
+        ):
             element = ET.SubElement(attributes, "attribute")
-            for tag, text in (("name", attr), ("mutable", mutable), ("input_type", kind), ("default_value", default),
-                              ("values", values)):
+            for tag, text in (
+                ("name", attr),
+                ("mutable", mutable),
+                ("input_type", kind),
+                ("default_value", default),
+                ("values", values),
+            ):
                 ET.SubElement(element, tag).text = text
     original = ET.SubElement(task, "original_size")
     ET.SubElement(original, "width").text = str(label_set.meta.image_width)
@@ -297,8 +350,11 @@ def _encode(label_set: LabelSet, tax: Taxonomy, path: Path) -> bytes:
     starts[1:] = (track[1:] != track[:-1]) | (classes[1:] != classes[:-1])
     again = np.flatnonzero(~starts[1:] & (frame[1:] == frame[:-1]))
     if len(again):
-        raise DsecmodError(f"sequence {label_set.sequence}: track {track[again[0]]} has two boxes at frame "
-                           f"{frame[again[0]]}", path, "keep one box per track and frame in the labels")
+        raise DsecmodError(
+            f"sequence {label_set.sequence}: track {track[again[0]]} has two boxes at frame {frame[again[0]]}",
+            path,
+            "keep one box per track and frame in the labels",
+        )
     # outside="1" on the frame after a box unless the next box of its track is on that frame (or the task has ended)
     ended = np.ones(len(t), bool)
     ended[:-1] = starts[1:] | (frame[1:] != frame[:-1] + 1)
@@ -311,7 +367,9 @@ def _encode(label_set: LabelSet, tax: Taxonomy, path: Path) -> bytes:
         for i in range(first, end):
             box: dict[str, str] = dict(zip(("xtl", "ytl", "xbr", "ybr"), map(str, corners[i].tolist())), z_order="0")
             for f, hidden in [(frame[i], "0")] + ([(frame[i] + 1, "1")] if ended[i] else []):
-                shape = ET.SubElement(element, "box", {"frame": str(f), "outside": hidden, "occluded": "0", "keyframe": "1", **box})
+                shape = ET.SubElement(
+                    element, "box", {"frame": str(f), "outside": hidden, "occluded": "0", "keyframe": "1", **box}
+                )
                 ET.SubElement(shape, "attribute", name="moving").text = str(flags[i])
                 ET.SubElement(shape, "attribute", name="track_id").text = str(track[i])
     ET.indent(root)

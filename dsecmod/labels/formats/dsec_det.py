@@ -29,8 +29,18 @@ from dsecmod.labels.collection import ImportResult, LabelSet
 from dsecmod.labels.taxonomy import load_taxonomy
 
 FIELDS = ("t", "x", "y", "w", "h", "class_id", "track_id")
-TRACKS_DTYPE = np.dtype([("t", "<u8"), ("x", "<f4"), ("y", "<f4"), ("w", "<f4"), ("h", "<f4"), ("class_id", "u1"),
-                         ("class_confidence", "<f4"), ("track_id", "<u4")])
+TRACKS_DTYPE = np.dtype(
+    [
+        ("t", "<u8"),
+        ("x", "<f4"),
+        ("y", "<f4"),
+        ("w", "<f4"),
+        ("h", "<f4"),
+        ("class_id", "u1"),
+        ("class_confidence", "<f4"),
+        ("track_id", "<u4"),
+    ]
+)
 NPY_FIX = "give DSEC-Detection's object_detections/left/tracks.npy and the matching sequence with --sequence"
 
 
@@ -50,7 +60,9 @@ def load_tracks(path: Path) -> np.ndarray:
 def read(src: Path, sequence: str | None = None, taxonomy: str = "dsec-mod") -> ImportResult:
     """Needs the raw sequence (`sequence` = its folder): timestamps and calibration."""
     if sequence is None:
-        raise DsecmodError("dsec-det labels need their sequence", src, "pass --sequence SEQ_DIR (timestamps, calibration)")
+        raise DsecmodError(
+            "dsec-det labels need their sequence", src, "pass --sequence SEQ_DIR (timestamps, calibration)"
+        )
     seq = Sequence(sequence)
     safe_sequence_name(seq.name, "the sequence folder's name", seq.path)
     tracks = load_tracks(Path(src))
@@ -59,19 +71,29 @@ def read(src: Path, sequence: str | None = None, taxonomy: str = "dsec-mod") -> 
     found = (frame < len(timestamps)) & (timestamps[np.minimum(frame, len(timestamps) - 1)] == tracks["t"])
     if not found.all():
         bad = tracks["t"][~found]
-        raise DsecmodError(f"{len(bad)} box timestamps are no image's (first {int(bad[0])}) in "
-                           f"{seq.require('timestamps')}", src, "use the tracks.npy of this very sequence")
+        raise DsecmodError(
+            f"{len(bad)} box timestamps are no image's (first {int(bad[0])}) in {seq.require('timestamps')}",
+            src,
+            "use the tracks.npy of this very sequence",
+        )
     det = load_taxonomy("dsec-det")
     if int(tracks["class_id"].max(initial=0)) >= len(det.classes):
         raise DsecmodError(f"class_id {int(tracks['class_id'].max())} is not a DSEC-Detection class", src, NPY_FIX)
     with np.errstate(invalid="ignore"):
-        bad = ~np.isfinite(np.stack([tracks[k] for k in ("x", "y", "w", "h")], 1)).all(axis=1) | ~(tracks["w"] > 0) \
+        bad = (
+            ~np.isfinite(np.stack([tracks[k] for k in ("x", "y", "w", "h")], 1)).all(axis=1)
+            | ~(tracks["w"] > 0)
             | ~(tracks["h"] > 0)
+        )
     if bad.any():
         first = tracks[int(np.argmax(bad))]
-        raise DsecmodError(f"{int(bad.sum())} boxes need finite x, y and w, h > 0 (first: track {int(first['track_id'])}"
-                           f" at t={int(first['t'])}: x={first['x']:g} y={first['y']:g} w={first['w']:g} "
-                           f"h={first['h']:g})", src, NPY_FIX)
+        raise DsecmodError(
+            f"{int(bad.sum())} boxes need finite x, y and w, h > 0 (first: track {int(first['track_id'])}"
+            f" at t={int(first['t'])}: x={first['x']:g} y={first['y']:g} w={first['w']:g} "
+            f"h={first['h']:g})",
+            src,
+            NPY_FIX,
+        )
     corners = np.stack([tracks["x"], tracks["y"], tracks["x"] + tracks["w"], tracks["y"] + tracks["h"]], 1)
     rectified, valid = distorted_to_rectified_boxes(corners.astype(np.float64), seq.calibration)
     warnings = [
@@ -81,8 +103,10 @@ def read(src: Path, sequence: str | None = None, taxonomy: str = "dsec-mod") -> 
     ]
     if not valid.all():
         lost = tracks[~valid]
-        warnings.append(f"{len(lost)} boxes lie wholly outside the rectified image and are left out: "
-                        + ", ".join(f"track {int(r['track_id'])} at t={int(r['t'])}" for r in lost))
+        warnings.append(
+            f"{len(lost)} boxes lie wholly outside the rectified image and are left out: "
+            + ", ".join(f"track {int(r['track_id'])} at t={int(r['t'])}" for r in lost)
+        )
     table = np.zeros(int(valid.sum()), LABEL_DTYPE)
     table["frame"] = frame[valid]
     table["t_us"] = tracks["t"][valid].astype(np.int64)
@@ -92,30 +116,48 @@ def read(src: Path, sequence: str | None = None, taxonomy: str = "dsec-mod") -> 
     for k, col in enumerate(("x1", "y1", "x2", "y2")):
         table[col] = rectified[valid, k]
     table["moving"] = 1
-    meta = LabelsMeta(sequence=seq.name, source=f"dsec-det {Path(src).name}", taxonomy=taxonomy,
-                      n_frames=len(timestamps))
+    meta = LabelsMeta(
+        sequence=seq.name, source=f"dsec-det {Path(src).name}", taxonomy=taxonomy, n_frames=len(timestamps)
+    )
     return ImportResult({seq.name: LabelSet(seq.name, sort_labels(table), meta)}, warnings)
 
 
-def write(sets: dict[str, LabelSet], out: str | Path, taxonomy: str = "dsec-mod", overwrite: bool = False,
-          sequence: str | None = None) -> list[str]:
+def write(
+    sets: dict[str, LabelSet],
+    out: str | Path,
+    taxonomy: str = "dsec-mod",
+    overwrite: bool = False,
+    sequence: str | None = None,
+) -> list[str]:
     """One sequence's labels as DSEC-Detection's tracks.npy; needs the raw sequence (calibration, timestamps)."""
     from dsecmod.labels.formats.common import refuse_existing
 
     out = Path(out)
     if sequence is None:
-        raise DsecmodError("dsec-det labels are written in the distorted frame: they need their sequence", out,
-                           "pass --sequence SEQ_DIR (calibration, timestamps)")
+        raise DsecmodError(
+            "dsec-det labels are written in the distorted frame: they need their sequence",
+            out,
+            "pass --sequence SEQ_DIR (calibration, timestamps)",
+        )
     if len(sets) != 1:
-        raise DsecmodError(f"tracks.npy holds one sequence, here are {len(sets)}", out,
-                           "export one sequence at a time with its --sequence")
-    (name, label_set), = sets.items()
+        raise DsecmodError(
+            f"tracks.npy holds one sequence, here are {len(sets)}",
+            out,
+            "export one sequence at a time with its --sequence",
+        )
+    ((name, label_set),) = sets.items()
     if label_set.meta.frame_space != RECTIFIED_EVENT_FRAME:
-        raise DsecmodError(f"labels are in frame space {label_set.meta.frame_space}, not {RECTIFIED_EVENT_FRAME}",
-                           out, "export labels of the rectified event frame")
+        raise DsecmodError(
+            f"labels are in frame space {label_set.meta.frame_space}, not {RECTIFIED_EVENT_FRAME}",
+            out,
+            "export labels of the rectified event frame",
+        )
     seq = Sequence(sequence)
-    target = out if out.suffix == ".npy" else out / safe_sequence_name(name, "sequence", out) / \
-        "object_detections/left/tracks.npy"
+    target = (
+        out
+        if out.suffix == ".npy"
+        else out / safe_sequence_name(name, "sequence", out) / "object_detections/left/tracks.npy"
+    )
     refuse_existing([target], overwrite)
     table = label_set.table
     det = load_taxonomy("dsec-det")
@@ -125,8 +167,11 @@ def write(sets: dict[str, LabelSet], out: str | Path, taxonomy: str = "dsec-mod"
     mapped = np.isin(table["class"], list(class_of))
     timestamps = seq.frame_timing.timestamps_us
     if len(table) and int(table["frame"].max()) >= len(timestamps):
-        raise DsecmodError(f"frame {int(table['frame'].max())} is beyond the sequence's {len(timestamps)} images",
-                           seq.path, "give the sequence these labels belong to")
+        raise DsecmodError(
+            f"frame {int(table['frame'].max())} is beyond the sequence's {len(timestamps)} images",
+            seq.path,
+            "give the sequence these labels belong to",
+        )
     corners = table_corners(table[mapped])
     distorted, valid = rectified_to_distorted_boxes(corners, seq.calibration)
     rows = table[mapped][valid]
@@ -143,12 +188,16 @@ def write(sets: dict[str, LabelSet], out: str | Path, taxonomy: str = "dsec-mod"
     buffer = io.BytesIO()
     np.save(buffer, tracks[np.lexsort((tracks["track_id"], tracks["t"]))])
     write_bytes_atomic(target, buffer.getvalue())
-    warnings = ["DSEC-Detection has no moving flag: every box is written, moving or not",
-                "class_confidence is written as 1 (the canonical format has no confidence)"]
+    warnings = [
+        "DSEC-Detection has no moving flag: every box is written, moving or not",
+        "class_confidence is written as 1 (the canonical format has no confidence)",
+    ]
     unmapped = sorted(set(table["class"][~mapped].tolist()))
     if unmapped:
-        warnings.append(f"{int((~mapped).sum())} boxes of classes without a DSEC-Detection class are left out: "
-                        f"{', '.join(unmapped)}")
+        warnings.append(
+            f"{int((~mapped).sum())} boxes of classes without a DSEC-Detection class are left out: "
+            f"{', '.join(unmapped)}"
+        )
     if not valid.all():
         warnings.append(f"{int((~valid).sum())} boxes fall outside the distorted image and are left out")
     if "cyclist" in class_of and (table["class"] == "cyclist").any():

@@ -38,8 +38,12 @@ FIX = "give a MOT Challenge text file: frame,id,bb_left,bb_top,bb_width,bb_heigh
 INT32_MAX = 2**31 - 1
 
 
-def read(src: str | Path, sequence: str | None = None, taxonomy: str = "dsec-mod",
-         timestamps: Mapping[str, np.ndarray] | None = None) -> ImportResult:
+def read(
+    src: str | Path,
+    sequence: str | None = None,
+    taxonomy: str = "dsec-mod",
+    timestamps: Mapping[str, np.ndarray] | None = None,
+) -> ImportResult:
     """Every sequence of a MOT file or folder (see the module docstring); `timestamps[seq]` fills t_us."""
     tax = load_taxonomy(taxonomy)
     result = ImportResult(sets={})
@@ -53,8 +57,12 @@ def read(src: str | Path, sequence: str | None = None, taxonomy: str = "dsec-mod
             unstamped.append(name)
         else:
             stamp_times(table, np.asarray(stamps, np.int64), path, 1)
-        meta = LabelsMeta(sequence=name, source=f"mot import of {path}", taxonomy=tax.name,
-                          n_frames=None if stamps is None else len(stamps))
+        meta = LabelsMeta(
+            sequence=name,
+            source=f"mot import of {path}",
+            taxonomy=tax.name,
+            n_frames=None if stamps is None else len(stamps),
+        )
         result.sets[name] = LabelSet(name, sort_labels(table), meta)
     result.warnings += unstamped_warnings("MOT", unstamped)
     return result
@@ -63,20 +71,33 @@ def read(src: str | Path, sequence: str | None = None, taxonomy: str = "dsec-mod
 def write(sets: dict[str, LabelSet], out: str | Path, taxonomy: str = "dsec-mod", overwrite: bool = False) -> list[str]:
     """`out/<seq>.txt` per sequence, or the one file `out` (*.txt); returns what MOT could not hold."""
     tax = load_taxonomy(taxonomy)
-    write_each(sets, Path(out), ".txt", "MOT file holds one sequence",
-               lambda label_set, target: _encode(label_set, tax, target), overwrite)
+    write_each(
+        sets,
+        Path(out),
+        ".txt",
+        "MOT file holds one sequence",
+        lambda label_set, target: _encode(label_set, tax, target),
+        overwrite,
+    )
     mapping = ", ".join(f"{i + 1}={c}" for i, c in enumerate(tax.classes))
-    warnings = [f"MOT has no class names: class = {tax.name} index + 1 ({mapping})",
-                "MOT has no timestamps: t_us is not written (read it back with timestamps, e.g. frames.csv t_us)",
-                "MOT has no labels.yaml: source not written (a read records the MOT file as the source)"]
+    warnings = [
+        f"MOT has no class names: class = {tax.name} index + 1 ({mapping})",
+        "MOT has no timestamps: t_us is not written (read it back with timestamps, e.g. frames.csv t_us)",
+        "MOT has no labels.yaml: source not written (a read records the MOT file as the source)",
+    ]
     counted = sorted(n for n, s in sets.items() if s.meta.n_frames is not None)
     if counted:
         warnings.append(f"MOT has no frame count: n_frames not written for {', '.join(counted)}")
-    other = sorted(n for n, s in sets.items() if (s.meta.frame_space, s.meta.image_width, s.meta.image_height)
-                   != (RECTIFIED_EVENT_FRAME, 640, 480))
+    other = sorted(
+        n
+        for n, s in sets.items()
+        if (s.meta.frame_space, s.meta.image_width, s.meta.image_height) != (RECTIFIED_EVENT_FRAME, 640, 480)
+    )
     if other:
-        warnings.append(f"MOT has no frame space or image size: {', '.join(other)} are not in "
-                        f"{RECTIFIED_EVENT_FRAME} (640x480), which a read assumes")
+        warnings.append(
+            f"MOT has no frame space or image size: {', '.join(other)} are not in "
+            f"{RECTIFIED_EVENT_FRAME} (640x480), which a read assumes"
+        )
     return warnings
 
 
@@ -86,14 +107,18 @@ def _sources(src: Path, sequence: str | None) -> dict[str, Path]:
         mot_layout = src.name == "gt.txt" and src.parent.name == "gt"
         return {sequence or (src.parent.parent.name if mot_layout else src.stem): src}
     if sequence is not None:
-        raise DsecmodError("a sequence name is for one file, not a folder", src,
-                           "drop --sequence (a folder's files are named <seq>.txt or <seq>/gt/gt.txt) or give one file")
+        raise DsecmodError(
+            "a sequence name is for one file, not a folder",
+            src,
+            "drop --sequence (a folder's files are named <seq>.txt or <seq>/gt/gt.txt) or give one file",
+        )
     found = {p.stem: p for p in sorted(src.glob("*.txt"))}
     for path in sorted(src.glob("*/gt/gt.txt")):
         name = path.parent.parent.name
         if name in found:
-            raise DsecmodError(f"sequence '{name}' is there twice ({found[name].name} and {name}/gt/gt.txt)", src,
-                               "keep one of them")
+            raise DsecmodError(
+                f"sequence '{name}' is there twice ({found[name].name} and {name}/gt/gt.txt)", src, "keep one of them"
+            )
         found[name] = path
     if not found:
         raise DsecmodError("no MOT files found", src, "give a <seq>.txt, or a folder of <seq>.txt or <seq>/gt/gt.txt")
@@ -113,42 +138,64 @@ def _parse(path: Path, tax: Taxonomy) -> tuple[np.ndarray, list[str]]:
     wrong = ~np.isin(counts, (9, 10)) | (counts != n_cols)
     if wrong.any():
         first = np.argmax(wrong)
-        raise DsecmodError(f"line {numbers[first]} has {counts[first]} fields, expected 9 (frame,id,bb_left,bb_top,"
-                           "bb_width,bb_height,conf,class,visibility) or 10 (...,conf,x,y,z), the same in every line",
-                           path, FIX)
+        raise DsecmodError(
+            f"line {numbers[first]} has {counts[first]} fields, expected 9 (frame,id,bb_left,bb_top,"
+            "bb_width,bb_height,conf,class,visibility) or 10 (...,conf,x,y,z), the same in every line",
+            path,
+            FIX,
+        )
     v = _numbers(fields, numbers, n_cols, path)
     frame, track, conf = v[:, 0], v[:, 1], v[:, 6]
-    _fail(path, numbers, (frame < 1) | (frame > INT32_MAX) | (frame % 1 != 0),
-          "frame must be an integer >= 1 (MOT frames count from 1)")
+    _fail(
+        path,
+        numbers,
+        (frame < 1) | (frame > INT32_MAX) | (frame % 1 != 0),
+        "frame must be an integer >= 1 (MOT frames count from 1)",
+    )
     _fail(path, numbers, (np.abs(track) > INT32_MAX) | (track % 1 != 0), "id must be an integer")
     table = empty_labels(len(v))
     table["frame"], table["track_id"] = frame - 1, track
     with np.errstate(over="ignore"):  # beyond float32: caught just below as an empty box
         table["x1"], table["y1"] = v[:, 2], v[:, 3]
         table["x2"], table["y2"] = v[:, 2] + v[:, 4], v[:, 3] + v[:, 5]
-    _fail(path, numbers, ~((table["x2"] > table["x1"]) & (table["y2"] > table["y1"]) & finite_boxes(table)),
-          "needs bb_width > 0 and bb_height > 0 (and coordinates within float32)")
+    _fail(
+        path,
+        numbers,
+        ~((table["x2"] > table["x1"]) & (table["y2"] > table["y1"]) & finite_boxes(table)),
+        "needs bb_width > 0 and bb_height > 0 (and coordinates within float32)",
+    )
     flags = (conf == 0) | (conf == 1)
     table["moving"] = np.where(flags, conf, 1)
     warnings: list[str] = []
     if not flags.all():
-        warnings.append(f"{path}: {np.count_nonzero(~flags)} boxes have a conf other than 0/1 (a score, not the "
-                        "moving flag): moving = 1")
+        warnings.append(
+            f"{path}: {np.count_nonzero(~flags)} boxes have a conf other than 0/1 (a score, not the "
+            "moving flag): moving = 1"
+        )
     if n_cols == 9:
         cls = v[:, 7]
-        _fail(path, numbers, (cls < 1) | (cls > len(tax.classes)) | (cls % 1 != 0),
-              f"class must be 1..{len(tax.classes)} (taxonomy {tax.name}: "
-              + ", ".join(f"{i + 1}={c}" for i, c in enumerate(tax.classes)) + ")")
+        _fail(
+            path,
+            numbers,
+            (cls < 1) | (cls > len(tax.classes)) | (cls % 1 != 0),
+            f"class must be 1..{len(tax.classes)} (taxonomy {tax.name}: "
+            + ", ".join(f"{i + 1}={c}" for i, c in enumerate(tax.classes))
+            + ")",
+        )
         table["class"] = np.array(tax.classes)[cls.astype(np.int64) - 1]
         seen = (v[:, 8] != 1) & (v[:, 8] != -1)
         if seen.any():
-            warnings.append(f"{path}: {np.count_nonzero(seen)} boxes have a visibility other than 1: dsecmod holds "
-                            "no visibility, dropped")
+            warnings.append(
+                f"{path}: {np.count_nonzero(seen)} boxes have a visibility other than 1: dsecmod holds "
+                "no visibility, dropped"
+            )
     else:
         table["class"] = tax.classes[0]
         if len(v):
-            warnings.append(f"{path}: 10 columns (frame,id,box,conf,x,y,z) carry no class: every box is "
-                            f"'{tax.classes[0]}' of taxonomy {tax.name}")
+            warnings.append(
+                f"{path}: 10 columns (frame,id,box,conf,x,y,z) carry no class: every box is "
+                f"'{tax.classes[0]}' of taxonomy {tax.name}"
+            )
         if (v[:, 7:] != -1).any():
             warnings.append(f"{path}: world coordinates x,y,z are not in the canonical format: dropped")
     return table, warnings
@@ -160,8 +207,9 @@ def _numbers(fields: list[list[str]], numbers: np.ndarray, n_cols: int, path: Pa
         values = np.array(fields, dtype=str).reshape(len(fields), n_cols).astype(np.float64)
     except ValueError:
         bad = next(i for i, row in enumerate(fields) if not _all_float(row))
-        raise DsecmodError(f"line {numbers[bad]} has a value that is not a number: {','.join(fields[bad]):.80}",
-                           path, FIX) from None
+        raise DsecmodError(
+            f"line {numbers[bad]} has a value that is not a number: {','.join(fields[bad]):.80}", path, FIX
+        ) from None
     _fail(path, numbers, ~np.isfinite(values).all(axis=1), "has a value that is not a finite number")
     return values
 
@@ -183,8 +231,19 @@ def _fail(path: Path, numbers: np.ndarray, bad: np.ndarray | np.bool_, problem: 
 def _encode(label_set: LabelSet, tax: Taxonomy, path: Path) -> bytes:
     t = sort_labels(label_set.table)
     x1, y1, x2, y2 = (np.round(t[k].astype(np.float64), 2) for k in ("x1", "y1", "x2", "y2"))
-    rows = np.column_stack([t["frame"] + 1, t["track_id"], x1, y1, x2 - x1, y2 - y1, t["moving"],
-                            class_ids(t, label_set, tax, path) + 1, np.ones(len(t))])
+    rows = np.column_stack(
+        [
+            t["frame"] + 1,
+            t["track_id"],
+            x1,
+            y1,
+            x2 - x1,
+            y2 - y1,
+            t["moving"],
+            class_ids(t, label_set, tax, path) + 1,
+            np.ones(len(t)),
+        ]
+    )
     text = io.StringIO()
     np.savetxt(text, rows, fmt=["%d", "%d", "%.2f", "%.2f", "%.2f", "%.2f", "%d", "%d", "%d"], delimiter=",")
     return text.getvalue().encode()

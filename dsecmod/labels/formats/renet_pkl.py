@@ -63,8 +63,11 @@ def restricted_load(path: str | Path, fix: str) -> object:
     try:
         return RestrictedUnpickler(io.BytesIO(data), encoding="latin1").load()
     except RefusedGlobal as exc:
-        raise DsecmodError(f"refused to unpickle: {exc} (such a pickle holds only numpy arrays)", path,
-                           fix + "; never load pickles you do not trust with plain pickle") from None
+        raise DsecmodError(
+            f"refused to unpickle: {exc} (such a pickle holds only numpy arrays)",
+            path,
+            fix + "; never load pickles you do not trust with plain pickle",
+        ) from None
     except Exception as exc:  # noqa: BLE001 -- untrusted bytes: any failure to unpickle them is the file's fault
         raise DsecmodError(f"not a readable pickle ({type(exc).__name__}: {str(exc)[:200]})", path, fix) from None
 
@@ -85,8 +88,9 @@ def read(src: Path, sequence: str | None = None, taxonomy: str | None = None) ->
     try:
         return _label_sets(d, src, sequence, taxonomy)
     except (TypeError, KeyError, AttributeError, ValueError, IndexError) as exc:
-        raise DsecmodError(f"the pickle's content is not the release's ({type(exc).__name__}: {str(exc)[:200]})",
-                           src, PICKLE_FIX) from None
+        raise DsecmodError(
+            f"the pickle's content is not the release's ({type(exc).__name__}: {str(exc)[:200]})", src, PICKLE_FIX
+        ) from None
 
 
 def _label_sets(d: dict[str, Any], src: Path, sequence: str | None, taxonomy: str | None) -> ImportResult:
@@ -94,9 +98,11 @@ def _label_sets(d: dict[str, Any], src: Path, sequence: str | None, taxonomy: st
     if taxonomy is None:
         known = taxonomy_of(labels)
         if known is None:
-            raise DsecmodError(f"the pickle's labels {labels!s:.80} are the classes of no known taxonomy", src,
-                               f"give labels of one of the taxonomies {', '.join(taxonomy_names())} "
-                               "(annotations/taxonomies)")
+            raise DsecmodError(
+                f"the pickle's labels {labels!s:.80} are the classes of no known taxonomy",
+                src,
+                f"give labels of one of the taxonomies {', '.join(taxonomy_names())} (annotations/taxonomies)",
+            )
         taxonomy = known.name
     warnings = ["DSEC-GT.pkl holds no timestamps: t_us is 0 (labels.csv frames index images/timestamps.txt)"]
     sets: dict[str, LabelSet] = {}
@@ -125,8 +131,14 @@ def _label_sets(d: dict[str, Any], src: Path, sequence: str | None, taxonomy: st
         table = sort_labels(np.concatenate(rows)) if rows else np.zeros(0, LABEL_DTYPE)
         h, w = (int(v) for v in d["resolution"].get(seq, (480, 640)))
         n_frames = int(d["nframes"][seq]) if seq in d["nframes"] else None
-        meta = LabelsMeta(sequence=seq, source=f"renet-pkl {Path(src).name}", taxonomy=taxonomy, image_width=w,
-                          image_height=h, n_frames=n_frames)
+        meta = LabelsMeta(
+            sequence=seq,
+            source=f"renet-pkl {Path(src).name}",
+            taxonomy=taxonomy,
+            image_width=w,
+            image_height=h,
+            n_frames=n_frames,
+        )
         sets[seq] = LabelSet(seq, table, meta)
     splits = {"train": [str(s) for s in d["train_videos"][0]], "test": [str(s) for s in d["test_videos"][0]]}
     if len(d["train_videos"]) > 1 or len(d["test_videos"]) > 1:
@@ -140,13 +152,23 @@ def _check_tube(tube: np.ndarray, seq: str, label: str, src: Path) -> None:
     frame, corners = tube[:, 0], tube[:, 1:].astype(np.float32)
     with np.errstate(invalid="ignore"):
         bad_frame = ~np.isfinite(frame) | (frame < 1) | (frame > INT32_MAX) | (frame % 1 != 0)
-        bad_box = ~np.isfinite(corners).all(axis=1) | ~(corners[:, 2] > corners[:, 0]) | ~(corners[:, 3] > corners[:, 1])
-    for bad, problem in ((bad_frame, "the frame must be a whole number >= 1 (the release counts frames from 1)"),
-                         (bad_box, f"the {label} box {tube[int(np.argmax(bad_box)), 1:].tolist()} needs finite "
-                          "corners with x2 > x1 and y2 > y1")):
+        bad_box = (
+            ~np.isfinite(corners).all(axis=1) | ~(corners[:, 2] > corners[:, 0]) | ~(corners[:, 3] > corners[:, 1])
+        )
+    for bad, problem in (
+        (bad_frame, "the frame must be a whole number >= 1 (the release counts frames from 1)"),
+        (
+            bad_box,
+            f"the {label} box {tube[int(np.argmax(bad_box)), 1:].tolist()} needs finite "
+            "corners with x2 > x1 and y2 > y1",
+        ),
+    ):
         if bad.any():
-            raise DsecmodError(f"sequence {seq}, frame {frame[np.argmax(bad)]:g}: {problem}", src,
-                               "fix that tube, or re-export the pickle")
+            raise DsecmodError(
+                f"sequence {seq}, frame {frame[np.argmax(bad)]:g}: {problem}",
+                src,
+                "fix that tube, or re-export the pickle",
+            )
 
 
 def write(sets: dict[str, LabelSet], out: Path, split: Split | None = None, overwrite: bool = False) -> list[str]:
@@ -163,8 +185,9 @@ def write(sets: dict[str, LabelSet], out: Path, split: Split | None = None, over
     warnings: list[str] = []
     taxonomies = {s.meta.taxonomy for s in sets.values()}
     if len(taxonomies) != 1:
-        raise DsecmodError(f"the label sets mix taxonomies {sorted(taxonomies)}", out,
-                           "export sequences of one taxonomy at a time")
+        raise DsecmodError(
+            f"the label sets mix taxonomies {sorted(taxonomies)}", out, "export sequences of one taxonomy at a time"
+        )
     labels = list(load_taxonomy(taxonomies.pop()).classes)
     gttubes: dict[str, dict[int, list[np.ndarray]]] = {}
     nframes: dict[str, int] = {}
@@ -180,7 +203,9 @@ def write(sets: dict[str, LabelSet], out: Path, split: Split | None = None, over
             rows = rows[np.argsort(rows["frame"], kind="stable")]
             breaks = np.flatnonzero(np.diff(rows["frame"]) != 1) + 1
             if len(breaks):
-                warnings.append(f"{seq}: track {track} has gaps; it becomes {len(breaks) + 1} tubes (tubes are contiguous)")
+                warnings.append(
+                    f"{seq}: track {track} has gaps; it becomes {len(breaks) + 1} tubes (tubes are contiguous)"
+                )
             for part in np.split(rows, breaks):
                 tube = np.stack([part["frame"] + 1, part["x1"], part["y1"], part["x2"], part["y2"]], 1)
                 tubes.setdefault(labels.index(str(part["class"][0])), []).append(tube.astype(np.float32))
@@ -193,8 +218,14 @@ def write(sets: dict[str, LabelSet], out: Path, split: Split | None = None, over
     for split_part in SPLIT_PARTS:
         listed = [seq for seq in split.sequences.get(split_part, ()) if seq in sets]
         videos[split_part] = listed + sorted(seq for seq in sets if parts[seq] == split_part and seq not in listed)
-    content = {"labels": labels, "gttubes": gttubes, "nframes": nframes, "train_videos": [videos["train"]],
-               "test_videos": [videos["test"]], "resolution": resolution}
+    content = {
+        "labels": labels,
+        "gttubes": gttubes,
+        "nframes": nframes,
+        "train_videos": [videos["train"]],
+        "test_videos": [videos["test"]],
+        "resolution": resolution,
+    }
     write_bytes_atomic(out, pickle.dumps(content, protocol=3))
     return warnings
 
@@ -205,8 +236,11 @@ def train_or_test(sequences: list[str], split: Split, out: Path) -> dict[str, st
     loose = sorted(seq for seq, part in parts.items() if part not in SPLIT_PARTS)
     if loose:
         shown = ", ".join(f"{seq} ({parts[seq] or 'in no part'})" for seq in loose[:6])
-        raise DsecmodError(f"{len(loose)} sequences are in neither train nor test of split '{split.name}': {shown}"
-                           f"{' ...' if len(loose) > 6 else ''} (the release's loader needs every sequence in one)",
-                           out, "give --split-file NAME|FILE whose train/test parts name them (e.g. --split-file synthetic "
-                           "for synthetic sequences), or export only sequences of the split")
+        raise DsecmodError(
+            f"{len(loose)} sequences are in neither train nor test of split '{split.name}': {shown}"
+            f"{' ...' if len(loose) > 6 else ''} (the release's loader needs every sequence in one)",
+            out,
+            "give --split-file NAME|FILE whose train/test parts name them (e.g. --split-file synthetic "
+            "for synthetic sequences), or export only sequences of the split",
+        )
     return {seq: part for seq, part in parts.items() if part is not None}  # none is None after the check
