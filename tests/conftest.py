@@ -12,6 +12,12 @@ from hypothesis import settings
 from dsecmod.download.mirror import pack_sequence
 from dsecmod.events.record import Events
 from dsecmod.synth.generate import SynthConfig, synthesize
+from tests.fault_report import (  # noqa: F401 - hooks: the fault-injection table, counted where it is printed
+    pytest_configure,
+    pytest_runtest_logreport,
+    pytest_runtest_makereport,
+    pytest_terminal_summary,
+)
 
 REALDATA = Path(__file__).resolve().parents[1].parent / "shared" / "realdata"
 

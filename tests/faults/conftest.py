@@ -15,34 +15,13 @@ import os
 import shutil
 import subprocess
 import sys
-from collections import defaultdict
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
 
-# damage class -> what it is (docs/reliability.md has the same table)
-DAMAGE = {
-    "data-loss": "an output replaces what it did not write",
-    "crash": "a kill at any point of a long write; the rerun must finish byte-identically",
-    "unsafe-name": "names read from input files used as paths",
-    "bad-value": "values and shapes of inputs unchecked",
-    "output-path": "an output path that is a file, read-only, under a file, or a corrupt earlier run",
-    "wrong-blame": "the error names another file than the one at fault",
-    "false-fix": "a fix that the message names does not fix",
-    "concurrency": "two runs into one output",
-    "silent": "a surprise with exit 0 and no word",
-    "lenient-check": "a checker that stops at the first problem",
-    "simulator": "the synthetic generator fails on a valid setting",
-    "memory": "memory that grows with the sequence length",
-}
-_results: dict[tuple[str, str], list[bool]] = defaultdict(list)
-SERVED: list[tuple[str, int, int]] = []  # download cases: (case, bytes of the files, bytes the server sent)
-
-
-def pytest_configure(config: pytest.Config) -> None:
-    config.addinivalue_line("markers", "fault(damage, command): a fault-injection case of docs/reliability.md")
+from tests.fault_report import DAMAGE
 
 
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
@@ -50,41 +29,6 @@ def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
         marker = item.get_closest_marker("fault")
         if marker is not None and marker.args[0] not in DAMAGE:
             raise pytest.UsageError(f"{item.nodeid}: unknown damage class {marker.args[0]!r}; known: {list(DAMAGE)}")
-
-
-@pytest.hookimpl(hookwrapper=True)
-def pytest_runtest_makereport(item: pytest.Item, call: pytest.CallInfo[None]):  # type: ignore[no-untyped-def]
-    outcome = yield
-    report = outcome.get_result()
-    marker = item.get_closest_marker("fault")
-    if marker is not None and report.when == "call":
-        _results[(marker.args[0], marker.args[1])].append(report.passed)
-
-
-def pytest_terminal_summary(terminalreporter: pytest.TerminalReporter) -> None:
-    if not _results:
-        return
-    commands = sorted({command for _, command in _results})
-    write = terminalreporter.write_line
-    write("")
-    write("fault-injection cases, held/cases (damage x command):")
-    widths = [max(len(c), 5) for c in commands]
-    write(" | ".join(["damage".ljust(14), *(c.ljust(w) for c, w in zip(commands, widths))]))
-    for damage in DAMAGE:
-        cells = []
-        for command, width in zip(commands, widths):
-            runs = _results.get((damage, command), [])
-            cells.append((f"{sum(runs)}/{len(runs)}" if runs else "").ljust(width))
-        if any(c.strip() for c in cells):
-            write(" | ".join([damage.ljust(14), *cells]))
-    total = [r for runs in _results.values() for r in runs]
-    write(f"held {sum(total)} of {len(total)} cases")
-    if SERVED:
-        write("")
-        write("download fault cases: bytes served against the files' bytes")
-        write(f"  {'case':62} {'files':>12} {'served':>12} {'ratio':>7}")
-        for case, files, served in SERVED:
-            write(f"  {case:62} {files:12,d} {served:12,d} {served / files:7.3f}")
 
 
 @dataclass(frozen=True)

@@ -22,8 +22,7 @@ from dsecmod.download.mirror import MirrorHandler, serving
 from dsecmod.download.run import DownloadOptions, download
 from dsecmod.dsec.sequence import Sequence
 from dsecmod.errors import DsecmodError
-
-from .conftest import SERVED
+from tests.fault_report import SERVED
 
 SEQ = "synth_day"  # the `mirror` fixture's sequence
 REQUEST = [SequenceRequest(SEQ, "train")]
