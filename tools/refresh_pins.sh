@@ -24,7 +24,7 @@ fi
 ruff check .
 ruff format --check .
 mypy
-python -m pytest -q -n 2 -p no:cacheprovider
+python -m pytest -n auto -p no:cacheprovider
 if [[ $tools == 1 ]]; then
     python tools/pins.py --out constraints.txt --sync-pyproject
 else
