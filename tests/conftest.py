@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import fcntl
 import os
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -41,28 +44,60 @@ def real_file(path: str | Path) -> Path:
     return path
 
 
+@contextmanager
+def _locked(path: Path) -> Iterator[None]:
+    with path.open("w") as handle:
+        fcntl.flock(handle, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
+
+
+def built_once(factory: pytest.TempPathFactory, name: str, build: Callable[[Path], Path]) -> Path:
+    """`build(ROOT)`'s result, made once per test run: under pytest-xdist the first worker to ask builds it into the
+    run's shared temporary folder while the others wait for it, then all of them read the same files (read-only
+    use). `build` gets a new empty folder and returns the path it made in it."""
+    base = factory.getbasetemp()
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        base = base.parent  # the folder every worker's basetemp lies in
+    root, done = base / f"shared-{name}", base / f"shared-{name}.done"
+    with _locked(base / f"shared-{name}.lock"):
+        if not done.exists():
+            root.mkdir(exist_ok=True)
+            done.write_text(str(build(root).relative_to(root)))
+    return root / done.read_text()
+
+
 @pytest.fixture(scope="session")
 def synth_day(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A 1.2 s synthetic day sequence (seed 7), written once per test session."""
-    root = tmp_path_factory.mktemp("synth")
-    return synthesize(root, "synth_day", SynthConfig(seconds=1.2, seed=7, illumination="day"), progress=False).path
+    """A 1.2 s synthetic day sequence (seed 7), written once per test run."""
+    config = SynthConfig(seconds=1.2, seed=7, illumination="day")
+    return built_once(
+        tmp_path_factory, "synth_day", lambda root: synthesize(root, "synth_day", config, progress=False).path
+    )
 
 
 @pytest.fixture(scope="session")
 def synth_night(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A 0.8 s synthetic night sequence (seed 8)."""
-    root = tmp_path_factory.mktemp("synth")
-    return synthesize(root, "synth_night", SynthConfig(seconds=0.8, seed=8, illumination="night"), progress=False).path
+    """A 0.8 s synthetic night sequence (seed 8), written once per test run."""
+    config = SynthConfig(seconds=0.8, seed=8, illumination="night")
+    return built_once(
+        tmp_path_factory, "synth_night", lambda root: synthesize(root, "synth_night", config, progress=False).path
+    )
 
 
 @pytest.fixture(scope="session")
 def converted_root(synth_day: Path, synth_night: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """Both synthetic sequences converted with the default config: ROOT/synth_day/, ROOT/synth_night/."""
+    """Both synthetic sequences converted with the default config: ROOT/synth_day/, ROOT/synth_night/ (once per
+    test run)."""
     from dsecmod.convert import ConvertConfig, convert
 
-    root = tmp_path_factory.mktemp("converted")
-    convert([synth_day, synth_night], root, ConvertConfig.load(None), progress=False)
-    return root
+    def build(root: Path) -> Path:
+        convert([synth_day, synth_night], root, ConvertConfig.load(None), progress=False)
+        return root
+
+    return built_once(tmp_path_factory, "converted", build)
 
 
 @pytest.fixture
@@ -84,10 +119,13 @@ def make_events():
 @pytest.fixture(scope="session")
 def mirror(synth_day: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A local DSEC mirror, MIRROR/train/synth_day/synth_day_<file>: the five files of the 1.2 s synthetic day
-    sequence (read-only use)."""
-    root = tmp_path_factory.mktemp("mirror")
-    pack_sequence(synth_day, root, "train")
-    return root
+    sequence (read-only use; once per test run)."""
+
+    def build(root: Path) -> Path:
+        pack_sequence(synth_day, root, "train")
+        return root
+
+    return built_once(tmp_path_factory, "mirror", build)
 
 
 @pytest.fixture(scope="session")
