@@ -1,5 +1,5 @@
-"""labels/motion.py: the contrast-maximisation flow, the ego-motion fit, the decisions on a synthetic street, and
-`dsecmod labels motion` / the two check rules built on it."""
+"""labels/motion.py: the evidence of a track, the decisions on a synthetic street, and `dsecmod labels motion` /
+the two check rules built on it (the estimator it decides from: tests/egomotion/)."""
 
 from __future__ import annotations
 
@@ -18,88 +18,10 @@ from dsecmod.labels.collection import LabelSet, load_label_sets
 from dsecmod.labels.motion import (
     DECISIONS,
     MotionConfig,
-    _best_flow,
-    _best_ground_motion,
     _Channels,
     _evidence,
     estimate_motion,
-    fit_ego_motion,
-    rotational_basis,
 )
-
-
-def moving_texture(flow: tuple[float, float], seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Events of 60 texture points crossing a 64 px cell at `flow` px/s over 50 ms (pixel-rounded, as rectified)."""
-    rng = np.random.default_rng(seed)
-    points = rng.uniform(-100, 164, (60, 2))
-    t = rng.uniform(-0.025, 0.025, 5000)
-    k = rng.integers(0, 60, 5000)
-    x, y = points[k, 0] + flow[0] * t, points[k, 1] + flow[1] * t
-    inside = (x >= 0) & (x < 64) & (y >= 0) & (y < 64)
-    return np.round(x[inside]), np.round(y[inside]), t[inside]
-
-
-@pytest.mark.parametrize("flow", [(0.0, 0.0), (50.0, -20.0), (300.0, 100.0), (700.0, 400.0), (-900.0, 50.0)])
-def test_contrast_maximisation_finds_the_flow(flow: tuple[float, float]) -> None:
-    x, y, t = moving_texture(flow)
-    ux, uy, coherence, nx, ny = _best_flow(x, y, t, 0.0, 0.0, 64.0, 64.0, 0.0, 0.0, 1200.0, 0.05)
-    # pixel-rounded events over 50 ms resolve about 20 px/s (one pixel over the window)
-    assert abs(ux - flow[0]) <= 25 and abs(uy - flow[1]) <= 25
-    assert 0.0 <= coherence <= 1.0 and abs(np.hypot(nx, ny) - 1) < 1e-6
-
-
-def test_ego_motion_fit_recovers_rotation_and_depths() -> None:
-    rng = np.random.default_rng(1)
-    focal, cx, cy = 569.0, 333.0, 222.0
-    xy = np.stack([rng.uniform(0, 640, 60), rng.uniform(0, 480, 60)], axis=1)
-    # a car translates along its heading: the foe is the principal point; it yaws, pitches a little and barely rolls
-    omega, foe = np.array([0.01, -0.15, 0.0]), np.array([cx, cy])
-    rho = rng.uniform(0.1, 2.0, 60)  # inverse times to contact: any depths
-    flow = np.einsum("nij,j->ni", rotational_basis(xy[:, 0], xy[:, 1], focal, cx, cy), omega)
-    flow += rho[:, None] * (xy - foe) + rng.normal(0, 3, (60, 2))
-    flow[:6] = rng.uniform(-300, 300, (6, 2))  # a tenth are outliers (a moving object's cells)
-    fitted_omega, fitted_rho = fit_ego_motion(xy, flow, np.ones(60), focal, cx, cy, foe, tilt_prior_cells=10.0)
-    assert np.allclose(fitted_omega, omega, atol=0.01)  # 0.01 rad/s: 6 px/s of flow, under the flow floor
-    assert np.median(np.abs(fitted_rho[6:] - rho[6:])) < 0.05
-
-
-@pytest.mark.parametrize(("k", "pitch_error"), [(0.0, 0.0), (2.5, 0.04), (7.0, -0.06), (12.0, 0.02)])
-def test_ground_motion_is_the_k_and_pitch_that_sharpen_the_road(k: float, pitch_error: float) -> None:
-    """Texture points on a flat road, seen from a camera driving at k = speed / height, yawing and pitching, with
-    the pitch rate given off by `pitch_error`: the search finds k (to 3 %, or 0.2 /s) and the pitch correction (to
-    5 mrad/s where the road moves), and gains sharpness over no motion when the road moves."""
-    rng = np.random.default_rng(2)
-    focal, cx, cy = 560.0, 320.0, 240.0
-    points = np.stack([rng.uniform(0, 640, 400), rng.uniform(cy + 35, 480, 400)], axis=1)
-    omega = np.array([0.03, 0.05, 0.0])
-    t = rng.uniform(-0.025, 0.025, 30000)
-    which = rng.integers(0, 400, 30000)
-    start = points[which]
-    flow = np.einsum("nij,j->ni", rotational_basis(start[:, 0], start[:, 1], focal, cx, cy), omega)
-    flow += (k * (start[:, 1] - cy) / focal)[:, None] * (start - [cx, cy])
-    xy = start + flow * t[:, None]
-    keep = (xy[:, 0] >= 0) & (xy[:, 0] < 640) & (xy[:, 1] > cy + 30) & (xy[:, 1] < 480)
-    x, y, t = xy[keep, 0], xy[keep, 1], t[keep]
-    basis = rotational_basis(x, y, focal, cx, cy)
-    rotation = basis @ (omega - [pitch_error, 0.0, 0.0])
-    found, correction, gain = _best_ground_motion(
-        x,
-        y,
-        t,
-        rotation[:, 0].copy(),
-        rotation[:, 1].copy(),
-        basis[:, 0, 0].copy(),
-        basis[:, 1, 0].copy(),
-        cy,
-        focal,
-        cx,
-        cy,
-        20.0,
-        0.1,
-    )
-    assert abs(found - k) <= max(0.03 * k, 0.2)
-    assert abs(correction - pitch_error) <= 0.005
-    assert gain >= 1.0 and (k == 0.0 or gain > 1.2)
 
 
 def test_evidence_adds_up_over_a_track_but_not_past_the_systematic_error() -> None:
