@@ -21,7 +21,6 @@ from tqdm import tqdm
 from dsecmod.errors import DsecmodError
 from dsecmod.evaluation.frame_ap import frame_detection_table
 from dsecmod.evaluation.predictions import empty_tubelets, write_detections_csv, write_tubelets_csv
-from dsecmod.export.manifest import MANIFEST
 from dsecmod.labels.taxonomy import load_taxonomy
 from dsecmod.model.checkpoint import load_checkpoint
 from dsecmod.model.config import ModelConfig
@@ -29,6 +28,7 @@ from dsecmod.model.decode import decode, tubelets_to_original
 from dsecmod.model.inputs import InputTransform
 from dsecmod.model.network import MocNet
 from dsecmod.model.records import tubelet_records
+from dsecmod.shardformat.manifest import MANIFEST
 from dsecmod.torch.clips import Clip
 from dsecmod.torch.collate import collate_clips
 from dsecmod.torch.converted import ConvertedClips
@@ -125,7 +125,7 @@ def decoded_tubelets(
     def run(batch: list[Clip]) -> None:
         for clip, tubelets in zip(batch, decode(outputs(collate_clips(batch, config)), config.down_ratio, top=top)):
             original = tubelets_to_original(tubelets, InputTransform.resize(clip.size, config.input_size), clip.size)
-            tables.append(tubelet_records(original, clip.meta["sequence"], int(clip.meta["frames"][0]), classes))
+            tables.append(tubelet_records(original, clip.meta.sequence, clip.meta.frames[0], classes))
         bar.update(len(batch))
 
     for clip in clips:

@@ -7,6 +7,7 @@ from pathlib import Path
 
 from dsecmod.commands.arguments import deprecated_alias, name_list
 from dsecmod.executor import EXECUTORS
+from dsecmod.shardformat.images import DEFAULT_IMAGE_FORMAT, IMAGE_FORMATS
 
 SUMMARY = "write training shards (WebDataset) or the RENet layout"
 DESCRIPTION = """\
@@ -74,8 +75,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
     )
     shards.add_argument(
         "--image-format",
-        choices=("blosc2", "png", "jpg", "npy"),
-        default="blosc2",
+        choices=IMAGE_FORMATS,
+        default=DEFAULT_IMAGE_FORMAT,
         help="blosc2 (default): lossless Blosc2 LZ4HC, ~1.1-1.2x the PNG bytes, decodes ~10x "
         "faster than PNG; png: the converted PNGs as they are, smallest lossless, slow to "
         "decode; jpg: quality 95, lossy, ~0.2x the PNG bytes; npy: raw uint8 RGB "
@@ -160,7 +161,7 @@ def _renet(args: argparse.Namespace) -> int:
 
 
 def _verify(args: argparse.Namespace) -> int:
-    from dsecmod.export.manifest import shard_entries, verify_shards
+    from dsecmod.shardformat.manifest import shard_entries, verify_shards
 
     manifest = verify_shards(args.out)
     entries = shard_entries(args.out, manifest)

@@ -34,12 +34,12 @@ from dsecmod.events.representations import (
     representation_class,
 )
 from dsecmod.executor import run_tasks
-from dsecmod.export.sources import labelled_sequences
 from dsecmod.files import crash_point, output_folder, output_lock, read_input_bytes, write_bytes_atomic
 from dsecmod.labels.canonical import LabelsMeta, read_labels_or_empty
 from dsecmod.labels.collection import LabelSet
 from dsecmod.labels.formats import renet_pkl
 from dsecmod.labels.split import load_split
+from dsecmod.shardformat.sources import labelled_sequences
 
 RGB_DIR = "RGB-images"
 EVENT_DIRS = ("Event-images", "Event-images_30ms", "Event-images_50ms")  # shortest, middle, longest window

@@ -1,15 +1,15 @@
 """`dsecmod export shards`: converted sequences into WebDataset tar shards, each frame stored once, a clip for each
 labelled key frame.
 
-The sample (a frame: its key, members and their content) and how clips are assembled from frames are defined in
-`dsecmod.export.sample`, with its reader.
+The sample (a frame: its key, members and their content), its image codecs, how clips are assembled from frames,
+the shard reader and index.json are defined in the format package `dsecmod.shardformat`; this module writes them.
 
 The whole clip list is planned first and cut into shards by a size estimate computed from the inputs alone, so
 the shards do not depend on the executor or the worker count. Each shard is one task writing `name.tar.tmp` and
 renaming it; members carry fixed metadata (mtime 0, uid/gid 0, no user names) in sorted order, so the same input
 gives byte-identical shards and a rerun of a killed export skips finished shards and rewrites the rest. index.json
-(manifest.py) is written last: its presence means the export finished. The export holds OUT's lock, and removes
-only files it wrote (docs/export.md).
+(shardformat/manifest.py) is written last: its presence means the export finished. The export holds OUT's lock,
+and removes only files it wrote (docs/export.md).
 """
 
 from __future__ import annotations
@@ -25,16 +25,26 @@ from itertools import groupby
 from pathlib import Path
 from typing import Any
 
-import cv2
 import numpy as np
 from tqdm import tqdm
 
 from dsecmod import __version__
 from dsecmod.converted import META_FILE, ConvertedSequence
-from dsecmod.dsec.images import read_bgr, read_rgb
 from dsecmod.errors import DsecmodError
 from dsecmod.executor import run_tasks
-from dsecmod.export.manifest import (
+from dsecmod.files import (
+    LOCK_FILE,
+    atomic_path,
+    crash_point,
+    output_folder,
+    output_lock,
+    write_bytes_atomic,
+)
+from dsecmod.labels.canonical import read_labels_or_empty, sort_labels
+from dsecmod.labels.taxonomy import load_taxonomy
+from dsecmod.shardformat.chunks import events_bytes, npy_size
+from dsecmod.shardformat.images import DEFAULT_IMAGE_FORMAT, image_codec
+from dsecmod.shardformat.manifest import (
     FORMAT_VERSION,
     MANIFEST,
     Manifest,
@@ -48,48 +58,28 @@ from dsecmod.export.manifest import (
     shard_entries,
     write_manifest,
 )
-from dsecmod.export.sample import (
+from dsecmod.shardformat.sample import (
     DEFAULT_CLIP,
-    IMAGE_FORMATS,
     LABELS_MEMBER,
     META_MEMBER,
-    RGB_SHAPE,
-    events_bytes,
     events_member,
     frame_labels,
     frame_meta,
-    json_bytes,
     key_rows,
-    npy_bytes,
-    npy_size,
-    rgb_blosc2_bytes,
     rgb_member,
     sample_key,
     sample_layout,
 )
-from dsecmod.export.sources import labelled_sequences
-from dsecmod.files import (
-    LOCK_FILE,
-    atomic_path,
-    crash_point,
-    output_folder,
-    output_lock,
-    read_input_bytes,
-    write_bytes_atomic,
-)
-from dsecmod.labels.canonical import read_labels_or_empty, sort_labels
-from dsecmod.labels.taxonomy import load_taxonomy
+from dsecmod.shardformat.sources import labelled_sequences
 
 DEFAULT_SHARD_MB = 256.0
-JPEG_QUALITY = 95
 PROGRESS_FILE = ".export_run_key"  # the run key of an unfinished export in OUT: its finished shards are kept
 OUR_FILES = {MANIFEST, f"{MANIFEST}.tmp", PROGRESS_FILE, f"{PROGRESS_FILE}.tmp", LOCK_FILE}
 SHARD_NAME = re.compile(r"^[A-Za-z0-9_-]+-\d{6}\.tar(\.tmp)?$")
 MEMBER_OVERHEAD = 1024  # a tar header block and the padding of the last block, at most
 JSON_ESTIMATE = 2048  # labels.json + meta.json of one frame, for the size estimate only
-# Size estimate of compressed members from the inputs alone (measured on synthetic day and night frames, with
-# margin): Blosc2 RGB against the converted PNG's size, a Blosc2 window against its event count.
-BLOSC2_RGB_PER_PNG_BYTE = 1.35
+# Size estimate of a Blosc2 window from the inputs alone, against its event count (measured on synthetic day and
+# night frames, with margin; the rgb member's is its codec's, images.IMAGE_CODECS)
 BLOSC2_WINDOW_BYTES = (4096, 1.0)  # fixed + per event
 TAR_END = 2 * tarfile.RECORDSIZE  # end-of-archive blocks and the padding to a whole record, at most
 
@@ -101,7 +91,7 @@ class ShardOptions:
     clip: int = DEFAULT_CLIP
     stride: int = 1
     shard_bytes: int = int(DEFAULT_SHARD_MB * 1e6)
-    image_format: str = "blosc2"
+    image_format: str = DEFAULT_IMAGE_FORMAT
     windows: tuple[str, ...] = ()  # () = every window of the converted sequences
     split: str = "dsec-mod"
 
@@ -112,8 +102,7 @@ class ShardOptions:
             )
         if self.shard_bytes < 1:
             raise DsecmodError("--shard-size must be positive", fix="e.g. --shard-size 256 (MB)")
-        if self.image_format not in IMAGE_FORMATS:
-            raise DsecmodError(f"unknown image format '{self.image_format}'", fix=f"use {', '.join(IMAGE_FORMATS)}")
+        image_codec(self.image_format)  # an unknown format: the error naming the formats
 
     @property
     def config_hash(self) -> str:
@@ -230,12 +219,7 @@ def _frame_bytes(
 ) -> np.ndarray:
     """Estimated tar bytes of each row's frame sample: RGB from the converted PNG's size (exact for png and npy,
     an upper bound for jpg), each window from its event count (at most its raw size), JSON and tar headers."""
-    rgb = {
-        "png": rgb_sizes,
-        "jpg": rgb_sizes,
-        "npy": np.full(len(rgb_sizes), npy_size(RGB_SHAPE, np.uint8)),
-        "blosc2": np.ceil(rgb_sizes * BLOSC2_RGB_PER_PNG_BYTE),
-    }[options.image_format].astype(np.int64)
+    rgb = image_codec(options.image_format).estimate(rgb_sizes).astype(np.int64)
     fixed, per_event = BLOSC2_WINDOW_BYTES
     events = sum(
         np.minimum(fixed + per_event * seq.frames.window_events[w], npy_size(shapes[w]["shape"], shapes[w]["dtype"]))
@@ -295,24 +279,11 @@ def _add(tar: tarfile.TarFile, name: str, data: bytes) -> None:
     tar.addfile(info, io.BytesIO(data))
 
 
-def _rgb_bytes(seq: ConvertedSequence, row: int, image_format: str) -> bytes:
-    path = seq.rgb_path(row)
-    if image_format == "png":  # the converted PNG as it is: no decode, no encode
-        return read_input_bytes(path, "convert the sequence again")
-    if image_format == "npy":
-        return npy_bytes(read_rgb(path))
-    if image_format == "blosc2":
-        return rgb_blosc2_bytes(read_rgb(path))
-    ok, data = cv2.imencode(".jpg", read_bgr(path), [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY])
-    if not ok:
-        raise DsecmodError("image could not be encoded as JPEG", path, "check the converted PNG")
-    return data.tobytes()
-
-
 def write_shard(task: ShardTask) -> ShardRecord:
     """Write one shard atomically: the frames of its clips, each once, in sequence and frame order; returns its
     clip count, size and sha256."""
     clip = task.options.clip
+    codec = image_codec(task.options.image_format)
     with atomic_path(task.path) as tmp, tmp.open("wb") as raw:
         out = _HashingWriter(raw)
         # typeshed's tarfile asks every fileobj for read/seek/close too; mode "w" only writes and tells
@@ -329,9 +300,9 @@ def write_shard(task: ShardTask) -> ShardRecord:
                     for row in rows:
                         frame = int(seq.frames.frame[row])
                         members = {
-                            rgb_member(task.options.image_format): _rgb_bytes(seq, row, task.options.image_format),
-                            LABELS_MEMBER: json_bytes(frame_labels(table, frame, classes)),
-                            META_MEMBER: json_bytes(frame_meta(seq, task.split, row, windows, row in starts)),
+                            rgb_member(task.options.image_format): codec.encode(seq.rgb_path(row)),
+                            LABELS_MEMBER: frame_labels(table, frame, classes).to_json(),
+                            META_MEMBER: frame_meta(seq, task.split, row, windows, row in starts).to_json(),
                         }
                         members |= {events_member(w): events_bytes(f[w][row]) for w in windows}
                         key = sample_key(seq.name, frame)

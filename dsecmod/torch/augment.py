@@ -289,7 +289,7 @@ def geometric(clip: Clip, view: View, out_hw: tuple[int, int], flip: bool = Fals
     """The clip seen through `view` at `out_hw`, mirrored when `flip`, its event counts as uint8 levels; tracks
     leaving the output dropped. The events must be counts (their representation declares `counts`): a resampling
     that keeps their sum is what makes levels of them."""
-    representation_class(str(clip.meta.get("representation"))).require_counts("the models' inputs")
+    representation_class(clip.meta.representation).require_counts("the models' inputs")
     rgb = resample_rgb(clip.rgb, view, out_hw, flip)
     levels = {name: resample_events(e, view, out_hw, flip) for name, e in clip.event_counts.items()}
     boxes, keep = clip_boxes(transform_boxes(clip.boxes, view, out_hw, flip), out_hw)

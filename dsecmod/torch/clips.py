@@ -1,7 +1,7 @@
 """The clip records: `Clip`, what both datasets yield (the K frames of one sample as read: RGB, event counts),
 and `InputClip`, what resampling to the model input makes of it (`augment.geometric`: RGB and event levels at
 the input size). Both carry the objects as a track table (boxes per track and frame), built from the shard
-sample's labels.json / meta.json content. Two records, so that a reader of `event_counts` or `event_levels`
+sample's labels and meta (`shardformat.records`). Two records, so that a reader of `event_counts` or `event_levels`
 knows which it holds."""
 
 from __future__ import annotations
@@ -12,6 +12,8 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+
+from dsecmod.shardformat.records import ClipLabels, ClipMeta
 
 
 @dataclass(frozen=True)
@@ -27,7 +29,7 @@ class ClipBase:
     classes: tuple[str, ...]  # (n,) class names of the manifest's taxonomy
     track_ids: np.ndarray  # (n,) int64; -1 for a box without a track (then alone in its row)
     moving: np.ndarray  # (n, K) bool
-    meta: dict[str, Any]  # meta.json of the sample (sequence, frames, t_us, illumination, windows ...)
+    meta: ClipMeta  # the clip's frames' meta.json (sequence, frames, t_us, illumination, windows ...)
 
     @property
     def K(self) -> int:
@@ -60,27 +62,19 @@ class InputClip(ClipBase):
 
 
 def make_clip(
-    key: str, rgb: np.ndarray, event_counts: dict[str, np.ndarray], labels: dict[str, Any], meta: dict[str, Any]
+    key: str, rgb: np.ndarray, event_counts: dict[str, np.ndarray], labels: ClipLabels, meta: ClipMeta
 ) -> Clip:
-    """A Clip from its (K, H, W, 3) RGB, window tensors and the labels and meta of `export.sample.clip_labels` /
-    `clip_meta`."""
+    """A Clip from its (K, H, W, 3) RGB, window tensors and the labels and meta of `shardformat.sample.clip_labels`
+    / `sample_meta` (or of a shard's clip, `shardformat.reader.iter_clips`)."""
     k = len(rgb)
     rows: dict[object, int] = {}
     entries: list[tuple[int, int, list[float], str, int, bool]] = []  # row, frame, box, class, track, moving
     for frame in range(k):
-        for i, track in enumerate(labels["track_ids"][frame]):
+        here = labels.per_frame[frame]
+        for i, track in enumerate(here.track_ids.tolist()):
             row_key = track if track >= 0 else ("untracked", frame, i)
             row = rows.setdefault(row_key, len(rows))
-            entries.append(
-                (
-                    row,
-                    frame,
-                    labels["boxes"][frame][i],
-                    labels["classes"][frame][i],
-                    int(track),
-                    bool(labels["moving"][frame][i]),
-                )
-            )
+            entries.append((row, frame, here.boxes[i].tolist(), here.classes[i], int(track), bool(here.moving[i])))
     n = len(rows)
     boxes = np.full((n, k, 4), np.nan, np.float32)
     moving = np.zeros((n, k), bool)

@@ -87,7 +87,7 @@ class ModelInputs:
         channels = {e.shape[1] for e in resampled.event_levels.values()}
         if channels != {self.config.event_channels}:
             raise DsecmodError(
-                f"{clip.meta.get('representation')} windows of {sorted(channels)} channels, the model "
+                f"{clip.meta.representation} windows of {sorted(channels)} channels, the model "
                 f"takes event_channels = {self.config.event_channels}",
                 fix="set the model config's event_channels to the representation's channels",
             )

@@ -14,9 +14,9 @@ from torch.utils.data import Dataset
 
 from dsecmod.converted import ConvertedSequence
 from dsecmod.dsec.h5 import open_h5
-from dsecmod.export.sample import DEFAULT_CLIP, clip_labels, key_rows, sample_key, sample_meta
-from dsecmod.export.sources import labelled_sequences
 from dsecmod.labels.canonical import read_labels_or_empty
+from dsecmod.shardformat.sample import DEFAULT_CLIP, clip_labels, key_rows, sample_key, sample_meta
+from dsecmod.shardformat.sources import labelled_sequences
 from dsecmod.torch.clips import Clip, Transform, make_clip, sample_rng
 
 

@@ -12,8 +12,8 @@ import torch.distributed as dist
 from torch.utils.data import IterableDataset, get_worker_info
 
 from dsecmod.errors import DsecmodError
-from dsecmod.export.manifest import MANIFEST, ShardEntry, check_shard, load_manifest, shard_entries
-from dsecmod.export.sample import ClipArrays, iter_clips
+from dsecmod.shardformat.manifest import MANIFEST, ShardEntry, check_shard, load_manifest, shard_entries
+from dsecmod.shardformat.reader import ClipArrays, iter_clips
 from dsecmod.torch.clips import Clip, Transform, make_clip, sample_rng
 
 

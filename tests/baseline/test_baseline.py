@@ -10,9 +10,9 @@ import pytest
 
 from dsecmod.commands import main
 from dsecmod.evaluation.predictions import is_tubelets, read_predictions
-from dsecmod.export.manifest import load_manifest
 from dsecmod.model.checkpoint import load_checkpoint
 from dsecmod.model.registry import MODELS
+from dsecmod.shardformat.manifest import load_manifest
 
 TINY = """\
 model: {width: 8, head_channels: 16, input_size: [64, 64]}

@@ -17,13 +17,14 @@ import pytest
 from dsecmod.commands import main
 from dsecmod.converted import ConvertedSequence
 from dsecmod.errors import DsecmodError
-from dsecmod.export.manifest import TaxonomyRecord, load_manifest, shard_entries, verify_shards
-from dsecmod.export.sample import clip_labels, decode_frame, iter_clips, iter_frames, sample_meta
 from dsecmod.export.shards import ShardOptions, export_shards
-from dsecmod.export.tar import tar_members
 from dsecmod.labels.canonical import read_labels, read_labels_or_empty, write_labels
 from dsecmod.labels.taxonomy import load_taxonomy
-from tests.export.test_tar import members_by_tarfile
+from dsecmod.shardformat.manifest import TaxonomyRecord, load_manifest, shard_entries, verify_shards
+from dsecmod.shardformat.reader import FrameArrays, decode_frame, iter_clips, iter_frames
+from dsecmod.shardformat.sample import clip_labels, sample_meta
+from dsecmod.shardformat.tar import tar_members
+from tests.shardformat.test_tar import members_by_tarfile
 
 OPTIONS = ShardOptions(split="synthetic", shard_bytes=4_000_000)
 SPLIT_OF = {"synth_day": "train", "synth_night": "test"}  # annotations/splits/synthetic.yaml
@@ -42,7 +43,7 @@ def expected_keys(root: Path, clip: int, stride: int) -> dict[str, set[str]]:
     return keys
 
 
-def all_frames(out: Path) -> list[tuple[str, dict]]:
+def all_frames(out: Path) -> list[tuple[str, FrameArrays]]:
     """(key, decoded frame) of every frame sample of every shard, in shard order."""
     manifest = load_manifest(out)
     return [
@@ -70,7 +71,7 @@ def test_one_clip_per_labelled_key_frame_and_each_frame_once(shards: Path, conve
     assert {k: v.samples for k, v in manifest.splits.items()} == {k: len(v) for k, v in keys.items()}
     clips = all_clips(shards)
     for split, part in manifest.splits.items():
-        assert {c.key for c in clips if c.meta["split"] == split} == keys[split]
+        assert {c.key for c in clips if c.meta.split == split} == keys[split]
         assert sum(s.samples for s in part.shards) == part.samples and len(part.shards) > 1
     assert len(clips) == len({c.key for c in clips})
     assert manifest.sources["synth_night"].samples == len(keys["test"])
@@ -112,20 +113,20 @@ def test_frame_sample_holds_the_converted_frame(shards: Path, converted_root: Pa
     ]
     frame = decode_frame(members, manifest.sample)
     row = seq.row_of(5)
-    np.testing.assert_array_equal(frame["rgb"], seq.rgb(row))
+    np.testing.assert_array_equal(frame.rgb, seq.rgb(row))
     with seq.events() as f:
         for w in seq.window_names:
-            np.testing.assert_array_equal(frame["events"][w], f[w][row])
-    labels, meta = frame["labels"], frame["meta"]
-    assert meta["frame"] == 5 and meta["illumination"] == "day" and meta["t_us"] == int(seq.frames.t_us[row])
+            np.testing.assert_array_equal(frame.events[w], f[w][row])
+    labels, meta = frame.labels, frame.meta
+    assert meta.frame == 5 and meta.illumination == "day" and meta.t_us == int(seq.frames.t_us[row])
     here = table[table["frame"] == 5]
-    assert labels["track_ids"] == here["track_id"].tolist() and labels["moving"] == here["moving"].tolist()
-    np.testing.assert_allclose(labels["boxes"], np.stack([here[c] for c in ("x1", "y1", "x2", "y2")], 1), atol=0.006)
-    assert [load_taxonomy("dsec-mod").classes[i] for i in labels["class_ids"]] == labels["classes"]
+    assert labels.track_ids.tolist() == here["track_id"].tolist() and labels.moving.tolist() == here["moving"].tolist()
+    np.testing.assert_allclose(labels.boxes, np.stack([here[c] for c in ("x1", "y1", "x2", "y2")], 1), atol=0.006)
+    assert tuple(load_taxonomy("dsec-mod").classes[i] for i in labels.class_ids) == labels.classes
     clip = next(c for c in all_clips(shards) if c.key == "synth_day/000005")
     rows = np.array([seq.row_of(f) for f in (5, 6, 7)])
     assert clip.labels == clip_labels(table, seq.frames.frame[rows], "dsec-mod")
-    assert clip.meta == sample_meta(seq, "train", rows, seq.window_names) and clip.meta["frames"] == [5, 6, 7]
+    assert clip.meta == sample_meta(seq, "train", rows, seq.window_names) and clip.meta.frames == (5, 6, 7)
     assert clip.rgb.shape == (3, 480, 640, 3) and not clip.rgb.flags.writeable
 
 
@@ -215,7 +216,7 @@ def test_frames_without_boxes_are_samples_and_unlabelled_sequences_are_not(
     assert report.samples == {"test": len(keys["test"])} and report.manifest is not None
     assert report.manifest.unlabelled == ("synth_day",)
     first = all_clips(tmp_path / "out")[0]
-    assert first.key == "synth_night/000000" and first.labels["boxes"] == [[], [], []]
+    assert first.key == "synth_night/000000" and [f.boxes.tolist() for f in first.labels.per_frame] == [[], [], []]
 
 
 @pytest.mark.parametrize("image_format", ["png", "jpg", "npy"])
@@ -228,7 +229,7 @@ def test_other_image_formats(converted_root: Path, tmp_path: Path, image_format:
     assert report.manifest is not None and report.manifest.sample["rgb"]["format"] == image_format
     seq = ConvertedSequence.open(converted_root / "synth_night")
     frames = dict(all_frames(tmp_path))
-    rgb = frames["synth_night/000001"]["rgb"]
+    rgb = frames["synth_night/000001"].rgb
     if image_format == "jpg":
         assert np.abs(rgb.astype(int) - seq.rgb(1)).mean() < 3
     else:

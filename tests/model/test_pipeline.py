@@ -39,9 +39,7 @@ def test_converted_clips_train_and_decode(converted_root: Path, tiny: ModelConfi
     for item, found in zip(items, tubelets):
         clip = dataset.clip_at(item)
         original = tubelets_to_original(found, to_frame, (480, 640))
-        table = tubelet_records(
-            original, clip.meta["sequence"], int(clip.meta["frames"][0]), load_taxonomy(tiny.taxonomy).classes
-        )
+        table = tubelet_records(original, clip.meta.sequence, clip.meta.frames[0], load_taxonomy(tiny.taxonomy).classes)
         check_predictions(table)
         assert (
             len(table) == 10 and (table["boxes"][..., 0::2] <= 639).all() and (table["boxes"][..., 1::2] <= 479).all()

@@ -10,6 +10,7 @@ import pytest
 
 from dsecmod.errors import DsecmodError
 from dsecmod.model.inputs import EVENT_LEVEL_STEPS, EVENT_LEVELS, quantise_events
+from dsecmod.shardformat.records import ClipLabels, ClipMeta, ClipWindows, FrameLabels
 from dsecmod.torch.augment import (
     AugmentConfig,
     View,
@@ -41,7 +42,32 @@ def drawn_clip() -> Clip:
     labels["boxes"][0].append([500.0, 50.0, 560.0, 90.0])
     for name, value in (("classes", "pedestrian"), ("track_ids", 9), ("moving", 0)):
         labels[name][0] = labels[name][0] + [value]
-    return make_clip("s/000000", rgb, events, labels, {"frames": [0, 1, 2], "representation": "polarity_histogram"})
+    per_frame = [
+        FrameLabels.of(
+            labels["boxes"][k],
+            labels["classes"][k],
+            [0] * len(labels["classes"][k]),
+            labels["track_ids"][k],
+            labels["moving"][k],
+        )
+        for k in range(3)
+    ]
+    times = (0, 50_000, 100_000)
+    window = ClipWindows(times, times, (0, 0, 0))
+    meta = ClipMeta(
+        "s",
+        "train",
+        "day",
+        0,
+        (0, 1, 2),
+        times,
+        times,
+        times,
+        {w: window for w in events},
+        "rectified",
+        "polarity_histogram",
+    )
+    return make_clip("s/000000", rgb, events, ClipLabels.of([0, 1, 2], per_frame), meta)
 
 
 def assert_box_covers_drawing(clip: InputClip, rgb: bool) -> None:
@@ -106,7 +132,7 @@ def test_clips_of_other_than_counts_are_refused_before_resampling() -> None:
     voxels = replace(
         clip,
         event_counts={w: e.astype(np.float32) for w, e in clip.event_counts.items()},
-        meta={**clip.meta, "representation": "voxel_grid"},
+        meta=replace(clip.meta, representation="voxel_grid"),
     )
     with pytest.raises(DsecmodError, match="voxel_grid tensors are not"):
         resize(voxels, (240, 320))

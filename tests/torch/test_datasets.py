@@ -3,7 +3,6 @@ converted dataset equals the shards, bad input is a DsecmodError."""
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
@@ -11,8 +10,8 @@ import pytest
 from torch.utils.data import DataLoader
 
 from dsecmod.errors import DsecmodError
-from dsecmod.export.manifest import load_manifest
-from dsecmod.export.sample import iter_clips
+from dsecmod.shardformat.manifest import load_manifest
+from dsecmod.shardformat.reader import iter_clips
 from dsecmod.torch.clips import Clip
 from dsecmod.torch.converted import ConvertedClips
 from dsecmod.torch.shards import ShardDataset
@@ -80,7 +79,7 @@ def test_converted_clips_equal_the_shards(shards: Path, converted_root: Path) ->
         np.testing.assert_array_equal(a.boxes, b.boxes)
         np.testing.assert_array_equal(a.track_ids, b.track_ids)
         np.testing.assert_array_equal(a.moving, b.moving)
-        assert a.classes == b.classes and json.loads(json.dumps(a.meta)) == b.meta
+        assert a.classes == b.classes and a.meta == b.meta
     test_part = ConvertedClips(converted_root, "synthetic", part="test")
     assert {test_part[i].key.partition("/")[0] for i in range(len(test_part))} == {"synth_night"}
 
@@ -93,7 +92,7 @@ def test_clip_tracks_follow_labels(converted_root: Path) -> None:
 
     seq = ConvertedSequence.open(converted_root / "synth_day")
     table, _ = read_labels_or_empty(seq.folder)
-    for k, frame in enumerate(clip.meta["frames"]):
+    for k, frame in enumerate(clip.meta.frames):
         rows = table[table["frame"] == frame]
         assert int(clip.present[:, k].sum()) == len(rows)
         for r in rows:

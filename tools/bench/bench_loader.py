@@ -28,12 +28,14 @@ from timing import best
 from torch.utils.data import DataLoader
 
 from dsecmod.convert import ConvertConfig, convert
-from dsecmod.export.manifest import load_manifest, shard_entries
-from dsecmod.export.sample import iter_clips
 from dsecmod.export.shards import ShardOptions, export_shards
 from dsecmod.model.config import ModelConfig, load_model_config
 from dsecmod.model.inputs import InputNormalisation, InputTransform, normalise_events, normalise_rgb
 from dsecmod.model.targets import encode_targets
+from dsecmod.shardformat.images import IMAGE_FORMATS
+from dsecmod.shardformat.manifest import load_manifest, shard_entries
+from dsecmod.shardformat.reader import iter_clips
+from dsecmod.shardformat.records import ClipLabels, ClipMeta, FrameLabels, FrameMeta
 from dsecmod.synth.generate import SynthConfig, synthesize
 from dsecmod.torch.augment import AugmentConfig, geometric, jitter_rgb, random_view, resample_events, resample_rgb
 from dsecmod.torch.clips import Clip, make_clip
@@ -58,16 +60,17 @@ def naive_clips(paths: list[str], layout: dict) -> Iterator[Clip]:
         }
         recent = (recent + [(sample["__key__"], rgb, events, sample["labels.json"], sample["meta.json"])])[-k:]
         if len(recent) == k and recent[0][4]["clip"]:
-            labels = {
-                "frames": [m["frame"] for *_, m in recent],
-                **{n: [f[3][n] for f in recent] for n in ("boxes", "classes", "class_ids", "track_ids", "moving")},
-            }
+            metas = [FrameMeta.from_dict(m) for *_, m in recent]
+            labels = ClipLabels.of(
+                [m.frame for m in metas],
+                [FrameLabels.from_dict(f[3]) for f in recent],
+            )
             yield make_clip(
                 recent[0][0],
                 np.stack([f[1] for f in recent]),
                 {w: np.stack([f[2][w] for f in recent]) for w in events},
                 labels,
-                recent[0][4],
+                ClipMeta.of(metas),
             )
 
 
@@ -158,7 +161,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--seconds", type=float, default=12.0)  # ~230 clips: an epoch long enough that the workers'
     # restart at each epoch (~0.2 s until the first batch) weighs little, as in training
-    parser.add_argument("--image-format", choices=("blosc2", "png", "jpg", "npy"), default="blosc2")
+    parser.add_argument("--image-format", choices=IMAGE_FORMATS, default=IMAGE_FORMATS[0])
     parser.add_argument("--epochs", type=int, default=4)
     parser.add_argument("--batch", type=int, default=8)
     args = parser.parse_args()

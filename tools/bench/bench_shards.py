@@ -1,6 +1,6 @@
 """Shard size, writing and reading, on a synthetic day and a synthetic night sequence: `dsecmod export shards`, then
 the same shards read by plain `tarfile` (bytes only: the floor), by `webdataset` (bytes only), and by
-`dsecmod.export.sample.iter_clips` (every clip decoded: each frame once, clips as views), with the ratios.
+`dsecmod.shardformat.reader.iter_clips` (every clip decoded: each frame once, clips as views), with the ratios.
 
 Bytes per clip are the shards' bytes over their clips (at stride 1, about one frame's samples a clip), against the
 raw bytes a K = 3 clip holds (3 x (640x480 RGB + three 2x480x640 uint8 windows) = 8.29 MB). Page cache warm.
@@ -19,9 +19,10 @@ import numpy as np
 from timing import best
 
 from dsecmod.convert import ConvertConfig, convert
-from dsecmod.export.manifest import load_manifest, shard_entries
-from dsecmod.export.sample import RGB_SHAPE, iter_clips
 from dsecmod.export.shards import ShardOptions, export_shards
+from dsecmod.shardformat.images import IMAGE_FORMATS, RGB_SHAPE
+from dsecmod.shardformat.manifest import load_manifest, shard_entries
+from dsecmod.shardformat.reader import iter_clips
 from dsecmod.synth.generate import SynthConfig, synthesize
 
 
@@ -48,7 +49,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--seconds", type=float, default=2.0)
     parser.add_argument("--shard-size", type=float, default=256.0, help="MB")
-    parser.add_argument("--image-format", choices=("blosc2", "png", "jpg", "npy"), default="blosc2")
+    parser.add_argument("--image-format", choices=IMAGE_FORMATS, default=IMAGE_FORMATS[0])
     args = parser.parse_args()
     for illumination in ("day", "night"):
         with tempfile.TemporaryDirectory() as tmp:

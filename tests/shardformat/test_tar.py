@@ -10,8 +10,8 @@ from pathlib import Path
 import pytest
 
 from dsecmod.errors import DsecmodError
-from dsecmod.export.sample import iter_frames
-from dsecmod.export.tar import BLOCK, tar_members
+from dsecmod.shardformat.reader import iter_frames
+from dsecmod.shardformat.tar import BLOCK, tar_members
 
 LONG = "sequence_with_a_rather_long_name_" * 4 + "/000001.rgb.png"  # 150 characters: past ustar's 100
 

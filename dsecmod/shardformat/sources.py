@@ -1,4 +1,5 @@
-"""What both exports take: the labelled converted sequences under a root, each with its split part."""
+"""What both exports and `ConvertedClips` take: the labelled converted sequences under a root, each with its split
+part, named so that they make valid WebDataset keys."""
 
 from __future__ import annotations
 
@@ -15,6 +16,8 @@ SAFE_NAME = re.compile(r"^[A-Za-z0-9_-]+$")  # no dot: WebDataset splits key and
 
 @dataclass(frozen=True)
 class Labelled:
+    """The labelled converted sequences under a root, their split parts, and the unlabelled ones left out."""
+
     sequences: list[ConvertedSequence]  # labelled, by name
     parts: dict[str, str]  # sequence -> split part
     unlabelled: list[str]  # converted sequences without labels.csv, left out

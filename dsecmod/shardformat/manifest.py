@@ -1,5 +1,6 @@
 """index.json, the manifest of an export, and its one schema (`Manifest`): per split its shards (samples, bytes,
-sha256), the config hash, the taxonomy, the source sequences and the sample layout. Written last, so its presence means the export finished;
+sha256), the config hash, the taxonomy, the source sequences and the sample layout. Written last by `export shards`,
+so its presence means the export finished; read by the torch datasets, `export verify` and the baselines.
 `load_manifest` and `verify_shards` turn a bad manifest or a damaged shard into an error naming the file."""
 
 from __future__ import annotations
@@ -55,6 +56,8 @@ class SourceRecord:
 
 @dataclass(frozen=True)
 class TaxonomyRecord:
+    """The export's taxonomy: its name and classes."""
+
     name: str
     classes: tuple[str, ...]  # class ids are positions here
 
@@ -89,6 +92,7 @@ class ShardEntry:
 
 
 def write_manifest(out: Path, manifest: Manifest) -> None:
+    """Write `out`/index.json atomically: the format, its version and the manifest, indented, keys sorted."""
     content = {"format": FORMAT, "format_version": FORMAT_VERSION, **asdict(manifest)}
     write_bytes_atomic(out / MANIFEST, (json.dumps(content, indent=1, sort_keys=True) + "\n").encode())
 
@@ -126,6 +130,7 @@ def shard_entries(out: str | Path, manifest: Manifest) -> list[ShardEntry]:
 
 
 def file_sha256(path: Path) -> str:
+    """The sha256 hex digest of a file, read in 4 MiB chunks."""
     sha = hashlib.sha256()
     with path.open("rb") as f:
         while chunk := f.read(1 << 22):
