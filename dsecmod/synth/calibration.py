@@ -10,6 +10,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from dsecmod.dsec.calibration import Calibration, calibration_from_dict
+from dsecmod.synth.linalg import matmul
 
 
 def _rotation(rx_deg: float, ry_deg: float, rz_deg: float) -> NDArray[np.float64]:
@@ -59,7 +60,7 @@ def synthetic_calibration() -> Calibration:
     T_10 = _transform(_rotation(-0.17, 1.31, -0.56), [-0.0442, 0.0006, -0.0121])
     T_21 = _transform(_rotation(-0.36, -0.02, 0.98), [-0.5095, -0.0021, 0.0052])
     T_32 = _transform(_rotation(0.95, -0.20, 0.20), [-0.0453, -0.0011, 0.0137])
-    T_30 = T_32 @ T_21 @ T_10
+    T_30 = matmul(matmul(T_32, T_21), T_10)
     R0, R3, P0, Q03 = _rectify_pair(K0, D0, K3, D3, event_size, T_30)
     R1, R2, P1, Q12 = _rectify_pair(K1, D1, K2, D2, rgb_size, T_21)
 

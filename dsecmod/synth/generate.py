@@ -31,6 +31,7 @@ from dsecmod.files import output_folder
 from dsecmod.labels.canonical import LabelsMeta, empty_labels, write_labels
 from dsecmod.synth.calibration import synthetic_calibration
 from dsecmod.synth.dvs import PixelState, assemble_step, dvs_step
+from dsecmod.synth.linalg import matmul
 from dsecmod.synth.render import StreetRenderer, View
 from dsecmod.synth.sensor import GAMMA_LUT, expose
 from dsecmod.synth.textures import Texture, facade_texture, ground_texture, road_user_texture, sky_texture
@@ -224,8 +225,8 @@ class _Cameras:
         self.K_rgb = rect1.K
         self.rgb_size = (rect1.width, rect1.height)
         # camRect0 -> camRect1: X_r1 = R_rect1 (R_10 R_rect0^T X_r0 + t_10)
-        self.R_10 = calib.R_rect1 @ calib.R_10 @ calib.R_rect0.T
-        self.t_10 = calib.R_rect1 @ calib.T_10[:3, 3]
+        self.R_10 = matmul(matmul(calib.R_rect1, calib.R_10), calib.R_rect0.T)
+        self.t_10 = matmul(calib.R_rect1, calib.T_10[:3, 3])
 
     def event_view(self, ego: EgoTrajectory, t_s: float, with_margin: bool) -> View:
         R, t = ego.pose(t_s)
@@ -234,7 +235,7 @@ class _Cameras:
 
     def rgb_view(self, ego: EgoTrajectory, t_s: float) -> View:
         R, t = ego.pose(t_s)
-        return View(self.K_rgb, *self.rgb_size, self.R_10 @ R, self.R_10 @ t + self.t_10)
+        return View(self.K_rgb, *self.rgb_size, matmul(self.R_10, R), matmul(self.R_10, t) + self.t_10)
 
     def sensor_image(self, rectified_with_margin: np.ndarray) -> np.ndarray:
         """What the raw (distorted) sensor sees: pixel (x, y) looks where rectify_map[y, x] points."""
@@ -348,7 +349,7 @@ def _frame_timing(
 
 def _mean_radiance(rgb: StreetRenderer, cameras: _Cameras, ego: EgoTrajectory, t_s: float) -> float:
     view = cameras.rgb_view(ego, t_s)
-    small = View(np.diag([0.125, 0.125, 1.0]) @ view.K, view.width // 8, view.height // 8, view.R, view.t)
+    small = View(matmul(np.diag([0.125, 0.125, 1.0]), view.K), view.width // 8, view.height // 8, view.R, view.t)
     return float(rgb.render(small, t_s).mean())
 
 
@@ -415,7 +416,7 @@ def _exposed_radiance(
         view = cameras.rgb_view(ego, t_s)
         # pixel centres: x_half = (x + 0.5) / 2 - 0.5
         scale = np.array([[0.5, 0, -0.25], [0, 0.5, -0.25], [0, 0, 1.0]])
-        half += rgb.render(View(scale @ view.K, w // 2, h // 2, view.R, view.t), t_s)
+        half += rgb.render(View(matmul(scale, view.K), w // 2, h // 2, view.R, view.t), t_s)
     half *= np.float32(1.0 / n_sub)
     return cv2.resize(half, (w, h), interpolation=cv2.INTER_LINEAR)
 

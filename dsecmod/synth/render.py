@@ -16,6 +16,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from dsecmod.synth.linalg import matmul
 from dsecmod.synth.textures import LUMA, Texture, mip_levels
 from dsecmod.synth.world import STREET_HALF_WIDTH_M, EgoTrajectory, RoadUser
 
@@ -36,13 +37,13 @@ class View:
 
     @property
     def centre(self) -> NDArray[np.float64]:
-        return -self.R.T @ self.t
+        return -matmul(self.R.T, self.t)
 
     def project(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Pixel coordinates (N, 2) and depths (N,) of world points (N, 3)."""
-        cam = points @ self.R.T + self.t
+        cam = matmul(points, self.R.T) + self.t
         depth = cam[:, 2]
-        pix = cam @ self.K.T
+        pix = matmul(cam, self.K.T)
         return pix[:, :2] / pix[:, 2:3], depth
 
 
@@ -51,7 +52,8 @@ def plane_homography(
 ) -> NDArray[np.float64]:
     """Homography from texel (col, row) to pixels, texel centres at corner + (col+.5) col_step + (row+.5) row_step."""
     origin = corner + 0.5 * (col_step + row_step)
-    return view.K @ np.column_stack([view.R @ col_step, view.R @ row_step, view.R @ origin + view.t])
+    columns = [matmul(view.R, col_step), matmul(view.R, row_step), matmul(view.R, origin) + view.t]
+    return matmul(view.K, np.column_stack(columns))
 
 
 @dataclass
@@ -100,8 +102,9 @@ class PlanarLayer:
                 continue  # the band lies outside the image
             if x1 - x0 > 0.6 * view.width:  # wide: warp straight into the canvas rows (a contiguous view)
                 x0, x1 = 0, view.width
-            H = np.array([[1.0, 0, -x0], [0, 1.0, -y0], [0, 0, 1.0]]) @ plane_homography(
-                view, corner, col_step, row_step
+            H = matmul(
+                np.array([[1.0, 0, -x0], [0, 1.0, -y0], [0, 0, 1.0]]),
+                plane_homography(view, corner, col_step, row_step),
             )
             if x1 - x0 == view.width:
                 cv2.warpPerspective(
@@ -190,7 +193,7 @@ class StreetRenderer:
 
     def _radiance(self, tex: Texture, illumination: float, nan_outside: bool = False) -> np.ndarray:
         rgb = tex.baked(illumination)
-        out = rgb @ LUMA if self.mode == "gray" else rgb
+        out = matmul(rgb, LUMA) if self.mode == "gray" else rgb
         out = np.ascontiguousarray(out, dtype=np.float32)
         if nan_outside:
             out[tex.alpha < 0.5] = np.nan
@@ -278,8 +281,9 @@ class StreetRenderer:
             corner = user.corners(time_s, self.ego)[0]
             col_step = np.array([user.width_m / w, 0.0, 0.0])
             row_step = np.array([0.0, user.height_m / h, 0.0])
-            H = np.array([[1.0, 0, -x0], [0, 1.0, -y0], [0, 0, 1.0]]) @ plane_homography(
-                view, corner, col_step, row_step
+            H = matmul(
+                np.array([[1.0, 0, -x0], [0, 1.0, -y0], [0, 0, 1.0]]),
+                plane_homography(view, corner, col_step, row_step),
             )
             patch = cv2.warpPerspective(
                 tex, H, (x1 - x0, y1 - y0), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0

@@ -12,6 +12,8 @@ from typing import Any, cast
 import numpy as np
 from numpy.typing import NDArray
 
+from dsecmod.synth.linalg import matmul
+
 CAMERA_HEIGHT_M = 1.35
 EGO_LANE_X = 1.75
 STREET_HALF_WIDTH_M = 12.0  # facades stand at X = +-12 m
@@ -170,12 +172,12 @@ class EgoTrajectory:
         ry = np.array([[cy, 0, -sy], [0, 1, 0], [sy, 0, cy]], np.float64)
         rx = np.array([[1, 0, 0], [0, cp, -sp], [0, sp, cp]], np.float64)
         rz = np.array([[cr, -sr, 0], [sr, cr, 0], [0, 0, 1]], np.float64)
-        return rz @ rx @ ry
+        return matmul(matmul(rz, rx), ry)
 
     def pose(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """(R, t) with X_cam = R X_world + t for camRect0."""
         rotation = self.rotation(t)
-        return rotation, -rotation @ self.position(t)
+        return rotation, -matmul(rotation, self.position(t))
 
     @property
     def max_z(self) -> float:
