@@ -9,6 +9,7 @@ matrices are small (3x3, 4x4, an N x 3 point list, an RGB image against 3 weight
 from __future__ import annotations
 
 from collections.abc import Iterator
+from typing import cast
 
 import numpy as np
 
@@ -26,4 +27,4 @@ def matmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     total = next(terms)
     for term in terms:
         total = total + term
-    return total
+    return cast(np.ndarray, total)
