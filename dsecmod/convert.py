@@ -11,8 +11,6 @@ Segments run inline, on a local process pool (`--workers N`) or as Ray tasks (`-
 
 from __future__ import annotations
 
-import hashlib
-import json
 import os
 import re
 import shutil
@@ -39,6 +37,7 @@ from dsecmod.converted import (
     rgb_name,
 )
 from dsecmod.dsec.h5 import blosc_zstd, open_h5
+from dsecmod.dsec.illumination import sequence_illumination
 from dsecmod.dsec.images import read_bgr, write_bgr_png
 from dsecmod.dsec.sequence import EVENT_HEIGHT, EVENT_WIDTH, RGB_HEIGHT, RGB_WIDTH, Sequence, odd_image_sizes
 from dsecmod.errors import DsecmodError, one_of
@@ -57,14 +56,14 @@ from dsecmod.files import (
 from dsecmod.geometry.align import EventRectifier, RgbAligner
 from dsecmod.geometry.boxes import rectified_to_distorted_boxes
 from dsecmod.geometry.homography import rgb_to_event_homography
-from dsecmod.geometry.targets import INTERPOLATION_NAMES, TARGETS, Interpolation, Target
-from dsecmod.labels.canonical import RECTIFIED_EVENT_FRAME, LabelsMeta, read_labels, write_labels
-from dsecmod.labels.illumination import sequence_illumination
+from dsecmod.geometry.targets import INTERPOLATION_NAMES, TARGET_FRAME_SPACES, TARGETS, Interpolation, Target
+from dsecmod.labels.canonical import LabelsMeta, read_labels, write_labels
+from dsecmod.protocol import LABEL_FILES, LABELS_CSV, config_hash, run_key
 
 DEFAULT_SEGMENT_FRAMES = 8
 SEGMENTS_DIR = "segments"
 RUN_KEY_FILE = "run_key"
-FINAL_NAMES = frozenset({META_FILE, FRAMES_FILE, EVENTS_FILE, RGB_DIR, "labels.csv", "labels.yaml"})
+FINAL_NAMES = frozenset({META_FILE, FRAMES_FILE, EVENTS_FILE, RGB_DIR, *LABEL_FILES})
 PARTIAL_NAMES = FINAL_NAMES | {SEGMENTS_DIR, RUN_KEY_FILE}
 SUBFOLDER_FILES = {RGB_DIR: re.compile(r"\d{6}\.png(\.tmp)?"), SEGMENTS_DIR: re.compile(r"\d{6}\.h5(\.tmp)?")}
 INTERPOLATION_CHOICES: tuple[Interpolation | Literal["auto"], ...] = ("auto", *INTERPOLATION_NAMES)
@@ -140,7 +139,7 @@ class ConvertConfig:
 
     @property
     def hash(self) -> str:
-        return hashlib.sha256(json.dumps(self.to_dict(), sort_keys=True).encode()).hexdigest()[:16]
+        return config_hash(self.to_dict())
 
 
 @dataclass(frozen=True)
@@ -159,8 +158,7 @@ class Plan:
     @property
     def run_key(self) -> str:
         """Config, source files and frame range: a finished or partial output with another key is redone."""
-        text = f"{self.config.hash}|{self.source_fingerprint}|{self.frames[0]}:{self.frames[-1]}:{len(self.frames)}"
-        return hashlib.sha256(text.encode()).hexdigest()[:16]
+        return run_key(self.config.hash, self.source_fingerprint, (self.frames[0], self.frames[-1], len(self.frames)))
 
     @property
     def partial(self) -> Path:
@@ -243,7 +241,7 @@ def sequence_labels(labels: Path, sequence: str) -> Path:
     import` writes) the sequence's own."""
     if not labels.is_dir():
         return labels
-    path = labels / sequence / "labels.csv"
+    path = labels / sequence / LABELS_CSV
     if not path.is_file():
         raise DsecmodError(
             f"the labels folder has no labels for {sequence} ({sequence}/labels.csv)",
@@ -278,7 +276,7 @@ def source_fingerprint(seq: Sequence, labels: Path | None) -> str:
     files = [seq.find(k) for k in ("events", "rectify_map", "timestamps", "exposure", "calibration")] + [labels]
     parts = [f"{f.name}:{f.stat().st_size}:{f.stat().st_mtime_ns}" for f in files if f is not None]
     parts.append(f"images:{len(seq.image_paths)}")
-    return hashlib.sha256("|".join(parts).encode()).hexdigest()[:16]
+    return run_key(*parts)
 
 
 @cache
@@ -547,21 +545,25 @@ def _carry_labels(plan: Plan, seq: Sequence) -> None:
         return
     table, meta = read_labels(plan.labels)
     table = table[np.isin(table["frame"], plan.frames)]
-    frame_space = RECTIFIED_EVENT_FRAME
     if plan.config.target == "distorted":
         boxes = np.stack([table["x1"], table["y1"], table["x2"], table["y2"]], axis=1).astype(np.float64)
         moved, valid = rectified_to_distorted_boxes(boxes, seq.calibration)
         table = table[valid]
         for k, col in enumerate(("x1", "y1", "x2", "y2")):
             table[col] = moved[valid, k]
-        frame_space = "distorted-event-640x480"
     source = meta.source if meta else str(plan.labels)
     n_frames = seq.frame_timing.n_frames
     taxonomy = meta.taxonomy if meta else LabelsMeta.taxonomy  # the labels' own: the release's is `moving`
     write_labels(
         plan.partial,
         table,
-        LabelsMeta(sequence=plan.name, source=source, taxonomy=taxonomy, frame_space=frame_space, n_frames=n_frames),
+        LabelsMeta(
+            sequence=plan.name,
+            source=source,
+            taxonomy=taxonomy,
+            frame_space=TARGET_FRAME_SPACES[plan.config.target],
+            n_frames=n_frames,
+        ),
     )
 
 

@@ -19,6 +19,7 @@ from dsecmod.commands.arguments import deprecated_alias
 from dsecmod.errors import DsecmodError
 from dsecmod.labels.formats import LABEL_FORMATS, label_format, readable, writable
 from dsecmod.labels.taxonomy import taxonomy_names
+from dsecmod.protocol import LABELS_CSV
 
 if TYPE_CHECKING:
     from dsecmod.labels.check import Finding
@@ -281,7 +282,7 @@ def _motion(args: argparse.Namespace) -> int:
     name = next(iter(pair(sets, {seq.name: seq}, args.sequence)))
     label_set = sets[name]
     given = Path(args.labels).resolve()
-    if (Path(args.out) / name / "labels.csv").resolve() in (given, given / "labels.csv", given / name / "labels.csv"):
+    if (Path(args.out) / name / LABELS_CSV).resolve() in (given, given / LABELS_CSV, given / name / LABELS_CSV):
         raise DsecmodError(
             "--out holds the LABELS given: labels motion never replaces its input",
             args.out,

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import time
 
-from dsecmod.labels.illumination import ILLUMINATIONS
+from dsecmod.protocol import ILLUMINATIONS
 
 SUMMARY = "write a synthetic DSEC sequence with ground-truth labels"
 DESCRIPTION = """\

@@ -24,6 +24,7 @@ from urllib3.util.retry import Retry
 from dsecmod import __version__
 from dsecmod.errors import DsecmodError
 from dsecmod.files import WRITE_FIX, crash_point, write_bytes_atomic
+from dsecmod.protocol import file_digest
 
 TIMEOUT_S = (15.0, 60.0)  # connect, read (between bytes)
 RETRIES = 5  # per request (urllib3), and per file for connections cut mid-body (ours, from the last byte)
@@ -168,11 +169,7 @@ def fetch(
     if not have:
         part.unlink(missing_ok=True)
         write_bytes_atomic(_state_path(part), json.dumps(asdict(remote)).encode())
-    digest = hashlib.sha256()
-    if have:
-        with part.open("rb") as file:
-            while block := file.read(CHUNK):
-                digest.update(block)
+    digest = file_digest(part) if have else hashlib.sha256()
     stalled = 0  # tries in a row that brought no byte
     while have < remote.size or not part.exists():
         headers = (

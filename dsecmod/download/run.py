@@ -9,7 +9,6 @@ checked before any byte is fetched. A zip is unpacked as soon as it is whole (`u
 
 from __future__ import annotations
 
-import hashlib
 import shutil
 import threading
 import time
@@ -29,6 +28,7 @@ from dsecmod.download.unpack import unpack, unpacked_size
 from dsecmod.dsec.download_record import COMPLETE, MANIFEST, PLACING, FetchedFile, SequenceManifest, load_manifest
 from dsecmod.errors import DsecmodError
 from dsecmod.files import output_folder, output_lock
+from dsecmod.protocol import file_sha256
 
 TRANSFERS = "download"  # the folder of a sequence's transfers
 SPACE_MARGIN = 1.02  # free space asked for beyond the estimate (file system overhead)
@@ -271,7 +271,7 @@ def _run_job(
     if not job.target.is_file():  # a zip kept from a run killed while it was unpacked is whole already
         sha256 = fetch(session, job.remote, job.target, progress, options.allow_restart)
     else:
-        sha256 = _sha256(job.target)
+        sha256 = file_sha256(job.target)
         progress(job.remote.size - job.have)
     if job.target.stat().st_size != job.remote.size:
         size = job.target.stat().st_size
@@ -306,14 +306,6 @@ def _run_job(
         outputs = [job.file.target]
     record(COMPLETE, outputs)
     return time.perf_counter() - started
-
-
-def _sha256(path: Path) -> str:
-    digest = hashlib.sha256()
-    with path.open("rb") as file:
-        while block := file.read(1 << 20):
-            digest.update(block)
-    return digest.hexdigest()
 
 
 def _tidy(folder: Path) -> None:

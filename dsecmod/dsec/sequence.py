@@ -20,6 +20,7 @@ from dsecmod.dsec.frames import FrameTiming, read_frame_timing
 from dsecmod.dsec.images import png_dimensions, read_rgb
 from dsecmod.dsec.rectify import RectifyMap
 from dsecmod.errors import DsecmodError
+from dsecmod.protocol import LABELS_CSV
 
 EVENT_WIDTH, EVENT_HEIGHT = 640, 480
 RGB_WIDTH, RGB_HEIGHT = 1440, 1080
@@ -42,7 +43,7 @@ CANDIDATES: dict[str, tuple[str, ...]] = {
         "exposure_timestamps.txt",
     ),
     "calibration": ("calibration/cam_to_cam.yaml", "{name}_calibration/cam_to_cam.yaml", "cam_to_cam.yaml"),
-    "labels": ("labels.csv",),
+    "labels": (LABELS_CSV,),
 }
 LAYOUT_FIX = (
     "point at a DSEC sequence folder (events/left/events.h5, images/left/rectified/, images/timestamps.txt, "

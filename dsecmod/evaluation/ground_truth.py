@@ -5,10 +5,11 @@ from __future__ import annotations
 from pathlib import Path
 
 from dsecmod.converted import META_FILE, ConvertedSequence
+from dsecmod.dsec.illumination import sequence_illumination
 from dsecmod.errors import DsecmodError
 from dsecmod.labels.collection import LabelSet
-from dsecmod.labels.illumination import sequence_illumination
 from dsecmod.labels.split import load_split
+from dsecmod.protocol import LABELS_CSV
 
 
 def split_part(sets: dict[str, LabelSet], part: str, split_file: str, gt: str | Path) -> dict[str, LabelSet]:
@@ -47,7 +48,7 @@ def _folder(gt: Path, name: str) -> Path:
     """The folder of sequence `name`'s labels.csv under LABELS (see load_label_sets)."""
     if gt.is_file():
         return gt.parent
-    return gt if (gt / "labels.csv").is_file() else gt / name
+    return gt if (gt / LABELS_CSV).is_file() else gt / name
 
 
 def _illumination(name: str, folder: Path) -> str | None:

@@ -28,8 +28,8 @@ from dsecmod.evaluation.predictions import AGNOSTIC_CLASS, PREDICTIONS_FIX, chec
 from dsecmod.evaluation.tubes import TubeRules, build_tubes, ground_truth_tubes
 from dsecmod.evaluation.video_ap import match_tubes, nms_tubes
 from dsecmod.labels.collection import LabelSet
-from dsecmod.labels.illumination import ILLUMINATIONS
 from dsecmod.labels.taxonomy import load_taxonomy
+from dsecmod.protocol import ILLUMINATIONS
 
 VIDEO_IOUS = (0.2, 0.5)
 VIDEO_RANGE = tuple(round(0.5 + 0.05 * i, 2) for i in range(10))  # 0.5:0.95, averaged as ACT's videoAP_all

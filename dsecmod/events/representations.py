@@ -20,6 +20,7 @@ import numpy as np
 
 from dsecmod.errors import DsecmodError
 from dsecmod.jit import njit
+from dsecmod.registry import Registry
 
 NO_EVENT = np.iinfo(np.int64).min
 """Last-event time of a pixel that has none (time surface)."""
@@ -536,16 +537,14 @@ class RenetImage(Representation):
         return renet_image(x, y, p, height, width, self.step)
 
 
-REPRESENTATIONS: dict[str, type[Representation]] = {
-    r.name: r for r in (PolarityHistogram, VoxelGrid, TimeSurface, RenetImage)
-}
-"""Every representation by name; a new one is a `Representation` subclass added here."""
+REPRESENTATIONS: Registry[type[Representation]] = Registry("representation")
+"""Every representation by name; a new one is a `Representation` subclass registered here."""
+for _rep in (PolarityHistogram, VoxelGrid, TimeSurface, RenetImage):  # each under the name it declares
+    REPRESENTATIONS.register(_rep.name, _rep)
 
 
 def representation_class(name: str) -> type[Representation]:
     """The representation called `name`; an unknown name is a DsecmodError listing the known ones."""
-    if name not in REPRESENTATIONS:
-        raise DsecmodError(f"unknown representation '{name}'", fix=f"use one of {', '.join(REPRESENTATIONS)}")
     return REPRESENTATIONS[name]
 
 

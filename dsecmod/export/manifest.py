@@ -4,7 +4,6 @@ sha256), the config hash, the taxonomy, the source sequences and the sample layo
 
 from __future__ import annotations
 
-import hashlib
 import json
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
@@ -12,6 +11,7 @@ from typing import Any
 
 from dsecmod.errors import DsecmodError
 from dsecmod.files import read_input_bytes, write_bytes_atomic
+from dsecmod.protocol import file_sha256
 from dsecmod.records import RecordError, record_from_data
 
 MANIFEST = "index.json"
@@ -123,14 +123,6 @@ def shard_entries(out: str | Path, manifest: Manifest) -> list[ShardEntry]:
         for split, part in manifest.splits.items()
         for s in part.shards
     ]
-
-
-def file_sha256(path: Path) -> str:
-    sha = hashlib.sha256()
-    with path.open("rb") as f:
-        while chunk := f.read(1 << 22):
-            sha.update(chunk)
-    return sha.hexdigest()
 
 
 def check_shard(entry: ShardEntry, full: bool = True) -> None:

@@ -15,7 +15,6 @@ OUT's lock. A rerun with the same run key
 
 from __future__ import annotations
 
-import hashlib
 import shutil
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -40,6 +39,7 @@ from dsecmod.labels.canonical import LabelsMeta, read_labels_or_empty
 from dsecmod.labels.collection import LabelSet
 from dsecmod.labels.formats import renet_pkl
 from dsecmod.labels.split import load_split
+from dsecmod.protocol import run_key
 
 RGB_DIR = "RGB-images"
 EVENT_DIRS = ("Event-images", "Event-images_30ms", "Event-images_50ms")  # shortest, middle, longest window
@@ -186,13 +186,11 @@ def _export(
             warnings.append(
                 f"{seq.name}: converted from frame {seq.frames.frame[0]}, so files 1..{seq.frames.frame[0]} are absent"
             )
-    run_key = hashlib.sha256(
-        "|".join(f"{s.name}:{s.meta.run_key}:{orders[s.name]}" for s in sources).encode()
-    ).hexdigest()[:16]
+    key = run_key(*((s.name, s.meta.run_key, orders[s.name]) for s in sources))
     progress_file = out / PROGRESS_FILE
-    if not (progress_file.is_file() and progress_file.read_text().strip() == run_key):
+    if not (progress_file.is_file() and progress_file.read_text().strip() == key):
         _clear(out, sources)
-        write_bytes_atomic(progress_file, run_key.encode())
+        write_bytes_atomic(progress_file, key.encode())
     (out / PICKLE).unlink(missing_ok=True)  # written last: its presence means the layout is whole
     tasks = [
         (RenetTask(str(s.folder), a, min(a + CHUNK_FRAMES, s.n_frames), out, orders[s.name]),)

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import hashlib
 import io
-import json
 import re
 import tarfile
 from dataclasses import asdict, dataclass
@@ -43,7 +42,6 @@ from dsecmod.export.manifest import (
     SplitRecord,
     TaxonomyRecord,
     check_shard,
-    file_sha256,
     load_manifest,
     shard_entries,
     write_manifest,
@@ -79,6 +77,7 @@ from dsecmod.files import (
 )
 from dsecmod.labels.canonical import read_labels_or_empty, sort_labels
 from dsecmod.labels.taxonomy import load_taxonomy
+from dsecmod.protocol import LABELS_CSV, config_hash, file_sha256, run_key
 
 DEFAULT_SHARD_MB = 256.0
 JPEG_QUALITY = 95
@@ -117,8 +116,7 @@ class ShardOptions:
 
     @property
     def config_hash(self) -> str:
-        text = json.dumps({**asdict(self), "format_version": FORMAT_VERSION}, sort_keys=True)
-        return hashlib.sha256(text.encode()).hexdigest()[:16]
+        return config_hash({**asdict(self), "format_version": FORMAT_VERSION})
 
 
 @dataclass(frozen=True)
@@ -150,7 +148,7 @@ class Source:
 
     @cached_property
     def labels_sha256(self) -> str:
-        return hashlib.sha256((self.seq.folder / "labels.csv").read_bytes()).hexdigest()
+        return file_sha256(self.seq.folder / LABELS_CSV)
 
 
 @dataclass(frozen=True)
@@ -166,10 +164,10 @@ class ShardPlan:
     @cached_property
     def run_key(self) -> str:
         """Config and inputs (each sequence's conversion run key and labels): another key means start over."""
-        parts = [self.options.config_hash] + [
-            f"{s.seq.name}:{s.seq.meta.run_key}:{s.labels_sha256}:{s.split}" for s in self.sources
-        ]
-        return hashlib.sha256("|".join(parts).encode()).hexdigest()[:16]
+        return run_key(
+            self.options.config_hash,
+            *((s.seq.name, s.seq.meta.run_key, s.labels_sha256, s.split) for s in self.sources),
+        )
 
 
 def plan_shards(root: str | Path, out: str | Path, options: ShardOptions) -> ShardPlan:

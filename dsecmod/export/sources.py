@@ -9,6 +9,7 @@ from pathlib import Path
 from dsecmod.converted import ConvertedSequence, find_converted
 from dsecmod.errors import DsecmodError
 from dsecmod.labels.split import load_split
+from dsecmod.protocol import LABELS_CSV
 
 SAFE_NAME = re.compile(r"^[A-Za-z0-9_-]+$")  # no dot: WebDataset splits key and extension at the first dot
 
@@ -25,7 +26,7 @@ def labelled_sequences(root: str | Path, split_name: str) -> Labelled:
     annotations/splits/ or a file). Folders are absolute: tasks may run in other processes and on other nodes."""
     split = load_split(split_name)
     found = find_converted(Path(root).resolve())
-    sequences = [s for s in found if (s.folder / "labels.csv").is_file()]
+    sequences = [s for s in found if (s.folder / LABELS_CSV).is_file()]
     if not sequences:
         raise DsecmodError(
             "no converted sequence has labels (labels.csv)",

@@ -20,7 +20,9 @@ import yaml
 
 from dsecmod.errors import DsecmodError
 from dsecmod.files import output_folder, read_input_bytes, read_yaml_mapping, write_bytes_atomic
+from dsecmod.geometry.targets import RECTIFIED_EVENT_FRAME
 from dsecmod.labels.taxonomy import Taxonomy, load_taxonomy, taxonomy_names
+from dsecmod.protocol import LABELS_CSV, LABELS_YAML
 
 FORMAT_VERSION = 1
 COLUMNS = ("frame", "t_us", "track_id", "class", "x1", "y1", "x2", "y2", "moving")
@@ -37,7 +39,6 @@ LABEL_DTYPE = np.dtype(
         ("moving", np.uint8),
     ]
 )
-RECTIFIED_EVENT_FRAME = "rectified-event-640x480"
 LABELS_META_FIX = "rewrite it with the keys of docs/label-format.md"
 INT32_MAX = 2**31 - 1
 SAFE_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,127}")
@@ -77,9 +78,9 @@ def write_labels(folder: str | Path, table: np.ndarray, meta: LabelsMeta) -> Pat
             f"{r['frame']},{r['t_us']},{r['track_id']},{r['class']},"
             f"{r['x1']:.2f},{r['y1']:.2f},{r['x2']:.2f},{r['y2']:.2f},{r['moving']}\n"
         )
-    write_bytes_atomic(folder / "labels.csv", out.getvalue().encode())
-    write_bytes_atomic(folder / "labels.yaml", yaml.safe_dump(asdict(meta), sort_keys=False).encode())
-    return folder / "labels.csv"
+    write_bytes_atomic(folder / LABELS_CSV, out.getvalue().encode())
+    write_bytes_atomic(folder / LABELS_YAML, yaml.safe_dump(asdict(meta), sort_keys=False).encode())
+    return folder / LABELS_CSV
 
 
 @dataclass(frozen=True)
@@ -107,10 +108,10 @@ def read_labels_lenient(
     that is not UTF-8 text or a bad labels.yaml stays one error."""
     path = Path(path)
     if path.is_dir():
-        path = path / "labels.csv"
+        path = path / LABELS_CSV
     if not path.is_file():
         raise DsecmodError("labels file not found", path, "give a labels.csv or a folder holding one")
-    meta = _read_meta(path.with_name("labels.yaml"))
+    meta = _read_meta(path.with_name(LABELS_YAML))
     taxonomy = load_taxonomy(meta.taxonomy if meta else "dsec-mod")
     data = read_input_bytes(path, "give a labels.csv or a folder holding one")
     try:
@@ -180,7 +181,7 @@ def _parse_row(row: list[str], taxonomy: Taxonomy) -> tuple[tuple[object, ...] |
 def read_labels_or_empty(folder: str | Path) -> tuple[np.ndarray, LabelsMeta | None]:
     """The labels in `folder` (e.g. those a converted sequence carried over), or an empty table and no metadata
     where it holds no labels.csv."""
-    if not (Path(folder) / "labels.csv").is_file():
+    if not (Path(folder) / LABELS_CSV).is_file():
         return empty_labels(), None
     return read_labels(folder)
 

@@ -16,6 +16,7 @@ import numpy as np
 from dsecmod.errors import DsecmodError
 from dsecmod.files import crash_point, output_folder, output_lock, write_bytes_atomic
 from dsecmod.labels.canonical import LabelsMeta, RowProblem, read_labels_lenient, safe_sequence_name, write_labels
+from dsecmod.protocol import LABEL_FILES, LABELS_CSV
 
 IMPORT_MARKER = ".dsecmod-import"
 SPLIT_FILE = "split.yaml"  # beside DIR/<seq>/ when the source named its train/test lists (renet-pkl)
@@ -52,14 +53,14 @@ def load_label_sets(path: str | Path, lenient: bool = False) -> dict[str, LabelS
             path / IMPORT_MARKER,
             "run the same import again (it finishes the folder), or import into a new folder",
         )
-    if path.is_file() or (path / "labels.csv").is_file():
-        csv_path = path if path.is_file() else path / "labels.csv"
+    if path.is_file() or (path / LABELS_CSV).is_file():
+        csv_path = path if path.is_file() else path / LABELS_CSV
         table, meta, problems = read_labels_lenient(csv_path, strict=not lenient)
         name = meta.sequence if meta else safe_sequence_name(csv_path.parent.name, "the folder name", csv_path)
         return {name: LabelSet(name, table, meta or LabelsMeta(sequence=name, source=str(path)), tuple(problems))}
     if path.is_dir():
         sets = {}
-        for csv_path in sorted(path.glob("*/labels.csv")):
+        for csv_path in sorted(path.glob(f"*/{LABELS_CSV}")):
             name = safe_sequence_name(csv_path.parent.name, "the folder name", csv_path)
             table, meta, problems = read_labels_lenient(csv_path, strict=not lenient)
             sets[name] = LabelSet(name, table, meta or LabelsMeta(sequence=name, source=str(csv_path)), tuple(problems))
@@ -79,9 +80,7 @@ def write_import(out: str | Path, result: ImportResult, stamp: str, overwrite: b
     out = output_folder(out, "--out folder")
     marker = out / IMPORT_MARKER
     targets = [
-        out / safe_sequence_name(name, "sequence", out) / f
-        for name in sorted(result.sets)
-        for f in ("labels.csv", "labels.yaml")
+        out / safe_sequence_name(name, "sequence", out) / f for name in sorted(result.sets) for f in LABEL_FILES
     ] + ([out / SPLIT_FILE] if result.splits else [])
 
     def refuse_foreign() -> None:

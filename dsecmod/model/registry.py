@@ -5,9 +5,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
-from dsecmod.errors import DsecmodError
 from dsecmod.model.config import ModelConfig
 from dsecmod.model.network import MocNet
+from dsecmod.registry import Registry
 
 
 @dataclass(frozen=True)
@@ -24,51 +24,65 @@ class Variant:
     paper: str = ""
 
 
-MODELS: dict[str, Variant] = {
-    "rgb-only": Variant("RGB stream only", "none", "none", "rgb", paper="RGB only"),
-    "event-only": Variant("event stream only (E-TMA stem)", "none", "none", "events", paper="Event only"),
-    "early-fusion": Variant(
-        "RGB and the event windows concatenated at the input, one ResNet", "none", "input", paper="Early fusion"
-    ),
-    "late-fusion": Variant(
-        "two streams decoded separately, concat-conv once at stride 4", "concat", "output", paper="Late fusion"
-    ),
-    "fpn-fusion": Variant(
-        "concat-conv at every stage, cross-stage aggregation", "concat", paper="FPN-Fusion (concat-conv)"
-    ),
-    "senet": Variant("SE on the concatenation at every stage", "se", paper="SENet"),
-    "cbam": Variant("CBAM on the concatenation at every stage", "cbam", paper="CBAM"),
-    "ecanet": Variant("ECA on the concatenation at every stage", "eca", paper="ECANet"),
-    "efnet": Variant(
+MODELS: Registry[Variant] = Registry("model")
+"""Every named model, in the order of docs/model.md's table."""
+MODELS.register("rgb-only", Variant("RGB stream only", "none", "none", "rgb", paper="RGB only"))
+MODELS.register("event-only", Variant("event stream only (E-TMA stem)", "none", "none", "events", paper="Event only"))
+MODELS.register(
+    "early-fusion",
+    Variant("RGB and the event windows concatenated at the input, one ResNet", "none", "input", paper="Early fusion"),
+)
+MODELS.register(
+    "late-fusion",
+    Variant("two streams decoded separately, concat-conv once at stride 4", "concat", "output", paper="Late fusion"),
+)
+MODELS.register(
+    "fpn-fusion",
+    Variant("concat-conv at every stage, cross-stage aggregation", "concat", paper="FPN-Fusion (concat-conv)"),
+)
+MODELS.register("senet", Variant("SE on the concatenation at every stage", "se", paper="SENet"))
+MODELS.register("cbam", Variant("CBAM on the concatenation at every stage", "cbam", paper="CBAM"))
+MODELS.register("ecanet", Variant("ECA on the concatenation at every stage", "eca", paper="ECANet"))
+MODELS.register(
+    "efnet",
+    Variant(
         "EFNet-style channel cross-attention at every stage", "cross_attention", paper="EFNet (channel cross-attention)"
     ),
-    "renet": Variant("Bi-Directional Calibration at every stage, E-TMA (the paper's model)", "bdc", paper="RENet"),
-    "ablation-concat": Variant(
+)
+MODELS.register(
+    "renet", Variant("Bi-Directional Calibration at every stage, E-TMA (the paper's model)", "bdc", paper="RENet")
+)
+MODELS.register(
+    "ablation-concat",
+    Variant(
         "concat-conv fusion, windows summed at the input (no E-TMA)",
         "concat",
         etma=False,
         paper="ablation: concat baseline",
     ),
-    "ablation-ca": Variant(
-        "BDC with channel attention only", "bdc", spatial_attention=False, paper="ablation: + E-TMA + CA"
-    ),
-    "ablation-sa": Variant(
-        "BDC with spatial attention only", "bdc", channel_attention=False, paper="ablation: + E-TMA + SA (no CA)"
-    ),
-    "ablation-accumulation": Variant(
+)
+MODELS.register(
+    "ablation-ca",
+    Variant("BDC with channel attention only", "bdc", spatial_attention=False, paper="ablation: + E-TMA + CA"),
+)
+MODELS.register(
+    "ablation-sa",
+    Variant("BDC with spatial attention only", "bdc", channel_attention=False, paper="ablation: + E-TMA + SA (no CA)"),
+)
+MODELS.register(
+    "ablation-accumulation",
+    Variant(
         "RENet with the windows summed at the input instead of E-TMA",
         "bdc",
         etma=False,
         paper="ablation: input accumulation instead of E-TMA",
     ),
-}
+)
 
 
 def variant_config(name: str, config: ModelConfig | None = None) -> ModelConfig:
     """`config` (sizes, depths, classes; the small reference by default) with the fields of model `name`."""
-    if name not in MODELS:
-        raise DsecmodError(f"unknown model '{name}'", fix=f"use one of: {', '.join(MODELS)}")
-    v = MODELS[name]
+    v = MODELS[name]  # an unknown name lists the known ones
     return replace(
         config or ModelConfig(),
         name=name,

@@ -236,7 +236,7 @@ def test_fuzzed_tracks_files_fail_clearly(tmp_path: Path, interlaken: Path, data
 
 
 def test_illumination_where_known(synth_night: Path) -> None:
-    from dsecmod.labels.illumination import sequence_illumination
+    from dsecmod.dsec.illumination import sequence_illumination
 
     assert sequence_illumination("synth_night", synth_night) == "night"
     assert sequence_illumination("zurich_city_09_b") is None  # unpublished, so not guessed

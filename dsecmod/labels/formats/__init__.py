@@ -30,6 +30,7 @@ from types import ModuleType
 from typing import TYPE_CHECKING, cast
 
 from dsecmod.errors import DsecmodError
+from dsecmod.registry import Registry
 
 if TYPE_CHECKING:
     import numpy as np
@@ -122,21 +123,16 @@ def _image_timestamps(sequence_dir: str | Path) -> np.ndarray | None:
     return seq.frame_timing.timestamps_us if seq.find("timestamps") else None
 
 
-LABEL_FORMATS: dict[str, LabelFormat] = {}
+LABEL_FORMATS: Registry[LabelFormat] = Registry("label format")
 
 
 def register(fmt: LabelFormat) -> LabelFormat:
-    """Add a format to `LABEL_FORMATS`; a name registered twice is a programming error."""
-    if fmt.name in LABEL_FORMATS:
-        raise ValueError(f"label format {fmt.name!r} is registered twice")
-    LABEL_FORMATS[fmt.name] = fmt
-    return fmt
+    """Add a format to `LABEL_FORMATS` under its name; a name registered twice is a programming error."""
+    return LABEL_FORMATS.register(fmt.name, fmt)
 
 
 def label_format(name: str) -> LabelFormat:
     """The format called `name`; an unknown name is a DsecmodError listing the known ones."""
-    if name not in LABEL_FORMATS:
-        raise DsecmodError(f"unknown label format '{name}'", fix=f"use one of {', '.join(LABEL_FORMATS)}")
     return LABEL_FORMATS[name]
 
 

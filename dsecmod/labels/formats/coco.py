@@ -33,7 +33,8 @@ import numpy as np
 
 from dsecmod.errors import DsecmodError
 from dsecmod.files import output_folder, read_input_bytes, write_bytes_atomic
-from dsecmod.labels.canonical import RECTIFIED_EVENT_FRAME, LabelsMeta, empty_labels, safe_sequence_name, sort_labels
+from dsecmod.geometry.targets import RECTIFIED_EVENT_FRAME
+from dsecmod.labels.canonical import LabelsMeta, empty_labels, safe_sequence_name, sort_labels
 from dsecmod.labels.collection import ImportResult, LabelSet
 from dsecmod.labels.formats.common import class_ids, finite_boxes, refuse_existing
 from dsecmod.labels.taxonomy import Taxonomy, load_taxonomy

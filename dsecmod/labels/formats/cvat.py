@@ -38,7 +38,8 @@ import numpy as np
 
 from dsecmod.errors import DsecmodError
 from dsecmod.files import read_input_bytes
-from dsecmod.labels.canonical import RECTIFIED_EVENT_FRAME, LabelsMeta, empty_labels, safe_sequence_name, sort_labels
+from dsecmod.geometry.targets import RECTIFIED_EVENT_FRAME
+from dsecmod.labels.canonical import LabelsMeta, empty_labels, safe_sequence_name, sort_labels
 from dsecmod.labels.collection import ImportResult, LabelSet
 from dsecmod.labels.formats.common import (
     class_ids,

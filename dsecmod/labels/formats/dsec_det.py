@@ -24,7 +24,8 @@ from dsecmod.errors import DsecmodError
 from dsecmod.files import output_folder, write_bytes_atomic
 from dsecmod.geometry.boxes import distorted_to_rectified_boxes, rectified_to_distorted_boxes
 from dsecmod.geometry.corners import table_corners
-from dsecmod.labels.canonical import LABEL_DTYPE, RECTIFIED_EVENT_FRAME, LabelsMeta, safe_sequence_name, sort_labels
+from dsecmod.geometry.targets import RECTIFIED_EVENT_FRAME
+from dsecmod.labels.canonical import LABEL_DTYPE, LabelsMeta, safe_sequence_name, sort_labels
 from dsecmod.labels.collection import ImportResult, LabelSet
 from dsecmod.labels.taxonomy import load_taxonomy
 

@@ -1,5 +1,6 @@
-"""Each sequence's illumination (day, twilight, night), where known: annotations/illumination.yaml for DSEC
-sequences, a synthetic sequence's own synth.yaml otherwise."""
+"""Each sequence's illumination (one of `protocol.ILLUMINATIONS`: day, twilight, night), where known:
+annotations/illumination.yaml for DSEC sequences, a synthetic sequence's own synth.yaml otherwise. Sequence metadata,
+not labels: convert records it in meta.yaml, export and evaluation group by it."""
 
 from __future__ import annotations
 
@@ -7,15 +8,14 @@ from functools import cache
 from pathlib import Path
 
 from dsecmod.files import read_yaml_mapping
-
-ILLUMINATIONS = ("day", "twilight", "night")
+from dsecmod.protocol import ILLUMINATIONS
 
 
 @cache
 def known_illumination() -> dict[str, str]:
     from importlib import resources
 
-    import yaml  # here, not at the top: the command line imports ILLUMINATIONS and should start fast
+    import yaml  # here, not at the top: the lookup is used by commands, which should start fast
 
     path = resources.files("dsecmod.annotations") / "illumination.yaml"
     return dict(yaml.safe_load(path.read_text()).get("sequences") or {})
