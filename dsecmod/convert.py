@@ -15,7 +15,7 @@ import os
 import re
 import shutil
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, fields
 from functools import cache
 from pathlib import Path
 from typing import Any, Literal, NoReturn
@@ -59,6 +59,7 @@ from dsecmod.geometry.homography import rgb_to_event_homography
 from dsecmod.geometry.targets import INTERPOLATION_NAMES, TARGET_FRAME_SPACES, TARGETS, Interpolation, Target
 from dsecmod.labels.canonical import LabelsMeta, read_labels, write_labels
 from dsecmod.protocol import LABEL_FILES, LABELS_CSV, config_hash, run_key
+from dsecmod.records import load_config
 
 DEFAULT_SEGMENT_FRAMES = 8
 SEGMENTS_DIR = "segments"
@@ -67,10 +68,7 @@ FINAL_NAMES = frozenset({META_FILE, FRAMES_FILE, EVENTS_FILE, RGB_DIR, *LABEL_FI
 PARTIAL_NAMES = FINAL_NAMES | {SEGMENTS_DIR, RUN_KEY_FILE}
 SUBFOLDER_FILES = {RGB_DIR: re.compile(r"\d{6}\.png(\.tmp)?"), SEGMENTS_DIR: re.compile(r"\d{6}\.h5(\.tmp)?")}
 INTERPOLATION_CHOICES: tuple[Interpolation | Literal["auto"], ...] = ("auto", *INTERPOLATION_NAMES)
-CONFIG_FIX = (
-    "see docs/convert.md for the config keys (windows, representation, representation_params, target, "
-    "interpolation, segment_frames)"
-)
+DEFAULT_WINDOWS = "dsec-mod"  # the window preset of a config that names none
 
 
 @dataclass(frozen=True)
@@ -100,32 +98,15 @@ class ConvertConfig:
     @classmethod
     def load(cls, path: str | Path | None, target: str | None = None) -> "ConvertConfig":
         """Defaults (the dsec-mod windows, polarity histograms, rectified) overridden by a YAML file and --target."""
-        data: dict[str, Any] = {}
-        if path is not None:
-            path = Path(path)
-            data = read_yaml_mapping(path, "convert config", CONFIG_FIX)
-            unknown = set(data) - {
-                "windows",
-                "representation",
-                "representation_params",
-                "target",
-                "interpolation",
-                "segment_frames",
-            }
-            if unknown:
-                raise DsecmodError(f"unknown config keys {sorted(unknown)}", path, CONFIG_FIX)
-        try:
-            config = cls(
-                windows=windows_from_config(data.get("windows", "dsec-mod")),
-                representation=str(data.get("representation", "polarity_histogram")),
-                representation_params=dict(data.get("representation_params") or {}),
-                target=one_of(target or str(data.get("target", "rectified")), TARGETS, "target"),
-                interpolation=one_of(str(data.get("interpolation", "auto")), INTERPOLATION_CHOICES, "interpolation"),
-                segment_frames=int(data.get("segment_frames", DEFAULT_SEGMENT_FRAMES)),
-            )
-        except DsecmodError as exc:
-            raise DsecmodError(exc.problem, path, exc.fix) from None
-        return config
+        return load_config(
+            cls,
+            path,
+            "convert config",
+            CONFIG_FIX,
+            defaults={"windows": DEFAULT_WINDOWS},
+            parsers={"windows": windows_from_config, "representation_params": lambda params: params or {}},
+            overrides={"target": target} if target else None,
+        )
 
     @property
     def event_representation(self) -> Representation:
@@ -140,6 +121,9 @@ class ConvertConfig:
     @property
     def hash(self) -> str:
         return config_hash(self.to_dict())
+
+
+CONFIG_FIX = f"see docs/convert.md for the config keys ({', '.join(f.name for f in fields(ConvertConfig))})"
 
 
 @dataclass(frozen=True)

@@ -245,10 +245,12 @@ def test_labels_folder_per_sequence_keeps_their_taxonomy(tmp_path: Path, synth_d
     "text, message",
     [
         ("windows: nope\n", "unknown window preset"),
-        ("colour: blue\n", "unknown config keys"),
+        ("colour: blue\n", "unknown convert config keys"),
         ("representation: pointcloud\n", "unknown representation"),
         ("windows: [{name: a, anchor: exposure_end, duration: forever}]\n", "duration"),
         ("windows: [oops\n", "not valid YAML"),
+        ("segment_frames: many\n", "segment_frames is 'many', expected int"),
+        ("interpolation: nearest\n", "interpolation is 'nearest', expected"),
     ],
 )
 def test_bad_configs(tmp_path: Path, text: str, message: str) -> None:

@@ -30,7 +30,6 @@ from dsecmod.model.config import (
     TrainConfig,
     config_from_dict,
     config_to_dict,
-    legacy_fusion,
     load_model_config,
     load_train_config,
 )
@@ -53,13 +52,9 @@ def run_configs(spec: str) -> tuple[ModelConfig, TrainConfig]:
         model = load_model_config(spec) if "model" in data else load_model_config()
         return model, (load_train_config(spec) if "train" in data else load_train_config())
     data = read_yaml_mapping(path, "run config", "give a YAML file with `model:` and `train:` sections")
-    model = config_from_dict(
-        ModelConfig,
-        {**config_to_dict(load_model_config()), **legacy_fusion(data.get("model") or {}, str(path))},
-        str(path),
-    )
+    model = config_from_dict(ModelConfig, data.get("model") or {}, str(path), config_to_dict(load_model_config()))
     train = config_from_dict(
-        TrainConfig, {**config_to_dict(load_train_config()), "name": path.stem, **(data.get("train") or {})}, str(path)
+        TrainConfig, data.get("train") or {}, str(path), {**config_to_dict(load_train_config()), "name": path.stem}
     )
     return model, train
 

@@ -7,12 +7,13 @@ the schedule. The shipped files: `small` (the reference model: ResNet-18 for bot
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, fields, replace
+from dataclasses import asdict, dataclass, replace
 from typing import Any, TypeVar
 
 from dsecmod.errors import DsecmodError
 from dsecmod.files import load_annotation
 from dsecmod.labels.taxonomy import load_taxonomy
+from dsecmod.records import config_from_data
 
 STREAMS = ("rgb", "events", "both")
 FUSION_STAGES = ("none", "input", "output", "every_stage")
@@ -173,20 +174,15 @@ def legacy_fusion(data: dict[str, Any], where: str) -> dict[str, Any]:
     return {**rest, **dict(zip(("streams", "fusion_stage", "fusion_module"), LEGACY_FUSION[value]))}
 
 
-def config_from_dict(cls: type[Config], data: dict[str, Any], where: str) -> Config:
-    """A frozen config from a plain dict (YAML or a checkpoint); unknown keys are an error naming `where`. A model
-    config's earlier `fusion` key is read through LEGACY_FUSION."""
-    if cls is ModelConfig:
+def config_from_dict(
+    cls: type[Config], data: dict[str, Any], where: str, defaults: dict[str, Any] | None = None
+) -> Config:
+    """A frozen config from a plain dict (YAML or a checkpoint), keys it leaves out from `defaults` (else the
+    fields' defaults): unknown keys and values of the wrong type are an error naming `where` (records.config_from_data).
+    A model config's earlier `fusion` key is read through LEGACY_FUSION."""
+    if cls is ModelConfig and isinstance(data, dict):
         data = legacy_fusion(data, where)
-    known = {f.name for f in fields(cls)}
-    unknown = sorted(set(data) - known)
-    if unknown:
-        raise DsecmodError(f"unknown {cls.__name__} keys {unknown}", where, fix=f"use only: {', '.join(sorted(known))}")
-    values: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v for k, v in data.items()}
-    try:
-        return cls(**values)
-    except DsecmodError as exc:  # a bad value: name the file it came from
-        raise DsecmodError(exc.problem, exc.path or where, exc.fix) from None
+    return config_from_data(cls, data, where, "model config" if cls is ModelConfig else "train config", None, defaults)
 
 
 def config_to_dict(config: ModelConfig | TrainConfig) -> dict[str, Any]:
@@ -198,7 +194,7 @@ def load_model_config(name: str = "small", **overrides: Any) -> ModelConfig:
     data = load_annotation("model", name, "model config")
     if "model" not in data:
         raise DsecmodError(f"model config '{name}' has no 'model' section", fix="use a file with a model: section")
-    return replace(config_from_dict(ModelConfig, data["model"], f"annotations/model/{name}.yaml"), **overrides)
+    return replace(config_from_dict(ModelConfig, data["model"] or {}, f"annotations/model/{name}.yaml"), **overrides)
 
 
 def load_train_config(name: str = "paper") -> TrainConfig:
@@ -206,4 +202,4 @@ def load_train_config(name: str = "paper") -> TrainConfig:
     data = load_annotation("model", name, "training config")
     if "train" not in data:
         raise DsecmodError(f"config '{name}' has no 'train' section", fix="use paper or cpu-fast")
-    return config_from_dict(TrainConfig, {"name": name, **data["train"]}, f"annotations/model/{name}.yaml")
+    return config_from_dict(TrainConfig, data["train"] or {}, f"annotations/model/{name}.yaml", {"name": name})
