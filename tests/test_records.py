@@ -41,7 +41,10 @@ def test_defaults_parsers_overrides(tmp_path: Path) -> None:
 @pytest.mark.parametrize(
     "text, message",
     [
-        ("sizes: [1]\ncolour: red\n", "unknown toy config keys \\['colour'\\]. Fix: use only: mode, scale, sizes, tags"),
+        (
+            "sizes: [1]\ncolour: red\n",
+            "unknown toy config keys \\['colour'\\]. Fix: use only: mode, scale, sizes, tags",
+        ),
         ("sizes: [1]\nmode: c\n", "toy config mode is 'c', expected"),
         ("sizes: [one]\n", "toy config sizes\\[0\\] is 'one', expected int"),
         ("sizes: [1]\nscale: 0\n", "toy scale must be positive. Fix: use e.g. scale: 2"),

@@ -56,7 +56,9 @@ def test_config_errors() -> None:
         config_from_dict(ModelConfig, {"depth": 18}, "x.yaml")
     with pytest.raises(DsecmodError, match="^x.yaml: model config K is '3', expected int"):
         config_from_dict(ModelConfig, {"K": "3"}, "x.yaml")
-    with pytest.raises(DsecmodError, match="unknown train config keys \\['learning_rate'\\]. Fix: use only: batch_size"):
+    with pytest.raises(
+        DsecmodError, match="unknown train config keys \\['learning_rate'\\]. Fix: use only: batch_size"
+    ):
         config_from_dict(TrainConfig, {"learning_rate": 1.0}, "x.yaml")
     with pytest.raises(DsecmodError, match="unknown model config 'huge'"):
         load_model_config("huge")
