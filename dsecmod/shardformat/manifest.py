@@ -5,7 +5,6 @@ so its presence means the export finished; read by the torch datasets, `export v
 
 from __future__ import annotations
 
-import hashlib
 import json
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
@@ -13,6 +12,7 @@ from typing import Any
 
 from dsecmod.errors import DsecmodError
 from dsecmod.files import read_input_bytes, write_bytes_atomic
+from dsecmod.protocol import file_sha256
 from dsecmod.records import RecordError, record_from_data
 
 MANIFEST = "index.json"
@@ -127,15 +127,6 @@ def shard_entries(out: str | Path, manifest: Manifest) -> list[ShardEntry]:
         for split, part in manifest.splits.items()
         for s in part.shards
     ]
-
-
-def file_sha256(path: Path) -> str:
-    """The sha256 hex digest of a file, read in 4 MiB chunks."""
-    sha = hashlib.sha256()
-    with path.open("rb") as f:
-        while chunk := f.read(1 << 22):
-            sha.update(chunk)
-    return sha.hexdigest()
 
 
 def check_shard(entry: ShardEntry, full: bool = True) -> None:
