@@ -1,4 +1,4 @@
-# Thresholds of `dsecmod labels check` (dsecmod/labels/check.py). A user file given with --config overlays these
+# Thresholds of `dsecmod labels check` (dsecmod/labels/check/). A user file given with --config overlays these
 # keys; an unknown key is an error. Pixel values are in the labels' frame (labels.yaml frame_space, 640x480).
 
 # --- boxes -----------------------------------------------------------------------------------------------------

@@ -11,17 +11,12 @@ from __future__ import annotations
 import argparse
 import json
 from collections import Counter
-from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 from dsecmod.commands.arguments import deprecated_alias
 from dsecmod.errors import DsecmodError
 from dsecmod.labels.formats import LABEL_FORMATS, label_format, readable, writable
 from dsecmod.labels.taxonomy import taxonomy_names
-
-if TYPE_CHECKING:
-    from dsecmod.labels.check import Finding
 
 MOTION_REPORT = "dsecmod labels motion"
 COMPARE_REPORT = "dsecmod labels compare"
@@ -394,11 +389,9 @@ def _share(part: int, whole: int) -> str:
 
 def check_main(args: argparse.Namespace) -> int:
     """`labels check`: the findings per sequence and a count per code; 1 when any finding is an error."""
-    from dataclasses import asdict
-
     from dsecmod.dsec.sequence import Sequence
     from dsecmod.files import replaceable_report, write_json_report
-    from dsecmod.labels.check import check, converted_folders, load_check_config, pair
+    from dsecmod.labels.check import check, converted_folders, format_findings, load_check_config, pair, report_document
     from dsecmod.labels.collection import load_label_sets
 
     if args.json:
@@ -419,59 +412,5 @@ def check_main(args: argparse.Namespace) -> int:
             "checked only where the labels know the frame count"
         )
     if args.json:
-        write_json_report(
-            args.json,
-            CHECK_REPORT,
-            {
-                "findings": [asdict(f) for f in findings],
-                "summary": asdict(summary(findings, sorted(sets))),
-                "config": asdict(config),
-            },
-        )
+        write_json_report(args.json, CHECK_REPORT, report_document(findings, sorted(sets), config))
     return 1 if any(f.severity == "error" for f in findings) else 0
-
-
-@dataclass(frozen=True)
-class Summary:
-    """The count of a check: the JSON report's `summary`."""
-
-    sequences: list[str]
-    errors: int
-    warnings: int
-    by_code: dict[str, int]  # in the order of RULES, codes that fired only
-
-
-def summary(findings: list[Finding], sequences: list[str]) -> Summary:
-    from dsecmod.labels.check import RULES
-
-    by_code = Counter(f.code for f in findings)
-    return Summary(
-        sequences=sequences,
-        errors=sum(1 for f in findings if f.severity == "error"),
-        warnings=sum(1 for f in findings if f.severity == "warning"),
-        by_code={code: by_code[code] for code in RULES if by_code[code]},
-    )
-
-
-def format_findings(findings: list[Finding], sequences: list[str]) -> str:
-    """Findings grouped per sequence (code, severity, frame, track, message), then the count per code."""
-    from dsecmod.labels.check import RULES
-
-    lines = []
-    for name in sequences:
-        mine = [f for f in findings if f.sequence == name]
-        lines.append(f"{name}: {_count(len(mine), 'finding')}")
-        for f in mine:
-            frame = "-" if f.frame is None else str(f.frame)
-            track = "-" if f.track_id is None else str(f.track_id)
-            lines.append(f"  {f.code:<18} {f.severity:<7} frame {frame:>5} track {track:>5}  {f.message}")
-    s = summary(findings, sequences)
-    lines.append(
-        f"summary: {_count(s.errors, 'error')}, {_count(s.warnings, 'warning')} in {_count(len(sequences), 'sequence')}"
-    )
-    lines += [f"  {code:<18} {RULES[code].severity:<7} {n}" for code, n in s.by_code.items()]
-    return "\n".join(lines)
-
-
-def _count(n: int, noun: str) -> str:
-    return f"{n} {noun}{'' if n == 1 else 's'}"
