@@ -31,3 +31,11 @@ missed_min_excess_per_px: 1.0     # ... plus this many events per pixel
 missed_cluster_min_events: 8000   # a cluster of dense cells is reported with at least this many events above the
                                   # background ...
 missed_cluster_min_area_px: 2048  # ... and at least this area; clusters touching a box of frame f or f-1 are not
+                                  # reported
+
+# --- motion (only with the raw events: --sequence, or --converted whose source is still there) ----------------
+motion_labelled_fraction: 0.5     # moving-looks-static / static-looks-moving: a track is labelled moving when at
+                                  # least this fraction of its boxes is (else labelled static)
+motion_threshold: 3.5             # labels motion decides a track moving when its score exceeds this, static when
+                                  # below (the default of `labels motion`, MotionConfig.threshold) ...
+motion_uncertain_band: 0.1        # ... and uncertain (no finding) within this log ratio of it (its uncertain_band)

@@ -288,3 +288,15 @@ def test_real_release_has_no_errors(realdata: Path) -> None:
 
     findings = check(renet_pkl.read(realdata / "renet/DSEC-GT.pkl").sets, DEFAULTS)
     assert Counter(f.code for f in findings) == {"near-duplicate": 11, "track-resize": 13}
+
+
+def test_motion_thresholds_are_labels_motions_defaults() -> None:
+    """The motion rules' `motion_threshold` and `motion_uncertain_band` (annotations/checks.yaml) are the settings
+    `labels motion` decides with, so both commands agree on the default thresholds."""
+    from dsecmod.labels.motion import MotionConfig
+
+    assert (DEFAULTS.motion_threshold, DEFAULTS.motion_uncertain_band) == (
+        MotionConfig().threshold,
+        MotionConfig().uncertain_band,
+    )
+    assert DEFAULTS.motion_labelled_fraction == 0.5

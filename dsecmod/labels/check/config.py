@@ -38,6 +38,9 @@ class CheckConfig:
     missed_min_excess_per_px: float
     missed_cluster_min_events: float
     missed_cluster_min_area_px: float
+    motion_labelled_fraction: float
+    motion_threshold: float
+    motion_uncertain_band: float
 
 
 def load_check_config(path: Path | None = None) -> CheckConfig:

@@ -1,5 +1,6 @@
 """The rules on motion (the raw event stream at hand): tracks whose moving flag `dsecmod.labels.motion`
-contradicts."""
+contradicts. Their thresholds are the `motion_*` keys of annotations/checks.yaml (the same values as labels motion's
+defaults)."""
 
 from __future__ import annotations
 
@@ -7,7 +8,6 @@ from collections.abc import Iterator
 
 from dsecmod.labels.check.records import Hit, rule
 from dsecmod.labels.check.subject import Subject
-from dsecmod.labels.motion import MotionConfig
 
 
 @rule(
@@ -17,25 +17,27 @@ from dsecmod.labels.motion import MotionConfig
     "motion",
 )
 def _moving_looks_static(s: Subject) -> Iterator[Hit]:
-    """Tracks with most boxes labelled moving that `dsecmod.labels.motion` decides static (not uncertain ones)."""
+    """Tracks with at least `motion_labelled_fraction` of their boxes labelled moving that `dsecmod.labels.motion`
+    decides static (score below `motion_threshold`, not within `motion_uncertain_band` of it: uncertain)."""
     for track, labelled in s.motion:
-        if labelled >= 0.5 and track.decision == "static":
+        if labelled >= s.config.motion_labelled_fraction and track.decision == "static":
             yield Hit(
                 None,
                 track.track_id,
                 f"{track.cls} labelled moving, events say static (score "
-                f"{track.score:.2f} below {MotionConfig().threshold:g}): {track.why}",
+                f"{track.score:.2f} below {s.config.motion_threshold:g}): {track.why}",
             )
 
 
 @rule("static-looks-moving", "warning", "a track labelled static whose events say it moves (labels motion)", "motion")
 def _static_looks_moving(s: Subject) -> Iterator[Hit]:
-    """Tracks with most boxes labelled static that `dsecmod.labels.motion` decides moving."""
+    """Tracks with less than `motion_labelled_fraction` of their boxes labelled moving that `dsecmod.labels.motion`
+    decides moving (score above `motion_threshold`, not within `motion_uncertain_band` of it)."""
     for track, labelled in s.motion:
-        if labelled < 0.5 and track.decision == "moving":
+        if labelled < s.config.motion_labelled_fraction and track.decision == "moving":
             yield Hit(
                 None,
                 track.track_id,
                 f"{track.cls} labelled static, events say moving (score "
-                f"{track.score:.2f} above {MotionConfig().threshold:g}): {track.why}",
+                f"{track.score:.2f} above {s.config.motion_threshold:g}): {track.why}",
             )

@@ -16,7 +16,7 @@ from dsecmod.labels.check.records import Needs
 from dsecmod.labels.check.scan import EventScan, scan_events
 from dsecmod.labels.check.sources import EventSource
 from dsecmod.labels.collection import LabelSet
-from dsecmod.labels.motion import TrackMotion, estimate_motion
+from dsecmod.labels.motion import MotionConfig, TrackMotion, estimate_motion
 from dsecmod.labels.split import Split
 from dsecmod.labels.taxonomy import Taxonomy, load_taxonomy
 
@@ -133,7 +133,8 @@ class Subject:
 
     @cached_property
     def motion(self) -> list[tuple[TrackMotion, float]]:
-        """`labels.motion`'s decision on every track of sound boxes, with the fraction of its boxes labelled moving."""
+        """`labels.motion`'s decision on every track of sound boxes (its defaults but for the config's
+        `motion_threshold` and `motion_uncertain_band`), with the fraction of its boxes labelled moving."""
         assert self.raw is not None
         sound = self.finite & ~self.degenerate & self.known & (self.frame >= 0)
         if self.frames is not None:
@@ -141,6 +142,7 @@ class Subject:
         table = self.table[sound]
         if not len(table):
             return []
-        tracks = estimate_motion(self.raw, table).tracks
+        motion = MotionConfig(threshold=self.config.motion_threshold, uncertain_band=self.config.motion_uncertain_band)
+        tracks = estimate_motion(self.raw, table, motion).tracks
         labelled = {t.track_id: float(table["moving"][table["track_id"] == t.track_id].mean()) for t in tracks}
         return [(t, labelled[t.track_id]) for t in tracks]
