@@ -19,13 +19,13 @@ sources), `scan` (the event rules' shared pass), `subject` (Subject), the rules 
 
 from __future__ import annotations
 
+from dsecmod.geometry.targets import FRAME_SPACES
 from dsecmod.labels.check.config import CHECKS_FIX, CheckConfig, load_check_config
 from dsecmod.labels.check.records import RULES, Finding, Hit, Needs, Rule, RuleFunction, Severity, rule
 from dsecmod.labels.check.report import Summary, format_findings, report_document, summary
 from dsecmod.labels.check.runner import check, converted_folders, pair
 from dsecmod.labels.check.scan import EventScan, scan_events
 from dsecmod.labels.check.sources import (
-    FRAME_SPACES,
     EventSource,
     converted_event_source,
     raw_event_source,

@@ -9,6 +9,8 @@ from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
+from dsecmod.registry import Registry
+
 if TYPE_CHECKING:
     from dsecmod.labels.check.subject import Subject
 
@@ -68,7 +70,7 @@ class Rule:
         ]
 
 
-RULES: dict[str, Rule] = {}
+RULES: Registry[Rule] = Registry("check rule")
 """Every rule by code, in the order of the docs table and of a report's `by_code`."""
 
 
@@ -76,9 +78,7 @@ def rule(code: str, severity: Severity, text: str, needs: Needs = "table") -> Ca
     """Register the decorated function as the rule `code`; a code registered twice is a programming error."""
 
     def register(run: RuleFunction) -> RuleFunction:
-        if code in RULES:
-            raise ValueError(f"rule {code!r} is registered twice")
-        RULES[code] = Rule(code, severity, text, needs, run)
+        RULES.register(code, Rule(code, severity, text, needs, run))
         return run
 
     return register

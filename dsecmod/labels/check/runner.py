@@ -11,6 +11,7 @@ import numpy as np
 from dsecmod.converted import FRAMES_FILE
 from dsecmod.dsec.sequence import Sequence
 from dsecmod.errors import DsecmodError
+from dsecmod.geometry.targets import RECTIFIED_EVENT_FRAME
 from dsecmod.labels.check.config import CheckConfig
 from dsecmod.labels.check.records import RULES, Finding
 from dsecmod.labels.check.sources import converted_event_source, raw_event_source, raw_source_of
@@ -41,7 +42,7 @@ def check(
         elif sequences and name in sequences:
             source = raw_event_source(sequences[name], label_set.meta.frame_space, config.event_window)
             raw = sequences[name]
-        if label_set.meta.frame_space != "rectified-event-640x480":
+        if label_set.meta.frame_space != RECTIFIED_EVENT_FRAME:
             raw = None  # the motion estimator works in the rectified event frame
         frames = source.frames if source else None
         if frames is None and label_set.meta.n_frames is not None:

@@ -16,10 +16,9 @@ from dsecmod.errors import DsecmodError
 from dsecmod.events.representations import representation_class
 from dsecmod.events.windows import windows_from_config
 from dsecmod.geometry.align import EventRectifier
-from dsecmod.geometry.targets import Target
+from dsecmod.geometry.targets import FRAME_SPACES, Target
 
 # labels.yaml frame_space -> the event frame the events must be brought into
-FRAME_SPACES: dict[str, Target] = {"rectified-event-640x480": "rectified", "distorted-event-640x480": "distorted"}
 
 
 @dataclass(frozen=True)
