@@ -150,9 +150,14 @@ class EventStream:
         lo, hi = self.index_range(t0_us, t1_us)
         if hi <= lo:
             return lo, lo, np.empty(0, np.int64)
+        t = np.empty(hi - lo, np.int64)
+        stored = self._datasets["t"]
         with reading(self.path, "events file"):
-            t_rel = self._datasets["t"][lo:hi]
-        t = np.empty(len(t_rel), np.int64)
+            if stored.dtype == np.uint32:  # DSEC's: decoded into the back half of t's own buffer, widened in place
+                t_rel = t.view(np.uint32)[hi - lo :]
+                stored.read_direct(t_rel, np.s_[lo:hi])
+            else:
+                t_rel = stored[lo:hi]
         if _absolute_times(t_rel, self.t_offset, t) >= 0:
             raise DsecmodError(
                 f"event timestamps decrease between indices {lo} and {hi}; t must be non-decreasing",
@@ -239,7 +244,9 @@ class EventStream:
 @njit()
 def _absolute_times(t_rel: np.ndarray, offset: int, out: np.ndarray) -> int:  # pragma: no cover - compiled
     """out = t_rel + offset as int64 and the order check in one pass (a window's t is read once and touched once):
-    the index of the first decrease, or -1."""
+    the index of the first decrease, or -1. t_rel may be the uint32 view of out's back half (`_refine`: no second
+    array to allocate and fault in): element i is read before out[i] is written, and out[i] (bytes 8i..8i+7) ends
+    before t_rel[i + 1] (bytes 4n + 4i + 4..) begins, so a forward pass never overwrites a value it has yet to read."""
     first_decrease = -1
     previous = t_rel[0] if len(t_rel) else 0
     for i in range(len(t_rel)):

@@ -121,6 +121,14 @@ class RecordingDataset:
     def __len__(self) -> int:
         return len(self.ds)
 
+    @property
+    def dtype(self) -> np.dtype:
+        return self.ds.dtype
+
+    def read_direct(self, dest: np.ndarray, source_sel: slice) -> None:
+        self.reads.append(source_sel)
+        self.ds.read_direct(dest, source_sel)
+
 
 def test_window_reads_only_the_ms_bounded_range(event_file: tuple[Path, Events]) -> None:
     path, events = event_file
@@ -260,3 +268,22 @@ def test_missing_blosc_filter_is_one_clear_message(synth_day: Path) -> None:
     assert result.returncode == 1
     assert "Traceback" not in output
     assert "hdf5plugin" in output and "events.h5" in output and "32001" in output
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 7, 64, 1001])
+def test_widening_in_place_gives_every_value(n: int) -> None:
+    """`_refine` decodes t into the back half of the int64 result and widens it in place, front to back."""
+    from dsecmod.dsec.events import _absolute_times
+
+    rng = np.random.default_rng(n)
+    t_rel = np.sort(rng.integers(0, 2**32, n, dtype=np.uint64)).astype(np.uint32)
+    out = np.empty(n, np.int64)
+    back = out.view(np.uint32)[n:]
+    back[:] = t_rel
+    assert _absolute_times(back, 51_805_200_000, out) == -1
+    np.testing.assert_array_equal(out, t_rel.astype(np.int64) + 51_805_200_000)
+    if n > 2:
+        t_rel[n // 2] = 0
+        back = out.view(np.uint32)[n:]
+        back[:] = t_rel
+        assert _absolute_times(back, 0, out) == n // 2
