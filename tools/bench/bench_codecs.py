@@ -22,6 +22,7 @@ import numpy as np
 import qoi
 import zstandard
 from isal import isal_zlib
+from timing import Row
 
 from dsecmod.converted import ConvertedSequence
 
@@ -128,12 +129,12 @@ def measure(codec: Codec, arrays: list[np.ndarray], exact: bool = True) -> tuple
     return float(np.mean([len(b) for b in blobs])), ms, psnr
 
 
-def synthetic(root: Path) -> list[Path]:
+def synthetic(root: Path, seconds: float = 2.0) -> list[Path]:
     from dsecmod.convert import ConvertConfig, convert
     from dsecmod.synth.generate import SynthConfig, synthesize
 
     for name, light in (("bench_day", "day"), ("bench_night", "night")):
-        synthesize(root / "raw", name, SynthConfig(seconds=2.0, seed=5, illumination=light), progress=False)
+        synthesize(root / "raw", name, SynthConfig(seconds=seconds, seed=5, illumination=light), progress=False)
     convert(
         [root / "raw" / "bench_day", root / "raw" / "bench_night"],
         root / "converted",
@@ -143,13 +144,15 @@ def synthetic(root: Path) -> list[Path]:
     return [root / "converted" / "bench_day", root / "converted" / "bench_night"]
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> list[Row]:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--converted", nargs="*", type=Path, help="converted sequences (default: 2 s day + night)")
     parser.add_argument("--frames", type=int, default=40)
-    args = parser.parse_args()
+    parser.add_argument("--seconds", type=float, default=2.0, help="length of the synthetic sequences")
+    args = parser.parse_args(argv)
+    rows = []
     with tempfile.TemporaryDirectory() as tmp:
-        folders = args.converted or synthetic(Path(tmp))
+        folders = args.converted or synthetic(Path(tmp), args.seconds)
         for folder in folders:
             seq = ConvertedSequence.open(folder)
             rows = np.linspace(0, seq.n_frames - 1, min(args.frames, seq.n_frames)).astype(int)
@@ -163,9 +166,24 @@ def main() -> None:
                 f"(RGB {rgbs[0].nbytes / 1e3:.0f} kB + 3 windows {windows[0].nbytes / 1e3:.0f} kB)"
             )
             print(f"  {'events codec':28s} {'kB/frame':>9s} {'of raw':>7s} {'decode ms':>10s}")
+            measured = {}
             for name, codec in EVENT_CODECS.items():
                 size, ms, _ = measure(codec, windows)
+                measured[name] = size, ms
                 print(f"  {name:28s} {size / 1e3:9.1f} {size / windows[0].nbytes:7.3f} {ms:10.2f}")
+            (_, npy_ms), (size, ms) = measured["npy (today)"], measured["blosc2 lz4hc-7"]
+            rows.append(
+                Row(
+                    "codecs",
+                    f"window bytes, blosc2 LZ4HC-7 vs raw ({seq.illumination})",
+                    windows[0].nbytes,
+                    size,
+                    unit="B",
+                )
+            )
+            rows.append(
+                Row("codecs", f"window decode, blosc2 LZ4HC-7 vs npy ({seq.illumination})", npy_ms / 1e3, ms / 1e3)
+            )
             print(f"  {'RGB codec':28s} {'kB/frame':>9s} {'of raw':>7s} {'decode ms':>10s}")
             start = time.perf_counter()
             for png in pngs:
@@ -178,6 +196,7 @@ def main() -> None:
                 size, ms, psnr = measure(codec, rgbs, exact=not lossy)
                 extra = f"   PSNR >= {psnr:.1f} dB" if lossy else ""
                 print(f"  {name:28s} {size / 1e3:9.1f} {size / rgbs[0].nbytes:7.3f} {ms:10.2f}{extra}")
+    return rows
 
 
 if __name__ == "__main__":

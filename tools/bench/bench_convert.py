@@ -15,6 +15,7 @@ import time
 from pathlib import Path
 
 import cv2
+from timing import Row
 
 from dsecmod.convert import ConvertConfig, convert
 from dsecmod.dsec.images import read_bgr
@@ -22,10 +23,10 @@ from dsecmod.dsec.sequence import Sequence
 from dsecmod.synth.generate import SynthConfig, synthesize
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> list[Row]:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--seconds", type=float, default=4.0)
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     cv2.setNumThreads(1)
     with tempfile.TemporaryDirectory() as tmp:
         seq = Sequence(synthesize(tmp, "bench", SynthConfig(seconds=args.seconds), progress=False).path)
@@ -62,6 +63,10 @@ def main() -> None:
         f"convert, 2 workers: {t_two:.2f} s ({n_frames / t_two:.1f} frames/s) = {t_one / t_two:.2f}x faster than "
         f"1 worker (target >= 1.7x)"
     )
+    return [
+        Row("convert", "convert, 1 worker vs decode floor (PNGs + events)", floor, t_one, 1.5),
+        Row("convert", "convert, 2 workers vs 1 worker", t_one, t_two, 1 / 1.7),
+    ]
 
 
 if __name__ == "__main__":

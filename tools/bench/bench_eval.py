@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from timing import best  # noqa: E402
+from timing import Row, best  # noqa: E402
 
 from dsecmod.evaluation import evaluate  # noqa: E402
 from dsecmod.evaluation.coded import Coding, code_labels, code_predictions  # noqa: E402
@@ -162,13 +162,13 @@ def dsec_mod_test_case(
     return sets, table
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> list[Row]:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--frames", type=int, default=10_000)
     parser.add_argument("--boxes", type=int, default=50_000)
     parser.add_argument("--detections", type=int, default=200_000)
     parser.add_argument("--subset", type=int, default=20_000, help="detections the loop baseline scores")
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     sets, det = make_case(args.frames, args.boxes, args.detections)
     for mode in NMS_MODES:  # compile the kernels (numba caches them on disk) outside the timing
         evaluate(det[:1000], sets, nms=mode)
@@ -224,6 +224,14 @@ def main() -> None:
         f"(frame AP only): {per_det_loop / per_det_ours:.0f}x; the loop would take ~{per_det_loop * len(det):.0f} s "
         "for the whole case"
     )
+    return [
+        Row(
+            "eval",
+            "frame AP + tubes + video AP vs per-detection loop (frame AP only), a detection",
+            per_det_loop,
+            per_det_ours,
+        )
+    ]
 
 
 if __name__ == "__main__":

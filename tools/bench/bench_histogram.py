@@ -12,7 +12,7 @@ from __future__ import annotations
 import argparse
 
 import numpy as np
-from timing import best
+from timing import Row, best
 
 from dsecmod.events.representations import (
     polarity_histogram,
@@ -33,11 +33,11 @@ def add_at(x: np.ndarray, y: np.ndarray, p: np.ndarray) -> np.ndarray:
     return np.minimum(counts, 255).astype(np.uint8).reshape(2, H, W)
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> list[Row]:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--events", type=float, default=20e6)
     parser.add_argument("--repeats", type=int, default=5)
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     n = int(args.events)
     rng = np.random.default_rng(0)
     x = rng.integers(0, W, n).astype(np.uint16)
@@ -62,6 +62,10 @@ def main() -> None:
     print(f"ratio ours / bincount: {t_bincount / t_ours:.1f}x (target >= 4x); ours / add.at: {t_add_at / t_ours:.0f}x")
     print(f"voxel grid, 5 bins (numba)                 : {n / t_voxel / 1e6:7.1f} M events/s")
     print(f"time surface, tau 50 ms (numba + exp)      : {n / t_surface / 1e6:7.1f} M events/s")
+    return [
+        Row("histogram", f"numba polarity histogram vs np.bincount ({n / 1e6:.0f} M events)", t_bincount, t_ours, 0.25),
+        Row("histogram", f"numba polarity histogram vs np.add.at ({n / 1e6:.0f} M events)", t_add_at, t_ours),
+    ]
 
 
 if __name__ == "__main__":

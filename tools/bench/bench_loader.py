@@ -24,7 +24,7 @@ import cv2
 import numpy as np
 import torch
 import torch.nn.functional as F
-from timing import best
+from timing import Row, best
 from torch.utils.data import DataLoader
 
 from dsecmod.convert import ConvertConfig, convert
@@ -154,14 +154,14 @@ def stages(paths: list[str], layout: dict, config: ModelConfig) -> tuple[dict[st
     return times, network
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> list[Row]:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--seconds", type=float, default=12.0)  # ~230 clips: an epoch long enough that the workers'
     # restart at each epoch (~0.2 s until the first batch) weighs little, as in training
     parser.add_argument("--image-format", choices=("blosc2", "png", "jpg", "npy"), default="blosc2")
     parser.add_argument("--epochs", type=int, default=4)
     parser.add_argument("--batch", type=int, default=8)
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     torch.set_num_threads(1)
     cv2.setNumThreads(1)
     config = load_model_config("small")
@@ -206,6 +206,13 @@ def main() -> None:
             f"{name:66}: {clips_per_s:7.1f} clips/s  {clips_per_s / base:5.2f}x the naive rate  "
             f"(within epochs {within:.1f})"
         )
+    two = results["dsecmod.torch (augmented), 2 workers"][0]
+    return [
+        Row(
+            "loader", f"dsecmod.torch, 2 workers vs naive, 0 workers (s a clip, {args.image_format})", 1 / base, 1 / two
+        ),
+        Row("loader", "dsecmod.torch, 2 workers vs the 200 clips/s target (s a clip)", 1 / 200, 1 / two, 1.0),
+    ]
 
 
 if __name__ == "__main__":

@@ -15,7 +15,7 @@ import argparse
 from collections.abc import Callable
 
 import torch
-from timing import best
+from timing import Row, best
 
 from dsecmod.model.config import ModelConfig, load_model_config
 from dsecmod.model.inference import prepare_for_inference
@@ -43,12 +43,12 @@ def stream_step(model: MocNet, rgb: torch.Tensor, events: torch.Tensor) -> Calla
     return lambda: model.heads(torch.cat([cached, frame()[:, None]], dim=1))
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> list[Row]:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--models", nargs="+", default=["rgb-only", "renet"], choices=list(MODELS))
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--threads", type=int, default=2)
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     torch.set_num_threads(args.threads)
     torch.manual_seed(0)
     config = load_model_config("small")
@@ -82,11 +82,14 @@ def main() -> None:
             f"streaming {1 / stream:5.2f} frames/s"
         )
     base = args.models[0]
+    rows = []
     for name in list(models)[1:]:
         print(
             f"{name} / {base}: clip time x{seconds[name, 'clip'] / seconds[base, 'clip']:.2f}, "
             f"streaming time x{seconds[name, 'stream'] / seconds[base, 'stream']:.2f}"
         )
+        rows.append(Row("model", f"{name} vs {base}, a clip forward", seconds[base, "clip"], seconds[name, "clip"]))
+    return rows
 
 
 if __name__ == "__main__":

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-from timing import best
+from timing import Row, best
 
 from dsecmod.dsec.images import encode_png, read_rgb
 
@@ -43,7 +43,8 @@ def frames(tmp: str) -> list[tuple[str, np.ndarray]]:
     return [("synthetic frame 1440x1080", rgb), ("synthetic frame resized to 640x480", cv2.resize(rgb, (640, 480)))]
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> list[Row]:  # no options
+    rows = []
     cv2.setNumThreads(1)
     with tempfile.TemporaryDirectory() as tmp:
         for source, rgb in frames(tmp):
@@ -60,6 +61,11 @@ def main() -> None:
                 ("zlib level 3 explicitly", [cv2.IMWRITE_PNG_COMPRESSION, 3]),
             ):
                 t, (_, data) = best(lambda: cv2.imencode(".png", bgr, params), 9)
+                if params is OPENCV_FASTEST:
+                    rows.append(Row("png", f"encode_png vs OpenCV's fastest PNG settings ({source})", t, t_ours))
+                    rows.append(
+                        Row("png", f"PNG bytes, ours vs OpenCV's fastest ({source})", len(data), len(ours), unit="B")
+                    )
                 print(
                     f"  write, {label:38}: {t * 1e3:6.2f} ms  {len(data) / 1e6:.3f} MB  "
                     f"-> ours {t / t_ours:.2f}x faster, {len(ours) / len(data):.2f}x the bytes"
@@ -67,6 +73,7 @@ def main() -> None:
             for label, data in (("ours", ours), ("OpenCV fastest", cv2.imencode(".png", bgr, OPENCV_FASTEST)[1])):
                 t = best(lambda: cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR), 9)[0]
                 print(f"  read what {label:15} wrote (cv2.imdecode) : {t * 1e3:6.2f} ms")
+    return rows
 
 
 if __name__ == "__main__":

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-from timing import best
+from timing import Row, best
 
 from dsecmod.dsec.calibration import Calibration, read_calibration
 from dsecmod.dsec.images import read_rgb
@@ -54,11 +54,11 @@ def load() -> tuple[Calibration, np.ndarray, str]:
     return synthetic_calibration(), rng.integers(0, 256, (1080, 1440, 3), dtype=np.uint8), "synthetic rig, noise frame"
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> list[Row]:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--events", type=float, default=20e6)
     parser.add_argument("--repeats", type=int, default=5)
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     calib, rgb, source = load()
     rectify_map = RectifyMap.from_calibration(calib)
     n = int(args.events)
@@ -123,6 +123,10 @@ def main() -> None:
     print(f"RgbAligner.warp distorted, linear   : {t_dist * 1e3:6.3f} ms/frame")
     print(f"RgbAligner.warp distorted, cubic    : {t_cubic * 1e3:6.3f} ms/frame")
     print(f"ratio RgbAligner / warpPerspective time (rectified): {t_rect / t_wp:.2f}x")
+    return [
+        Row("rectify", f"EventRectifier vs map[y, x] + round + bounds ({n / 1e6:.0f} M events)", t_base, t_ours),
+        Row("rectify", "RgbAligner.warp vs cv2.warpPerspective (a frame)", t_wp, t_rect),
+    ]
 
 
 if __name__ == "__main__":

@@ -21,6 +21,7 @@ import cv2
 import h5py
 import numpy as np
 import rerun as rr
+from timing import Row
 
 from dsecmod.convert import ConvertConfig, convert
 from dsecmod.converted import EVENTS_FILE, FRAMES_FILE, META_FILE, RGB_DIR, ConvertedSequence, FrameRecord, rgb_name
@@ -101,10 +102,10 @@ def per_frame_log(seq: ConvertedSequence, path: Path) -> None:
     rec.disconnect()
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> list[Row]:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--frames", type=int, default=1000)
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     cv2.setNumThreads(1)
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp)
@@ -125,6 +126,10 @@ def main() -> None:
     print(f"  per-frame rr.log, raw images : {t_base:6.1f} s  {n / t_base:6.1f} frames/s  {size_base / 1e6:7.0f} MB")
     print(f"  dsecmod review (send_columns): {t_ours:6.1f} s  {n / t_ours:6.1f} frames/s  {size_ours / 1e6:7.0f} MB")
     print(f"  speed-up {t_base / t_ours:.2f}x, file {size_base / size_ours:.2f}x smaller")
+    return [
+        Row("review", f"review --save vs per-frame rr.log ({n} frames)", t_base, t_ours),
+        Row("review", f".rrd bytes, ours vs per-frame rr.log ({n} frames)", size_base, size_ours, unit="B"),
+    ]
 
 
 if __name__ == "__main__":

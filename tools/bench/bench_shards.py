@@ -16,7 +16,7 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
-from timing import best
+from timing import Row, best
 
 from dsecmod.convert import ConvertConfig, convert
 from dsecmod.export.manifest import load_manifest, shard_entries
@@ -44,12 +44,13 @@ def webdataset_bytes(paths: list[Path]) -> int:
     return sum(1 for _ in wds.WebDataset([str(p) for p in paths], shardshuffle=False, empty_check=False))
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> list[Row]:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--seconds", type=float, default=2.0)
     parser.add_argument("--shard-size", type=float, default=256.0, help="MB")
     parser.add_argument("--image-format", choices=("blosc2", "png", "jpg", "npy"), default="blosc2")
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
+    rows = []
     for illumination in ("day", "night"):
         with tempfile.TemporaryDirectory() as tmp:
             name = f"synth_{illumination}"
@@ -93,6 +94,13 @@ def main() -> None:
         )
         print(f"  write (export shards, 1 worker): {clips / t_write:8.1f} clips/s  {size / t_write / 1e6:7.1f} MB/s")
         floor = timings["tarfile, bytes only"][0][0]
+        rows.append(
+            Row("shards", f"bytes a clip, shard vs raw ({illumination})", raw_clip, size / clips, 0.09, unit="B")
+        )
+        read_s = timings["dsecmod iter_clips (every clip decoded)"][0][0]
+        rows.append(
+            Row("shards", f"iter_clips (decoded) vs tarfile bytes only, a shard pass ({illumination})", floor, read_s)
+        )
         for what, ((seconds, count), expected) in timings.items():
             assert count == expected, (what, count, expected)
             unit = "frames" if expected == frames else "clips"
@@ -100,6 +108,7 @@ def main() -> None:
                 f"  read, {what:40}: {count / seconds:8.1f} {unit}/s  {size / seconds / 1e6:7.1f} MB/s  "
                 f"{seconds / floor:5.2f}x tarfile's time"
             )
+    return rows
 
 
 if __name__ == "__main__":

@@ -15,17 +15,17 @@ import time
 
 import cv2
 import numpy as np
-from timing import best
+from timing import Row, best
 
 from dsecmod.synth.dvs import assemble_step
 from dsecmod.synth.generate import SynthConfig, synthesize
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> list[Row]:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--seconds", type=float, default=10.0)
     parser.add_argument("--illumination", default="day", choices=("day", "twilight", "night"))
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     cv2.setNumThreads(1)
     with tempfile.TemporaryDirectory() as tmp:
         synthesize(tmp, "warmup", SynthConfig(seconds=0.2), progress=False)  # numba compile / cache load
@@ -50,6 +50,16 @@ def main() -> None:
         f"ordering one step's {n} events: np.argsort {t_sort * 1e3:.2f} ms, counting sort with column output "
         f"{t_count * 1e3:.2f} ms: {t_sort / t_count:.1f}x"
     )
+    return [
+        Row(
+            "synth",
+            f"seconds a sequence second ({args.seconds:g} s {args.illumination}) vs the budget (60 s for 10 s)",
+            6.0,
+            elapsed / args.seconds,
+            1.0,
+        ),
+        Row("synth", f"counting sort vs np.argsort stable (one step, {n} events)", t_sort, t_count),
+    ]
 
 
 if __name__ == "__main__":

@@ -18,6 +18,7 @@ from pathlib import Path
 import h5py
 import hdf5plugin  # noqa: F401
 import numpy as np
+from timing import Row
 
 from dsecmod.dsec.events import EventStream, write_events
 from dsecmod.events.record import Events
@@ -35,12 +36,12 @@ def make_file(path: Path, n: int, rate_hz: float, seed: int = 0) -> None:
     write_events(path, Events(x=x, y=y, p=p, t=t), T_OFFSET)
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> list[Row]:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--events", type=float, default=30e6)
     parser.add_argument("--window-ms", type=float, default=50.0)
     parser.add_argument("--windows", type=int, default=100)
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "events.h5"
         n = int(args.events)
@@ -104,6 +105,17 @@ def main() -> None:
     print(
         f"ratio ours / plain time: {t_ours / t_plain:.2f}x (target <= 1.5x); peer / ours: {t_peer / (t_ours / len(starts)):.0f}x"
     )
+    ours_s = t_ours / len(starts)
+    return [
+        Row(
+            "windows",
+            "EventStream.window vs plain decode of the known range (a window)",
+            t_plain / len(starts),
+            ours_s,
+            1.5,
+        ),
+        Row("windows", "EventStream.window vs read all t to find it (a window)", t_peer, ours_s),
+    ]
 
 
 if __name__ == "__main__":
