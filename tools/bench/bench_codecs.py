@@ -150,7 +150,7 @@ def main(argv: list[str] | None = None) -> list[Row]:
     parser.add_argument("--frames", type=int, default=40)
     parser.add_argument("--seconds", type=float, default=2.0, help="length of the synthetic sequences")
     args = parser.parse_args(argv)
-    rows = []
+    table_rows = []
     with tempfile.TemporaryDirectory() as tmp:
         folders = args.converted or synthetic(Path(tmp), args.seconds)
         for folder in folders:
@@ -172,7 +172,7 @@ def main(argv: list[str] | None = None) -> list[Row]:
                 measured[name] = size, ms
                 print(f"  {name:28s} {size / 1e3:9.1f} {size / windows[0].nbytes:7.3f} {ms:10.2f}")
             (_, npy_ms), (size, ms) = measured["npy (today)"], measured["blosc2 lz4hc-7"]
-            rows.append(
+            table_rows.append(
                 Row(
                     "codecs",
                     f"window bytes, blosc2 LZ4HC-7 vs raw ({seq.illumination})",
@@ -181,7 +181,7 @@ def main(argv: list[str] | None = None) -> list[Row]:
                     unit="B",
                 )
             )
-            rows.append(
+            table_rows.append(
                 Row("codecs", f"window decode, blosc2 LZ4HC-7 vs npy ({seq.illumination})", npy_ms / 1e3, ms / 1e3)
             )
             print(f"  {'RGB codec':28s} {'kB/frame':>9s} {'of raw':>7s} {'decode ms':>10s}")
@@ -196,7 +196,7 @@ def main(argv: list[str] | None = None) -> list[Row]:
                 size, ms, psnr = measure(codec, rgbs, exact=not lossy)
                 extra = f"   PSNR >= {psnr:.1f} dB" if lossy else ""
                 print(f"  {name:28s} {size / 1e3:9.1f} {size / rgbs[0].nbytes:7.3f} {ms:10.2f}{extra}")
-    return rows
+    return table_rows
 
 
 if __name__ == "__main__":

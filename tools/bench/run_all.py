@@ -75,6 +75,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"unknown benchmark {unknown}; known: {', '.join(BENCHES)}")
     runs: dict[str, list[list[Row]]] = {n: [] for n in names}
     log = io.StringIO()
+    failed: list[str] = []
     for repeat in range(args.repeats):
         for name in names:  # in turn, so a busy spell of the machine hits every bench alike
             module = importlib.import_module(f"bench_{name}")
@@ -82,15 +83,20 @@ def main(argv: list[str] | None = None) -> int:
             started = time.perf_counter()
             out = sys.stdout if args.verbose else io.StringIO()
             print(f"== {name} {' '.join(bench_argv)} (run {repeat + 1}/{args.repeats})", file=sys.stderr, flush=True)
-            with contextlib.redirect_stdout(out):
-                rows = module.main(bench_argv)
+            try:
+                with contextlib.redirect_stdout(out):
+                    rows = module.main(bench_argv)
+            except Exception as exc:  # one broken bench does not lose the others' rows
+                failed.append(f"{name}: {type(exc).__name__}: {exc}")
+                print(f"   failed: {failed[-1]}", file=sys.stderr, flush=True)
+                continue
             if not args.verbose:
                 log.write(f"== bench_{name}.py {' '.join(bench_argv)}\n{out.getvalue()}\n")
             runs[name].append(rows)
             print(f"   {time.perf_counter() - started:.0f} s", file=sys.stderr, flush=True)
     if args.log:
         args.log.write_text(log.getvalue())
-    merged = [m for name in names for m in median_rows(runs[name])]
+    merged = [m for name in names if runs[name] for m in median_rows(runs[name])]
     text = table([row for row, _ in merged])
     if args.repeats > 1:  # one more column: the ratio's range over the runs
         lines = text.splitlines()
@@ -99,7 +105,9 @@ def main(argv: list[str] | None = None) -> int:
         lines[2:] = [line + f" {spread} |" for line, (_, spread) in zip(lines[2:], merged)]
         text = "\n".join(lines)
     print(text)
-    return 1 if any(row.verdict == "FAIL" for row, _ in merged) else 0
+    for line in failed:
+        print(f"FAILED TO RUN: {line}")
+    return 1 if failed or any(row.verdict == "FAIL" for row, _ in merged) else 0
 
 
 if __name__ == "__main__":
