@@ -89,14 +89,14 @@ class ConvertConfig:
         one_of(self.interpolation, INTERPOLATION_CHOICES, "interpolation")
         representation_class(self.representation)  # an unknown name lists the known ones
         try:  # the parameters fit it (e.g. voxel_grid needs bins)
-            self.event_representation
+            _ = self.event_representation  # built for its checks
         except DsecmodError as exc:
             raise DsecmodError(exc.problem, fix=CONFIG_FIX) from None
         if self.segment_frames < 1:
             raise DsecmodError("segment_frames must be at least 1", fix=CONFIG_FIX)
 
     @classmethod
-    def load(cls, path: str | Path | None, target: str | None = None) -> "ConvertConfig":
+    def load(cls, path: str | Path | None, target: str | None = None) -> ConvertConfig:
         """Defaults (the dsec-mod windows, polarity histograms, rectified) overridden by a YAML file and --target."""
         return load_config(
             cls,

@@ -72,7 +72,7 @@ class FrameRecord:
         return out.getvalue().encode()
 
     @classmethod
-    def read(cls, path: Path, windows: tuple[str, ...]) -> "FrameRecord":
+    def read(cls, path: Path, windows: tuple[str, ...]) -> FrameRecord:
         """frames.csv at `path`, with the columns of `windows`."""
         try:
             reader = csv.reader(io.StringIO(read_input_bytes(path, AGAIN_FIX).decode()))
@@ -128,7 +128,7 @@ class ConvertedMeta:
         return yaml.safe_dump({**data, "windows": list(self.windows)}, sort_keys=False).encode()
 
     @classmethod
-    def read(cls, folder: Path) -> "ConvertedMeta":
+    def read(cls, folder: Path) -> ConvertedMeta:
         """meta.yaml of the converted sequence in `folder`; a missing key or a value of the wrong type is an error
         naming the file."""
         path = folder / META_FILE
@@ -147,7 +147,7 @@ class ConvertedSequence:
     meta: ConvertedMeta
 
     @classmethod
-    def open(cls, folder: str | Path) -> "ConvertedSequence":
+    def open(cls, folder: str | Path) -> ConvertedSequence:
         folder = Path(folder)
         if not (folder / META_FILE).is_file():
             raise DsecmodError("not a converted sequence (no meta.yaml)", folder, CONVERT_FIX)

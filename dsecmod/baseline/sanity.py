@@ -158,7 +158,7 @@ def run_sanity(out: Path, config: SanityConfig, log: Callable[[str], None] = pri
                 "train_seconds": round(report.seconds, 1),
                 "peak_memory": report.peak_memory,
             }
-    for name, run in runs.items():
+    for run in runs.values():
         run["scores"] = score(run_folder(out, run["seed"], run["model"]), shards, out / "converted")
     untrained = untrained_run(out, config.models[0], config.config)
     references = {UNTRAINED: score(untrained, shards, out / "converted")}

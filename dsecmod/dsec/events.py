@@ -231,7 +231,7 @@ class EventStream:
     def close(self) -> None:
         self._file.close()
 
-    def __enter__(self) -> "EventStream":
+    def __enter__(self) -> EventStream:
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -361,7 +361,7 @@ class EventWriter:
     def n_written(self) -> int:
         return self._written + self._buffered
 
-    def __enter__(self) -> "EventWriter":
+    def __enter__(self) -> EventWriter:
         return self
 
     def __exit__(

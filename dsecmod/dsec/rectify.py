@@ -40,7 +40,7 @@ class RectifyMap:
         return int(self.xy.shape[0])
 
     @classmethod
-    def from_h5(cls, path: str | Path) -> "RectifyMap":
+    def from_h5(cls, path: str | Path) -> RectifyMap:
         with open_h5(path, "rectify map") as f, reading(path, "rectify map"):
             if DATASET not in f:
                 raise DsecmodError(
@@ -52,7 +52,7 @@ class RectifyMap:
         return cls(np.ascontiguousarray(xy, dtype=np.float32))
 
     @classmethod
-    def from_calibration(cls, calib: Calibration, side: str = "left") -> "RectifyMap":
+    def from_calibration(cls, calib: Calibration, side: str = "left") -> RectifyMap:
         """Rebuild the map from cam_to_cam.yaml: undo radtan distortion of cam0 (cam3 for the right), rotate by
         R_rect, project with camRect's K -- what `cv2.undistortPoints(pts, K, D, R=R_rect, P=K_rect)` does."""
         raw, rect, rotation = (

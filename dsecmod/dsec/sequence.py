@@ -197,14 +197,14 @@ class Sequence:
             ]
 
         try:
-            self.calibration
+            _ = self.calibration  # read for its checks
         except DsecmodError as exc:
             problems.append(str(exc))
         if self.find("rectify_map") is None:
             problems.append(f"{self.path}: no rectify_map.h5 (it will be rebuilt from the calibration)")
         else:
             try:
-                self.rectify_map
+                _ = self.rectify_map  # read for its checks
             except DsecmodError as exc:
                 problems.append(str(exc))
 

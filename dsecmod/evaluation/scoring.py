@@ -25,7 +25,7 @@ from dsecmod.evaluation.coded import CodedBoxes, Coding, code_labels, code_predi
 from dsecmod.evaluation.frame_ap import frame_detections, match_frames
 from dsecmod.evaluation.options import NMS_MODES, STATIC_POLICIES
 from dsecmod.evaluation.predictions import AGNOSTIC_CLASS, PREDICTIONS_FIX, check_predictions, is_tubelets
-from dsecmod.evaluation.tubes import TubeRules, build_tubes, ground_truth_tubes
+from dsecmod.evaluation.tubes import DEFAULT_TUBE_RULES, TubeRules, build_tubes, ground_truth_tubes
 from dsecmod.evaluation.video_ap import match_tubes, nms_tubes
 from dsecmod.labels.collection import LabelSet
 from dsecmod.labels.taxonomy import load_taxonomy
@@ -116,7 +116,7 @@ def evaluate(
     class_agnostic: bool = False,
     static: str = "false-positive",
     illumination: Mapping[str, str | None] | None = None,
-    rules: TubeRules = TubeRules(),
+    rules: TubeRules = DEFAULT_TUBE_RULES,
     nms: str = "soft",
     allow_unmatched: bool = False,
 ) -> EvalResult:

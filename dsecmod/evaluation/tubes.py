@@ -33,6 +33,10 @@ class TubeRules:
     min_length: int = 15
 
 
+DEFAULT_TUBE_RULES = TubeRules()
+"""The paper's linking rules."""
+
+
 @dataclass(frozen=True)
 class Tubes:
     """Ragged tubes: tube i covers frames start[i] .. start[i] + length[i] - 1 with boxes rows offset[i] .. of
@@ -160,7 +164,7 @@ def _link_kernel(
     return tube_of
 
 
-def build_tubes(tubelets: CodedBoxes, rules: TubeRules = TubeRules(), nms_mode: str = "soft") -> Tubes:
+def build_tubes(tubelets: CodedBoxes, rules: TubeRules = DEFAULT_TUBE_RULES, nms_mode: str = "soft") -> Tubes:
     """Tubes linked from K-frame tubelets (per-frame detections: K = 1) by MOC's rules, with tubelet NMS in
     `nms_mode`; give them in canonical order (ties in score keep it)."""
     kept = nms(tubelets, rules.nms, rules.top_k, nms_mode)  # grouped: sequence, class, start frame, new score desc

@@ -29,11 +29,11 @@ class Events:
         return len(self.t)
 
     @classmethod
-    def empty(cls) -> "Events":
+    def empty(cls) -> Events:
         return cls(x=np.empty(0, np.uint16), y=np.empty(0, np.uint16), p=np.empty(0, np.uint8), t=np.empty(0, np.int64))
 
     @classmethod
-    def concatenate(cls, parts: list["Events"]) -> "Events":
+    def concatenate(cls, parts: list[Events]) -> Events:
         if not parts:
             return cls.empty()
         return cls(
@@ -43,7 +43,7 @@ class Events:
             t=np.concatenate([e.t for e in parts]),
         )
 
-    def __getitem__(self, index: slice | np.ndarray) -> "Events":
+    def __getitem__(self, index: slice | np.ndarray) -> Events:
         return Events(x=self.x[index], y=self.y[index], p=self.p[index], t=self.t[index])
 
     @property

@@ -28,9 +28,7 @@ class PixelState:
     threshold_off: np.ndarray  # float32 positive contrast threshold (for decreases)
 
     @classmethod
-    def create(
-        cls, log_intensity: np.ndarray, contrast: float, spread: float, rng: np.random.Generator
-    ) -> "PixelState":
+    def create(cls, log_intensity: np.ndarray, contrast: float, spread: float, rng: np.random.Generator) -> PixelState:
         n = log_intensity.size
         floor = 0.25 * contrast
         on = np.maximum(rng.normal(contrast, spread, n), floor).astype(np.float32)

@@ -57,14 +57,14 @@ class RoadUser:
     def active(self, t: float) -> bool:
         return self.t_start <= t <= self.t_end
 
-    def position(self, t: float, ego: "EgoTrajectory") -> tuple[float, float]:
+    def position(self, t: float, ego: EgoTrajectory) -> tuple[float, float]:
         if self.follows_ego is not None:
             gap = self.follows_ego + 4.0 * np.sin(0.35 * ego.moving_time_at(t) + self.track_id)  # stops with the ego
             return self.x0, float(ego.position(t)[2]) + gap
         dt = t - self.t_start
         return self.x0 + self.vx * dt, self.z0 + self.vz * dt
 
-    def speed(self, t: float, ego: "EgoTrajectory") -> float:
+    def speed(self, t: float, ego: EgoTrajectory) -> float:
         """Speed over the ground (m/s) at time t: what decides whether a box of it is labelled moving."""
         if not self.moving:
             return 0.0
@@ -73,7 +73,7 @@ class RoadUser:
             return abs(self.position(t + dt, ego)[1] - self.position(t - dt, ego)[1]) / (2 * dt)
         return float(np.hypot(self.vx, self.vz))
 
-    def corners(self, t: float, ego: "EgoTrajectory") -> np.ndarray:
+    def corners(self, t: float, ego: EgoTrajectory) -> np.ndarray:
         """World corners of the billboard (4, 3): top-left, top-right, bottom-right, bottom-left."""
         x, z = self.position(t, ego)
         w, h = self.width_m / 2, self.height_m

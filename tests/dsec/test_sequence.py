@@ -59,7 +59,7 @@ def test_problems_are_listed(tmp_path: Path, synth_day: Path) -> None:
     assert "22 images but 23 timestamps" in problems
     assert "rectify_map.h5" in problems
     with pytest.raises(DsecmodError, match="22 images but 23 timestamps"):
-        seq.image_paths
+        _ = seq.image_paths
     # the rectify map is then rebuilt from the calibration, identical to the written one
     assert seq.rectify_map.xy.shape == (480, 640, 2)
 
@@ -70,7 +70,7 @@ def test_exposure_count_mismatch(tmp_path: Path, synth_day: Path) -> None:
     exposure = broken / "images/left/exposure_timestamps.txt"
     exposure.write_text("\n".join(exposure.read_text().splitlines()[:-2]))
     with pytest.raises(DsecmodError) as info:
-        Sequence(broken).frame_timing
+        _ = Sequence(broken).frame_timing
     assert "exposure_timestamps.txt" in str(info.value) and "timestamps.txt" in str(info.value)
 
 

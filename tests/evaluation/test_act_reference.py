@@ -82,7 +82,7 @@ def ref_frame_ap(dets: list[tuple], gts: list[tuple], cls: str, threshold: float
             gt.setdefault((s, f), []).append(box)
     n_gt = sum(len(v) for v in gt.values())
     outcomes = []
-    for s, f, c, score, box in sorted((d for d in dets if d[2] == cls), key=lambda d: (-d[3], d[0], d[1], *d[4])):
+    for s, f, _c, _score, box in sorted((d for d in dets if d[2] == cls), key=lambda d: (-d[3], d[0], d[1], *d[4])):
         positive = False
         if (s, f) in gt:
             ious = [ref_iou(g, box) for g in gt[(s, f)]]

@@ -174,7 +174,7 @@ def main(argv: list[str] | None = None) -> list[Row]:
         evaluate(det[:1000], sets, nms=mode)
     n_boxes = sum(len(s.table) for s in sets.values())
     for mode in NMS_MODES:
-        mode_s, mode_result = best(lambda: evaluate(det, sets, nms=mode), repeats=3)
+        mode_s, mode_result = best(lambda mode=mode: evaluate(det, sets, nms=mode), repeats=3)
         print(
             f"{args.frames} frames, {n_boxes} ground-truth boxes, {len(det)} detections, {mode} NMS: evaluate "
             f"{mode_s:.2f} s (frame AP + tubes + video AP), F-mAP {mode_result.frame_map:.4f}, V-mAP@0.5 "
@@ -188,7 +188,7 @@ def main(argv: list[str] | None = None) -> list[Row]:
     tubelets["start_frame"] = det["frame"]
     tubelets["boxes"] = np.stack([det[c] for c in CORNERS], 1)[:, None, :]  # the box held over K = 3 frames
     for mode in NMS_MODES:
-        tubelets_s, tubelet_result = best(lambda: evaluate(tubelets, sets, nms=mode), repeats=3)
+        tubelets_s, tubelet_result = best(lambda mode=mode: evaluate(tubelets, sets, nms=mode), repeats=3)
         print(
             f"the same as {len(tubelets)} K=3 tubelets (spread over 3 frames + {mode} NMS 0.6 per frame): evaluate "
             f"{tubelets_s:.2f} s, F-mAP {tubelet_result.frame_map:.4f}, V-mAP@0.5 "
@@ -196,7 +196,7 @@ def main(argv: list[str] | None = None) -> list[Row]:
         )
     dsec_sets, dsec_tubelets = dsec_mod_test_case()
     for mode in NMS_MODES:
-        dsec_s, dsec_result = best(lambda: evaluate(dsec_tubelets, dsec_sets, nms=mode), repeats=2)
+        dsec_s, dsec_result = best(lambda mode=mode: evaluate(dsec_tubelets, dsec_sets, nms=mode), repeats=2)
         print(
             f"DSEC-MOD test-split size ({sum(len(s.table) for s in dsec_sets.values())} boxes, "
             f"{len(dsec_tubelets)} K=3 tubelets: the top 100 of each start frame), {mode} NMS: evaluate "

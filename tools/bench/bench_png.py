@@ -49,7 +49,7 @@ def main(argv: list[str] | None = None) -> list[Row]:  # no options
     with tempfile.TemporaryDirectory() as tmp:
         for source, rgb in frames(tmp):
             bgr = cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR)
-            t_ours, ours = best(lambda: encode_png(rgb), 9)
+            t_ours, ours = best(lambda rgb=rgb: encode_png(rgb), 9)
             decoded = cv2.imdecode(np.frombuffer(ours, np.uint8), cv2.IMREAD_COLOR)
             assert np.array_equal(decoded, bgr)  # lossless
             print(f"{source}, one thread")
@@ -60,7 +60,7 @@ def main(argv: list[str] | None = None) -> list[Row]:  # no options
                 ("zlib level 1 explicitly", [cv2.IMWRITE_PNG_COMPRESSION, 1]),
                 ("zlib level 3 explicitly", [cv2.IMWRITE_PNG_COMPRESSION, 3]),
             ):
-                t, (_, data) = best(lambda: cv2.imencode(".png", bgr, params), 9)
+                t, (_, data) = best(lambda bgr=bgr, params=params: cv2.imencode(".png", bgr, params), 9)
                 if params is OPENCV_FASTEST:
                     rows.append(Row("png", f"encode_png vs OpenCV's fastest PNG settings ({source})", t, t_ours))
                     rows.append(
@@ -71,7 +71,7 @@ def main(argv: list[str] | None = None) -> list[Row]:  # no options
                     f"-> ours {t / t_ours:.2f}x faster, {len(ours) / len(data):.2f}x the bytes"
                 )
             for label, data in (("ours", ours), ("OpenCV fastest", cv2.imencode(".png", bgr, OPENCV_FASTEST)[1])):
-                t = best(lambda: cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR), 9)[0]
+                t = best(lambda data=data: cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR), 9)[0]
                 print(f"  read what {label:15} wrote (cv2.imdecode) : {t * 1e3:6.2f} ms")
     return rows
 

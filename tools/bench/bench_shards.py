@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import tarfile
 import tempfile
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -64,7 +65,7 @@ def main(argv: list[str] | None = None) -> list[Row]:
             )
             runs = iter(range(100))
 
-            def write() -> int:
+            def write(runs: Iterator[int] = runs, options: ShardOptions = options) -> int:
                 report = export_shards(
                     Path(tmp) / "converted", Path(tmp) / f"shards{next(runs)}", options, progress=False
                 )
@@ -81,10 +82,15 @@ def main(argv: list[str] | None = None) -> list[Row]:
                 int(np.prod(RGB_SHAPE)) + sum(int(np.prod(w["shape"])) for w in windows.values())
             )
             timings = {
-                "tarfile, bytes only": (best(lambda: tar_bytes(paths), 3), frames),
-                "webdataset, bytes only": (best(lambda: webdataset_bytes(paths), 3), frames),
+                "tarfile, bytes only": (best(lambda paths=paths: tar_bytes(paths), 3), frames),
+                "webdataset, bytes only": (best(lambda paths=paths: webdataset_bytes(paths), 3), frames),
                 "dsecmod iter_clips (every clip decoded)": (
-                    best(lambda: sum(1 for p in paths for _ in iter_clips(p, manifest.sample)), 3),
+                    best(
+                        lambda paths=paths, manifest=manifest: sum(
+                            1 for p in paths for _ in iter_clips(p, manifest.sample)
+                        ),
+                        3,
+                    ),
                     clips,
                 ),
             }
