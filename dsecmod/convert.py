@@ -161,6 +161,8 @@ class Plan:
 
 @dataclass(frozen=True)
 class SegmentResult:
+    """One converted segment: its first frame, its number of frames, the events it read and the seconds it took."""
+
     start: int
     frames: int
     events_read: int
@@ -583,6 +585,9 @@ def converted_meta(plan: Plan, seq: Sequence, record: FrameRecord) -> ConvertedM
 
 @dataclass
 class SequenceReport:
+    """One sequence's outcome of `convert`: its status, the frames converted, the events read, the seconds, and the
+    label boxes past its last frame (not carried)."""
+
     name: str
     status: str  # converted, resumed, replaced (an older conversion of other inputs or config), up to date
     frames: int = 0

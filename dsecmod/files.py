@@ -28,6 +28,7 @@ _crash_hits: Counter[str] = Counter()
 
 
 def tmp_path(path: Path) -> Path:
+    """The `name.tmp` beside `path` that an atomic write fills before it is renamed over `path`."""
     return path.with_name(path.name + ".tmp")
 
 
@@ -139,6 +140,8 @@ def output_lock(folder: str | Path) -> Iterator[None]:
 
 
 def write_bytes_atomic(path: str | Path, data: bytes) -> None:
+    """Write `data` to `path` atomically (a `.tmp` file renamed over it), so a killed run leaves the old file or the new
+    one."""
     with atomic_path(path) as tmp:
         tmp.write_bytes(data)
 

@@ -29,6 +29,8 @@ class RecordError(ValueError):
 
 
 def record_from_data(cls: type[T], data: object) -> T:
+    """`data` as a record of dataclass `cls`, every value checked against its field's type; a RecordError naming the
+    first value that does not fit."""
     built: T = _build(cls, data, "")
     return built
 

@@ -40,6 +40,9 @@ TOP_PER_CLIP = 20  # tubelets kept per clip (the paper's inference keeps N = 100
 
 @dataclass(frozen=True)
 class PredictReport:
+    """What `predict` wrote: the clips, tubelets and per-frame detections counted, the seconds it took, both CSV paths
+    and the model's taxonomy."""
+
     clips: int
     tubelets: int
     detections: int

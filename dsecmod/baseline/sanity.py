@@ -55,6 +55,9 @@ ORACLE = "oracle (targets decoded)"
 
 @dataclass(frozen=True)
 class SanityConfig:
+    """What `dsecmod baseline sanity` runs: the models, their training config, the seeds, optional caps on training
+    (minutes, steps), the synthetic sequences' lengths (seconds) and the conversion processes."""
+
     models: tuple[str, ...] = ("renet", "rgb-only")
     config: str = "sanity"
     seeds: tuple[int, ...] = (0, 1, 2)
@@ -118,6 +121,8 @@ def score(run: Path, shards: Path, converted: Path) -> dict[str, Any]:
 
 
 def score_tubelets(tubelets: np.ndarray, converted: Path) -> dict[str, Any]:
+    """The scores (`evaluate(...).to_json()`: class-agnostic, overall and per illumination) of `tubelets` against the
+    labels of the `*_test` sequences of the converted root."""
     sequences = [s for s in find_converted(converted) if s.name.endswith("_test")]
     sets = {}
     for s in sequences:
@@ -129,6 +134,7 @@ def score_tubelets(tubelets: np.ndarray, converted: Path) -> dict[str, Any]:
 
 
 def run_folder(out: Path, seed: int, model: str) -> Path:
+    """The run folder of `model` trained with `seed`: OUT/runs/seed-<seed>/<model>."""
     return out / "runs" / f"seed-{seed}" / model
 
 

@@ -84,6 +84,9 @@ class RunSettings:
 
 @dataclass(frozen=True)
 class TrainReport:
+    """What a training run did: optimiser steps, epochs, seconds, the first loss and the mean of the last 20, the
+    checkpoint written and the peak memory."""
+
     steps: int
     epochs: int
     seconds: float

@@ -57,6 +57,8 @@ def command_module(name: str) -> ModuleType:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The whole `dsecmod` parser: `--version` and one subcommand per entry of COMMANDS, each configured by its module
+    (so building it imports no heavy library)."""
     parser = argparse.ArgumentParser(
         prog="dsecmod", description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter
     )
@@ -76,6 +78,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run `dsecmod` on `argv` (sys.argv[1:] by default) and return its exit status: the command's own, 2 (with the
+    help) when no command is given, 1 for a user error (DsecmodError, printed as one line), 0 when the output pipe
+    closes early, 130 on Ctrl-C."""
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.command is None:

@@ -17,6 +17,8 @@ example: dsecmod align images/left/rectified/000000.png --calib calibration/cam_
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
+    """Add the arguments of `dsecmod align`: the rectified RGB frame, the calibration, the target frame (and its rectify
+    map), the interpolation and the output PNG."""
     parser.add_argument("image", metavar="IMAGE", help="a rectified left RGB frame (images/left/rectified/*.png)")
     parser.add_argument("--calib", required=True, metavar="cam_to_cam.yaml", help="the sequence's calibration")
     parser.add_argument(
@@ -42,6 +44,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
+    """Run `dsecmod align`: warp the frame into the target event frame, write it as a PNG and print the homography's
+    summary; exit status 0 (a frame or rectify map of the wrong size is a DsecmodError, status 1)."""
     from dsecmod.dsec.calibration import read_calibration
     from dsecmod.dsec.images import read_rgb, write_rgb_png
     from dsecmod.dsec.rectify import RectifyMap

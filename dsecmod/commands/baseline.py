@@ -21,6 +21,7 @@ example: dsecmod baseline train --shards shards --model renet --train-config cpu
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
+    """Add the arguments of `dsecmod baseline`: its actions list, train, predict, eval and sanity, each with its own."""
     sub = parser.add_subparsers(dest="action", metavar="ACTION", required=True)
     sub.add_parser("list", help="the model names (the paper's Table I and ablations) with parameter counts")
 
@@ -131,6 +132,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
+    """Run `dsecmod baseline ACTION`: list the models, train one, write a run's predictions, score them, or run the
+    sanity baselines; exit status 0 (a user error is a DsecmodError, status 1)."""
     if args.action == "list":
         return _list()
     if args.action == "train":

@@ -22,6 +22,8 @@ example: dsecmod convert data/synth_day data/synth_night --out converted --worke
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
+    """Add the arguments of `dsecmod convert`: the raw sequence folders, OUT, the conversion config and target, workers
+    and executor, a frame range, and labels to carry instead of each sequence's own."""
     parser.add_argument("sequences", nargs="+", metavar="SEQ_DIR", help="raw DSEC sequence folders")
     parser.add_argument("--out", required=True, help="output root: OUT/<seq>/ per sequence")
     convert_config = parser.add_argument(
@@ -53,6 +55,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
+    """Run `dsecmod convert`: convert (or resume, skip, replace) each sequence into OUT/<seq>/ and print a line per
+    sequence, the throughput and the config; exit status 0 (label boxes past a sequence's end are a warning on
+    stderr)."""
     from pathlib import Path
 
     from dsecmod.convert import ConvertConfig, convert

@@ -36,6 +36,7 @@ MIRROR_URL = "http://127.0.0.1:8000"  # docs/quickstart.md's (`dsecmod mirror se
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
+    """Add the arguments of `dsecmod demo`: OUT and `--quick` (2 s sequences and 5 training steps)."""
     parser.add_argument("out", metavar="OUT", help="folder for everything the demo makes (created)")
     parser.add_argument("--quick", action="store_true", help="2 s sequences and 5 training steps: a smoke test")
 
@@ -201,6 +202,8 @@ def steps(out: str, quick: bool = False, mirror_url: str = MIRROR_URL) -> list[l
 
 
 def main(args: argparse.Namespace) -> int:
+    """Run `dsecmod demo`: serve OUT/mirror locally and run each step's command in turn, announced as typed; exit
+    status 0 with a summary at the end, else that of the first step that failed."""
     from dsecmod.commands import main as dsecmod
     from dsecmod.download.mirror import serving
     from dsecmod.files import output_folder

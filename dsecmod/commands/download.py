@@ -33,6 +33,8 @@ examples:
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
+    """Add the arguments of `dsecmod download`: sequence names or sets, OUT, the server, parallel transfers, a dry run,
+    kept zips, and consent to restart a transfer the server cannot resume."""
     parser.add_argument("sequences", nargs="+", metavar="SEQ", help="DSEC sequence names or sets (see above)")
     parser.add_argument("--out", required=True, help="folder that gets one DSEC sequence folder per SEQ (created)")
     parser.add_argument(
@@ -58,6 +60,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
+    """Run `dsecmod download`: fetch, check and unpack every sequence's files (or only list them with `--dry-run`) and
+    print a line per sequence; exit status 0, and a failed file is a DsecmodError (status 1) naming the first failure
+    once every transfer has ended."""
     from dsecmod.download.catalog import base_url, resolve
     from dsecmod.download.remote import make_session
     from dsecmod.download.run import DownloadOptions, download, human, listing, plan

@@ -25,6 +25,8 @@ example: dsecmod eval --pred detections.csv --gt converted --part test --by illu
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
+    """Add the arguments of `dsecmod eval`: the predictions, the ground truth, the split part, per-illumination scores,
+    the JSON report and the matching options (IoU, class-agnostic, static boxes, NMS)."""
     parser.add_argument(
         "--pred",
         required=True,
@@ -83,6 +85,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
+    """Run `dsecmod eval`: score the predictions against the labels of the chosen part (F-mAP, V-mAP), print the paper's
+    table and write the JSON when asked; exit status 0."""
     from dsecmod.evaluation.ground_truth import illumination_by_sequence, split_part
     from dsecmod.evaluation.predictions import is_tubelets, read_predictions
     from dsecmod.evaluation.scoring import evaluate

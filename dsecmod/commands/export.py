@@ -52,6 +52,7 @@ def _run_options(parser: argparse.ArgumentParser) -> None:
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
+    """Add the arguments of `dsecmod export`: its actions shards, renet and verify, each with its own."""
     sub = parser.add_subparsers(dest="export_command", metavar="ACTION", required=True)
     shards = sub.add_parser(
         "shards",
@@ -116,6 +117,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
+    """Run `dsecmod export ACTION`: write training shards, write the RENet layout, or verify shards against their
+    index.json; exit status 0 (a failed check or a user error is a DsecmodError, status 1)."""
     if args.export_command == "shards":
         return _shards(args)
     if args.export_command == "renet":

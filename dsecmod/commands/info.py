@@ -16,6 +16,7 @@ example: dsecmod info data/interlaken_00_c"""
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
+    """Add the arguments of `dsecmod info`: the sequence folder, `--json` and `--full` (a scan of every event)."""
     parser.add_argument("sequence", help="a DSEC sequence folder (unzipped layout or per-sequence downloads)")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
     parser.add_argument(
@@ -26,6 +27,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
+    """Run `dsecmod info`: print what is in the sequence (as text or JSON) with every problem found; exit status 1 when
+    there is a problem, else 0."""
     from dsecmod.dsec.info import format_summary, full_scan
     from dsecmod.dsec.sequence import Sequence
 

@@ -20,6 +20,8 @@ example:
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
+    """Add the arguments of `dsecmod mirror`: its actions pack (sequence folders into a mirror folder) and serve (a
+    mirror folder over HTTP)."""
     sub = parser.add_subparsers(dest="mirror_command", metavar="ACTION", required=True)
     pack = sub.add_parser(
         "pack",
@@ -48,6 +50,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
+    """Run `dsecmod mirror pack | serve`: write each sequence's files in the server's layout, or serve the mirror until
+    Ctrl-C; exit status 0 (a port that cannot be listened on is a DsecmodError, status 1)."""
     from dsecmod.download.mirror import MirrorServer, pack_sequence
     from dsecmod.errors import DsecmodError
 

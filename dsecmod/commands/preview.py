@@ -16,6 +16,8 @@ example: dsecmod preview converted/synth_night --out preview/night --every 5"""
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
+    """Add the arguments of `dsecmod preview`: the review inputs (as `dsecmod review`'s), the output folder, the
+    contact-sheet row spacing and `--no-video`."""
     review_inputs(parser)
     parser.add_argument("--out", required=True, help="folder for sheet_NNN.png and <seq>.mp4")
     parser.add_argument(
@@ -25,6 +27,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
+    """Run `dsecmod preview`: write the sequence's contact sheets (and its MP4) and print where; exit status 0."""
     from dsecmod.review.inputs import load_review_inputs
     from dsecmod.review.preview import preview
 

@@ -41,6 +41,8 @@ def review_inputs(parser: argparse.ArgumentParser) -> None:
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
+    """Add the arguments of `dsecmod review`: the review inputs, the raw events as points, and where the recording goes
+    (a file, the viewer, or a web viewer)."""
     review_inputs(parser)
     parser.add_argument(
         "--points",
@@ -55,6 +57,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
+    """Run `dsecmod review`: log the sequence to an .rrd file, a spawned viewer or a served web viewer (served until
+    Ctrl-C) and print what was logged; exit status 0."""
     from dsecmod.review.inputs import load_review_inputs
     from dsecmod.review.record import save, serve, spawn
 

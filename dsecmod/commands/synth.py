@@ -18,6 +18,8 @@ example: dsecmod synth data --name night_00 --seconds 5 --illumination night --s
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
+    """Add the arguments of `dsecmod synth`: OUT, the sequence name, duration, seed, illumination, ego drive,
+    calibration, simulation rate and `--overwrite`."""
     parser.add_argument("out", help="folder to write the sequence into (created): OUT/NAME/")
     parser.add_argument("--name", default="synthetic_00_a", help="sequence name (default: %(default)s)")
     parser.add_argument("--seconds", type=float, default=10.0, help="duration in seconds (default: %(default)s)")
@@ -48,6 +50,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
+    """Run `dsecmod synth`: write the synthetic sequence into OUT/NAME/ and print its figures (events, frames, boxes,
+    tracks); exit status 0."""
     from dsecmod.dsec.calibration import read_calibration
     from dsecmod.synth.generate import SynthConfig, synthesize
 

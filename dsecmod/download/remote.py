@@ -144,6 +144,7 @@ def _check_status(response: requests.Response, url: str) -> None:
 
 
 def part_path(target: Path) -> Path:
+    """The `.part` file beside `target` that its transfer streams into until the file is complete."""
     return target.with_name(target.name + ".part")
 
 

@@ -36,6 +36,9 @@ SPACE_MARGIN = 1.02  # free space asked for beyond the estimate (file system ove
 
 @dataclass(frozen=True)
 class DownloadOptions:
+    """How `download` fetches: the server folder holding train/ and test/, parallel transfers, whether zips are kept
+    after unpacking, and consent to restart a transfer the server cannot resume."""
+
     base_url: str
     workers: int = 4
     keep_zips: bool = False
@@ -69,6 +72,9 @@ class Job:
 
 @dataclass
 class SequenceResult:
+    """One sequence's download: files complete, bytes fetched in this run, its total size in bytes, the seconds, and the
+    files that failed."""
+
     files: int = 0
     fetched: int = 0  # bytes transferred in this run
     size: int = 0
@@ -138,6 +144,8 @@ def space_needed(jobs: list[Job]) -> tuple[int, bool]:
 
 
 def check_space(out: Path, jobs: list[Job]) -> None:
+    """Refuse a download the disk cannot hold: a DsecmodError when the pending files and their unpacked members, with a
+    2% margin, need more than the free space of `out`."""
     need, _ = space_needed(jobs)
     free = shutil.disk_usage(out).free
     if need * SPACE_MARGIN > free:
@@ -149,6 +157,7 @@ def check_space(out: Path, jobs: list[Job]) -> None:
 
 
 def human(size: float) -> str:
+    """`size` bytes for a person, in decimal units: B, kB, MB or GB, e.g. '1.23 GB'."""
     for unit in ("B", "kB", "MB", "GB"):
         if abs(size) < 1000 or unit == "GB":
             return f"{size:.0f} {unit}" if unit == "B" else f"{size:.2f} {unit}"

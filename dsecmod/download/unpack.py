@@ -60,6 +60,7 @@ def unpacked_size(archive: zipfile.ZipFile) -> int:
 
 
 def staging_folder(zip_path: Path) -> Path:
+    """The `.unpack` folder beside `zip_path` that its members are extracted into before they are moved into place."""
     return zip_path.with_name(zip_path.name + ".unpack")
 
 

@@ -19,6 +19,9 @@ COMPLETE, PLACING = "complete", "placing"  # a file's states: placed, or (a zip)
 
 @dataclass(frozen=True)
 class FetchedFile:
+    """One server file fetched: its URL, size in bytes, sha256, Last-Modified, state, and what it became in the sequence
+    folder."""
+
     url: str
     size: int
     sha256: str
@@ -29,6 +32,9 @@ class FetchedFile:
 
 @dataclass
 class SequenceManifest:
+    """A sequence's download.json: the sequence, its server part and base URL, the files the download wants and those
+    fetched so far."""
+
     sequence: str
     part: str
     base_url: str

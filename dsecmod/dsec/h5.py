@@ -62,6 +62,8 @@ def reading(path: str | Path, what: str) -> Iterator[None]:
 
 
 def translate_read_error(exc: OSError, path: str | Path, what: str) -> DsecmodError:
+    """The DsecmodError for an OSError from reading `path` (`what` names the file): a missing Blosc filter with how to
+    install it, else a truncated or corrupt file to fetch again."""
     message = str(exc)
     if "filter" in message.lower() or "plugin" in message.lower():
         return DsecmodError(

@@ -13,6 +13,8 @@ from dsecmod.protocol import ILLUMINATIONS
 
 @cache
 def known_illumination() -> dict[str, str]:
+    """Sequence name -> illumination (day, twilight, night) from annotations/illumination.yaml, which lists only what a
+    published source states; read once."""
     from importlib import resources
 
     import yaml  # here, not at the top: the lookup is used by commands, which should start fast

@@ -10,6 +10,9 @@ from dsecmod.dsec.sequence import EVENT_HEIGHT, EVENT_WIDTH, SequenceSummary
 
 
 def format_summary(s: SequenceSummary) -> str:
+    """The text `dsecmod info` prints: name, duration, events, frames, exposure, labels, download state and problems, a
+    line each."""
+
     def opt(value: object, fmt: str) -> str:
         return "unknown" if value is None else format(value, fmt)
 

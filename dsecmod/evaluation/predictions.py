@@ -59,14 +59,17 @@ def tubelet_dtype(k: int) -> np.dtype:
 
 
 def empty_detections(n: int = 0) -> np.ndarray:
+    """A per-frame detections table of `n` zeroed rows (DETECTION_DTYPE)."""
     return np.zeros(n, DETECTION_DTYPE)
 
 
 def empty_tubelets(k: int, n: int = 0) -> np.ndarray:
+    """A tubelets table of `n` zeroed rows of `k` boxes each (`tubelet_dtype(k)`)."""
     return np.zeros(n, tubelet_dtype(k))
 
 
 def is_tubelets(table: np.ndarray) -> bool:
+    """Whether `table` holds tubelets (it has a `boxes` field) rather than per-frame detections."""
     return table.dtype.names is not None and "boxes" in table.dtype.names
 
 
@@ -120,6 +123,8 @@ def write_detections_csv(path: str | Path, table: np.ndarray) -> Path:
 
 
 def tubelet_columns(k: int) -> tuple[str, ...]:
+    """The header of a tubelets CSV of `k` frames: sequence, start_frame, score, class, then x1_j, y1_j, x2_j, y2_j for
+    each frame j."""
     return TUBELET_HEAD + tuple(f"{c}_{j}" for j in range(k) for c in CORNERS)
 
 
@@ -163,6 +168,7 @@ def read_predictions(path: str | Path, pickle_classes: Sequence[str] | None = No
 
 
 def read_detections_csv(path: str | Path) -> np.ndarray:
+    """The per-frame detections in `path`; a DsecmodError when it holds tubelets."""
     table = read_predictions(path)
     if is_tubelets(table):
         raise DsecmodError("this file holds tubelets, not per-frame detections", path, "read it with read_predictions")
@@ -170,6 +176,7 @@ def read_detections_csv(path: str | Path) -> np.ndarray:
 
 
 def read_tubelets_csv(path: str | Path) -> np.ndarray:
+    """The tubelets in `path`; a DsecmodError when it holds per-frame detections."""
     table = read_predictions(path)
     if not is_tubelets(table):
         raise DsecmodError("this file holds per-frame detections, not tubelets", path, "read it with read_predictions")

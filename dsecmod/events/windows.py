@@ -107,4 +107,6 @@ def windows_from_config(value: str | list[dict[str, Any]]) -> tuple[WindowSpec, 
 
 @cache
 def load_window_preset(name: str) -> list[dict[str, Any]]:
+    """The window entries of preset `name` (annotations/windows/<name>.yaml); an unknown name is a DsecmodError listing
+    the known ones."""
     return list(load_annotation("windows", name, "window preset")["windows"])

@@ -62,6 +62,8 @@ class RenetTask:
 
 @dataclass(frozen=True)
 class RenetReport:
+    """What the RENet export wrote: each sequence's split part, the number of frames, and the warnings to print."""
+
     sequences: dict[str, str]  # name -> split part
     frames: int
     warnings: list[str]

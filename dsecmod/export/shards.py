@@ -142,6 +142,9 @@ class Source:
 
 @dataclass(frozen=True)
 class ShardPlan:
+    """The whole export, planned from the inputs alone: the output folder, the options, the labelled sources, the
+    unlabelled sequences left out, one task per shard, the taxonomy and each window's dtype and shape."""
+
     out: Path
     options: ShardOptions
     sources: tuple[Source, ...]
@@ -326,6 +329,9 @@ def _frame_count(task: ShardTask) -> int:
 
 @dataclass(frozen=True)
 class ExportReport:
+    """What `export_shards` did: its status (exported, resumed, up to date, interrupted), the shards written and kept,
+    the samples per split, and the manifest (None when interrupted)."""
+
     status: str  # exported, resumed, up to date
     shards_written: int
     shards_kept: int

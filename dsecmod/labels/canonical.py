@@ -60,10 +60,12 @@ class LabelsMeta:
 
 
 def empty_labels(n: int = 0) -> np.ndarray:
+    """A labels table of `n` zeroed rows (LABEL_DTYPE)."""
     return np.zeros(n, LABEL_DTYPE)
 
 
 def sort_labels(table: np.ndarray) -> np.ndarray:
+    """`table` in the canonical order: by frame, then track_id."""
     return table[np.lexsort((table["track_id"], table["frame"]))]
 
 

@@ -20,6 +20,9 @@ from dsecmod.labels.collection import LabelSet
 
 @dataclass(frozen=True)
 class TrackPair:
+    """Two matched tracks of a sequence: their ids, their spatio-temporal IoU, their classes and their moving flags (the
+    majority of each track's boxes)."""
+
     sequence: str
     track_a: int
     track_b: int
@@ -71,6 +74,8 @@ def _tracks(table: np.ndarray) -> dict[int, dict[int, int]]:
 def compare_sequence(
     name: str, a: np.ndarray, b: np.ndarray, min_st_iou: float = 0.3, min_box_iou: float = 0.5
 ) -> SequenceComparison:
+    """Label tables `a` and `b` of sequence `name` compared: tracks matched greedily by spatio-temporal IoU (at least
+    `min_st_iou`), boxes within them by IoU (at least `min_box_iou`), and the moving flags and classes that agree."""
     tracks_a, tracks_b = _tracks(a), _tracks(b)
     by_frame_b: dict[int, list[int]] = {}
     for tid, frames in tracks_b.items():

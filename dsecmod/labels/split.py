@@ -20,6 +20,9 @@ SPLIT_FIX = (
 
 @dataclass(frozen=True)
 class Split:
+    """A split (annotations/splits/<name>.yaml or a user's file): the sequences of each part, name patterns for the
+    others, and the published frame and tube counts."""
+
     name: str
     sequences: dict[str, tuple[str, ...]]  # split name ("train", "test") -> sequence names
     frames: dict[str, int]  # sequence -> published frame count (where the split file gives one)

@@ -33,6 +33,8 @@ def frames_of(s: LabelSet) -> int:
 
 
 def stats_of(sets: list[LabelSet], cls: str | None = None) -> Stats:
+    """The figures of `sets` (of class `cls` only, when given): sequences, frames, tracks, boxes, track length in frames
+    and box width and height in pixels (min, median, max), objects per frame (mean, max)."""
     tables = [s.table if cls is None else s.table[s.table["class"] == cls] for s in sets]
     lengths = np.concatenate([np.unique(t["track_id"], return_counts=True)[1] for t in tables] + [np.zeros(0, int)])
     per_frame = np.concatenate([np.unique(t["frame"], return_counts=True)[1] for t in tables] + [np.zeros(0, int)])
@@ -75,6 +77,8 @@ def label_stats(sets: dict[str, LabelSet], split: Split | None) -> dict[str, Any
 
 
 def format_stats(report: dict[str, Any]) -> str:
+    """The table `dsecmod labels stats` prints from its report: a row for all, each split, each sequence and each
+    class."""
     header = (
         f"{'':28} {'seqs':>5} {'frames':>8} {'tracks':>7} {'boxes':>8} {'track len min/med/max':>22} "
         f"{'box w med':>9} {'box h med':>9} {'obj/frame mean/max':>19}"

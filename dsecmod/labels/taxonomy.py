@@ -42,6 +42,8 @@ def taxonomy_of(classes: list[str]) -> Taxonomy | None:
 
 @cache
 def load_taxonomy(name: str = "dsec-mod") -> Taxonomy:
+    """Taxonomy `name` (annotations/taxonomies/<name>.yaml): its classes in id order, their colours and their mapping
+    into a coarser taxonomy; an unknown name is a DsecmodError listing the known ones."""
     data = load_annotation("taxonomies", name, "taxonomy")
     entries = sorted(data["classes"], key=lambda c: c["id"])
     return Taxonomy(

@@ -26,6 +26,7 @@ class Checkpoint:
 
 
 def save_checkpoint(path: str | Path, model: MocNet, step: int, optimizer: torch.optim.Optimizer | None = None) -> None:
+    """Write `model` (its config and weights), `step` and the optimiser's state (when given) to `path`, atomically."""
     content = {
         "format": FORMAT,
         "config": config_to_dict(model.config),

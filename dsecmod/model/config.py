@@ -141,6 +141,7 @@ Config = TypeVar("Config", ModelConfig, TrainConfig)
 
 
 def check_choice(field: str, value: Any, choices: tuple[object, ...]) -> None:
+    """Refuse a model config value that is none of `choices`: a DsecmodError listing them."""
     if value not in choices:
         raise DsecmodError(f"model {field} '{value}' is unknown", fix=f"use one of: {', '.join(map(str, choices))}")
 
@@ -186,6 +187,7 @@ def config_from_dict(
 
 
 def config_to_dict(config: ModelConfig | TrainConfig) -> dict[str, Any]:
+    """`config` as a plain dict, as a checkpoint and run.yaml hold it."""
     return asdict(config)
 
 

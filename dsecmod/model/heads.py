@@ -10,6 +10,7 @@ HEATMAP_PRIOR_BIAS = -2.19  # CenterNet's: sigmoid(-2.19) = 0.1, so the focal lo
 
 
 def head(c_in: int, hidden: int, c_out: int) -> nn.Sequential:
+    """One head: a 3x3 convolution to `hidden` channels, ReLU, and a 1x1 convolution to `c_out` channels."""
     return nn.Sequential(nn.Conv2d(c_in, hidden, 3, padding=1), nn.ReLU(inplace=True), nn.Conv2d(hidden, c_out, 1))
 
 

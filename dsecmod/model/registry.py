@@ -96,4 +96,6 @@ def variant_config(name: str, config: ModelConfig | None = None) -> ModelConfig:
 
 
 def build_model(name: str, config: ModelConfig | None = None) -> MocNet:
+    """The network of model `name` (a name of MODELS; an unknown one is a DsecmodError listing them) at the sizes of
+    `config` (the small reference by default)."""
     return MocNet(variant_config(name, config))

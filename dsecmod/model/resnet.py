@@ -18,12 +18,15 @@ LAYOUTS = {
 
 
 def conv_bn_relu(c_in: int, c_out: int, kernel: int = 3, stride: int = 1) -> nn.Sequential:
+    """A convolution (padding `kernel // 2`, no bias), batch norm and ReLU."""
     return nn.Sequential(
         nn.Conv2d(c_in, c_out, kernel, stride, kernel // 2, bias=False), nn.BatchNorm2d(c_out), nn.ReLU(inplace=True)
     )
 
 
 class BasicBlock(nn.Module):
+    """ResNet-18/34's residual block: two 3x3 convolutions (the first with `stride`), `planes` channels out."""
+
     expansion = 1
 
     def __init__(self, c_in: int, planes: int, stride: int) -> None:
@@ -43,6 +46,8 @@ class BasicBlock(nn.Module):
 
 
 class Bottleneck(nn.Module):
+    """ResNet-50/101's residual block: 1x1, 3x3 (with `stride`) and 1x1 convolutions, `4 * planes` channels out."""
+
     expansion = 4
 
     def __init__(self, c_in: int, planes: int, stride: int) -> None:
@@ -65,6 +70,7 @@ class Bottleneck(nn.Module):
 
 
 def shortcut(c_in: int, c_out: int, stride: int) -> nn.Module:
+    """A block's residual path: the identity where the shape is kept, else a strided 1x1 convolution with batch norm."""
     if stride == 1 and c_in == c_out:
         return nn.Identity()
     return nn.Sequential(nn.Conv2d(c_in, c_out, 1, stride, bias=False), nn.BatchNorm2d(c_out))

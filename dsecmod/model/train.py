@@ -10,6 +10,7 @@ from dsecmod.model.loss import moc_loss
 
 
 def make_optimizer(model: nn.Module, config: TrainConfig) -> torch.optim.Adam:
+    """Adam over the model's parameters with the config's learning rate and weight decay."""
     return torch.optim.Adam(model.parameters(), lr=config.lr, weight_decay=config.weight_decay)
 
 

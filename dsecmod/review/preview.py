@@ -23,6 +23,8 @@ TILE_SCALE = 0.5
 
 @dataclass(frozen=True)
 class PreviewSummary:
+    """What `preview` wrote: the contact sheets, the MP4 (None without video) and the frames in it."""
+
     sheets: tuple[Path, ...]
     video: Path | None
     frames_in_video: int
@@ -86,6 +88,8 @@ def video(inputs: ReviewInputs, path: Path, progress: bool = True) -> int:
 def preview(
     inputs: ReviewInputs, out: str | Path, every: int = 10, with_video: bool = True, progress: bool = True
 ) -> PreviewSummary:
+    """Write contact sheets of `inputs` (a row every `every` frames) and, `with_video`, an MP4 into `out`; an `every`
+    below 1 is a DsecmodError."""
     if every < 1:
         raise DsecmodError(f"--every {every} must be at least 1", fix="e.g. --every 10")
     out = output_folder(out, "preview folder")

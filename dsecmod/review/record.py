@@ -42,6 +42,8 @@ BOX_ENTITIES = ("boxes/gt/moving", "boxes/gt/static", "boxes/pred", "boxes/findi
 
 @dataclass(frozen=True)
 class RecordSummary:
+    """What a review logged: frames, boxes, predictions and findings, and the seconds it took."""
+
     frames: int
     boxes: int
     predictions: int

@@ -107,6 +107,8 @@ class SynthConfig:
 
 @dataclass(frozen=True)
 class SynthResult:
+    """What `synthesize` wrote: the sequence folder and its numbers of events, frames, boxes and tracks."""
+
     path: Path
     n_events: int
     n_frames: int

@@ -58,6 +58,8 @@ def expose_reference(
     read: NDArray[np.float32],
     lut: NDArray[np.uint8],
 ) -> NDArray[np.uint8]:
+    """`expose` in plain numpy (float64): the 8-bit frame of `radiance` through exposure, shot and read noise, gain and
+    the gamma LUT, for the test that the numba kernel agrees."""
     e = np.minimum(radiance.astype(np.float64) * signal_scale, 1.0) * full_well
     v = np.clip((e + np.sqrt(e) * shot + read_noise * read) * (gain / full_well), 0.0, 1.0)
     return lut[(v * (len(lut) - 1) + 0.5).astype(np.int64)]

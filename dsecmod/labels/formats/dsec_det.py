@@ -46,6 +46,8 @@ NPY_FIX = "give DSEC-Detection's object_detections/left/tracks.npy and the match
 
 
 def load_tracks(path: Path) -> np.ndarray:
+    """DSEC-Detection's tracks.npy at `path` as its structured array; a missing or unreadable file, or one without the
+    fields, is a DsecmodError."""
     try:
         tracks: np.ndarray = np.load(path, allow_pickle=False)
     except FileNotFoundError:

@@ -73,6 +73,8 @@ def restricted_load(path: str | Path, fix: str) -> object:
 
 
 def load_pickle(path: str | Path) -> dict[str, Any]:
+    """The release pickle (DSEC-GT.pkl) at `path`, read by the restricted unpickler; a DsecmodError when it is not a
+    dict holding the required keys."""
     content = restricted_load(path, PICKLE_FIX)
     if not isinstance(content, dict) or any(k not in content for k in REQUIRED_KEYS):
         keys = sorted(content) if isinstance(content, dict) else type(content).__name__
