@@ -270,8 +270,9 @@ def test_cli_without_events_on_a_faulty_file(
 @pytest.mark.parametrize(
     ("text", "problem"),
     [
-        ("bogus: 1\n", "unknown check setting 'bogus'"),
-        ("min_track_frames: 1.5\n", "expected an integer"),
+        ("bogus: 1\n", r"unknown check thresholds keys \['bogus'\].*use only: box_outside_tolerance_px"),
+        ("min_track_frames: 1.5\n", "min_track_frames is 1.5, expected int"),
+        ("split: 3\n", "split is 3, expected str"),
         ("event_window: 15ms\n", "not a dsec-mod window"),
         ("- 1\n", "must be a mapping"),
     ],

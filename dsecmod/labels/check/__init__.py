@@ -20,7 +20,7 @@ sources), `scan` (the event rules' shared pass), `subject` (Subject), the rules 
 from __future__ import annotations
 
 from dsecmod.geometry.targets import FRAME_SPACES
-from dsecmod.labels.check.config import CHECKS_FIX, CheckConfig, load_check_config
+from dsecmod.labels.check.config import CheckConfig, load_check_config
 from dsecmod.labels.check.records import RULES, Finding, Hit, Needs, Rule, RuleFunction, Severity, rule
 from dsecmod.labels.check.report import Summary, format_findings, report_document, summary
 from dsecmod.labels.check.runner import check, converted_folders, pair
@@ -40,7 +40,6 @@ from dsecmod.labels.check import rules_table, rules_tracks, rules_sequence, rule
 # isort: on
 
 __all__ = [
-    "CHECKS_FIX",
     "FRAME_SPACES",
     "RULES",
     "CheckConfig",

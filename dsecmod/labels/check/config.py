@@ -10,9 +10,7 @@ import yaml
 
 from dsecmod.errors import DsecmodError
 from dsecmod.events.windows import load_window_preset
-from dsecmod.files import read_yaml_mapping
-
-CHECKS_FIX = "use the keys of annotations/checks.yaml with values of the same type"
+from dsecmod.records import load_config
 
 
 @dataclass(frozen=True)
@@ -44,29 +42,19 @@ class CheckConfig:
 
 
 def load_check_config(path: Path | None = None) -> CheckConfig:
-    """annotations/checks.yaml overlaid by the YAML mapping at `path`: unknown keys or wrong types -> DsecmodError."""
-    values = yaml.safe_load((resources.files("dsecmod.annotations") / "checks.yaml").read_text())
-    if path is not None:
-        for key, value in read_yaml_mapping(path, "check thresholds", CHECKS_FIX).items():
-            if key not in values:
-                raise DsecmodError(f"unknown check setting '{key}'", path, f"use one of {', '.join(values)}")
-            values[key] = _typed(key, value, values[key], path)
+    """annotations/checks.yaml overlaid by the YAML mapping at `path`, through the one config loader
+    (`records.load_config`): an unknown key or a value of the wrong type is one DsecmodError naming `path`."""
+    defaults = yaml.safe_load((resources.files("dsecmod.annotations") / "checks.yaml").read_text())
+    numbers = {f.name: _as_float for f in fields(CheckConfig) if f.type in (float, "float")}
+    config = load_config(CheckConfig, path, "check thresholds", defaults=defaults, parsers=numbers)
     known = [w["name"] for w in load_window_preset("dsec-mod")]
-    if values["event_window"] not in known:
+    if config.event_window not in known:
         raise DsecmodError(
-            f"event_window '{values['event_window']}' is not a dsec-mod window", path, f"use one of {', '.join(known)}"
+            f"event_window '{config.event_window}' is not a dsec-mod window", path, f"use one of {', '.join(known)}"
         )
-    return CheckConfig(**{f.name: values[f.name] for f in fields(CheckConfig)})
+    return config
 
 
-def _typed(key: str, value: object, default: object, path: Path) -> object:
-    """`value` in the type of the default (an int is a valid float), else DsecmodError."""
-    if isinstance(default, str) and isinstance(value, str):
-        return value
-    if not isinstance(default, str) and isinstance(value, int | float) and not isinstance(value, bool):
-        if isinstance(default, float):
-            return float(value)
-        if isinstance(value, int):
-            return value
-    expected = {str: "text", int: "an integer", float: "a number"}[type(default)]
-    raise DsecmodError(f"'{key}' is {value!r}, expected {expected}", path, CHECKS_FIX)
+def _as_float(value: object) -> object:
+    """An integer written for a number (`min_box_w_px: 3`) is that number; anything else goes to the type check."""
+    return float(value) if isinstance(value, int) and not isinstance(value, bool) else value
