@@ -24,6 +24,23 @@ from tests.fault_report import (  # noqa: F401 - hooks: the fault-injection tabl
 
 REALDATA = Path(__file__).resolve().parents[1].parent / "shared" / "realdata"
 
+# The longest modules (`--durations` on 2 cores: the demo ~230 s, the memory cases ~300 s, the baseline ~280 s, the
+# shard export ~160 s) go first, so that pytest-xdist's workers start on them and the short tests fill in around
+# them, instead of one worker finishing a long module alone at the end.
+LONGEST_FIRST = (
+    "tests/commands/test_demo.py",
+    "tests/faults/test_memory.py",
+    "tests/baseline/test_baseline.py",
+    "tests/export/test_shards.py",
+)
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """Order the items longest module first (a stable sort: within a module, and for the rest, as collected)."""
+    rank = {path: i for i, path in enumerate(LONGEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.nodeid.split("::")[0], len(rank)))
+
+
 # CI runs the property tests with a fixed seed, so a submission's CI cannot fail by chance; locally they explore.
 settings.register_profile("ci", derandomize=True)
 if os.environ.get("CI"):
