@@ -29,7 +29,6 @@ DAMAGE = {
 _results: dict[tuple[str, str], list[bool]] = defaultdict(list)
 SERVED: list[tuple[str, int, int]] = []  # download cases: (case, bytes of the files, bytes the server sent)
 _served: list[tuple[str, int, int]] = []  # the same rows, gathered from the reports where the summary is printed
-_sent = [0]  # how many rows of SERVED have gone out on a report
 
 
 def pytest_configure(config: pytest.Config) -> None:
@@ -45,8 +44,8 @@ def pytest_runtest_makereport(item: pytest.Item, call: pytest.CallInfo[None]):  
     marker = item.get_closest_marker("fault")
     if marker is not None and report.when == "call":
         report.user_properties.append(("fault", (marker.args[0], marker.args[1])))
-        report.user_properties.extend(("served", row) for row in SERVED[_sent[0] :])
-        _sent[0] = len(SERVED)
+        report.user_properties.extend(("served", row) for row in SERVED)
+        SERVED.clear()
 
 
 def pytest_runtest_logreport(report: pytest.TestReport) -> None:

@@ -7,18 +7,16 @@ bytes. Usage: python tools/demo_hashes.py OUT [--quick] > hashes.txt
 from __future__ import annotations
 
 import argparse
-import hashlib
 import subprocess
 import sys
 from pathlib import Path
 
+from dsecmod.protocol import file_sha256
+
 
 def file_hashes(root: Path) -> list[tuple[str, str]]:
     """(sha256, path relative to root) of every file under root, sorted by path."""
-    rows = []
-    for path in sorted(p for p in root.rglob("*") if p.is_file()):
-        rows.append((hashlib.sha256(path.read_bytes()).hexdigest(), path.relative_to(root).as_posix()))
-    return rows
+    return [(file_sha256(p), p.relative_to(root).as_posix()) for p in sorted(root.rglob("*")) if p.is_file()]
 
 
 def main() -> int:

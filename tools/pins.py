@@ -35,12 +35,12 @@ HEADER = """\
 def _requirements(dist: metadata.Distribution, extras: set[str]) -> list[Requirement]:
     """The requirements of `dist` that apply here with `extras` chosen (markers evaluated)."""
     chosen = []
+    environment: dict[str, str] = dict(default_environment())
     for text in dist.requires or []:
         requirement = Requirement(text)
         if requirement.marker is None:
             chosen.append(requirement)
             continue
-        environment: dict[str, str] = dict(default_environment())
         if any(requirement.marker.evaluate({**environment, "extra": e}) for e in extras or {""}):
             chosen.append(requirement)
     return chosen
@@ -146,7 +146,7 @@ def main() -> int:
         problems = lock_disagreements(ROOT / "pyproject.toml", args.out)
         print("\n".join(problems) or f"pyproject.toml and {args.out.name} agree")
         return 1 if problems else 0
-    if not re.fullmatch(r"3\.11", f"{sys.version_info.major}.{sys.version_info.minor}"):
+    if sys.version_info[:2] != (3, 11):
         print("tools/pins.py: the pins are for Python 3.11; run it in a 3.11 environment", file=sys.stderr)
         return 1
     if args.sync_pyproject:

@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
+from typing import get_type_hints
 
 import yaml
 
@@ -45,7 +46,7 @@ def load_check_config(path: Path | None = None) -> CheckConfig:
     """annotations/checks.yaml overlaid by the YAML mapping at `path`, through the one config loader
     (`records.load_config`): an unknown key or a value of the wrong type is one DsecmodError naming `path`."""
     defaults = yaml.safe_load((resources.files("dsecmod.annotations") / "checks.yaml").read_text())
-    numbers = {f.name: _as_float for f in fields(CheckConfig) if f.type in (float, "float")}
+    numbers = {name: _as_float for name, hint in get_type_hints(CheckConfig).items() if hint is float}
     config = load_config(CheckConfig, path, "check thresholds", defaults=defaults, parsers=numbers)
     known = [w["name"] for w in load_window_preset("dsec-mod")]
     if config.event_window not in known:
