@@ -22,7 +22,7 @@ def file_hashes(root: Path) -> list[tuple[str, str]]:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("out", type=Path, help="a new folder for the demo's outputs")
-    parser.add_argument("--quick", action="store_true", help="the demo's --quick (2 s sequences, 5 training steps)")
+    parser.add_argument("--quick", action="store_true", help="the demo's --quick (1 s sequences, 5 training steps)")
     args = parser.parse_args()
     command = [sys.executable, "-m", "dsecmod", "demo", str(args.out)] + (["--quick"] if args.quick else [])
     subprocess.run(command, check=True, stdout=subprocess.DEVNULL)

@@ -7,13 +7,18 @@ events, build DSEC-MOD labels from DSEC-Detection-style tracks of the day (every
 from the events, compare them with the truth, check and review them, count and export the labels, review the night
 sequence (a rerun recording and contact sheets), export WebDataset shards and the RENet layout,
 train the bundled RENet for a few steps, score it, and review its predictions beside the labels. A rerun resumes:
-existing synthetic sequences are kept (same seed, same files), conversion and export skip what is done.
+existing synthetic sequences are kept (same seed, same files), and a step is skipped when it finished before and
+its outputs, and those of every step before it, are as that run left them (OUT/.demo.json, the demo's journal, holds
+each finished step's outputs as sizes and modification times); the first step that runs again runs every step after
+it as well.
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
+import os
 import shlex
 import time
 from pathlib import Path
@@ -24,21 +29,24 @@ Run every stage once on two synthetic sequences (a 10 s day and a 5 s night stre
 `dsecmod download` from a local mirror that the demo serves, announcing each
 step as the `dsecmod ...` command it is (docs/quickstart.md lists them to run by hand), and end with a summary of
 what was made and where to look: the rerun recordings, the contact sheets, the shards, the scores.
---quick makes the sequences 2 s and the training 5 steps (a smoke test).
+--quick makes the sequences 1 s and the training 5 steps (a smoke test). A rerun skips every step that finished
+before and whose outputs are unchanged since (OUT/.demo.json is its journal).
 
 example: dsecmod demo demo && rerun demo/synth_night.rrd"""
 
 SEQUENCES = (("synth_day", "day", 0, 10.0), ("synth_night", "night", 1, 5.0))  # name, illumination, seed, seconds
 TRAIN_STEPS = 30
-QUICK_SECONDS, QUICK_STEPS = 2.0, 5
+QUICK_SECONDS, QUICK_STEPS = 1.0, 5
 MIRROR_URL = "http://127.0.0.1:8000"  # docs/quickstart.md's (`dsecmod mirror serve demo/mirror`); the demo serves
 # its mirror on a free port itself
+JOURNAL = ".demo.json"  # in OUT: each finished step's command and the fingerprint of its outputs
+OUTPUT_FLAGS = ("--out", "--json", "--save")  # the flags whose value a step writes
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    """Add the arguments of `dsecmod demo`: OUT and `--quick` (2 s sequences and 5 training steps)."""
+    """Add the arguments of `dsecmod demo`: OUT and `--quick` (1 s sequences and 5 training steps)."""
     parser.add_argument("out", metavar="OUT", help="folder for everything the demo makes (created)")
-    parser.add_argument("--quick", action="store_true", help="2 s sequences and 5 training steps: a smoke test")
+    parser.add_argument("--quick", action="store_true", help="1 s sequences and 5 training steps: a smoke test")
 
 
 def steps(out: str, quick: bool = False, mirror_url: str = MIRROR_URL) -> list[list[str]]:
@@ -212,6 +220,7 @@ def main(args: argparse.Namespace) -> int:
     _refuse_foreign(Path(out), steps(out, args.quick))
     output_folder(f"{out}/mirror", "mirror folder")
     started = time.perf_counter()
+    keys = [shlex.join(argv) for argv in steps(out, args.quick)]  # the journal's: the mirror's fixed URL
     with serving(f"{out}/mirror") as server:  # the local mirror that the download step reads
         plan = steps(out, args.quick, server.url)
         print(
@@ -219,20 +228,72 @@ def main(args: argparse.Namespace) -> int:
             f"{out}/mirror` would; the quick start uses port 8000)",
             flush=True,
         )
-        for i, argv in enumerate(plan, 1):
-            if argv[0] == "synth" and (Path(argv[1]) / argv[3] / "synth.yaml").is_file():
+        journal = _read_journal(Path(out))
+        upstream_ran = False  # a step ran and changed its outputs: every later step runs again
+        for i, (argv, key) in enumerate(zip(plan, keys), 1):
+            outputs = step_outputs(argv)
+            before = outputs_fingerprint(outputs)
+            if argv[0] == "synth" and (outputs[0] / "synth.yaml").is_file():
                 print(
-                    f"\n[{i}/{len(plan)}] {out}/{argv[3]} exists: kept (the same seed writes the same files)",
-                    flush=True,
+                    f"\n[{i}/{len(plan)}] {outputs[0]} exists: kept (the same seed writes the same files)", flush=True
                 )
+            elif not upstream_ran and journal.get(key) == before:
+                print(f"\n[{i}/{len(plan)}] done before: dsecmod {key} (its outputs are unchanged)", flush=True)
                 continue
-            print(f"\n[{i}/{len(plan)}] $ dsecmod {shlex.join(argv)}", flush=True)
-            status = dsecmod(argv)
-            if status != 0:
-                print(f"\ndsecmod demo: step {i} failed (exit {status}): dsecmod {shlex.join(argv)}")
-                return status
+            else:
+                print(f"\n[{i}/{len(plan)}] $ dsecmod {shlex.join(argv)}", flush=True)
+                journal.pop(key, None)
+                _write_journal(Path(out), journal)
+                status = dsecmod(argv)
+                if status != 0:
+                    print(f"\ndsecmod demo: step {i} failed (exit {status}): dsecmod {shlex.join(argv)}")
+                    return status
+            after = outputs_fingerprint(outputs)
+            upstream_ran |= after != journal.get(key)
+            journal[key] = after
+            _write_journal(Path(out), journal)
+    # a later step may write beside an earlier one's outputs (eval's predictions in the training run's folder)
+    _write_journal(Path(out), {key: outputs_fingerprint(step_outputs(argv)) for argv, key in zip(plan, keys)})
     print(_summary(Path(out), time.perf_counter() - started))
     return 0
+
+
+def step_outputs(argv: list[str]) -> list[Path]:
+    """What a step writes: the values of its `--out`, `--json` and `--save` flags, and a synth step's sequence."""
+    if argv[0] == "synth":
+        return [Path(argv[1]) / argv[argv.index("--name") + 1]]
+    return [Path(value) for flag, value in zip(argv, argv[1:]) if flag in OUTPUT_FLAGS]
+
+
+def outputs_fingerprint(paths: list[Path]) -> str:
+    """The sha256 of every file's relative path, size and modification time under `paths` (files or folders; a
+    missing one counts as missing): what tells a finished step's outputs from changed ones without reading them."""
+    digest = hashlib.sha256()
+    for path in paths:
+        files = sorted(p for p in path.rglob("*") if p.is_file()) if path.is_dir() else [path]
+        for file in files:
+            stat = file.stat() if file.is_file() else None
+            digest.update(f"{file}\0{stat and stat.st_size}\0{stat and stat.st_mtime_ns}\n".encode())
+    return digest.hexdigest()
+
+
+def _read_journal(out: Path) -> dict[str, str]:
+    """The journal of the last run (command -> its outputs' fingerprint); none, or an unreadable one, is empty
+    (every step runs: the journal is only a shortcut, and the demo writes it again)."""
+    try:
+        data = json.loads((out / JOURNAL).read_text())
+    except (OSError, ValueError):
+        return {}
+    steps = data.get("steps") if isinstance(data, dict) else None
+    if not isinstance(steps, dict):
+        return {}
+    return {str(k): str(v) for k, v in steps.items()}
+
+
+def _write_journal(out: Path, journal: dict[str, str]) -> None:
+    partial = out / f"{JOURNAL}.partial"
+    partial.write_text(json.dumps({"steps": journal}, indent=1))
+    os.replace(partial, out / JOURNAL)
 
 
 def _refuse_foreign(out: Path, plan: list[list[str]]) -> None:
