@@ -1,6 +1,6 @@
 """The byte codecs of shard members: Blosc2 chunks (the event windows and the default RGB), .npy arrays and
-OpenCV-encoded images. Compressed members are Blosc2 chunks (LZ4HC level 9, no filter; the windows level 7): the
-codec that decoded fastest at a tenth of the raw bytes (tools/bench/bench_codecs.py)."""
+OpenCV-encoded images. Compressed members are Blosc2 chunks (LZ4HC level 7, no filter): the codec that decoded
+fastest at a tenth of the raw bytes (tools/bench/bench_codecs.py)."""
 
 from __future__ import annotations
 
@@ -15,9 +15,10 @@ from numpy.typing import DTypeLike
 
 # Blosc2 parameters (bench_codecs.py): LZ4HC-7 decodes the three windows of a frame in 0.3-0.45 ms. Bit shuffle
 # (session 8's choice) saved 0-16 % of their bytes but doubled their decode time, the loader's cost; level 9 saves
-# another 4-8 % but encodes 3x slower (110 ms a frame)
+# another 4-8 % but encodes 3x slower (110 ms a frame). The RGB too: level 9 saved 2-3 % of its bytes, decoded no
+# faster and took twice level 7's encode time, most of an export's time (bench_codecs.py, session 14)
 _EVENTS_CODEC = {"codec": blosc2.Codec.LZ4HC, "clevel": 7, "filters": [blosc2.Filter.NOFILTER], "typesize": 1}
-_RGB_CODEC = {"codec": blosc2.Codec.LZ4HC, "clevel": 9, "filters": [blosc2.Filter.NOFILTER], "typesize": 1}
+_RGB_CODEC = _EVENTS_CODEC
 
 
 def events_bytes(tensor: np.ndarray) -> bytes:

@@ -107,15 +107,19 @@ RGB_CODECS: dict[str, Codec] = {
     "qoi": (lambda a: qoi.encode(np.ascontiguousarray(a)), lambda b, like: qoi.decode(b)),
     "blosc2 zstd-3 shuffle": _blosc(blosc2.Codec.ZSTD, 3, [blosc2.Filter.SHUFFLE]),
     "blosc2 zstd-3 delta": _blosc(blosc2.Codec.ZSTD, 3, [blosc2.Filter.DELTA]),
+    "blosc2 lz4hc-7": _blosc(blosc2.Codec.LZ4HC, 7, [blosc2.Filter.NOFILTER]),
+    "blosc2 lz4hc-9": _blosc(blosc2.Codec.LZ4HC, 9, [blosc2.Filter.NOFILTER]),
     "webp lossless": _cv2_codec(".webp", [cv2.IMWRITE_WEBP_QUALITY, 101]),
     "jpeg q95 (lossy)": _cv2_codec(".jpg", [cv2.IMWRITE_JPEG_QUALITY, 95]),
 }
 
 
-def measure(codec: Codec, arrays: list[np.ndarray], exact: bool = True) -> tuple[float, float, float]:
-    """(mean bytes, mean decode ms, worst PSNR or inf) over `arrays`."""
+def measure(codec: Codec, arrays: list[np.ndarray], exact: bool = True) -> tuple[float, float, float, float]:
+    """(mean bytes, mean decode ms, worst PSNR or inf, mean encode ms) over `arrays`."""
     encode, decode = codec
+    start = time.perf_counter()
     blobs = [encode(a) for a in arrays]
+    encode_ms = (time.perf_counter() - start) / len(arrays) * 1e3
     start = time.perf_counter()
     decoded = [decode(b, a) for b, a in zip(blobs, arrays)]
     ms = (time.perf_counter() - start) / len(arrays) * 1e3
@@ -126,7 +130,7 @@ def measure(codec: Codec, arrays: list[np.ndarray], exact: bool = True) -> tuple
         else:
             mse = float(np.mean((a.astype(np.float64) - d) ** 2))
             psnr = min(psnr, 10 * np.log10(255**2 / max(mse, 1e-12)))
-    return float(np.mean([len(b) for b in blobs])), ms, psnr
+    return float(np.mean([len(b) for b in blobs])), ms, psnr, encode_ms
 
 
 def synthetic(root: Path, seconds: float = 2.0) -> list[Path]:
@@ -165,12 +169,12 @@ def main(argv: list[str] | None = None) -> list[Row]:
                 f"\n{seq.name} ({seq.illumination}, {len(rows)} frames): raw {raw / 1e3:.0f} kB a frame "
                 f"(RGB {rgbs[0].nbytes / 1e3:.0f} kB + 3 windows {windows[0].nbytes / 1e3:.0f} kB)"
             )
-            print(f"  {'events codec':28s} {'kB/frame':>9s} {'of raw':>7s} {'decode ms':>10s}")
+            print(f"  {'events codec':28s} {'kB/frame':>9s} {'of raw':>7s} {'decode ms':>10s} {'encode ms':>10s}")
             measured = {}
             for name, codec in EVENT_CODECS.items():
-                size, ms, _ = measure(codec, windows)
+                size, ms, _, encode_ms = measure(codec, windows)
                 measured[name] = size, ms
-                print(f"  {name:28s} {size / 1e3:9.1f} {size / windows[0].nbytes:7.3f} {ms:10.2f}")
+                print(f"  {name:28s} {size / 1e3:9.1f} {size / windows[0].nbytes:7.3f} {ms:10.2f} {encode_ms:10.2f}")
             (_, npy_ms), (size, ms) = measured["npy (today)"], measured["blosc2 lz4hc-7"]
             table_rows.append(
                 Row(
@@ -184,18 +188,29 @@ def main(argv: list[str] | None = None) -> list[Row]:
             table_rows.append(
                 Row("codecs", f"window decode, blosc2 LZ4HC-7 vs npy ({seq.illumination})", npy_ms / 1e3, ms / 1e3)
             )
-            print(f"  {'RGB codec':28s} {'kB/frame':>9s} {'of raw':>7s} {'decode ms':>10s}")
+            print(f"  {'RGB codec':28s} {'kB/frame':>9s} {'of raw':>7s} {'decode ms':>10s} {'encode ms':>10s}")
             start = time.perf_counter()
             for png in pngs:
                 cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_COLOR_RGB)
             png_ms = (time.perf_counter() - start) / len(pngs) * 1e3
             size = float(np.mean([len(p) for p in pngs]))
             print(f"  {'png (the converted file)':28s} {size / 1e3:9.1f} {size / rgbs[0].nbytes:7.3f} {png_ms:10.2f}")
+            rgb_measured = {}
             for name, codec in list(RGB_CODECS.items())[1:]:
                 lossy = "lossy" in name
-                size, ms, psnr = measure(codec, rgbs, exact=not lossy)
+                size, ms, psnr, encode_ms = measure(codec, rgbs, exact=not lossy)
+                rgb_measured[name] = size, encode_ms
                 extra = f"   PSNR >= {psnr:.1f} dB" if lossy else ""
-                print(f"  {name:28s} {size / 1e3:9.1f} {size / rgbs[0].nbytes:7.3f} {ms:10.2f}{extra}")
+                print(
+                    f"  {name:28s} {size / 1e3:9.1f} {size / rgbs[0].nbytes:7.3f} {ms:10.2f} {encode_ms:10.2f}{extra}"
+                )
+            (size_9, encode_9), (size_7, encode_7) = rgb_measured["blosc2 lz4hc-9"], rgb_measured["blosc2 lz4hc-7"]
+            table_rows.append(
+                Row("codecs", f"RGB encode, blosc2 LZ4HC-7 vs -9 ({seq.illumination})", encode_9 / 1e3, encode_7 / 1e3)
+            )
+            table_rows.append(
+                Row("codecs", f"RGB bytes, blosc2 LZ4HC-7 vs -9 ({seq.illumination})", size_9, size_7, unit="B")
+            )
     return table_rows
 
 
