@@ -210,13 +210,16 @@ def _run_folder(run: str | Path) -> Path:
 
 
 def _list() -> int:
+    import torch
+
     from dsecmod.model.config import load_model_config
     from dsecmod.model.registry import MODELS, build_model
 
     small, fast = load_model_config("small"), load_model_config("cpu-fast")
     print(f"{'model':24} {'params small (M)':>16} {'params cpu-fast (M)':>19}  what")
     for name, variant in MODELS.items():
-        counts = [sum(p.numel() for p in build_model(name, c).parameters()) / 1e6 for c in (small, fast)]
+        with torch.device("meta"):  # shapes only: no memory and no random initialisation (70 % of a build's time)
+            counts = [sum(p.numel() for p in build_model(name, c).parameters()) / 1e6 for c in (small, fast)]
         print(f"{name:24} {counts[0]:16.2f} {counts[1]:19.2f}  {variant.summary}")
     return 0
 

@@ -14,6 +14,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 LUMA = np.array([0.299, 0.587, 0.114], np.float32)
+POOL_SIGMA_M = 3.0  # a street lamp's pool of light at night: a Gaussian of this width on the ground
+POOL_REACH_M = 45.0  # exp(-d^2 / (2 sigma^2)) is below float32's smallest subnormal from 43.3 m on
 
 
 @dataclass(frozen=True)
@@ -73,9 +75,11 @@ def ground_texture(
     if night:  # warm pools of light under street lamps every 30 m on both sides
         for side in (-6.0, 6.0):
             for zc in np.arange(rng.uniform(5, 30), length_m, 30.0):
-                d2 = (x[None, :] - side) ** 2 + (z[:, None] - zc) ** 2
-                pool = np.exp(-d2 / (2 * 3.0**2)).astype(np.float32)
-                emissive += pool[..., None] * albedo * np.array([0.25, 0.2, 0.11], np.float32)
+                # only the rows the pool reaches: beyond POOL_REACH_M it is exactly 0 in float32, adding nothing
+                r0, r1 = np.searchsorted(z, [zc - POOL_REACH_M, zc + POOL_REACH_M])
+                d2 = (x[None, :] - side) ** 2 + (z[r0:r1, None] - zc) ** 2
+                pool = np.exp(-d2 / (2 * POOL_SIGMA_M**2)).astype(np.float32)
+                emissive[r0:r1] += pool[..., None] * albedo[r0:r1] * np.array([0.25, 0.2, 0.11], np.float32)
     return Texture(albedo=albedo, emissive=emissive, alpha=np.ones((rows, cols), np.float32), texel_m=texel_m)
 
 

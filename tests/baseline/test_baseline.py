@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import re
 from pathlib import Path
 
 import numpy as np
@@ -59,6 +60,12 @@ def test_list_names_every_model(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["baseline", "list"]) == 0
     out = capsys.readouterr().out
     assert all(f"\n{name} " in out for name in MODELS)
+    # the counts are taken on the meta device: they are those of a real model
+    from dsecmod.model.config import load_model_config
+    from dsecmod.model.registry import build_model
+
+    real = sum(p.numel() for p in build_model("renet", load_model_config("cpu-fast")).parameters()) / 1e6
+    assert re.search(rf"\nrenet +[0-9.]+ +{real:.2f} ", out), out
 
 
 def test_train_resume_predict_eval(
