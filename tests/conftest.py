@@ -24,13 +24,14 @@ from tests.fault_report import (  # noqa: F401 - hooks: the fault-injection tabl
 
 REALDATA = Path(__file__).resolve().parents[1].parent / "shared" / "realdata"
 
-# The longest modules (`--durations` on 2 cores: the demo ~230 s, the memory cases ~300 s, the baseline ~280 s, the
-# shard export ~160 s) go first, so that pytest-xdist's workers start on them and the short tests fill in around
-# them, instead of one worker finishing a long module alone at the end.
+# The longest modules (`--durations` on 2 cores, session 14: the memory cases ~160 s, the baseline ~100 s, the ray
+# executor ~60-95 s, the demo ~55 s, the shard export ~50 s) go first, so that pytest-xdist's workers start on them
+# and the short tests fill in around them (and, with --dist worksteal, are taken from a busy worker by an idle one).
 LONGEST_FIRST = (
-    "tests/commands/test_demo.py",
     "tests/faults/test_memory.py",
     "tests/baseline/test_baseline.py",
+    "tests/test_executor.py",
+    "tests/commands/test_demo.py",
     "tests/export/test_shards.py",
 )
 
