@@ -238,9 +238,15 @@ def _export(args: argparse.Namespace) -> int:
     split = args.split_file or default
     if args.sequence and not fmt.needs_sequence:
         raise DsecmodError(f"{fmt.name} needs no --sequence", args.sequence, "leave --sequence out")
-    warnings = fmt.write(sets, out, None if split is None else load_split(split), args.overwrite, args.sequence)
-    _print_warnings(warnings)
-    print(f"exported {sum(len(s.table) for s in sets.values()):,} boxes of {len(sets)} sequences to {out}")
+    written = fmt.write(sets, out, None if split is None else load_split(split), args.overwrite, args.sequence)
+    _print_warnings(written.warnings)
+    given = sum(len(s.table) for s in sets.values())
+    left_out = (
+        f" ({given - written.boxes:,} of the {given:,} left out: the warnings say which)"
+        if written.boxes != given
+        else ""
+    )
+    print(f"exported {written.boxes:,} boxes of {len(sets)} sequences to {out}{left_out}")
     return 0
 
 

@@ -203,5 +203,5 @@ def _export(
     with tqdm(total=total, unit="frame", desc="renet layout", disable=not progress) as bar:
         for _, frames in run_tasks(write_chunk, tasks, executor, workers):
             bar.update(frames)
-    warnings += renet_pkl.write(_label_sets(sources), out / PICKLE, load_split(split_name), overwrite=True)  # its own
-    return RenetReport(parts, total, warnings)
+    written = renet_pkl.write(_label_sets(sources), out / PICKLE, load_split(split_name), overwrite=True)  # its own
+    return RenetReport(parts, total, warnings + written.warnings)

@@ -18,6 +18,7 @@ from dsecmod.errors import DsecmodError
 from dsecmod.labels.canonical import LabelsMeta, empty_labels, sort_labels
 from dsecmod.labels.collection import ImportResult, LabelSet, load_label_sets, write_label_sets
 from dsecmod.labels.formats import coco, cvat, mot
+from dsecmod.labels.formats.common import Written
 from dsecmod.labels.taxonomy import load_taxonomy
 
 TAX = load_taxonomy("dsec-mod")
@@ -89,7 +90,7 @@ def test_factory_covers_what_the_round_trips_must_keep() -> None:
 def test_coco_round_trip_keeps_every_field(tmp_path: Path) -> None:
     sets, _ = make_sets(1)
     out = tmp_path / "coco" / "labels.json"
-    assert coco.write(sets, out) == []
+    assert coco.write(sets, out) == Written(sum(len(s.table) for s in sets.values()), [])
     result = coco.read(out)
     assert result.warnings == []
     assert_same_boxes(result.sets, sets, tol=1e-2)
@@ -184,7 +185,9 @@ def test_plain_coco_is_imported_with_warnings_for_what_it_lacks(tmp_path: Path) 
 
 def test_cvat_round_trip_keeps_boxes_tracks_and_flags(tmp_path: Path) -> None:
     sets, stamps = make_sets(2)
-    warnings = cvat.write(sets, tmp_path / "cvat")
+    written = cvat.write(sets, tmp_path / "cvat")
+    warnings = written.warnings
+    assert written.boxes == sum(len(s.table) for s in sets.values())
     assert any("t_us" in w for w in warnings) and any("frame count unknown for seq_b" in w for w in warnings)
     assert sorted(p.name for p in (tmp_path / "cvat").iterdir()) == ["seq_a.xml", "seq_b.xml"]
     result = cvat.read(tmp_path / "cvat", timestamps=stamps)
@@ -270,7 +273,9 @@ def test_cvat_interpolates_between_keyframes_and_outside_stops_the_track(tmp_pat
 
 def test_mot_round_trip_keeps_boxes_ids_classes_and_moving(tmp_path: Path) -> None:
     sets, stamps = make_sets(3)
-    warnings = mot.write(sets, tmp_path / "mot")
+    written = mot.write(sets, tmp_path / "mot")
+    warnings = written.warnings
+    assert written.boxes == sum(len(s.table) for s in sets.values())
     text = "\n".join(warnings)
     assert "1=car, 2=truck" in text and "8=others" in text and "t_us" in text and "frame count" in text
     assert sorted(p.name for p in (tmp_path / "mot").iterdir()) == ["seq_a.txt", "seq_b.txt"]
@@ -553,3 +558,31 @@ def test_dsec_det_export_round_trips_through_the_importer(synth_day: Path, tmp_p
         [*run, "export", "--to", "dsec-det", str(synth_day), "--out", str(out)], capture_output=True, text=True
     )
     assert refused.returncode == 1 and "--sequence" in refused.stderr and "Traceback" not in refused.stderr
+
+
+def test_export_counts_the_boxes_it_wrote(synth_day: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """An export says how many boxes the output holds, and how many of the labels it left out (the release pickle
+    holds moving boxes only; tracks.npy only boxes inside the distorted image), not how many it was given."""
+    import pickle
+
+    from dsecmod.commands import main
+    from dsecmod.labels.canonical import read_labels
+
+    given = len(read_labels(synth_day)[0])
+    out = tmp_path / "DSEC-GT.pkl"
+    assert (
+        main(["labels", "export", "--to", "renet-pkl", str(synth_day), "--out", str(out), "--split-file", "synthetic"])
+        == 0
+    )
+    text = capsys.readouterr().out
+    tubes = pickle.loads(out.read_bytes())["gttubes"]["synth_day"]
+    held = sum(len(tube) for part in tubes.values() for tube in part)
+    assert 0 < held < given
+    assert f"exported {held:,} boxes of 1 sequences to {out} ({given - held:,} of the {given:,} left out" in text
+    npy = tmp_path / "T.NPY"  # the suffix in any case names the file
+    assert (
+        main(["labels", "export", "--to", "dsec-det", str(synth_day), "--out", str(npy), "--sequence", str(synth_day)])
+        == 0
+    )
+    text = capsys.readouterr().out
+    assert npy.is_file() and f"exported {len(np.load(npy)):,} boxes of 1 sequences to {npy}" in text

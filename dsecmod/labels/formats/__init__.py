@@ -11,9 +11,10 @@ The contract of a format module (what `LabelFormat.read` / `write` call; the reg
   (never silent). `sequence` names the one sequence to read or how to name it; a format that `needs_sequence` gets
   the raw sequence folder instead. A format that `takes_timestamps` takes `timestamps={sequence: t_us per frame}`
   for t_us, which it does not hold itself. A format that `holds_splits` returns its train/test lists in `splits`.
-- `write(sets, out, taxonomy, overwrite=False) -> list[str]`, or `write(sets, out, split, overwrite=False)` for a
+- `write(sets, out, taxonomy, overwrite=False) -> Written`, or `write(sets, out, split, overwrite=False)` for a
   format that `holds_splits`: every set written atomically to `out` (a file or a folder, as the module docstring
-  says; folders made by `files.output_folder`), returning the warnings: what the format cannot hold. A file already
+  says; folders made by `files.output_folder`), returning `common.Written`: the boxes the output holds (the ones
+  the format cannot hold, left out, are counted apart and said) and the warnings: what the format cannot hold. A file already
   there is refused (`common.refuse_existing`) unless `overwrite`. A class outside the taxonomy, a sequence the split does not place, or an unwritable
   `out` is a DsecmodError naming the file and the fix.
 
@@ -36,6 +37,7 @@ if TYPE_CHECKING:
     import numpy as np
 
     from dsecmod.labels.collection import ImportResult, LabelSet
+    from dsecmod.labels.formats.common import Written
     from dsecmod.labels.split import Split
 
 
@@ -89,8 +91,8 @@ class LabelFormat:
         split: Split | None = None,
         overwrite: bool = False,
         sequence_dir: str | Path | None = None,
-    ) -> list[str]:
-        """`sets` written to `out`; the warnings. `split` places the sequences of a format that holds splits
+    ) -> Written:
+        """`sets` written to `out`; the boxes written and the warnings. `split` places the sequences of a format that holds splits
         (default: dsec-mod); the others take the sets' one taxonomy and refuse a split. A format that
         `needs_sequence` gets the raw sequence folder (its calibration, timestamps). A file already there is
         replaced only when `overwrite`."""
@@ -98,7 +100,7 @@ class LabelFormat:
             raise DsecmodError(f"{self.name} labels cannot be written", out, f"write one of {', '.join(writable())}")
         module, out = self._load(), Path(out)
         if self.holds_splits:
-            return list(module.write(sets, out, split, overwrite))
+            return cast("Written", module.write(sets, out, split, overwrite))
         if split is not None:
             raise DsecmodError(f"{self.name} holds no splits", out, "leave the split out")
         taxonomies = {s.meta.taxonomy for s in sets.values()}
@@ -107,12 +109,13 @@ class LabelFormat:
                 f"the label sets mix taxonomies {sorted(taxonomies)}", out, "export sequences of one taxonomy at a time"
             )
         if self.needs_sequence:
-            return list(
+            return cast(
+                "Written",
                 module.write(
                     sets, out, taxonomies.pop(), overwrite, None if sequence_dir is None else str(sequence_dir)
-                )
+                ),
             )
-        return list(module.write(sets, out, taxonomies.pop(), overwrite))
+        return cast("Written", module.write(sets, out, taxonomies.pop(), overwrite))
 
 
 def _image_timestamps(sequence_dir: str | Path) -> np.ndarray | None:

@@ -36,7 +36,7 @@ from dsecmod.files import output_folder, read_input_bytes, write_bytes_atomic
 from dsecmod.geometry.targets import RECTIFIED_EVENT_FRAME
 from dsecmod.labels.canonical import LabelsMeta, empty_labels, safe_sequence_name, sort_labels
 from dsecmod.labels.collection import ImportResult, LabelSet
-from dsecmod.labels.formats.common import class_ids, finite_boxes, refuse_existing
+from dsecmod.labels.formats.common import Written, class_ids, finite_boxes, refuse_existing
 from dsecmod.labels.taxonomy import Taxonomy, load_taxonomy
 
 FIX = "give a COCO detection JSON file (images, annotations, categories)"
@@ -81,8 +81,8 @@ def read(src: str | Path, sequence: str | None = None, taxonomy: str = "dsec-mod
     return result
 
 
-def write(sets: dict[str, LabelSet], out: str | Path, taxonomy: str = "dsec-mod", overwrite: bool = False) -> list[str]:
-    """The COCO file `out` holding every sequence; returns what COCO could not hold."""
+def write(sets: dict[str, LabelSet], out: str | Path, taxonomy: str = "dsec-mod", overwrite: bool = False) -> Written:
+    """The COCO file `out` holding every sequence; returns its boxes and what COCO could not hold."""
     out = Path(out)
     if out.is_dir():
         raise DsecmodError("is a folder", out, "give the JSON file to write, e.g. coco.json")
@@ -152,7 +152,7 @@ def write(sets: dict[str, LabelSet], out: str | Path, taxonomy: str = "dsec-mod"
         "categories": [{"id": i + 1, "name": c, "supercategory": SUPERCATEGORY} for i, c in enumerate(tax.classes)],
     }
     write_bytes_atomic(out, (json.dumps(doc, separators=(",", ":")) + "\n").encode())
-    return warnings
+    return Written(len(annotations), warnings)
 
 
 def _load(src: Path) -> dict[str, Any]:

@@ -5,6 +5,7 @@ over a file unless asked), the missing-timestamps warning. Sequence names are ch
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -62,6 +63,15 @@ def output_targets(sets: dict[str, LabelSet], out: Path, suffix: str, holds: str
     return targets
 
 
+@dataclass(frozen=True)
+class Written:
+    """What a format's `write` wrote: the boxes the output holds (boxes the format cannot hold are left out and
+    said in a warning) and the warnings."""
+
+    boxes: int
+    warnings: list[str]
+
+
 def refuse_existing(paths: list[Path], overwrite: bool) -> None:
     """Unless `overwrite`, an output file already there is one DsecmodError: an export never replaces a file
     it was not asked to (checked before any file is written)."""
@@ -80,12 +90,14 @@ def write_each(
     holds: str,
     encode: Callable[[LabelSet, Path], bytes],
     overwrite: bool = False,
-) -> None:
-    """Every set encoded into its `output_targets` file, atomically; files there already need `overwrite`."""
+) -> int:
+    """Every set encoded into its `output_targets` file, atomically; files there already need `overwrite`. Returns
+    the boxes written (every box of every set: these formats hold them all)."""
     targets = output_targets(sets, out, suffix, holds)
     refuse_existing(list(targets.values()), overwrite)
     for name, label_set in sets.items():
         write_bytes_atomic(targets[name], encode(label_set, targets[name]))
+    return sum(len(s.table) for s in sets.values())
 
 
 def unstamped_warnings(format_name: str, names: list[str]) -> list[str]:

@@ -42,6 +42,7 @@ from dsecmod.geometry.targets import RECTIFIED_EVENT_FRAME
 from dsecmod.labels.canonical import LabelsMeta, empty_labels, safe_sequence_name, sort_labels
 from dsecmod.labels.collection import ImportResult, LabelSet
 from dsecmod.labels.formats.common import (
+    Written,
     class_ids,
     finite_boxes,
     stamp_times,
@@ -105,10 +106,10 @@ def read(
     return result
 
 
-def write(sets: dict[str, LabelSet], out: str | Path, taxonomy: str = "dsec-mod", overwrite: bool = False) -> list[str]:
-    """`out/<seq>.xml` per sequence, or the one file `out` (*.xml); returns what CVAT could not hold."""
+def write(sets: dict[str, LabelSet], out: str | Path, taxonomy: str = "dsec-mod", overwrite: bool = False) -> Written:
+    """`out/<seq>.xml` per sequence, or the one file `out` (*.xml); returns its boxes and what CVAT could not hold."""
     tax = load_taxonomy(taxonomy)
-    write_each(
+    boxes = write_each(
         sets,
         Path(out),
         ".xml",
@@ -125,7 +126,7 @@ def write(sets: dict[str, LabelSet], out: str | Path, taxonomy: str = "dsec-mod"
         warnings.append(
             f"CVAT has no frame space: {', '.join(other)} are not in {RECTIFIED_EVENT_FRAME}, which a read assumes"
         )
-    return warnings
+    return Written(boxes, warnings)
 
 
 @dataclass

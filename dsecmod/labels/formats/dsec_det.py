@@ -27,6 +27,7 @@ from dsecmod.geometry.corners import table_corners
 from dsecmod.geometry.targets import RECTIFIED_EVENT_FRAME
 from dsecmod.labels.canonical import LABEL_DTYPE, LabelsMeta, safe_sequence_name, sort_labels
 from dsecmod.labels.collection import ImportResult, LabelSet
+from dsecmod.labels.formats.common import Written, refuse_existing
 from dsecmod.labels.taxonomy import load_taxonomy
 
 FIELDS = ("t", "x", "y", "w", "h", "class_id", "track_id")
@@ -131,10 +132,9 @@ def write(
     taxonomy: str = "dsec-mod",
     overwrite: bool = False,
     sequence: str | None = None,
-) -> list[str]:
-    """One sequence's labels as DSEC-Detection's tracks.npy; needs the raw sequence (calibration, timestamps)."""
-    from dsecmod.labels.formats.common import refuse_existing
-
+) -> Written:
+    """One sequence's labels as DSEC-Detection's tracks.npy; needs the raw sequence (calibration, timestamps).
+    Returns the boxes written (those of classes DSEC-Detection has, inside the distorted image) and the warnings."""
     out = Path(out)
     if sequence is None:
         raise DsecmodError(
@@ -158,7 +158,7 @@ def write(
     seq = Sequence(sequence)
     target = (
         out
-        if out.suffix == ".npy"
+        if out.suffix.lower() == ".npy"
         else out / safe_sequence_name(name, "sequence", out) / "object_detections/left/tracks.npy"
     )
     refuse_existing([target], overwrite)
@@ -205,4 +205,4 @@ def write(
         warnings.append(f"{int((~valid).sum())} boxes fall outside the distorted image and are left out")
     if "cyclist" in class_of and (table["class"] == "cyclist").any():
         warnings.append("cyclist is written as rider (DSEC-Detection labels the rider and the bicycle apart)")
-    return warnings
+    return Written(len(tracks), warnings)

@@ -32,7 +32,14 @@ from dsecmod.files import read_input_bytes
 from dsecmod.geometry.targets import RECTIFIED_EVENT_FRAME
 from dsecmod.labels.canonical import LabelsMeta, empty_labels, safe_sequence_name, sort_labels
 from dsecmod.labels.collection import ImportResult, LabelSet
-from dsecmod.labels.formats.common import class_ids, finite_boxes, stamp_times, unstamped_warnings, write_each
+from dsecmod.labels.formats.common import (
+    Written,
+    class_ids,
+    finite_boxes,
+    stamp_times,
+    unstamped_warnings,
+    write_each,
+)
 from dsecmod.labels.taxonomy import Taxonomy, load_taxonomy
 
 FIX = "give a MOT Challenge text file: frame,id,bb_left,bb_top,bb_width,bb_height,conf,class,visibility (frames from 1)"
@@ -69,10 +76,10 @@ def read(
     return result
 
 
-def write(sets: dict[str, LabelSet], out: str | Path, taxonomy: str = "dsec-mod", overwrite: bool = False) -> list[str]:
-    """`out/<seq>.txt` per sequence, or the one file `out` (*.txt); returns what MOT could not hold."""
+def write(sets: dict[str, LabelSet], out: str | Path, taxonomy: str = "dsec-mod", overwrite: bool = False) -> Written:
+    """`out/<seq>.txt` per sequence, or the one file `out` (*.txt); returns its boxes and what MOT could not hold."""
     tax = load_taxonomy(taxonomy)
-    write_each(
+    boxes = write_each(
         sets,
         Path(out),
         ".txt",
@@ -99,7 +106,7 @@ def write(sets: dict[str, LabelSet], out: str | Path, taxonomy: str = "dsec-mod"
             f"MOT has no frame space or image size: {', '.join(other)} are not in "
             f"{RECTIFIED_EVENT_FRAME} (640x480), which a read assumes"
         )
-    return warnings
+    return Written(boxes, warnings)
 
 
 def _sources(src: Path, sequence: str | None) -> dict[str, Path]:

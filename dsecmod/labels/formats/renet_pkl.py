@@ -23,7 +23,7 @@ from dsecmod.errors import DsecmodError
 from dsecmod.files import output_folder, read_input_bytes, write_bytes_atomic
 from dsecmod.labels.canonical import INT32_MAX, LABEL_DTYPE, LabelsMeta, safe_sequence_name, sort_labels
 from dsecmod.labels.collection import ImportResult, LabelSet
-from dsecmod.labels.formats.common import refuse_existing
+from dsecmod.labels.formats.common import Written, refuse_existing
 from dsecmod.labels.split import Split, load_split
 from dsecmod.labels.taxonomy import load_taxonomy, taxonomy_names, taxonomy_of
 
@@ -173,7 +173,7 @@ def _check_tube(tube: np.ndarray, seq: str, label: str, src: Path) -> None:
             )
 
 
-def write(sets: dict[str, LabelSet], out: Path, split: Split | None = None, overwrite: bool = False) -> list[str]:
+def write(sets: dict[str, LabelSet], out: Path, split: Split | None = None, overwrite: bool = False) -> Written:
     """The release pickle (protocol 3) of the label sets; only moving boxes (the release holds no others).
     `labels` is the sets' taxonomy (the release's own is `moving`: ['Moving']). Every sequence goes into
     `train_videos` or `test_videos` by `split` (default: dsec-mod); one in neither is an error, as the paper's
@@ -229,7 +229,8 @@ def write(sets: dict[str, LabelSet], out: Path, split: Split | None = None, over
         "resolution": resolution,
     }
     write_bytes_atomic(out, pickle.dumps(content, protocol=3))
-    return warnings
+    boxes = sum(len(tube) for tubes in gttubes.values() for part in tubes.values() for tube in part)
+    return Written(boxes, warnings)
 
 
 def train_or_test(sequences: list[str], split: Split, out: Path) -> dict[str, str]:
