@@ -223,18 +223,31 @@ def plan_sequence(
 
 
 def sequence_labels(labels: Path, sequence: str) -> Path:
-    """--labels for one sequence: a labels.csv as given, or from a folder of `<seq>/labels.csv` (what `labels
-    import` writes) the sequence's own."""
+    """--labels for one sequence: a labels.csv as given; from a folder of `<seq>/labels.csv` (what `labels
+    import` writes) the sequence's own; or a folder holding one labels.csv (a sequence's or a labels folder's),
+    whose labels.yaml, where it has one, must name this sequence (labels never meet another sequence's frames)."""
     if not labels.is_dir():
+        if not labels.is_file():
+            raise DsecmodError("no such labels file or folder", labels, "give a labels.csv or a folder holding them")
         return labels
     path = labels / sequence / LABELS_CSV
-    if not path.is_file():
+    if path.is_file():
+        return path
+    own = labels / LABELS_CSV
+    if not own.is_file():
         raise DsecmodError(
-            f"the labels folder has no labels for {sequence} ({sequence}/labels.csv)",
+            f"the labels folder has no labels for {sequence} ({sequence}/labels.csv, or labels.csv)",
             labels,
             "give the folder `dsecmod labels import` wrote for these sequences, or a labels.csv",
         )
-    return path
+    _, meta = read_labels(own)
+    if meta is not None and meta.sequence != sequence:
+        raise DsecmodError(
+            f"these labels are of sequence {meta.sequence} (labels.yaml), not of {sequence}",
+            own,
+            f"give the labels of {sequence}, or a folder of <seq>/labels.csv",
+        )
+    return own
 
 
 def _frame_slice(frames: slice | None, n_frames: int, folder: Path) -> slice:

@@ -185,6 +185,16 @@ def test_distorted_target(tmp_path: Path, synth_day: Path) -> None:
         assert f["interval"].shape[0] == 4
 
 
+def test_labels_folder_holding_one_labels_csv(tmp_path: Path, synth_day: Path) -> None:
+    """--labels DIR where DIR holds labels.csv itself (a sequence's folder, or one sequence's labels): those labels,
+    as docs/labels.md says every command takes such a folder."""
+    argv = ["convert", str(synth_day), "--out", str(tmp_path / "out"), "--frames", "0:4", "--labels", str(synth_day)]
+    assert main([*argv, "--quiet"]) == 0
+    table, _ = read_labels(synth_day)
+    converted, meta = read_labels(tmp_path / "out" / synth_day.name)
+    assert meta.sequence == synth_day.name and len(converted) == (table["frame"] < 4).sum() > 0
+
+
 def test_labels_folder_per_sequence_keeps_their_taxonomy(tmp_path: Path, synth_day: Path) -> None:
     """--labels DIR takes each sequence's DIR/<seq>/labels.csv (what labels import writes), its taxonomy kept."""
     from dsecmod.labels.canonical import LabelsMeta, write_labels

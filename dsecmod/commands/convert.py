@@ -48,8 +48,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--frames", metavar="A:B", help="convert only frames A..B-1 (0-based, as DSEC)")
     parser.add_argument(
         "--labels",
-        help="labels to carry over instead of each sequence's own: a labels.csv, or a "
-        "folder of <seq>/labels.csv such as `dsecmod labels import` writes",
+        help="labels to carry over instead of each sequence's own: a labels.csv, a "
+        "folder of <seq>/labels.csv such as `dsecmod labels import` writes, or a folder holding one labels.csv "
+        "(its labels.yaml must name the sequence)",
     )
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
 

@@ -208,6 +208,28 @@ def test_rectify_map_of_the_wrong_shape(cli, user_error, workspace: Path, raw: P
     assert tree_digest(workspace) == before and not (workspace / "out").exists()
 
 
+@pytest.mark.fault("bad-value", "convert")
+def test_a_missing_labels_file(cli, user_error, workspace: Path, raw: Path, tree_digest) -> None:
+    missing = workspace / "nowhere" / "gt.csv"
+    before = tree_digest(workspace)
+    user_error(cli(*convert_args(raw, workspace / "out", "--labels", missing)), missing, "labels.csv")
+    assert tree_digest(workspace) == before and not (workspace / "out").exists()
+
+
+@pytest.mark.fault("wrong-blame", "convert")
+def test_labels_folder_of_another_sequence(cli, user_error, workspace: Path, raw: Path, tree_digest) -> None:
+    """A folder holding one labels.csv is the labels of the sequence its labels.yaml names, and only of it."""
+    other = workspace / "other_labels"
+    other.mkdir()
+    shutil.copy(raw / "labels.csv", other / "labels.csv")
+    (other / "labels.yaml").write_text(
+        (raw / "labels.yaml").read_text().replace(f"sequence: {SEQ}", "sequence: zurich_city_00_a")
+    )
+    before = tree_digest(workspace)
+    user_error(cli(*convert_args(raw, workspace / "out", "--labels", other)), other / "labels.csv", "zurich_city_00_a")
+    assert tree_digest(workspace) == before and not (workspace / "out").exists()
+
+
 @pytest.mark.fault("bad-value", "info")
 def test_info_reports_a_rectify_map_of_the_wrong_shape(cli, raw: Path) -> None:
     path = raw / "events/left/rectify_map.h5"
