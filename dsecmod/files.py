@@ -115,7 +115,9 @@ def refuse_overlap(output: Path, inputs: Iterable[Path], what: str = "output") -
 def output_lock(folder: str | Path) -> Iterator[None]:
     """Hold `folder/.dsecmod.lock` for the block, so that two runs into one output cannot interleave: a second run
     fails at once naming the holder's pid. The kernel releases the lock when its process dies (kill -9 included),
-    so a stale lock never blocks a rerun."""
+    so a stale lock never blocks a rerun. The file stays (removing it would let a run that opened it before the
+    removal lock a file nobody else sees), empty between runs: the pid is written while the lock is held and cleared
+    when the block ends, so two identical runs leave identical bytes."""
     folder = output_folder(folder)
     lock = folder / LOCK_FILE
     try:
@@ -134,7 +136,10 @@ def output_lock(folder: str | Path) -> Iterator[None]:
             ) from None
         os.ftruncate(fd, 0)
         os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
-        yield
+        try:
+            yield
+        finally:
+            os.ftruncate(fd, 0)  # still held: no other run can be writing its pid
     finally:
         os.close(fd)
 

@@ -68,6 +68,7 @@ def test_output_lock_refuses_a_second_holder_and_is_released(tmp_path: Path) -> 
         assert (tmp_path / LOCK_FILE).read_text().strip() == str(os.getpid())
         with pytest.raises(DsecmodError, match=f"pid {os.getpid()}"), output_lock(tmp_path):
             pass
+    assert (tmp_path / LOCK_FILE).read_bytes() == b""  # after the run: empty, so identical runs leave identical bytes
     with output_lock(tmp_path):  # released at the end of the block
         pass
 
