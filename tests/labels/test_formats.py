@@ -278,7 +278,8 @@ def test_mot_round_trip_keeps_boxes_ids_classes_and_moving(tmp_path: Path) -> No
     assert written.boxes == sum(len(s.table) for s in sets.values())
     text = "\n".join(warnings)
     assert "1=car, 2=truck" in text and "8=others" in text and "t_us" in text and "frame count" in text
-    assert sorted(p.name for p in (tmp_path / "mot").iterdir()) == ["seq_a.txt", "seq_b.txt"]
+    assert sorted(p.name for p in (tmp_path / "mot").iterdir()) == ["labels.txt", "seq_a.txt", "seq_b.txt"]
+    assert (tmp_path / "mot" / "labels.txt").read_text().splitlines() == list(TAX.classes)
     first = (tmp_path / "mot" / "seq_a.txt").read_text().splitlines()[0].split(",")
     row = sort_labels(sets["seq_a"].table)[0]
     assert first[0] == str(row["frame"] + 1) and first[6] == str(row["moving"])  # 1-based, conf = moving
@@ -313,10 +314,31 @@ def test_mot_variants_warn_for_what_they_cannot_say(tmp_path: Path) -> None:
     assert "carry no class" in text and "a score, not the moving flag" in text and "world coordinates" in text
     nine = tmp_path / "gt.txt"
     nine.write_text("\n3,1,1,1,5,5,0,8,0.25\r\n\n")
-    result = mot.read(nine)
+    result = mot.read(nine, taxonomy="dsec-mod")  # no labels.txt: the ids are the named taxonomy's
     t = result.sets["gt"].table
     assert (t["frame"][0], t["class"][0], t["moving"][0], t["x2"][0]) == (2, "others", 0, 6)
     assert any("visibility" in w for w in result.warnings)
+
+
+def test_mot_class_ids_are_what_labels_txt_declares(tmp_path: Path) -> None:
+    """A MOT file of another tool (datumaro: SEQ/gt/gt.txt and its own label order in SEQ/gt/labels.txt) is read
+    through its labels.txt; without one, an id means nothing and the read is refused unless the taxonomy is named."""
+    gt = tmp_path / "seq_x" / "gt" / "gt.txt"
+    gt.parent.mkdir(parents=True)
+    gt.write_text("1,1,10,20,30,40,1,1,1\n1,2,50,20,30,40,0,2,1\n2,1,12,20,30,40,1,1,1\n")
+    with pytest.raises(DsecmodError, match="no labels.txt beside the file") as refused:
+        mot.read(gt)
+    assert refused.value.path == gt and "--taxonomy" in refused.value.fix
+    (gt.parent / "labels.txt").write_text("truck\ncar\n")  # datumaro's order, not dsec-mod's (car, truck, ...)
+    table = mot.read(gt).sets["seq_x"].table
+    assert sorted(zip(table["track_id"].tolist(), table["class"].tolist())) == [(1, "truck"), (1, "truck"), (2, "car")]
+    (gt.parent / "labels.txt").write_text("truck\nsailboat\n")
+    with pytest.raises(DsecmodError, match="sailboat") as unknown:
+        mot.read(gt)
+    assert unknown.value.path == gt.parent / "labels.txt"
+    (gt.parent / "labels.txt").write_text("truck\n")  # id 2 has no name
+    with pytest.raises(DsecmodError, match="class must be 1..1"):
+        mot.read(gt)
 
 
 # --- malformed input -------------------------------------------------------------------------------------------------
@@ -342,6 +364,13 @@ def _cvat(box: str = 'frame="0" xtl="1" ytl="2" xbr="3" ybr="4"', label: str = "
         f'<track id="0" label="{label}"><box {box}/></track></annotations>'
     )
 
+
+def mot_dsec_mod(path: str | Path) -> ImportResult:
+    """MOT read with the taxonomy named: class ids read as dsec-mod's index + 1."""
+    return mot.read(path, taxonomy="dsec-mod")
+
+
+mot_dsec_mod.__module__ = mot.__name__  # its cases are named after the format
 
 MALFORMED: list[tuple[Callable[..., ImportResult], str, str | bytes, str]] = [
     (coco.read, "x.json", '{"images": [{"id": 1', "not valid JSON (line 1"),
@@ -374,7 +403,8 @@ MALFORMED: list[tuple[Callable[..., ImportResult], str, str | bytes, str]] = [
     (mot.read, "x.txt", "1,1,10,20,30,40,1,1\n", "line 1 has 8 fields"),
     (mot.read, "x.txt", "1,1,10,20,30,40,1,1,1\n2,1,10,20,30,40,1,1,1,1\n", "line 2 has 10 fields"),
     (mot.read, "x.txt", "1,1,10,20,-30,40,1,1,1\n", "line 1 needs bb_width > 0"),
-    (mot.read, "x.txt", "1,1,10,20,30,40,1,1,1\n\n2,1,10,20,30,40,1,9,1\n", "line 3 class must be 1..8"),
+    (mot.read, "x.txt", "1,1,10,20,30,40,1,1,1\n\n2,1,10,20,30,40,1,9,1\n", "no labels.txt beside the file"),
+    (mot_dsec_mod, "x.txt", "1,1,10,20,30,40,1,1,1\n\n2,1,10,20,30,40,1,9,1\n", "line 3 class must be 1..8"),
     (mot.read, "x.txt", "0,1,10,20,30,40,1,1,1\n", "frame must be an integer >= 1"),
     (mot.read, "x.txt", "1.5,1,10,20,30,40,1,1,1\n", "frame must be an integer >= 1"),
     (mot.read, "x.txt", "1,1,10,twenty,30,40,1,1,1\n", "not a number"),

@@ -90,11 +90,15 @@ def write_each(
     holds: str,
     encode: Callable[[LabelSet, Path], bytes],
     overwrite: bool = False,
+    before: Callable[[], None] | None = None,
 ) -> int:
-    """Every set encoded into its `output_targets` file, atomically; files there already need `overwrite`. Returns
-    the boxes written (every box of every set: these formats hold them all)."""
+    """Every set encoded into its `output_targets` file, atomically; files there already need `overwrite`
+    (checked before anything is written; then `before()` runs, e.g. a file the sets' files need beside them).
+    Returns the boxes written (every box of every set: these formats hold them all)."""
     targets = output_targets(sets, out, suffix, holds)
     refuse_existing(list(targets.values()), overwrite)
+    if before is not None:
+        before()
     for name, label_set in sets.items():
         write_bytes_atomic(targets[name], encode(label_set, targets[name]))
     return sum(len(s.table) for s in sets.values())

@@ -2,8 +2,11 @@
 
 What MOT holds and how dsecmod maps it (every loss is a warning, never silent):
 - frame: MOT counts from 1, dsecmod from 0: written frame + 1, read back frame - 1.
-- class: an integer, the taxonomy index + 1 (dsec-mod: 1 car ... 8 others). write() lists the mapping in a warning;
-  read() maps ids back through the taxonomy given, an id outside it is an error.
+- class: an integer, declared by `labels.txt` beside the file (one class name a line: id k is line k), as datumaro
+  and MOT tools lay it out (SEQ/gt/gt.txt + SEQ/gt/labels.txt). write() writes labels.txt (the taxonomy's classes
+  in order: id = index + 1). read() maps each id through the labels.txt beside its file, every name must be a class
+  of the taxonomy (--taxonomy, default dsec-mod); with no labels.txt the ids are read as the taxonomy's index + 1
+  only when the taxonomy is given (`taxonomy=`, `--taxonomy`): the file declares nothing, so nothing is guessed.
 - moving: kept in the conf column, MOT's ground-truth "consider" flag: 1 = moving, 0 = static, so a MOT evaluator
   scores the moving objects and ignores the static ones without penalty. read(): conf 0/1 is the flag; any other
   conf (a detector score, -1) gives moving = 1 with a warning.
@@ -28,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from dsecmod.errors import DsecmodError
-from dsecmod.files import read_input_bytes
+from dsecmod.files import read_input_bytes, write_bytes_atomic
 from dsecmod.geometry.targets import RECTIFIED_EVENT_FRAME
 from dsecmod.labels.canonical import LabelsMeta, empty_labels, safe_sequence_name, sort_labels
 from dsecmod.labels.collection import ImportResult, LabelSet
@@ -36,12 +39,15 @@ from dsecmod.labels.formats.common import (
     Written,
     class_ids,
     finite_boxes,
+    refuse_existing,
     stamp_times,
     unstamped_warnings,
     write_each,
 )
 from dsecmod.labels.taxonomy import Taxonomy, load_taxonomy
 
+LABELS_TXT = "labels.txt"  # beside a MOT file: its class names, one a line, id k on line k (datumaro's layout)
+DEFAULT_TAXONOMY = "dsec-mod"
 FIX = "give a MOT Challenge text file: frame,id,bb_left,bb_top,bb_width,bb_height,conf,class,visibility (frames from 1)"
 INT32_MAX = 2**31 - 1
 
@@ -49,16 +55,17 @@ INT32_MAX = 2**31 - 1
 def read(
     src: str | Path,
     sequence: str | None = None,
-    taxonomy: str = "dsec-mod",
+    taxonomy: str | None = None,
     timestamps: Mapping[str, np.ndarray] | None = None,
 ) -> ImportResult:
-    """Every sequence of a MOT file or folder (see the module docstring); `timestamps[seq]` fills t_us."""
-    tax = load_taxonomy(taxonomy)
+    """Every sequence of a MOT file or folder (see the module docstring); `timestamps[seq]` fills t_us. `taxonomy`
+    is the one labels.txt's names belong to (default dsec-mod), and read as index + 1 where no labels.txt is."""
+    tax = load_taxonomy(taxonomy or DEFAULT_TAXONOMY)
     result = ImportResult(sets={})
     unstamped: list[str] = []
     for name, path in _sources(Path(src), sequence).items():
         safe_sequence_name(name, "the sequence (--sequence or the file's name)", path)
-        table, warnings = _parse(path, tax)
+        table, warnings = _parse(path, tax, declared_order=taxonomy is not None)
         result.warnings += warnings
         stamps = None if timestamps is None else timestamps.get(name)
         if stamps is None:
@@ -79,17 +86,30 @@ def read(
 def write(sets: dict[str, LabelSet], out: str | Path, taxonomy: str = "dsec-mod", overwrite: bool = False) -> Written:
     """`out/<seq>.txt` per sequence, or the one file `out` (*.txt); returns its boxes and what MOT could not hold."""
     tax = load_taxonomy(taxonomy)
-    boxes = write_each(
+    out = Path(out)
+    folder = out.parent if out.suffix == ".txt" else out
+    if out.suffix != ".txt" and Path(LABELS_TXT).stem in sets:
+        raise DsecmodError(
+            f"a sequence named '{Path(LABELS_TXT).stem}' would be written over {LABELS_TXT}, the class names",
+            out,
+            "rename the sequence, or write it alone to a file SEQ.txt",
+        )
+    # the class names first (a kill after it leaves names without boxes, never boxes without their names)
+    labels, names = folder / LABELS_TXT, "".join(f"{c}\n" for c in tax.classes).encode()
+    if not (labels.is_file() and labels.read_bytes() == names):
+        refuse_existing([labels], overwrite)
+    boxes_written = write_each(
         sets,
-        Path(out),
+        out,
         ".txt",
         "MOT file holds one sequence",
         lambda label_set, target: _encode(label_set, tax, target),
         overwrite,
+        before=lambda: write_bytes_atomic(labels, names),
     )
     mapping = ", ".join(f"{i + 1}={c}" for i, c in enumerate(tax.classes))
     warnings = [
-        f"MOT has no class names: class = {tax.name} index + 1 ({mapping})",
+        f"MOT holds class ids: {labels} names them, one a line ({mapping}); keep it beside the files",
         "MOT has no timestamps: t_us is not written (read it back with timestamps, e.g. frames.csv t_us)",
         "MOT has no labels.yaml: source not written (a read records the MOT file as the source)",
     ]
@@ -106,7 +126,7 @@ def write(sets: dict[str, LabelSet], out: str | Path, taxonomy: str = "dsec-mod"
             f"MOT has no frame space or image size: {', '.join(other)} are not in "
             f"{RECTIFIED_EVENT_FRAME} (640x480), which a read assumes"
         )
-    return Written(boxes, warnings)
+    return Written(boxes_written, warnings)
 
 
 def _sources(src: Path, sequence: str | None) -> dict[str, Path]:
@@ -120,7 +140,7 @@ def _sources(src: Path, sequence: str | None) -> dict[str, Path]:
             src,
             "drop --sequence (a folder's files are named <seq>.txt or <seq>/gt/gt.txt) or give one file",
         )
-    found = {p.stem: p for p in sorted(src.glob("*.txt"))}
+    found = {p.stem: p for p in sorted(src.glob("*.txt")) if p.name != LABELS_TXT}
     for path in sorted(src.glob("*/gt/gt.txt")):
         name = path.parent.parent.name
         if name in found:
@@ -133,7 +153,36 @@ def _sources(src: Path, sequence: str | None) -> dict[str, Path]:
     return found
 
 
-def _parse(path: Path, tax: Taxonomy) -> tuple[np.ndarray, list[str]]:
+def _class_names(path: Path, tax: Taxonomy, declared_order: bool) -> list[str]:
+    """The class of each MOT id (id k is element k - 1): labels.txt beside `path`, or the taxonomy's classes in
+    order when the user named the taxonomy; neither is one DsecmodError (an id is never mapped by a guess)."""
+    labels = path.parent / LABELS_TXT
+    if not labels.is_file():
+        if declared_order:
+            return list(tax.classes)
+        raise DsecmodError(
+            f"MOT class ids, and no {LABELS_TXT} beside the file to say which class each id is",
+            path,
+            f"put the {LABELS_TXT} that came with it beside it (one class name a line: id k is line k; datumaro and "
+            f"dsecmod write one), or pass --taxonomy NAME to read id k as that taxonomy's k-th class",
+        )
+    try:
+        names = [line.strip() for line in read_input_bytes(labels, FIX).decode("utf-8").splitlines() if line.strip()]
+    except UnicodeDecodeError:
+        raise DsecmodError("not a labels.txt (not UTF-8 text)", labels, "one class name a line") from None
+    unknown = sorted(set(names) - set(tax.classes))
+    if unknown:
+        raise DsecmodError(
+            f"classes {', '.join(unknown[:5])} are not in taxonomy {tax.name} ({', '.join(tax.classes)})",
+            labels,
+            "pass --taxonomy NAME for the taxonomy these classes belong to",
+        )
+    if len(set(names)) != len(names):
+        raise DsecmodError("a class is named twice: an id would have two classes", labels, "name each class once")
+    return names
+
+
+def _parse(path: Path, tax: Taxonomy, declared_order: bool = False) -> tuple[np.ndarray, list[str]]:
     """The boxes of one MOT file (t_us = 0) and the warnings for what they carried beyond the canonical format."""
     try:
         lines = read_input_bytes(path, FIX).decode("utf-8").split("\n")
@@ -182,15 +231,17 @@ def _parse(path: Path, tax: Taxonomy) -> tuple[np.ndarray, list[str]]:
         )
     if n_cols == 9:
         cls = v[:, 7]
+        names = _class_names(path, tax, declared_order) if len(v) else list(tax.classes)
+        declared = f"{LABELS_TXT}" if (path.parent / LABELS_TXT).is_file() else f"taxonomy {tax.name}"
         _fail(
             path,
             numbers,
-            (cls < 1) | (cls > len(tax.classes)) | (cls % 1 != 0),
-            f"class must be 1..{len(tax.classes)} (taxonomy {tax.name}: "
-            + ", ".join(f"{i + 1}={c}" for i, c in enumerate(tax.classes))
+            (cls < 1) | (cls > len(names)) | (cls % 1 != 0),
+            f"class must be 1..{len(names)} ({declared}: "
+            + ", ".join(f"{i + 1}={c}" for i, c in enumerate(names))
             + ")",
         )
-        table["class"] = np.array(tax.classes)[cls.astype(np.int64) - 1]
+        table["class"] = np.array(names)[cls.astype(np.int64) - 1]
         seen = (v[:, 8] != 1) & (v[:, 8] != -1)
         if seen.any():
             warnings.append(
