@@ -375,6 +375,12 @@ mot_dsec_mod.__module__ = mot.__name__  # its cases are named after the format
 MALFORMED: list[tuple[Callable[..., ImportResult], str, str | bytes, str]] = [
     (coco.read, "x.json", '{"images": [{"id": 1', "not valid JSON (line 1"),
     (coco.read, "x.json", "[1, 2]", "must be a JSON object"),
+    (
+        coco.read,
+        "x.json",
+        json.dumps({**COCO_OK, "annotations": COCO_OK["annotations"] * 2}),
+        "annotation id 1 is there twice",
+    ),
     (coco.read, "x.json", _coco(annotations__bbox=[1, 2, -3, 4]), "width and height > 0"),
     (coco.read, "x.json", _coco(annotations__bbox=[1, 2, 3]), "bbox must be"),
     (coco.read, "x.json", _coco(annotations__bbox=[1, 2, 3, 1e39]), "beyond float32"),

@@ -274,9 +274,18 @@ def _annotations(
     rows, classes, tracks = np.empty(n, np.int64), np.empty(n, np.int64), np.empty(n, np.int64)
     boxes, moving = np.empty((n, 4)), np.ones(n, np.uint8)
     no_track = no_moving = crowd = shaped = 0
+    ids: dict[int, int] = {}  # annotation id -> its index: an id is one annotation (COCOeval keys by it)
     for i, ann in enumerate(anns):
         where = f"annotations[{i}]"
         ann = _object(ann, where, src)
+        ann_id = _field(ann, "id", int, where, src)
+        if ann_id in ids:
+            raise DsecmodError(
+                f"{where}: annotation id {ann_id} is there twice (annotations[{ids[ann_id]}] too)",
+                src,
+                "give each annotation its own id",
+            )
+        ids[ann_id] = i
         image_id = _field(ann, "image_id", int, where, src)
         category = _field(ann, "category_id", int, where, src)
         if image_id not in index or category not in categories:
@@ -297,7 +306,7 @@ def _annotations(
             track = _field(attributes, "track_id", int, f"{where}.attributes", src)
         else:
             no_track += 1
-            track = _field(ann, "id", int, where, src)
+            track = ann_id
         if abs(track) > INT32_MAX:
             raise DsecmodError(f"{where}: track id {str(track):.40} is beyond int32", src, "number tracks from 1")
         tracks[i] = track
