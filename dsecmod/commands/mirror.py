@@ -46,7 +46,21 @@ def configure(parser: argparse.ArgumentParser) -> None:
     )
     serve.add_argument("mirror", metavar="MIRROR", help="the mirror folder")
     serve.add_argument("--host", default="127.0.0.1", help="address to listen on (default: %(default)s)")
-    serve.add_argument("--port", type=int, default=8000, help="port (default: %(default)s; 0: a free one)")
+    serve.add_argument("--port", type=_port, default=8000, help="port (default: %(default)s; 0: a free one)")
+
+
+MAX_PORT = 65535
+
+
+def _port(text: str) -> int:
+    """A TCP port number, 0 (a free one) to 65535; anything else is argparse's usage error."""
+    try:
+        port = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a port number (0-{MAX_PORT})") from None
+    if not 0 <= port <= MAX_PORT:
+        raise argparse.ArgumentTypeError(f"{port} is not a port number (0-{MAX_PORT})")
+    return port
 
 
 def main(args: argparse.Namespace) -> int:

@@ -22,7 +22,7 @@ from urllib.parse import unquote, urlsplit
 from dsecmod.download.catalog import PARTS
 from dsecmod.dsec.sequence import Sequence
 from dsecmod.errors import DsecmodError
-from dsecmod.files import atomic_path, output_folder
+from dsecmod.files import atomic_path, output_folder, refuse_overlap
 
 RANGE = re.compile(r"bytes=(\d+)-(\d*)")
 CHUNK = 1 << 16
@@ -36,6 +36,7 @@ def pack_sequence(folder: str | Path, root: str | Path, part: str = "train", nes
         raise DsecmodError(f"unknown server folder '{part}'", None, f"use one of: {', '.join(PARTS)}")
     sequence = Sequence(folder)
     name = sequence.name
+    refuse_overlap(Path(root), [sequence.path], "mirror folder")  # packing into the sequence would grow it
     out = output_folder(Path(root) / part / name, "mirror folder")
     zips = {
         "events_left.zip": [sequence.require("events"), sequence.require("rectify_map")],
@@ -142,7 +143,8 @@ class MirrorServer(ThreadingHTTPServer):
     ) -> None:
         self.root = Path(root).resolve()
         if not self.root.is_dir():
-            raise DsecmodError("the mirror folder does not exist", root, "give the folder that holds train/ and test/")
+            problem = "is a file, not a mirror folder" if self.root.exists() else "the mirror folder does not exist"
+            raise DsecmodError(problem, root, "give the folder that holds train/ and test/")
         self.served: Counter[str] = Counter()
         self._lock = threading.Lock()
         super().__init__((host, port), handler)

@@ -6,6 +6,7 @@ reading the events: `summary()` costs a few hundred small reads on any size of f
 
 from __future__ import annotations
 
+import os
 from collections.abc import Iterable
 from dataclasses import dataclass
 from functools import cached_property
@@ -88,7 +89,7 @@ class Sequence:
         self.path = Path(path)
         if not self.path.is_dir():
             raise DsecmodError("sequence folder not found", self.path, LAYOUT_FIX)
-        self.name = self.path.name
+        self.name = Path(os.path.abspath(self.path)).name  # `.` or `seq/..` name the folder they are (a link its own)
 
     def find(self, what: str) -> Path | None:
         """Path of one of the sequence's files (`CANDIDATES` keys), or None when it is absent."""

@@ -298,3 +298,37 @@ def test_short_disk_is_refused_before_any_byte(mirror: Path, tmp_path: Path) -> 
     assert result.returncode == 1, result.stderr
     assert "needs" in result.stderr and "free" in result.stderr and "Traceback" not in result.stderr
     assert served < 10_000  # the zips' central directories only
+
+
+@pytest.mark.fault("data-loss", "mirror")
+def test_pack_into_its_own_sequence_is_refused(cli, user_error, synth_day: Path, tmp_path: Path, tree_digest) -> None:
+    """`mirror pack SEQ --out SEQ` would write the zips of the sequence into the sequence (and grow it each run)."""
+    seq = tmp_path / "seq"
+    shutil.copytree(synth_day, seq)
+    before = tree_digest(seq)
+    user_error(cli("mirror", "pack", seq, "--out", seq), seq, "outside")
+    user_error(cli("mirror", "pack", seq, "--out", seq / "mirror"), seq / "mirror", "outside")
+    assert tree_digest(seq) == before
+
+
+@pytest.mark.fault("bad-value", "mirror")
+def test_pack_of_dot_names_the_sequence(cli, synth_day: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    seq = tmp_path / "seq_dot"
+    shutil.copytree(synth_day, seq)
+    monkeypatch.chdir(seq)
+    assert cli("mirror", "pack", ".", "--out", tmp_path / "mirror").code == 0
+    assert (tmp_path / "mirror" / "train" / "seq_dot" / "seq_dot_events_left.zip").is_file()
+
+
+@pytest.mark.fault("bad-value", "mirror")
+@pytest.mark.parametrize("port", ["70000", "-1", "abc"])
+def test_serve_port_outside_the_range(cli, mirror: Path, port: str) -> None:
+    outcome = cli("mirror", "serve", mirror, "--port", port)
+    assert outcome.code == 2 and not outcome.traceback and "not a port number (0-65535)" in outcome.stderr
+
+
+@pytest.mark.fault("wrong-blame", "mirror")
+def test_serve_a_file_says_it_is_a_file(cli, user_error, tmp_path: Path) -> None:
+    file = tmp_path / "mirror.zip"
+    file.write_bytes(b"PK")
+    assert "is a file" in user_error(cli("mirror", "serve", file), file)
