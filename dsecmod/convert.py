@@ -572,7 +572,7 @@ def converted_meta(plan: Plan, seq: Sequence, record: FrameRecord) -> ConvertedM
     return ConvertedMeta(
         dsecmod=__version__,
         sequence=plan.name,
-        source=str(plan.source),
+        source=os.path.abspath(plan.source),  # absolute: `labels check --converted` finds it from anywhere
         illumination=sequence_illumination(plan.name, plan.source),
         config_hash=plan.config.hash,
         run_key=plan.run_key,

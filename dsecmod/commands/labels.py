@@ -398,7 +398,15 @@ def check_main(args: argparse.Namespace) -> int:
     """`labels check`: the findings per sequence and a count per code; 1 when any finding is an error."""
     from dsecmod.dsec.sequence import Sequence
     from dsecmod.files import replaceable_report, write_json_report
-    from dsecmod.labels.check import check, converted_folders, format_findings, load_check_config, pair, report_document
+    from dsecmod.labels.check import (
+        check,
+        converted_folders,
+        format_findings,
+        load_check_config,
+        pair,
+        raw_source_problem,
+        report_document,
+    )
     from dsecmod.labels.collection import load_label_sets
 
     if args.json:
@@ -418,6 +426,13 @@ def check_main(args: argparse.Namespace) -> int:
             "note: no --sequence or --converted: box-no-events and missed-cluster skipped, frame-outside "
             "checked only where the labels know the frame count"
         )
+    for name, folder in sorted((converted or {}).items()):
+        problem = raw_source_problem(Path(folder))
+        if problem:
+            print(
+                f"note: {name}: moving-looks-static and static-looks-moving skipped: {problem}; they need the raw "
+                "events (pass --sequence RAW_SEQ to run them)"
+            )
     if args.json:
         write_json_report(args.json, CHECK_REPORT, report_document(findings, sorted(sets), config))
     return 1 if any(f.severity == "error" for f in findings) else 0

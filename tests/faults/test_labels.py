@@ -356,3 +356,24 @@ def test_second_import_into_a_locked_folder(cli, user_error, tmp_path: Path) -> 
         user_error(cli("labels", "import", "--from", "renet-pkl", src, "--out", out), out, f"pid {os.getpid()}")
     assert sorted(p.name for p in out.iterdir()) == [LOCK_FILE]
     assert cli("labels", "import", "--from", "renet-pkl", src, "--out", out).code == 0
+
+
+@pytest.mark.fault("silent", "labels check")
+def test_check_of_a_converted_sequence_says_when_the_motion_rules_cannot_run(
+    cli, workspace: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The motion rules need the raw events that meta.yaml's source names: converted from a relative path, the
+    source is recorded absolute (found from any directory); a source that cannot be found skips them, and says so."""
+    raw = workspace / "raw" / "tiny"
+    monkeypatch.chdir(workspace)
+    assert cli("convert", "raw/tiny", "--out", "conv", "--frames", "0:4", "--quiet").code == 0
+    conv = workspace / "conv" / "tiny"
+    assert f"source: {raw}" in (conv / "meta.yaml").read_text()
+    monkeypatch.chdir(tmp_path)  # another directory: the motion rules still run, without a note
+    outcome = cli("labels", "check", conv, "--converted", conv)
+    assert "skipped" not in outcome.stdout, outcome.stdout
+    meta = conv / "meta.yaml"
+    meta.write_text(meta.read_text().replace(f"source: {raw}", "source: raw/tiny"))  # as an earlier dsecmod wrote it
+    outcome = cli("labels", "check", conv, "--converted", conv)
+    assert "note: tiny: moving-looks-static and static-looks-moving skipped" in outcome.stdout
+    assert "relative path" in outcome.stdout and "--sequence" in outcome.stdout

@@ -30,6 +30,7 @@ from dsecmod.labels.check.sources import (
     converted_event_source,
     raw_event_source,
     raw_source_of,
+    raw_source_problem,
 )
 from dsecmod.labels.check.subject import Subject, TrackKeys
 
@@ -62,6 +63,7 @@ __all__ = [
     "pair",
     "raw_event_source",
     "raw_source_of",
+    "raw_source_problem",
     "report_document",
     "rule",
     "rules_events",
