@@ -74,3 +74,21 @@ def test_killed_write_is_finished_by_a_rerun(
     assert tree_digest(raw) == inputs
     table, _ = read_labels(tmp_path / "out" / "tiny")
     assert set(np.unique(table["moving"])) <= {0, 1}
+
+
+@pytest.mark.fault("silent", "labels motion")
+def test_labels_of_another_sequence_are_refused(
+    cli, user_error, synth_day: Path, synth_night: Path, tmp_path: Path
+) -> None:
+    """Labels meet only the sequence they are of: the night's labels against the day's events (or timestamps)
+    would give decisions, or a tracks.npy, of the wrong sequence without a word."""
+    out = tmp_path / "out"
+    motion = cli("labels", "motion", synth_night, "--sequence", synth_day, "--out", out)
+    assert "synth_night" in user_error(motion, synth_day)
+    assert not out.exists()
+    check = cli("labels", "check", synth_night, "--sequence", synth_day)
+    assert "synth_night" in user_error(check, synth_day.name)
+    npy = tmp_path / "tracks.npy"
+    export = cli("labels", "export", "--to", "dsec-det", synth_night, "--out", npy, "--sequence", synth_day)
+    assert "synth_night" in user_error(export, synth_day)
+    assert not npy.exists()

@@ -77,9 +77,17 @@ def converted_folders(path: Path) -> dict[str, Path]:
 
 
 def pair(sets: dict[str, LabelSet], sources: dict[str, T], where: str | Path) -> dict[str, T]:
-    """Sources keyed by the label set they belong to: by name, or the only source to the only set."""
+    """Sources keyed by the label set they belong to, by name: labels meet only the sequence they are of (the
+    labels of another sequence of the same length would be checked against the wrong events without a word)."""
     if len(sets) == 1 and len(sources) == 1:
-        return {next(iter(sets)): next(iter(sources.values()))}
+        (name, label_set), (source_name, source) = next(iter(sets.items())), next(iter(sources.items()))
+        if source_name not in (name, label_set.meta.sequence):
+            raise DsecmodError(
+                f"these labels are of sequence {label_set.meta.sequence}, not of {source_name}",
+                where,
+                f"give the sequence the labels belong to (or labels whose labels.yaml names {source_name})",
+            )
+        return {name: source}
     matched = {name: sources[name] for name in sets if name in sources}
     if not matched:
         raise DsecmodError(

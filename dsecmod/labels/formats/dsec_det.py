@@ -156,6 +156,12 @@ def write(
             "export labels of the rectified event frame",
         )
     seq = Sequence(sequence)
+    if seq.name not in (name, label_set.meta.sequence):
+        raise DsecmodError(
+            f"these labels are of sequence {label_set.meta.sequence}, not of {seq.name}: they would get its timestamps",
+            seq.path,
+            "give the --sequence the labels belong to",
+        )
     target = (
         out
         if out.suffix.lower() == ".npy"
