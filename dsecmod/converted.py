@@ -24,10 +24,10 @@ import h5py
 import numpy as np
 import yaml
 
-from dsecmod.dsec.h5 import open_h5
+from dsecmod.dsec.h5 import open_h5, translate_read_error
 from dsecmod.dsec.images import read_rgb, whole_png_size
 from dsecmod.errors import DsecmodError
-from dsecmod.files import read_input_bytes, read_yaml_mapping
+from dsecmod.files import OUTPUT_ERRNOS, read_input_bytes, read_yaml_mapping
 from dsecmod.geometry.targets import Target
 from dsecmod.records import RecordError, record_from_data
 
@@ -208,9 +208,18 @@ class ConvertedSequence:
 
     @contextmanager
     def events(self) -> Iterator[h5py.File]:
-        """events.h5, opened once for many reads: `f[window][row]` is one (C, 480, 640) tensor."""
+        """events.h5, opened once for many reads: `f[window][row]` is one (C, 480, 640) tensor. A read of damaged
+        bytes inside the block is one DsecmodError naming events.h5 (an error writing an output stays itself)."""
         with open_h5(self.events_path, "converted events") as f:
-            yield f
+            try:
+                yield f
+            except OSError as exc:
+                if exc.errno in OUTPUT_ERRNOS or exc.filename is not None:
+                    raise
+                read_error = translate_read_error(exc, self.events_path, "converted events")
+                if "could not be read" not in read_error.problem:
+                    raise read_error from None  # a missing Blosc filter: installing it is the fix
+                raise DsecmodError(read_error.problem, self.events_path, AGAIN_FIX) from None
 
     def check_whole(self) -> np.ndarray:
         """Check what an export reads besides meta.yaml: frames.csv holds rows, as many as meta.yaml says and as

@@ -23,7 +23,7 @@ from dsecmod.errors import DsecmodError
 CRASH_ENV = "DSECMOD_CRASH_AT"
 LOCK_FILE = ".dsecmod.lock"
 WRITE_FIX = "check that the folder exists, is writable and has free space"
-_OUTPUT_ERRNOS = {errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EACCES, errno.EPERM, errno.EFBIG}
+OUTPUT_ERRNOS = {errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EACCES, errno.EPERM, errno.EFBIG}
 _crash_hits: Counter[str] = Counter()
 
 
@@ -49,7 +49,7 @@ def _is_output_error(exc: OSError, *paths: Path) -> bool:
     """Whether `exc` is about writing one of `paths` (their names, or a full disk / read-only folder), not about
     an input read inside the same block."""
     names = {str(p) for p in paths}
-    return exc.filename is not None and str(exc.filename) in names or exc.errno in _OUTPUT_ERRNOS
+    return exc.filename is not None and str(exc.filename) in names or exc.errno in OUTPUT_ERRNOS
 
 
 @contextmanager

@@ -64,8 +64,9 @@ def reading(path: str | Path, what: str) -> Iterator[None]:
 def translate_read_error(exc: OSError, path: str | Path, what: str) -> DsecmodError:
     """The DsecmodError for an OSError from reading `path` (`what` names the file): a missing Blosc filter with how to
     install it, else a truncated or corrupt file to fetch again."""
-    message = str(exc)
-    if "filter" in message.lower() or "plugin" in message.lower():
+    message = str(exc).lower()
+    damaged = "filter returned failure" in message  # the filter is there: the bytes it was given are not
+    if not damaged and ("filter" in message or "plugin" in message):
         return DsecmodError(
             f"{what} needs the Blosc HDF5 filter (id {BLOSC_FILTER_ID}), which is not available"
             + (f" ({HDF5PLUGIN_ERROR})" if HDF5PLUGIN_ERROR else ""),

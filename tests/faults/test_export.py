@@ -8,6 +8,7 @@ import shutil
 from collections.abc import Callable
 from pathlib import Path
 
+import h5py
 import pytest
 
 from dsecmod.files import CRASH_ENV, LOCK_FILE, output_lock
@@ -171,7 +172,20 @@ def _missing_meta(seq: Path) -> Path:
     return seq / "meta.yaml"
 
 
+def _damaged_events_chunk(seq: Path) -> Path:
+    """Bytes in the middle of one stored chunk of events.h5 overwritten: the file opens, that chunk fails to decode."""
+    path = seq / "events.h5"
+    with h5py.File(path, "r") as f:
+        dataset = f[sorted(f)[0]]
+        info = dataset.id.get_chunk_info(dataset.id.get_num_chunks() // 2)
+    with path.open("r+b") as file:
+        file.seek(info.byte_offset + info.size // 2)
+        file.write(bytes(range(256))[: max(1, min(64, info.size // 4))])
+    return path
+
+
 DAMAGED_SEQUENCE = [
+    _damaged_events_chunk,
     _cut_png,
     _missing_png,
     _binary_frames,
@@ -194,6 +208,26 @@ def test_damaged_converted_sequence_is_one_line(
     user_error(cli(*shards_args(ws, out)), blamed, "convert the sequence again")
     assert tree_digest(ws / "converted") == before
     assert not (out / "index.json").exists() and not list(out.glob("*.tar"))
+
+
+READERS_OF_CONVERTED_EVENTS = {
+    "export renet": lambda ws, seq: renet_args(ws, ws / "renet"),
+    "review": lambda ws, seq: ["review", seq, "--save", ws / "r.rrd", "--quiet"],
+    "preview": lambda ws, seq: ["preview", seq, "--out", ws / "preview", "--every", "1", "--quiet"],
+}
+
+
+@pytest.mark.parametrize(
+    "command",
+    [pytest.param(c, marks=pytest.mark.fault("bad-value", c)) for c in READERS_OF_CONVERTED_EVENTS],
+)
+def test_damaged_converted_events_are_one_line_in_every_reader(cli, user_error, ws: Path, command: str) -> None:
+    """Every command that reads a converted events.h5 names it when a chunk fails to decode (h5py's own error is
+    "filter returned failure during read": not a missing filter), and says to convert again."""
+    seq = ws / "converted" / SEQ
+    blamed = _damaged_events_chunk(seq)
+    line = user_error(cli(*READERS_OF_CONVERTED_EVENTS[command](ws, seq)), blamed, "convert the sequence again")
+    assert "filter" not in line.split("could not be read")[0]
 
 
 @pytest.mark.fault("bad-value", "export")
