@@ -238,7 +238,8 @@ def main(args: argparse.Namespace) -> int:
                     f"\n[{i}/{len(plan)}] {outputs[0]} exists: kept (the same seed writes the same files)", flush=True
                 )
             elif not upstream_ran and journal.get(key) == before:
-                print(f"\n[{i}/{len(plan)}] done before: dsecmod {key} (its outputs are unchanged)", flush=True)
+                why = "its outputs are unchanged" if outputs else "it writes nothing and nothing it reads changed"
+                print(f"\n[{i}/{len(plan)}] done before: dsecmod {key} ({why})", flush=True)
                 continue
             else:
                 print(f"\n[{i}/{len(plan)}] $ dsecmod {shlex.join(argv)}", flush=True)
