@@ -12,6 +12,7 @@ shows in the selection panel, not on the image.
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -176,6 +177,13 @@ def load_review_inputs(
                 "give the per-frame detections CSV (`baseline predict` writes it beside the tubelets)",
             )
         detections = detections[(detections["sequence"] == seq.name) & (detections["score"] >= min_score)]
+    decisions = read_motion(motion, seq.name) if motion else None
+    if motion and decisions and not set(decisions) & set(np.unique(table["track_id"]).tolist()):
+        raise DsecmodError(
+            f"none of the motion report's {len(decisions)} track ids is a track of these labels",
+            motion,
+            "give the report `labels motion` wrote for these labels (--labels)",
+        )
     return ReviewInputs(
         seq,
         rows,
@@ -183,21 +191,31 @@ def load_review_inputs(
         load_taxonomy(meta.taxonomy if meta else "dsec-mod"),
         detections,
         read_findings(report, seq.name) if report else (),
-        read_motion(motion, seq.name) if motion else None,
+        decisions,
     )
 
 
 def read_motion(path: str | Path, sequence: str) -> dict[int, dict[str, object]]:
-    """Track id -> decision of a `labels motion --json` report, which must be this sequence's."""
+    """Track id -> decision of a `labels motion --json` report, which must be this sequence's: every track's id an
+    integer, its decision one of DECISION_RGB's, its score and confidence numbers (NaN where a track had no evidence; a value of another type is
+    refused, never rounded onto a track)."""
     try:
         report = json.loads(read_input_bytes(path, MOTION_FIX))
         if report.get("report") != "dsecmod labels motion":
             raise KeyError("report")
-        tracks = {
-            int(t["track_id"]): {k: t[k] for k in ("decision", "score", "confidence", "why")} for t in report["tracks"]
-        }
-    except (json.JSONDecodeError, UnicodeDecodeError, KeyError, TypeError, AttributeError) as exc:
+        tracks = {}
+        for i, t in enumerate(report["tracks"]):
+            track_id, decision = t["track_id"], t["decision"]
+            numbers = [t["score"], t["confidence"]]
+            if type(track_id) is not int or decision not in DECISION_RGB or not isinstance(t["why"], str):
+                raise ValueError(f"tracks[{i}]: track_id {track_id!r}, decision {decision!r}")
+            if not all(type(v) in (int, float) and not math.isinf(v) for v in numbers):  # NaN: no evidence
+                raise ValueError(f"tracks[{i}]: score and confidence {numbers!r} must be numbers")
+            tracks[track_id] = {k: t[k] for k in ("decision", "score", "confidence", "why")}
+    except (json.JSONDecodeError, UnicodeDecodeError, KeyError, TypeError, AttributeError, ValueError) as exc:
         raise DsecmodError(f"not a labels motion report ({exc.__class__.__name__}: {exc})", path, MOTION_FIX) from None
+    except RecursionError:
+        raise DsecmodError("not a labels motion report (nested too deep to read)", path, MOTION_FIX) from None
     if report.get("sequence") != sequence:
         raise DsecmodError(
             f"the motion report is of sequence {report.get('sequence')}, not {sequence}",

@@ -224,7 +224,7 @@ def test_predictions_beside_the_labels(night: Path, tmp_path: Path) -> None:
     assert sum(r["Scalars:scalars"][0] for r in rows["/scalars/labels/predictions"]) == (pred["score"] >= 0.2).sum()
 
 
-def test_motion_decisions_colour_the_boxes(night: Path, tmp_path: Path) -> None:
+def test_motion_decisions_colour_the_boxes(night: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     """With a `labels motion` report each label box takes its track's decision colour, and the selection panel's
     text holds the decision, its score and its evidence."""
     from dsecmod.review.inputs import DECISION_RGB
@@ -261,3 +261,21 @@ def test_motion_decisions_colour_the_boxes(night: Path, tmp_path: Path) -> None:
     wrong = tmp_path / "other.json"
     wrong.write_text(json.dumps({**report, "sequence": "elsewhere"}))
     assert main(["review", str(night), "--motion", str(wrong), "--save", str(tmp_path / "x.rrd"), "--quiet"]) == 1
+    first = report["tracks"][0]
+    for bad in (  # refused, never rounded onto a track or drawn from a string
+        {**first, "track_id": first["track_id"] + 0.9},
+        {**first, "track_id": str(first["track_id"])},
+        {**first, "score": "high"},
+        {**first, "decision": "maybe"},
+    ):
+        wrong.write_text(json.dumps({**report, "tracks": [bad, *report["tracks"][1:]]}))
+        assert main(["review", str(night), "--motion", str(wrong), "--save", str(tmp_path / "x.rrd"), "--quiet"]) == 1
+    wrong.write_text(json.dumps({**report, "tracks": [{**first, "track_id": 10**6 + t} for t in tracks]}))
+    assert main(["review", str(night), "--motion", str(wrong), "--save", str(tmp_path / "x.rrd"), "--quiet"]) == 1
+    assert "none of the motion report's" in capsys.readouterr().err
+    wrong.write_text('{"report": "dsecmod labels motion", "tracks": ' + "[" * 200_000 + "]" * 200_000 + "}")
+    assert main(["review", str(night), "--motion", str(wrong), "--save", str(tmp_path / "x.rrd"), "--quiet"]) == 1
+    assert "nested too deep" in capsys.readouterr().err
+    nan = {**report, "tracks": [{**first, "score": float("nan"), "decision": "uncertain"}]}
+    wrong.write_text(json.dumps(nan))  # a track without evidence: NaN, as labels motion writes it
+    assert main(["review", str(night), "--motion", str(wrong), "--save", str(tmp_path / "x.rrd"), "--quiet"]) == 0
