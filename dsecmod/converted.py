@@ -216,10 +216,7 @@ class ConvertedSequence:
             except OSError as exc:
                 if exc.errno in OUTPUT_ERRNOS or exc.filename is not None:
                     raise
-                read_error = translate_read_error(exc, self.events_path, "converted events")
-                if "could not be read" not in read_error.problem:
-                    raise read_error from None  # a missing Blosc filter: installing it is the fix
-                raise DsecmodError(read_error.problem, self.events_path, AGAIN_FIX) from None
+                raise translate_read_error(exc, self.events_path, "converted events", AGAIN_FIX) from None
 
     def check_whole(self) -> np.ndarray:
         """Check what an export reads besides meta.yaml: frames.csv holds rows, as many as meta.yaml says and as

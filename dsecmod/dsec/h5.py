@@ -61,9 +61,12 @@ def reading(path: str | Path, what: str) -> Iterator[None]:
         raise translate_read_error(exc, path, what) from None
 
 
-def translate_read_error(exc: OSError, path: str | Path, what: str) -> DsecmodError:
+REFETCH_FIX = "download or unzip it again"
+
+
+def translate_read_error(exc: OSError, path: str | Path, what: str, damaged_fix: str = REFETCH_FIX) -> DsecmodError:
     """The DsecmodError for an OSError from reading `path` (`what` names the file): a missing Blosc filter with how to
-    install it, else a truncated or corrupt file to fetch again."""
+    install it, else a truncated or corrupt file and `damaged_fix` (fetch it again, or make it again)."""
     message = str(exc).lower()
     damaged = "filter returned failure" in message  # the filter is there: the bytes it was given are not
     if not damaged and ("filter" in message or "plugin" in message):
@@ -76,7 +79,7 @@ def translate_read_error(exc: OSError, path: str | Path, what: str) -> DsecmodEr
     return DsecmodError(
         f"{what} could not be read ({_first_line(exc)}); the file is probably truncated or corrupt",
         path,
-        "download or unzip it again",
+        damaged_fix,
     )
 
 

@@ -33,6 +33,18 @@ class LabelSet:
     problems: tuple[RowProblem, ...] = ()  # rows a lenient read left out (`labels check` reports them)
 
 
+def require_labels_of(label_set: LabelSet, sequence: str, where: str | Path) -> None:
+    """Labels meet only the sequence they are of: `sequence` must be the set's name (its folder's) or the one its
+    labels.yaml declares, else one DsecmodError (another sequence's labels of the same length would give results
+    from the wrong events or timestamps without a word)."""
+    if sequence not in (label_set.sequence, label_set.meta.sequence):
+        raise DsecmodError(
+            f"these labels are of sequence {label_set.meta.sequence}, not of {sequence}",
+            where,
+            f"give the sequence the labels belong to (or labels whose labels.yaml names {sequence})",
+        )
+
+
 @dataclass
 class ImportResult:
     """What an importer produced, and what the source held that the canonical format cannot (never silent)."""

@@ -178,7 +178,7 @@ def load_review_inputs(
             )
         detections = detections[(detections["sequence"] == seq.name) & (detections["score"] >= min_score)]
     decisions = read_motion(motion, seq.name) if motion else None
-    if motion and decisions and not set(decisions) & set(np.unique(table["track_id"]).tolist()):
+    if decisions and not set(decisions) & set(np.unique(table["track_id"]).tolist()):
         raise DsecmodError(
             f"none of the motion report's {len(decisions)} track ids is a track of these labels",
             motion,
@@ -197,8 +197,8 @@ def load_review_inputs(
 
 def read_motion(path: str | Path, sequence: str) -> dict[int, dict[str, object]]:
     """Track id -> decision of a `labels motion --json` report, which must be this sequence's: every track's id an
-    integer, its decision one of DECISION_RGB's, its score and confidence numbers (NaN where a track had no evidence; a value of another type is
-    refused, never rounded onto a track)."""
+    integer, its decision one of DECISION_RGB's, its score and confidence numbers (NaN where a track had no
+    evidence); a value of another type is refused, never rounded onto a track."""
     try:
         report = json.loads(read_input_bytes(path, MOTION_FIX))
         if report.get("report") != "dsecmod labels motion":

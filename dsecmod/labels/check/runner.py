@@ -16,7 +16,7 @@ from dsecmod.labels.check.config import CheckConfig
 from dsecmod.labels.check.records import RULES, Finding
 from dsecmod.labels.check.sources import converted_event_source, raw_event_source, raw_source_of
 from dsecmod.labels.check.subject import Subject
-from dsecmod.labels.collection import LabelSet
+from dsecmod.labels.collection import LabelSet, require_labels_of
 from dsecmod.labels.split import Split, load_split
 
 T = TypeVar("T")
@@ -81,12 +81,7 @@ def pair(sets: dict[str, LabelSet], sources: dict[str, T], where: str | Path) ->
     labels of another sequence of the same length would be checked against the wrong events without a word)."""
     if len(sets) == 1 and len(sources) == 1:
         (name, label_set), (source_name, source) = next(iter(sets.items())), next(iter(sources.items()))
-        if source_name not in (name, label_set.meta.sequence):
-            raise DsecmodError(
-                f"these labels are of sequence {label_set.meta.sequence}, not of {source_name}",
-                where,
-                f"give the sequence the labels belong to (or labels whose labels.yaml names {source_name})",
-            )
+        require_labels_of(label_set, source_name, where)
         return {name: source}
     matched = {name: sources[name] for name in sets if name in sources}
     if not matched:

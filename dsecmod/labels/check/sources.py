@@ -77,23 +77,28 @@ def converted_event_source(folder: Path, frame_space: str, window: str) -> Event
 
 def raw_source_of(folder: Path) -> Sequence | None:
     """The raw sequence a converted folder was made from (meta.yaml's `source`), where it is still there: the
-    motion rules need its event stream, which the converted windows do not keep. A relative source (written by
-    an earlier dsecmod, relative to a directory nobody recorded) or a folder of another name is not it."""
-    source = Path(ConvertedSequence.open(folder).meta.source)
-    if not source.is_absolute() or source.name != folder.name or not (source / "events").is_dir():
-        return None
-    return Sequence(source)
+    motion rules need its event stream, which the converted windows do not keep."""
+    source, problem = _raw_source(folder)
+    return None if problem else Sequence(source)
 
 
 def raw_source_problem(folder: Path) -> str | None:
     """Why `raw_source_of(folder)` finds no raw sequence (for the note that says the motion rules were skipped), or
     None where it finds one."""
-    if raw_source_of(folder) is not None:
-        return None
+    return _raw_source(folder)[1]
+
+
+def _raw_source(folder: Path) -> tuple[Path, str | None]:
+    """meta.yaml's `source` and what keeps it from being the raw sequence: a relative source (written by an earlier
+    dsecmod, relative to a directory nobody recorded), a folder of another name, or one that is not there."""
     source = Path(ConvertedSequence.open(folder).meta.source)
     if not source.is_absolute():
-        return f"meta.yaml's source {source} is a relative path (convert it again to record it whole)"
-    return f"the raw sequence meta.yaml names ({source}) is not there"
+        return source, f"meta.yaml's source {source} is a relative path (convert it again to record it whole)"
+    if source.name != folder.name:
+        return source, f"meta.yaml's source {source} is a folder of another name than {folder.name}"
+    if not (source / "events").is_dir():
+        return source, f"the raw sequence meta.yaml names ({source}) is not there"
+    return source, None
 
 
 def _target(frame_space: str, where: Path) -> Target:

@@ -13,10 +13,10 @@ The contract of a format module (what `LabelFormat.read` / `write` call; the reg
   for t_us, which it does not hold itself. A format that `holds_splits` returns its train/test lists in `splits`.
 - `write(sets, out, taxonomy, overwrite=False) -> Written`, or `write(sets, out, split, overwrite=False)` for a
   format that `holds_splits`: every set written atomically to `out` (a file or a folder, as the module docstring
-  says; folders made by `files.output_folder`), returning `common.Written`: the boxes the output holds (the ones
-  the format cannot hold, left out, are counted apart and said) and the warnings: what the format cannot hold. A file already
-  there is refused (`common.refuse_existing`) unless `overwrite`. A class outside the taxonomy, a sequence the split does not place, or an unwritable
-  `out` is a DsecmodError naming the file and the fix.
+  says; folders made by `files.output_folder`), returning `common.Written`: the boxes the output holds (those it
+  cannot hold are left out) and the warnings: what the format cannot hold. A file already there is refused
+  (`common.refuse_existing`) unless `overwrite`. A class outside the taxonomy, a sequence the split does not place,
+  or an unwritable `out` is a DsecmodError naming the file and the fix.
 
 This module is imported by `dsecmod --help`: it imports no numpy, h5py or cv2; a format's module is imported when
 the format is first used.
@@ -92,8 +92,8 @@ class LabelFormat:
         overwrite: bool = False,
         sequence_dir: str | Path | None = None,
     ) -> Written:
-        """`sets` written to `out`; the boxes written and the warnings. `split` places the sequences of a format that holds splits
-        (default: dsec-mod); the others take the sets' one taxonomy and refuse a split. A format that
+        """`sets` written to `out`; the boxes written and the warnings. `split` places the sequences of a format that
+        holds splits (default: dsec-mod); the others take the sets' one taxonomy and refuse a split. A format that
         `needs_sequence` gets the raw sequence folder (its calibration, timestamps). A file already there is
         replaced only when `overwrite`."""
         if not self.writes:

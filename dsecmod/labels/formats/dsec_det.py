@@ -26,7 +26,7 @@ from dsecmod.geometry.boxes import distorted_to_rectified_boxes, rectified_to_di
 from dsecmod.geometry.corners import table_corners
 from dsecmod.geometry.targets import RECTIFIED_EVENT_FRAME
 from dsecmod.labels.canonical import LABEL_DTYPE, LabelsMeta, safe_sequence_name, sort_labels
-from dsecmod.labels.collection import ImportResult, LabelSet
+from dsecmod.labels.collection import ImportResult, LabelSet, require_labels_of
 from dsecmod.labels.formats.common import Written, refuse_existing
 from dsecmod.labels.taxonomy import load_taxonomy
 
@@ -156,12 +156,7 @@ def write(
             "export labels of the rectified event frame",
         )
     seq = Sequence(sequence)
-    if seq.name not in (name, label_set.meta.sequence):
-        raise DsecmodError(
-            f"these labels are of sequence {label_set.meta.sequence}, not of {seq.name}: they would get its timestamps",
-            seq.path,
-            "give the --sequence the labels belong to",
-        )
+    require_labels_of(label_set, seq.name, seq.path)  # else the boxes would get another sequence's timestamps
     target = (
         out
         if out.suffix.lower() == ".npy"

@@ -153,13 +153,14 @@ def _sources(src: Path, sequence: str | None) -> dict[str, Path]:
     return found
 
 
-def _class_names(path: Path, tax: Taxonomy, declared_order: bool) -> list[str]:
-    """The class of each MOT id (id k is element k - 1): labels.txt beside `path`, or the taxonomy's classes in
-    order when the user named the taxonomy; neither is one DsecmodError (an id is never mapped by a guess)."""
+def _class_names(path: Path, tax: Taxonomy, declared_order: bool) -> tuple[list[str], str]:
+    """The class of each MOT id (id k is element k - 1) and what declares them: labels.txt beside `path`, or the
+    taxonomy's classes in order when the user named the taxonomy; neither is one DsecmodError (an id is never mapped
+    by a guess)."""
     labels = path.parent / LABELS_TXT
     if not labels.is_file():
         if declared_order:
-            return list(tax.classes)
+            return list(tax.classes), f"taxonomy {tax.name}"
         raise DsecmodError(
             f"MOT class ids, and no {LABELS_TXT} beside the file to say which class each id is",
             path,
@@ -179,7 +180,7 @@ def _class_names(path: Path, tax: Taxonomy, declared_order: bool) -> list[str]:
         )
     if len(set(names)) != len(names):
         raise DsecmodError("a class is named twice: an id would have two classes", labels, "name each class once")
-    return names
+    return names, LABELS_TXT
 
 
 def _parse(path: Path, tax: Taxonomy, declared_order: bool = False) -> tuple[np.ndarray, list[str]]:
@@ -231,8 +232,7 @@ def _parse(path: Path, tax: Taxonomy, declared_order: bool = False) -> tuple[np.
         )
     if n_cols == 9:
         cls = v[:, 7]
-        names = _class_names(path, tax, declared_order) if len(v) else list(tax.classes)
-        declared = f"{LABELS_TXT}" if (path.parent / LABELS_TXT).is_file() else f"taxonomy {tax.name}"
+        names, declared = _class_names(path, tax, declared_order) if len(v) else (list(tax.classes), "")
         _fail(
             path,
             numbers,
